@@ -1,0 +1,1 @@
+"""Pluggable 2D keypoint stage: bundled BlazePose ONNX, user ONNX models, annotation readers."""

@@ -1,0 +1,99 @@
+"""`Keypoints2D`: one person's 2D keypoints in one image, the detectors' output type."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from smplify.errors import ShapeError
+from smplify.keypoints.layouts import get_layout
+
+__all__ = ["Keypoints2D"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Keypoints2D:
+    """One person's 2D keypoints.
+
+    Attributes:
+        layout: layout name (see :mod:`smplify.keypoints.layouts`), e.g. ``"coco17"``.
+        xy: ``(K, 2)`` float32 pixel coordinates, x right, y down, origin at the top-left
+            corner of the top-left pixel. Missing points may hold any finite value.
+        conf: ``(K,)`` float32 confidences in ``[0, 1]``; 0 means missing.
+        bbox: ``(4,)`` float32 ``(x0, y0, x1, y1)`` in pixels, or ``None``. When ``None`` it is
+            the box of the points with ``conf > 0``.
+        track_id: identity across the frames of a video, or ``None``.
+        score: the detector's person score in ``[0, 1]``, or ``None``.
+
+    NaN or infinite coordinates and out-of-range confidences are cleaned on construction: a
+    non-finite point gets confidence 0 (and coordinates 0), confidences are clipped to [0, 1].
+    """
+
+    layout: str
+    xy: np.ndarray
+    conf: np.ndarray
+    bbox: np.ndarray | None = None
+    track_id: int | None = None
+    score: float | None = None
+
+    def __post_init__(self) -> None:
+        lay = get_layout(self.layout)
+        xy = np.asarray(self.xy, dtype=np.float32)
+        conf = np.asarray(self.conf, dtype=np.float32)
+        if xy.shape != (len(lay), 2):
+            raise ShapeError(f"Keypoints2D.xy for layout {lay.name!r} has shape {xy.shape}, "
+                             f"expected ({len(lay)}, 2)")
+        if conf.shape != (len(lay),):
+            raise ShapeError(f"Keypoints2D.conf for layout {lay.name!r} has shape {conf.shape}, "
+                             f"expected ({len(lay)},)")
+        bad = ~np.isfinite(xy).all(axis=1) | ~np.isfinite(conf)
+        xy = np.where(bad[:, None], 0.0, xy).astype(np.float32)
+        conf = np.where(bad, 0.0, np.clip(conf, 0.0, 1.0)).astype(np.float32)
+        xy.setflags(write=False)
+        conf.setflags(write=False)
+        object.__setattr__(self, "layout", lay.name)
+        object.__setattr__(self, "xy", xy)
+        object.__setattr__(self, "conf", conf)
+        if self.bbox is None:
+            box = self.visible_box()
+        else:
+            box = np.asarray(self.bbox, dtype=np.float32).reshape(4)
+        if box is not None:
+            box.setflags(write=False)
+        object.__setattr__(self, "bbox", box)
+
+    @property
+    def num_visible(self) -> int:
+        """Number of points with ``conf > 0``."""
+        return int((self.conf > 0).sum())
+
+    def visible_box(self, min_conf: float = 0.0) -> np.ndarray | None:
+        """``(4,)`` ``(x0, y0, x1, y1)`` box of the points with ``conf > min_conf``, or ``None``."""
+        vis = self.conf > min_conf
+        if not vis.any():
+            return None
+        p = self.xy[vis]
+        return np.array([p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()], np.float32)
+
+    def to_layout(self, layout: str) -> "Keypoints2D":
+        """The same person in another layout, matched by joint name (see :func:`convert_layout`)."""
+        from smplify.keypoints.convert import convert_layout
+
+        xy, conf = convert_layout(self.xy, self.conf, self.layout, layout)
+        return dataclasses.replace(self, layout=get_layout(layout).name, xy=xy, conf=conf)
+
+    def with_track_id(self, track_id: int | None) -> "Keypoints2D":
+        return dataclasses.replace(self, track_id=track_id)
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (lists of floats)."""
+        return {
+            "layout": self.layout,
+            "joints": list(get_layout(self.layout).joints),
+            "xy": self.xy.round(3).tolist(),
+            "conf": self.conf.round(4).tolist(),
+            "bbox": None if self.bbox is None else self.bbox.round(2).tolist(),
+            "track_id": self.track_id,
+            "score": self.score,
+        }
