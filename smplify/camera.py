@@ -1,0 +1,112 @@
+"""Pinhole camera (OpenCV convention) shared by the fitter, the renderer and the files.
+
+Camera coordinates: x right, y down, z forward (into the scene), metres. Pixel coordinates:
+x right, y down, origin at the top-left corner of the top-left pixel (so the centre of pixel
+(0, 0) is (0.5, 0.5)); ``cx = W / 2`` centres the principal point. No lens distortion.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import torch
+
+from smplify.errors import ConfigError
+
+__all__ = ["Camera", "project_points", "DEFAULT_FOV_DEG"]
+
+#: Horizontal-or-vertical field of view (degrees, of the image's longer side) assumed for a photo
+#: with no EXIF focal length and no user setting: 55 degrees is a typical phone/compact main camera
+#: (26-28 mm equivalent lens over a 36 mm side gives 65-69 deg on the diagonal, ~55 on the long side).
+DEFAULT_FOV_DEG = 55.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Camera:
+    """Pinhole intrinsics of one image.
+
+    Attributes:
+        fx, fy: focal lengths in pixels.
+        cx, cy: principal point in pixels.
+        width, height: image size in pixels.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+
+    def __post_init__(self) -> None:
+        vals = (self.fx, self.fy, self.cx, self.cy)
+        if not all(math.isfinite(v) for v in vals) or self.fx <= 0 or self.fy <= 0:
+            raise ConfigError(f"camera focal lengths must be positive and finite, got fx={self.fx}, fy={self.fy}")
+        if self.width <= 0 or self.height <= 0:
+            raise ConfigError(f"camera image size must be positive, got {self.width}x{self.height}")
+
+    @classmethod
+    def from_fov(cls, width: int, height: int, fov_deg: float = DEFAULT_FOV_DEG) -> "Camera":
+        """Square pixels, centred principal point, ``fov_deg`` across the image's longer side."""
+        if not 1.0 < fov_deg < 179.0:
+            raise ConfigError(f"field of view must be between 1 and 179 degrees, got {fov_deg}")
+        f = 0.5 * max(width, height) / math.tan(math.radians(fov_deg) / 2)
+        return cls(f, f, width / 2.0, height / 2.0, int(width), int(height))
+
+    @classmethod
+    def from_focal(cls, width: int, height: int, focal_px: float) -> "Camera":
+        """Square pixels of focal length ``focal_px``, centred principal point."""
+        return cls(float(focal_px), float(focal_px), width / 2.0, height / 2.0, int(width), int(height))
+
+    @property
+    def fov_deg(self) -> float:
+        """Field of view across the longer image side, degrees."""
+        f = self.fx if self.width >= self.height else self.fy
+        return math.degrees(2 * math.atan(0.5 * max(self.width, self.height) / f))
+
+    def K(self) -> np.ndarray:
+        """``(3, 3)`` float64 intrinsic matrix."""
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1]], np.float64)
+
+    def K_tensor(self, dtype=torch.float32, device=None) -> torch.Tensor:
+        return torch.as_tensor(self.K(), dtype=dtype, device=device)
+
+    def to_dict(self) -> dict:
+        return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy,
+                "width": self.width, "height": self.height}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Camera":
+        return cls(float(d["fx"]), float(d["fy"]), float(d["cx"]), float(d["cy"]),
+                   int(d["width"]), int(d["height"]))
+
+    def scaled(self, s: float) -> "Camera":
+        """The same camera for the image resized by ``s``."""
+        return Camera(self.fx * s, self.fy * s, self.cx * s, self.cy * s,
+                      max(1, round(self.width * s)), max(1, round(self.height * s)))
+
+
+def project_points(points: torch.Tensor, K: torch.Tensor, min_depth: float = 1e-3) -> torch.Tensor:
+    """Project camera-space points to pixels.
+
+    Args:
+        points: ``(..., N, 3)`` metres, OpenCV camera coordinates.
+        K: ``(3, 3)`` or ``(..., 3, 3)`` intrinsics (broadcast against ``points``' batch dims).
+        min_depth: depths are clamped to at least this (metres), so points behind the camera
+            give finite (meaningless) pixels instead of inf/NaN.
+    Returns:
+        ``(..., N, 2)`` pixel coordinates.
+
+    >>> K = torch.tensor([[100., 0, 50], [0, 100., 40], [0, 0, 1]])
+    >>> project_points(torch.tensor([[[0.1, -0.2, 2.0]]]), K)
+    tensor([[[55., 30.]]])
+    """
+    z = points[..., 2:3].clamp(min=min_depth)
+    uv = points[..., :2] / z
+    fx = K[..., 0, 0, None, None]
+    fy = K[..., 1, 1, None, None]
+    cx = K[..., 0, 2, None, None]
+    cy = K[..., 1, 2, None, None]
+    return torch.cat([uv[..., :1] * fx + cx, uv[..., 1:] * fy + cy], dim=-1)

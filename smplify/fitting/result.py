@@ -1,0 +1,215 @@
+"""`PersonFit` and `FitResult`: what the fitter returns and what ``result.json`` holds.
+
+``result.json`` schema (version :data:`SCHEMA_VERSION`), all coordinates in OpenCV camera space
+(x right, y down, z forward, metres) and pixels (x right, y down, origin top-left corner)::
+
+    {
+      "schema": "smplify.result", "schema_version": 1,
+      "image": "path/or/null", "image_size": [W, H], "frame_index": null | int,
+      "body_model": "anny" | "smpl:/path/..." ,  "layout": "<input keypoint layout>",
+      "camera": {"fx", "fy", "cx", "cy", "width", "height"},
+      "people": [ {
+          "ok": true,                       # false: not fitted (see "warnings"); params are null
+          "track_id": null | int,
+          "pose": [[3] * (J-1)],            # axis-angle per non-root joint, radians
+          "joint_names": [J names],         # the body model's joints; pose[i] is joint_names[i+1]
+          "shape": [S], "shape_names": [S],
+          "global_orient": [3],             # axis-angle, model frame -> camera
+          "transl": [3],                    # metres
+          "keypoints3d": {"layout", "joints": [K names], "xyz": [[3]*K], "valid": [K bools]},
+          "keypoints3d_coco17": {"layout": "coco17", "joints", "xyz", "valid"},
+          "keypoints2d_fit": {"layout", "joints", "xy": [[2]*K], "valid"},
+          "keypoints2d_input": {"layout", "joints", "xy", "conf", "bbox", ...},
+          "quality": {"energy", "reproj_median_px", "reproj_median_frac", "num_keypoints",
+                      "keypoints_used": [names], "warnings": [str]}
+      } ]
+    }
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from smplify.camera import Camera
+from smplify.keypoints import Keypoints2D, get_layout
+
+__all__ = ["SCHEMA_VERSION", "FitQuality", "PersonFit", "FitResult"]
+
+SCHEMA_VERSION = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class FitQuality:
+    """Per-person quality flags.
+
+    Attributes:
+        energy: final total objective value (unitless, as the fitter weights it).
+        reproj_median_px: median 2D distance between the input and reprojected keypoints used, px.
+        reproj_median_frac: the same as a fraction of the person's 2D height (bbox height).
+        num_keypoints: number of input keypoints used in the fit.
+        keypoints_used: their names.
+        warnings: human-readable warnings ("only upper body visible", "depth poorly constrained", ...).
+    """
+
+    energy: float
+    reproj_median_px: float
+    reproj_median_frac: float
+    num_keypoints: int
+    keypoints_used: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict:
+        return {"energy": _f(self.energy), "reproj_median_px": _f(self.reproj_median_px),
+                "reproj_median_frac": _f(self.reproj_median_frac), "num_keypoints": self.num_keypoints,
+                "keypoints_used": list(self.keypoints_used), "warnings": list(self.warnings)}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FitQuality":
+        return cls(_nan(d["energy"]), _nan(d["reproj_median_px"]), _nan(d["reproj_median_frac"]),
+                   int(d["num_keypoints"]), tuple(d.get("keypoints_used", ())), tuple(d.get("warnings", ())))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PersonFit:
+    """One fitted person (numpy arrays, float32).
+
+    Attributes:
+        ok: False when the person could not be fitted (then every array field is ``None`` and
+            ``quality.warnings`` says why, e.g. "not enough keypoints").
+        pose: ``(J-1, 3)`` axis-angle per non-root joint, radians.
+        shape: ``(S,)`` shape parameters.
+        global_orient: ``(3,)`` axis-angle, model frame -> camera, radians.
+        transl: ``(3,)`` metres.
+        keypoints3d: ``(K, 3)`` camera-space keypoints in the input layout, metres.
+        keypoints3d_valid: ``(K,)`` bool, which of those the body model regresses.
+        keypoints3d_coco17: ``(17, 3)`` camera-space COCO-17 keypoints, metres.
+        keypoints2d_fit: ``(K, 2)`` reprojection of ``keypoints3d``, pixels.
+        keypoints2d: the input keypoints.
+        quality: :class:`FitQuality`.
+        track_id: identity across frames, or ``None``.
+    """
+
+    ok: bool
+    keypoints2d: Keypoints2D
+    quality: FitQuality
+    pose: np.ndarray | None = None
+    shape: np.ndarray | None = None
+    global_orient: np.ndarray | None = None
+    transl: np.ndarray | None = None
+    keypoints3d: np.ndarray | None = None
+    keypoints3d_valid: np.ndarray | None = None
+    keypoints3d_coco17: np.ndarray | None = None
+    keypoints2d_fit: np.ndarray | None = None
+    track_id: int | None = None
+
+    def params(self) -> dict[str, np.ndarray]:
+        """``{"pose", "shape", "global_orient", "transl"}`` arrays (raises if not ``ok``)."""
+        if not self.ok:
+            raise ValueError("person was not fitted: " + "; ".join(self.quality.warnings))
+        return {"pose": self.pose, "shape": self.shape, "global_orient": self.global_orient,
+                "transl": self.transl}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FitResult:
+    """All people fitted in one image (or one video frame).
+
+    Attributes:
+        camera: the intrinsics used.
+        body_model: the model spec (``"anny"``, ``"smpl:/path/SMPL_NEUTRAL.pkl"``, ...).
+        joint_names: the body model's joint names (``pose[i]`` belongs to ``joint_names[i + 1]``).
+        shape_names: the body model's shape parameter names.
+        layout: the input keypoint layout.
+        people: fitted people, in the detector's order (largest first).
+        image_path: source image, or ``None``.
+        frame_index: frame number within a video, or ``None``.
+        timings: seconds per stage (diagnostics).
+    """
+
+    camera: Camera
+    body_model: str
+    joint_names: tuple[str, ...]
+    shape_names: tuple[str, ...]
+    layout: str
+    people: tuple[PersonFit, ...]
+    image_path: str | None = None
+    frame_index: int | None = None
+    timings: dict = dataclasses.field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The ``result.json`` document (see the module docstring)."""
+        lay = get_layout(self.layout)
+        people = []
+        for p in self.people:
+            d = {"ok": p.ok, "track_id": p.track_id, "quality": p.quality.to_dict(),
+                 "keypoints2d_input": p.keypoints2d.to_dict()}
+            if p.ok:
+                valid = np.asarray(p.keypoints3d_valid, bool)
+                d.update({
+                    "pose": _l(p.pose), "joint_names": list(self.joint_names),
+                    "shape": _l(p.shape), "shape_names": list(self.shape_names),
+                    "global_orient": _l(p.global_orient), "transl": _l(p.transl),
+                    "keypoints3d": {"layout": lay.name, "joints": list(lay.joints),
+                                    "xyz": _l(p.keypoints3d), "valid": valid.tolist()},
+                    "keypoints3d_coco17": {"layout": "coco17", "joints": list(get_layout("coco17").joints),
+                                           "xyz": _l(p.keypoints3d_coco17), "valid": [True] * 17},
+                    "keypoints2d_fit": {"layout": lay.name, "joints": list(lay.joints),
+                                        "xy": _l(p.keypoints2d_fit), "valid": valid.tolist()},
+                })
+            else:
+                d.update({k: None for k in ("pose", "shape", "global_orient", "transl",
+                                            "keypoints3d", "keypoints3d_coco17", "keypoints2d_fit")})
+            people.append(d)
+        return {
+            "schema": "smplify.result", "schema_version": SCHEMA_VERSION,
+            "image": self.image_path, "image_size": [self.camera.width, self.camera.height],
+            "frame_index": self.frame_index, "body_model": self.body_model, "layout": lay.name,
+            "camera": self.camera.to_dict(), "people": people,
+            "timings": {k: round(float(v), 4) for k, v in self.timings.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "FitResult":
+        """Inverse of :meth:`to_dict` (raises ``KeyError``/``ValueError`` on malformed input)."""
+        if d.get("schema") != "smplify.result":
+            raise ValueError("not a smplify result document (missing 'schema': 'smplify.result')")
+        if int(d.get("schema_version", 0)) > SCHEMA_VERSION:
+            raise ValueError(f"result schema_version {d['schema_version']} is newer than this smplify "
+                             f"({SCHEMA_VERSION}); upgrade smplify")
+        people = []
+        joint_names, shape_names = (), ()
+        for p in d["people"]:
+            k = p["keypoints2d_input"]
+            kp = Keypoints2D(k["layout"], np.array(k["xy"], np.float32), np.array(k["conf"], np.float32),
+                             None if k.get("bbox") is None else np.array(k["bbox"], np.float32),
+                             k.get("track_id"), k.get("score"))
+            q = FitQuality.from_dict(p["quality"])
+            if not p["ok"]:
+                people.append(PersonFit(False, kp, q, track_id=p.get("track_id")))
+                continue
+            joint_names = tuple(p["joint_names"])
+            shape_names = tuple(p["shape_names"])
+            a = lambda v: np.array(v, np.float32)  # noqa: E731
+            people.append(PersonFit(
+                True, kp, q, pose=a(p["pose"]), shape=a(p["shape"]), global_orient=a(p["global_orient"]),
+                transl=a(p["transl"]), keypoints3d=a(p["keypoints3d"]["xyz"]),
+                keypoints3d_valid=np.array(p["keypoints3d"]["valid"], bool),
+                keypoints3d_coco17=a(p["keypoints3d_coco17"]["xyz"]),
+                keypoints2d_fit=a(p["keypoints2d_fit"]["xy"]), track_id=p.get("track_id")))
+        return cls(Camera.from_dict(d["camera"]), d["body_model"], joint_names, shape_names,
+                   d["layout"], tuple(people), d.get("image"), d.get("frame_index"), dict(d.get("timings", {})))
+
+
+def _l(a) -> list:
+    return np.asarray(a, np.float64).round(6).tolist()
+
+
+def _f(x: float) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _nan(x) -> float:
+    return float("nan") if x is None else float(x)
