@@ -1,0 +1,1 @@
+"""Video and frame batches: inputs, tracking, sequence fitting, resumable runs."""
