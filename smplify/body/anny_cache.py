@@ -1,0 +1,329 @@
+"""Build and load our compact float32 cache of the anny body model (cmu_mb rig).
+
+anny (PyPI ``anny``) builds its model data on first use: about a minute and ~775 MB written to
+``$ANNY_CACHE_DIR`` (default ``~/.cache/anny``). We run that once, keep only what the adapter
+needs (about 40 MB) in one file, ``$SMPLIFY_CACHE_DIR/anny_cmu_mb_v1.pt`` (default
+``~/.cache/smplify``), and afterwards load that file without importing anny.
+
+Everything in the cache is in the *model frame* of :mod:`smplify.body.base` (+y up, +z the
+direction the body faces, +x the body's own left, metres). anny's native frame is Blender's:
++z up, the body facing -y, its left +x; the conversion is ``(x, y, z)_model = (x, z, -y)_anny``
+(a rotation, see :data:`ANNY_TO_MODEL`).
+
+Keys (``J = 31`` bones, ``V = 13718`` vertices, ``S = 135`` compact shape blendshapes):
+``bone_names``, ``parents (J,)``, ``template (V, 3)``, ``blendshapes (S, V, 3)``, ``heads (J, 3)``,
+``heads_bs (S, J, 3)``, ``tails``, ``tails_bs``, ``rolls (J, 3, 3)`` (anny's Blender bone-roll
+matrices, bone-local), ``skin_weights (V, J)`` dense, ``faces (F, 3)`` int64, ``vertex_part (V,)``,
+``part_names``, ``bank_*`` (the keypoint point bank, see :mod:`smplify.body.anny_keypoints`),
+``bank_rows (Pv, V)`` (vertex regressors, for the full-mesh path and tests), ``pheno_*`` (the
+phenotype -> blendshape-coefficient map), ``meta`` (versions).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from smplify.errors import ModelFileError
+
+__all__ = [
+    "CACHE_VERSION",
+    "ANNY_TO_MODEL",
+    "PART_OF_BONE",
+    "cache_dir",
+    "cache_path",
+    "anny_cache_dir",
+    "build_cache",
+    "load_cache",
+    "ensure_cache",
+    "prune_anny_cache",
+]
+
+CACHE_VERSION = 1
+RIG = "cmu_mb"
+TOPOLOGY = "anny"
+
+# anny (Blender: z up, facing -y) -> model frame (y up, facing +z); rows are the model axes.
+ANNY_TO_MODEL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+# Part of the body each cmu_mb bone belongs to (vertex_part = part of the vertex's heaviest bone).
+PART_OF_BONE: dict[str, str] = {
+    "Hips": "pelvis", "LHipJoint": "pelvis", "RHipJoint": "pelvis",
+    "LowerBack": "abdomen", "Spine": "abdomen", "Spine1": "chest",
+    "Neck": "neck", "Neck1": "neck", "Head": "head",
+}
+for _B, _s in (("Left", "left"), ("Right", "right")):
+    _L = _B[0]
+    PART_OF_BONE.update({
+        f"{_B}Shoulder": f"{_s}_shoulder", f"{_B}Arm": f"{_s}_upper_arm",
+        f"{_B}ForeArm": f"{_s}_forearm", f"{_B}Hand": f"{_s}_hand", f"{_L}Thumb": f"{_s}_hand",
+        f"{_B}FingerBase": f"{_s}_hand", f"{_B}HandFinger1": f"{_s}_hand",
+        f"{_B}UpLeg": f"{_s}_thigh", f"{_B}Leg": f"{_s}_shin", f"{_B}Foot": f"{_s}_foot",
+        f"{_B}ToeBase": f"{_s}_foot",
+    })
+PART_NAMES = (
+    "pelvis", "abdomen", "chest", "neck", "head",
+    "left_shoulder", "left_upper_arm", "left_forearm", "left_hand",
+    "right_shoulder", "right_upper_arm", "right_forearm", "right_hand",
+    "left_thigh", "left_shin", "left_foot", "right_thigh", "right_shin", "right_foot",
+)
+
+
+def cache_dir() -> Path:
+    """``$SMPLIFY_CACHE_DIR``, else ``~/.cache/smplify``."""
+    return Path(os.environ.get("SMPLIFY_CACHE_DIR") or Path.home() / ".cache" / "smplify")
+
+
+def cache_path() -> Path:
+    """Our compact anny cache file."""
+    return cache_dir() / f"anny_{RIG}_v{CACHE_VERSION}.pt"
+
+
+def anny_cache_dir() -> Path:
+    """Where anny keeps its own (large) model data: ``$ANNY_CACHE_DIR`` or ``~/.cache/anny``."""
+    return Path(os.environ.get("ANNY_CACHE_DIR") or Path.home() / ".cache" / "anny")
+
+
+def _say(msg: str, verbose: bool) -> None:
+    if verbose:
+        print(f"smplify: {msg}", file=sys.stderr, flush=True)
+
+
+def _load_anny(verbose: bool):
+    try:
+        import anny
+    except ImportError as e:  # pragma: no cover - anny is a dependency
+        raise ModelFileError(f"the anny package is needed to build {cache_path()}: pip install anny ({e})") from e
+    t = time.perf_counter()
+    if not any(anny_cache_dir().glob("*/build_compact_model_data_*.safetensors")):
+        _say(f"building anny body model data in {anny_cache_dir()} (about a minute and ~800 MB, once)", verbose)
+    try:
+        model = anny.Anny(rig=RIG, topology=TOPOLOGY, skinning_method="lbs")
+    except Exception as e:
+        raise ModelFileError(
+            f"anny could not build its model data in {anny_cache_dir()}: {e}; delete that folder "
+            "and run `smplify cache build` again") from e
+    _say(f"anny model ready ({time.perf_counter() - t:.1f} s)", verbose)
+    return anny, model
+
+
+def _base_mesh_cubes(anny_mod, model, R: np.ndarray) -> dict[str, np.ndarray] | None:
+    """MakeHuman joint-cube centres (model frame) from anny's full base mesh, if still on disk."""
+    import json
+
+    files = sorted(anny_cache_dir().glob("*/load_data_*.safetensors"))
+    groups_file = Path(anny_mod.__file__).parent / "data/mpfb2/mesh_metadata/basemesh_vertex_groups.json"
+    if not files or not groups_file.exists():
+        return None
+    from safetensors import safe_open
+
+    try:
+        with safe_open(str(files[-1]), "pt") as f:
+            base = f.get_tensor("template_vertices").double().numpy()
+    except Exception:
+        return None
+    ours = model.template_vertices.double().numpy()
+    bi = model.base_mesh_vertex_indices.numpy()
+    if base.shape[0] <= bi.max() or np.abs(base[bi] - ours).max() > 1e-6:
+        return None
+    groups = json.loads(groups_file.read_text())
+    out = {}
+    for name, spans in groups.items():
+        if name.startswith("joint-"):
+            idx = [i for a, b in spans for i in range(a, b + 1)]
+            out[name] = base[idx].mean(0) @ R.T
+    return out
+
+
+def _phenotype_tables(model) -> dict[str, torch.Tensor]:
+    """The phenotype -> coefficient map as gathers: see AnnyBody.shape_to_coeffs."""
+    from anny.models.model_data import PHENOTYPE_VARIATIONS
+
+    labels = list(model.phenotype_labels)
+    mask = model.stacked_phenotype_blend_shapes_mask.double().numpy() > 0.5  # (K, 26)
+    cols, start = {}, 0
+    for feat, vals in PHENOTYPE_VARIATIONS.items():
+        cols[feat] = list(range(start, start + len(vals)))
+        start += len(vals)
+    # Fixed features at anny's defaults: race 1/3 each; cupsize, firmness 0.5 = their middle anchor.
+    fixed = {"race": np.full(3, 1 / 3), "cupsize": np.array([0.0, 1.0, 0.0]),
+             "firmness": np.array([0.0, 1.0, 0.0])}
+    K = mask.shape[0]
+    const = np.ones(K)
+    gather = np.full((K, len(labels)), len(labels) * 5, dtype=np.int64)  # default: the ones column
+    for feat, c in cols.items():
+        sub = mask[:, c]
+        if (sub.sum(1) > 1).any():
+            raise ModelFileError(f"unexpected anny phenotype mask for {feat}")
+        has = sub.any(1)
+        which = sub.argmax(1)
+        if feat in fixed:
+            const[has] *= fixed[feat][which[has]]
+        else:
+            f = labels.index(feat)
+            gather[has, f] = f * 5 + which[has]
+    proj = model.phenotype_blendshape_projection.double().numpy()
+    anchors = [model.anchors[lab].double().numpy() for lab in labels]
+    return {
+        "pheno_gather": torch.from_numpy(gather),
+        "pheno_proj": torch.from_numpy((const[:, None] * proj).astype(np.float32)),
+        "pheno_lo": torch.tensor([a[0] for a in anchors], dtype=torch.float32),
+        "pheno_step": torch.tensor([a[1] - a[0] for a in anchors], dtype=torch.float32),
+        "pheno_n": torch.tensor([len(a) for a in anchors], dtype=torch.int64),
+    }
+
+
+def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
+    """Build our compact cache from anny's model data (building that first if needed).
+
+    Writes atomically; returns the file's path. Takes ~50 s plus a few seconds when anny's own
+    data is not built yet, a few seconds otherwise.
+    """
+    from smplify.body import anny_keypoints as ak
+
+    path = Path(path) if path is not None else cache_path()
+    t0 = time.perf_counter()
+    anny_mod, model = _load_anny(verbose)
+    _say(f"extracting the compact anny cache -> {path}", verbose)
+    R = ANNY_TO_MODEL
+    d = lambda x: x.detach().double().cpu().numpy()  # noqa: E731
+    rot = lambda x: d(x) @ R.T  # noqa: E731  points / offsets (..., 3) into the model frame
+    X0 = rot(model.template_vertices)
+    BS = rot(model.blendshapes)
+    heads0, heads_bs = rot(model.template_bone_heads), rot(model.bone_heads_blendshapes)
+    tails0, tails_bs = rot(model.template_bone_tails), rot(model.bone_tails_blendshapes)
+    rolls = d(model.bone_rolls_rotmat)[0]  # bone-local: stays as is; see rest_bone_frames
+    W = d(model.dense_vertex_bone_weights)
+    bones = list(model.bone_labels)
+    parents = np.asarray(model.bone_parents, dtype=np.int64)
+    parents[0] = -1
+    faces = model.faces.detach().cpu().long()
+    if faces.shape[1] != 3:
+        faces = model.get_triangular_faces().cpu()
+
+    # keypoint regressors: anny's COCO (+ feet), then ours
+    kp = torch.load(Path(anny_mod.__file__).parent / "data/keypoints/coco.pth", weights_only=True)
+    bi = model.base_mesh_vertex_indices.cpu()
+    coco = {name: kp[name][bi].double().numpy() for name in ak._COCO23}
+    for name, row in coco.items():
+        if abs(row.sum() - 1) > 1e-3:
+            raise ModelFileError(f"anny's COCO regressor for {name} does not sum to 1")
+    skin = _skin_vertices(anny_mod, model)
+    cubes = _base_mesh_cubes(anny_mod, model, R)
+    if cubes is None:
+        _say("anny's full base mesh is gone: hand keypoints will be unavailable", verbose)
+    extra = ak.extra_vertex_points(X0, skin, coco, cubes)
+    names = list(coco) + list(extra)
+    rows = np.stack([coco.get(n, extra.get(n)) for n in names])
+    bank = ak.bank_from_arrays(names, rows, W, X0, BS, bones, heads0, heads_bs, tails0, tails_bs)
+
+    dominant = W.argmax(1)
+    part_idx = np.array([PART_NAMES.index(PART_OF_BONE[b]) for b in bones])
+    f32 = lambda x: torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))  # noqa: E731
+    data = {
+        "meta": {"cache_version": CACHE_VERSION, "anny_version": str(getattr(anny_mod, "__version__", "?")),
+                 "rig": RIG, "topology": TOPOLOGY},
+        "bone_names": bones,
+        "parents": torch.from_numpy(parents),
+        "template": f32(X0), "blendshapes": f32(BS),
+        "heads": f32(heads0), "heads_bs": f32(heads_bs), "tails": f32(tails0), "tails_bs": f32(tails_bs),
+        "rolls": f32(rolls), "skin_weights": f32(W), "faces": faces,
+        "vertex_part": torch.from_numpy(part_idx[dominant].astype(np.int64)),
+        "part_names": list(PART_NAMES),
+        "bank_names": bank["names"], "bank_a": bank["a"], "bank_p0": bank["p0"], "bank_pb": bank["pb"],
+        "bank_rows": f32(rows), "bank_vreg": names,
+        **_phenotype_tables(model),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.close(fd)
+    try:
+        torch.save(data, tmp)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    size = path.stat().st_size / 1e6
+    _say(f"wrote {path} ({size:.0f} MB) in {time.perf_counter() - t0:.1f} s", verbose)
+    return path
+
+
+def _skin_vertices(anny_mod, model) -> np.ndarray:
+    """Indices of the skin vertices (MakeHuman's ``body`` group, not eyes / teeth / tongue)."""
+    import json
+
+    gfile = Path(anny_mod.__file__).parent / "data/mpfb2/mesh_metadata/basemesh_vertex_groups.json"
+    bi = model.base_mesh_vertex_indices.cpu().numpy()
+    try:
+        spans = json.loads(gfile.read_text())["body"]
+        body = np.zeros(bi.max() + 1, bool)
+        for a, b in spans:
+            body[a:min(b + 1, len(body))] = True
+        return np.nonzero(body[bi])[0]
+    except (OSError, KeyError, ValueError):
+        return np.arange(len(bi))
+
+
+_REQUIRED = ("bone_names", "parents", "template", "blendshapes", "heads", "heads_bs", "tails",
+             "tails_bs", "rolls", "skin_weights", "faces", "vertex_part", "part_names", "bank_names",
+             "bank_a", "bank_p0", "bank_pb", "bank_rows", "bank_vreg", "pheno_gather", "pheno_proj",
+             "pheno_lo", "pheno_step", "pheno_n", "meta")
+
+
+def load_cache(path: Path | None = None) -> dict:
+    """Load a cache file; raises :class:`ModelFileError` naming it when missing or corrupt."""
+    path = Path(path) if path is not None else cache_path()
+    if not path.is_file():
+        raise ModelFileError(f"anny cache {path} does not exist; run `smplify cache build`")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        raise ModelFileError(f"anny cache {path} is corrupt ({type(e).__name__}); delete it and "
+                             "run `smplify cache build`") from e
+    missing = [k for k in _REQUIRED if not isinstance(data, dict) or k not in data]
+    if missing:
+        raise ModelFileError(f"anny cache {path} lacks {missing[:3]}; delete it and run `smplify cache build`")
+    if data["meta"].get("cache_version") != CACHE_VERSION:
+        raise ModelFileError(f"anny cache {path} has version {data['meta'].get('cache_version')}, "
+                             f"expected {CACHE_VERSION}; run `smplify cache build`")
+    return data
+
+
+def ensure_cache(path: Path | None = None, *, verbose: bool = True) -> dict:
+    """Load our cache, building it first when it is missing, and rebuilding it when corrupt."""
+    path = Path(path) if path is not None else cache_path()
+    if not path.is_file():
+        _say(f"first use: building the anny body model cache {path} (about a minute when anny's "
+             "own data is not built yet, once)", verbose)
+        build_cache(path, verbose=verbose)
+    else:
+        try:
+            return load_cache(path)
+        except ModelFileError as e:
+            _say(f"{e}; rebuilding it", verbose)
+            build_cache(path, verbose=verbose)
+    return load_cache(path)
+
+
+def prune_anny_cache(*, verbose: bool = True) -> int:
+    """Delete anny's large intermediate files once our cache exists; returns bytes freed.
+
+    anny would rebuild them (about a minute) if it were used directly again; smplify does not need
+    them once :func:`cache_path` exists.
+    """
+    if not cache_path().is_file():
+        raise ModelFileError(f"refusing to prune {anny_cache_dir()}: {cache_path()} does not exist yet; "
+                             "run `smplify cache build` first")
+    load_cache()  # refuses to prune when ours is corrupt
+    freed = 0
+    for f in sorted(anny_cache_dir().glob("*/*.safetensors")):
+        freed += f.stat().st_size
+        f.unlink()
+        _say(f"deleted {f}", verbose)
+    return freed

@@ -1,0 +1,299 @@
+"""The anny body model (the embedded default), rig ``cmu_mb``, as a :class:`BodyModel`.
+
+Why the ``cmu_mb`` rig: its 31 bones are the closest of anny's rigs to SMPL's 24 joints (one
+pelvis, 3 spine bones, 2 neck bones, a head, clavicles, upper arms, forearms, hands, hip joints,
+thighs, shins, feet, toes, plus 3 coarse hand bones per side), and it is the skeleton of the CMU
+mocap BVH conversion (``../shared/data/mocap/cmu/bvh``) that the pose priors are trained on, so
+mocap retargets bone-for-bone without any fitting. anny's other rigs are either far bigger (the
+163-bone MakeHuman ``default`` with face and finger bones, which a 2D-keypoint fit cannot
+constrain) or game rigs with no mocap corpus behind them.
+
+Conventions (all in the model frame of :mod:`smplify.body.base`: +y up, +z front, +x the body's
+left, metres):
+
+- ``joint_names`` are anny's bone names (``Hips`` is the root), ``parents`` its tree. A joint's
+  position (:attr:`BodyOutput.joints`) is its bone's *head*.
+- ``pose[:, j - 1]`` (axis-angle, radians) is joint ``j``'s rotation relative to its rest pose,
+  expressed in its parent's posed frame whose axes, at rest, are the model axes (the SMPL/BVH
+  convention; anny's ``"local-ref"`` parameterization, turned into model axes). So, from the rest
+  pose, ``pose[:, j - 1] = a`` rotates bone ``j`` and its descendants about bone ``j``'s head by
+  ``|a|`` around the model-frame axis ``a / |a|``; a parent's rotation carries these axes along.
+  The skinning rotation of bone ``j`` is ``G_j = G_parent @ rotmat(pose_j)``, ``G_root =
+  rotmat(global_orient)``.
+- Bone-local axes: :meth:`AnnyBody.rest_bone_frames` gives, per bone, the rotation whose columns
+  are that bone's Blender axes in the model frame at rest (``y`` runs head -> tail, ``x`` and
+  ``z`` follow anny's bone roll). A pose vector in bone-local axes is
+  ``frames[j].T @ pose[j - 1]``; e.g. a knee or elbow flexes about (roughly) its local ``x``.
+- ``shape`` is anny's 6 phenotypes ``(gender, age, muscle, weight, height, proportions)``, each in
+  ``[0, 1]`` (0.5 default). gender 0 male .. 1 female; age 0 baby, 1/3 child, 2/3 young adult,
+  1 old (anny also reaches a newborn at -1/3; we advertise ``[0, 1]``); values outside anny's
+  anchors are clamped, with zero gradient there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import roma
+import torch
+
+from smplify.body import anny_keypoints as ak
+from smplify.body.base import BodyModel, BodyOutput
+from smplify.errors import LayoutError, ShapeError, check_shape
+
+__all__ = ["AnnyBody", "SHAPE_NAMES"]
+
+SHAPE_NAMES = ("gender", "age", "muscle", "weight", "height", "proportions")
+
+
+def _levels(parents: np.ndarray) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray]:
+    """Bones in depth order: level slices, the order, its inverse and each position's parent's
+    position within the previous level."""
+    children = [[] for _ in parents]
+    for j, p in enumerate(parents[1:], start=1):
+        children[p].append(j)
+    order, local, levels, first = [0], [0], [], 0
+    while first < len(order):
+        last = len(order)
+        levels.append((first, last))
+        for pos in range(first, last):
+            for c in children[order[pos]]:
+                order.append(c)
+                local.append(pos - first)
+        first = last
+    order = np.array(order)
+    return levels, order, np.argsort(order), np.array(local)
+
+
+class AnnyBody(BodyModel):
+    """anny (cmu_mb rig, 13,718 vertices, 31 bones) as a batched differentiable body model.
+
+    Build it with :func:`smplify.body.load_body_model` (``"anny"``), which keeps one per process.
+    ``AnnyBody()`` loads (or first builds) the compact cache of :mod:`smplify.body.anny_cache`.
+    ``.double()`` gives a float64 copy (for gradient checks).
+    """
+
+    name = "anny"
+
+    def __init__(self, data: dict | None = None, *, verbose: bool = True) -> None:
+        super().__init__()
+        if data is None:
+            from smplify.body.anny_cache import ensure_cache
+
+            data = ensure_cache(verbose=verbose)
+        self.joint_names = tuple(data["bone_names"])
+        self.parents = data["parents"].numpy().astype(np.int64)
+        self.parents.setflags(write=False)
+        self.shape_names = SHAPE_NAMES
+        self.part_names = tuple(data["part_names"])
+        self.bank_names = list(data["bank_names"])
+        self._vreg_names = list(data["bank_vreg"])
+        self._available = set(self.bank_names)
+        J = len(self.joint_names)
+        buf = lambda n, t: self.register_buffer(n, t, persistent=False)  # noqa: E731
+        S, V = data["blendshapes"].shape[:2]
+        buf("shape_low", torch.zeros(len(SHAPE_NAMES)))
+        buf("shape_high", torch.ones(len(SHAPE_NAMES)))
+        buf("shape_default", torch.full((len(SHAPE_NAMES),), 0.5))
+        buf("faces", data["faces"].long())
+        buf("vertex_part", data["vertex_part"].long())
+        buf("template", data["template"])
+        buf("blendshapes", data["blendshapes"].reshape(S, V * 3))
+        buf("heads", data["heads"])
+        buf("heads_bs", data["heads_bs"].reshape(S, J * 3))
+        buf("tails", data["tails"])
+        buf("tails_bs", data["tails_bs"].reshape(S, J * 3))
+        buf("rolls", data["rolls"])
+        buf("skin_weights", data["skin_weights"])
+        buf("bank_a", data["bank_a"])
+        buf("bank_p0", data["bank_p0"])
+        buf("bank_pb", data["bank_pb"])
+        buf("bank_rows", data["bank_rows"])
+        buf("pheno_gather", data["pheno_gather"].long())
+        buf("pheno_proj", data["pheno_proj"])
+        buf("pheno_lo", data["pheno_lo"])
+        buf("pheno_step", data["pheno_step"])
+        buf("pheno_n", data["pheno_n"].long())
+        buf("_anchor_range", torch.arange(5))
+        levels, order, inverse, local = _levels(self.parents)
+        self._levels = levels
+        buf("_order", torch.from_numpy(order))
+        buf("_inverse", torch.from_numpy(inverse))
+        self._local = [torch.from_numpy(local[a:b]) for a, b in levels]
+        buf("_parent_or_self", torch.from_numpy(np.where(self.parents < 0, 0, self.parents)))
+        specs = ak.all_layout_specs()
+        self._specs = specs
+        self.layouts = tuple(specs)
+        self._tables: dict = {}
+
+    # ------------------------------------------------------------------ shape
+    def shape_to_coeffs(self, shape: torch.Tensor) -> torch.Tensor:
+        """Phenotypes ``(B, 6)`` -> anny's compact blendshape coefficients ``(B, 135)``.
+
+        The same map as anny's ``phenotype_blendshape_weights`` + projection (piecewise-linear
+        interpolation between each phenotype's anchors, products over the anchors a blendshape
+        mixes, race fixed at 1/3 each, cup size and firmness at 0.5), written as a few batched
+        gathers. Gradients at an anchor are one-sided from below, as in anny.
+        """
+        lo, step, n = self.pheno_lo, self.pheno_step, self.pheno_n
+        hi = lo + step * (n - 1).to(lo.dtype)
+        v = torch.where(shape < lo, lo, shape)
+        v = torch.where(v > hi, hi, v)
+        u = (v - lo) / step                                        # (B, 6) in [0, n-1]
+        with torch.no_grad():
+            upper = torch.minimum(torch.clamp(torch.ceil(u), min=1).long(), n - 1)
+        alpha = (u - (upper - 1).to(u.dtype)).unsqueeze(-1)        # (B, 6, 1)
+        r = self._anchor_range
+        w = (r == (upper - 1).unsqueeze(-1)).to(u.dtype) * (1 - alpha) + \
+            (r == upper.unsqueeze(-1)).to(u.dtype) * alpha          # (B, 6, 5)
+        flat = torch.cat([w.flatten(1), torch.ones_like(w[:, :1, 0])], 1)  # (B, 31)
+        prods = flat[:, self.pheno_gather].prod(-1)               # (B, 624)
+        return prods @ self.pheno_proj
+
+    def rest_joints(self, shape: torch.Tensor) -> torch.Tensor:
+        """``(B, J, 3)`` rest-pose bone heads (joint positions), metres, model frame."""
+        return self._rest_heads(self.shape_to_coeffs(self._check_shape_arg(shape)))
+
+    def _rest_heads(self, c: torch.Tensor) -> torch.Tensor:
+        return self.heads + (c @ self.heads_bs).view(c.shape[0], -1, 3)
+
+    def rest_bone_tails(self, shape: torch.Tensor) -> torch.Tensor:
+        """``(B, J, 3)`` rest-pose bone tails, metres, model frame."""
+        c = self.shape_to_coeffs(self._check_shape_arg(shape))
+        return self.tails + (c @ self.tails_bs).view(c.shape[0], -1, 3)
+
+    def rest_bone_frames(self, shape: torch.Tensor) -> torch.Tensor:
+        """``(B, J, 3, 3)`` each bone's local (Blender) axes at rest as columns, in the model frame.
+
+        Column 1 (``y``) points from the bone's head to its tail; ``x``, ``z`` follow anny's bone
+        roll (anny's ``get_bone_poses``). The root's frame is the identity, as in anny. A pose
+        axis-angle ``a`` of joint ``j`` (model axes) is ``frames[:, j].T @ a`` in bone-local axes.
+        """
+        shape = self._check_shape_arg(shape)
+        c = self.shape_to_coeffs(shape)
+        heads = self._rest_heads(c)
+        tails = self.tails + (c @ self.tails_bs).view(c.shape[0], -1, 3)
+        y = torch.nn.functional.normalize(tails - heads, dim=-1)
+        # anny's reference axis is its world +y, i.e. the model's -z.
+        ref = torch.tensor([0.0, 0.0, -1.0], dtype=y.dtype, device=y.device).expand_as(y)
+        axis = torch.linalg.cross(y, ref)
+        angle = torch.atan2(axis.norm(dim=-1), (y * ref).sum(-1))
+        axis = axis / axis.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+        Rmin = roma.rotvec_to_rotmat(-angle.unsqueeze(-1) * axis)   # model-frame rotation ref -> y
+        C = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=y.dtype, device=y.device)
+        frames = Rmin @ C @ self.rolls
+        eye = torch.eye(3, dtype=y.dtype, device=y.device).expand(frames.shape[0], 1, 3, 3)
+        return torch.cat([eye, frames[:, 1:]], 1)
+
+    # ------------------------------------------------------------------ forward
+    def _check_shape_arg(self, shape: torch.Tensor) -> torch.Tensor:
+        check_shape("shape", tuple(shape.shape), (None, self.num_shape))
+        return shape
+
+    def skinning_transforms(self, pose, global_orient, transl, heads):
+        """Forward kinematics.
+
+        Args:
+            pose: ``(B, J-1, 3)``; global_orient, transl: ``(B, 3)``; heads: ``(B, J, 3)`` rest heads.
+        Returns:
+            ``(G, t, joints)``: ``(B, J, 3, 3)`` rotations and ``(B, J, 3)`` translations with which
+            bone ``j`` moves a rest point ``x`` to ``G_j x + t_j``, and the posed heads ``(B, J, 3)``.
+        """
+        B = pose.shape[0]
+        rv = torch.cat([global_orient.unsqueeze(1), pose], 1)             # (B, J, 3)
+        D = roma.rotvec_to_rotmat(rv)[:, self._order]                     # depth order
+        h = heads[:, self._order]
+        off = (heads - heads[:, self._parent_or_self])[:, self._order]    # h_c - h_p
+        Gs = [D[:, :1]]
+        ws = [(heads[:, 0] + transl).unsqueeze(1)]
+        for (a, b), local in zip(self._levels[1:], self._local[1:]):
+            Gp = Gs[-1][:, local]
+            Gs.append(Gp @ D[:, a:b])
+            ws.append(ws[-1][:, local] + (Gp @ off[:, a:b].unsqueeze(-1)).squeeze(-1))
+        G = torch.cat(Gs, 1)[:, self._inverse]
+        w = torch.cat(ws, 1)[:, self._inverse]
+        del h, B
+        t = w - (G @ heads.unsqueeze(-1)).squeeze(-1)
+        return G, t, w
+
+    def forward(self, pose: torch.Tensor, shape: torch.Tensor, global_orient: torch.Tensor,
+                transl: torch.Tensor, *, layout: str | None = None, vertices: bool = False) -> BodyOutput:
+        """Pose the bodies (see :meth:`BodyModel.forward` and the module doc for the conventions).
+
+        Args:
+            pose: ``(B, 30, 3)`` axis-angle per non-root bone, radians (parent frame, model axes).
+            shape: ``(B, 6)`` phenotypes in [0, 1] (a ``(1, 6)`` shape is shared by the batch).
+            global_orient: ``(B, 3)`` root axis-angle, model frame -> output frame, about the rest
+                root joint.
+            transl: ``(B, 3)`` metres; the output is ``R (X - root_rest) + root_rest + transl``.
+            layout: one of :attr:`layouts` (aliases accepted), or ``None``.
+            vertices: also skin the full mesh ``(B, 13718, 3)`` (about 8x slower at batch 64).
+        Returns:
+            :class:`BodyOutput` with ``joints (B, 31, 3)`` (bone heads), ``keypoints (B, K, 3)``
+            and ``keypoint_valid (K,)`` when ``layout`` is given (invalid points are zeros), and
+            ``vertices`` when asked; metres, output frame.
+        """
+        B = pose.shape[0]
+        check_shape("pose", tuple(pose.shape), (None, self.num_pose_joints, 3))
+        check_shape("global_orient", tuple(global_orient.shape), (B, 3))
+        check_shape("transl", tuple(transl.shape), (B, 3))
+        self._check_shape_arg(shape)
+        if shape.shape[0] not in (1, B):
+            raise ShapeError(f"shape has batch {shape.shape[0]}, expected {B} (or 1) like pose")
+        c = self.shape_to_coeffs(shape)
+        if c.shape[0] != B:
+            c = c.expand(B, -1)
+        heads = self._rest_heads(c)
+        G, t, joints = self.skinning_transforms(pose, global_orient, transl, heads)
+        kp = valid = name = None
+        if layout is not None:
+            name, table = self._table(layout)
+            kp = ak.fast_keypoints(G, t, c, table)
+            valid = table["valid"]
+        verts = None
+        if vertices:
+            verts = self.skin(G, t, c)
+        return BodyOutput(joints=joints, keypoints=kp, vertices=verts, layout=name, keypoint_valid=valid)
+
+    def skin(self, G: torch.Tensor, t: torch.Tensor, coeffs: torch.Tensor) -> torch.Tensor:
+        """Linear blend skinning of the whole mesh: ``(B, V, 3)`` from :meth:`skinning_transforms`."""
+        B = G.shape[0]
+        rest = self.template + (coeffs @ self.blendshapes).view(B, -1, 3)
+        T = torch.cat([G, t.unsqueeze(-1)], -1).reshape(B, -1, 12)          # (B, J, 12)
+        blend = torch.einsum("vj,bjk->bvk", self.skin_weights, T).view(B, -1, 3, 4)
+        return (blend[..., :3] @ rest.unsqueeze(-1)).squeeze(-1) + blend[..., 3]
+
+    def _table(self, layout: str):
+        from smplify.keypoints.layouts import get_layout
+
+        key = (get_layout(layout).name if layout not in self._specs else layout)
+        if key not in self._specs:
+            raise LayoutError(f"the anny model cannot regress layout {layout!r}; "
+                              f"choose one of: {', '.join(self.layouts)}")
+        tk = (key, self.bank_a.dtype, self.bank_a.device)
+        if tk not in self._tables:
+            self._tables[tk] = ak.compile_layout(self._specs[key], self.bank_names, self.bank_a,
+                                                 self.bank_p0, self.bank_pb, self._available)
+        return key, self._tables[tk]
+
+    def regress_from_mesh(self, vertices: torch.Tensor, joints: torch.Tensor, layout: str) -> torch.Tensor:
+        """The reference (slow) path: keypoints of ``layout`` regressed from a full mesh.
+
+        Args:
+            vertices: ``(B, V, 3)``; joints: ``(B, J, 3)`` posed bone heads (for bone points).
+        Returns:
+            ``(B, K, 3)``; points made of bone tails are not supported here (zeros).
+        """
+        key, _ = self._table(layout)
+        idx = {n: i for i, n in enumerate(self._vreg_names)}
+        jidx = {f"joint:{n}": i for i, n in enumerate(self.joint_names)}
+        out = vertices.new_zeros(vertices.shape[0], len(self._specs[key]), 3)
+        vk = torch.einsum("pv,bvd->bpd", self.bank_rows, vertices)
+        for k, expr in enumerate(self._specs[key]):
+            if expr is None or any(n not in self._available for n, _ in expr):
+                continue
+            for n, w in expr:
+                if n in idx:
+                    out[:, k] += w * vk[:, idx[n]]
+                elif n in jidx:
+                    out[:, k] += w * joints[:, jidx[n]]
+        return out
