@@ -165,7 +165,8 @@ class AnnyBody(BodyModel):
         """``(B, J, 3, 3)`` each bone's local (Blender) axes at rest as columns, in the model frame.
 
         Column 1 (``y``) points from the bone's head to its tail; ``x``, ``z`` follow anny's bone
-        roll (anny's ``get_bone_poses``). The root's frame is the identity, as in anny. A pose
+        roll (anny's ``get_bone_poses``). The root's frame is anny's world frame (identity in
+        anny, so ``x`` left, ``y`` back, ``z`` up in the model frame). A pose
         axis-angle ``a`` of joint ``j`` (model axes) is ``frames[:, j].T @ a`` in bone-local axes.
         """
         shape = self._check_shape_arg(shape)
@@ -181,8 +182,8 @@ class AnnyBody(BodyModel):
         Rmin = roma.rotvec_to_rotmat(-angle.unsqueeze(-1) * axis)   # model-frame rotation ref -> y
         C = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=y.dtype, device=y.device)
         frames = Rmin @ C @ self.rolls
-        eye = torch.eye(3, dtype=y.dtype, device=y.device).expand(frames.shape[0], 1, 3, 3)
-        return torch.cat([eye, frames[:, 1:]], 1)
+        root = C.expand(frames.shape[0], 1, 3, 3)  # anny's root frame: its world axes
+        return torch.cat([root, frames[:, 1:]], 1)
 
     # ------------------------------------------------------------------ forward
     def _check_shape_arg(self, shape: torch.Tensor) -> torch.Tensor:

@@ -1,0 +1,72 @@
+"""The compact anny cache: bad files give clear errors or get rebuilt; the CLI and the registry."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from smplify.body import anny_cache as ac
+from smplify.body.registry import load_body_model
+from smplify.errors import ConfigError, ModelFileError
+
+
+def test_missing_file_names_it(tmp_path):
+    f = tmp_path / "nope.pt"
+    with pytest.raises(ModelFileError, match=str(f)):
+        ac.load_cache(f)
+
+
+def test_corrupt_file_names_it(tmp_path):
+    f = tmp_path / "anny_cmu_mb_v1.pt"
+    f.write_bytes(b"not a torch file")
+    with pytest.raises(ModelFileError, match=f"{f}.*corrupt"):
+        ac.load_cache(f)
+
+
+def test_incomplete_file_names_it(tmp_path):
+    f = tmp_path / "anny_cmu_mb_v1.pt"
+    torch.save({"meta": {"cache_version": ac.CACHE_VERSION}}, f)
+    with pytest.raises(ModelFileError, match=f"{f} lacks"):
+        ac.load_cache(f)
+
+
+def test_cache_dir_env(monkeypatch, tmp_path):
+    monkeypatch.setenv("SMPLIFY_CACHE_DIR", str(tmp_path))
+    assert ac.cache_path() == tmp_path / "anny_cmu_mb_v1.pt"
+    monkeypatch.setenv("ANNY_CACHE_DIR", str(tmp_path / "a"))
+    assert ac.anny_cache_dir() == tmp_path / "a"
+
+
+def test_prune_refuses_without_our_cache(monkeypatch, tmp_path):
+    monkeypatch.setenv("SMPLIFY_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("ANNY_CACHE_DIR", str(tmp_path / "anny"))
+    with pytest.raises(ModelFileError, match="refusing to prune"):
+        ac.prune_anny_cache()
+
+
+@pytest.mark.slow
+def test_corrupt_default_cache_is_rebuilt(monkeypatch, tmp_path, capsys):
+    if not any(ac.anny_cache_dir().glob("*/build_compact_model_data_*.safetensors")):
+        pytest.skip("anny's own model data is not built (run `smplify cache build`)")
+    monkeypatch.setenv("SMPLIFY_CACHE_DIR", str(tmp_path))
+    ac.cache_path().write_bytes(b"\x00garbage")
+    data = ac.ensure_cache()
+    assert data["template"].shape == (13718, 3) and data["template"].dtype == torch.float32
+    err = capsys.readouterr().err
+    assert "corrupt" in err and "rebuilding" in err and str(ac.cache_path()) in err
+    assert ac.load_cache()["faces"].shape[1] == 3
+
+
+def test_unknown_model_spec():
+    with pytest.raises(ConfigError, match="unknown body model"):
+        load_body_model("mano")
+    with pytest.raises(ConfigError):
+        load_body_model("smpl")  # needs a path
+
+
+def test_cache_info_command(capsys):
+    from smplify.cli.main import main
+
+    assert main(["cache", "info"]) == 0
+    out = capsys.readouterr().out
+    assert "anny_cmu_mb_v1.pt" in out and "anny's own cache" in out

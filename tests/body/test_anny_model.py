@@ -1,0 +1,258 @@
+"""AnnyBody: shapes, conventions (frame, left/right, global_orient/transl), fast path, gradients."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from smplify.body import BodyOutput, load_body_model
+from smplify.errors import LayoutError, ShapeError
+from smplify.keypoints.layouts import get_layout
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_body_model("anny")
+
+
+def _params(model, B=3, seed=0, scale=0.4):
+    g = torch.Generator().manual_seed(seed)
+    return {
+        "pose": scale * torch.randn(B, model.num_pose_joints, 3, generator=g),
+        "shape": torch.rand(B, model.num_shape, generator=g) * 0.9 + 0.05,
+        "global_orient": torch.randn(B, 3, generator=g),
+        "transl": torch.randn(B, 3, generator=g),
+    }
+
+
+def test_attributes(model):
+    assert model.name == "anny" and model.num_joints == 31 and model.num_pose_joints == 30
+    assert model.joint_names[0] == "Hips" and model.parents[0] == -1
+    assert all(0 <= p < j for j, p in enumerate(model.parents) if j > 0)
+    assert model.shape_names == ("gender", "age", "muscle", "weight", "height", "proportions")
+    assert torch.all(model.shape_low <= model.shape_default) and torch.all(model.shape_default <= model.shape_high)
+    assert model.faces.dtype == torch.int64 and model.faces.shape[1] == 3
+    assert int(model.faces.max()) < model.num_vertices == 13718
+    assert model.vertex_part.shape == (13718,) and int(model.vertex_part.max()) < len(model.part_names)
+    assert set(model.part_names) >= {"head", "left_hand", "right_foot", "chest", "pelvis"}
+    assert {"coco17", "coco17_feet", "body25", "blazepose33", "h36m17", "body25_hands"} <= set(model.layouts)
+
+
+def test_load_is_cached(model):
+    assert load_body_model("anny") is model
+
+
+@pytest.mark.parametrize("layout", ["coco17", "coco17_feet", "body25", "blazepose33", "h36m17",
+                                    "body25_hands", "wholebody133"])
+def test_output_shapes(model, layout):
+    p = _params(model, B=2)
+    out = model(**p, layout=layout)
+    K = len(get_layout(layout))
+    assert isinstance(out, BodyOutput) and out.vertices is None and out.layout == layout
+    assert out.joints.shape == (2, 31, 3) and out.joints.dtype == torch.float32
+    assert out.keypoints.shape == (2, K, 3) and out.keypoints.dtype == torch.float32
+    assert out.keypoint_valid.shape == (K,) and out.keypoint_valid.dtype == torch.bool
+    assert torch.all(out.keypoints[:, ~out.keypoint_valid] == 0)
+    if layout != "wholebody133":
+        assert bool(out.keypoint_valid.all())
+    else:  # the 68 face points are not regressed
+        assert int(out.keypoint_valid.sum()) == 133 - 68
+
+
+def test_vertices_and_alias(model):
+    out = model(**_params(model, B=2), layout="coco", vertices=True)
+    assert out.vertices.shape == (2, 13718, 3) and out.vertices.dtype == torch.float32
+    assert out.layout == "coco17"
+
+
+@pytest.mark.parametrize("layout", ["coco17_feet", "body25", "h36m17", "blazepose33", "body25_hands"])
+def test_fast_path_matches_full_mesh(model, layout):
+    p = _params(model, B=3, seed=1, scale=0.6)
+    out = model(**p, layout=layout, vertices=True)
+    ref = model.regress_from_mesh(out.vertices, out.joints, layout)
+    err = (out.keypoints - ref).norm(dim=-1)[:, out.keypoint_valid]
+    assert float(err.max()) < 1e-5  # 0.01 mm
+
+
+def test_rest_pose_frame(model):
+    out = model(**model.zero_params(1), layout="coco17_feet", vertices=True)
+    k = dict(zip(get_layout("coco17_feet").joints, out.keypoints[0]))
+    # up is +y: head above hips above ankles; standing about 1.6-1.8 m tall
+    assert k["nose"][1] > k["left_hip"][1] > k["left_knee"][1] > k["left_ankle"][1]
+    height = out.vertices[0, :, 1].max() - out.vertices[0, :, 1].min()
+    assert 1.5 < float(height) < 1.9
+    # facing +z: the nose is in front of the ears, the toes in front of the heels
+    assert k["nose"][2] > k["left_ear"][2] + 0.05 and k["nose"][2] > k["right_ear"][2] + 0.05
+    assert k["left_big_toe"][2] > k["left_heel"][2] + 0.1
+    # the root sits near the origin (a few cm)
+    assert float(out.joints[0, 0].norm()) < 0.1
+
+
+def test_left_is_left(model):
+    """The body's own left is +x in the model frame, and COCO's left_* points are on it."""
+    p = model.zero_params(1)
+    for layout in ("coco17_feet", "body25", "blazepose33", "h36m17", "body25_hands"):
+        out = model(**p, layout=layout)
+        for name, x in zip(get_layout(layout).joints, out.keypoints[0, :, 0]):
+            if name.startswith("left_"):
+                assert float(x) > 0.01, (layout, name)
+            elif name.startswith("right_"):
+                assert float(x) < -0.01, (layout, name)
+    joints = model(**p).joints[0]
+    tails = model.rest_bone_tails(p["shape"])[0]  # LHipJoint / RHipJoint start at the pelvis centre
+    for j, name in enumerate(model.joint_names):
+        if name.startswith(("Left", "L")) and name != "LowerBack":
+            assert float(tails[j, 0]) > 0.01, name
+        elif name.startswith(("Right", "R")):
+            assert float(tails[j, 0]) < -0.01, name
+    verts = model(**p, vertices=True).vertices[0]
+    for part in ("left_hand", "left_foot", "left_upper_arm"):
+        assert float(verts[model.vertex_part == model.part_names.index(part), 0].mean()) > 0.05
+    # the left wrist is the end of the left forearm bone
+    out = model(**p, layout="coco17")
+    lw = out.keypoints[0, get_layout("coco17").index("left_wrist")]
+    assert float((lw - joints[model.joint_index("LeftHand")]).norm()) < 0.04
+
+
+def test_global_orient_and_transl(model):
+    """Output = R(global_orient) (X - root_rest) + root_rest + transl (base.py)."""
+    import roma
+
+    p = _params(model, B=2, seed=3)
+    go, tr = p["global_orient"], p["transl"]
+    out = model(**p, layout="body25", vertices=True)
+    p0 = dict(p, global_orient=torch.zeros_like(go), transl=torch.zeros_like(tr))
+    out0 = model(**p0, layout="body25", vertices=True)
+    R = roma.rotvec_to_rotmat(go)
+    root = model.rest_joints(p["shape"])[:, 0]
+    for a, b in ((out.joints, out0.joints), (out.keypoints, out0.keypoints), (out.vertices, out0.vertices)):
+        want = (b - root[:, None]) @ R.transpose(1, 2) + root[:, None] + tr[:, None]
+        assert torch.allclose(a, want, atol=1e-5)
+    assert torch.allclose(out0.joints[:, 0], root, atol=1e-6)
+
+
+def test_single_joint_rotation_in_parent_axes(model):
+    """At rest, a pose vector on a joint rotates its subtree about that joint, around the model axis."""
+    import roma
+
+    p = model.zero_params(1)
+    j = model.joint_index("LeftForeArm")
+    p["pose"][0, j - 1] = torch.tensor([0.0, 0.0, 0.7])  # about the model's z (front) axis
+    out = model(**p)
+    rest = model(**model.zero_params(1)).joints
+    R = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.0, 0.7]))
+    hand = model.joint_index("LeftHand")
+    want = R @ (rest[0, hand] - rest[0, j]) + rest[0, j]
+    assert torch.allclose(out.joints[0, hand], want, atol=1e-5)
+    moved = (out.joints - rest).norm(dim=-1)[0] > 1e-6
+    sub = {i for i in range(31) if _is_descendant(model.parents, i, j) and i != j}
+    assert {int(i) for i in moved.nonzero()} == sub
+
+
+def _is_descendant(parents, i, j):
+    while i >= 0:
+        if i == j:
+            return True
+        i = int(parents[i])
+    return False
+
+
+def test_shape_changes_height_and_batch_broadcast(model):
+    p = model.zero_params(2)
+    p["shape"][1, model.shape_names.index("height")] = 1.0
+    v = model(**p, vertices=True).vertices
+    h = v[..., 1].max(1).values - v[..., 1].min(1).values
+    assert float(h[1]) > float(h[0]) + 0.05
+    p1 = dict(p, shape=p["shape"][:1])
+    out = model(**p1, layout="coco17")
+    assert out.keypoints.shape == (2, 17, 3)
+
+
+def test_rest_helpers(model):
+    shape = torch.rand(2, 6)
+    frames = model.rest_bone_frames(shape)
+    assert frames.shape == (2, 31, 3, 3)
+    eye = torch.eye(3).expand_as(frames)
+    assert torch.allclose(frames.transpose(-1, -2) @ frames, eye, atol=1e-5)
+    assert torch.allclose(torch.linalg.det(frames), torch.ones(2, 31), atol=1e-5)
+    heads, tails = model.rest_joints(shape), model.rest_bone_tails(shape)
+    d = torch.nn.functional.normalize(tails - heads, dim=-1)
+    assert torch.allclose((frames[:, 1:, :, 1] * d[:, 1:]).sum(-1), torch.ones(2, 30), atol=1e-5)
+    assert torch.allclose(heads, model(torch.zeros(2, 30, 3), shape, torch.zeros(2, 3), torch.zeros(2, 3)).joints,
+                          atol=1e-6)
+
+
+def test_bad_inputs(model):
+    p = _params(model, B=2)
+    with pytest.raises(ShapeError, match=r"pose has shape \(2, 31, 3\), expected \(B, 30, 3\)"):
+        model(**dict(p, pose=torch.zeros(2, 31, 3)))
+    with pytest.raises(ShapeError, match="shape"):
+        model(**dict(p, shape=torch.zeros(2, 10)))
+    with pytest.raises(ShapeError, match="transl"):
+        model(**dict(p, transl=torch.zeros(3, 3)))
+    with pytest.raises(ShapeError):
+        model(**dict(p, shape=torch.zeros(3, 6)))
+    with pytest.raises(LayoutError, match="unknown keypoint layout"):
+        model(**p, layout="nope")
+    with pytest.raises(LayoutError, match="cannot regress"):
+        model(**p, layout="body25_hands_face")
+
+
+def test_gradcheck_float64(model):
+    m64 = copy.deepcopy(model).double()
+    p = {k: v.double().requires_grad_(True) for k, v in _params(model, B=1, seed=5).items()}
+    p["pose"] = p["pose"].detach()[:, :, :]  # keep a few joints variable below
+
+    def f(pose_sub, shape, go, tr):
+        pose = torch.cat([pose_sub, torch.zeros(1, 30 - pose_sub.shape[1], 3, dtype=pose_sub.dtype)], 1)
+        out = m64(pose, shape, go, tr, layout="coco17")
+        return out.keypoints, out.joints
+
+    pose_sub = (0.4 * torch.randn(1, 12, 3, dtype=torch.float64)).requires_grad_(True)
+    assert torch.autograd.gradcheck(f, (pose_sub, p["shape"], p["global_orient"], p["transl"]),
+                                    eps=1e-6, atol=1e-6)
+
+    def g(pose, shape):
+        return m64(pose, shape, p["global_orient"].detach(), p["transl"].detach(), vertices=True).vertices
+
+    pose = (0.3 * torch.randn(1, 30, 3, dtype=torch.float64)).requires_grad_(True)
+    assert torch.autograd.gradcheck(g, (pose, p["shape"]), eps=1e-6, atol=1e-6, fast_mode=True)
+
+
+def test_gradient_at_default_shape_is_not_zero(model):
+    """0.5 is an anchor of most phenotypes: the gradient there must still flow (one-sided)."""
+    p = model.zero_params(1)
+    p["shape"].requires_grad_(True)
+    out = model(**p, layout="coco17")
+    out.keypoints[..., 1].sum().backward()
+    assert bool((p["shape"].grad.abs() > 0).all())
+
+
+def test_matches_anny_forward(model):
+    """Our own FK + LBS equals anny's forward (local-ref pose, converted into the model frame)."""
+    anny = pytest.importorskip("anny")
+    from smplify.body.anny_cache import anny_cache_dir
+
+    if not any(anny_cache_dir().glob("*/build_compact_model_data_*.safetensors")):
+        pytest.skip("anny's own model data is not built (run `smplify cache build`)")
+    import roma
+
+    a = anny.Anny(rig="cmu_mb", topology="anny", skinning_method="lbs")
+    C = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=torch.float64)
+    p = _params(model, B=2, seed=7, scale=0.5)
+    ph = p["shape"].double()
+    c_anny = a._get_phenotype_blendshape_coefficients(ph, ph[:, :0], ph[:, :0])
+    assert torch.allclose(model.shape_to_coeffs(p["shape"]).double(), c_anny, atol=1e-5)
+    R = roma.rotvec_to_rotmat(torch.cat([p["global_orient"][:, None], p["pose"]], 1).double())
+    D = torch.eye(4, dtype=torch.float64).repeat(2, 31, 1, 1)
+    D[..., :3, :3] = C.T @ R @ C
+    oa = a(pose_parameters=D, phenotype_kwargs=ph)
+    root = oa["rest_bone_heads"][:, 0] @ C.T
+    va = oa["vertices"] @ C.T + root[:, None] + p["transl"].double()[:, None]
+    ours = model(**p, vertices=True)
+    assert float((va - ours.vertices.double()).norm(dim=-1).max()) < 1e-5
+    frames = (C @ oa["rest_bone_poses"][:, :, :3, :3]).float()
+    assert torch.allclose(model.rest_bone_frames(p["shape"]), frames, atol=1e-4)
