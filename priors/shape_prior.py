@@ -1,0 +1,82 @@
+"""Shape prior: anny phenotypes stay in range and near the population; SMPL betas ``||beta||^2``.
+
+One class for every body model, chosen per shape parameter from the model's declared range
+(``shape_low``, ``shape_high``, ``shape_default``; :class:`smplify.body.base.BodyModel`):
+
+- **bounded parameters** (anny's 6 phenotypes, each in ``[0, 1]``, 0.5 default): with ``u`` the
+  value rescaled to ``[0, 1]``, a soft barrier that is zero inside ``[margin, 1 - margin]`` and
+  rises quadratically outside, ``huber(excess / width)`` (linear beyond ``huber_at`` widths so it
+  stays finite for any input), plus a weak quadratic pull ``pull * ((clamp(u, 0, 1) - u_default) / 0.5)^2``
+  toward the population mean (cost ``pull`` at either end of the range);
+- **unbounded parameters** (SMPL-family betas, which are already standardised by the PCA): the
+  SMPLify shape prior ``beta^2``.
+
+Why not anny's ``anny.shape_distribution``: it is a sampler of plausible phenotypes (uniform
+gender and morphological age, Beta distributions of height/weight/muscle given age, uniform
+proportions), whose weight and muscle Betas have shape parameters below 1 at most ages, i.e.
+densities that go to infinity at both ends of the range. As a prior its negative log-likelihood
+would push those values to 0 or 1, the opposite of what a fit needs; its height-given-age term
+is sensible but needs anny's age -> years mapping to mean the same as our ``age``. The mean
+``shape_default`` (0.5, anny's population-centre phenotype) is the pull target instead.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from smplify.errors import check_shape
+
+__all__ = ["ShapePrior"]
+
+
+def _huber(x: torch.Tensor, delta: float) -> torch.Tensor:
+    """``x^2`` for ``|x| <= delta``, continued linearly (C1) beyond."""
+    ax = x.abs()
+    return torch.where(ax <= delta, x * x, delta * (2 * ax - delta))
+
+
+class ShapePrior(torch.nn.Module):
+    """Shape prior for a :class:`~smplify.body.base.BodyModel`.
+
+    Args:
+        body: gives ``shape_low``, ``shape_high`` ``(S,)`` and ``shape_default`` ``(S,)``.
+        margin: barrier-free band kept inside each end of a bounded range, fraction of the range.
+        width: excess beyond the band (fraction of the range) that costs 1.
+        pull: weight of the pull toward ``shape_default`` for bounded parameters.
+        huber_at: the barrier grows linearly beyond this many ``width`` s.
+
+    Call it with ``shape`` ``(B, S)`` to get ``(B,)``.
+    """
+
+    def __init__(self, body, *, margin: float = 0.02, width: float = 0.05, pull: float = 0.1,
+                 huber_at: float = 100.0) -> None:
+        super().__init__()
+        low = torch.as_tensor(body.shape_low, dtype=torch.float32).flatten()
+        high = torch.as_tensor(body.shape_high, dtype=torch.float32).flatten()
+        bounded = torch.isfinite(low) & torch.isfinite(high)
+        span = torch.where(bounded, high - low, torch.ones_like(low))
+        self.register_buffer("bounded", bounded)
+        self.register_buffer("low", torch.where(bounded, low, torch.zeros_like(low)))
+        self.register_buffer("span", span)
+        default = torch.as_tensor(body.shape_default, dtype=torch.float32).flatten()
+        self.register_buffer("u_default", torch.where(bounded, (default - self.low) / span,
+                                                      torch.zeros_like(default)))
+        self.num_shape = int(low.numel())
+        self.margin, self.width, self.pull, self.huber_at = margin, width, pull, huber_at
+
+    @property
+    def mode(self) -> str:
+        """``"range"`` (all bounded), ``"l2"`` (none bounded) or ``"mixed"``."""
+        n = int(self.bounded.sum())
+        return "range" if n == self.num_shape else ("l2" if n == 0 else "mixed")
+
+    def forward(self, shape: torch.Tensor) -> torch.Tensor:
+        """Energy ``(B,)`` of shape parameters ``(B, S)``."""
+        check_shape("shape", tuple(shape.shape), (None, self.num_shape))
+        dt = shape.dtype
+        u = (shape - self.low.to(dt)) / self.span.to(dt)
+        excess = torch.relu(self.margin - u) + torch.relu(u - (1.0 - self.margin))
+        ranged = _huber(excess / self.width, self.huber_at) \
+            + self.pull * ((u.clamp(0.0, 1.0) - self.u_default.to(dt)) / 0.5).square()
+        per = torch.where(self.bounded, ranged, shape.square())
+        return per.sum(-1)
