@@ -6,6 +6,16 @@ layouts (:mod:`smplify.keypoints`), errors (:mod:`smplify.errors`).
 
 from smplify.errors import SmplifyError
 
+
+def __getattr__(name):
+    # fit_image / fit_keypoints import torch and the fitter: load them on first use only.
+    if name in ("fit_image", "fit_keypoints"):
+        from smplify import api
+
+        return getattr(api, name)
+    raise AttributeError(f"module 'smplify' has no attribute {name!r}")
+
+
 __version__ = "0.1.0"
 
-__all__ = ["SmplifyError", "__version__"]
+__all__ = ["SmplifyError", "__version__", "fit_image", "fit_keypoints"]

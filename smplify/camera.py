@@ -15,7 +15,7 @@ import torch
 
 from smplify.errors import ConfigError
 
-__all__ = ["Camera", "project_points", "DEFAULT_FOV_DEG"]
+__all__ = ["Camera", "project_points", "DEFAULT_FOV_DEG", "exif_focal_px", "resolve_camera", "parse_intrinsics"]
 
 #: Horizontal-or-vertical field of view (degrees, of the image's longer side) assumed for a photo
 #: with no EXIF focal length and no user setting: 55 degrees is a typical phone/compact main camera
@@ -110,3 +110,97 @@ def project_points(points: torch.Tensor, K: torch.Tensor, min_depth: float = 1e-
     cx = K[..., 0, 2, None, None]
     cy = K[..., 1, 2, None, None]
     return torch.cat([uv[..., :1] * fx + cx, uv[..., 1:] * fy + cy], dim=-1)
+
+
+def exif_focal_px(image, width: int | None = None, height: int | None = None) -> float | None:
+    """Focal length in pixels from an image's EXIF, or ``None`` when it has none usable.
+
+    Uses, in order: ``FocalLengthIn35mmFilm`` (``f_px = f35 / 36 * max(W, H)``, the 35 mm frame
+    being 36 mm wide); ``FocalLength`` (mm) with ``FocalPlaneXResolution`` and its unit (the
+    sensor's pixels per mm, rescaled when the image was resized). Nothing else is guessed.
+
+    Args:
+        image: a path or a ``PIL.Image``.
+        width, height: the image size in pixels (default: the file's own size).
+    """
+    try:
+        from PIL import Image
+
+        im = image if hasattr(image, "getexif") else Image.open(image)
+        exif = im.getexif()
+        W = int(width or im.size[0])
+        H = int(height or im.size[1])
+        sub = exif.get_ifd(0x8769) if hasattr(exif, "get_ifd") else {}
+    except Exception:  # noqa: BLE001 - unreadable EXIF is just "no EXIF"
+        return None
+    tags = dict(exif)
+    tags.update(sub or {})
+    f35 = tags.get(0xA405)  # FocalLengthIn35mmFilm
+    try:
+        if f35 is not None and float(f35) > 0:
+            return float(f35) / 36.0 * max(W, H)
+        f_mm = tags.get(0x920A)  # FocalLength
+        xres = tags.get(0xA20E)  # FocalPlaneXResolution
+        unit = int(tags.get(0xA210, 2))  # FocalPlaneResolutionUnit: 2 inch, 3 cm, 4 mm, 5 um
+        if f_mm is not None and xres is not None and float(f_mm) > 0 and float(xres) > 0:
+            per_mm = float(xres) / {2: 25.4, 3: 10.0, 4: 1.0, 5: 1e-3}.get(unit, 25.4)
+            px = float(f_mm) * per_mm
+            # FocalPlaneXResolution refers to the original sensor image; rescale to this size
+            ow = tags.get(0xA002)  # PixelXDimension
+            if ow and int(ow) > 0 and int(ow) != W:
+                px *= W / float(ow)
+            return px if math.isfinite(px) and px > 0 else None
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    return None
+
+
+def parse_intrinsics(text: str, width: int, height: int) -> Camera:
+    """``"fx,fy,cx,cy"`` (pixels) -> :class:`Camera`; raises :class:`ConfigError` when malformed."""
+    try:
+        vals = [float(v) for v in text.replace(" ", "").split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) != 4:
+        raise ConfigError(f"--intrinsics {text!r} must be four numbers fx,fy,cx,cy in pixels, "
+                          "e.g. 1500,1500,960,540")
+    return Camera(vals[0], vals[1], vals[2], vals[3], int(width), int(height))
+
+
+def resolve_camera(width: int, height: int, *, camera: Camera | None = None, focal: float | None = None,
+                   fov: float | None = None, intrinsics: str | None = None,
+                   image=None) -> tuple[Camera, str]:
+    """The intrinsics of an image, by trust: the user's ``camera`` / ``intrinsics`` / ``focal`` /
+    ``fov``; else the image's EXIF focal length; else :data:`DEFAULT_FOV_DEG`.
+
+    Args:
+        width, height: image size, pixels.
+        camera, focal, fov, intrinsics: user settings (at most one of them).
+        image: path or ``PIL.Image`` to read EXIF from (optional).
+    Returns:
+        ``(camera, source)`` with ``source`` one of ``"user"``, ``"exif"``, ``"default"``.
+    Raises:
+        ConfigError: more than one user setting, or an invalid value.
+    """
+    given = [n for n, v in (("camera", camera), ("focal", focal), ("fov", fov), ("intrinsics", intrinsics))
+             if v is not None]
+    if len(given) > 1:
+        raise ConfigError(f"give only one of --focal, --fov, --intrinsics (got {', '.join(given)})")
+    if camera is not None:
+        if (camera.width, camera.height) != (int(width), int(height)):
+            raise ConfigError(f"camera is for a {camera.width}x{camera.height} image but the image is "
+                              f"{width}x{height}; use Camera.scaled() or pass the right size")
+        return camera, "user"
+    if intrinsics is not None:
+        return parse_intrinsics(intrinsics, width, height), "user"
+    if focal is not None:
+        if not (math.isfinite(float(focal)) and float(focal) > 0):
+            raise ConfigError(f"--focal {focal} must be a positive focal length in pixels")
+        return Camera.from_focal(width, height, float(focal)), "user"
+    if fov is not None:
+        return Camera.from_fov(width, height, float(fov)), "user"
+    if image is not None:
+        f = exif_focal_px(image, width, height)
+        if f is not None and 0.1 * max(width, height) < f < 50 * max(width, height):
+            return Camera.from_focal(width, height, f), "exif"
+    return Camera.from_fov(width, height, DEFAULT_FOV_DEG), "default"

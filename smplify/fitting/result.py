@@ -8,6 +8,7 @@
       "image": "path/or/null", "image_size": [W, H], "frame_index": null | int,
       "body_model": "anny" | "smpl:/path/..." ,  "layout": "<input keypoint layout>",
       "camera": {"fx", "fy", "cx", "cy", "width", "height"},
+      "camera_source": "user" | "exif" | "default" | null,   # where the intrinsics came from
       "people": [ {
           "ok": true,                       # false: not fitted (see "warnings"); params are null
           "track_id": null | int,
@@ -126,6 +127,7 @@ class FitResult:
         image_path: source image, or ``None``.
         frame_index: frame number within a video, or ``None``.
         timings: seconds per stage (diagnostics).
+        camera_source: where the intrinsics came from (``"user"``, ``"exif"``, ``"default"``) or ``None``.
     """
 
     camera: Camera
@@ -137,6 +139,7 @@ class FitResult:
     image_path: str | None = None
     frame_index: int | None = None
     timings: dict = dataclasses.field(default_factory=dict)
+    camera_source: str | None = None
 
     def to_dict(self) -> dict:
         """The ``result.json`` document (see the module docstring)."""
@@ -166,7 +169,7 @@ class FitResult:
             "schema": "smplify.result", "schema_version": SCHEMA_VERSION,
             "image": self.image_path, "image_size": [self.camera.width, self.camera.height],
             "frame_index": self.frame_index, "body_model": self.body_model, "layout": lay.name,
-            "camera": self.camera.to_dict(), "people": people,
+            "camera": self.camera.to_dict(), "camera_source": self.camera_source, "people": people,
             "timings": {k: round(float(v), 4) for k, v in self.timings.items()},
         }
 
@@ -199,7 +202,8 @@ class FitResult:
                 keypoints3d_coco17=a(p["keypoints3d_coco17"]["xyz"]),
                 keypoints2d_fit=a(p["keypoints2d_fit"]["xy"]), track_id=p.get("track_id")))
         return cls(Camera.from_dict(d["camera"]), d["body_model"], joint_names, shape_names,
-                   d["layout"], tuple(people), d.get("image"), d.get("frame_index"), dict(d.get("timings", {})))
+                   d["layout"], tuple(people), d.get("image"), d.get("frame_index"), dict(d.get("timings", {})),
+                   d.get("camera_source"))
 
 
 def _l(a) -> list:

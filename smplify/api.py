@@ -1,0 +1,126 @@
+"""The Python API: :func:`fit_image` (image -> FitResult) and :func:`fit_keypoints`.
+
+>>> import smplify                                          # doctest: +SKIP
+>>> result = smplify.fit_image("photo.jpg")                 # doctest: +SKIP
+>>> result.people[0].keypoints3d_coco17                     # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from smplify.camera import Camera, resolve_camera
+from smplify.errors import ConfigError, InputFileError
+from smplify.fitting.config import FitConfig
+from smplify.fitting.result import FitResult
+from smplify.keypoints import Keypoints2D, get_layout
+
+__all__ = ["fit_image", "fit_keypoints", "load_keypoints_file"]
+
+
+def _body(model):
+    if isinstance(model, str):
+        from smplify.body.registry import load_body_model
+
+        return load_body_model(model), model
+    return model, getattr(model, "name", "custom")
+
+
+def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny",
+                  config: FitConfig | None = None, image_path: str | None = None,
+                  extra_terms: Sequence[Callable] = ()) -> FitResult:
+    """Fit a body to each person's 2D keypoints.
+
+    Args:
+        people: one :class:`Keypoints2D` per person (pixels; any registered layout).
+        camera: the image's intrinsics (OpenCV pinhole).
+        model: a body spec (``"anny"``, ``"smpl:PATH"``, ...) or a built
+            :class:`~smplify.body.base.BodyModel`.
+        config: :class:`~smplify.fitting.config.FitConfig` (defaults when ``None``).
+        image_path: recorded in the result.
+        extra_terms: extra energy terms, see :func:`smplify.fitting.core.fit_batch`.
+    Returns:
+        :class:`FitResult`; a person with too few usable keypoints has ``ok=False``.
+    """
+    from smplify.fitting.fitter import fit_people
+
+    body, spec = _body(model)
+    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path,
+                      extra_terms=extra_terms)
+
+
+def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path: str | None) -> list[Keypoints2D]:
+    """Read the people of one image from an annotation / keypoint file (no detector runs).
+
+    ``.json`` files are OpenPose or COCO (recognised by content), ``.csv`` / ``.npy`` are plain
+    ``x, y, conf`` rows and need ``layout``; see :mod:`smplify.detectors.registry`.
+    """
+    p = Path(path)
+    if not p.exists():
+        raise InputFileError(f"keypoint file {str(p)!r} does not exist; check the --keypoints path")
+    from smplify.detectors.registry import create_detector
+
+    det = create_detector(str(p), layout=get_layout(layout).name if layout else None)
+    people = det.detect(None, image_path=image_path)
+    if layout is not None:
+        lay = get_layout(layout).name
+        people = [k if k.layout == lay else k.to_layout(lay) for k in people]
+    return people
+
+
+def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
+              model="anny", camera: Camera | None = None, focal: float | None = None,
+              fov: float | None = None, intrinsics: str | None = None,
+              config: FitConfig | None = None) -> FitResult:
+    """Fit bodies to the people in a photo.
+
+    Args:
+        image_or_path: a path or an ``(H, W, 3)`` uint8 BGR array.
+        keypoints: people given instead of detecting them: a list of :class:`Keypoints2D`, or the
+            path of a keypoint file (OpenPose / COCO JSON, CSV, NPY; see ``layout``).
+        layout: the layout of a CSV/NPY keypoint file (``coco17``, ``body25``, ``blazepose33``,
+            ``wholebody133``, ``h36m17``, ...).
+        detector: detector spec when ``keypoints`` is ``None`` (see ``smplify detectors``).
+        model: body spec or model.
+        camera, focal, fov, intrinsics: intrinsics, in order of trust user > EXIF > default FOV
+            (see :func:`smplify.camera.resolve_camera`); at most one of them.
+        config: fitter settings.
+    Returns:
+        :class:`FitResult` (``timings`` includes ``"detect"`` when a detector ran).
+    """
+    import time
+
+    image_path = None
+    img = None
+    if isinstance(image_or_path, (str, os.PathLike)):
+        image_path = str(image_or_path)
+        from smplify.detectors.base import read_image
+
+        img = read_image(image_path)
+    elif isinstance(image_or_path, np.ndarray):
+        img = image_or_path
+        if img.ndim != 3 or img.shape[2] != 3:
+            raise InputFileError(f"image array has shape {img.shape}, expected (H, W, 3) uint8 BGR")
+    else:
+        raise ConfigError(f"fit_image needs a path or an (H, W, 3) array, got {type(image_or_path).__name__}")
+    H, W = img.shape[:2]
+    cam, _source = resolve_camera(W, H, camera=camera, focal=focal, fov=fov, intrinsics=intrinsics,
+                                  image=image_path)
+    t0 = time.perf_counter()
+    if keypoints is None:
+        from smplify.detectors.registry import create_detector
+
+        people = create_detector(detector).detect(img, image_path=image_path)
+    elif isinstance(keypoints, (str, os.PathLike)):
+        people = load_keypoints_file(keypoints, layout, image_path)
+    else:
+        people = list(keypoints)
+    t_detect = time.perf_counter() - t0
+    res = fit_keypoints(people, cam, model=model, config=config, image_path=image_path)
+    res.timings["detect"] = t_detect
+    return dataclasses.replace(res, camera_source=_source)

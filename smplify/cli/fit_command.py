@@ -1,0 +1,206 @@
+"""``smplify IMAGE... [--keypoints FILE --layout NAME] [--focal PX | --fov DEG | --intrinsics fx,fy,cx,cy]
+[--model anny | smpl:PATH | smplx:PATH] [--out DIR] [--detector SPEC]``: fit bodies to photos.
+
+For every image it writes ``DIR/<image stem>/result.json`` (schema: :mod:`smplify.fitting.result`),
+atomically, plus the meshes and pictures of :mod:`smplify.io` when that part is installed, and
+prints one line per image. With ``--keypoints`` no detector runs. The config flags map onto
+:class:`smplify.fitting.config.FitConfig`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+from smplify.errors import ConfigError, InputFileError, SmplifyError
+
+__all__ = ["add_arguments", "run", "config_from_args", "write_result_json"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("inputs", nargs="+", metavar="IMAGE_OR_DIR",
+                        help="image files, or folders whose image files are all processed")
+    parser.add_argument("--out", default="smplify_out", metavar="DIR",
+                        help="output folder; each image gets DIR/<stem>/ (default: ./smplify_out)")
+    parser.add_argument("--keypoints", metavar="FILE", default=None,
+                        help="use these 2D keypoints instead of a detector: OpenPose/COCO JSON, "
+                             "or CSV/NPY rows x,y,conf (then give --layout)")
+    parser.add_argument("--layout", metavar="NAME", default=None,
+                        help="layout of --keypoints: coco17, body25, blazepose33, wholebody133, h36m17, ...")
+    cam = parser.add_argument_group("camera (default: EXIF focal length, else a 55 degree field of view)")
+    ex = cam.add_mutually_exclusive_group()
+    ex.add_argument("--focal", type=float, metavar="PX", help="focal length in pixels")
+    ex.add_argument("--fov", type=float, metavar="DEG", help="field of view across the longer image side")
+    ex.add_argument("--intrinsics", metavar="FX,FY,CX,CY", help="full pinhole intrinsics in pixels")
+    parser.add_argument("--model", default="anny", metavar="SPEC",
+                        help="body model: anny (default), smpl:PATH, smplh:PATH, smplx:PATH")
+    g = parser.add_argument_group("fitting")
+    g.add_argument("--pose-prior", choices=("gmm", "vae", "l2", "none"), default=None,
+                   help="pose prior (default: gmm)")
+    g.add_argument("--pose-space", choices=("axis_angle", "vae_latent"), default=None,
+                   help="optimise joint rotations (default) or the VAE latent code (needs --pose-prior vae)")
+    g.add_argument("--no-capsules", action="store_true", help="switch off the interpenetration penalty")
+    g.add_argument("--no-bending", action="store_true", help="switch off the elbow/knee bending prior")
+    g.add_argument("--no-hands", action="store_true", help="ignore hand keypoints (no SMPLify-X hand fitting)")
+    g.add_argument("--face", action="store_true", help="also fit face keypoints (when the body has them)")
+    g.add_argument("--hypotheses", type=int, default=None, metavar="N",
+                   help="orientation hypotheses: N yaws evenly spaced (default 4; 1 = facing the camera only)")
+    g.add_argument("--sigma", type=float, default=None, metavar="PCT",
+                   help="robust reprojection scale, percent of the person's height (default 15)")
+    g.add_argument("--max-iters", type=int, default=None, metavar="N",
+                   help="iterations per annealing stage at most (default per stage: 30-40)")
+    g.add_argument("--threads", type=int, default=0, metavar="N", help="torch CPU threads (default: torch's)")
+    try:
+        from smplify.cli.detect_command import add_detector_arguments
+
+        add_detector_arguments(parser)
+    except ImportError:  # pragma: no cover - detectors not installed
+        parser.add_argument("--detector", default="blazepose", metavar="SPEC")
+    try:
+        from smplify.io.options import add_output_arguments
+
+        add_output_arguments(parser)
+    except ImportError:  # pragma: no cover
+        pass
+
+
+def config_from_args(args: argparse.Namespace):
+    """The :class:`FitConfig` the fitting flags describe (unset flags keep the defaults)."""
+    from smplify.fitting.config import FitConfig, HypothesesConfig
+
+    cfg = FitConfig()
+    pri = cfg.priors
+    changes = {}
+    if getattr(args, "pose_prior", None):
+        changes["pose_prior"] = args.pose_prior
+    if getattr(args, "pose_space", None):
+        changes["pose_space"] = args.pose_space
+        if args.pose_space == "vae_latent" and not getattr(args, "pose_prior", None):
+            changes["pose_prior"] = "vae"
+    if getattr(args, "no_capsules", False):
+        changes["capsules"] = False
+    if getattr(args, "no_bending", False):
+        changes["bending"] = False
+    pri = dataclasses.replace(pri, **changes)
+    top = {"priors": pri, "threads": int(getattr(args, "threads", 0) or 0)}
+    if getattr(args, "no_hands", False):
+        top["hands"] = False
+    if getattr(args, "face", False):
+        top["face"] = True
+    n = getattr(args, "hypotheses", None)
+    if n is not None:
+        if n < 1:
+            raise ConfigError(f"--hypotheses {n} must be >= 1")
+        top["hypotheses"] = HypothesesConfig(yaws_deg=tuple(360.0 * i / n for i in range(n)))
+    if getattr(args, "sigma", None) is not None:
+        top["data"] = dataclasses.replace(cfg.data, sigma=float(args.sigma))
+    if getattr(args, "max_iters", None) is not None:
+        if args.max_iters < 1:
+            raise ConfigError(f"--max-iters {args.max_iters} must be >= 1")
+        top["stages"] = tuple(dataclasses.replace(s, max_iters=int(args.max_iters)) for s in cfg.stages)
+    return cfg.replace(**top)
+
+
+def write_result_json(result, path: Path) -> Path:
+    """Write ``result.to_dict()`` to ``path`` atomically (temp file + ``os.replace``)."""
+    text = json.dumps(result.to_dict(), indent=1, allow_nan=False)
+    try:
+        from smplify.io.atomic import atomic_write_text, ensure_output_dir
+
+        ensure_output_dir(path.parent)
+        return atomic_write_text(path, text)
+    except ImportError:  # pragma: no cover
+        import os
+        import tempfile
+
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+        return path
+
+
+def _images(inputs: list[str]) -> list[Path]:
+    try:
+        from smplify.cli.detect_command import collect_images
+
+        return collect_images(inputs)
+    except ImportError:  # pragma: no cover
+        return [Path(s) for s in inputs]
+
+
+def _write_outputs(result, image, out_dir: Path, body, args) -> dict:
+    """result.json always; meshes / pictures / npz through smplify.io when it is available."""
+    paths = {}
+    try:
+        from smplify.io.options import OutputOptions
+        from smplify.io.outputs import write_fit_outputs
+    except ImportError:
+        write_fit_outputs = None
+    if write_fit_outputs is not None:
+        paths = dict(write_fit_outputs(result, image, out_dir, body=body, options=OutputOptions.from_args(args)))
+    if "result.json" not in paths and "json" not in paths:
+        paths["result.json"] = write_result_json(result, out_dir / "result.json")
+    return paths
+
+
+def run(args: argparse.Namespace) -> int:
+    from smplify.api import fit_keypoints, load_keypoints_file
+    from smplify.body.registry import load_body_model
+    from smplify.camera import resolve_camera
+
+    if args.layout and not args.keypoints:
+        raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
+    cfg = config_from_args(args)
+    images = _images(args.inputs)
+    if args.keypoints and len(images) > 1 and not Path(args.keypoints).is_dir():
+        print("smplify: note: one --keypoints file for several images: each image takes its own "
+              "entries from it", file=sys.stderr)
+    body = load_body_model(args.model)
+    detector = None
+    if not args.keypoints:
+        from smplify.cli.detect_command import detector_from_args
+
+        detector = detector_from_args(args)
+    out_root = Path(args.out)
+    failures = 0
+    for path in images:
+        try:
+            t0 = time.perf_counter()
+            from smplify.detectors.base import read_image
+
+            image = read_image(path)
+            H, W = image.shape[:2]
+            cam, source = resolve_camera(W, H, focal=args.focal, fov=args.fov, intrinsics=args.intrinsics,
+                                         image=str(path))
+            if detector is not None:
+                people = detector.detect(image, image_path=str(path))
+            else:
+                people = load_keypoints_file(args.keypoints, args.layout, str(path))
+            t_det = time.perf_counter() - t0
+            result = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
+            result.timings["detect"] = t_det
+            result = dataclasses.replace(result, body_model=args.model, camera_source=source)
+            out_dir = out_root / path.stem
+            paths = _write_outputs(result, image, out_dir, body, args)
+            n_ok = sum(p.ok for p in result.people)
+            n = len(result.people)
+            dt = time.perf_counter() - t0
+            if n == 0:
+                print(f"no person found in {path} -> {paths.get('result.json')}")
+            else:
+                notes = [w for p in result.people for w in p.quality.warnings]
+                extra = f"; warnings: {'; '.join(sorted(set(notes)))}" if notes else ""
+                print(f"{path}: {n_ok}/{n} people fitted in {dt:.2f} s "
+                      f"(camera: {result.camera_source}, f={result.camera.fx:.0f} px) -> {out_dir}{extra}")
+        except (InputFileError, SmplifyError) as e:
+            if len(images) == 1:
+                raise
+            print(f"smplify: error: {path}: {e}", file=sys.stderr)
+            failures += 1
+    return 1 if failures else 0

@@ -1,0 +1,210 @@
+"""Typed settings of the fitter: one frozen dataclass per part, nested in :class:`FitConfig`.
+
+Every weight here multiplies a term of :mod:`smplify.fitting.terms`. The data term is measured in
+*percent of the person's 2D height* (so a weight means the same for a 300 px and a 3000 px
+person): a keypoint off by 1 % of the height costs 1 before robustification. The schedule
+(:data:`DEFAULT_STAGES`) and its values were chosen with ``tests/benchmarks/bench_fit_synthetic.py``
+(see the module docstring there for the run).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+from smplify.errors import ConfigError
+
+__all__ = [
+    "StageConfig", "DataConfig", "CameraStageConfig", "HypothesesConfig", "OptimizerConfig",
+    "PriorConfig", "FitConfig", "DEFAULT_STAGES", "POSE_PRIORS",
+]
+
+#: Pose priors the fitter knows: a learned GMM or VAE from :mod:`smplify.priors`, a plain L2
+#: penalty on the axis-angles (always available), or none.
+POSE_PRIORS = ("gmm", "vae", "l2", "none")
+
+
+@dataclass(frozen=True)
+class StageConfig:
+    """One annealing stage: the weights of every term, what is optimised, when to stop.
+
+    Attributes:
+        name: stage name (timings and logs).
+        pose_prior, shape_prior, bending, capsules, depth: term weights (0 switches a term off).
+        hands, face: weight of the hand / face keypoints relative to the body keypoints
+            (SMPLify-X mode; 0 = not fitted in this stage).
+        optimize: parameter blocks this stage frees (others stay fixed):
+            any of ``"pose"``, ``"shape"``, ``"global_orient"``, ``"transl"``.
+        max_iters: L-BFGS iterations at most (the stage ends earlier when it converges).
+    """
+
+    name: str
+    pose_prior: float = 1.0
+    shape_prior: float = 1.0
+    bending: float = 1.0
+    capsules: float = 0.0
+    depth: float = 0.0
+    hands: float = 0.0
+    face: float = 0.0
+    optimize: tuple[str, ...] = ("pose", "shape", "global_orient", "transl")
+    max_iters: int = 40
+
+    def __post_init__(self) -> None:
+        bad = set(self.optimize) - {"pose", "shape", "global_orient", "transl"}
+        if bad:
+            raise ConfigError(f"stage {self.name!r}: unknown parameter blocks {sorted(bad)}; "
+                              "use pose, shape, global_orient, transl")
+        for f in ("pose_prior", "shape_prior", "bending", "capsules", "depth", "hands", "face"):
+            if getattr(self, f) < 0:
+                raise ConfigError(f"stage {self.name!r}: weight {f}={getattr(self, f)} must be >= 0")
+        if self.max_iters < 1:
+            raise ConfigError(f"stage {self.name!r}: max_iters={self.max_iters} must be >= 1")
+
+
+#: SMPLify-style annealing: strong priors first, relaxed later. Chosen on the synthetic benchmark.
+DEFAULT_STAGES: tuple[StageConfig, ...] = (
+    StageConfig("stage1", pose_prior=40.0, shape_prior=10.0, bending=40.0, capsules=0.0, max_iters=30),
+    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=1.0, max_iters=30),
+    StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=1.0, hands=0.5,
+                face=0.5, max_iters=30),
+    StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=1.0, hands=1.0,
+                face=1.0, max_iters=40),
+)
+
+
+@dataclass(frozen=True)
+class DataConfig:
+    """The reprojection (data) term.
+
+    Attributes:
+        sigma: Geman-McClure scale in percent of the person's 2D height (SMPLify's 100 px on a
+            ~600 px person is ~16 %); errors well below it cost quadratically, far above it
+            saturate at ``sigma**2``.
+        min_conf: keypoints with confidence below this are ignored.
+        min_keypoints: fewer usable keypoints than this: the person is not fitted.
+    """
+
+    sigma: float = 15.0
+    min_conf: float = 0.05
+    min_keypoints: int = 4
+
+    def __post_init__(self) -> None:
+        if self.sigma <= 0:
+            raise ConfigError(f"data sigma={self.sigma} must be > 0 (percent of person height)")
+        if self.min_keypoints < 4:
+            raise ConfigError(f"min_keypoints={self.min_keypoints} must be >= 4")
+
+
+@dataclass(frozen=True)
+class CameraStageConfig:
+    """Stage 0: translation and global orientation on the torso keypoints, body pose fixed.
+
+    Attributes:
+        enabled: run it (else the fit starts from the similar-triangles initialisation).
+        max_iters: iterations at most.
+        depth_weight: pull of the depth towards its similar-triangles estimate
+            (per ``(dz / z0)**2``, in data-term units).
+        pose_prior: weight of the pose prior during this stage (the pose is fixed unless
+            ``free_pose``).
+    """
+
+    enabled: bool = True
+    max_iters: int = 25
+    depth_weight: float = 100.0
+
+
+@dataclass(frozen=True)
+class HypothesesConfig:
+    """Orientation hypotheses: the body starts turned by each yaw, all fitted in one batch.
+
+    Attributes:
+        yaws_deg: yaw angles (degrees, about the body's up axis; 0 = facing the camera).
+        keep_all: also return every hypothesis' parameters (diagnostics, video tracking).
+    """
+
+    yaws_deg: tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
+    keep_all: bool = False
+
+    def __post_init__(self) -> None:
+        if len(self.yaws_deg) < 1:
+            raise ConfigError("at least one orientation hypothesis (yaw) is needed")
+
+
+@dataclass(frozen=True)
+class OptimizerConfig:
+    """The batched L-BFGS (per-problem line search and convergence, see ``optimizer.py``).
+
+    Attributes:
+        history: L-BFGS memory (pairs kept).
+        ftol: a problem converges when its energy falls by less than ``ftol * max(1, |E|)``
+            in an iteration.
+        gtol: ... or its largest gradient entry is below this.
+        max_linesearch: trial steps per iteration before a problem is declared stuck.
+        max_step: largest change of any parameter (rad, m, shape unit) in the first step.
+    """
+
+    history: int = 10
+    ftol: float = 1e-5
+    gtol: float = 1e-5
+    max_linesearch: int = 8
+    max_step: float = 0.2
+
+
+@dataclass(frozen=True)
+class PriorConfig:
+    """Which priors to use.
+
+    Attributes:
+        pose_prior: one of :data:`POSE_PRIORS`. ``"gmm"``/``"vae"`` raise when the prior's files
+            are missing (never silently replaced).
+        pose_space: ``"axis_angle"`` (optimise the joint rotations) or ``"vae_latent"``
+            (optimise the VAE's 32-D latent code; needs ``pose_prior="vae"``).
+        bending: use the bending prior (elbows/knees bending the wrong way), if available.
+        shape: use the learned shape prior if available, else an L2 pull to the mean shape.
+        capsules: use the capsule interpenetration penalty, if available.
+    """
+
+    pose_prior: str = "gmm"
+    pose_space: str = "axis_angle"
+    bending: bool = True
+    shape: bool = True
+    capsules: bool = True
+
+    def __post_init__(self) -> None:
+        if self.pose_prior not in POSE_PRIORS:
+            raise ConfigError(f"unknown pose prior {self.pose_prior!r}; use one of {', '.join(POSE_PRIORS)}")
+        if self.pose_space not in ("axis_angle", "vae_latent"):
+            raise ConfigError(f"unknown pose space {self.pose_space!r}; use axis_angle or vae_latent")
+        if self.pose_space == "vae_latent" and self.pose_prior != "vae":
+            raise ConfigError("pose_space='vae_latent' needs pose_prior='vae'")
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """All fitter settings.
+
+    Attributes:
+        data, camera, hypotheses, optimizer, priors: see their classes.
+        stages: the annealing schedule after the camera stage.
+        hands: fit hand keypoints when the input and the body model have them (SMPLify-X mode).
+        face: fit face keypoints likewise.
+        threads: ``torch.set_num_threads`` during a fit (0 = leave torch's setting).
+    """
+
+    data: DataConfig = field(default_factory=DataConfig)
+    camera: CameraStageConfig = field(default_factory=CameraStageConfig)
+    stages: tuple[StageConfig, ...] = DEFAULT_STAGES
+    hypotheses: HypothesesConfig = field(default_factory=HypothesesConfig)
+    optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
+    priors: PriorConfig = field(default_factory=PriorConfig)
+    hands: bool = True
+    face: bool = False
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if len(self.stages) < 1:
+            raise ConfigError("the schedule needs at least one stage")
+
+    def replace(self, **changes) -> "FitConfig":
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)

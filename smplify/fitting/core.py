@@ -1,0 +1,236 @@
+"""The batched fit: B problems (people x hypotheses x frames) as one tensor problem.
+
+:func:`fit_batch` runs the camera stage and the annealing stages of :class:`FitConfig` on a
+:class:`FitProblem` and returns a :class:`BatchFit`. Problems are grouped in *units* of
+``group_size`` consecutive problems (unit ``u`` holds problems ``u*M .. u*M+M-1``): a unit is one
+independent optimisation problem for the batched L-BFGS (its own line search and stopping test).
+With ``group_size=1`` (images) every problem is a unit. The video fitter uses ``M`` = frames of a
+window, ``share_shape=True`` (one shape per unit) and ``extra_terms`` (temporal smoothness).
+
+Extra terms are callables ``term(params, out) -> (B,)`` where ``params`` holds ``pose (B, J-1, 3)``,
+``shape (B, S)``, ``global_orient (B, 3)``, ``transl (B, 3)`` of the evaluated problems (whole
+units, unit-major, so ``.view(A, M, ...)`` gives frames per unit), ``out`` is the
+:class:`~smplify.body.base.BodyOutput` in the fit layout, and the return value is added to the
+energy of every stage (scale it yourself). Shape parameters live in a bounded parametrisation
+(``low + (high - low) * sigmoid(u)`` for finite bounds), so the optimiser never leaves the
+model's valid range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable, Sequence
+
+import torch
+
+from smplify.fitting.config import FitConfig, StageConfig
+from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
+from smplify.fitting.terms import PriorSet, reprojection_energy
+
+__all__ = ["FitProblem", "BatchFit", "fit_batch", "BLOCKS"]
+
+BLOCKS = ("pose", "shape", "global_orient", "transl")
+
+
+@dataclasses.dataclass
+class FitProblem:
+    """``B`` fitting problems in one keypoint layout.
+
+    Attributes:
+        layout: the body layout the keypoints are in (one of ``body.layouts``).
+        target: ``(B, K, 2)`` observed keypoints, pixels.
+        conf: ``(B, K)`` weights in [0, 1] (0 = missing or not regressed by the body).
+        K: ``(B, 3, 3)`` intrinsics.
+        scale: ``(B,)`` the person's 2D height, pixels (residuals are in percent of it).
+        joint_class: ``(K,)`` long, 0 body / 1 hand / 2 face.
+        torso: ``(K,)`` bool, keypoints of the camera stage.
+        init: starting ``pose (B, J-1, 3)``, ``shape (B, S)``, ``global_orient (B, 3)``, ``transl (B, 3)``.
+        depth0: ``(B,)`` similar-triangles depth, metres (the camera stage's depth anchor).
+        group_size: problems per unit (``M``); ``B`` must be a multiple of it.
+        share_shape: one shape per unit (the first member's ``init["shape"]`` starts it).
+    """
+
+    layout: str
+    target: torch.Tensor
+    conf: torch.Tensor
+    K: torch.Tensor
+    scale: torch.Tensor
+    joint_class: torch.Tensor
+    torso: torch.Tensor
+    init: dict
+    depth0: torch.Tensor
+    group_size: int = 1
+    share_shape: bool = False
+
+    @property
+    def batch(self) -> int:
+        return int(self.target.shape[0])
+
+
+@dataclasses.dataclass
+class BatchFit:
+    """Result of :func:`fit_batch`.
+
+    Attributes:
+        params: ``pose, shape, global_orient, transl`` of every problem ``(B, ...)``.
+        unit_energy: ``(U,)`` final objective per unit (last stage's weights).
+        timings: stage name -> seconds.
+        iterations: stage name -> ``(U,)`` iterations.
+        evaluations: stage name -> energy evaluations (batched calls).
+    """
+
+    params: dict
+    unit_energy: torch.Tensor
+    timings: dict
+    iterations: dict
+    evaluations: dict
+
+
+class _Params:
+    """Raw (optimiser) parameters and their mapping to model parameters."""
+
+    def __init__(self, body, prob: FitProblem, priors: PriorSet, latent: bool):
+        self.body, self.prob, self.priors, self.latent = body, prob, priors, latent
+        self.M = prob.group_size
+        self.U = prob.batch // self.M
+        lo, hi = body.shape_low.float(), body.shape_high.float()
+        self.bounded = torch.isfinite(lo) & torch.isfinite(hi)
+        self.lo = torch.where(self.bounded, lo, torch.zeros_like(lo))
+        self.rng = torch.where(self.bounded, hi - lo, torch.ones_like(lo))
+        init = prob.init
+        shape = init["shape"].float()
+        if prob.share_shape:
+            shape = shape.view(self.U, self.M, -1)[:, 0]
+        frac = ((shape - self.lo) / self.rng).clamp(1e-4, 1 - 1e-4)
+        u = torch.where(self.bounded, torch.log(frac) - torch.log1p(-frac), shape)
+        pose = init["pose"].float()
+        if latent:
+            pose = priors.encode(pose) if priors.encode is not None else torch.zeros(pose.shape[0], priors.latent_dim)
+            if isinstance(pose, tuple):
+                pose = pose[0]
+            pose = pose.detach()
+        self.raw = {"pose": pose.clone(), "shape": u.clone(),
+                    "global_orient": init["global_orient"].float().clone(),
+                    "transl": init["transl"].float().clone()}
+
+    def shape_of(self, u):
+        return torch.where(self.bounded, self.lo + self.rng * torch.sigmoid(u), u)
+
+    def _rows(self, name, idx, members):
+        return idx if (name == "shape" and self.prob.share_shape) else members
+
+    def pack(self, free) -> torch.Tensor:
+        parts = [self.raw[n].reshape(self.U, -1) for n in BLOCKS if n in free]
+        return torch.cat(parts, 1)
+
+    def unpack_into_raw(self, x, free) -> None:
+        off = 0
+        for n in BLOCKS:
+            if n not in free:
+                continue
+            t = self.raw[n]
+            size = t[0].numel() * (1 if (n == "shape" and self.prob.share_shape) else self.M)
+            self.raw[n] = x[:, off:off + size].reshape(t.shape).detach().clone()
+            off += size
+
+    def model(self, x, free, idx):
+        """Model parameters of units ``idx`` (``(A,)``) with free blocks from ``x`` ``(A, n)``."""
+        M = self.M
+        members = (idx[:, None] * M + torch.arange(M, device=idx.device)).reshape(-1)
+        vals, off = {}, 0
+        for n in BLOCKS:
+            base = self.raw[n]
+            rows = self._rows(n, idx, members)
+            if n in free:
+                size = base[0].numel() * (1 if rows is idx else M)
+                v = x[:, off:off + size].reshape(len(rows), *base.shape[1:])
+                off += size
+            else:
+                v = base[rows]
+            vals[n] = v
+        shape = self.shape_of(vals["shape"])
+        if self.prob.share_shape:
+            shape = shape.repeat_interleave(M, 0)
+        z = vals["pose"] if self.latent else None
+        pose = self.priors.decode(z).reshape(len(members), -1, 3) if self.latent else vals["pose"]
+        return members, {"pose": pose, "shape": shape, "global_orient": vals["global_orient"],
+                         "transl": vals["transl"]}, z
+
+
+def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, camera_stage: bool,
+                  extra_terms: Sequence[Callable]):
+    prob, priors = P.prob, P.priors
+    cls_w = torch.tensor([1.0, stage.hands if cfg.hands else 0.0, stage.face if cfg.face else 0.0])
+    kw = cls_w[prob.joint_class]
+    if camera_stage:
+        torso = prob.torso.float()
+        n_torso = ((prob.conf > 0).float() * torso).sum(-1)
+        # problems with fewer than 2 torso points use every body keypoint
+        use = torch.where((n_torso >= 2)[:, None], torso[None], (prob.joint_class == 0).float()[None])
+        conf_all = prob.conf * use
+    else:
+        conf_all = prob.conf * kw[None]
+    sigma = cfg.data.sigma
+
+    def energy(x, idx):
+        members, p, z = P.model(x, free, idx)
+        out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout)
+        e = reprojection_energy(out.keypoints, prob.K[members], prob.target[members], conf_all[members],
+                                prob.scale[members], sigma)
+        if camera_stage:
+            dz = (p["transl"][:, 2] - prob.depth0[members]) / prob.depth0[members]
+            e = e + cfg.camera.depth_weight * dz * dz
+        else:
+            if stage.pose_prior > 0:
+                if z is not None:
+                    e = e + stage.pose_prior * 0.5 * (z * z).sum(-1)
+                elif priors.pose is not None:
+                    e = e + stage.pose_prior * priors.pose(p["pose"])
+            if stage.shape_prior > 0 and priors.shape is not None and "shape" in free:
+                e = e + stage.shape_prior * priors.shape(p["shape"])
+            if stage.bending > 0 and priors.bending is not None:
+                e = e + stage.bending * priors.bending(p["pose"])
+            if stage.capsules > 0 and priors.capsules is not None:
+                e = e + stage.capsules * priors.capsules(p["pose"], p["shape"], p["global_orient"], p["transl"])
+        for term in extra_terms:
+            e = e + term(p, out)
+        return e.view(len(idx), P.M).sum(1)
+
+    return energy
+
+
+def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
+              extra_terms: Sequence[Callable] = (), stages: Sequence[StageConfig] | None = None) -> BatchFit:
+    """Fit every problem of ``prob``: camera stage, then the annealing ``stages`` (default ``cfg.stages``).
+
+    Returns:
+        :class:`BatchFit` with the final parameters and per-unit energies.
+    """
+    if prob.batch % prob.group_size:
+        raise ValueError(f"batch {prob.batch} is not a multiple of group_size {prob.group_size}")
+    latent = cfg.priors.pose_space == "vae_latent"
+    P = _Params(body, prob, priors, latent)
+    oc = cfg.optimizer
+    timings, iters, evals = {}, {}, {}
+    plan = []
+    if cfg.camera.enabled:
+        plan.append((StageConfig("camera", optimize=("global_orient", "transl"),
+                                 max_iters=cfg.camera.max_iters), True))
+    plan += [(s, False) for s in (stages if stages is not None else cfg.stages)]
+    f = torch.zeros(P.U)
+    for stage, is_cam in plan:
+        t0 = time.perf_counter()
+        free = tuple(b for b in BLOCKS if b in stage.optimize)
+        fn = energy_and_grad(_stage_energy(body, P, stage, cfg, free, is_cam, extra_terms))
+        x0 = P.pack(free)
+        x, f, st = lbfgs_batched(fn, x0, max_iters=stage.max_iters, history=oc.history, ftol=oc.ftol,
+                                 gtol=oc.gtol, max_linesearch=oc.max_linesearch, max_step=oc.max_step)
+        P.unpack_into_raw(x, free)
+        timings[stage.name] = time.perf_counter() - t0
+        iters[stage.name] = st.iterations
+        evals[stage.name] = st.evaluations
+    with torch.no_grad():
+        idx = torch.arange(P.U)
+        _, params, _ = P.model(torch.zeros(P.U, 0), (), idx)
+    return BatchFit({k: v.detach() for k, v in params.items()}, f.detach(), timings, iters, evals)

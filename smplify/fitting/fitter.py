@@ -1,0 +1,218 @@
+"""Fit the people of one image: keypoints -> problems -> :func:`fit_batch` -> :class:`FitResult`.
+
+Every person is fitted under every orientation hypothesis (``config.hypotheses.yaws_deg``) in
+one batch; the hypothesis with the lowest final energy wins. Keypoints are matched by joint
+name: when the body regresses the input layout it is used directly, else the input is
+converted (by name) to the body layout that shares the most joints with it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import roma
+import torch
+
+from smplify.camera import Camera
+from smplify.fitting.config import FitConfig
+from smplify.fitting.core import FitProblem, fit_batch
+from smplify.fitting.init import TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes, yaw_rotvec
+from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
+from smplify.fitting.result import FitQuality, FitResult, PersonFit
+from smplify.fitting.terms import build_priors
+from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
+
+__all__ = ["fit_people", "choose_fit_layout", "prepare_problem", "facing_direction"]
+
+
+def choose_fit_layout(body, layout: str) -> str:
+    """The body layout to fit keypoints of ``layout`` in: itself if the body regresses it, else
+    the body layout sharing the most joints (by name) with it."""
+    name = get_layout(layout).name
+    if name in body.layouts:
+        return name
+    best, best_n = None, -1
+    for cand in body.layouts:
+        n = int(layout_mapping(name, cand)[2].sum())
+        if n > best_n:
+            best, best_n = cand, n
+    return best
+
+
+_VALID_CACHE: dict = {}
+
+
+def _rest(body, layout: str):
+    key = (id(body), layout)
+    if key not in _VALID_CACHE:
+        with torch.no_grad():
+            p = body.zero_params(1)
+            out = body(**p, layout=layout)
+        valid = out.keypoint_valid if out.keypoint_valid is not None else torch.ones(out.keypoints.shape[1], dtype=torch.bool)
+        _VALID_CACHE[key] = (valid.bool().cpu(), out.keypoints[0].cpu().numpy())
+    return _VALID_CACHE[key]
+
+
+def facing_direction(global_orient: torch.Tensor) -> torch.Tensor:
+    """``(B, 3)`` unit facing direction (the model's ``+z``) in camera coordinates."""
+    return roma.rotvec_to_rotmat(global_orient)[..., :, 2]
+
+
+def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
+                    fit_layout: str, yaws_deg: Sequence[float]) -> FitProblem:
+    """One :class:`FitProblem` with ``len(people) * len(yaws_deg)`` problems, person-major."""
+    valid, rest3d = _rest(body, fit_layout)
+    lay = get_layout(fit_layout)
+    names = lay.joints
+    H = len(yaws_deg)
+    tg, cf, Ks, sc, d0 = [], [], [], [], []
+    for kp, cam in zip(people, cameras):
+        xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, fit_layout)
+        conf = np.where(conf >= cfg.data.min_conf, conf, 0.0) * valid.numpy()
+        vis = conf > 0
+        h = float(np.ptp(xy[vis, 1])) if vis.sum() >= 2 else 100.0
+        w = float(np.ptp(xy[vis, 0])) if vis.sum() >= 2 else 100.0
+        scale = max(h, 0.5 * w, 20.0)
+        z0 = estimate_depth(xy, conf, rest3d, names, 0.5 * (cam.fx + cam.fy))
+        for _ in range(H):
+            tg.append(xy), cf.append(conf), Ks.append(cam.K()), sc.append(scale), d0.append(z0)
+    B = len(tg)
+    target = torch.as_tensor(np.stack(tg), dtype=torch.float32)
+    conf = torch.as_tensor(np.stack(cf), dtype=torch.float32)
+    K = torch.as_tensor(np.stack(Ks), dtype=torch.float32)
+    depth0 = torch.as_tensor(d0, dtype=torch.float32)
+    yaws = torch.tensor([math.radians(y) for y in yaws_deg], dtype=torch.float32).repeat(len(people))
+    go = yaw_rotvec(yaws)
+    init = body.zero_params(B)
+    init["global_orient"] = go
+    with torch.no_grad():
+        out = body(init["pose"], init["shape"], go, torch.zeros(B, 3), layout=fit_layout)
+    init["transl"] = initial_translation(out.keypoints, conf, target, K, depth0)
+    torso = torch.tensor([n in TORSO_JOINTS for n in names])
+    return FitProblem(fit_layout, target, conf, K, torch.as_tensor(sc, dtype=torch.float32),
+                      torch.as_tensor(keypoint_classes(names)), torso, init, depth0)
+
+
+def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:
+    q = FitQuality(float("nan"), float("nan"), float("nan"), n, (),
+                   (f"{NOT_ENOUGH_KEYPOINTS}: {n} usable, need at least {need}",))
+    return PersonFit(False, kp, q, track_id=kp.track_id)
+
+
+def fit_people(body, people: Sequence[Keypoints2D], camera: Camera, config: FitConfig | None = None, *,
+               model_spec: str | None = None, image_path: str | None = None,
+               extra_terms: Sequence[Callable] = ()) -> FitResult:
+    """Fit every person of one image (see the module docstring).
+
+    Args:
+        body: a :class:`~smplify.body.base.BodyModel`.
+        people: the detected / annotated people (any layouts; each is matched by joint name).
+        camera: the image's intrinsics.
+        config: :class:`FitConfig` (default settings when ``None``).
+        model_spec: the body spec recorded in the result (default ``body.name``).
+        image_path: recorded in the result.
+        extra_terms: added to the objective, see :func:`smplify.fitting.core.fit_batch`.
+    Returns:
+        :class:`FitResult` with one :class:`PersonFit` per input person, in input order.
+    """
+    cfg = config or FitConfig()
+    t_start = time.perf_counter()
+    old_threads = torch.get_num_threads()
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    try:
+        return _fit(body, list(people), camera, cfg, model_spec or body.name, image_path, extra_terms, t_start)
+    finally:
+        if cfg.threads > 0:
+            torch.set_num_threads(old_threads)
+
+
+def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start) -> FitResult:
+    in_layout = people[0].layout if people else "coco17"
+    priors = build_priors(body, cfg.priors)
+    results: list[PersonFit | None] = [None] * len(people)
+    groups: dict[str, list[int]] = {}
+    for i, kp in enumerate(people):
+        fl = choose_fit_layout(body, kp.layout)
+        valid, _ = _rest(body, fl)
+        _, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
+        n = int(((conf >= cfg.data.min_conf) & valid.numpy()).sum())
+        if n < cfg.data.min_keypoints:
+            results[i] = _not_enough(kp, n, cfg.data.min_keypoints)
+        else:
+            groups.setdefault(fl, []).append(i)
+    timings: dict = {}
+    yaws = cfg.hypotheses.yaws_deg
+    H = len(yaws)
+    for fl, idxs in groups.items():
+        prob = prepare_problem(body, [people[i] for i in idxs], [camera] * len(idxs), cfg, fl, yaws)
+        bf = fit_batch(body, prob, cfg, priors, extra_terms=extra_terms)
+        for k, v in bf.timings.items():
+            timings[k] = timings.get(k, 0.0) + v
+        E = bf.unit_energy.view(len(idxs), H)
+        best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
+        sel = torch.arange(len(idxs)) * H + best
+        params = {k: v[sel] for k, v in bf.params.items()}
+        facing = facing_direction(bf.params["global_orient"]).view(len(idxs), H, 3)
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            out_fit = body(**params, layout=fl)
+            kp_in = _keypoints_in_layout(body, params, out_fit, fl, in_layout)
+            kp_coco = _keypoints_in_layout(body, params, out_fit, fl, "coco17")
+        K = prob.K[sel]
+        from smplify.camera import project_points
+        fit2d_fl = project_points(out_fit.keypoints, K).numpy()
+        for j, i in enumerate(idxs):
+            kp = people[i]
+            ok_par = all(torch.isfinite(v[j]).all() for v in params.values())
+            if not ok_par:
+                results[i] = PersonFit(False, kp, FitQuality(float("nan"), float("nan"), float("nan"), 0, (),
+                                                             ("fit diverged (non-finite parameters)",)),
+                                       track_id=kp.track_id)
+                continue
+            extra = []
+            # a runner-up hypothesis facing the other way with nearly the same energy
+            e = E[j]
+            order = torch.argsort(e)
+            if H > 1:
+                r = order[1]
+                cosang = float((facing[j, best[j]] * facing[j, r]).sum())
+                if cosang < 0 and float(e[r] - e[best[j]]) < 0.05 * max(float(e[best[j]]), 1.0):
+                    extra.append("facing direction ambiguous")
+            conf_used = prob.conf[j * H].numpy() > 0
+            q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], prob.target[j * H].numpy(), conf_used,
+                           get_layout(fl).joints, float(prob.scale[j * H]), (camera.width, camera.height),
+                           float(params["transl"][j, 2]), extra)
+            xyz_in, valid_in = kp_in
+            xyz_c, _ = kp_coco
+            fit2d_in = project_points(torch.as_tensor(xyz_in[j])[None], K[j:j + 1])[0].numpy()
+            results[i] = PersonFit(
+                True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),
+                global_orient=params["global_orient"][j].numpy(), transl=params["transl"][j].numpy(),
+                keypoints3d=xyz_in[j], keypoints3d_valid=valid_in, keypoints3d_coco17=xyz_c[j],
+                keypoints2d_fit=fit2d_in, track_id=kp.track_id)
+        timings["outputs"] = timings.get("outputs", 0.0) + time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    return FitResult(camera, model_spec, tuple(body.joint_names), tuple(body.shape_names), in_layout,
+                     tuple(results), image_path, None, timings)
+
+
+def _keypoints_in_layout(body, params, out_fit, fit_layout: str, layout: str):
+    """``(B, K, 3)`` numpy keypoints of ``layout`` and ``(K,)`` validity, from the body directly
+    when it regresses ``layout``, else converted from the fit layout by joint name."""
+    name = get_layout(layout).name
+    if name == fit_layout:
+        v = out_fit.keypoint_valid
+        return out_fit.keypoints.numpy(), (np.ones(out_fit.keypoints.shape[1], bool) if v is None else v.numpy().astype(bool))
+    if name in body.layouts:
+        out = body(**params, layout=name)
+        v = out.keypoint_valid
+        return out.keypoints.numpy(), (np.ones(out.keypoints.shape[1], bool) if v is None else v.numpy().astype(bool))
+    v = out_fit.keypoint_valid
+    vf = (np.ones(out_fit.keypoints.shape[1]) if v is None else v.numpy()).astype(np.float32)
+    xyz, c = convert_layout(out_fit.keypoints.numpy(), np.broadcast_to(vf, out_fit.keypoints.shape[:2]),
+                            fit_layout, name)
+    return xyz, (c[0] > 0) if len(c) else np.zeros(len(get_layout(name)), bool)

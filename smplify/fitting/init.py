@@ -1,0 +1,129 @@
+"""Starting points of a fit: orientation hypotheses and the similar-triangles depth.
+
+A body facing the camera (model ``+z`` towards the camera, ``+y`` up) is the model frame turned
+180 degrees about the camera's x axis, since OpenCV's y points down and z away from the camera.
+Hypothesis ``yaw`` first turns the body about its own up axis, so ``R = Rx(pi) @ Ry(yaw)``.
+
+Depth: a segment of 3D length ``L`` (metres) seen ``l`` pixels long at focal ``f`` lies at about
+``z = f * L / l`` (similar triangles). Foreshortening only shortens ``l``, so the longest-looking
+torso segment gives the least biased estimate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import roma
+import torch
+
+__all__ = ["yaw_rotvec", "facing_rotvec", "estimate_depth", "initial_translation", "TORSO_JOINTS",
+           "keypoint_classes"]
+
+#: Keypoints of the camera stage (SMPLify fits the camera on the torso first).
+TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip",
+                "pelvis", "thorax")
+
+_HAND_WORDS = ("thumb", "index", "middle", "ring", "pinky", "hand_root")
+
+
+def keypoint_classes(names) -> np.ndarray:
+    """``(K,)`` int: 0 body, 1 hand (finger points), 2 face (``face*`` points)."""
+    out = np.zeros(len(names), np.int64)
+    for i, n in enumerate(names):
+        if n.startswith("face"):
+            out[i] = 2
+        elif any(w in n for w in _HAND_WORDS) and "knuckle" not in n:
+            out[i] = 1
+    return out
+
+
+def yaw_rotvec(yaw_rad: float | torch.Tensor) -> torch.Tensor:
+    """Axis-angle ``(..., 3)`` of ``Rx(pi) @ Ry(yaw)``: the body facing the camera, turned by ``yaw``.
+
+    ``yaw = 0``: facing the camera; ``pi``: back to the camera; ``pi/2``: the body's left side
+    towards the camera... (rotation about the body's up axis, right-handed in the model frame).
+    """
+    yaw = torch.as_tensor(yaw_rad, dtype=torch.float32)
+    ry = roma.rotvec_to_rotmat(torch.stack([torch.zeros_like(yaw), yaw, torch.zeros_like(yaw)], -1))
+    rx = roma.rotvec_to_rotmat(torch.tensor([math.pi, 0.0, 0.0]))
+    return roma.rotmat_to_rotvec(rx @ ry)
+
+
+def facing_rotvec() -> torch.Tensor:
+    """``(3,)`` global orientation of a body facing the camera upright."""
+    return yaw_rotvec(0.0)
+
+
+def _segment(points: np.ndarray, conf: np.ndarray, names, a: str, b: str):
+    idx = {n: i for i, n in enumerate(names)}
+    if a in idx and b in idx and conf[idx[a]] > 0 and conf[idx[b]] > 0:
+        return points[idx[b]] - points[idx[a]]
+    return None
+
+
+def _mid(points, conf, names, a, b):
+    idx = {n: i for i, n in enumerate(names)}
+    if a in idx and b in idx and conf[idx[a]] > 0 and conf[idx[b]] > 0:
+        return 0.5 * (points[idx[a]] + points[idx[b]])
+    return None
+
+
+def estimate_depth(xy: np.ndarray, conf: np.ndarray, rest3d: np.ndarray, names, focal: float) -> float:
+    """Depth (metres) of a person from its 2D keypoints and the rest body, by similar triangles.
+
+    Args:
+        xy: ``(K, 2)`` pixels; conf: ``(K,)`` (0 = missing), both in the layout ``names``.
+        rest3d: ``(K, 3)`` the same keypoints on the rest body, metres.
+        names: the ``K`` joint names.
+        focal: focal length, pixels.
+    Returns:
+        ``z`` in metres: from the torso (shoulder-hip segments) when visible, else from the
+        vertical extent of the visible keypoints.
+    """
+    est = []
+    one = np.ones(len(names), np.float32)
+    for a, b in (("left_shoulder", "left_hip"), ("right_shoulder", "right_hip")):
+        s2 = _segment(xy, conf, names, a, b)
+        s3 = _segment(rest3d, one, names, a, b)
+        if s2 is not None and s3 is not None:
+            est.append((np.linalg.norm(s3), np.linalg.norm(s2)))
+    m2s, m2h = _mid(xy, conf, names, "left_shoulder", "right_shoulder"), _mid(xy, conf, names, "left_hip", "right_hip")
+    m3s, m3h = _mid(rest3d, one, names, "left_shoulder", "right_shoulder"), _mid(rest3d, one, names, "left_hip", "right_hip")
+    if m2s is not None and m2h is not None and m3s is not None and m3h is not None:
+        est.append((np.linalg.norm(m3s - m3h), np.linalg.norm(m2s - m2h)))
+    est = [(L, l) for L, l in est if l > 1.0]
+    if est:
+        L, l = max(est, key=lambda e: e[1] / e[0])  # least foreshortened
+        return float(np.clip(focal * L / l, 0.3, 200.0))
+    vis = conf > 0
+    if vis.sum() >= 2:
+        h2 = float(np.ptp(xy[vis, 1])) if vis.any() else 0.0
+        w2 = float(np.ptp(xy[vis, 0]))
+        ext3 = rest3d[vis]
+        h3 = float(np.ptp(ext3[:, 1]))
+        w3 = float(np.ptp(ext3[:, 0]))
+        l, L = (h2, h3) if h2 >= w2 else (w2, max(w3, 0.3))
+        if l > 1.0 and L > 1e-3:
+            return float(np.clip(focal * L / l, 0.3, 200.0))
+    return 3.0
+
+
+def initial_translation(model_kp: torch.Tensor, weight: torch.Tensor, target: torch.Tensor,
+                        K: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+    """Translation that puts the weighted keypoint centroid of the body on the 2D one at ``depth``.
+
+    Args:
+        model_kp: ``(B, K, 3)`` keypoints of the oriented body with zero translation, metres.
+        weight: ``(B, K)`` (0 = missing); target: ``(B, K, 2)`` pixels; K: ``(B, 3, 3)``;
+        depth: ``(B,)`` metres.
+    Returns:
+        ``(B, 3)`` translation, metres.
+    """
+    w = weight / weight.sum(-1, keepdim=True).clamp_min(1e-9)
+    c3 = (w[..., None] * model_kp).sum(1)
+    c2 = (w[..., None] * target).sum(1)
+    fx, fy, cx, cy = K[:, 0, 0], K[:, 1, 1], K[:, 0, 2], K[:, 1, 2]
+    z = depth + c3[:, 2] * 0  # the centroid itself sits at ``depth``
+    p = torch.stack([(c2[:, 0] - cx) / fx * z, (c2[:, 1] - cy) / fy * z, z], -1)
+    return p - c3

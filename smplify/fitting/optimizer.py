@@ -1,0 +1,201 @@
+"""Batched L-BFGS with a per-problem line search and per-problem convergence.
+
+``torch.optim.LBFGS`` treats a batch of independent problems as one problem: one step length,
+one curvature history (its inner products mix problems) and one stopping test, so a batch
+converges worse than the same problems one by one. Here every problem ``u`` of a ``(U, n)``
+variable has its own history, its own backtracking (Armijo) step and its own stopping test;
+a problem that has converged is frozen and, once enough have, the batch is compacted so that
+the remaining evaluations only compute the active problems.
+
+The energy function is called as ``fn(x, idx) -> (f, g)`` with ``x`` ``(A, n)`` the variables of
+the problems ``idx`` (``(A,)`` long indices into the full batch), and returns their energies
+``(A,)`` and gradients ``(A, n)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import torch
+
+__all__ = ["lbfgs_batched", "LbfgsStats", "energy_and_grad"]
+
+
+@dataclasses.dataclass
+class LbfgsStats:
+    """Counters of one :func:`lbfgs_batched` run.
+
+    Attributes:
+        iterations: ``(U,)`` iterations per problem.
+        evaluations: calls of ``fn`` (each evaluates the active subset).
+        problem_evaluations: sum over calls of the number of problems evaluated.
+        converged: ``(U,)`` bool, stopped by a tolerance (False: hit ``max_iters``).
+    """
+
+    iterations: torch.Tensor
+    evaluations: int = 0
+    problem_evaluations: int = 0
+    converged: torch.Tensor | None = None
+
+
+def energy_and_grad(energy: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]):
+    """Wrap ``energy(x, idx) -> (A,)`` into ``fn(x, idx) -> (f, g)`` by autograd."""
+
+    def fn(x: torch.Tensor, idx: torch.Tensor):
+        with torch.enable_grad():
+            x = x.detach().requires_grad_(True)
+            f = energy(x, idx)
+            (g,) = torch.autograd.grad(f.sum(), x)
+        return f.detach(), g.detach()
+
+    return fn
+
+
+def _two_loop(g, S, Y, rho, gamma):
+    """``-H g`` for each problem: ``g`` ``(A, n)``, history ``S, Y`` ``(A, m, n)`` newest last,
+    ``rho`` ``(A, m)`` (0 marks an empty slot), ``gamma`` ``(A,)`` initial scaling."""
+    q = g.clone()
+    m = S.shape[1]
+    alpha = torch.zeros(g.shape[0], m, dtype=g.dtype, device=g.device)
+    for i in range(m - 1, -1, -1):
+        a = rho[:, i] * (S[:, i] * q).sum(-1)
+        alpha[:, i] = a
+        q = q - a[:, None] * Y[:, i]
+    r = gamma[:, None] * q
+    for i in range(m):
+        b = rho[:, i] * (Y[:, i] * r).sum(-1)
+        r = r + S[:, i] * (alpha[:, i] - b)[:, None]
+    return -r
+
+
+def lbfgs_batched(
+    fn: Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
+    x0: torch.Tensor,
+    *,
+    max_iters: int = 50,
+    history: int = 10,
+    ftol: float = 1e-5,
+    gtol: float = 1e-5,
+    max_linesearch: int = 8,
+    max_step: float = 0.2,
+    c1: float = 1e-4,
+    compact_below: float = 0.75,
+) -> tuple[torch.Tensor, torch.Tensor, LbfgsStats]:
+    """Minimise ``U`` independent problems at once.
+
+    Args:
+        fn: ``fn(x (A, n), idx (A,)) -> (f (A,), g (A, n))``, see the module docstring.
+        x0: ``(U, n)`` starting points.
+        max_iters: iterations per problem at most.
+        history: L-BFGS memory.
+        ftol: relative energy decrease below which a problem has converged.
+        gtol: largest absolute gradient entry below which a problem has converged.
+        max_linesearch: backtracking trials per iteration; a problem whose line search fails
+            twice in a row (after a reset to steepest descent) stops.
+        max_step: largest entry of the first (steepest-descent) step.
+        c1: Armijo constant.
+        compact_below: evaluate only the active problems once fewer than this fraction are active.
+    Returns:
+        ``(x (U, n), f (U,), stats)``.
+    """
+    U, n = x0.shape
+    dev, dt = x0.device, x0.dtype
+    x = x0.detach().clone()
+    all_idx = torch.arange(U, device=dev)
+    f, g = fn(x, all_idx)
+    stats = LbfgsStats(iterations=torch.zeros(U, dtype=torch.long), evaluations=1, problem_evaluations=U)
+    S = torch.zeros(U, history, n, dtype=dt, device=dev)
+    Y = torch.zeros_like(S)
+    rho = torch.zeros(U, history, dtype=dt, device=dev)
+    gamma = torch.ones(U, dtype=dt, device=dev)
+    active = torch.isfinite(f) & (g.abs().amax(-1) > gtol)
+    converged = ~active.clone()
+    fails = torch.zeros(U, dtype=torch.long, device=dev)
+    first = torch.ones(U, dtype=torch.bool, device=dev)
+
+    for _ in range(max_iters):
+        if not bool(active.any()):
+            break
+        # choose which problems to evaluate: all (cheap indexing) or only the active ones
+        if float(active.float().mean()) < compact_below:
+            idx = all_idx[active]
+        else:
+            idx = all_idx
+        act = active[idx]
+        xi, fi, gi = x[idx], f[idx], g[idx]
+        d = _two_loop(gi, S[idx], Y[idx], rho[idx], gamma[idx])
+        fst = first[idx]
+        if bool(fst.any()):
+            sd = -gi[fst]
+            scale = (max_step / sd.abs().amax(-1).clamp_min(1e-12)).clamp(max=1.0)
+            d[fst] = sd * scale[:, None]
+        gd = (gi * d).sum(-1)
+        bad = ~(gd < 0) | ~torch.isfinite(gd)
+        if bool(bad.any()):  # not a descent direction: restart from steepest descent
+            sd = -gi[bad]
+            scale = (max_step / sd.abs().amax(-1).clamp_min(1e-12)).clamp(max=1.0)
+            d[bad] = sd * scale[:, None]
+            gd[bad] = (gi[bad] * d[bad]).sum(-1)
+            rho[idx[bad]] = 0.0
+        t = torch.ones(len(idx), dtype=dt, device=dev)
+        pending = act.clone()
+        f_new, g_new = fi.clone(), gi.clone()
+        for _ls in range(max_linesearch):
+            if not bool(pending.any()):
+                break
+            sub = pending.nonzero().squeeze(1)
+            xt = xi[sub] + t[sub, None] * d[sub]
+            ft, gt = fn(xt, idx[sub])
+            stats.evaluations += 1
+            stats.problem_evaluations += len(sub)
+            ok = torch.isfinite(ft) & (ft <= fi[sub] + c1 * t[sub] * gd[sub])
+            acc = sub[ok]
+            f_new[acc], g_new[acc] = ft[ok], gt[ok]
+            pending[acc] = False
+            # quadratic interpolation of the step, kept within [0.1, 0.5] of the last one
+            rej = sub[~ok]
+            if len(rej):
+                ftr = ft[~ok]
+                tt = t[rej]
+                denom = 2.0 * (ftr - fi[rej] - gd[rej] * tt)
+                tq = torch.where(torch.isfinite(ftr) & (denom > 0), -gd[rej] * tt * tt / denom, 0.5 * tt)
+                t[rej] = torch.minimum(torch.maximum(tq, 0.1 * tt), 0.5 * tt)
+        moved = act & ~pending
+        failed = act & pending
+        gidx = idx[moved]
+        if len(gidx):
+            s = t[moved, None] * d[moved]
+            y = g_new[moved] - gi[moved]
+            sy = (s * y).sum(-1)
+            good = sy > 1e-10 * (y * y).sum(-1).clamp_min(1e-30)
+            # shift the history of every moved problem; problems whose pair fails the curvature
+            # condition get an empty slot (rho = 0), which the two-loop recursion skips.
+            S[gidx] = torch.roll(S[gidx], -1, dims=1)
+            Y[gidx] = torch.roll(Y[gidx], -1, dims=1)
+            rho[gidx] = torch.roll(rho[gidx], -1, dims=1)
+            S[gidx, -1] = s
+            Y[gidx, -1] = y
+            rho[gidx, -1] = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
+            gamma[gidx] = torch.where(good, sy / (y * y).sum(-1).clamp_min(1e-30), gamma[gidx])
+            first[gidx] = False
+            df = f[gidx] - f_new[moved]
+            x[gidx] = xi[moved] + s
+            f[gidx] = f_new[moved]
+            g[gidx] = g_new[moved]
+            stats.iterations[gidx.cpu()] += 1
+            fails[gidx] = 0
+            done = (df < ftol * f[gidx].abs().clamp_min(1.0)) | (g[gidx].abs().amax(-1) < gtol)
+            converged[gidx[done]] = True
+            active[gidx[done]] = False
+        fidx = idx[failed]
+        if len(fidx):
+            # a failed line search: reset to steepest descent once, then give up
+            fails[fidx] += 1
+            rho[fidx] = 0.0
+            first[fidx] = True
+            stop = fidx[fails[fidx] >= 2]
+            converged[stop] = True
+            active[stop] = False
+    stats.converged = converged
+    return x, f, stats
