@@ -59,6 +59,10 @@ def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
                    help="ONNX models: per-channel mean in 0-255 pixel units")
     g.add_argument("--detector-std", type=_triple, metavar="R,G,B", default=None,
                    help="ONNX models: per-channel std in 0-255 pixel units")
+    g.add_argument("--hands", action="store_true", default=None,
+                   help="BlazePose: also find 21 keypoints per hand (layout blazepose33_hands)")
+    g.add_argument("--max-people", type=int, default=None, metavar="N",
+                   help="BlazePose: keep at most N people per image (largest first)")
     g.add_argument("--detector-format", choices=("simcc", "heatmap", "yolo_pose"), default=None,
                    help="ONNX models: output decoding (default: from metadata or the output shapes)")
 
@@ -74,8 +78,13 @@ def detector_from_args(args: argparse.Namespace):
         if value is not None:
             options[key] = value
     spec = getattr(args, "detector", None) or "blazepose"
-    if options and not (spec.lower().startswith("onnx:") or spec.lower().endswith(".onnx")):
-        raise ConfigError(f"--{next(iter(options)).replace('_', '-')} applies to onnx: detectors only, "
+    onnx_options = dict(options)
+    for flag in ("hands", "max_people"):
+        value = getattr(args, flag, None)
+        if value is not None:
+            options[flag] = value
+    if onnx_options and not (spec.lower().startswith("onnx:") or spec.lower().endswith(".onnx")):
+        raise ConfigError(f"--detector-{next(iter(onnx_options)).replace('_', '-')} applies to onnx: detectors only, "
                           f"not {spec!r}")
     return create_detector(spec, layout=getattr(args, "detector_layout", None), **options)
 

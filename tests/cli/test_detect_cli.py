@@ -127,3 +127,7 @@ def test_detect_skier_with_bundled_blazepose(tmp_path, capsys):
     assert len(doc["people"]) >= 1 and doc["people"][0]["native_layout"] == "blazepose33"
     nose = doc["people"][0]["pose_keypoints_2d"][:3]
     assert 330 < nose[0] < 410 and 40 < nose[1] < 110 and nose[2] > 0.3  # the skier's head (COCO GT ~367, 81)
+    blank = _image(tmp_path / "blank.png", 320, 240)
+    assert main(["detect", str(blank), "--out", str(out)]) == 0
+    assert f"no person found in {blank}" in capsys.readouterr().out
+    assert json.loads((out / "blank_keypoints.json").read_text())["people"] == []
