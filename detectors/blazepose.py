@@ -1,0 +1,269 @@
+"""The bundled BlazePose detector: mediapipe's pose models on onnxruntime, several people per image.
+
+Pipeline per image (numpy + OpenCV + onnxruntime; models from ``smplify.detectors/models``):
+
+1. person detector (``pose_detection.onnx``) on the whole image letterboxed to 224x224;
+   SSD anchors, box/keypoint decoding, weighted NMS (:mod:`smplify.detectors.blazepose_anchors`);
+2. per detection (mediapipe stops at the first; we keep every one above ``min_score``): the
+   rotated body ROI from the mid-hip point and the full-body scale point, expanded 1.25x;
+3. landmark model (``pose_landmark_full.onnx``) on the 256x256 affine crop; landmarks refined
+   from its heatmap (7x7 window, as mediapipe) and mapped back to image pixels;
+4. optionally (``refine=True``) a second landmark pass on the ROI the first pass's own
+   alignment landmarks give (what mediapipe does on the next video frame);
+5. duplicates (two detections of one person) removed, people sorted by box area, largest first;
+6. optionally (``hands=True``) 21 points per hand from ``hand_landmark_full.onnx`` on crops
+   around each wrist (:mod:`smplify.detectors.hands`).
+
+Confidence of a point = sigmoid(visibility logit) x sigmoid(presence logit) of the landmark
+model; a person's ``score`` is the landmark model's pose-presence output (already a probability).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import cv2
+import numpy as np
+
+from smplify.detectors.blazepose_anchors import box_iou, decode_detections, ssd_anchors, weighted_nms
+from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment
+from smplify.detectors.bundled_models import load_bundled_model
+from smplify.errors import ConfigError, InputFileError, ModelFileError
+from smplify.keypoints import Keypoints2D
+from smplify.keypoints.layouts import BLAZEPOSE33, Layout, get_layout, hand21, register_layout
+
+__all__ = ["BlazePoseDetector", "BLAZEPOSE_HANDS_LAYOUT", "MODEL_FILES"]
+
+BLAZEPOSE_HANDS_LAYOUT = register_layout(Layout(
+    "blazepose33_hands", BLAZEPOSE33 + hand21("left") + hand21("right"),
+    get_layout("blazepose33").edges + get_layout("hand21_left").edges + get_layout("hand21_right").edges))
+
+DETECTOR_FILE = "pose_detection.onnx"
+MODEL_FILES = {"full": "pose_landmark_full.onnx"}
+# mediapipe 0.10.21's wheel has only the full landmark model; lite/heavy are downloaded by
+# mediapipe at run time, which smplify never does.
+_NOT_BUNDLED = ("lite", "heavy")
+
+_DET_N, _LM_N, _HM = 224, 256, 64
+_I = {name: i for i, name in enumerate(BLAZEPOSE33)}
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-np.clip(x, -80, 80)))
+
+
+def _refine_from_heatmap(uv: np.ndarray, heatmap: np.ndarray, kernel: int = 7,
+                         min_conf: float = 0.5) -> np.ndarray:
+    """Refine ``(K, 2)`` crop-normalised landmarks with the ``(64, 64, K)`` heatmap logits.
+
+    mediapipe's RefineLandmarksFromHeatmapCalculator: the sigmoid-weighted mean of the heatmap
+    cells in a ``kernel`` window around each point replaces it when the window's peak is
+    ``>= min_conf``. (Like mediapipe, cell ``c`` is placed at ``c / 64``.)
+    """
+    out = uv.copy()
+    h, w, _ = heatmap.shape
+    off = (kernel - 1) // 2
+    cols = (uv[:, 0] * w).astype(int)
+    rows = (uv[:, 1] * h).astype(int)
+    for k in range(len(uv)):
+        c, r = cols[k], rows[k]
+        if not (0 <= c < w and 0 <= r < h):
+            continue
+        r0, r1, c0, c1 = max(0, r - off), min(h, r + off + 1), max(0, c - off), min(w, c + off + 1)
+        conf = _sigmoid(heatmap[r0:r1, c0:c1, k])
+        s = conf.sum()
+        if conf.max() >= min_conf and s > 0:
+            rr, cc = np.mgrid[r0:r1, c0:c1]
+            out[k, 0] = (cc * conf).sum() / s / w
+            out[k, 1] = (rr * conf).sum() / s / h
+    return out
+
+
+def _as_bgr(image: np.ndarray) -> np.ndarray:
+    if not isinstance(image, np.ndarray):
+        raise InputFileError(f"BlazePoseDetector.detect needs a numpy image, got {type(image).__name__}; "
+                             "read it with cv2.imread")
+    if image.ndim == 2:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    elif image.ndim == 3 and image.shape[2] == 4:
+        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    elif image.ndim == 3 and image.shape[2] == 1:
+        image = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise InputFileError(f"BlazePoseDetector.detect needs an (H, W, 3) BGR image, got shape "
+                             f"{image.shape}")
+    if image.dtype != np.uint8:
+        if np.issubdtype(image.dtype, np.floating) and image.size and float(np.nanmax(image)) <= 1.0:
+            image = image * 255.0
+        image = np.clip(np.nan_to_num(image), 0, 255).astype(np.uint8)
+    return image
+
+
+class BlazePoseDetector:
+    """BlazePose-33 keypoints for every person in a BGR image (mediapipe's models, onnxruntime).
+
+    Args:
+        model: landmark model; only ``"full"`` is bundled (mediapipe 0.10.21's wheel ships no
+            lite/heavy tflite, and nothing is downloaded at run time).
+        max_people: at most this many people per image (largest kept).
+        min_score: person-detector score threshold in [0, 1] (mediapipe uses 0.5 for tracking).
+        hands: also run the hand landmark model; the layout becomes ``"blazepose33_hands"``
+            (33 body + 21 left-hand + 21 right-hand points).
+        num_threads: onnxruntime intra-op threads (0 = onnxruntime's default).
+        refine: run the landmark model a second time on the ROI its first pass gives.
+        min_presence: drop people whose landmark-model pose presence is below this.
+    """
+
+    name = "blazepose"
+
+    def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.5,
+                 hands: bool = False, num_threads: int = 0, refine: bool = True,
+                 min_presence: float = 0.5) -> None:
+        if model in _NOT_BUNDLED:
+            raise ModelFileError(
+                f"BlazePose landmark model {model!r} is not bundled: mediapipe 0.10.21's wheel ships "
+                f"only pose_landmark_full.tflite; use model='full'")
+        if model not in MODEL_FILES:
+            raise ConfigError(f"unknown BlazePose model {model!r}; choose 'full'")
+        if not (0.0 <= min_score <= 1.0):
+            raise ConfigError(f"BlazePose min_score must be in [0, 1], got {min_score}")
+        if int(max_people) < 1:
+            raise ConfigError(f"BlazePose max_people must be >= 1, got {max_people}")
+        self.model = model
+        self.max_people = int(max_people)
+        self.min_score = float(min_score)
+        self.min_presence = float(min_presence)
+        self.hands = bool(hands)
+        self.refine = bool(refine)
+        self.layout = BLAZEPOSE_HANDS_LAYOUT.name if hands else "blazepose33"
+        self._det = load_bundled_model(DETECTOR_FILE, num_threads)
+        self._lm = load_bundled_model(MODEL_FILES[model], num_threads)
+        self._hands = None
+        if hands:
+            from smplify.detectors.hands import HandLandmarker
+
+            self._hands = HandLandmarker(num_threads)
+        self._anchors = ssd_anchors()
+        self.last_timing: dict[str, float] = {}
+
+    def __repr__(self) -> str:
+        return (f"BlazePoseDetector(model={self.model!r}, max_people={self.max_people}, "
+                f"min_score={self.min_score}, hands={self.hands}, refine={self.refine})")
+
+    # -- stages -----------------------------------------------------------------------------
+
+    def detect_people(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Person detector: ``(keypoints (M, 4, 2) image px, scores (M,))``, best first.
+
+        Keypoints: mid-hip, full-body scale point, mid-shoulder, upper-body scale point.
+        """
+        h, w = rgb.shape[:2]
+        roi = Roi(w / 2.0, h / 2.0, float(max(w, h)), 0.0)
+        x = crop(rgb, roi, _DET_N, border="zero").astype(np.float32) * (2.0 / 255.0) - 1.0
+        raw_boxes, raw_scores = self._det.run(None, {self._det.get_inputs()[0].name: x[None]})
+        boxes, kps, scores = decode_detections(raw_boxes[0], raw_scores[0], self._anchors,
+                                               min_score=self.min_score)
+        boxes, kps, scores = weighted_nms(boxes, kps, scores, iou_threshold=0.3)
+        kps_px = crop_to_image(kps * _DET_N, roi, _DET_N)
+        return kps_px.astype(np.float32), scores
+
+    def landmarks(self, rgb: np.ndarray, roi: Roi) -> tuple[np.ndarray, np.ndarray, float]:
+        """Landmark model on one ROI: ``(xy (39, 2) image px, conf (39,), pose presence)``.
+
+        Points 0..32 are BlazePose-33; 33 and 34 are the alignment points of the next ROI.
+        """
+        x = crop(rgb, roi, _LM_N, border="replicate").astype(np.float32) * (1.0 / 255.0)
+        lm, flag, heat, _world = self._lm.run(None, {self._lm.get_inputs()[0].name: x[None]})
+        raw = lm.reshape(39, 5)
+        uv = raw[:, :2] / _LM_N
+        uv = _refine_from_heatmap(uv, heat[0])
+        conf = _sigmoid(raw[:, 3]) * _sigmoid(raw[:, 4])
+        xy = crop_to_image(uv * _LM_N, roi, _LM_N)
+        return xy.astype(np.float32), conf.astype(np.float32), float(flag.reshape(-1)[0])
+
+    def _person(self, rgb: np.ndarray, det_kp: np.ndarray):
+        roi = roi_from_alignment(det_kp[0], det_kp[1], expand=1.25)
+        if not (roi.size > 4.0 and math.isfinite(roi.size)):
+            return None
+        xy, conf, presence = self.landmarks(rgb, roi)
+        if self.refine and presence >= self.min_presence:
+            roi2 = roi_from_alignment(xy[33], xy[34], expand=1.25)
+            if roi2.size > 4.0 and math.isfinite(roi2.size):
+                xy2, conf2, presence2 = self.landmarks(rgb, roi2)
+                if presence2 >= presence * 0.9:
+                    xy, conf, presence = xy2, conf2, presence2
+        if presence < self.min_presence:
+            return None
+        return xy[:33], conf[:33], presence
+
+    # -- protocol ---------------------------------------------------------------------------
+
+    def detect(self, image: np.ndarray, *, image_path: str | None = None) -> list[Keypoints2D]:
+        """Everyone's keypoints in one image.
+
+        Args:
+            image: ``(H, W, 3)`` uint8 BGR, as ``cv2.imread`` returns (grayscale/BGRA accepted).
+            image_path: unused (the protocol passes it for annotation readers).
+        Returns:
+            one :class:`Keypoints2D` per person (layout :attr:`layout`, pixels), sorted by box
+            area, largest first; ``[]`` when nobody is found.
+        """
+        t0 = time.perf_counter()
+        bgr = _as_bgr(image)
+        if bgr.shape[0] < 8 or bgr.shape[1] < 8:
+            return []
+        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        det_kps, det_scores = self.detect_people(rgb)
+        t1 = time.perf_counter()
+        people = []
+        for kp, score in zip(det_kps, det_scores):
+            res = self._person(rgb, kp)
+            if res is not None:
+                people.append(res + (float(score),))
+        t2 = time.perf_counter()
+        people = self._dedupe(people)
+        people.sort(key=lambda p: -_area(_box(p[0])))
+        people = people[: self.max_people]
+        out = []
+        for xy, conf, presence, _score in people:
+            box = _box(xy)
+            if self._hands is not None:
+                xy, conf = self._add_hands(rgb, xy, conf)
+            out.append(Keypoints2D(self.layout, xy, conf, bbox=box, score=presence))
+        t3 = time.perf_counter()
+        self.last_timing = {"detector_ms": 1e3 * (t1 - t0), "landmarks_ms": 1e3 * (t2 - t1),
+                            "hands_ms": 1e3 * (t3 - t2), "total_ms": 1e3 * (t3 - t0),
+                            "detections": float(len(det_kps))}
+        return out
+
+    def _dedupe(self, people: list) -> list:
+        """Drop a person whose landmark box overlaps a better one's by IoU > 0.6."""
+        people = sorted(people, key=lambda p: -(p[2] * p[3]))
+        kept = []
+        for p in people:
+            b = _box(p[0])
+            if kept and box_iou(b, np.stack([_box(k[0]) for k in kept])).max() > 0.6:
+                continue
+            kept.append(p)
+        return kept
+
+    def _add_hands(self, rgb: np.ndarray, xy: np.ndarray, conf: np.ndarray):
+        hxy, hconf = [xy], [conf]
+        for side in ("left", "right"):
+            pts = [xy[_I[f"{side}_{n}"]] for n in ("wrist", "index_knuckle", "pinky_knuckle")]
+            hand = self._hands.from_body_points(rgb, *pts)
+            c = hand.presence if hand.presence >= 0.5 else 0.0
+            hxy.append(hand.xy)
+            hconf.append(np.full(21, c, np.float32))
+        return np.concatenate(hxy), np.concatenate(hconf)
+
+
+def _box(xy: np.ndarray) -> np.ndarray:
+    p = xy[:33]
+    return np.array([p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()], np.float32)
+
+
+def _area(b: np.ndarray) -> float:
+    return float(max(b[2] - b[0], 0) * max(b[3] - b[1], 0))
+

@@ -1,0 +1,193 @@
+"""Benchmark of the bundled BlazePose detector against COCO / MPII ground truth.
+
+    python tests/benchmarks/bench_detector.py [--draw DIR] [--threads N]
+
+Needs ``../shared`` (evaluation-only images; skips with a message without it). Prints, per
+setting (multi-person with/without the second landmark pass, single person):
+
+- PCK@0.1: a joint is correct when within 0.1 x the GT person's box diagonal. COCO: the 17 COCO
+  joints (BlazePose-33 -> COCO-17 by joint name); "visible" = COCO v=2, on people whose GT box is
+  taller than 200 px (the acceptance target, >= 0.85), and also on every labelled joint of every
+  person. MPII: the 12 limb joints (shoulders, elbows, wrists, hips, knees, ankles), GT box = the
+  box of the labelled joints.
+- mean OKS (COCO's sigmas; area = the annotation's ``area``, MPII: the joints' box area) over GT
+  people; a missed person counts 0.
+- ms per image (after a warm-up; the detector's own wall time, this CPU, ``--threads``).
+
+Detections are matched to GT people by Hungarian assignment on 1 - OKS. It also checks that two
+people are found in pose2sim ``multi_person_cam01.mp4`` frame 0 and sports2d ``two_people.mp4``
+frame 60. ``--draw DIR`` writes the skeletons as PNGs (never commit drawings of evaluation images).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from smplify.detectors.blazepose import BlazePoseDetector
+from smplify.keypoints import get_layout
+
+SHARED = Path(__file__).resolve().parents[2] / ".." / "shared"
+COCO_SIGMAS = np.array([.26, .25, .25, .35, .35, .79, .79, .72, .72, .62, .62, 1.07, 1.07, .87, .87,
+                        .89, .89]) / 10.0
+MPII_LIMBS = ("right_ankle", "right_knee", "right_hip", "left_hip", "left_knee", "left_ankle",
+              "right_wrist", "right_elbow", "right_shoulder", "left_shoulder", "left_elbow", "left_wrist")
+
+
+def oks(pred: np.ndarray, gt: np.ndarray, vis: np.ndarray, area: float, sigmas: np.ndarray) -> float:
+    """COCO object keypoint similarity of ``(K, 2)`` predictions vs GT over the ``vis`` joints."""
+    if not vis.any():
+        return 0.0
+    d2 = ((pred - gt) ** 2).sum(1)
+    e = d2 / (2.0 * max(area, 1.0) * (2 * sigmas) ** 2)
+    return float(np.exp(-e)[vis].mean())
+
+
+def load_coco(folder: Path):
+    d = json.loads((folder / "test_coco.json").read_text())
+    by_img = {im["id"]: (im["file_name"], []) for im in d["images"]}
+    for a in d["annotations"]:
+        if a.get("num_keypoints", 0) == 0 or a.get("iscrowd", 0):
+            continue
+        k = np.asarray(a["keypoints"], float).reshape(17, 3)
+        x, y, w, h = a["bbox"]
+        by_img[a["image_id"]][1].append({"xy": k[:, :2], "v": k[:, 2], "area": a["area"],
+                                         "box_h": h, "diag": float(np.hypot(w, h))})
+    return [(folder / f, people) for f, people in by_img.values()]
+
+
+def load_mpii(folder: Path):
+    d = json.loads((folder / "test_mpii.json").read_text())
+    lay = get_layout("mpii16")
+    idx = [lay.index(j) for j in MPII_LIMBS]
+    by_img: dict[str, list] = {}
+    for a in d:
+        j = np.asarray(a["joints"], float)
+        v = np.asarray(a["joints_vis"], float) * (j[:, 0] > 0)
+        lab = v > 0
+        p = j[lab]
+        w, h = np.ptp(p[:, 0]), np.ptp(p[:, 1])
+        by_img.setdefault(a["image"], []).append({
+            "xy": j[idx], "v": 2 * v[idx], "area": float(w * h), "box_h": float(h),
+            "diag": float(np.hypot(w, h))})
+    return [(folder / f, people) for f, people in by_img.items()]
+
+
+def to_eval_layout(kp, names):
+    lay = get_layout(kp.layout)
+    xy = np.stack([kp.xy[lay.index(n)] for n in names])
+    return xy
+
+
+def evaluate(det: BlazePoseDetector, items, names, sigmas, draw: Path | None, tag: str):
+    hits = {"vis200": [0, 0], "all": [0, 0]}
+    oks_all, times = [], []
+    for path, gts in items:
+        img = cv2.imread(str(path))
+        det.detect(img)  # warm-up (first call per size)
+        t = time.perf_counter()
+        people = det.detect(img)
+        times.append(1e3 * (time.perf_counter() - t))
+        preds = [to_eval_layout(p, names) for p in people]
+        cost = np.ones((len(gts), max(len(preds), 1)))
+        for i, g in enumerate(gts):
+            for j, pr in enumerate(preds):
+                cost[i, j] = 1.0 - oks(pr, g["xy"], g["v"] > 0, g["area"], sigmas)
+        rows, cols = linear_sum_assignment(cost) if preds else (np.zeros(0, int), np.zeros(0, int))
+        match = {r: c for r, c in zip(rows, cols) if cost[r, c] < 1.0}
+        for i, g in enumerate(gts):
+            pr = preds[match[i]] if i in match else None
+            oks_all.append(0.0 if pr is None else 1.0 - cost[i, match[i]])
+            ok = (np.zeros(len(names), bool) if pr is None
+                  else np.linalg.norm(pr - g["xy"], axis=1) <= 0.1 * g["diag"])
+            lab, vis = g["v"] > 0, g["v"] == 2
+            hits["all"][0] += int(ok[lab].sum()); hits["all"][1] += int(lab.sum())
+            if g["box_h"] > 200:
+                hits["vis200"][0] += int(ok[vis].sum()); hits["vis200"][1] += int(vis.sum())
+        if draw is not None:
+            _draw(img, people, gts, names, draw / f"{tag}_{path.stem}.png")
+    pck = {k: (h / n if n else float("nan"), n) for k, (h, n) in hits.items()}
+    return pck, float(np.mean(oks_all)), float(np.mean(times)), len(oks_all)
+
+
+def _draw(img, people, gts, names, out: Path):
+    vis = img.copy()
+    for g in gts:
+        for (x, y), v in zip(g["xy"], g["v"]):
+            if v > 0:
+                cv2.drawMarker(vis, (int(x), int(y)), (255, 255, 255), cv2.MARKER_CROSS, 8, 2)
+    for p in people:
+        lay = get_layout(p.layout)
+        for a, b in lay.edge_indices():
+            side = lay.joints[a]
+            col = (0, 0, 255) if side.startswith("left") else (255, 0, 0) if side.startswith("right") else (0, 255, 0)
+            cv2.line(vis, tuple(int(v) for v in p.xy[a]), tuple(int(v) for v in p.xy[b]), col, 2)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(out), vis)
+
+
+def video_frame(path: Path, index: int):
+    cap = cv2.VideoCapture(str(path))
+    cap.set(cv2.CAP_PROP_POS_FRAMES, index)
+    ok, frame = cap.read()
+    cap.release()
+    return frame if ok else None
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--draw", type=Path, help="write skeleton PNGs here (never commit them)")
+    ap.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    args = ap.parse_args(argv)
+    data = SHARED / "data"
+    if not (data / "images" / "coco" / "test_coco.json").is_file():
+        print(f"skipped: {data} not found (evaluation data lives in ../shared)")
+        return 0
+    coco = load_coco(data / "images" / "coco")
+    mpii = load_mpii(data / "images" / "mpii")
+    coco_names = get_layout("coco17").joints
+    settings = {
+        "multi, refine": dict(refine=True),
+        "multi, no refine": dict(refine=False),
+        "single person, refine": dict(refine=True, max_people=1),
+    }
+    print(f"BlazePose (full) on onnxruntime, {args.threads} thread(s); "
+          f"COCO: {sum(len(p) for _, p in coco)} people / {len(coco)} images, "
+          f"MPII: {sum(len(p) for _, p in mpii)} people / {len(mpii)} images")
+    print(f"{'setting':24s} {'set':5s} {'PCK@0.1 vis>200px':>18s} {'PCK@0.1 all':>12s} {'OKS':>6s} {'ms/img':>7s}")
+    for name, kw in settings.items():
+        det = BlazePoseDetector(num_threads=args.threads, **kw)
+        for set_name, items, names, sig in (("coco", coco, coco_names, COCO_SIGMAS),
+                                            ("mpii", mpii, MPII_LIMBS, _mpii_sigmas())):
+            tag = name.replace(",", "").replace(" ", "_") + "_" + set_name
+            pck, mo, ms, n = evaluate(det, items, names, sig, args.draw, tag)
+            v, a = pck["vis200"], pck["all"]
+            print(f"{name:24s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms:7.1f}")
+    det = BlazePoseDetector(num_threads=args.threads)
+    for rel, idx in (("video/pose2sim/multi_person_cam01.mp4", 0), ("video/sports2d/two_people.mp4", 60)):
+        frame = video_frame(data / rel, idx)
+        if frame is None:
+            print(f"{rel} frame {idx}: cannot read")
+            continue
+        people = det.detect(frame)
+        print(f"{rel} frame {idx}: {len(people)} people found (expected 2), "
+              f"scores {[round(p.score, 3) for p in people]}, {det.last_timing['total_ms']:.0f} ms")
+        if args.draw is not None:
+            _draw(frame, people, [], (), args.draw / f"video_{Path(rel).stem}_{idx}.png")
+    return 0
+
+
+def _mpii_sigmas() -> np.ndarray:
+    coco = get_layout("coco17").joints
+    return np.array([COCO_SIGMAS[coco.index(n)] for n in MPII_LIMBS])
+
+
+if __name__ == "__main__":
+    sys.exit(main())
