@@ -24,7 +24,7 @@ import numpy as np
 from smplify.errors import InputFileError
 from smplify.keypoints import Keypoints2D
 
-__all__ = ["Detector", "read_image", "sort_people", "IMAGE_EXTENSIONS", "list_images"]
+__all__ = ["Detector", "read_image", "as_bgr", "sort_people", "IMAGE_EXTENSIONS", "list_images"]
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".webp", ".tif", ".tiff", ".jp2", ".pgm", ".ppm")
 
@@ -83,6 +83,28 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
             f"cannot decode image {str(p)!r}: the file is empty, corrupt or not an image format "
             f"OpenCV reads ({', '.join(IMAGE_EXTENSIONS)})")
     return img
+
+
+def as_bgr(image: np.ndarray) -> np.ndarray:
+    """``image`` as ``(H, W, 3)`` uint8 BGR: grey ``(H, W)`` / ``(H, W, 1)`` and BGRA are converted.
+
+    Raises:
+        ShapeError: any other shape or a non-uint8 dtype.
+    """
+    from smplify.errors import ShapeError
+
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        raise ShapeError(f"image has dtype {img.dtype}, expected uint8 (as cv2.imread returns)")
+    if img.ndim == 2:
+        img = img[:, :, None]
+    if img.ndim != 3 or img.shape[2] not in (1, 3, 4):
+        raise ShapeError(f"image has shape {img.shape}, expected (H, W, 3) BGR")
+    if img.shape[2] == 1:
+        img = np.repeat(img, 3, axis=2)
+    elif img.shape[2] == 4:
+        img = img[:, :, :3]
+    return np.ascontiguousarray(img)
 
 
 def list_images(folder: str | os.PathLike) -> list[Path]:

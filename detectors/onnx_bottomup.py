@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smplify.detectors.base import Detector, sort_people
+from smplify.detectors.base import Detector, as_bgr, sort_people
 from smplify.detectors.onnx_model import OnnxModel, OnnxPoseConfig, normalise
 from smplify.errors import ModelFileError
 from smplify.keypoints import Keypoints2D, get_layout
@@ -102,6 +102,7 @@ class BottomUpOnnxDetector(Detector):
         self.iou_threshold = float(iou_threshold)
 
     def detect(self, image: np.ndarray, *, image_path: str | None = None) -> list[Keypoints2D]:
+        image = as_bgr(image)
         padded, r, (px, py) = letterbox(image, self.config.input_size)
         x = normalise(padded[None], self.config, self.model.input_dtype)
         out = self.model.run(x)[0]

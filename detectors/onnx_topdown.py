@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smplify.detectors.base import Detector, sort_people
+from smplify.detectors.base import Detector, as_bgr, sort_people
 from smplify.detectors.onnx_model import OnnxModel, OnnxPoseConfig, normalise
 from smplify.errors import ConfigError, ModelFileError
 from smplify.keypoints import Keypoints2D
@@ -195,6 +195,7 @@ class TopDownOnnxDetector(Detector):
         return decode_heatmaps(outputs[0], cfg.input_size, self.refine)
 
     def detect(self, image: np.ndarray, *, image_path: str | None = None) -> list[Keypoints2D]:
+        image = as_bgr(image)
         boxes = self.person_boxes(image, image_path)
         if len(boxes) == 0:
             return []

@@ -10,6 +10,11 @@ Returned layout per file: ``body25_hands_face`` when any person has a face, else
 without hands or face). A COCO-18 body with hands or face is placed into the BODY_25-based layout
 by joint name (``mid_hip`` is the midpoint of the hips, the feet are missing).
 
+Files written by ``smplify detect`` also carry the detector's own keypoints
+(``native_layout`` + ``native_keypoints_2d``, see :mod:`smplify.detectors.openpose_writer`);
+with ``native=True`` (the default) those are returned instead, so nothing is lost by the
+conversion to BODY_25. Plain OpenPose files have no such fields and read as described above.
+
 Matching to images: the reader is built on one file (used for every image) or on a folder,
 where the image ``photo.jpg`` reads ``photo_keypoints.json`` (or ``photo.json``). An image
 with no file in the folder, or a file with ``"people": []``, gives an empty list.
@@ -24,7 +29,7 @@ import numpy as np
 
 from smplify.detectors.base import Detector, sort_people
 from smplify.detectors.json_util import as_triplets, confidence_floor, load_json, require_image_path
-from smplify.errors import InputFileError, KeypointFormatError
+from smplify.errors import InputFileError, KeypointFormatError, LayoutError
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
 __all__ = ["OpenPoseJsonReader", "read_openpose_json", "parse_openpose"]
@@ -48,7 +53,33 @@ def _person_id(person: dict) -> int | None:
     return None
 
 
-def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float = 0.0) -> list[Keypoints2D]:
+def _native(data: dict, path, min_conf: float) -> list[Keypoints2D] | None:
+    """The ``native_*`` people of a file written by ``smplify detect``, or ``None``."""
+    people = data["people"]
+    if not people or not all(isinstance(p, dict) and isinstance(p.get("native_layout"), str)
+                             and isinstance(p.get("native_keypoints_2d"), list) for p in people):
+        return None
+    out = []
+    for i, p in enumerate(people):
+        try:
+            lay = get_layout(p["native_layout"])
+        except LayoutError:
+            return None  # a layout this installation lacks: fall back to the OpenPose fields
+        xy, conf = as_triplets(p["native_keypoints_2d"], len(lay), path=path,
+                               what=f"people[{i}].native_keypoints_2d")
+        conf = confidence_floor(conf, min_conf)
+        if not (conf > 0).any():
+            continue
+        box = p.get("bbox")
+        box = np.asarray(box, np.float32) if isinstance(box, list) and len(box) == 4 else None
+        score = p.get("score")
+        out.append(Keypoints2D(lay.name, xy, conf, bbox=box, track_id=_person_id(p),
+                               score=float(score) if isinstance(score, (int, float)) else None))
+    return sort_people(out)
+
+
+def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float = 0.0,
+                   native: bool = True) -> list[Keypoints2D]:
     """People of one parsed OpenPose JSON document, largest first (see the module docstring).
 
     Raises:
@@ -57,6 +88,10 @@ def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float 
     if not isinstance(data, dict) or not isinstance(data.get("people"), list):
         raise KeypointFormatError(f"{path}: not an OpenPose JSON file (expected an object with a "
                                   f"'people' list)")
+    if native:
+        found = _native(data, path, min_conf)
+        if found is not None:
+            return found
     parsed = []
     for i, person in enumerate(data["people"]):
         if not isinstance(person, dict):
@@ -108,9 +143,9 @@ def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float 
     return sort_people(people)
 
 
-def read_openpose_json(path: str | os.PathLike, *, min_conf: float = 0.0) -> list[Keypoints2D]:
+def read_openpose_json(path: str | os.PathLike, *, min_conf: float = 0.0, native: bool = True) -> list[Keypoints2D]:
     """Read one OpenPose JSON file (see :func:`parse_openpose`)."""
-    return parse_openpose(load_json(path), path, min_conf=min_conf)
+    return parse_openpose(load_json(path), path, min_conf=min_conf, native=native)
 
 
 class OpenPoseJsonReader(Detector):
@@ -119,16 +154,18 @@ class OpenPoseJsonReader(Detector):
     Args:
         path: a JSON file (returned for every image) or a folder.
         min_conf: confidences below this become 0.
+        native: return the ``native_*`` keypoints of files written by ``smplify detect``.
     """
 
     name = "openpose"
     layout = "body25"
 
-    def __init__(self, path: str | os.PathLike, *, min_conf: float = 0.0):
+    def __init__(self, path: str | os.PathLike, *, min_conf: float = 0.0, native: bool = True):
         self.path = Path(path)
         if not self.path.exists():
             raise InputFileError(f"OpenPose keypoints {str(self.path)!r} do not exist; check the path")
         self.min_conf = float(min_conf)
+        self.native = bool(native)
 
     def file_for(self, image_path: str | None) -> Path | None:
         """The JSON file holding ``image_path``'s keypoints, or ``None`` when the folder has none."""
@@ -144,7 +181,7 @@ class OpenPoseJsonReader(Detector):
         f = self.file_for(image_path)
         if f is None:
             return []
-        people = read_openpose_json(f, min_conf=self.min_conf)
+        people = read_openpose_json(f, min_conf=self.min_conf, native=self.native)
         if people:
             self.layout = people[0].layout
         return people

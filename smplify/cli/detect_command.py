@@ -1,7 +1,7 @@
 """``smplify detect IMAGE_OR_DIR ... [--detector SPEC] [--out DIR]``: 2D keypoints only.
 
 For every image (every image file directly inside a folder argument) it writes
-``DIR/<stem>_keypoints.json`` (OpenPose format in BODY_25 (+hands, face) converted by joint name,
+``DIR/<stem>_keypoints.json`` (``<stem>_<ext>`` when two inputs share a stem; OpenPose format in BODY_25 (+hands, face) converted by joint name,
 with the detector's own layout in ``native_*`` fields, see
 :mod:`smplify.detectors.openpose_writer`) and ``DIR/<stem>_keypoints.png`` with the skeletons
 drawn, and prints one line per image. An image with nobody in it still gets both files (an
@@ -116,7 +116,15 @@ def collect_images(inputs: list[str]) -> list[Path]:
     return out
 
 
-def _detect_one(detector, path: Path, out_dir: Path, min_conf: float) -> str:
+def _output_stems(images: list[Path]) -> list[str]:
+    """``<stem>`` per image; images sharing a stem (a.jpg, a.png) get ``<stem>_<ext>``."""
+    count: dict[str, int] = {}
+    for p in images:
+        count[p.stem] = count.get(p.stem, 0) + 1
+    return [p.stem if count[p.stem] == 1 else f"{p.stem}_{p.suffix.lstrip('.').lower()}" for p in images]
+
+
+def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float) -> str:
     import cv2
 
     from smplify.detectors.base import read_image
@@ -127,8 +135,8 @@ def _detect_one(detector, path: Path, out_dir: Path, min_conf: float) -> str:
     t0 = time.perf_counter()
     people = detector.detect(image, image_path=str(path))
     ms = (time.perf_counter() - t0) * 1000
-    json_path = out_dir / f"{path.stem}_keypoints.json"
-    png_path = out_dir / f"{path.stem}_keypoints.png"
+    json_path = out_dir / f"{stem}_keypoints.json"
+    png_path = out_dir / f"{stem}_keypoints.png"
     h, w = image.shape[:2]
     write_openpose_json(json_path, people, extra={"image": path.name, "image_size": [w, h],
                                                   "detector": getattr(detector, "name", type(detector).__name__)})
@@ -150,9 +158,9 @@ def run(args: argparse.Namespace) -> int:
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"--out {str(out_dir)!r} is a file, not a folder; choose a folder")
     failed = 0
-    for path in images:
+    for path, stem in zip(images, _output_stems(images)):
         try:
-            print(_detect_one(detector, path, out_dir, args.min_conf), flush=True)
+            print(_detect_one(detector, path, stem, out_dir, args.min_conf), flush=True)
         except SmplifyError as e:
             if len(images) == 1 or getattr(args, "debug", False):
                 raise

@@ -72,6 +72,15 @@ def test_detect_folder_no_person_and_bad_image(tmp_path, capsys):
     assert len(cap.out.strip().splitlines()) == 2
 
 
+def test_detect_inputs_sharing_a_stem_keep_both_outputs(tmp_path, capsys):
+    a, b = _image(tmp_path / "person.png"), _image(tmp_path / "person.jpg")
+    ann = _coco(tmp_path / "ann.json")
+    assert main(["detect", str(a), str(b), "--detector", f"coco:{ann}", "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "person_png_keypoints.json").exists()
+    assert json.loads((tmp_path / "o" / "person_jpg_keypoints.json").read_text())["people"] == []
+    assert len(capsys.readouterr().out.strip().splitlines()) == 2
+
+
 @pytest.mark.parametrize("case", ["missing_image", "corrupt_image", "malformed_json", "wrong_count_json",
                                   "wrong_count_csv", "flag_for_non_onnx", "unknown_detector"])
 def test_bad_input_gives_one_line_error(tmp_path, capsys, case):

@@ -118,6 +118,8 @@ def test_heatmap_model_finds_a_bright_spot_in_the_image(tmp_path):
     img = np.zeros((400, 300, 3), np.uint8)
     cv2.circle(img, (80, 300), 8, (255, 255, 255), -1)
     (p,) = det.detect(img)
+    (grey,) = det.detect(img[:, :, 0])  # grey images are accepted
+    np.testing.assert_allclose(grey.xy, p.xy)
     assert det.config.format == "heatmap" and det.config.input_size == (192, 256)
     np.testing.assert_allclose(p.xy[3], [80.5, 300.5], atol=5.0)  # within one heatmap cell in the image
 

@@ -94,7 +94,10 @@ def test_openpose_writer_round_trip(tmp_path):
     assert doc["image"] == "x.jpg" and doc["people"][0]["native_layout"] == "blazepose33"
     assert len(doc["people"][0]["pose_keypoints_2d"]) == 75 and doc["people"][0]["face_keypoints_2d"] == []
     assert not list((tmp_path / "o").glob("*.tmp"))
-    (back,) = read_openpose_json(out)
+    (native,) = read_openpose_json(out)  # smplify's own files give back the native layout
+    assert native.layout == "blazepose33" and native.score == pytest.approx(0.7)
+    np.testing.assert_allclose(native.xy[conf > 0], xy[conf > 0], atol=1e-3)
+    (back,) = read_openpose_json(out, native=False)
     expect = person.to_layout("body25")
     np.testing.assert_allclose(back.conf, expect.conf, atol=1e-3)
     vis = expect.conf > 0
