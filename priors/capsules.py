@@ -241,7 +241,8 @@ class CapsulePenalty(torch.nn.Module):
 
     def __init__(self, body, *, scale: float = 0.01) -> None:
         super().__init__()
-        self.body = body
+        # A plain reference, not a sub-module: moving / casting the penalty leaves the model be.
+        self.__dict__["body"] = body
         self.names = CAPSULE_NAMES
         self.scale = float(scale)
         self.register_buffer("weights", _endpoint_matrix(body.joint_names))

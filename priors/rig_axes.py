@@ -182,8 +182,9 @@ def derive_hinge_axes(body, *, plane_min_deg: float = 10.0) -> tuple[HingeAxis, 
         r0 = torch.zeros(3, dtype=pose0.dtype, device=pose0.device)
         jac = torch.autograd.functional.jacobian(child_pos, r0).double().cpu().numpy()  # (3, 3)
         d = rest[c] - rest[j]
-        a, *_ = np.linalg.lstsq(jac, np.cross(n, d), rcond=None)
-        if not np.isfinite(a).all() or np.linalg.norm(a) < 0.5:
+        # The twist about d is unobservable: cut that (numerically ~0) singular value.
+        a, *_ = np.linalg.lstsq(jac, np.cross(n, d), rcond=1e-3)
+        if not np.isfinite(a).all() or abs(np.linalg.norm(a) - 1.0) > 0.2:
             raise ConfigError(
                 f"{body.name}: the pose parameter of {body.joint_names[j]} does not rotate its "
                 "child joint like a rotation about the joint; cannot derive its bending axis"

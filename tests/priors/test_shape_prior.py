@@ -1,0 +1,58 @@
+"""Shape prior: range barrier + population pull (anny), ||beta||^2 (SMPL family)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from chain_body import ChainBody
+from smplify.priors.shape_prior import ShapePrior
+
+
+@pytest.fixture(scope="module")
+def anny():
+    from smplify.body.registry import load_body_model
+    return load_body_model("anny")
+
+
+def test_anny_is_range_mode_zero_at_default(anny):
+    prior = ShapePrior(anny)
+    assert prior.mode == "range"
+    assert float(prior(anny.shape_default[None])) == 0.0
+
+
+def test_range_barrier_and_pull(anny):
+    prior = ShapePrior(anny)
+    d = anny.shape_default
+    def one(k, v):
+        s = d.clone()[None]
+        s[0, k] = v
+        return float(prior(s))
+    for k in range(6):
+        # inside the range: only the weak pull, at most `pull` at either end
+        assert one(k, 0.7) < one(k, 0.9) < one(k, 0.98) <= prior.pull + 1e-6
+        # outside: quadratic growth
+        e1, e2 = one(k, 1.0 + 0.1), one(k, 1.0 + 0.2)
+        assert e1 > 3 and e2 > 3 * e1
+        assert one(k, -0.1) == pytest.approx(e1, rel=1e-5)
+    assert one(0, 0.1) == pytest.approx(one(0, 0.9), rel=1e-5)
+
+
+def test_smpl_mode_is_beta_squared():
+    body = ChainBody(bounded_shape=False)
+    prior = ShapePrior(body)
+    assert prior.mode == "l2"
+    beta = torch.tensor([[0.0, 0.0], [1.0, -2.0], [3.0, 0.5]])
+    assert torch.allclose(prior(beta), (beta ** 2).sum(-1))
+
+
+def test_finite_batched_and_gradcheck():
+    for bounded in (True, False):
+        prior = ShapePrior(ChainBody(bounded_shape=bounded)).double()
+        x = torch.tensor([[1e3, -1e3], [10.0, 0.5], [0.5, 0.5]], dtype=torch.float64)
+        e = prior(x)
+        assert e.shape == (3,) and torch.isfinite(e).all()
+        if bounded:
+            assert torch.isfinite(prior(torch.tensor([[1e30, -1e30]]).float())).all()
+        s = torch.tensor([[0.3, 1.2], [-0.2, 0.6]], dtype=torch.float64, requires_grad=True)
+        assert torch.autograd.gradcheck(prior, (s,), eps=1e-6, atol=1e-5)
