@@ -33,8 +33,8 @@ left, metres):
 from __future__ import annotations
 
 import numpy as np
-import roma
 import torch
+from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
 from smplify.body import anny_keypoints as ak
 from smplify.body.base import BodyModel, BodyOutput
@@ -43,6 +43,12 @@ from smplify.errors import LayoutError, ShapeError, check_shape
 __all__ = ["AnnyBody", "SHAPE_NAMES"]
 
 SHAPE_NAMES = ("gender", "age", "muscle", "weight", "height", "proportions")
+
+
+def _rotmat(axis_angle: torch.Tensor) -> torch.Tensor:
+    """``(..., 3)`` axis-angle -> ``(..., 3, 3)`` rotation matrices (kornia; roma's import pulls in
+    torch._dynamo, ~0.9 s)."""
+    return axis_angle_to_rotation_matrix(axis_angle.reshape(-1, 3)).view(*axis_angle.shape, 3)
 
 
 def _levels(parents: np.ndarray) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray]:
@@ -114,16 +120,23 @@ class AnnyBody(BodyModel):
         buf("pheno_step", data["pheno_step"])
         buf("pheno_n", data["pheno_n"].long())
         buf("_anchor_range", torch.arange(5))
+        for f in range(len(SHAPE_NAMES)):
+            buf(f"_pheno_col{f}", data["pheno_gather"][:, f].long().contiguous())
         levels, order, inverse, local = _levels(self.parents)
         self._levels = levels
         buf("_order", torch.from_numpy(order))
         buf("_inverse", torch.from_numpy(inverse))
         self._local = [torch.from_numpy(local[a:b]) for a, b in levels]
+        buf("_bottom", torch.tensor([[0.0, 0.0, 0.0, 1.0]]))
         buf("_parent_or_self", torch.from_numpy(np.where(self.parents < 0, 0, self.parents)))
         specs = ak.all_layout_specs()
         self._specs = specs
         self.layouts = tuple(specs)
         self._tables: dict = {}
+
+    @property
+    def _pheno_cols(self) -> list[torch.Tensor]:
+        return [getattr(self, f"_pheno_col{f}") for f in range(len(SHAPE_NAMES))]
 
     # ------------------------------------------------------------------ shape
     def shape_to_coeffs(self, shape: torch.Tensor) -> torch.Tensor:
@@ -146,7 +159,12 @@ class AnnyBody(BodyModel):
         w = (r == (upper - 1).unsqueeze(-1)).to(u.dtype) * (1 - alpha) + \
             (r == upper.unsqueeze(-1)).to(u.dtype) * alpha          # (B, 6, 5)
         flat = torch.cat([w.flatten(1), torch.ones_like(w[:, :1, 0])], 1)  # (B, 31)
-        prods = flat[:, self.pheno_gather].prod(-1)               # (B, 624)
+        # product over the 6 phenotypes of the anchor weight each blendshape mixes (1 if none);
+        # explicit products, as torch.prod's backward is slow when factors are exactly 0
+        g = self._pheno_cols
+        prods = flat[:, g[0]]
+        for gi in g[1:]:
+            prods = prods * flat[:, gi]                           # (B, 624)
         return prods @ self.pheno_proj
 
     def rest_joints(self, shape: torch.Tensor) -> torch.Tensor:
@@ -179,7 +197,7 @@ class AnnyBody(BodyModel):
         axis = torch.linalg.cross(y, ref)
         angle = torch.atan2(axis.norm(dim=-1), (y * ref).sum(-1))
         axis = axis / axis.norm(dim=-1, keepdim=True).clamp_min(1e-12)
-        Rmin = roma.rotvec_to_rotmat(-angle.unsqueeze(-1) * axis)   # model-frame rotation ref -> y
+        Rmin = _rotmat(-angle.unsqueeze(-1) * axis)   # model-frame rotation ref -> y
         C = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=y.dtype, device=y.device)
         frames = Rmin @ C @ self.rolls
         root = C.expand(frames.shape[0], 1, 3, 3)  # anny's root frame: its world axes
@@ -199,20 +217,19 @@ class AnnyBody(BodyModel):
             ``(G, t, joints)``: ``(B, J, 3, 3)`` rotations and ``(B, J, 3)`` translations with which
             bone ``j`` moves a rest point ``x`` to ``G_j x + t_j``, and the posed heads ``(B, J, 3)``.
         """
-        B = pose.shape[0]
+        B, J = pose.shape[0], self.num_joints
         rv = torch.cat([global_orient.unsqueeze(1), pose], 1)             # (B, J, 3)
-        D = roma.rotvec_to_rotmat(rv)[:, self._order]                     # depth order
-        h = heads[:, self._order]
+        D = _rotmat(rv[:, self._order])                                    # depth order
         off = (heads - heads[:, self._parent_or_self])[:, self._order]    # h_c - h_p
-        Gs = [D[:, :1]]
-        ws = [(heads[:, 0] + transl).unsqueeze(1)]
+        off = torch.cat([(heads[:, 0] + transl).unsqueeze(1), off[:, 1:]], 1)  # root: its place
+        # homogeneous local transforms K_c = [D_c | h_c - h_p]; posed X_c = X_p K_c = [G_c | w_c]
+        bottom = self._bottom.to(D.dtype).expand(B, J, 1, 4)
+        K = torch.cat([torch.cat([D, off.unsqueeze(-1)], -1), bottom], -2)  # (B, J, 4, 4)
+        Xs = [K[:, :1]]
         for (a, b), local in zip(self._levels[1:], self._local[1:]):
-            Gp = Gs[-1][:, local]
-            Gs.append(Gp @ D[:, a:b])
-            ws.append(ws[-1][:, local] + (Gp @ off[:, a:b].unsqueeze(-1)).squeeze(-1))
-        G = torch.cat(Gs, 1)[:, self._inverse]
-        w = torch.cat(ws, 1)[:, self._inverse]
-        del h, B
+            Xs.append(Xs[-1][:, local] @ K[:, a:b])
+        X = torch.cat(Xs, 1)[:, self._inverse]
+        G, w = X[..., :3, :3], X[..., :3, 3]
         t = w - (G @ heads.unsqueeze(-1)).squeeze(-1)
         return G, t, w
 
@@ -261,7 +278,7 @@ class AnnyBody(BodyModel):
         rest = self.template + (coeffs @ self.blendshapes).view(B, -1, 3)
         T = torch.cat([G, t.unsqueeze(-1)], -1).reshape(B, -1, 12)          # (B, J, 12)
         blend = torch.einsum("vj,bjk->bvk", self.skin_weights, T).view(B, -1, 3, 4)
-        return (blend[..., :3] @ rest.unsqueeze(-1)).squeeze(-1) + blend[..., 3]
+        return (blend[..., :3] * rest.unsqueeze(-2)).sum(-1) + blend[..., 3]
 
     def _table(self, layout: str):
         from smplify.keypoints.layouts import get_layout
@@ -282,19 +299,27 @@ class AnnyBody(BodyModel):
         Args:
             vertices: ``(B, V, 3)``; joints: ``(B, J, 3)`` posed bone heads (for bone points).
         Returns:
-            ``(B, K, 3)``; points made of bone tails are not supported here (zeros).
+            ``(B, K, 3)``, zeros where not valid; points made of bone tails are not supported
+            here (zeros).
         """
-        key, _ = self._table(layout)
-        idx = {n: i for i, n in enumerate(self._vreg_names)}
-        jidx = {f"joint:{n}": i for i, n in enumerate(self.joint_names)}
-        out = vertices.new_zeros(vertices.shape[0], len(self._specs[key]), 3)
-        vk = torch.einsum("pv,bvd->bpd", self.bank_rows, vertices)
-        for k, expr in enumerate(self._specs[key]):
-            if expr is None or any(n not in self._available for n, _ in expr):
-                continue
-            for n, w in expr:
-                if n in idx:
-                    out[:, k] += w * vk[:, idx[n]]
-                elif n in jidx:
-                    out[:, k] += w * joints[:, jidx[n]]
-        return out
+        key, table = self._table(layout)
+        mk = ("mesh", key, self.bank_rows.dtype, self.bank_rows.device)
+        if mk not in self._tables:
+            idx = {n: i for i, n in enumerate(self._vreg_names)}
+            jidx = {f"joint:{n}": i for i, n in enumerate(self.joint_names)}
+            spec = self._specs[key]
+            mv = torch.zeros(len(spec), len(idx), dtype=torch.float64)
+            mj = torch.zeros(len(spec), self.num_joints, dtype=torch.float64)
+            for k, expr in enumerate(spec):
+                if expr is None or not bool(table["valid"][k]):
+                    continue
+                for n, w in expr:
+                    if n in idx:
+                        mv[k, idx[n]] += w
+                    elif n in jidx:
+                        mj[k, jidx[n]] += w
+            rows = (mv.to(self.bank_rows) @ self.bank_rows)
+            used = rows.abs().sum(0) > 0
+            self._tables[mk] = (rows[:, used], used.nonzero().squeeze(1), mj.to(self.bank_rows))
+        rows, used, mj = self._tables[mk]
+        return torch.einsum("kv,bvd->bkd", rows, vertices[:, used]) + torch.einsum("kj,bjd->bkd", mj, joints)
