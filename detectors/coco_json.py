@@ -2,7 +2,12 @@
 
 The file is a COCO dataset JSON: ``images`` (``id``, ``file_name``) and ``annotations``
 (``image_id``, ``keypoints`` = 17 ``x, y, v`` triplets, ``bbox`` = ``x, y, w, h``, optional
-``score``). Images are matched by the base name of ``file_name``. Visibility ``v = 0`` (not
+``score`` and ``track_id``). Images are matched by ``file_name``: the longest trailing part of
+the image path that equals a ``file_name`` wins (``.../val/seq1/000000.jpg`` matches
+``images/val/seq1/000000.jpg``), else the base name when only one image has it. When the person
+category names its 17 keypoints differently from COCO (PoseTrack's ``head_bottom`` and
+``head_top`` in place of the eyes), points are placed by name and the unnamed COCO joints
+are missing. Visibility ``v = 0`` (not
 labelled) gives confidence 0, ``v > 0`` (labelled, visible or occluded) confidence 1; a
 ``score``-style fractional value in (0, 1] is kept as it is.
 
@@ -29,6 +34,13 @@ __all__ = ["CocoJsonReader", "WHOLEBODY_PARTS"]
 # (annotation key, number of points, validity flag) in wholebody133 order after the body.
 WHOLEBODY_PARTS = (("foot_kpts", 6, "foot_valid"), ("face_kpts", 68, "face_valid"),
                    ("lefthand_kpts", 21, "lefthand_valid"), ("righthand_kpts", 21, "righthand_valid"))
+
+
+def _norm(name: str) -> str:
+    s = str(name).replace("\\", "/")
+    while s.startswith("./"):
+        s = s[2:]
+    return s.lstrip("/")
 
 
 def _vis_to_conf(v: np.ndarray) -> np.ndarray:
@@ -65,12 +77,17 @@ class CocoJsonReader(Detector):
         if self.layout == "wholebody133" and not wholebody:
             raise KeypointFormatError(f"{self.path}: layout wholebody133 asked for, but the annotations lack "
                                       f"foot_kpts/face_kpts/lefthand_kpts/righthand_kpts")
-        self._by_name: dict[str, list] = {}
+        self._order = self._keypoint_order(data.get("categories"))
+        self._by_name: dict[str, list] = {}   # normalised file_name -> annotations
+        self._by_base: dict[str, list[str]] = {}  # base name -> file_names
         self._by_id: dict = {}
         for img in data["images"]:
-            if isinstance(img, dict) and "file_name" in img:
-                self._by_id[img.get("id")] = image_key(img["file_name"])
-                self._by_name.setdefault(image_key(img["file_name"]), [])
+            if isinstance(img, dict) and isinstance(img.get("file_name"), str):
+                name = _norm(img["file_name"])
+                self._by_id[img.get("id")] = name
+                self._by_name.setdefault(name, [])
+                if name not in self._by_base.setdefault(image_key(name), []):
+                    self._by_base[image_key(name)].append(name)
         for a in anns:
             if a.get("iscrowd"):
                 continue
@@ -80,6 +97,32 @@ class CocoJsonReader(Detector):
             self._by_name[name].append(a)
         self._cache: dict[str, list[Keypoints2D]] = {}
 
+    @staticmethod
+    def _keypoint_order(categories) -> np.ndarray | None:
+        """Index of each COCO-17 joint in the file's keypoint list (-1: absent), or ``None`` = same."""
+        cats = [c for c in categories or [] if isinstance(c, dict) and isinstance(c.get("keypoints"), list)]
+        person = next((c for c in cats if c.get("name") == "person"), cats[0] if cats else None)
+        if person is None or len(person["keypoints"]) != 17:
+            return None
+        names = [str(n) for n in person["keypoints"]]
+        coco = get_layout("coco17").joints
+        if tuple(names) == coco:
+            return None
+        return np.array([names.index(j) if j in names else -1 for j in coco], np.int64)
+
+    def match(self, image_path: str) -> str | None:
+        """The ``file_name`` (normalised) that ``image_path`` refers to, or ``None``."""
+        parts = _norm(image_path).split("/")
+        for i in range(len(parts)):
+            cand = "/".join(parts[i:])
+            if cand in self._by_name:
+                return cand
+        same = self._by_base.get(parts[-1], [])
+        if len(same) > 1:
+            raise ConfigError(f"{self.path} lists {len(same)} images named {parts[-1]!r} ({', '.join(same[:3])}); "
+                              f"pass the image path with its folders, e.g. {same[0]!r}")
+        return same[0] if same else None
+
     def image_names(self) -> list[str]:
         """The image file names the JSON lists."""
         return sorted(self._by_name)
@@ -87,7 +130,12 @@ class CocoJsonReader(Detector):
     def _person(self, a: dict) -> Keypoints2D | None:
         aid = a.get("id", "?")
         xy, v = as_triplets(a["keypoints"], 17, path=self.path, what=f"annotation {aid} keypoints")
-        xys, confs = [xy], [_vis_to_conf(v)]
+        c = _vis_to_conf(v)
+        if self._order is not None:
+            have = self._order >= 0
+            xy = np.where(have[:, None], xy[np.maximum(self._order, 0)], 0.0).astype(np.float32)
+            c = np.where(have, c[np.maximum(self._order, 0)], 0.0).astype(np.float32)
+        xys, confs = [xy], [c]
         if self.layout == "wholebody133":
             for key, k, flag in WHOLEBODY_PARTS:
                 pxy, pv = as_triplets(a[key], k, path=self.path, what=f"annotation {aid} {key}")
@@ -110,8 +158,10 @@ class CocoJsonReader(Detector):
                            score=float(score) if isinstance(score, (int, float)) else None)
 
     def people_for(self, file_name: str) -> list[Keypoints2D]:
-        """People annotated in the image called ``file_name`` (a path or base name)."""
-        key = image_key(file_name)
+        """People annotated in the image ``file_name`` (a path or base name, see :meth:`match`)."""
+        key = self.match(file_name)
+        if key is None:
+            return []
         if key not in self._cache:
             people = [p for p in (self._person(a) for a in self._by_name.get(key, [])) if p is not None]
             self._cache[key] = sort_people(people)

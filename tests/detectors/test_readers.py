@@ -14,7 +14,7 @@ from smplify.detectors.openpose_json import OpenPoseJsonReader, read_openpose_js
 from smplify.detectors.openpose_writer import write_openpose_json
 from smplify.detectors.registry import create_detector
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError
-from smplify.keypoints import Keypoints2D
+from smplify.keypoints import Keypoints2D, get_layout
 
 SHARED = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "images"
 
@@ -121,6 +121,22 @@ def test_coco_visibility_and_matching(tmp_path):
     assert det.detect(None, image_path="other.jpg") == []
     with pytest.raises(KeypointFormatError, match=r"annotation 7 keypoints has 50 values, expected 51"):
         CocoJsonReader(_coco(tmp_path, kp[:-1])).detect(None, image_path="p.jpg")
+
+
+def test_coco_folders_in_file_names_and_renamed_keypoints(tmp_path):
+    names = ["nose", "head_bottom", "head_top"] + list(get_layout("coco17").joints[3:])
+    kp = [v for i in range(17) for v in (float(i), 0.0, 2)]
+    imgs = [{"id": i, "file_name": f"images/seq{i}/000000.jpg"} for i in (1, 2)]
+    anns = [{"id": i, "image_id": i, "keypoints": kp, "track_id": 5} for i in (1, 2)]
+    f = _write(tmp_path / "pt.json", {"images": imgs, "annotations": anns[:1],
+                                      "categories": [{"name": "person", "keypoints": names}]})
+    det = CocoJsonReader(f)
+    (p,) = det.detect(None, image_path="/data/pt/images/seq1/000000.jpg")
+    assert p.track_id == 5 and p.conf[1] == 0 and p.conf[2] == 0 and p.conf[0] == 1  # no eyes in PoseTrack
+    np.testing.assert_allclose(p.xy[5], [5, 0])
+    assert det.detect(None, image_path="seq2/000000.jpg") == []
+    with pytest.raises(ConfigError, match="2 images named '000000.jpg'"):
+        det.detect(None, image_path="000000.jpg")
 
 
 def test_coco_wholebody_parts(tmp_path):
