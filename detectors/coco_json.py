@@ -2,9 +2,9 @@
 
 The file is a COCO dataset JSON: ``images`` (``id``, ``file_name``) and ``annotations``
 (``image_id``, ``keypoints`` = 17 ``x, y, v`` triplets, ``bbox`` = ``x, y, w, h``, optional
-``score`` and ``track_id``). Images are matched by ``file_name``: the longest trailing part of
-the image path that equals a ``file_name`` wins (``.../val/seq1/000000.jpg`` matches
-``images/val/seq1/000000.jpg``), else the base name when only one image has it. When the person
+``score`` and ``track_id``). Images are matched by the base name of ``file_name``; when several
+share it (PoseTrack's ``000000.jpg`` in every sequence) the one with the most trailing folders
+in common with the image path wins (``.../seq1/000000.jpg`` matches ``images/val/seq1/000000.jpg``). When the person
 category names its 17 keypoints differently from COCO (PoseTrack's ``head_bottom`` and
 ``head_top`` in place of the eyes), points are placed by name and the unnamed COCO joints
 are missing. Visibility ``v = 0`` (not
@@ -111,17 +111,29 @@ class CocoJsonReader(Detector):
         return np.array([names.index(j) if j in names else -1 for j in coco], np.int64)
 
     def match(self, image_path: str) -> str | None:
-        """The ``file_name`` (normalised) that ``image_path`` refers to, or ``None``."""
+        """The ``file_name`` (normalised) that ``image_path`` refers to, or ``None``.
+
+        Among the file names with the image's base name, the one sharing the most trailing
+        folders with ``image_path`` wins; a tie between several raises :class:`ConfigError`.
+        """
         parts = _norm(image_path).split("/")
-        for i in range(len(parts)):
-            cand = "/".join(parts[i:])
-            if cand in self._by_name:
-                return cand
         same = self._by_base.get(parts[-1], [])
-        if len(same) > 1:
-            raise ConfigError(f"{self.path} lists {len(same)} images named {parts[-1]!r} ({', '.join(same[:3])}); "
-                              f"pass the image path with its folders, e.g. {same[0]!r}")
-        return same[0] if same else None
+        if len(same) <= 1:
+            return same[0] if same else None
+
+        def common(name: str) -> int:
+            n = 0
+            for a, b in zip(reversed(name.split("/")), reversed(parts)):
+                if a != b:
+                    break
+                n += 1
+            return n
+
+        scores = sorted(((common(n), n) for n in same), reverse=True)
+        if scores[0][0] > scores[1][0]:
+            return scores[0][1]
+        raise ConfigError(f"{self.path} lists {len(same)} images named {parts[-1]!r} ({', '.join(same[:3])}); "
+                          f"pass the image path with its folders, e.g. {same[0]!r}")
 
     def image_names(self) -> list[str]:
         """The image file names the JSON lists."""
