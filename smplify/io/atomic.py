@@ -1,0 +1,105 @@
+"""Atomic file writes: write to a temporary file in the target's folder, then ``os.replace``.
+
+A reader never sees a half-written file, and an interrupted run leaves either the old file or the
+new one. Every output writer of smplify goes through these helpers.
+
+>>> import tempfile, pathlib
+>>> d = pathlib.Path(tempfile.mkdtemp())
+>>> _ = atomic_write_text(d / "a.txt", "hello")
+>>> (d / "a.txt").read_text()
+'hello'
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import tempfile
+from pathlib import Path
+from typing import Iterator
+
+from smplify.errors import OutputError
+
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_save_npz",
+           "ensure_output_dir"]
+
+
+def ensure_output_dir(path: str | os.PathLike) -> Path:
+    """Create ``path`` (and parents) if needed and check it is a writable folder.
+
+    Raises:
+        OutputError: naming the folder, when it is a file, cannot be created or is not writable.
+    """
+    p = Path(path)
+    try:
+        if p.exists() and not p.is_dir():
+            raise OutputError(f"output folder {str(p)!r} is an existing file; give a folder path "
+                              f"(e.g. --out {p.with_suffix('')}_out)")
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".smplify-write-test-", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OutputError:
+        raise
+    except OSError as e:
+        raise OutputError(f"cannot write to output folder {str(p)!r} ({e.strerror or e}); "
+                          f"choose a folder you can write to with --out") from None
+    return p
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` (same suffix); on success it replaces ``path``.
+
+    For libraries that write by file name (``cv2.imwrite``, ``trimesh.export``,
+    ``cv2.VideoWriter``): they see the real suffix, so they pick the right format. On an exception
+    the temporary file is removed and ``path`` is left untouched.
+
+    Raises:
+        OutputError: when the folder cannot be written.
+    """
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix + ".tmp" + path.suffix,
+                                   dir=path.parent)
+        os.close(fd)
+    except OSError as e:
+        raise OutputError(f"cannot write {str(path)!r} ({e.strerror or e}); "
+                          f"check the output folder exists and is writable") from None
+    tmp_path = Path(tmp)
+    try:
+        yield tmp_path
+        os.replace(tmp_path, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            tmp_path.unlink()
+        raise
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns ``Path(path)``."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        try:
+            with open(tmp, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as e:
+            raise OutputError(f"cannot write {str(path)!r} ({e.strerror or e})") from None
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically; returns ``Path(path)``."""
+    return atomic_write_bytes(path, text.encode(encoding))
+
+
+def atomic_save_npz(path: str | os.PathLike, arrays: dict, compressed: bool = True) -> Path:
+    """``np.savez(_compressed)`` of ``arrays`` to ``path`` atomically; returns ``Path(path)``."""
+    import numpy as np
+
+    buf = io.BytesIO()
+    (np.savez_compressed if compressed else np.savez)(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())

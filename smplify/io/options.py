@@ -1,0 +1,147 @@
+"""`OutputOptions`: which files smplify writes and how the pictures look, and their CLI flags.
+
+>>> import argparse
+>>> p = argparse.ArgumentParser(); add_output_arguments(p)
+>>> o = OutputOptions.from_args(p.parse_args(["--views", "overlay,side", "--alpha", "0.5"]))
+>>> o.views, o.alpha, o.mesh_formats
+(('overlay', 'side'), 0.5, ('obj', 'glb'))
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+
+from smplify.errors import ConfigError
+
+__all__ = ["OutputOptions", "add_output_arguments", "VIEW_NAMES", "MESH_FORMATS", "RENDERERS",
+           "VIDEO_CODECS"]
+
+#: Pictures smplify can draw; ``report`` puts the other three on one sheet.
+VIEW_NAMES = ("overlay", "side", "keypoints", "report")
+MESH_FORMATS = ("obj", "ply", "glb")
+RENDERERS = ("auto", "pyrender", "software")
+#: ``auto`` tries H.264 ('avc1'), then VP9 ('vp09', plays in browsers but encodes ~0.3 s per
+#: 1080p frame on a laptop core), then MPEG-4 Part 2 ('mp4v', fast, not playable in browsers).
+VIDEO_CODECS = ("auto", "avc1", "vp09", "mp4v")
+
+RGB = tuple[float, float, float]
+
+
+@dataclasses.dataclass(frozen=True)
+class OutputOptions:
+    """What to write and how to draw it.
+
+    Attributes:
+        views: pictures to render, a subset of :data:`VIEW_NAMES` (empty: render nothing).
+        mesh_formats: mesh files to write per person, a subset of :data:`MESH_FORMATS`.
+        write_npz: also write ``result.npz`` (arrays: parameters, vertices, faces, keypoints).
+        colors: per-person mesh colours (RGB in [0, 1]), cycled; ``None`` = the default palette.
+        alpha: mesh opacity over the photo in the overlay, in ``(0, 1]``.
+        scale: resolution of the pictures relative to the input image, in ``(0, 4]``.
+        world: write meshes y-up (camera coordinates rotated 180 degrees about x: x right, y up,
+            z towards the viewer), which Blender's glTF/OBJ importers expect; default is OpenCV
+            camera coordinates (x right, y down, z forward, metres).
+        renderer: ``auto`` (OpenGL through pyrender when EGL or OSMesa works, else the software
+            renderer), ``pyrender`` or ``software``.
+        video_codec: one of :data:`VIDEO_CODECS` for overlay videos.
+    """
+
+    views: tuple[str, ...] = VIEW_NAMES
+    mesh_formats: tuple[str, ...] = ("obj", "glb")
+    write_npz: bool = True
+    colors: tuple[RGB, ...] | None = None
+    alpha: float = 0.7
+    scale: float = 1.0
+    world: bool = False
+    renderer: str = "auto"
+    video_codec: str = "auto"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "views", tuple(self.views))
+        object.__setattr__(self, "mesh_formats", tuple(f.lower().lstrip(".") for f in self.mesh_formats))
+        for v in self.views:
+            if v not in VIEW_NAMES:
+                raise ConfigError(f"unknown view {v!r}: choose from {', '.join(VIEW_NAMES)} (or 'none')")
+        for f in self.mesh_formats:
+            if f not in MESH_FORMATS:
+                raise ConfigError(f"unknown mesh format {f!r}: choose from {', '.join(MESH_FORMATS)} (or 'none')")
+        if not (isinstance(self.alpha, (int, float)) and 0.0 < self.alpha <= 1.0):
+            raise ConfigError(f"--alpha must be in (0, 1], got {self.alpha}")
+        if not (isinstance(self.scale, (int, float)) and math.isfinite(self.scale) and 0.0 < self.scale <= 4.0):
+            raise ConfigError(f"--render-scale must be in (0, 4], got {self.scale}")
+        if self.renderer not in RENDERERS:
+            raise ConfigError(f"unknown renderer {self.renderer!r}: choose from {', '.join(RENDERERS)}")
+        if self.video_codec not in VIDEO_CODECS:
+            raise ConfigError(f"unknown video codec {self.video_codec!r}: choose from {', '.join(VIDEO_CODECS)}")
+        if self.colors is not None:
+            cols = tuple(tuple(float(c) for c in col) for col in self.colors)
+            if not cols or any(len(c) != 3 or not all(0.0 <= x <= 1.0 for x in c) for c in cols):
+                raise ConfigError(f"colors must be RGB triples in [0, 1], got {self.colors}")
+            object.__setattr__(self, "colors", cols)
+
+    @property
+    def renders_anything(self) -> bool:
+        return bool(self.views)
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> "OutputOptions":
+        """Options from flags added by :func:`add_output_arguments` (missing flags: defaults)."""
+        from smplify.render.colors import parse_color
+
+        d = cls()
+        views = _list_flag(getattr(args, "views", None), d.views, VIEW_NAMES)
+        if getattr(args, "no_render", False):
+            views = ()
+        fmts = _list_flag(getattr(args, "mesh_format", None), d.mesh_formats, MESH_FORMATS)
+        colors = getattr(args, "colors", None)
+        return cls(
+            views=views, mesh_formats=fmts,
+            write_npz=not getattr(args, "no_npz", False),
+            colors=None if not colors else tuple(parse_color(c) for c in colors),
+            alpha=_num(getattr(args, "alpha", None), d.alpha),
+            scale=_num(getattr(args, "render_scale", None), d.scale),
+            world=bool(getattr(args, "world", False)),
+            renderer=getattr(args, "renderer", None) or d.renderer,
+            video_codec=getattr(args, "video_codec", None) or d.video_codec,
+        )
+
+
+def _num(value, default: float) -> float:
+    return default if value is None else float(value)
+
+
+def _list_flag(value, default: tuple[str, ...], allowed: tuple[str, ...]) -> tuple[str, ...]:
+    if value is None:
+        return default
+    items = [v.strip().lower() for v in str(value).split(",") if v.strip()]
+    if items in (["none"], []):
+        return ()
+    if items == ["all"]:
+        return allowed
+    return tuple(dict.fromkeys(items))
+
+
+def add_output_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the output flags (an "outputs" argument group) to ``parser``."""
+    g = parser.add_argument_group("outputs")
+    g.add_argument("--views", metavar="LIST",
+                   help="pictures to draw, comma-separated from " + ",".join(VIEW_NAMES)
+                   + " ('all' or 'none'; default: all)")
+    g.add_argument("--no-render", action="store_true", help="draw no pictures (same as --views none)")
+    g.add_argument("--mesh-format", metavar="LIST",
+                   help="mesh files per person, comma-separated from obj,ply,glb or 'none' (default: obj,glb)")
+    g.add_argument("--no-npz", action="store_true", help="do not write result.npz")
+    g.add_argument("--world", action="store_true",
+                   help="write meshes y-up (x right, y up, z towards the viewer) for Blender; "
+                        "default: OpenCV camera coordinates (x right, y down, z forward, metres)")
+    g.add_argument("--colors", nargs="+", metavar="COLOR",
+                   help="per-person mesh colours: #rrggbb, r,g,b (0-255) or names (blue coral green ...)")
+    g.add_argument("--alpha", type=float, metavar="A", help="mesh opacity over the photo, (0, 1] (default: 0.7)")
+    g.add_argument("--render-scale", type=float, metavar="S",
+                   help="picture resolution relative to the input image (default: 1.0)")
+    g.add_argument("--renderer", choices=RENDERERS,
+                   help="auto (OpenGL via EGL/OSMesa, else software; default), pyrender or software")
+    g.add_argument("--video-codec", choices=VIDEO_CODECS,
+                   help="overlay video codec: auto (avc1, then vp09, then mp4v; default) or one of them")

@@ -1,0 +1,148 @@
+"""OpenGL renderer on pyrender (EGL or OSMesa, chosen by :mod:`smplify.render.gl_backend`).
+
+The scene stays in OpenCV camera coordinates; the OpenGL camera is placed with the pose
+``diag(1, -1, -1)`` (a 180 degree turn about x), which is the only OpenCV -> OpenGL conversion in
+smplify. Intrinsics go through ``pyrender.IntrinsicsCamera``, whose pixel convention (``cx = W/2``
+is the image centre, pixel centres at half-integers) is the one of :mod:`smplify.camera`.
+
+Lighting mimics the software renderer: one directional light plus ambient, matte material
+(metallic 0, roughness 1), mesh colours given in sRGB and linearised for the shader.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smplify.errors import RenderError
+from smplify.render.renderer import Renderer, RenderOutput
+from smplify.render.scene import RenderScene, vertex_normals
+
+__all__ = ["PyrenderRenderer", "srgb_to_linear"]
+
+#: OpenGL camera pose in OpenCV camera coordinates (camera-to-scene): y and z flipped.
+CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
+ZNEAR = 0.05
+
+
+def srgb_to_linear(c) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] -> linear (the inverse of the display curve)."""
+    c = np.asarray(c, np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _frame_with_z(z: np.ndarray) -> np.ndarray:
+    """4x4 pose whose z axis is ``z`` (a unit vector)."""
+    z = np.asarray(z, np.float64) / np.linalg.norm(z)
+    helper = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2] = x, y, z
+    return pose
+
+
+class PyrenderRenderer(Renderer):
+    """Offscreen OpenGL renderer; build once, call :meth:`render` per frame (any size).
+
+    Not thread-safe: use one instance per thread (GL contexts are bound to threads).
+
+    Raises:
+        RenderError: on construction, when no OpenGL platform works in this process.
+    """
+
+    name = "pyrender"
+
+    def __init__(self) -> None:
+        from smplify.render import gl_backend
+
+        platform = gl_backend.choose_gl_platform()
+        if platform is None:
+            raise RenderError("no OpenGL platform works here (" + gl_backend.last_failure() + ")")
+        import pyrender  # only after the platform is decided
+
+        self.platform = platform
+        self._pr = pyrender
+        self._offscreen = None
+        self._size: tuple[int, int] | None = None
+
+    def _renderer(self, width: int, height: int):
+        if self._offscreen is None:
+            self._offscreen = self._pr.OffscreenRenderer(width, height)
+        elif self._size != (width, height):
+            self._offscreen.viewport_width = width
+            self._offscreen.viewport_height = height
+        self._size = (width, height)
+        return self._offscreen
+
+    def render(self, scene: RenderScene, *, labels: bool = False) -> RenderOutput:
+        """Render ``scene`` (see :class:`~smplify.render.renderer.Renderer`)."""
+        pr = self._pr
+        cam = scene.camera
+        W, H = cam.width, cam.height
+        a = float(scene.ambient)
+        ps = pr.Scene(bg_color=[0.0, 0.0, 0.0, 0.0], ambient_light=[a, a, a])
+        nodes = []
+        zmax = 1.0
+        for m in scene.meshes:
+            if len(m.faces) == 0:
+                continue
+            zmax = max(zmax, float(m.vertices[:, 2].max()))
+            base = np.append(srgb_to_linear(m.color), 1.0)
+            mat = pr.MetallicRoughnessMaterial(baseColorFactor=base, metallicFactor=0.0,
+                                               roughnessFactor=1.0, doubleSided=True)
+            prim = pr.Primitive(positions=m.vertices, normals=vertex_normals(m.vertices, m.faces),
+                                indices=m.faces.astype(np.uint32), material=mat)
+            nodes.append(ps.add(pr.Mesh([prim])))
+        ps.add(pr.IntrinsicsCamera(cam.fx, cam.fy, cam.cx, cam.cy, znear=ZNEAR, zfar=2.0 * zmax + 10.0),
+               pose=CV_TO_GL)
+        # Diffuse term of pyrender's shader is base / pi * intensity * n.l; scale so that it reaches
+        # (1 - ambient) of the base colour when the light hits a surface head-on.
+        ps.add(pr.DirectionalLight(color=np.ones(3), intensity=math.pi * (1.0 - a)),
+               pose=_frame_with_z(np.asarray(scene.light_dir)))
+        try:
+            r = self._renderer(W, H)
+            color, depth = r.render(ps, flags=pr.RenderFlags.SKIP_CULL_FACES | pr.RenderFlags.RGBA)
+            lab = None
+            if labels:
+                seg_color = self._label_pass(r, ps, scene, nodes)
+                lab = (seg_color[..., 0].astype(np.int32) + 256 * seg_color[..., 1].astype(np.int32) - 1)
+                lab = lab.astype(np.int16)
+        except Exception as e:  # noqa: BLE001 - GL errors come in many types
+            raise RenderError(f"OpenGL rendering failed on {self.platform}: {e}") from e
+        depth = np.asarray(depth, np.float32)
+        coverage = np.asarray(color[..., 3], np.float32) / 255.0
+        # Multisampled edges: a pixel counts as covered when at least half of it is (the depth
+        # buffer's resolve keeps one sample, which is not the pixel centre).
+        mask = coverage >= 0.5
+        rgb = np.asarray(color[..., :3], np.float32) / 255.0
+        rgb[coverage <= 0] = 0.0
+        if lab is not None:
+            lab[~mask] = -1
+        return RenderOutput(rgb, depth, mask, coverage, lab)
+
+    def _label_pass(self, r, ps, scene: RenderScene, nodes) -> np.ndarray:
+        """Segmentation colours ``(H, W, 3)`` uint8 (mesh i -> i + 1 in R + 256 G).
+
+        pyrender's SEG pass always culls back faces, so the meshes go in with both windings.
+        """
+        pr = self._pr
+        for n in nodes:
+            ps.remove_node(n)
+        seg = {}
+        for i, m in enumerate(x for x in scene.meshes if len(x.faces)):
+            f = m.faces.astype(np.uint32)
+            prim = pr.Primitive(positions=m.vertices, indices=np.concatenate([f, f[:, ::-1]]),
+                                material=pr.MetallicRoughnessMaterial())
+            seg[ps.add(pr.Mesh([prim]))] = np.array([(i + 1) % 256, (i + 1) // 256, 0], np.uint8)
+        seg_color, _ = r.render(ps, flags=pr.RenderFlags.SEG, seg_node_map=seg)
+        return seg_color
+
+    def close(self) -> None:
+        """Free the GL context (the renderer can still be used; it makes a new one)."""
+        if self._offscreen is not None:
+            self._offscreen.delete()
+            self._offscreen = None
+            self._size = None

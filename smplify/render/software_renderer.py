@@ -1,0 +1,172 @@
+"""Software renderer: z-buffered triangles with smooth Lambert shading, in numpy.
+
+Used when no OpenGL platform works (and when asked for). Same interface and same pictures (up to
+antialiasing and the specular highlight) as the pyrender renderer:
+
+- coverage: a pixel is covered when its centre ``(x + 0.5, y + 0.5)`` lies inside the projected
+  triangle (OpenGL's rule, without its tie-breaking on shared edges, which a z-buffer does not
+  need);
+- depth: camera-space z interpolated perspective-correctly (``1/z`` is linear on screen), the
+  nearest surface of all meshes wins (one depth buffer for everybody);
+- shading: vertex normals interpolated perspective-correctly, ``ambient + (1 - ambient) * n.l``
+  on the linearised colour, then the display gamma (1/2.2) like pyrender's shader; surfaces seen
+  from behind are lit from their visible side.
+
+Triangles with a vertex closer than :data:`ZNEAR` to the camera plane are dropped (no clipping).
+The rasteriser is vectorised: every (triangle, pixel-in-its-bounding-box) pair is one array
+element, processed in chunks of about :data:`CHUNK` pairs, and each chunk's nearest fragments are
+merged into the depth buffer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smplify.render.renderer import Renderer, RenderOutput
+from smplify.render.scene import RenderScene, vertex_normals
+
+__all__ = ["SoftwareRenderer", "rasterize", "ZNEAR", "CHUNK"]
+
+ZNEAR = 0.05
+CHUNK = 3_000_000
+
+
+def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, height: int):
+    """Z-buffer rasterisation of projected triangles.
+
+    Args:
+        uv: ``(N, 2)`` float64 pixel coordinates of the vertices.
+        z: ``(N,)`` float64 camera-space depths of the vertices, metres (all > 0 for used faces).
+        faces: ``(F, 3)`` int vertex indices.
+        width, height: image size in pixels.
+    Returns:
+        ``(tri, w, depth)``: ``(H, W)`` int64 face index of the nearest surface (-1 = none),
+        ``(H, W, 3)`` float64 screen-space barycentrics of that pixel centre in that face, and
+        ``(H, W)`` float64 depth (``inf`` where none).
+    """
+    HW = width * height
+    zbuf = np.full(HW, np.inf)
+    tbuf = np.full(HW, -1, np.int64)
+    wbuf = np.zeros((HW, 2))
+    F = len(faces)
+    if F == 0:
+        return tbuf.reshape(height, width), np.zeros((height, width, 3)), zbuf.reshape(height, width)
+    p = uv[faces]                      # (F, 3, 2)
+    x, y = p[..., 0], p[..., 1]
+    area2 = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    x0 = np.ceil(x.min(1) - 0.5)
+    x1 = np.floor(x.max(1) - 0.5)
+    y0 = np.ceil(y.min(1) - 0.5)
+    y1 = np.floor(y.max(1) - 0.5)
+    x0 = np.clip(x0, 0, width - 1)
+    y0 = np.clip(y0, 0, height - 1)
+    x1 = np.clip(x1, -1, width - 1)
+    y1 = np.clip(y1, -1, height - 1)
+    ok = (np.abs(area2) > 1e-12) & (x1 >= x0) & (y1 >= y0) & np.isfinite(area2)
+    idx = np.nonzero(ok)[0]
+    if len(idx) == 0:
+        return tbuf.reshape(height, width), np.zeros((height, width, 3)), zbuf.reshape(height, width)
+    # Edge functions w_i(s) = A_i sx + B_i sy + C_i, normalised by the signed area (so w_i >= 0
+    # inside for either winding), in coordinates relative to each face's bounding-box corner.
+    ox, oy = x0[idx], y0[idx]
+    X = x[idx] - ox[:, None] - 0.5
+    Y = y[idx] - oy[:, None] - 0.5
+    inv = 1.0 / area2[idx]
+    A = np.empty((len(idx), 3))
+    B = np.empty((len(idx), 3))
+    C = np.empty((len(idx), 3))
+    for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
+        A[:, i] = (Y[:, j] - Y[:, k]) * inv
+        B[:, i] = (X[:, k] - X[:, j]) * inv
+        C[:, i] = (X[:, j] * Y[:, k] - X[:, k] * Y[:, j]) * inv
+    iz = 1.0 / z[faces[idx]]           # (T, 3)
+    bw = (x1[idx] - x0[idx] + 1).astype(np.int64)
+    counts = bw * (y1[idx] - y0[idx] + 1).astype(np.int64)
+    ends = np.cumsum(counts)
+    start = 0
+    while start < len(idx):
+        base = ends[start - 1] if start else 0
+        stop = max(int(np.searchsorted(ends, base + CHUNK, side="right")), start + 1)
+        sl = slice(start, stop)
+        cnt = counts[sl]
+        t = np.repeat(np.arange(start, stop), cnt)
+        k = np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(ends[sl] - cnt - base, cnt)
+        w_ = bw[t]
+        lx = (k % w_).astype(np.float64)
+        ly = (k // w_).astype(np.float64)
+        w0 = A[t, 0] * lx + B[t, 0] * ly + C[t, 0]
+        w1 = A[t, 1] * lx + B[t, 1] * ly + C[t, 1]
+        w2 = 1.0 - w0 - w1
+        inside = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
+        t, w0, w1, w2, lx, ly = t[inside], w0[inside], w1[inside], w2[inside], lx[inside], ly[inside]
+        invz = w0 * iz[t, 0] + w1 * iz[t, 1] + w2 * iz[t, 2]
+        depth = 1.0 / invz
+        pix = (ly.astype(np.int64) + oy[t].astype(np.int64)) * width + lx.astype(np.int64) + ox[t].astype(np.int64)
+        order = np.lexsort((depth, pix))
+        ps = pix[order]
+        first = np.ones(len(ps), bool)
+        first[1:] = ps[1:] != ps[:-1]
+        sel = order[first]
+        pix, depth = pix[sel], depth[sel]
+        better = depth < zbuf[pix]
+        sel, pix = sel[better], pix[better]
+        zbuf[pix] = depth[better]
+        tbuf[pix] = idx[t[sel]]
+        wbuf[pix, 0] = w0[sel]
+        wbuf[pix, 1] = w1[sel]
+        start = stop
+    w = np.concatenate([wbuf, 1.0 - wbuf.sum(1, keepdims=True)], axis=1)
+    return tbuf.reshape(height, width), w.reshape(height, width, 3), zbuf.reshape(height, width)
+
+
+class SoftwareRenderer(Renderer):
+    """Numpy z-buffer renderer; stateless, so one instance can be shared and reused freely."""
+
+    name = "software"
+
+    def render(self, scene: RenderScene, *, labels: bool = False) -> RenderOutput:
+        """Render ``scene`` (see :class:`~smplify.render.renderer.Renderer`)."""
+        cam = scene.camera
+        W, H = cam.width, cam.height
+        meshes = [m for m in scene.meshes if len(m.faces)]
+        color = np.zeros((H, W, 3), np.float32)
+        depth = np.zeros((H, W), np.float32)
+        lab = np.full((H, W), -1, np.int16) if labels else None
+        if not meshes:
+            return RenderOutput(color, depth, np.zeros((H, W), bool), np.zeros((H, W), np.float32), lab)
+        offs = np.cumsum([0] + [len(m.vertices) for m in meshes])
+        V = np.concatenate([m.vertices for m in meshes]).astype(np.float64)
+        N = np.concatenate([vertex_normals(m.vertices, m.faces) for m in meshes]).astype(np.float64)
+        Fc = np.concatenate([m.faces.astype(np.int64) + o for m, o in zip(meshes, offs)])
+        fmesh = np.concatenate([np.full(len(m.faces), i, np.int64) for i, m in enumerate(meshes)])
+        front = (V[Fc, 2] > ZNEAR).all(1)
+        Fc, fmesh = Fc[front], fmesh[front]
+        z = V[:, 2]
+        zs = np.where(z > ZNEAR, z, 1.0)
+        uv = np.stack([cam.fx * V[:, 0] / zs + cam.cx, cam.fy * V[:, 1] / zs + cam.cy], axis=1)
+        tri, w, zb = rasterize(uv, z, Fc, W, H)
+        mask = tri >= 0
+        if not mask.any():
+            return RenderOutput(color, depth, mask, mask.astype(np.float32), lab)
+        t = tri[mask]
+        f = Fc[t]                                   # (P, 3)
+        pw = w[mask] / z[f]                         # perspective-correct weights
+        pw /= pw.sum(1, keepdims=True)
+        n = (pw[..., None] * N[f]).sum(1)
+        n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+        ys, xs = np.nonzero(mask)
+        ray = np.stack([(xs + 0.5 - cam.cx) / cam.fx, (ys + 0.5 - cam.cy) / cam.fy, np.ones(len(xs))], 1)
+        n = np.where(((n * ray).sum(1) > 0)[:, None], -n, n)   # light the side we see
+        ndl = np.clip(n @ np.asarray(scene.light_dir, np.float64), 0.0, 1.0)
+        a = float(scene.ambient)
+        base = _srgb_to_linear(np.array([m.color for m in meshes], np.float64))[fmesh[t]]
+        lin = base * (a + (1.0 - a) * ndl)[:, None]
+        color[mask] = np.clip(lin, 0.0, 1.0) ** (1.0 / 2.2)
+        depth[mask] = zb[mask]
+        if lab is not None:
+            lab[mask] = fmesh[t]
+        return RenderOutput(color, depth, mask, mask.astype(np.float32), lab)

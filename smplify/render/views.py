@@ -1,0 +1,258 @@
+"""The pictures: overlay, side view, keypoints view and the report sheet that holds all three.
+
+All functions take and return OpenCV BGR ``uint8`` images. Meshes are
+:class:`~smplify.render.scene.SceneMesh` in the image camera's OpenCV coordinates. Per-frame use
+(videos): build the renderer once (``get_renderer``) and pass it to :func:`render_overlay`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from smplify.camera import Camera
+from smplify.errors import ShapeError
+from smplify.io.options import OutputOptions
+from smplify.keypoints import get_layout
+from smplify.render.colors import person_color, to_bgr255
+from smplify.render.renderer import Renderer, RenderOutput, get_renderer
+from smplify.render.scene import RenderScene, SceneMesh, side_view_scene, side_view_transform
+
+__all__ = ["render_overlay", "render_side", "draw_keypoints", "make_report", "person_meshes",
+           "body_up_vectors", "composite", "report_caption", "SIDE_BACKGROUND"]
+
+SIDE_BACKGROUND = (236, 236, 236)  # BGR
+_FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def person_meshes(people, vertices: Sequence[np.ndarray], faces: np.ndarray,
+                  options: OutputOptions | None = None) -> list[SceneMesh]:
+    """Scene meshes for the fitted people, coloured by track id (videos) or list position.
+
+    Args:
+        people: the fitted :class:`~smplify.fitting.result.PersonFit` (only ``ok`` ones), aligned
+            with ``vertices``.
+        vertices: per person ``(V, 3)`` camera-space vertices, metres.
+        faces: ``(F, 3)`` the body model's faces.
+        options: for ``colors``.
+    """
+    opts = options or OutputOptions()
+    out = []
+    for i, (p, v) in enumerate(zip(people, vertices)):
+        key = p.track_id if getattr(p, "track_id", None) is not None else i
+        out.append(SceneMesh(v, faces, person_color(key, opts.colors)))
+    return out
+
+
+def body_up_vectors(people) -> list[np.ndarray]:
+    """Each fitted person's up direction (model-frame ``+y`` rotated by ``global_orient``), camera frame."""
+    import roma
+    import torch
+
+    ups = []
+    for p in people:
+        if getattr(p, "ok", False) and p.global_orient is not None:
+            R = roma.rotvec_to_rotmat(torch.as_tensor(np.asarray(p.global_orient, np.float64)))
+            ups.append(R.numpy() @ np.array([0.0, 1.0, 0.0]))
+    return ups
+
+
+def _fit_image(image_bgr: np.ndarray, camera: Camera) -> np.ndarray:
+    if image_bgr.ndim == 2:
+        image_bgr = cv2.cvtColor(image_bgr, cv2.COLOR_GRAY2BGR)
+    if image_bgr.ndim != 3 or image_bgr.shape[2] not in (3, 4):
+        raise ShapeError(f"image has shape {image_bgr.shape}, expected (H, W, 3) BGR")
+    image_bgr = image_bgr[..., :3]
+    if image_bgr.shape[:2] != (camera.height, camera.width):
+        image_bgr = cv2.resize(image_bgr, (camera.width, camera.height), interpolation=cv2.INTER_AREA)
+    return np.ascontiguousarray(image_bgr)
+
+
+def composite(image_bgr: np.ndarray, out: RenderOutput, alpha: float) -> np.ndarray:
+    """``image * (1 - alpha * coverage) + alpha * color``: the rendered meshes over the image."""
+    a = (float(alpha) * out.coverage)[..., None]
+    img = image_bgr.astype(np.float32)
+    res = img * (1.0 - a) + float(alpha) * out.color[..., ::-1] * 255.0
+    return np.clip(res + 0.5, 0, 255).astype(np.uint8)
+
+
+def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: Camera,
+                   options: OutputOptions | None = None, renderer: Renderer | None = None) -> np.ndarray:
+    """Meshes drawn semi-transparently over the image, one depth buffer for all of them.
+
+    Args:
+        image_bgr: ``(H, W, 3)`` uint8 BGR, the image ``camera`` belongs to (resized if needed).
+        meshes: the people's meshes (camera coordinates of ``camera``).
+        camera: the image's intrinsics.
+        options: ``alpha`` (opacity), ``scale`` (output resolution), ``renderer``.
+        renderer: a renderer to reuse (default: ``get_renderer(options.renderer)``).
+    Returns:
+        ``(round(H * scale), round(W * scale), 3)`` uint8 BGR.
+    """
+    opts = options or OutputOptions()
+    cam = camera.scaled(opts.scale) if opts.scale != 1.0 else camera
+    img = _fit_image(image_bgr, cam)
+    if not meshes:
+        return img.copy()
+    r = renderer or get_renderer(opts.renderer)
+    return composite(img, r.render(RenderScene(tuple(meshes), cam)), opts.alpha)
+
+
+def _text(img, s, org, scale, color=(255, 255, 255), thick=1, outline=True):
+    if outline:
+        cv2.putText(img, s, org, _FONT, scale, (0, 0, 0), thick + 2, cv2.LINE_AA)
+    cv2.putText(img, s, org, _FONT, scale, color, thick, cv2.LINE_AA)
+
+
+def _ui(img) -> tuple[float, int]:
+    """Font scale and thickness for an image of this size."""
+    s = max(img.shape[:2]) / 1400.0
+    return max(0.4, 0.7 * s), max(1, int(round(1.5 * s)))
+
+
+def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: OutputOptions | None = None,
+                up: np.ndarray | None = None, renderer: Renderer | None = None) -> np.ndarray:
+    """The bodies seen from the side: the camera turned 90 degrees about the group's vertical axis.
+
+    The original camera is off the left edge, looking right; ticks along the bottom mark the
+    distance from it (metres), so a body placed too far or too near shows at once.
+
+    Args:
+        meshes: the people's meshes in ``camera``'s coordinates.
+        camera: the image's intrinsics (the side picture has the same size and focal length).
+        options: ``scale``, ``renderer``.
+        up: ``(3,)`` the group's up direction in camera coordinates (default ``-y``; see
+            :func:`smplify.render.scene.group_up`).
+    Returns:
+        ``(H * scale, W * scale, 3)`` uint8 BGR on a light grey background.
+    """
+    opts = options or OutputOptions()
+    cam = camera.scaled(opts.scale) if opts.scale != 1.0 else camera
+    bg = np.empty((cam.height, cam.width, 3), np.uint8)
+    bg[:] = SIDE_BACKGROUND
+    fs, th = _ui(bg)
+    if not meshes:
+        _text(bg, "side view: nobody fitted", (10, int(30 * fs / 0.7)), fs, (60, 60, 60), th, outline=False)
+        return bg
+    scene = RenderScene(tuple(meshes), cam)
+    side = side_view_scene(scene, up)
+    r = renderer or get_renderer(opts.renderer)
+    out = composite(bg, r.render(side), 1.0)
+    _depth_ticks(out, scene, side, up, fs, th)
+    _text(out, "side view: camera on the left, looking right", (10, int(30 * fs / 0.7)), fs,
+          (60, 60, 60), th, outline=False)
+    return out
+
+
+def _depth_ticks(img, scene: RenderScene, side: RenderScene, up, fs, th) -> None:
+    """Ticks at whole metres of distance from the original camera, along the bottom edge."""
+    cam = side.camera
+    A, c, d = side_view_transform(scene, up)
+    dist_c = float(c @ A[0])  # distance of the group's centre along the horizontal view direction
+    H, W = img.shape[:2]
+    col = (90, 90, 90)
+    s_lo = dist_c + (0 - cam.cx) * d / cam.fx
+    s_hi = dist_c + (W - cam.cx) * d / cam.fx
+    step = 1 if s_hi - s_lo < 12 else 5
+    for m in range(max(0, int(math.floor(s_lo))), int(math.ceil(s_hi)) + 1):
+        if m % step:
+            continue
+        x = int(round(cam.cx + cam.fx * (m - dist_c) / d))
+        if 0 <= x < W:
+            cv2.line(img, (x, H - 1), (x, H - 1 - int(12 * fs / 0.7)), col, th, cv2.LINE_AA)
+            _text(img, f"{m} m", (x + 3, H - 1 - int(16 * fs / 0.7)), fs * 0.8, col, th, outline=False)
+
+
+def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: OutputOptions | None = None) -> np.ndarray:
+    """Detected keypoints (white) against the fit's reprojected ones (person colour), joined by lines.
+
+    Args:
+        image_bgr: the image (shown dimmed).
+        people: all :class:`~smplify.fitting.result.PersonFit` of the result (unfitted people
+            show their detections only).
+        camera: the image's intrinsics (pixels are scaled with ``options.scale``).
+        options: ``scale``, ``colors``.
+    """
+    opts = options or OutputOptions()
+    cam = camera.scaled(opts.scale) if opts.scale != 1.0 else camera
+    img = (_fit_image(image_bgr, cam).astype(np.float32) * 0.55).astype(np.uint8)
+    sx, sy = cam.width / camera.width, cam.height / camera.height
+    fs, th = _ui(img)
+    rad = max(2, int(round(4 * fs / 0.7)))
+    for i, p in enumerate(people):
+        kp = p.keypoints2d
+        key = p.track_id if p.track_id is not None else i
+        colr = to_bgr255(person_color(key, opts.colors))
+        det = kp.xy * np.array([sx, sy], np.float32)
+        vis = kp.conf > 0
+        lay = get_layout(kp.layout)
+        for a, b in lay.edge_indices():
+            if vis[a] and vis[b]:
+                cv2.line(img, _pt(det[a]), _pt(det[b]), (200, 200, 200), th, cv2.LINE_AA)
+        fit = None
+        if p.ok and p.keypoints2d_fit is not None:
+            fit = np.asarray(p.keypoints2d_fit, np.float32) * np.array([sx, sy], np.float32)
+            valid = np.asarray(p.keypoints3d_valid, bool) & vis & np.isfinite(fit).all(1)
+            for j in np.nonzero(valid)[0]:
+                cv2.line(img, _pt(det[j]), _pt(fit[j]), colr, th, cv2.LINE_AA)
+        for j in np.nonzero(vis)[0]:
+            cv2.circle(img, _pt(det[j]), rad, (255, 255, 255), -1, cv2.LINE_AA)
+            cv2.circle(img, _pt(det[j]), rad, (0, 0, 0), 1, cv2.LINE_AA)
+        if fit is not None:
+            for j in np.nonzero(valid)[0]:
+                cv2.circle(img, _pt(fit[j]), rad, colr, -1, cv2.LINE_AA)
+                cv2.circle(img, _pt(fit[j]), rad, (0, 0, 0), 1, cv2.LINE_AA)
+        if kp.bbox is not None and not p.ok:
+            x0, y0, x1, y1 = (kp.bbox * np.array([sx, sy, sx, sy])).astype(int)
+            cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 255), th)
+            _text(img, "not fitted", (x0, max(y0 - 5, 15)), fs, (0, 0, 255), th)
+    _text(img, "white: detected keypoints   colour: fitted model, reprojected", (10, int(30 * fs / 0.7)), fs, (255, 255, 255), th)
+    return img
+
+
+def _pt(xy) -> tuple[int, int]:
+    return (int(round(float(xy[0]))), int(round(float(xy[1]))))
+
+
+def make_report(panels: Sequence[np.ndarray], caption: str, max_height: int = 720) -> np.ndarray:
+    """Panels side by side at one height (at most ``max_height``), under a one-line caption.
+
+    Args:
+        panels: BGR images (e.g. overlay, side, keypoints).
+        caption: text for the top strip (image name, people, reprojection error).
+    """
+    if not panels:
+        raise ShapeError("make_report needs at least one panel")
+    h = min(max_height, max(p.shape[0] for p in panels))
+    scaled = [cv2.resize(p, (max(1, int(round(p.shape[1] * h / p.shape[0]))), h), interpolation=cv2.INTER_AREA)
+              if p.shape[0] != h else p for p in panels]
+    gap = 6
+    width = sum(p.shape[1] for p in scaled) + gap * (len(scaled) - 1)
+    bar = max(32, int(round(h * 0.06)))
+    sheet = np.full((h + bar, width, 3), 30, np.uint8)
+    x = 0
+    for p in scaled:
+        sheet[bar:, x:x + p.shape[1]] = p
+        x += p.shape[1] + gap
+    fs = bar / 48.0
+    while fs > 0.3 and cv2.getTextSize(caption, _FONT, fs, 1)[0][0] > width - 20:
+        fs *= 0.9
+    _text(sheet, caption, (10, int(bar * 0.7)), fs, (255, 255, 255), max(1, int(round(fs * 1.6))), outline=False)
+    return sheet
+
+
+def report_caption(name: str | None, people, frame_index: int | None = None) -> str:
+    """``"skier.jpg - 1 of 1 people fitted - reprojection error (median): 4.2 px"``."""
+    ok = [p for p in people if p.ok]
+    errs = [p.quality.reproj_median_px for p in ok if math.isfinite(p.quality.reproj_median_px)]
+    parts = [name or "image"]
+    if frame_index is not None:
+        parts[0] += f" frame {frame_index}"
+    parts.append(f"{len(ok)} of {len(people)} people fitted")
+    if errs:
+        parts.append("reprojection error (median): " + ", ".join(f"{e:.1f} px" for e in errs))
+    return "  -  ".join(parts)
+
