@@ -7,7 +7,7 @@ Settings are resolved in this order, later ones winning:
    output of ``5 + 3K`` (or ``6 + 3K``, NMS already applied) channels: YOLO-pose) and the number
    of keypoints, hence the layout (17 -> ``coco17``, 133 -> ``wholebody133``, ...);
 2. the model's metadata properties (``onnx.helper.set_model_props``): ``format``
-   (``simcc`` / ``heatmap`` / ``yolo_pose``), ``layout``, ``input_size`` (``"192x256"`` or
+   (``simcc`` / ``heatmap`` / ``heatmap_udp`` / ``yolo_pose``), ``layout``, ``input_size`` (``"192x256"`` or
    ``"[192, 256]"``, width first), ``mean`` and ``std`` (``"123.675,116.28,103.53"``, 0-255
    pixel units, in the model's channel order), ``color`` (``rgb`` / ``bgr``),
    ``simcc_split_ratio``;
@@ -34,9 +34,10 @@ __all__ = ["OnnxModel", "OnnxPoseConfig", "resolve_config", "create_onnx_detecto
 
 IMAGENET_MEAN = (123.675, 116.28, 103.53)
 IMAGENET_STD = (58.395, 57.12, 57.375)
-FORMATS = ("simcc", "heatmap", "yolo_pose")
+FORMATS = ("simcc", "heatmap", "heatmap_udp", "yolo_pose")
 _FORMAT_ALIASES = {"rtmpose": "simcc", "simcc": "simcc", "heatmap": "heatmap", "heatmaps": "heatmap",
-                   "vitpose": "heatmap", "hrnet": "heatmap", "yolo": "yolo_pose", "yolo_pose": "yolo_pose",
+                   "vitpose": "heatmap_udp", "udp": "heatmap_udp", "heatmap_udp": "heatmap_udp",
+                   "hrnet": "heatmap", "yolo": "yolo_pose", "yolo_pose": "yolo_pose",
                    "yolo-pose": "yolo_pose", "yolov8-pose": "yolo_pose"}
 
 
@@ -113,7 +114,9 @@ class OnnxPoseConfig:
     """How to feed and decode a pose model.
 
     Attributes:
-        format: ``"simcc"``, ``"heatmap"`` or ``"yolo_pose"``.
+        format: ``"simcc"``, ``"heatmap"`` (MSRA codec: cell ``j`` is input pixel ``j * stride``,
+            as HRNet in mmpose), ``"heatmap_udp"`` (UDP codec: ``j * (W_in / (w - 1))``, as
+            ViTPose) or ``"yolo_pose"``.
         input_size: ``(W, H)`` network input in pixels.
         mean, std: per-channel normalisation in 0-255 units, in the model's channel order.
         rgb: whether the model takes RGB (else BGR) channels.

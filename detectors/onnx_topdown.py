@@ -4,7 +4,8 @@ Pipeline per image: person boxes (from the bundled BlazePose by default) are pad
 widened to the network's aspect ratio, each is warped to the input size with one affine map
 (no rotation), normalised, run as a batch, decoded to input pixels, and mapped back to the image
 with the inverse affine map. Coordinates follow mmpose: a heatmap cell ``j`` is input pixel
-``j * stride``; a SimCC bin ``i`` is input pixel ``i / split_ratio``.
+``j * stride`` (``j * W / (w - 1)`` for UDP heatmaps); a SimCC bin ``i`` is input pixel
+``i / split_ratio``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ def decode_simcc(simcc_x: np.ndarray, simcc_y: np.ndarray, split_ratio: float,
 
 
 def decode_heatmaps(heatmaps: np.ndarray, input_size: tuple[int, int],
-                    refine: str | None = "quarter") -> tuple[np.ndarray, np.ndarray]:
+                    refine: str | None = "quarter", udp: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Decode keypoint heatmaps (ViTPose, HRNet).
 
     Args:
@@ -49,6 +50,8 @@ def decode_heatmaps(heatmaps: np.ndarray, input_size: tuple[int, int],
         refine: ``"quarter"`` (move a quarter cell towards the higher neighbour), ``"dark"``
             (log-parabola fit on the 3 cells around the peak along each axis, exact for
             Gaussian peaks), or ``None``.
+        udp: unbiased data processing (ViTPose): cell ``j`` maps to ``j * W / (w - 1)``
+            instead of ``j * W / w``.
     Returns:
         ``xy`` ``(N, K, 2)`` in input pixels and ``conf`` ``(N, K)`` (the peak values).
     """
@@ -80,7 +83,10 @@ def decode_heatmaps(heatmaps: np.ndarray, input_size: tuple[int, int],
             else:
                 raise ConfigError(f"unknown heatmap refinement {refine!r}; use 'quarter', 'dark' or None")
             xy[..., axis] += np.where(inner, off, 0.0).astype(np.float32)
-    stride = np.array([input_size[0] / w, input_size[1] / h], np.float32)
+    if udp:
+        stride = np.array([input_size[0] / max(w - 1, 1), input_size[1] / max(h - 1, 1)], np.float32)
+    else:
+        stride = np.array([input_size[0] / w, input_size[1] / h], np.float32)
     return xy * stride, conf
 
 
@@ -192,7 +198,7 @@ class TopDownOnnxDetector(Detector):
             sx, sy = outputs[0], outputs[1]
             ratio = cfg.simcc_split_ratio or sx.shape[-1] / cfg.input_size[0]
             return decode_simcc(sx, sy, ratio, self.conf_reduce)
-        return decode_heatmaps(outputs[0], cfg.input_size, self.refine)
+        return decode_heatmaps(outputs[0], cfg.input_size, self.refine, udp=cfg.format == "heatmap_udp")
 
     def detect(self, image: np.ndarray, *, image_path: str | None = None) -> list[Keypoints2D]:
         image = as_bgr(image)

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import importlib.util
 import inspect
 from collections.abc import Callable
 from pathlib import Path
@@ -80,7 +81,13 @@ def available_detectors() -> dict[str, str]:
     the names of third-party detectors from the ``"smplify.detectors"`` entry-point group.
     Nothing is imported to build the list.
     """
-    out = {name: desc for name, (_, desc) in BUILTIN_DETECTORS.items()}
+    out = {}
+    for name, (import_path, desc) in BUILTIN_DETECTORS.items():
+        try:
+            present = importlib.util.find_spec(import_path.partition(":")[0]) is not None
+        except (ImportError, ValueError):
+            present = False
+        out[name] = desc if present else f"{desc} [not installed in this build]"
     for scheme, (_, desc, _) in FILE_SCHEMES.items():
         out[f"{scheme}:PATH"] = desc
     for ep in _entry_points():

@@ -63,8 +63,9 @@ def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
                    help="BlazePose: also find 21 keypoints per hand (layout blazepose33_hands)")
     g.add_argument("--max-people", type=int, default=None, metavar="N",
                    help="BlazePose: keep at most N people per image (largest first)")
-    g.add_argument("--detector-format", choices=("simcc", "heatmap", "yolo_pose"), default=None,
-                   help="ONNX models: output decoding (default: from metadata or the output shapes)")
+    g.add_argument("--detector-format", choices=("simcc", "heatmap", "heatmap_udp", "yolo_pose"),
+                   default=None, help="ONNX models: output decoding (default: from metadata or the output shapes; "
+                                      "heatmap_udp for ViTPose)")
 
 
 def detector_from_args(args: argparse.Namespace):

@@ -79,6 +79,8 @@ def test_decode_heatmaps_refinements():
     xy, conf = decode_heatmaps(hm, (192, 256), refine="dark")
     np.testing.assert_allclose(xy[0], [[41.2, 82.8], [120, 160]], atol=1e-3)  # exact for a Gaussian
     assert conf[0, 1] == pytest.approx(1.0) and 0.9 < conf[0, 0] < 1.0
+    xy, _ = decode_heatmaps(hm, (192, 256), refine=None, udp=True)
+    np.testing.assert_allclose(xy[0, 1], [30 * 192 / 47, 40 * 256 / 63], rtol=1e-6)
     with pytest.raises(ConfigError):
         decode_heatmaps(hm, (192, 256), refine="bogus")
 
@@ -134,6 +136,9 @@ def test_metadata_and_flags_override_graph(tmp_path):
     assert cfg.layout == "body25" and cfg.format == "heatmap"
     cfg = resolve_config(model, input_size=(96, 128), mean=(0, 0, 0), rgb=True)
     assert cfg.input_size == (96, 128) and cfg.mean == (0, 0, 0) and cfg.rgb
+    assert resolve_config(model, format="vitpose").format == "heatmap_udp"
+    with pytest.raises(ConfigError, match="unknown format"):
+        resolve_config(model, format="bogus")
     with pytest.raises(ConfigError, match="25 keypoints"):
         resolve_config(model, layout="coco17")
     # dynamic batch: both crops run in one batch
