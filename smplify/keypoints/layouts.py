@@ -7,7 +7,7 @@ H36M's left wrist). The fitter and the converters match joints by name, never by
 
 Layouts: ``coco17``, ``coco17_feet`` (COCO-17 + 6 foot points, the COCO-WholeBody order),
 ``openpose_coco18``, ``body25``, ``body25_hands`` (+2x21), ``body25_hands_face`` (+70),
-``blazepose33``, ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``.
+``blazepose33``, ``blazepose33_hands`` (+2x21), ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``.
 """
 
 from __future__ import annotations
@@ -225,6 +225,7 @@ for _layout in (
     Layout("body25_hands", BODY25 + _HANDS, _BODY25_EDGES + _HAND_EDGES),
     Layout("body25_hands_face", BODY25 + _HANDS + FACE70, _BODY25_EDGES + _HAND_EDGES),
     Layout("blazepose33", BLAZEPOSE33, _BLAZEPOSE_EDGES),
+    Layout("blazepose33_hands", BLAZEPOSE33 + _HANDS, _BLAZEPOSE_EDGES + _HAND_EDGES),
     Layout("wholebody133", COCO17 + FEET6 + FACE68 + _HANDS, _COCO_EDGES + _FEET_EDGES + _HAND_EDGES),
     Layout("h36m17", H36M17, _H36M_EDGES),
     Layout("mpii16", MPII16, _MPII_EDGES),
