@@ -107,11 +107,11 @@ def read_smpl_arrays(path: str | Path, kind: str) -> dict[str, np.ndarray]:
         if hasattr(data, "close"):
             data.close()
 
-    vt = raw["v_template"].astype(np.float64)
+    vt = np.asarray(raw["v_template"], dtype=np.float64)
     _want(vt.ndim == 2 and vt.shape[1] == 3 and vt.shape[0] > 0, path,
           f"v_template has shape {vt.shape}, expected (V, 3)")
     nv = vt.shape[0]
-    w = raw["weights"].astype(np.float64)
+    w = np.asarray(raw["weights"], dtype=np.float64)
     _want(w.ndim == 2 and w.shape[0] == nv, path, f"weights has shape {w.shape}, expected ({nv}, J)")
     nj = w.shape[1]
     found = _guess(nj, nv)
@@ -132,14 +132,14 @@ def read_smpl_arrays(path: str | Path, kind: str) -> dict[str, np.ndarray]:
     _want(bool(np.all((parents[1:] >= 0) & (parents[1:] < np.arange(1, nj)))), path,
           "kintree_table has a parent after its child")
 
-    jr = raw["J_regressor"].astype(np.float64)
+    jr = np.asarray(raw["J_regressor"], dtype=np.float64)
     _want(jr.shape == (nj, nv), path, f"J_regressor has shape {jr.shape}, expected ({nj}, {nv})")
-    sd = raw["shapedirs"].astype(np.float64)
+    sd = np.asarray(raw["shapedirs"], dtype=np.float64)
     if sd.ndim == 2 and sd.shape[0] == nv * 3:
         sd = sd.reshape(nv, 3, -1)
     _want(sd.ndim == 3 and sd.shape[:2] == (nv, 3) and sd.shape[2] > 0, path,
           f"shapedirs has shape {sd.shape}, expected ({nv}, 3, S)")
-    pd = _posedirs(raw["posedirs"].astype(np.float64), nv, 9 * (nj - 1), path)
+    pd = _posedirs(np.asarray(raw["posedirs"], dtype=np.float64), nv, 9 * (nj - 1), path)
     f = raw["f"]
     _want(np.issubdtype(f.dtype, np.integer) and f.ndim == 2 and f.shape[1] == 3, path,
           f"f has shape {f.shape} and dtype {f.dtype}, expected integer (F, 3)")

@@ -218,7 +218,8 @@ def pickle_bytes(arrays, protocol: int = 2) -> bytes:
                     f=arrays["f"], J=ch(arrays["J_regressor"] @ arrays["v_template"]),
                     bs_style="lbs", bs_type="lrotmin", vert_sym_idxs=np.arange(len(arrays["v_template"])))
         buf = io.BytesIO()
-        _Py2Pickler(buf, protocol=protocol).dump(data)
+        # protocols 0-2: arrays as Python 2 wrote them; 4-5: as current NumPy does (_frombuffer)
+        (_Py2Pickler if protocol <= 2 else pickle.Pickler)(buf, protocol=protocol).dump(data)
     raw = buf.getvalue()
     if protocol <= 2:  # GLOBAL opcodes are plain text lines: use the Python 2 era module names
         for new, old in ((b"numpy._core.multiarray\n", b"numpy.core.multiarray\n"),
