@@ -52,7 +52,8 @@ TOPOLOGY = "anny"
 # anny (Blender: z up, facing -y) -> model frame (y up, facing +z); rows are the model axes.
 ANNY_TO_MODEL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 
-# Part of the body each cmu_mb bone belongs to (vertex_part = part of the vertex's heaviest bone).
+# Part of the body each cmu_mb bone belongs to (vertex_part = part of the vertex's heaviest bone,
+# the torso split by height: see _vertex_parts).
 PART_OF_BONE: dict[str, str] = {
     "Hips": "pelvis", "LHipJoint": "pelvis", "RHipJoint": "pelvis",
     "LowerBack": "abdomen", "Spine": "abdomen", "Spine1": "chest",
@@ -141,6 +142,22 @@ def _base_mesh_cubes(anny_mod, model, R: np.ndarray) -> dict[str, np.ndarray] | 
     return out
 
 
+def _mouth_corners(model, X0: np.ndarray) -> np.ndarray | None:
+    """Left and right ends of the mouth opening (model frame): the lateral-most of the front
+    vertices of anny's ``mouth_cavity`` texture segment."""
+    try:
+        from anny.face_segmentation import get_face_segmentation_mask
+
+        mask = get_face_segmentation_mask(model, ["mouth_cavity"]).cpu().numpy()
+    except Exception:
+        return None
+    vs = np.unique(model.faces.cpu().numpy()[mask])
+    if len(vs) < 10:
+        return None
+    front = vs[X0[vs, 2] > X0[vs, 2].max() - 0.012]
+    return np.stack([X0[front[np.argmax(X0[front, 0])]], X0[front[np.argmin(X0[front, 0])]]])
+
+
 def _phenotype_tables(model) -> dict[str, torch.Tensor]:
     """The phenotype -> coefficient map as gathers: see AnnyBody.shape_to_coeffs."""
     from anny.models.model_data import PHENOTYPE_VARIATIONS
@@ -218,13 +235,12 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
     cubes = _base_mesh_cubes(anny_mod, model, R)
     if cubes is None:
         _say("anny's full base mesh is gone: hand keypoints will be unavailable", verbose)
-    extra = ak.extra_vertex_points(X0, skin, coco, cubes)
+    extra = ak.extra_vertex_points(X0, skin, coco, cubes, _mouth_corners(model, X0))
     names = list(coco) + list(extra)
     rows = np.stack([coco.get(n, extra.get(n)) for n in names])
     bank = ak.bank_from_arrays(names, rows, W, X0, BS, bones, heads0, heads_bs, tails0, tails_bs)
 
-    dominant = W.argmax(1)
-    part_idx = np.array([PART_NAMES.index(PART_OF_BONE[b]) for b in bones])
+    vertex_part = _vertex_parts(W, X0, heads0, bones)
     f32 = lambda x: torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))  # noqa: E731
     data = {
         "meta": {"cache_version": CACHE_VERSION, "anny_version": str(getattr(anny_mod, "__version__", "?")),
@@ -234,7 +250,7 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
         "template": f32(X0), "blendshapes": f32(BS),
         "heads": f32(heads0), "heads_bs": f32(heads_bs), "tails": f32(tails0), "tails_bs": f32(tails_bs),
         "rolls": f32(rolls), "skin_weights": f32(W), "faces": faces,
-        "vertex_part": torch.from_numpy(part_idx[dominant].astype(np.int64)),
+        "vertex_part": torch.from_numpy(vertex_part),
         "part_names": list(PART_NAMES),
         "bank_names": bank["names"], "bank_a": bank["a"], "bank_p0": bank["p0"], "bank_pb": bank["pb"],
         "bank_rows": f32(rows), "bank_vreg": names,
@@ -252,6 +268,29 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
     size = path.stat().st_size / 1e6
     _say(f"wrote {path} ({size:.0f} MB) in {time.perf_counter() - t0:.1f} s", verbose)
     return path
+
+
+def _vertex_parts(W: np.ndarray, X0: np.ndarray, heads0: np.ndarray, bones: list[str]) -> np.ndarray:
+    """``(V,)`` part index: the part of each vertex's heaviest bone, except on the torso.
+
+    cmu_mb's spine weights do not follow anatomy (``Spine`` dominates most of the chest), so the
+    torso (vertices whose heaviest bone is Hips, a hip joint or a spine bone) is split by rest
+    height instead: ``pelvis`` below a quarter of the way from the LowerBack head to the Spine
+    head (about the iliac crest), ``chest`` above halfway from the Spine head to the Spine1 head
+    (about the bottom of the rib cage), ``abdomen`` between.
+    """
+    part_idx = np.array([PART_NAMES.index(PART_OF_BONE[b]) for b in bones])
+    dominant = W.argmax(1)
+    out = part_idx[dominant].astype(np.int64)
+    y = lambda b: heads0[bones.index(b), 1]  # noqa: E731
+    torso = np.isin(out, [PART_NAMES.index(p) for p in ("pelvis", "abdomen", "chest")])
+    low = y("LowerBack") + 0.25 * (y("Spine") - y("LowerBack"))
+    high = y("Spine") + 0.5 * (y("Spine1") - y("Spine"))
+    h = X0[:, 1]
+    out[torso & (h < low)] = PART_NAMES.index("pelvis")
+    out[torso & (h >= low) & (h < high)] = PART_NAMES.index("abdomen")
+    out[torso & (h >= high)] = PART_NAMES.index("chest")
+    return out
 
 
 def _skin_vertices(anny_mod, model) -> np.ndarray:

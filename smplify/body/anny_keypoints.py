@@ -270,7 +270,8 @@ def _mix_of_vertices(target: np.ndarray, X: np.ndarray, cand: np.ndarray, k: int
 
 
 def extra_vertex_points(X: np.ndarray, body: np.ndarray, coco_rows: dict[str, np.ndarray],
-                        cubes: dict[str, np.ndarray] | None) -> dict[str, np.ndarray]:
+                        cubes: dict[str, np.ndarray] | None,
+                        mouth_corners: np.ndarray | None) -> dict[str, np.ndarray]:
     """Vertex-regressor rows for the points anny's COCO regressor lacks (build time).
 
     Args:
@@ -278,11 +279,13 @@ def extra_vertex_points(X: np.ndarray, body: np.ndarray, coco_rows: dict[str, np
         body: indices of the skin vertices (eyeballs, teeth, tongue excluded).
         coco_rows: anny's COCO regressor rows ``(V,)`` by name.
         cubes: MakeHuman joint-cube centres ``(3,)`` by group name in the same frame (for the
-            hand points and the mouth), or ``None`` when anny's full base mesh is not available.
+            hand points), or ``None`` when anny's full base mesh is not available.
+        mouth_corners: ``(2, 3)`` left and right ends of the mouth opening (the lateral front
+            vertices of anny's ``mouth_cavity`` segment), or ``None``.
     Returns:
         name -> ``(V,)`` row: ``head_top`` (mean of the scalp vertices within 1 cm of the top),
-        ``{left,right}_eye_{inner,outer}`` and ``mouth_{left,right}`` (one skin vertex each,
-        picked 14 mm medial / lateral of anny's eye point and 24 mm either side of the mouth),
+        ``{left,right}_eye_{inner,outer}`` (the skin vertex nearest 14 mm medial / lateral of
+        anny's eye point), ``mouth_{left,right}`` (the skin vertex nearest each mouth corner),
         and, with ``cubes``, the 2x20 finger points of :data:`HAND_POINTS`.
     """
     out: dict[str, np.ndarray] = {}
@@ -304,18 +307,9 @@ def extra_vertex_points(X: np.ndarray, body: np.ndarray, coco_rows: dict[str, np
         front = Xb[:, 2] > e[2] - 0.01
         out[f"{side}_eye_inner"] = nearest(e + np.array([-0.014 * sx, 0, 0]), front)
         out[f"{side}_eye_outer"] = nearest(e + np.array([0.014 * sx, 0, 0]), front)
-    nose = coco_rows["nose"] @ X
-    mouth = cubes["joint-mouth"] if cubes and "joint-mouth" in cubes else nose + np.array([0, -0.045, -0.01])
-    for side, sx in (("left", 1.0), ("right", -1.0)):
-        p = np.array([0.024 * sx, mouth[1], nose[2]])
-        cand = (np.abs(Xb[:, 1] - mouth[1]) < 0.008) & (Xb[:, 0] * sx > 0.01) & (Xb[:, 2] > mouth[2])
-        # the front-most skin vertex near the corner's height and width
-        c = body[cand]
-        score = np.abs(np.abs(X[c, 0]) - 0.024) * 4.0 - X[c, 2]
-        r = np.zeros(len(X))
-        r[c[np.argmin(score)]] = 1.0
-        out[f"mouth_{side}"] = r
-        del p
+    if mouth_corners is not None:
+        for side, corner in zip(("left", "right"), mouth_corners):
+            out[f"mouth_{side}"] = nearest(corner, np.ones(len(body), bool))
     if cubes:
         for name, cube in HAND_POINTS.items():
             if cube in cubes:
