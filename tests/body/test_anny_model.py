@@ -7,6 +7,7 @@ import copy
 import numpy as np
 import pytest
 import torch
+from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
 from smplify.body import BodyOutput, load_body_model
 from smplify.errors import LayoutError, ShapeError
@@ -119,14 +120,13 @@ def test_left_is_left(model):
 
 def test_global_orient_and_transl(model):
     """Output = R(global_orient) (X - root_rest) + root_rest + transl (base.py)."""
-    import roma
 
     p = _params(model, B=2, seed=3)
     go, tr = p["global_orient"], p["transl"]
     out = model(**p, layout="body25", vertices=True)
     p0 = dict(p, global_orient=torch.zeros_like(go), transl=torch.zeros_like(tr))
     out0 = model(**p0, layout="body25", vertices=True)
-    R = roma.rotvec_to_rotmat(go)
+    R = axis_angle_to_rotation_matrix(go)
     root = model.rest_joints(p["shape"])[:, 0]
     for a, b in ((out.joints, out0.joints), (out.keypoints, out0.keypoints), (out.vertices, out0.vertices)):
         want = (b - root[:, None]) @ R.transpose(1, 2) + root[:, None] + tr[:, None]
@@ -136,14 +136,13 @@ def test_global_orient_and_transl(model):
 
 def test_single_joint_rotation_in_parent_axes(model):
     """At rest, a pose vector on a joint rotates its subtree about that joint, around the model axis."""
-    import roma
 
     p = model.zero_params(1)
     j = model.joint_index("LeftForeArm")
     p["pose"][0, j - 1] = torch.tensor([0.0, 0.0, 0.7])  # about the model's z (front) axis
     out = model(**p)
     rest = model(**model.zero_params(1)).joints
-    R = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.0, 0.7]))
+    R = axis_angle_to_rotation_matrix(torch.tensor([[0.0, 0.0, 0.7]]))[0]
     hand = model.joint_index("LeftHand")
     want = R @ (rest[0, hand] - rest[0, j]) + rest[0, j]
     assert torch.allclose(out.joints[0, hand], want, atol=1e-5)
@@ -238,7 +237,6 @@ def test_matches_anny_forward(model):
 
     if not any(anny_cache_dir().glob("*/build_compact_model_data_*.safetensors")):
         pytest.skip("anny's own model data is not built (run `smplify cache build`)")
-    import roma
 
     a = anny.Anny(rig="cmu_mb", topology="anny", skinning_method="lbs")
     C = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=torch.float64)
@@ -246,7 +244,13 @@ def test_matches_anny_forward(model):
     ph = p["shape"].double()
     c_anny = a._get_phenotype_blendshape_coefficients(ph, ph[:, :0], ph[:, :0])
     assert torch.allclose(model.shape_to_coeffs(p["shape"]).double(), c_anny, atol=1e-5)
-    R = roma.rotvec_to_rotmat(torch.cat([p["global_orient"][:, None], p["pose"]], 1).double())
+    edge = torch.tensor([[0.0, 0.0, 0.5, 1.0, 1.0, 0.5], [1.0, 1 / 3, 0.0, 0.5, 0.0, 1.0],
+                         [0.5, 2 / 3, 1.0, 0.0, 0.5, 0.0], [-0.2, 1.3, 0.5, 0.5, 0.5, 0.5]])
+    none = torch.zeros(4, 0, dtype=torch.float64)
+    c_edge = a._get_phenotype_blendshape_coefficients(edge.double(), none, none)
+    assert torch.allclose(model.shape_to_coeffs(edge).double(), c_edge, atol=1e-5)
+    R = axis_angle_to_rotation_matrix(torch.cat([p["global_orient"][:, None], p["pose"]], 1).double().view(-1, 3))
+    R = R.view(2, 31, 3, 3)
     D = torch.eye(4, dtype=torch.float64).repeat(2, 31, 1, 1)
     D[..., :3, :3] = C.T @ R @ C
     oa = a(pose_parameters=D, phenotype_kwargs=ph)
@@ -256,3 +260,21 @@ def test_matches_anny_forward(model):
     assert float((va - ours.vertices.double()).norm(dim=-1).max()) < 1e-5
     frames = (C @ oa["rest_bone_poses"][:, :, :3, :3]).float()
     assert torch.allclose(model.rest_bone_frames(p["shape"]), frames, atol=1e-4)
+
+
+def test_hand_points(model):
+    """The 21 hand points sit on the hand: wrist = LeftHand head, tips farther out than knuckles."""
+    from smplify.keypoints.layouts import hand21
+
+    p = model.zero_params(1)
+    for side, bone in (("left", "LeftHand"), ("right", "RightHand")):
+        out = model(**p, layout=f"hand21_{side}")
+        assert bool(out.keypoint_valid.all())
+        k = dict(zip(hand21(side), out.keypoints[0]))
+        wrist = model(**p).joints[0, model.joint_index(bone)]
+        assert torch.allclose(k[f"{side}_hand_root"], wrist)
+        for finger in ("thumb", "index", "middle", "ring", "pinky"):
+            d = [float((k[f"{side}_{finger}{i}"] - wrist).norm()) for i in range(1, 5)]
+            assert d == sorted(d) and 0.02 < d[0] and d[3] < 0.25, (side, finger, d)
+    body = model(**p, layout="body25_hands")
+    assert bool(body.keypoint_valid.all())
