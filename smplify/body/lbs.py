@@ -17,6 +17,8 @@ converted with roma (:func:`roma.rotvec_to_rotmat`), never by hand.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import roma
 import torch
@@ -27,6 +29,7 @@ __all__ = [
     "regress_joints",
     "pose_features",
     "pose_blend",
+    "KinematicPlan",
     "kinematic_levels",
     "forward_kinematics",
     "skin_points",
@@ -101,34 +104,53 @@ def pose_blend(posedirs: torch.Tensor, features: torch.Tensor) -> torch.Tensor:
     return (features @ posedirs.reshape(p, n * 3)).reshape(-1, n, 3)
 
 
-def kinematic_levels(parents: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+@dataclasses.dataclass(frozen=True)
+class KinematicPlan:
+    """A kinematic tree arranged for batched forward kinematics, one step per tree depth.
+
+    Attributes:
+        parents: ``(J,)`` parent indices, ``parents[0] == -1``.
+        order: ``(J,)`` joints sorted by depth (root first); ``inverse`` undoes it.
+        bounds: ``(start, stop)`` of each depth's block in ``order``.
+        parent_pos: for each depth ``d >= 1``, the position of each joint's parent inside the
+            block of depth ``d - 1``.
+    """
+
+    parents: np.ndarray
+    order: np.ndarray
+    inverse: np.ndarray
+    bounds: tuple[tuple[int, int], ...]
+    parent_pos: tuple[np.ndarray, ...]
+
+
+def kinematic_levels(parents: np.ndarray) -> KinematicPlan:
     """Group the joints of a kinematic tree by depth, so each depth is one batched step.
 
     Args:
         parents: ``(J,)`` ints, ``parents[0] == -1``, every parent before its child.
 
-    Returns:
-        For depths ``1, 2, ...``: ``(joint indices, their parents)``, each an int64 array.
-
-    >>> [(j.tolist(), p.tolist()) for j, p in kinematic_levels(np.array([-1, 0, 1, 0]))]
-    [([1, 3], [0, 0]), ([2], [1])]
+    >>> plan = kinematic_levels(np.array([-1, 0, 1, 0]))
+    >>> plan.order.tolist(), plan.bounds, [p.tolist() for p in plan.parent_pos]
+    ([0, 1, 3, 2], ((0, 1), (1, 3), (3, 4)), [[0, 0], [0]])
     """
     parents = np.asarray(parents, dtype=np.int64)
     depth = np.zeros(len(parents), dtype=np.int64)
     for j in range(1, len(parents)):
         depth[j] = depth[parents[j]] + 1
-    levels = []
-    for d in range(1, int(depth.max(initial=0)) + 1):
-        idx = np.nonzero(depth == d)[0]
-        levels.append((idx, parents[idx]))
-    return levels
+    order = np.argsort(depth, kind="stable")
+    bounds, parent_pos, start = [], [], 0
+    for d in range(int(depth.max(initial=0)) + 1):
+        block = order[start:start + int((depth == d).sum())]
+        if d:
+            prev = order[bounds[-1][0]:bounds[-1][1]].tolist()
+            parent_pos.append(np.array([prev.index(parents[j]) for j in block], dtype=np.int64))
+        bounds.append((start, start + len(block)))
+        start += len(block)
+    return KinematicPlan(parents, order, np.argsort(order), tuple(bounds), tuple(parent_pos))
 
 
 def forward_kinematics(
-    rotmats: torch.Tensor,
-    joints_rest: torch.Tensor,
-    levels: list[tuple[np.ndarray, np.ndarray]] | list[tuple[torch.Tensor, torch.Tensor]],
-    parents: np.ndarray | torch.Tensor,
+    rotmats: torch.Tensor, joints_rest: torch.Tensor, plan: KinematicPlan
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Pose a skeleton: world rotation and position of every joint, and its skinning transform.
 
@@ -138,25 +160,26 @@ def forward_kinematics(
     Args:
         rotmats: ``(B, J, 3, 3)`` local rotations, root first.
         joints_rest: ``(B, J, 3)`` rest joint positions, metres.
-        levels: :func:`kinematic_levels` of ``parents`` (indices as arrays or long tensors).
-        parents: ``(J,)`` parent indices, ``parents[0] == -1``.
+        plan: :func:`kinematic_levels` of the tree.
 
     Returns:
         ``(joints_posed (B, J, 3), skin_rot (B, J, 3, 3), skin_transl (B, J, 3))``, where a rest
         point ``x`` attached to joint ``j`` goes to ``skin_rot[:, j] @ x + skin_transl[:, j]``.
     """
-    par = torch.as_tensor(parents, dtype=torch.long, device=joints_rest.device)[1:]
+    dev = joints_rest.device
+    b, nj = joints_rest.shape[:2]
+    par = torch.as_tensor(plan.parents[1:], dtype=torch.long, device=dev)
     offsets = torch.cat([joints_rest[:, :1], joints_rest[:, 1:] - joints_rest[:, par]], dim=1)
-    rot_w = rotmats
-    pos_w = offsets
-    for idx, pidx in levels:
-        idx_t = torch.as_tensor(idx, dtype=torch.long, device=rotmats.device)
-        pidx_t = torch.as_tensor(pidx, dtype=torch.long, device=rotmats.device)
-        rp = rot_w[:, pidx_t]
-        new_rot = rp @ rotmats[:, idx_t]
-        new_pos = (rp @ offsets[:, idx_t, :, None]).squeeze(-1) + pos_w[:, pidx_t]
-        rot_w = rot_w.index_copy(1, idx_t, new_rot)
-        pos_w = pos_w.index_copy(1, idx_t, new_pos)
+    bottom = torch.zeros(b, nj, 1, 4, dtype=rotmats.dtype, device=dev)
+    bottom[..., 3] = 1.0
+    local = torch.cat([torch.cat([rotmats, offsets[..., None]], dim=-1), bottom], dim=-2)
+    local = local[:, torch.as_tensor(plan.order, device=dev)]
+    blocks = [local[:, :1]]
+    for (start, stop), ppos in zip(plan.bounds[1:], plan.parent_pos):
+        parent = blocks[-1][:, torch.as_tensor(ppos, device=dev)]
+        blocks.append(parent @ local[:, start:stop])
+    world = torch.cat(blocks, dim=1)[:, torch.as_tensor(plan.inverse, device=dev)]
+    rot_w, pos_w = world[..., :3, :3], world[..., :3, 3]
     skin_transl = pos_w - (rot_w @ joints_rest[..., None]).squeeze(-1)
     return pos_w, rot_w, skin_transl
 

@@ -94,7 +94,7 @@ class SmplFamilyBody(BodyModel):
         self.source = source
         self.joint_names = joint_names_for(kind)
         self.parents = np.asarray(parents, dtype=np.int64)
-        self._levels = kinematic_levels(self.parents)
+        self._plan = kinematic_levels(self.parents)
         num_shape = shapedirs.shape[2]
         self.shape_names = tuple(f"beta{i}" for i in range(num_shape))
         self.layouts = _BODY_LAYOUTS + (_HAND_LAYOUTS if kind != "smpl" else ())
@@ -133,7 +133,11 @@ class SmplFamilyBody(BodyModel):
         for i, name in enumerate(self.layouts):
             ids, combo, valid = self._compile_layout(name)
             self._layout_keys[name] = f"_kp{i}"
-            buf(f"_kp{i}_ids", ids, torch.int64, False)
+            # the landmark vertices' rows of the model arrays, gathered once (the fast path)
+            buf(f"_kp{i}_vt", vt[ids], persistent=False)
+            buf(f"_kp{i}_sd", sd[:, ids], persistent=False)
+            buf(f"_kp{i}_pd", pd[:, ids], persistent=False)
+            buf(f"_kp{i}_w", w[ids], persistent=False)
             buf(f"_kp{i}_combo", combo, torch.float32, False)
             buf(f"_kp{i}_valid", valid, torch.bool, False)
 
@@ -199,20 +203,19 @@ class SmplFamilyBody(BodyModel):
         check_shape("transl", tuple(transl.shape), (b, 3))
         rot = axis_angle_to_rotmat(torch.cat([global_orient[:, None], pose], dim=1))
         j_rest = self.j_template + (shape @ self.j_shapedirs.flatten(1)).view(b, -1, 3)
-        joints, skin_rot, skin_transl = forward_kinematics(rot, j_rest, self._levels, self.parents)
+        joints, skin_rot, skin_transl = forward_kinematics(rot, j_rest, self._plan)
         shift = (transl - self.native_offset)[:, None]
         feats = pose_features(rot) if (vertices or layout is not None) else None
 
         keypoints = valid = None
         if layout is not None:
             key = self._layout_key(layout)
-            ids = getattr(self, key + "_ids")
             combo = getattr(self, key + "_combo")
             valid = getattr(self, key + "_valid")
             points = joints
-            if ids.numel():
-                sub = self._skin(ids, shape, feats, skin_rot, skin_transl)
-                points = torch.cat([joints, sub], dim=1)
+            sub = tuple(getattr(self, key + s) for s in ("_vt", "_sd", "_pd", "_w"))
+            if sub[0].shape[0]:
+                points = torch.cat([joints, self._skin(sub, shape, feats, skin_rot, skin_transl)], dim=1)
             keypoints = combo @ points + shift * valid[:, None].to(points.dtype)
             layout = get_layout(layout).name
 
@@ -222,13 +225,14 @@ class SmplFamilyBody(BodyModel):
         return BodyOutput(joints=joints + shift, keypoints=keypoints, vertices=verts,
                           layout=layout, keypoint_valid=valid)
 
-    def _skin(self, ids: torch.Tensor | None, shape: torch.Tensor, feats: torch.Tensor,
+    def _skin(self, subset: tuple[torch.Tensor, ...] | None, shape: torch.Tensor, feats: torch.Tensor,
               skin_rot: torch.Tensor, skin_transl: torch.Tensor) -> torch.Tensor:
-        """Shape, pose-correct and skin all vertices (``ids=None``) or those in ``ids``: ``(B, N, 3)``."""
-        if ids is None:
+        """Shape, pose-correct and skin all vertices (``subset=None``) or a gathered subset
+        ``(v_template, shapedirs, posedirs, weights)`` of ``N`` vertices: ``(B, N, 3)``."""
+        if subset is None:
             vt, sd, pd, w = self.v_template, self.shapedirs, self.posedirs, self.weights
         else:
-            vt, sd, pd, w = self.v_template[ids], self.shapedirs[:, ids], self.posedirs[:, ids], self.weights[ids]
+            vt, sd, pd, w = subset
         rest = shape_blend(vt, sd, shape) + pose_blend(pd, feats)
         return skin_points(rest, w, skin_rot, skin_transl)
 

@@ -108,30 +108,35 @@ KEYPOINT_MIDPOINTS = {
     "mid_hip": ("left_hip", "right_hip"),
 }
 
+# The same part vocabulary as the anny adapter, so capsules and rendering share one set of names.
 PART_NAMES = (
-    "head", "torso", "left_upper_arm", "right_upper_arm", "left_forearm", "right_forearm",
-    "left_hand", "right_hand", "left_thigh", "right_thigh", "left_shin", "right_shin",
-    "left_foot", "right_foot",
+    "pelvis", "abdomen", "chest", "neck", "head",
+    "left_shoulder", "left_upper_arm", "left_forearm", "left_hand",
+    "right_shoulder", "right_upper_arm", "right_forearm", "right_hand",
+    "left_thigh", "left_shin", "left_foot", "right_thigh", "right_shin", "right_foot",
 )
-_SIDED_PART = {"shoulder": "upper_arm", "elbow": "forearm", "wrist": "hand", "hand": "hand",
-               "hip": "thigh", "knee": "shin", "ankle": "foot", "foot": "foot"}
+_CENTRAL_PART = {"pelvis": "pelvis", "spine1": "abdomen", "spine2": "abdomen", "spine3": "chest",
+                 "neck": "neck", "head": "head", "jaw": "head"}
+_SIDED_PART = {"collar": "shoulder", "shoulder": "upper_arm", "elbow": "forearm", "wrist": "hand",
+               "hand": "hand", "hip": "thigh", "knee": "shin", "ankle": "foot", "foot": "foot"}
 
 
 def joint_part(joint: str) -> str:
     """The body part (one of :data:`PART_NAMES`) whose vertices follow ``joint``'s bone.
 
     In SMPL a joint's rotation moves the segment below it, so the vertices weighted mostly to
-    ``left_shoulder`` are the left upper arm, to ``left_elbow`` the forearm, and so on.
+    ``left_shoulder`` are the left upper arm, to ``left_elbow`` the forearm, to ``left_collar``
+    the shoulder, and so on; ``spine1``/``spine2`` carry the abdomen, ``spine3`` the chest.
     """
-    if joint in ("neck", "head", "jaw") or joint.endswith("_eye_smplhf"):
-        return "head"
+    if joint in _CENTRAL_PART:
+        return _CENTRAL_PART[joint]
     for side in ("left", "right"):
         if joint.startswith(side + "_"):
             rest = joint[len(side) + 1:]
-            if rest == "collar":
-                return "torso"
+            if rest == "eye_smplhf":
+                return "head"
             if rest in _SIDED_PART:
                 return f"{side}_{_SIDED_PART[rest]}"
             if rest.rstrip("123") in _FINGERS:
                 return f"{side}_hand"
-    return "torso"  # pelvis, spine1..3
+    raise ValueError(f"no body part for joint {joint!r}")

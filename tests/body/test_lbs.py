@@ -25,9 +25,11 @@ def _reference_fk(rotvecs: np.ndarray, joints: np.ndarray, parents: np.ndarray):
 
 
 def test_kinematic_levels_group_by_depth():
-    levels = kinematic_levels(PARENTS)
-    assert [lv[0].tolist() for lv in levels] == [[1, 4], [2, 5, 6], [3]]
-    assert [lv[1].tolist() for lv in levels] == [[0, 0], [1, 4, 1], [2]]
+    plan = kinematic_levels(PARENTS)
+    blocks = [plan.order[a:b].tolist() for a, b in plan.bounds]
+    assert blocks == [[0], [1, 4], [2, 5, 6], [3]]
+    assert [p.tolist() for p in plan.parent_pos] == [[0, 0], [0, 1, 0], [0]]
+    assert (plan.order[plan.inverse] == np.arange(len(PARENTS))).all()
 
 
 def test_forward_kinematics_matches_chain_reference():
@@ -36,7 +38,7 @@ def test_forward_kinematics_matches_chain_reference():
     rotvecs = rng.normal(0, 0.8, (b, nj, 3))
     joints = rng.normal(0, 0.3, (b, nj, 3))
     rot = axis_angle_to_rotmat(torch.tensor(rotvecs))
-    posed, srot, stransl = forward_kinematics(rot, torch.tensor(joints), kinematic_levels(PARENTS), PARENTS)
+    posed, srot, stransl = forward_kinematics(rot, torch.tensor(joints), kinematic_levels(PARENTS))
     for i in range(b):
         world = _reference_fk(rotvecs[i], joints[i], PARENTS)
         np.testing.assert_allclose(posed[i].numpy(), world[:, :3, 3], atol=1e-12)
@@ -55,7 +57,7 @@ def test_skin_points_blends_transforms_linearly():
     w = rng.random((n, nj))
     w /= w.sum(1, keepdims=True)
     _, srot, stransl = forward_kinematics(axis_angle_to_rotmat(torch.tensor(rotvecs)), torch.tensor(joints),
-                                          kinematic_levels(PARENTS), PARENTS)
+                                          kinematic_levels(PARENTS))
     out = skin_points(torch.tensor(pts), torch.tensor(w), srot, stransl)[0].numpy()
     world = _reference_fk(rotvecs[0], joints[0], PARENTS)
     expected = np.zeros((n, 3))
@@ -94,7 +96,7 @@ def test_gradcheck_fk_and_skinning_float64():
     levels = kinematic_levels(PARENTS)
 
     def fn(rotvecs, joints_rest):
-        posed, srot, stransl = forward_kinematics(axis_angle_to_rotmat(rotvecs), joints_rest, levels, PARENTS)
+        posed, srot, stransl = forward_kinematics(axis_angle_to_rotmat(rotvecs), joints_rest, levels)
         return posed, skin_points(pts, w, srot, stransl)
 
     rotvecs = torch.tensor(rng.normal(0, 0.7, (1, nj, 3)), requires_grad=True)
