@@ -23,7 +23,20 @@ left, metres):
 - Bone-local axes: :meth:`AnnyBody.rest_bone_frames` gives, per bone, the rotation whose columns
   are that bone's Blender axes in the model frame at rest (``y`` runs head -> tail, ``x`` and
   ``z`` follow anny's bone roll). A pose vector in bone-local axes is
-  ``frames[j].T @ pose[j - 1]``; e.g. a knee or elbow flexes about (roughly) its local ``x``.
+  ``frames[j].T @ pose[j - 1]`` (:meth:`AnnyBody.pose_to_bone_axes`, and back with
+  :meth:`AnnyBody.pose_from_bone_axes`). Knees (``LeftLeg``/``RightLeg``) and elbows
+  (``LeftForeArm``/``RightForeArm``) flex by a *positive* rotation about their local ``+x``
+  (tested).
+- Rest pose: anny's A-pose (arms about 45 degrees down, forearms slightly forward, legs
+  straight). :meth:`AnnyBody.rest_joints` / :meth:`AnnyBody.rest_bone_tails` give the rest bone
+  heads / tails for a shape; :data:`CMU_BVH_TO_ANNY` maps the CMU BVH joint names to these bones.
+- Keypoint layouts (:attr:`AnnyBody.layouts`): ``coco17``, ``coco17_feet``, ``body25``,
+  ``openpose_coco18``, ``blazepose33``, ``h36m17``, ``mpii16``, ``body25_hands``,
+  ``wholebody133`` (its 68 face points invalid), ``hand21_left``/``hand21_right``; how each
+  point is made is documented in :mod:`smplify.body.anny_keypoints`. The fast path computes them
+  without the mesh; ``vertices=True`` adds the mesh.
+- Parts (``part_names`` / ``vertex_part``): pelvis, abdomen, chest, neck, head, and per side
+  shoulder (clavicle), upper_arm, forearm, hand, thigh, shin, foot.
 - ``shape`` is anny's 6 phenotypes ``(gender, age, muscle, weight, height, proportions)``, each in
   ``[0, 1]`` (0.5 default). gender 0 male .. 1 female; age 0 baby, 1/3 child, 2/3 young adult,
   1 old (anny also reaches a newborn at -1/3; we advertise ``[0, 1]``); values outside anny's
@@ -40,9 +53,23 @@ from smplify.body import anny_keypoints as ak
 from smplify.body.base import BodyModel, BodyOutput
 from smplify.errors import LayoutError, ShapeError, check_shape
 
-__all__ = ["AnnyBody", "SHAPE_NAMES"]
+__all__ = ["AnnyBody", "SHAPE_NAMES", "CMU_BVH_TO_ANNY"]
 
 SHAPE_NAMES = ("gender", "age", "muscle", "weight", "height", "proportions")
+
+# Joint names of the CMU MotionBuilder-friendly BVH conversion (``../shared/data/mocap/cmu/bvh``)
+# -> cmu_mb bone names. Same tree, bone for bone (checked on 131_01.bvh).
+CMU_BVH_TO_ANNY: dict[str, str] = {"Hips": "Hips", "lowerback": "LowerBack", "Chest": "Spine",
+                                   "Chest2": "Spine1", "lowerneck": "Neck", "Neck": "Neck1", "Head": "Head"}
+for _bvh, _an in (("L", "Left"), ("R", "Right")):
+    _side = "Left" if _bvh == "L" else "Right"
+    CMU_BVH_TO_ANNY.update({
+        f"{_bvh}HipJoint": f"{_bvh}HipJoint", f"{_side}Hip": f"{_an}UpLeg", f"{_side}Knee": f"{_an}Leg",
+        f"{_side}Ankle": f"{_an}Foot", f"{_side}Toe": f"{_an}ToeBase", f"{_side}Collar": f"{_an}Shoulder",
+        f"{_side}Shoulder": f"{_an}Arm", f"{_side}Elbow": f"{_an}ForeArm", f"{_side}Wrist": f"{_an}Hand",
+        f"{_bvh.lower()}hand": f"{_an}FingerBase", f"{_bvh}Fingers": f"{_an}HandFinger1",
+        f"{_bvh}Thumb": f"{_bvh}Thumb",
+    })
 
 
 def _rotmat(axis_angle: torch.Tensor) -> torch.Tensor:
@@ -202,6 +229,17 @@ class AnnyBody(BodyModel):
         frames = Rmin @ C @ self.rolls
         root = C.expand(frames.shape[0], 1, 3, 3)  # anny's root frame: its world axes
         return torch.cat([root, frames[:, 1:]], 1)
+
+    def pose_to_bone_axes(self, pose: torch.Tensor, shape: torch.Tensor) -> torch.Tensor:
+        """``(B, J-1, 3)`` pose axis-angles (model axes) re-expressed in each bone's rest axes
+        (:meth:`rest_bone_frames`): ``frames[:, j].T @ pose[:, j - 1]``. Same rotations."""
+        frames = self.rest_bone_frames(shape)[:, 1:]
+        return (frames.transpose(-1, -2) @ pose.unsqueeze(-1)).squeeze(-1)
+
+    def pose_from_bone_axes(self, pose_local: torch.Tensor, shape: torch.Tensor) -> torch.Tensor:
+        """Inverse of :meth:`pose_to_bone_axes`."""
+        frames = self.rest_bone_frames(shape)[:, 1:]
+        return (frames @ pose_local.unsqueeze(-1)).squeeze(-1)
 
     # ------------------------------------------------------------------ forward
     def _check_shape_arg(self, shape: torch.Tensor) -> torch.Tensor:

@@ -278,3 +278,23 @@ def test_hand_points(model):
             assert d == sorted(d) and 0.02 < d[0] and d[3] < 0.25, (side, finger, d)
     body = model(**p, layout="body25_hands")
     assert bool(body.keypoint_valid.all())
+
+
+def test_bone_axes_flexion(model):
+    """Documented for the bending prior: knees and elbows flex about +x of their bone frames."""
+    s = model.shape_default[None]
+    rest = model.rest_joints(s)[0]
+    for bone, end in (("LeftLeg", "LeftFoot"), ("RightLeg", "RightFoot"),
+                      ("LeftForeArm", "LeftHand"), ("RightForeArm", "RightHand")):
+        local = torch.zeros(1, 30, 3)
+        local[0, model.joint_index(bone) - 1, 0] = 0.8
+        pose = model.pose_from_bone_axes(local, s)
+        assert torch.allclose(model.pose_to_bone_axes(pose, s), local, atol=1e-5)
+        j = model(pose, s, torch.zeros(1, 3), torch.zeros(1, 3)).joints[0]
+        moved = j[model.joint_index(end)] - rest[model.joint_index(end)]
+        if "Leg" in bone:
+            assert float(moved[2]) < -0.2  # the foot swings backward
+        else:
+            parent = model.parents[model.joint_index(bone)]
+            d0 = (rest[model.joint_index(end)] - rest[parent]).norm()
+            assert float((j[model.joint_index(end)] - j[parent]).norm()) < float(d0) - 0.05
