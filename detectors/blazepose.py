@@ -4,6 +4,7 @@ Pipeline per image (numpy + OpenCV + onnxruntime; models from ``smplify.detector
 
 1. person detector (``pose_detection.onnx``) on the whole image letterboxed to 224x224;
    SSD anchors, box/keypoint decoding, weighted NMS (:mod:`smplify.detectors.blazepose_anchors`);
+   with ``tiling``, also on square tiles of the image, so that smaller people are found;
 2. per detection (mediapipe stops at the first; we keep every one above ``min_score``): the
    rotated body ROI from the mid-hip point and the full-body scale point, expanded 1.25x;
 3. landmark model (``pose_landmark_full.onnx``) on the 256x256 affine crop; landmarks refined
@@ -29,15 +30,21 @@ import numpy as np
 from smplify.detectors.blazepose_anchors import box_iou, decode_detections, ssd_anchors, weighted_nms
 from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment
 from smplify.detectors.bundled_models import load_bundled_model
-from smplify.errors import ConfigError, InputFileError, ModelFileError
+from smplify.errors import ConfigError, InputFileError, LayoutError, ModelFileError
 from smplify.keypoints import Keypoints2D
 from smplify.keypoints.layouts import BLAZEPOSE33, Layout, get_layout, hand21, register_layout
 
 __all__ = ["BlazePoseDetector", "BLAZEPOSE_HANDS_LAYOUT", "MODEL_FILES"]
 
-BLAZEPOSE_HANDS_LAYOUT = register_layout(Layout(
-    "blazepose33_hands", BLAZEPOSE33 + hand21("left") + hand21("right"),
-    get_layout("blazepose33").edges + get_layout("hand21_left").edges + get_layout("hand21_right").edges))
+try:  # smplify.keypoints.layouts registers it too, so that files in it read back without us
+    BLAZEPOSE_HANDS_LAYOUT = get_layout("blazepose33_hands")
+except LayoutError:  # pragma: no cover - older layouts module
+    BLAZEPOSE_HANDS_LAYOUT = register_layout(Layout(
+        "blazepose33_hands", BLAZEPOSE33 + hand21("left") + hand21("right"),
+        get_layout("blazepose33").edges + get_layout("hand21_left").edges
+        + get_layout("hand21_right").edges))
+if BLAZEPOSE_HANDS_LAYOUT.joints != BLAZEPOSE33 + hand21("left") + hand21("right"):  # pragma: no cover
+    raise LayoutError("layout 'blazepose33_hands' is not BlazePose-33 + 2 x hand21; fix smplify.keypoints.layouts")
 
 DETECTOR_FILE = "pose_detection.onnx"
 MODEL_FILES = {"full": "pose_landmark_full.onnx"}
@@ -107,19 +114,25 @@ class BlazePoseDetector:
         model: landmark model; only ``"full"`` is bundled (mediapipe 0.10.21's wheel ships no
             lite/heavy tflite, and nothing is downloaded at run time).
         max_people: at most this many people per image (largest kept).
-        min_score: person-detector score threshold in [0, 1] (mediapipe uses 0.5 for tracking).
+        min_score: person-detector score threshold in [0, 1] (mediapipe: 0.2 before NMS, 0.5
+            to keep tracking); candidates also need the landmark model's pose presence
+            >= ``min_presence``, which rejects the detector's false alarms.
         hands: also run the hand landmark model; the layout becomes ``"blazepose33_hands"``
             (33 body + 21 left-hand + 21 right-hand points).
         num_threads: onnxruntime intra-op threads (0 = onnxruntime's default).
         refine: run the landmark model a second time on the ROI its first pass gives.
         min_presence: drop people whose landmark-model pose presence is below this.
+        tiling: where the person detector looks. 0: the whole image letterboxed to 224x224 (as
+            mediapipe; finds about one person). 1: also square tiles of the image's short side
+            (landscape/portrait images). 2: also tiles of 0.6 x the short side (small people;
+            ~6-8 more detector runs). Default: 2 when ``max_people > 1``, else 0.
     """
 
     name = "blazepose"
 
-    def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.5,
+    def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.3,
                  hands: bool = False, num_threads: int = 0, refine: bool = True,
-                 min_presence: float = 0.5) -> None:
+                 min_presence: float = 0.75, tiling: int | None = None) -> None:
         if model in _NOT_BUNDLED:
             raise ModelFileError(
                 f"BlazePose landmark model {model!r} is not bundled: mediapipe 0.10.21's wheel ships "
@@ -136,6 +149,9 @@ class BlazePoseDetector:
         self.min_presence = float(min_presence)
         self.hands = bool(hands)
         self.refine = bool(refine)
+        self.tiling = (2 if self.max_people > 1 else 0) if tiling is None else int(tiling)
+        if self.tiling not in (0, 1, 2):
+            raise ConfigError(f"BlazePose tiling must be 0, 1 or 2, got {tiling}")
         self.layout = BLAZEPOSE_HANDS_LAYOUT.name if hands else "blazepose33"
         self._det = load_bundled_model(DETECTOR_FILE, num_threads)
         self._lm = load_bundled_model(MODEL_FILES[model], num_threads)
@@ -149,24 +165,51 @@ class BlazePoseDetector:
 
     def __repr__(self) -> str:
         return (f"BlazePoseDetector(model={self.model!r}, max_people={self.max_people}, "
-                f"min_score={self.min_score}, hands={self.hands}, refine={self.refine})")
+                f"min_score={self.min_score}, hands={self.hands}, refine={self.refine}, "
+                f"tiling={self.tiling})")
 
     # -- stages -----------------------------------------------------------------------------
+
+    def search_regions(self, width: int, height: int) -> list[Roi]:
+        """The square image regions the person detector runs on (see ``tiling``)."""
+        regions = [Roi(width / 2.0, height / 2.0, float(max(width, height)), 0.0)]
+        short = float(min(width, height))
+        if self.tiling >= 1 and max(width, height) > 1.2 * short:
+            regions += _tiles(width, height, short)
+        if self.tiling >= 2:
+            regions += _tiles(width, height, 0.6 * short)
+        return regions
 
     def detect_people(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Person detector: ``(keypoints (M, 4, 2) image px, scores (M,))``, best first.
 
-        Keypoints: mid-hip, full-body scale point, mid-shoulder, upper-body scale point.
+        Keypoints: mid-hip, full-body scale point, mid-shoulder, upper-body scale point. The
+        detector runs on every region of :meth:`search_regions`; detections of one person from
+        several regions (body ROIs overlapping by IoU > 0.5) are merged, the best score kept.
         """
         h, w = rgb.shape[:2]
-        roi = Roi(w / 2.0, h / 2.0, float(max(w, h)), 0.0)
-        x = crop(rgb, roi, _DET_N, border="zero").astype(np.float32) * (2.0 / 255.0) - 1.0
-        raw_boxes, raw_scores = self._det.run(None, {self._det.get_inputs()[0].name: x[None]})
-        boxes, kps, scores = decode_detections(raw_boxes[0], raw_scores[0], self._anchors,
-                                               min_score=self.min_score)
-        boxes, kps, scores = weighted_nms(boxes, kps, scores, iou_threshold=0.3)
-        kps_px = crop_to_image(kps * _DET_N, roi, _DET_N)
-        return kps_px.astype(np.float32), scores
+        all_kp, all_sc = [], []
+        for roi in self.search_regions(w, h):
+            x = crop(rgb, roi, _DET_N, border="zero").astype(np.float32) * (2.0 / 255.0) - 1.0
+            raw_boxes, raw_scores = self._det.run(None, {self._det.get_inputs()[0].name: x[None]})
+            boxes, kps, scores = decode_detections(raw_boxes[0], raw_scores[0], self._anchors,
+                                                   min_score=self.min_score)
+            boxes, kps, scores = weighted_nms(boxes, kps, scores, iou_threshold=0.3)
+            if len(scores):
+                all_kp.append(crop_to_image(kps * _DET_N, roi, _DET_N))
+                all_sc.append(scores)
+        if not all_kp:
+            return np.zeros((0, 4, 2), np.float32), np.zeros((0,), np.float32)
+        kps, scores = np.concatenate(all_kp), np.concatenate(all_sc)
+        order = np.argsort(-scores, kind="stable")
+        kps, scores = kps[order], scores[order]
+        boxes = np.stack([_roi_box(roi_from_alignment(k[0], k[1], expand=1.25)) for k in kps])
+        keep = []
+        for i in range(len(kps)):
+            if keep and box_iou(boxes[i], boxes[keep]).max() > 0.5:
+                continue
+            keep.append(i)
+        return kps[keep].astype(np.float32), scores[keep].astype(np.float32)
 
     def landmarks(self, rgb: np.ndarray, roi: Roi) -> tuple[np.ndarray, np.ndarray, float]:
         """Landmark model on one ROI: ``(xy (39, 2) image px, conf (39,), pose presence)``.
@@ -238,14 +281,36 @@ class BlazePoseDetector:
         return out
 
     def _dedupe(self, people: list) -> list:
-        """Drop a person whose landmark box overlaps a better one's by IoU > 0.6."""
-        people = sorted(people, key=lambda p: -(p[2] * p[3]))
+        """Drop a person who is a better one seen again (from another detection or tile).
+
+        Two results are one person when their faces (points 0-10) coincide, or when more than
+        half of their 33 points do; "coincide" is a median / per-point distance under 0.1 x the
+        better one's box diagonal (box IoU alone would merge people who cross); or when one lies
+        inside the better one's box and shares its two shoulders or two hips. The better one
+        has the higher presence x detector score x mean point confidence, so a full view beats
+        a partial one from a tile.
+        """
+        people = sorted(people, key=lambda p: -(p[2] * p[3] * float(np.mean(p[1]))))
         kept = []
         for p in people:
-            b = _box(p[0])
-            if kept and box_iou(b, np.stack([_box(k[0]) for k in kept])).max() > 0.6:
-                continue
-            kept.append(p)
+            dup = False
+            for k in kept:
+                b = _box(k[0])
+                tol = 0.1 * math.hypot(b[2] - b[0], b[3] - b[1])
+                d = np.linalg.norm(p[0] - k[0], axis=1)
+                if np.median(d[:11]) < tol or (d < tol).mean() > 0.5:
+                    dup = True
+                    break
+                # a shrunken re-reading of part of the better one (the landmark model taking an
+                # upper body for a whole one): inside its box, sharing its shoulders or its hips
+                pb = _box(p[0])
+                inside = _area(_intersection(pb, b)) > 0.8 * max(_area(pb), 1e-6)
+                shared = (d[[11, 12]] < 1.5 * tol).all() or (d[[23, 24]] < 1.5 * tol).all()
+                if inside and shared:
+                    dup = True
+                    break
+            if not dup:
+                kept.append(p)
         return kept
 
     def _add_hands(self, rgb: np.ndarray, xy: np.ndarray, conf: np.ndarray):
@@ -262,6 +327,26 @@ class BlazePoseDetector:
 def _box(xy: np.ndarray) -> np.ndarray:
     p = xy[:33]
     return np.array([p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()], np.float32)
+
+
+def _roi_box(roi: Roi) -> np.ndarray:
+    h = roi.size / 2.0
+    return np.array([roi.cx - h, roi.cy - h, roi.cx + h, roi.cy + h], np.float32)
+
+
+def _tiles(width: int, height: int, side: float) -> list[Roi]:
+    """Square regions of ``side`` pixels covering the image, overlapping by at least 25 %."""
+    def centres(n_px: int) -> np.ndarray:
+        if n_px <= side:
+            return np.array([n_px / 2.0])
+        n = int(math.ceil((n_px - side) / (0.75 * side))) + 1
+        return np.linspace(side / 2.0, n_px - side / 2.0, n)
+
+    return [Roi(float(x), float(y), float(side)) for y in centres(height) for x in centres(width)]
+
+
+def _intersection(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.array([max(a[0], b[0]), max(a[1], b[1]), min(a[2], b[2]), min(a[3], b[3])], np.float32)
 
 
 def _area(b: np.ndarray) -> float:

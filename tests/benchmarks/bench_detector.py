@@ -12,7 +12,8 @@ setting (multi-person with/without the second landmark pass, single person):
   box of the labelled joints.
 - mean OKS (COCO's sigmas; area = the annotation's ``area``, MPII: the joints' box area) over GT
   people; a missed person counts 0.
-- ms per image (after a warm-up; the detector's own wall time, this CPU, ``--threads``).
+- ms per image (after a warm-up; the detector's own wall time on this CPU with ``--threads``,
+  and its CPU time, which the other jobs on a shared machine disturb less).
 
 Detections are matched to GT people by Hungarian assignment on 1 - OKS. It also checks that two
 people are found in pose2sim ``multi_person_cam01.mp4`` frame 0 and sports2d ``two_people.mp4``
@@ -92,9 +93,9 @@ def evaluate(det: BlazePoseDetector, items, names, sigmas, draw: Path | None, ta
     for path, gts in items:
         img = cv2.imread(str(path))
         det.detect(img)  # warm-up (first call per size)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         people = det.detect(img)
-        times.append(1e3 * (time.perf_counter() - t))
+        times.append((1e3 * (time.perf_counter() - t), 1e3 * (time.process_time() - c)))
         preds = [to_eval_layout(p, names) for p in people]
         cost = np.ones((len(gts), max(len(preds), 1)))
         for i, g in enumerate(gts):
@@ -114,7 +115,7 @@ def evaluate(det: BlazePoseDetector, items, names, sigmas, draw: Path | None, ta
         if draw is not None:
             _draw(img, people, gts, names, draw / f"{tag}_{path.stem}.png")
     pck = {k: (h / n if n else float("nan"), n) for k, (h, n) in hits.items()}
-    return pck, float(np.mean(oks_all)), float(np.mean(times)), len(oks_all)
+    return pck, float(np.mean(oks_all)), np.mean(times, axis=0), len(oks_all)
 
 
 def _draw(img, people, gts, names, out: Path):
@@ -145,6 +146,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--draw", type=Path, help="write skeleton PNGs here (never commit them)")
     ap.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    ap.add_argument("--video-setting", default="multi, tiling 2 (default)",
+                    help="setting for the video checks")
     args = ap.parse_args(argv)
     data = SHARED / "data"
     if not (data / "images" / "coco" / "test_coco.json").is_file():
@@ -154,14 +157,17 @@ def main(argv=None) -> int:
     mpii = load_mpii(data / "images" / "mpii")
     coco_names = get_layout("coco17").joints
     settings = {
-        "multi, refine": dict(refine=True),
-        "multi, no refine": dict(refine=False),
-        "single person, refine": dict(refine=True, max_people=1),
+        "single (max_people=1)": dict(max_people=1),
+        "multi, tiling 0": dict(tiling=0),
+        "multi, tiling 1": dict(tiling=1),
+        "multi, tiling 2 (default)": dict(),
+        "multi, tiling 2, no refine": dict(refine=False),
+        "multi, tiling 2, score 0.5": dict(min_score=0.5),
     }
     print(f"BlazePose (full) on onnxruntime, {args.threads} thread(s); "
           f"COCO: {sum(len(p) for _, p in coco)} people / {len(coco)} images, "
           f"MPII: {sum(len(p) for _, p in mpii)} people / {len(mpii)} images")
-    print(f"{'setting':24s} {'set':5s} {'PCK@0.1 vis>200px':>18s} {'PCK@0.1 all':>12s} {'OKS':>6s} {'ms/img':>7s}")
+    print(f"{'setting':28s} {'set':5s} {'PCK@0.1 vis>200px':>18s} {'PCK@0.1 all':>12s} {'OKS':>6s} {'ms/img':>7s} {'cpu ms':>7s}")
     for name, kw in settings.items():
         det = BlazePoseDetector(num_threads=args.threads, **kw)
         for set_name, items, names, sig in (("coco", coco, coco_names, COCO_SIGMAS),
@@ -169,15 +175,16 @@ def main(argv=None) -> int:
             tag = name.replace(",", "").replace(" ", "_") + "_" + set_name
             pck, mo, ms, n = evaluate(det, items, names, sig, args.draw, tag)
             v, a = pck["vis200"], pck["all"]
-            print(f"{name:24s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms:7.1f}")
-    det = BlazePoseDetector(num_threads=args.threads)
+            print(f"{name:28s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms[0]:7.1f} {ms[1]:7.1f}")
+    det = BlazePoseDetector(num_threads=args.threads, **settings[args.video_setting])
+    print(f"videos with setting {args.video_setting!r}:")
     for rel, idx in (("video/pose2sim/multi_person_cam01.mp4", 0), ("video/sports2d/two_people.mp4", 60)):
         frame = video_frame(data / rel, idx)
         if frame is None:
             print(f"{rel} frame {idx}: cannot read")
             continue
         people = det.detect(frame)
-        print(f"{rel} frame {idx}: {len(people)} people found (expected 2), "
+        print(f"{rel} frame {idx}: {len(people)} people found (expected >= 2), "
               f"scores {[round(p.score, 3) for p in people]}, {det.last_timing['total_ms']:.0f} ms")
         if args.draw is not None:
             _draw(frame, people, [], (), args.draw / f"video_{Path(rel).stem}_{idx}.png")
