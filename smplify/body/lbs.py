@@ -12,7 +12,8 @@ The model is the one of Loper et al., "SMPL: A Skinned Multi-Person Linear Model
 Every function is differentiable and works in whatever float dtype it is given. Shapes use
 ``B`` batch, ``V`` vertices (or any ``N`` points), ``J`` joints, ``S`` shape coefficients,
 ``P = 9 (J - 1)`` pose-blend features. Lengths are metres, angles radians; rotations are
-converted with roma (:func:`roma.rotvec_to_rotmat`), never by hand.
+converted with kornia (:func:`kornia.geometry.conversions.axis_angle_to_rotation_matrix`), never
+by hand.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import roma
 import torch
+from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
 __all__ = [
     "axis_angle_to_rotmat",
@@ -39,12 +40,14 @@ __all__ = [
 def axis_angle_to_rotmat(axis_angle: torch.Tensor) -> torch.Tensor:
     """Axis-angle vectors ``(..., 3)`` (radians) to rotation matrices ``(..., 3, 3)``.
 
-    Gradients are finite at the zero rotation (roma switches to a first-order formula there).
+    Uses kornia (finite gradients at the zero rotation, where it switches to a first-order
+    formula); not roma, whose import pulls in ``torch._dynamo`` (about a second).
 
-    >>> axis_angle_to_rotmat(torch.zeros(2, 3)).shape
-    torch.Size([2, 3, 3])
+    >>> axis_angle_to_rotmat(torch.zeros(2, 5, 3)).shape
+    torch.Size([2, 5, 3, 3])
     """
-    return roma.rotvec_to_rotmat(axis_angle)
+    flat = axis_angle_to_rotation_matrix(axis_angle.reshape(-1, 3))
+    return flat.reshape(*axis_angle.shape[:-1], 3, 3)
 
 
 def shape_blend(v_template: torch.Tensor, shapedirs: torch.Tensor, betas: torch.Tensor) -> torch.Tensor:
