@@ -1,0 +1,78 @@
+"""The bundled ONNX models compute what mediapipe's tflite models compute (< 0.01 px).
+
+Runs only where TensorFlow and the original tflite files are at hand (the package and CI need
+neither, so it skips there). To run it::
+
+    /tmp/bp/tfvenv/bin/pip install pytest          # the venv of detectors/convert_mediapipe.py
+    /tmp/bp/tfvenv/bin/python detectors/convert_mediapipe.py --out /tmp/bp/models   # unpacks the tflite files
+    /tmp/bp/tfvenv/bin/python -m pytest -q -s tests/detectors/test_blazepose_parity.py
+
+The tflite files are looked up in ``$SMPLIFY_MEDIAPIPE_MODULES`` (a wheel's unpacked
+``mediapipe/modules`` folder), default ``/tmp/bp/ex/mediapipe/modules``. The test needs only
+numpy, onnxruntime and tensorflow (not smplify itself).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+MODELS_DIR = Path(__file__).resolve().parents[2] / "detectors" / "models"
+TFLITE_DIR = Path(os.environ.get("SMPLIFY_MEDIAPIPE_MODULES", "/tmp/bp/ex/mediapipe/modules"))
+
+# onnx file, tflite file, {output: (values per point, coordinates per point)} for pixel outputs
+CASES = [
+    ("pose_detection.onnx", "pose_detection/pose_detection.tflite", (-1.0, 1.0),
+     {"Identity": (12, 12)}),
+    ("pose_landmark_full.onnx", "pose_landmark/pose_landmark_full.tflite", (0.0, 1.0),
+     {"Identity": (5, 2)}),
+    ("hand_landmark_full.onnx", "hand_landmark/hand_landmark_full.tflite", (0.0, 1.0),
+     {"Identity": (3, 2)}),
+]
+
+
+def _inputs(shape, lo, hi, rng):
+    """A uniform-noise input and a smooth, image-like one, in the model's value range."""
+    noise = rng.uniform(lo, hi, shape).astype(np.float32)
+    h, w = shape[1:3]
+    yy, xx = np.mgrid[0:h, 0:w] / max(h, w)
+    smooth = np.stack([np.sin(6 * xx + c) * np.cos(4 * yy - c) for c in range(3)], -1)
+    smooth = (lo + (hi - lo) * (smooth + 1) / 2)[None].astype(np.float32)
+    return [noise, smooth]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("onnx_name, tflite_rel, value_range, pixel_outputs", CASES)
+def test_onnx_matches_tflite(onnx_name, tflite_rel, value_range, pixel_outputs):
+    tf = pytest.importorskip("tensorflow")
+    ort = pytest.importorskip("onnxruntime")
+    tfl = TFLITE_DIR / tflite_rel
+    if not tfl.is_file():
+        pytest.skip(f"{tfl} not found (set SMPLIFY_MEDIAPIPE_MODULES)")
+    it = tf.lite.Interpreter(
+        model_path=str(tfl),
+        experimental_op_resolver_type=tf.lite.experimental.OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
+    it.allocate_tensors()
+    d_in = it.get_input_details()[0]
+    sess = ort.InferenceSession(str(MODELS_DIR / onnx_name), providers=["CPUExecutionProvider"])
+    worst_px, worst_other = 0.0, 0.0
+    for x in _inputs(tuple(d_in["shape"]), *value_range, np.random.default_rng(0)):
+        it.set_tensor(d_in["index"], x)
+        it.invoke()
+        ref = {d["name"]: it.get_tensor(d["index"]) for d in it.get_output_details()}
+        got = dict(zip([o.name for o in sess.get_outputs()], sess.run(None, {sess.get_inputs()[0].name: x})))
+        for name, val in got.items():
+            diff = np.abs(val - ref[name])
+            if name in pixel_outputs:
+                per, ncoord = pixel_outputs[name]
+                px = diff.reshape(-1, per)[:, :ncoord]  # the coordinates, in input pixels
+                worst_px = max(worst_px, float(px.max()))
+            else:
+                worst_other = max(worst_other, float(diff.max()))
+    print(f"{onnx_name}: max |onnx - tflite| = {worst_px:.2e} px (coordinates), "
+          f"{worst_other:.2e} (other outputs)")
+    assert worst_px < 0.01
+    assert worst_other < 1e-2
