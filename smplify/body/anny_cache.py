@@ -243,7 +243,8 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
     vertex_part = _vertex_parts(W, X0, heads0, bones)
     f32 = lambda x: torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))  # noqa: E731
     data = {
-        "meta": {"cache_version": CACHE_VERSION, "anny_version": str(getattr(anny_mod, "__version__", "?")),
+        "meta": {"cache_version": CACHE_VERSION,
+                 "anny_version": _installed_anny_version() or str(getattr(anny_mod, "__version__", "?")),
                  "rig": RIG, "topology": TOPOLOGY},
         "bone_names": bones,
         "parents": torch.from_numpy(parents),
@@ -343,11 +344,28 @@ def ensure_cache(path: Path | None = None, *, verbose: bool = True) -> dict:
         build_cache(path, verbose=verbose)
     else:
         try:
-            return load_cache(path)
+            data = load_cache(path)
         except ModelFileError as e:
             _say(f"{e}; rebuilding it", verbose)
             build_cache(path, verbose=verbose)
+        else:
+            have, want = data["meta"].get("anny_version"), _installed_anny_version()
+            if want is None or have == want:
+                return data
+            _say(f"anny cache {path} was built with anny {have}, anny {want} is installed; rebuilding it",
+                 verbose)
+            build_cache(path, verbose=verbose)
     return load_cache(path)
+
+
+def _installed_anny_version() -> str | None:
+    """The installed anny's version, without importing it (None if unknown)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("anny")
+    except PackageNotFoundError:
+        return None
 
 
 def prune_anny_cache(*, verbose: bool = True) -> int:

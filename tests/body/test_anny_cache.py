@@ -70,3 +70,14 @@ def test_cache_info_command(capsys):
     assert main(["cache", "info"]) == 0
     out = capsys.readouterr().out
     assert "anny_cmu_mb_v1.pt" in out and "anny's own cache" in out
+
+
+def test_cache_of_another_anny_version_is_rebuilt(monkeypatch, capsys):
+    if not ac.cache_path().is_file():
+        pytest.skip("no anny cache built yet")
+    calls = []
+    monkeypatch.setattr(ac, "_installed_anny_version", lambda: "0.0.0-test")
+    monkeypatch.setattr(ac, "build_cache", lambda path, verbose=True: calls.append(path))
+    ac.ensure_cache()
+    assert calls == [ac.cache_path()]
+    assert "0.0.0-test is installed; rebuilding" in capsys.readouterr().err
