@@ -81,3 +81,9 @@ def test_cache_of_another_anny_version_is_rebuilt(monkeypatch, capsys):
     ac.ensure_cache()
     assert calls == [ac.cache_path()]
     assert "0.0.0-test is installed; rebuilding" in capsys.readouterr().err
+
+
+def test_smpl_specs_go_to_the_smpl_loader():
+    pytest.importorskip("smplify.body.smpl_model")
+    with pytest.raises(ModelFileError, match="SMPL_NEUTRAL.pkl"):
+        load_body_model("smpl:/nonexistent/SMPL_NEUTRAL.pkl")
