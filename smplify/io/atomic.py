@@ -25,6 +25,15 @@ __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_sav
            "ensure_output_dir"]
 
 
+def _file_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_FILE_MODE = _file_mode()
+
+
 def ensure_output_dir(path: str | os.PathLike) -> Path:
     """Create ``path`` (and parents) if needed and check it is a writable folder.
 
@@ -70,6 +79,8 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        with contextlib.suppress(OSError):  # mkstemp makes 0600 files; give the usual permissions
+            os.chmod(tmp_path, _FILE_MODE)
         os.replace(tmp_path, path)
     except BaseException:
         with contextlib.suppress(OSError):

@@ -113,10 +113,14 @@ class PyrenderRenderer(Renderer):
         except Exception as e:  # noqa: BLE001 - GL errors come in many types
             raise RenderError(f"OpenGL rendering failed on {self.platform}: {e}") from e
         depth = np.asarray(depth, np.float32)
-        coverage = np.asarray(color[..., 3], np.float32) / 255.0
-        # Multisampled edges: a pixel counts as covered when at least half of it is (the depth
-        # buffer's resolve keeps one sample, which is not the pixel centre).
-        mask = coverage >= 0.5
+        if color.shape[2] == 4:
+            coverage = np.asarray(color[..., 3], np.float32) / 255.0
+            # Multisampled edges (EGL framebuffers): a pixel counts as covered when at least half
+            # of it is (the depth buffer's resolve keeps one sample, not the pixel centre).
+            mask = coverage >= 0.5
+        else:  # OSMesa reads back RGB only, and does not multisample: depth tells coverage
+            mask = depth > 0
+            coverage = mask.astype(np.float32)
         rgb = np.asarray(color[..., :3], np.float32) / 255.0
         rgb[coverage <= 0] = 0.0
         if lab is not None:

@@ -20,12 +20,14 @@ merged into the depth buffer.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from smplify.render.renderer import Renderer, RenderOutput
 from smplify.render.scene import RenderScene, vertex_normals
 
-__all__ = ["SoftwareRenderer", "rasterize", "ZNEAR", "CHUNK"]
+__all__ = ["SoftwareRenderer", "rasterize", "Fragments", "ZNEAR", "CHUNK"]
 
 ZNEAR = 0.05
 CHUNK = 3_000_000
@@ -35,41 +37,61 @@ def _srgb_to_linear(c: np.ndarray) -> np.ndarray:
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, height: int):
+@dataclasses.dataclass(frozen=True)
+class Fragments:
+    """The nearest surface at each covered pixel (row-major order of the covered pixels).
+
+    Attributes:
+        ys, xs: ``(P,)`` int64 pixel rows and columns.
+        face: ``(P,)`` int64 index of the nearest face.
+        bary: ``(P, 3)`` float64 screen-space barycentrics of the pixel centre in that face.
+        depth: ``(P,)`` float64 camera-space z, metres.
+    """
+
+    ys: np.ndarray
+    xs: np.ndarray
+    face: np.ndarray
+    bary: np.ndarray
+    depth: np.ndarray
+
+
+def _empty() -> Fragments:
+    e = np.zeros(0, np.int64)
+    return Fragments(e, e, e, np.zeros((0, 3)), np.zeros(0))
+
+
+def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, height: int) -> Fragments:
     """Z-buffer rasterisation of projected triangles.
 
     Args:
-        uv: ``(N, 2)`` float64 pixel coordinates of the vertices.
-        z: ``(N,)`` float64 camera-space depths of the vertices, metres (all > 0 for used faces).
+        uv: ``(N, 2)`` float64 pixel coordinates of the vertices (x right, y down, pixel centres
+            at half-integers).
+        z: ``(N,)`` float64 camera-space depths of the vertices, metres (> 0 for used faces).
         faces: ``(F, 3)`` int vertex indices.
         width, height: image size in pixels.
     Returns:
-        ``(tri, w, depth)``: ``(H, W)`` int64 face index of the nearest surface (-1 = none),
-        ``(H, W, 3)`` float64 screen-space barycentrics of that pixel centre in that face, and
-        ``(H, W)`` float64 depth (``inf`` where none).
+        :class:`Fragments` of the covered pixels.
     """
-    HW = width * height
-    zbuf = np.full(HW, np.inf)
-    tbuf = np.full(HW, -1, np.int64)
-    wbuf = np.zeros((HW, 2))
-    F = len(faces)
-    if F == 0:
-        return tbuf.reshape(height, width), np.zeros((height, width, 3)), zbuf.reshape(height, width)
+    if len(faces) == 0:
+        return _empty()
     p = uv[faces]                      # (F, 3, 2)
     x, y = p[..., 0], p[..., 1]
     area2 = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
-    x0 = np.ceil(x.min(1) - 0.5)
-    x1 = np.floor(x.max(1) - 0.5)
-    y0 = np.ceil(y.min(1) - 0.5)
-    y1 = np.floor(y.max(1) - 0.5)
-    x0 = np.clip(x0, 0, width - 1)
-    y0 = np.clip(y0, 0, height - 1)
-    x1 = np.clip(x1, -1, width - 1)
-    y1 = np.clip(y1, -1, height - 1)
-    ok = (np.abs(area2) > 1e-12) & (x1 >= x0) & (y1 >= y0) & np.isfinite(area2)
+    with np.errstate(invalid="ignore"):
+        x0 = np.clip(np.ceil(x.min(1) - 0.5), 0, width - 1)
+        x1 = np.clip(np.floor(x.max(1) - 0.5), -1, width - 1)
+        y0 = np.clip(np.ceil(y.min(1) - 0.5), 0, height - 1)
+        y1 = np.clip(np.floor(y.max(1) - 0.5), -1, height - 1)
+        ok = (np.abs(area2) > 1e-12) & (x1 >= x0) & (y1 >= y0) & np.isfinite(area2)
     idx = np.nonzero(ok)[0]
     if len(idx) == 0:
-        return tbuf.reshape(height, width), np.zeros((height, width, 3)), zbuf.reshape(height, width)
+        return _empty()
+    # The buffers cover only the region the faces touch.
+    rx0, ry0 = int(x0[idx].min()), int(y0[idx].min())
+    rw, rh = int(x1[idx].max()) - rx0 + 1, int(y1[idx].max()) - ry0 + 1
+    zbuf = np.full(rw * rh, np.inf)
+    tbuf = np.full(rw * rh, -1, np.int64)
+    wbuf = np.zeros((rw * rh, 2))
     # Edge functions w_i(s) = A_i sx + B_i sy + C_i, normalised by the signed area (so w_i >= 0
     # inside for either winding), in coordinates relative to each face's bounding-box corner.
     ox, oy = x0[idx], y0[idx]
@@ -84,6 +106,7 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, heig
         B[:, i] = (X[:, k] - X[:, j]) * inv
         C[:, i] = (X[:, j] * Y[:, k] - X[:, k] * Y[:, j]) * inv
     iz = 1.0 / z[faces[idx]]           # (T, 3)
+    base_pix = (oy.astype(np.int64) - ry0) * rw + (ox.astype(np.int64) - rx0)
     bw = (x1[idx] - x0[idx] + 1).astype(np.int64)
     counts = bw * (y1[idx] - y0[idx] + 1).astype(np.int64)
     ends = np.cumsum(counts)
@@ -96,31 +119,28 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, heig
         t = np.repeat(np.arange(start, stop), cnt)
         k = np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(ends[sl] - cnt - base, cnt)
         w_ = bw[t]
-        lx = (k % w_).astype(np.float64)
-        ly = (k // w_).astype(np.float64)
+        ly, lx = np.divmod(k, w_)
         w0 = A[t, 0] * lx + B[t, 0] * ly + C[t, 0]
         w1 = A[t, 1] * lx + B[t, 1] * ly + C[t, 1]
         w2 = 1.0 - w0 - w1
         inside = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
         t, w0, w1, w2, lx, ly = t[inside], w0[inside], w1[inside], w2[inside], lx[inside], ly[inside]
-        invz = w0 * iz[t, 0] + w1 * iz[t, 1] + w2 * iz[t, 2]
-        depth = 1.0 / invz
-        pix = (ly.astype(np.int64) + oy[t].astype(np.int64)) * width + lx.astype(np.int64) + ox[t].astype(np.int64)
-        order = np.lexsort((depth, pix))
-        ps = pix[order]
-        first = np.ones(len(ps), bool)
-        first[1:] = ps[1:] != ps[:-1]
-        sel = order[first]
-        pix, depth = pix[sel], depth[sel]
-        better = depth < zbuf[pix]
-        sel, pix = sel[better], pix[better]
-        zbuf[pix] = depth[better]
-        tbuf[pix] = idx[t[sel]]
-        wbuf[pix, 0] = w0[sel]
-        wbuf[pix, 1] = w1[sel]
+        depth = 1.0 / (w0 * iz[t, 0] + w1 * iz[t, 1] + w2 * iz[t, 2])
+        pix = base_pix[t] + ly * rw + lx
+        # Keep the minimum depth, then let this chunk's fragments that reached it write their face
+        # and barycentrics (zbuf only decreases, so the last writer is the nearest).
+        np.minimum.at(zbuf, pix, depth)
+        win = depth == zbuf[pix]
+        pw = pix[win]
+        tbuf[pw] = idx[t[win]]
+        wbuf[pw, 0] = w0[win]
+        wbuf[pw, 1] = w1[win]
         start = stop
-    w = np.concatenate([wbuf, 1.0 - wbuf.sum(1, keepdims=True)], axis=1)
-    return tbuf.reshape(height, width), w.reshape(height, width, 3), zbuf.reshape(height, width)
+    cov = np.nonzero(tbuf >= 0)[0]
+    w = wbuf[cov]
+    ly, lx = np.divmod(cov, rw)
+    return Fragments(ly + ry0, lx + rx0, tbuf[cov], np.concatenate([w, 1.0 - w.sum(1, keepdims=True)], axis=1),
+                     zbuf[cov])
 
 
 class SoftwareRenderer(Renderer):
@@ -148,25 +168,25 @@ class SoftwareRenderer(Renderer):
         z = V[:, 2]
         zs = np.where(z > ZNEAR, z, 1.0)
         uv = np.stack([cam.fx * V[:, 0] / zs + cam.cx, cam.fy * V[:, 1] / zs + cam.cy], axis=1)
-        tri, w, zb = rasterize(uv, z, Fc, W, H)
-        mask = tri >= 0
-        if not mask.any():
+        fr = rasterize(uv, z, Fc, W, H)
+        mask = np.zeros((H, W), bool)
+        if len(fr.face) == 0:
             return RenderOutput(color, depth, mask, mask.astype(np.float32), lab)
-        t = tri[mask]
+        ys, xs, t = fr.ys, fr.xs, fr.face
+        mask[ys, xs] = True
         f = Fc[t]                                   # (P, 3)
-        pw = w[mask] / z[f]                         # perspective-correct weights
+        pw = fr.bary / z[f]                         # perspective-correct weights
         pw /= pw.sum(1, keepdims=True)
         n = (pw[..., None] * N[f]).sum(1)
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
-        ys, xs = np.nonzero(mask)
         ray = np.stack([(xs + 0.5 - cam.cx) / cam.fx, (ys + 0.5 - cam.cy) / cam.fy, np.ones(len(xs))], 1)
         n = np.where(((n * ray).sum(1) > 0)[:, None], -n, n)   # light the side we see
         ndl = np.clip(n @ np.asarray(scene.light_dir, np.float64), 0.0, 1.0)
         a = float(scene.ambient)
         base = _srgb_to_linear(np.array([m.color for m in meshes], np.float64))[fmesh[t]]
         lin = base * (a + (1.0 - a) * ndl)[:, None]
-        color[mask] = np.clip(lin, 0.0, 1.0) ** (1.0 / 2.2)
-        depth[mask] = zb[mask]
+        color[ys, xs] = np.clip(lin, 0.0, 1.0) ** (1.0 / 2.2)
+        depth[ys, xs] = fr.depth
         if lab is not None:
-            lab[mask] = fmesh[t]
+            lab[ys, xs] = fmesh[t]
         return RenderOutput(color, depth, mask, mask.astype(np.float32), lab)

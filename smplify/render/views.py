@@ -29,19 +29,22 @@ _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
 def person_meshes(people, vertices: Sequence[np.ndarray], faces: np.ndarray,
-                  options: OutputOptions | None = None) -> list[SceneMesh]:
-    """Scene meshes for the fitted people, coloured by track id (videos) or list position.
+                  options: OutputOptions | None = None, indices: Sequence[int] | None = None) -> list[SceneMesh]:
+    """Scene meshes for fitted people, coloured by track id (videos) or position in the result.
 
     Args:
-        people: the fitted :class:`~smplify.fitting.result.PersonFit` (only ``ok`` ones), aligned
-            with ``vertices``.
+        people: fitted :class:`~smplify.fitting.result.PersonFit` (``ok`` ones), aligned with
+            ``vertices``.
         vertices: per person ``(V, 3)`` camera-space vertices, metres.
         faces: ``(F, 3)`` the body model's faces.
         options: for ``colors``.
+        indices: each person's index in ``result.people`` (default ``0, 1, ...``), which picks the
+            colour when there is no track id, so meshes and keypoints views agree.
     """
     opts = options or OutputOptions()
+    idx = list(indices) if indices is not None else list(range(len(vertices)))
     out = []
-    for i, (p, v) in enumerate(zip(people, vertices)):
+    for i, p, v in zip(idx, people, vertices):
         key = p.track_id if getattr(p, "track_id", None) is not None else i
         out.append(SceneMesh(v, faces, person_color(key, opts.colors)))
     return out
@@ -49,15 +52,15 @@ def person_meshes(people, vertices: Sequence[np.ndarray], faces: np.ndarray,
 
 def body_up_vectors(people) -> list[np.ndarray]:
     """Each fitted person's up direction (model-frame ``+y`` rotated by ``global_orient``), camera frame."""
-    import roma
     import torch
+    from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
-    ups = []
-    for p in people:
-        if getattr(p, "ok", False) and p.global_orient is not None:
-            R = roma.rotvec_to_rotmat(torch.as_tensor(np.asarray(p.global_orient, np.float64)))
-            ups.append(R.numpy() @ np.array([0.0, 1.0, 0.0]))
-    return ups
+    aa = [np.asarray(p.global_orient, np.float32) for p in people
+          if getattr(p, "ok", False) and p.global_orient is not None]
+    if not aa:
+        return []
+    R = axis_angle_to_rotation_matrix(torch.as_tensor(np.stack(aa))).numpy()
+    return [r[:, 1].astype(np.float64) for r in R]
 
 
 def _fit_image(image_bgr: np.ndarray, camera: Camera) -> np.ndarray:
@@ -102,8 +105,12 @@ def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: C
 
 
 def _text(img, s, org, scale, color=(255, 255, 255), thick=1, outline=True):
+    """Text at ``org`` (baseline left); ``outline`` puts it on a dark box so it reads on photos."""
     if outline:
-        cv2.putText(img, s, org, _FONT, scale, (0, 0, 0), thick + 2, cv2.LINE_AA)
+        (w, h), base = cv2.getTextSize(s, _FONT, scale, thick)
+        pad = max(2, int(round(h * 0.3)))
+        x, y = org
+        cv2.rectangle(img, (x - pad, y - h - pad), (x + w + pad, y + base + pad // 2), (25, 25, 25), -1)
     cv2.putText(img, s, org, _FONT, scale, color, thick, cv2.LINE_AA)
 
 
@@ -166,8 +173,12 @@ def _depth_ticks(img, scene: RenderScene, side: RenderScene, up, fs, th) -> None
             _text(img, f"{m} m", (x + 3, H - 1 - int(16 * fs / 0.7)), fs * 0.8, col, th, outline=False)
 
 
-def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: OutputOptions | None = None) -> np.ndarray:
+def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: OutputOptions | None = None,
+                   min_side: int = 1000) -> np.ndarray:
     """Detected keypoints (white) against the fit's reprojected ones (person colour), joined by lines.
+
+    The picture has the image's size times ``options.scale``, enlarged so that its longer side
+    is at least ``min_side`` pixels (small photos would leave no room for the points).
 
     Args:
         image_bgr: the image (shown dimmed).
@@ -177,7 +188,10 @@ def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: Outpu
         options: ``scale``, ``colors``.
     """
     opts = options or OutputOptions()
-    cam = camera.scaled(opts.scale) if opts.scale != 1.0 else camera
+    s = opts.scale
+    if max(camera.width, camera.height) * s < min_side:  # points and lines need pixels
+        s = min_side / max(camera.width, camera.height)
+    cam = camera.scaled(s) if s != 1.0 else camera
     img = (_fit_image(image_bgr, cam).astype(np.float32) * 0.55).astype(np.uint8)
     sx, sy = cam.width / camera.width, cam.height / camera.height
     fs, th = _ui(img)
@@ -208,7 +222,7 @@ def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: Outpu
         if kp.bbox is not None and not p.ok:
             x0, y0, x1, y1 = (kp.bbox * np.array([sx, sy, sx, sy])).astype(int)
             cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 255), th)
-            _text(img, "not fitted", (x0, max(y0 - 5, 15)), fs, (0, 0, 255), th)
+            _text(img, "not fitted", (x0 + 4, y0 + int(24 * fs / 0.7)), fs, (80, 80, 255), th)
     _text(img, "white: detected keypoints   colour: fitted model, reprojected", (10, int(30 * fs / 0.7)), fs, (255, 255, 255), th)
     return img
 
