@@ -28,9 +28,11 @@ __all__ = [
     "LAYOUT_SPECS",
     "HAND_POINTS",
     "layout_spec",
+    "all_layout_specs",
     "compile_layout",
     "fast_keypoints",
     "bank_from_arrays",
+    "extra_vertex_points",
 ]
 
 _COCO23 = (
@@ -72,8 +74,7 @@ def _mid(a: str, b: str) -> tuple[tuple[str, float], ...]:
     return ((a, 0.5), (b, 0.5))
 
 
-def layout_spec(layout_joints: tuple[str, ...], hands: bool, face: bool = False
-                ) -> list[tuple[tuple[str, float], ...] | None]:
+def layout_spec(layout_joints: tuple[str, ...], hands: bool) -> list[tuple[tuple[str, float], ...] | None]:
     """For each joint name of a layout: its bank-point expression, or ``None`` (not regressed)."""
     joints = _joint_exprs()
     direct = set(_COCO23) | {"head_top", "mouth_left", "mouth_right"} | {
@@ -154,6 +155,7 @@ LAYOUT_SPECS: dict[str, list] = {}
 
 
 def all_layout_specs() -> dict[str, list]:
+    """:data:`LAYOUT_SPECS`, filled on first use."""
     if not LAYOUT_SPECS:
         LAYOUT_SPECS.update(_layout_specs())
     return LAYOUT_SPECS
