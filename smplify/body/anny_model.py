@@ -3,8 +3,9 @@
 Why the ``cmu_mb`` rig: its 31 bones are the closest of anny's rigs to SMPL's 24 joints (one
 pelvis, 3 spine bones, 2 neck bones, a head, clavicles, upper arms, forearms, hands, hip joints,
 thighs, shins, feet, toes, plus 3 coarse hand bones per side), and it is the skeleton of the CMU
-mocap BVH conversion (``../shared/data/mocap/cmu/bvh``) that the pose priors are trained on, so
-mocap retargets bone-for-bone without any fitting. anny's other rigs are either far bigger (the
+mocap BVH conversion (``../shared/data/mocap/cmu/bvh``) that the pose priors are trained on: the
+same 31-joint tree bone for bone (only the names differ, :data:`CMU_BVH_TO_ANNY`), so mocap
+retargets joint-to-joint without any skeleton fitting. anny's other rigs are either far bigger (the
 163-bone MakeHuman ``default`` with face and finger bones, which a 2D-keypoint fit cannot
 constrain) or game rigs with no mocap corpus behind them.
 
