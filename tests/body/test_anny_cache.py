@@ -87,3 +87,12 @@ def test_smpl_specs_go_to_the_smpl_loader():
     pytest.importorskip("smplify.body.smpl_model")
     with pytest.raises(ModelFileError, match="SMPL_NEUTRAL.pkl"):
         load_body_model("smpl:/nonexistent/SMPL_NEUTRAL.pkl")
+
+
+def test_cache_build_command_when_built(capsys):
+    from smplify.cli.main import main
+
+    if not ac.cache_path().is_file():
+        pytest.skip("no anny cache built yet")
+    assert main(["cache", "build"]) == 0
+    assert "already built" in capsys.readouterr().out
