@@ -46,7 +46,7 @@ from smplify.body.lbs import (axis_angle_to_rotmat, forward_kinematics, kinemati
 from smplify.body.smpl_file import read_smpl_arrays
 from smplify.body.smpl_topology import (KEYPOINT_JOINTS, KEYPOINT_MIDPOINTS, LANDMARK_VERTICES,
                                         OFFICIAL_VERTEX_COUNT, PART_NAMES, joint_names_for,
-                                        joint_part, official_parents)
+                                        joint_part, landmark_part, official_parents)
 from smplify.errors import ConfigError, LayoutError, check_shape
 from smplify.keypoints.layouts import get_layout
 
@@ -102,17 +102,17 @@ class SmplFamilyBody(BodyModel):
 
         f64 = np.float64
         vt = np.asarray(v_template, f64)
-        sd = np.ascontiguousarray(np.asarray(shapedirs, f64).transpose(2, 0, 1))
-        pd = np.ascontiguousarray(np.asarray(posedirs, f64).transpose(2, 0, 1))
+        sd, pd = (_basis_first(np.asarray(a, f64)) for a in (shapedirs, posedirs))
         jr = np.asarray(j_regressor, f64)
         w = np.asarray(weights, f64)
         j_template = jr @ vt
-        j_shapedirs = np.einsum("jv,svc->sjc", jr, sd)
+        j_shapedirs = np.einsum("jv,vcs->sjc", jr, np.asarray(shapedirs, f64))
         dominant = w.argmax(axis=1)
         parts = np.array([PART_NAMES.index(joint_part(n)) for n in self.joint_names])
 
         def buf(name: str, value: Any, dtype=torch.float32, persistent: bool = True) -> None:
-            self.register_buffer(name, torch.as_tensor(np.asarray(value), dtype=dtype), persistent)
+            value = value if torch.is_tensor(value) else np.asarray(value)
+            self.register_buffer(name, torch.as_tensor(value, dtype=dtype), persistent)
 
         buf("v_template", vt)
         buf("shapedirs", sd)
@@ -134,9 +134,10 @@ class SmplFamilyBody(BodyModel):
             ids, combo, valid = self._compile_layout(name)
             self._layout_keys[name] = f"_kp{i}"
             # the landmark vertices' rows of the model arrays, gathered once (the fast path)
+            ids_t = torch.as_tensor(ids, dtype=torch.long)
             buf(f"_kp{i}_vt", vt[ids], persistent=False)
-            buf(f"_kp{i}_sd", sd[:, ids], persistent=False)
-            buf(f"_kp{i}_pd", pd[:, ids], persistent=False)
+            buf(f"_kp{i}_sd", sd[:, ids_t], persistent=False)
+            buf(f"_kp{i}_pd", pd[:, ids_t], persistent=False)
             buf(f"_kp{i}_w", w[ids], persistent=False)
             buf(f"_kp{i}_combo", combo, torch.float32, False)
             buf(f"_kp{i}_valid", valid, torch.bool, False)
@@ -154,7 +155,21 @@ class SmplFamilyBody(BodyModel):
         head = np.nonzero(dominant == self.joint_names.index("head"))[0]
         if "head_top" not in table and head.size:
             table["head_top"] = int(head[np.argmax(vt[head, 1])])  # highest head vertex at rest
-        return {k: int(v) for k, v in table.items() if 0 <= int(v) < num_v}
+        table = {k: int(v) for k, v in table.items() if 0 <= int(v) < num_v}
+        # Check each landmark on the loaded mesh: on the right part, on the right side.
+        part_of_joint = [joint_part(n) for n in self.joint_names]
+        bad = []
+        for name, v in table.items():
+            want = landmark_part(name)
+            side_ok = not ((name.startswith("left_") and vt[v, 0] <= 0)
+                           or (name.startswith("right_") and vt[v, 0] >= 0))
+            if (want is not None and part_of_joint[dominant[v]] != want) or not side_ok:
+                bad.append(f"{name} (vertex {v}: {part_of_joint[dominant[v]]}, x={vt[v, 0]:+.3f} m)")
+        if bad:
+            warnings.warn(f"{self.source or 'model'}: landmark vertices not where expected, marked "
+                          f"invalid: {', '.join(bad)}", stacklevel=3)
+            table = {k: v for k, v in table.items() if not any(b.startswith(k + " ") for b in bad)}
+        return table
 
     def _compile_layout(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(vertex ids (U,), combo (K, J + U), valid (K,))``: keypoints = combo @ [joints; verts]."""
@@ -235,6 +250,14 @@ class SmplFamilyBody(BodyModel):
             vt, sd, pd, w = subset
         rest = shape_blend(vt, sd, shape) + pose_blend(pd, feats)
         return skin_points(rest, w, skin_rot, skin_transl)
+
+
+def _basis_first(dirs: np.ndarray) -> torch.Tensor:
+    """Official ``(V, 3, K)`` blend shapes as a contiguous float32 ``(K, V, 3)`` tensor (torch's
+    transpose copy is several times faster than NumPy's on the 60 MB SMPL-X posedirs)."""
+    v, _, k = dirs.shape
+    flat = torch.from_numpy(np.ascontiguousarray(dirs)).to(torch.float32).reshape(v * 3, k)
+    return flat.t().contiguous().view(k, v, 3)
 
 
 _KIND_ALIASES = {"smpl": "smpl", "smplh": "smplh", "smpl+h": "smplh", "smpl_h": "smplh",

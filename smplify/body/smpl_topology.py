@@ -24,6 +24,7 @@ __all__ = [
     "LANDMARK_VERTICES",
     "PART_NAMES",
     "joint_part",
+    "landmark_part",
     "KEYPOINT_JOINTS",
     "KEYPOINT_MIDPOINTS",
 ]
@@ -140,3 +141,20 @@ def joint_part(joint: str) -> str:
             if rest.rstrip("123") in _FINGERS:
                 return f"{side}_hand"
     raise ValueError(f"no body part for joint {joint!r}")
+
+
+def landmark_part(name: str) -> str | None:
+    """The part a landmark vertex must lie on (its heaviest joint's part), or ``None`` if unknown.
+
+    Used to check the landmark tables on the file actually loaded: a nose vertex that skins with
+    the foot means a different topology, and the point is then reported invalid.
+    """
+    if name in ("nose", "left_eye", "right_eye", "left_ear", "right_ear", "head_top"):
+        return "head"
+    for side in ("left", "right"):
+        rest = name[len(side) + 1:] if name.startswith(side + "_") else None
+        if rest in ("big_toe", "small_toe", "heel"):
+            return f"{side}_foot"
+        if rest is not None and rest.endswith("4") and rest[:-1] in _FINGERS:
+            return f"{side}_hand"
+    return None

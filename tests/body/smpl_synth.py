@@ -31,13 +31,18 @@ _BODY = {
     18: (0.44, 0.21, -0.03), 20: (0.70, 0.22, -0.03), 22: (0.78, 0.21, -0.04),
 }
 _MIRROR = {2: 1, 5: 4, 8: 7, 11: 10, 14: 13, 17: 16, 19: 18, 21: 20, 23: 22}
+_FINGERS = ("index", "middle", "pinky", "ring", "thumb")  # the files' finger order
 LANDMARKS = {
     6890: {"nose": 332, "right_eye": 6260, "left_eye": 2800, "right_ear": 4071, "left_ear": 583,
            "left_big_toe": 3216, "left_small_toe": 3226, "left_heel": 3387, "right_big_toe": 6617,
-           "right_small_toe": 6624, "right_heel": 6787, "left_index4": 2319, "right_index4": 5782},
+           "right_small_toe": 6624, "right_heel": 6787, "left_thumb4": 2746, "left_index4": 2319,
+           "left_middle4": 2445, "left_ring4": 2556, "left_pinky4": 2673, "right_thumb4": 6191,
+           "right_index4": 5782, "right_middle4": 5905, "right_ring4": 6016, "right_pinky4": 6133},
     10475: {"nose": 9120, "right_eye": 9929, "left_eye": 9448, "right_ear": 616, "left_ear": 6,
             "left_big_toe": 5770, "left_small_toe": 5780, "left_heel": 8846, "right_big_toe": 8463,
-            "right_small_toe": 8474, "right_heel": 8635, "left_index4": 4933, "right_index4": 7669},
+            "right_small_toe": 8474, "right_heel": 8635, "left_thumb4": 5361, "left_index4": 4933,
+            "left_middle4": 5058, "left_ring4": 5169, "left_pinky4": 5286, "right_thumb4": 8079,
+            "right_index4": 7669, "right_middle4": 7794, "right_ring4": 7905, "right_pinky4": 8022},
 }
 
 
@@ -129,8 +134,10 @@ def make_model(kind: str = "smpl", num_verts: int = 300, num_betas: int = 10, se
     weights = np.array(wts)
     _place_landmarks(kind, vt, weights, joints, num_verts)
     jreg = np.zeros((nj, num_verts))
+    moved = set(LANDMARKS.get(num_verts, {}).values())  # landmarks were moved: keep them out
     for j in range(nj):
-        jreg[j, rings0[j]] = 1.0 / n_around
+        ring = [k for k in rings0[j] if k not in moved]
+        jreg[j, ring] = 1.0 / len(ring)
     shapedirs = np.einsum("vk,skc->vcs", vt, rng.normal(0, 0.03, (num_betas, 3, 3)))
     shapedirs += rng.normal(0, 0.002, shapedirs.shape)
     posedirs = rng.normal(0, posedir_scale, (num_verts, 3, 9 * (nj - 1)))
@@ -149,12 +156,16 @@ def _place_landmarks(kind, vt, weights, joints, num_verts):
              "left_big_toe": (lfoot + [0.0, -0.03, 0.08], 10),
              "left_small_toe": (lfoot + [0.04, -0.03, 0.06], 10),
              "left_heel": (lank + [0.0, -0.07, -0.05], 7)}
-    lidx3, ridx3 = (24, 39) if kind == "smplh" else (27, 42)  # left/right index3 joints
-    if kind != "smpl":
-        spots["left_index4"] = (joints[lidx3] + [0.02, 0, 0], lidx3)
+    first = 22 if kind == "smplh" else 25  # first left finger joint
+    for side, sign, hand in (("left", 1.0, first), ("right", -1.0, first + 15)):
+        for f, finger in enumerate(_FINGERS):
+            last = hand + 3 * f + 2  # the finger's 3rd joint
+            if kind == "smpl":  # SMPL has no finger joints: the tips follow the hand joint
+                last = 22 if side == "left" else 23
+            spots[f"{side}_{finger}4"] = (joints[last] + [sign * 0.02, 0, 0], last)
     for name, (p, j) in list(spots.items()):
-        if name.startswith("left_"):
-            mirror_j = {15: 15, 10: 11, 7: 8, lidx3: ridx3}[j]
+        if name.startswith("left_") and not name.endswith("4"):
+            mirror_j = {15: 15, 10: 11, 7: 8}[j]
             spots["right_" + name[5:]] = (p * np.array([-1.0, 1, 1]), mirror_j)
     for name, (p, j) in spots.items():
         k = table[name]

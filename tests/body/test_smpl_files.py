@@ -146,3 +146,14 @@ def test_bad_values(tmp_path, arrays):
     mirrored = {**arrays, "v_template": arrays["v_template"] * np.array([-1.0, 1.0, 1.0])}
     with pytest.raises(ModelFileError, match="frame"):
         load_smpl_family(_npz(tmp_path / "mirror.npz", mirrored), "smpl")
+
+
+def test_unofficial_tree_warns(tmp_path, arrays):
+    kt = arrays["kintree_table"].copy()
+    kt[0, 22] = 18  # left_hand hangs from the elbow instead of the wrist
+    with pytest.warns(UserWarning, match="kinematic tree differs"):
+        m = load_smpl_family(_npz(tmp_path / "tree.npz", {**arrays, "kintree_table": kt}), "smpl")
+    assert m.parents[22] == 18
+    kt[0, 5] = 9  # a parent after its child
+    with pytest.raises(ModelFileError, match="parent after its child"):
+        load_smpl_family(_npz(tmp_path / "tree2.npz", {**arrays, "kintree_table": kt}), "smpl")

@@ -205,6 +205,16 @@ def test_official_landmarks_and_hands(smplh_full):
     assert m.vertex_part[3216] == m.part_names.index("left_foot")
 
 
+def test_misplaced_landmarks_are_invalid_with_a_warning(tmp_path):
+    a = make_model("smpl", 6890, seed=5)
+    a["weights"][332] = np.eye(24)[10]  # the "nose" vertex now skins with the left foot
+    write_npz(tmp_path / "odd.npz", a)
+    with pytest.warns(UserWarning, match=r"odd.npz: landmark .* nose \(vertex 332: left_foot"):
+        m = load_smpl_family(tmp_path / "odd.npz", "smpl")
+    valid = dict(zip(get_layout("coco17").joints, m.keypoint_valid("coco17").tolist()))
+    assert not valid["nose"] and valid["left_eye"]
+
+
 def test_other_topology_marks_landmarks_invalid(tmp_path):
     a = make_model("smplx", 700, num_betas=20, seed=4)
     write_npz(tmp_path / "SMPLX_NEUTRAL.npz", a)
@@ -246,8 +256,11 @@ def test_bad_layout_and_shapes(smpl_small):
 def test_gradcheck_float64(tmp_path):
     a = make_model("smpl", 200, num_betas=3, seed=8)
     write_npz(tmp_path / "tiny.npz", a)
-    m = load_smpl_family(tmp_path / "tiny.npz", "smpl", num_betas=3,
-                         keypoint_vertices={"nose": 5, "left_big_toe": 40, "right_heel": 77}).double()
+    dom = a["weights"].argmax(1)
+    marks = {"nose": int(np.argmax(dom == 15)), "left_big_toe": int(np.argmax(dom == 10)),
+             "right_heel": int(np.argmax(dom == 8))}  # vertices of the head, left foot, right ankle
+    m = load_smpl_family(tmp_path / "tiny.npz", "smpl", num_betas=3, keypoint_vertices=marks).double()
+    assert m.keypoint_vertices.keys() >= marks.keys()
     rng = np.random.default_rng(9)
     p = {k: v.requires_grad_() for k, v in _params(m, rng, b=1, scale=0.4, dtype=torch.float64).items()}
 
