@@ -328,7 +328,9 @@ class AnnyBody(BodyModel):
                               f"choose one of: {', '.join(self.layouts)}")
         tk = (key, self.bank_a.dtype, self.bank_a.device)
         if tk not in self._tables:
-            self._tables[tk] = ak.compile_layout(self._specs[key], self.bank_names, self.bank_a,
+            # normal tensors even when first asked under inference_mode, so later autograd works
+            with torch.inference_mode(False), torch.no_grad():
+                self._tables[tk] = ak.compile_layout(self._specs[key], self.bank_names, self.bank_a,
                                                  self.bank_p0, self.bank_pb, self._available)
         return key, self._tables[tk]
 
@@ -344,21 +346,26 @@ class AnnyBody(BodyModel):
         key, table = self._table(layout)
         mk = ("mesh", key, self.bank_rows.dtype, self.bank_rows.device)
         if mk not in self._tables:
-            idx = {n: i for i, n in enumerate(self._vreg_names)}
-            jidx = {f"joint:{n}": i for i, n in enumerate(self.joint_names)}
-            spec = self._specs[key]
-            mv = torch.zeros(len(spec), len(idx), dtype=torch.float64)
-            mj = torch.zeros(len(spec), self.num_joints, dtype=torch.float64)
-            for k, expr in enumerate(spec):
-                if expr is None or not bool(table["valid"][k]):
-                    continue
-                for n, w in expr:
-                    if n in idx:
-                        mv[k, idx[n]] += w
-                    elif n in jidx:
-                        mj[k, jidx[n]] += w
-            rows = (mv.to(self.bank_rows) @ self.bank_rows)
-            used = rows.abs().sum(0) > 0
-            self._tables[mk] = (rows[:, used], used.nonzero().squeeze(1), mj.to(self.bank_rows))
+            with torch.inference_mode(False), torch.no_grad():
+                self._tables[mk] = self._mesh_table(key, table)
         rows, used, mj = self._tables[mk]
         return torch.einsum("kv,bvd->bkd", rows, vertices[:, used]) + torch.einsum("kj,bjd->bkd", mj, joints)
+
+    def _mesh_table(self, key: str, table: dict):
+        """Vertex-regressor rows ``(K, V_used)``, their vertex indices and ``(K, J)`` joint weights."""
+        idx = {n: i for i, n in enumerate(self._vreg_names)}
+        jidx = {f"joint:{n}": i for i, n in enumerate(self.joint_names)}
+        spec = self._specs[key]
+        mv = torch.zeros(len(spec), len(idx), dtype=torch.float64)
+        mj = torch.zeros(len(spec), self.num_joints, dtype=torch.float64)
+        for k, expr in enumerate(spec):
+            if expr is None or not bool(table["valid"][k]):
+                continue
+            for n, w in expr:
+                if n in idx:
+                    mv[k, idx[n]] += w
+                elif n in jidx:
+                    mj[k, jidx[n]] += w
+        rows = (mv.to(self.bank_rows) @ self.bank_rows)
+        used = rows.abs().sum(0) > 0
+        return rows[:, used], used.nonzero().squeeze(1), mj.to(self.bank_rows)

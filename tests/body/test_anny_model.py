@@ -298,3 +298,16 @@ def test_bone_axes_flexion(model):
             parent = model.parents[model.joint_index(bone)]
             d0 = (rest[model.joint_index(end)] - rest[parent]).norm()
             assert float((j[model.joint_index(end)] - j[parent]).norm()) < float(d0) - 0.05
+
+
+def test_first_call_under_inference_mode_then_autograd():
+    """Layout tables built under inference_mode must not break later differentiable calls."""
+    from smplify.body.anny_model import AnnyBody
+
+    m = AnnyBody()
+    with torch.inference_mode():
+        m(**m.zero_params(1), layout="h36m17")
+    p = m.zero_params(1)
+    p["pose"].requires_grad_(True)
+    m(**p, layout="h36m17").keypoints.sum().backward()
+    assert p["pose"].grad is not None
