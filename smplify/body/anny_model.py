@@ -334,6 +334,10 @@ class AnnyBody(BodyModel):
                                                  self.bank_p0, self.bank_pb, self._available)
         return key, self._tables[tk]
 
+    def layout_valid(self, layout: str) -> torch.Tensor:
+        """``(K,)`` bool: which points of ``layout`` this model regresses (without a forward)."""
+        return self._table(layout)[1]["valid"]
+
     def regress_from_mesh(self, vertices: torch.Tensor, joints: torch.Tensor, layout: str) -> torch.Tensor:
         """The reference (slow) path: keypoints of ``layout`` regressed from a full mesh.
 
