@@ -155,7 +155,8 @@ class SmplFamilyBody(BodyModel):
         head = np.nonzero(dominant == self.joint_names.index("head"))[0]
         if "head_top" not in table and head.size:
             table["head_top"] = int(head[np.argmax(vt[head, 1])])  # highest head vertex at rest
-        table = {k: int(v) for k, v in table.items() if 0 <= int(v) < num_v}
+        wanted = {n for lay in self.layouts for n in get_layout(lay).joints} | {"head_top"}
+        table = {k: int(v) for k, v in table.items() if 0 <= int(v) < num_v and k in wanted}
         # Check each landmark on the loaded mesh: on the right part, on the right side.
         part_of_joint = [joint_part(n) for n in self.joint_names]
         bad = []
