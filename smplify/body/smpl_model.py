@@ -29,6 +29,19 @@ the zero shape, about 0.2-0.4 m below SMPL's origin) so that the pelvis sits at 
 Shape is the first ``num_betas`` betas (SMPL-X: the identity part, expression kept neutral);
 pose is axis-angle for joints ``1..J-1`` relative to the template (SMPL-X/SMPL+H: flat hands,
 no hand mean pose added).
+
+Keypoints
+---------
+Layouts: ``coco17``, ``coco17_feet``, ``body25``, ``openpose_coco18``, ``h36m17``; SMPL+H and
+SMPL-X add ``body25_hands``, ``wholebody133`` (its 68 face points invalid) and ``hand21_*``.
+Limb points are joint centres (COCO ``left_hip`` = the ``left_hip`` joint, ...); OpenPose
+``neck``/``mid_hip`` are midpoints of the shoulder / hip joints; the face, feet and fingertips
+are the well-known landmark vertices of the official topologies (:mod:`smplify.body.smpl_topology`),
+used only when ``V`` is the official count and each lies on the expected part and side of the
+loaded mesh (else invalid, with a warning); H36M's torso and head points are the nearest SMPL
+joints and the highest head vertex (a few cm of bias: not H36M's own regressor). Points the
+model cannot place are zeros with ``keypoint_valid`` False. Hand points need finger joints
+(SMPL+H / SMPL-X). Part segmentation: each vertex's heaviest joint, mapped to anny's part names.
 """
 
 from __future__ import annotations
