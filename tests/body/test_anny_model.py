@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 
-import numpy as np
 import pytest
 import torch
 from kornia.geometry.conversions import axis_angle_to_rotation_matrix
