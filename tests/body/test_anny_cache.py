@@ -96,3 +96,24 @@ def test_cache_build_command_when_built(capsys):
         pytest.skip("no anny cache built yet")
     assert main(["cache", "build"]) == 0
     assert "already built" in capsys.readouterr().out
+
+
+def test_prune_deletes_only_anny_data(monkeypatch, tmp_path, capsys):
+    real = ac.cache_path()
+    if not real.is_file():
+        pytest.skip("no anny cache built yet")
+    ours, theirs = tmp_path / "ours", tmp_path / "anny"
+    (theirs / "v14").mkdir(parents=True)
+    ours.mkdir()
+    (ours / real.name).symlink_to(real)
+    big = theirs / "v14" / "load_data_x.safetensors"
+    big.write_bytes(b"0" * 1000)
+    keep = theirs / "v14" / "notes.txt"
+    keep.write_text("x")
+    monkeypatch.setenv("SMPLIFY_CACHE_DIR", str(ours))
+    monkeypatch.setenv("ANNY_CACHE_DIR", str(theirs))
+    from smplify.cli.main import main
+
+    assert main(["cache", "build", "--prune"]) == 0
+    assert not big.exists() and keep.exists() and real.is_file()
+    assert "freed" in capsys.readouterr().out
