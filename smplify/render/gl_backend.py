@@ -2,8 +2,8 @@
 
 PyOpenGL binds to one platform, read from ``PYOPENGL_PLATFORM``, the first time ``OpenGL`` is
 imported in a process, and a broken GL driver can crash the process instead of raising. So each
-candidate is tried in a child process (import pyrender, draw one triangle, check the depth
-buffer); the first that works is written into ``os.environ["PYOPENGL_PLATFORM"]`` of this process
+candidate is tried in a child process (create the context pyrender would, with pyrender's own
+platform code, and compile a GLSL 3.30 shader); the first that works is written into ``os.environ["PYOPENGL_PLATFORM"]`` of this process
 before pyrender is imported here. The decision is cached per process, and passed to child
 processes through ``SMPLIFY_GL_PLATFORM`` (a platform name, or ``none``) so they skip the probe.
 
@@ -25,6 +25,7 @@ __all__ = ["choose_gl_platform", "last_failure", "probe_platform", "reset_cache"
 PROBE_TIMEOUT_S = 40.0
 DEFAULT = "default"  # the windowing platform (pyglet): PYOPENGL_PLATFORM unset
 
+# Full probe (windowing platform): import pyrender, draw one triangle, check the depth buffer.
 _PROBE = r"""
 import numpy as np
 import pyrender
@@ -40,6 +41,33 @@ r.delete()
 if (d > 0).sum() < 10:
     raise SystemExit("rendered nothing")
 print("SMPLIFY_GL_OK")
+"""
+
+# Light probe (EGL, OSMesa; ~4x faster): pyrender's own platform classes, loaded without importing
+# the pyrender package (and trimesh etc.), create the same context pyrender will, then compile a
+# GLSL 3.30 shader as pyrender's need.
+_PROBE_LIGHT = r"""
+import importlib, importlib.util, os, sys, types
+name = sys.argv[1]
+spec = importlib.util.find_spec("pyrender")
+pkg = types.ModuleType("_smplify_gl_probe")
+pkg.__path__ = [os.path.join(os.path.dirname(spec.origin), "platforms")]
+sys.modules["_smplify_gl_probe"] = pkg
+if name == "egl":
+    mod = importlib.import_module("_smplify_gl_probe.egl")
+    p = mod.EGLPlatform(16, 16, device=mod.get_device_by_index(int(os.environ.get("EGL_DEVICE_ID", "0"))))
+else:
+    mod = importlib.import_module("_smplify_gl_probe.osmesa")
+    p = mod.OSMesaPlatform(16, 16)
+p.init_context()
+p.make_current()
+from OpenGL import GL
+sh = GL.glCreateShader(GL.GL_FRAGMENT_SHADER)
+GL.glShaderSource(sh, "#version 330 core\nout vec4 c;\nvoid main() { c = vec4(1.0); }\n")
+GL.glCompileShader(sh)
+if not GL.glGetShaderiv(sh, GL.GL_COMPILE_STATUS):
+    raise SystemExit("cannot compile a GLSL 3.30 shader")
+print("SMPLIFY_GL_OK", GL.glGetString(GL.GL_RENDERER).decode(errors="replace"))
 """
 
 _lock = threading.Lock()
@@ -59,7 +87,8 @@ def _env_for(platform: str) -> dict[str, str]:
 
 
 def _start(platform: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", _PROBE], env=_env_for(platform),
+    args = ["-c", _PROBE] if platform == DEFAULT else ["-c", _PROBE_LIGHT, platform]
+    return subprocess.Popen([sys.executable, *args], env=_env_for(platform),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                             text=True)
 
@@ -91,10 +120,14 @@ def probe_platform(platform: str, timeout: float = PROBE_TIMEOUT_S) -> tuple[boo
 def _candidates() -> list[str]:
     user = os.environ.get("PYOPENGL_PLATFORM")
     if "OpenGL" in sys.modules:  # already bound: nothing else can be used in this process
-        _failures.append("OpenGL was imported before smplify chose a platform, so only "
-                         f"PYOPENGL_PLATFORM={user or '(unset)'} can be used; set PYOPENGL_PLATFORM=egl "
-                         "or osmesa before importing pyrender/OpenGL")
+        if user not in ("egl", "osmesa"):
+            _failures.append("OpenGL was imported before smplify chose a platform, so only "
+                             f"PYOPENGL_PLATFORM={user or '(unset)'} can be used; set PYOPENGL_PLATFORM=egl "
+                             "or osmesa before importing pyrender/OpenGL")
         return [user or DEFAULT]
+    if user and user not in ("egl", "osmesa"):
+        _failures.append(f"PYOPENGL_PLATFORM={user}: pyrender renders offscreen only with egl or osmesa")
+        user = None
     order = ([user] if user else []) + ["egl", "osmesa"]
     if sys.platform in ("darwin", "win32") or os.environ.get("DISPLAY"):
         order.append(DEFAULT)
@@ -120,8 +153,8 @@ def choose_gl_platform() -> str | None:
     On success ``os.environ["PYOPENGL_PLATFORM"]`` is set accordingly (unset for ``default``)
     and ``SMPLIFY_GL_PLATFORM`` records the choice for child processes. Never imports OpenGL
     itself. The first candidate is probed alone; if it fails, the others are probed at once (in
-    parallel child processes) and the first in the order above that works wins. Costs about a
-    second, once per process.
+    parallel child processes) and the first in the order above that works wins. Costs about
+    0.3 s (a child Python process), once per process.
     """
     global _decided, _choice
     with _lock:

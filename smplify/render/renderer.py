@@ -56,6 +56,26 @@ class Renderer(abc.ABC):
         """Render ``scene`` at ``scene.camera``'s size; ``labels=True`` also fills ``labels``."""
 
 
+class _FallbackRenderer(Renderer):
+    """The OpenGL renderer, replaced for good by the software one if a render ever fails."""
+
+    def __init__(self, gl: Renderer) -> None:
+        self._active = gl
+
+    @property
+    def name(self) -> str:  # type: ignore[override]
+        return self._active.name
+
+    def render(self, scene: RenderScene, *, labels: bool = False) -> RenderOutput:
+        if self._active.name == "software":
+            return self._active.render(scene, labels=labels)
+        try:
+            return self._active.render(scene, labels=labels)
+        except Exception as e:  # noqa: BLE001 - whatever GL raised, the picture still gets drawn
+            self._active = _software(f"OpenGL rendering failed ({e})")
+            return self._active.render(scene, labels=labels)
+
+
 _CACHE: dict[str, Renderer] = {}
 _LOCK = threading.Lock()
 _NOTICE_SHOWN = False
@@ -108,6 +128,9 @@ def get_renderer(kind: str = "auto") -> Renderer:
                     if kind == "pyrender":
                         raise RenderError(f"pyrender could not start on {platform}: {e}") from e
                     r = _software(f"OpenGL ({platform}) failed to start: {e}")
+                else:
+                    if kind == "auto":
+                        r = _FallbackRenderer(r)
         _CACHE[kind] = r
         return r
 
