@@ -119,11 +119,19 @@ class KinematicPlan:
             block of depth ``d - 1``.
     """
 
-    parents: np.ndarray
-    order: np.ndarray
-    inverse: np.ndarray
+    parents: np.ndarray | torch.Tensor
+    order: np.ndarray | torch.Tensor
+    inverse: np.ndarray | torch.Tensor
     bounds: tuple[tuple[int, int], ...]
-    parent_pos: tuple[np.ndarray, ...]
+    parent_pos: tuple[np.ndarray | torch.Tensor, ...]
+
+    def to(self, device: torch.device | str) -> "KinematicPlan":
+        """The same plan with its index arrays as long tensors on ``device`` (no per-call copies)."""
+        def t(a):
+            return torch.as_tensor(a, dtype=torch.long, device=device)
+
+        return KinematicPlan(t(self.parents), t(self.order), t(self.inverse), self.bounds,
+                             tuple(t(p) for p in self.parent_pos))
 
 
 def kinematic_levels(parents: np.ndarray) -> KinematicPlan:
@@ -171,17 +179,17 @@ def forward_kinematics(
     """
     dev = joints_rest.device
     b, nj = joints_rest.shape[:2]
-    par = torch.as_tensor(plan.parents[1:], dtype=torch.long, device=dev)
+    par = torch.as_tensor(plan.parents, dtype=torch.long, device=dev)[1:]
     offsets = torch.cat([joints_rest[:, :1], joints_rest[:, 1:] - joints_rest[:, par]], dim=1)
     bottom = torch.zeros(b, nj, 1, 4, dtype=rotmats.dtype, device=dev)
     bottom[..., 3] = 1.0
     local = torch.cat([torch.cat([rotmats, offsets[..., None]], dim=-1), bottom], dim=-2)
-    local = local[:, torch.as_tensor(plan.order, device=dev)]
+    local = local[:, torch.as_tensor(plan.order, dtype=torch.long, device=dev)]
     blocks = [local[:, :1]]
     for (start, stop), ppos in zip(plan.bounds[1:], plan.parent_pos):
-        parent = blocks[-1][:, torch.as_tensor(ppos, device=dev)]
+        parent = blocks[-1][:, torch.as_tensor(ppos, dtype=torch.long, device=dev)]
         blocks.append(parent @ local[:, start:stop])
-    world = torch.cat(blocks, dim=1)[:, torch.as_tensor(plan.inverse, device=dev)]
+    world = torch.cat(blocks, dim=1)[:, torch.as_tensor(plan.inverse, dtype=torch.long, device=dev)]
     rot_w, pos_w = world[..., :3, :3], world[..., :3, 3]
     skin_transl = pos_w - (rot_w @ joints_rest[..., None]).squeeze(-1)
     return pos_w, rot_w, skin_transl

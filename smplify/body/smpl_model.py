@@ -108,6 +108,7 @@ class SmplFamilyBody(BodyModel):
         self.joint_names = joint_names_for(kind)
         self.parents = np.asarray(parents, dtype=np.int64)
         self._plan = kinematic_levels(self.parents)
+        self._plans: dict[torch.device, Any] = {}  # the plan's indices as tensors, per device
         num_shape = shapedirs.shape[2]
         self.shape_names = tuple(f"beta{i}" for i in range(num_shape))
         self.layouts = _BODY_LAYOUTS + (_HAND_LAYOUTS if kind != "smpl" else ())
@@ -232,7 +233,10 @@ class SmplFamilyBody(BodyModel):
         check_shape("transl", tuple(transl.shape), (b, 3))
         rot = axis_angle_to_rotmat(torch.cat([global_orient[:, None], pose], dim=1))
         j_rest = self.j_template + (shape @ self.j_shapedirs.flatten(1)).view(b, -1, 3)
-        joints, skin_rot, skin_transl = forward_kinematics(rot, j_rest, self._plan)
+        dev = j_rest.device
+        if dev not in self._plans:
+            self._plans[dev] = self._plan.to(dev)
+        joints, skin_rot, skin_transl = forward_kinematics(rot, j_rest, self._plans[dev])
         shift = (transl - self.native_offset)[:, None]
         feats = pose_features(rot) if (vertices or layout is not None) else None
 
