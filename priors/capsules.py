@@ -1,22 +1,25 @@
 """Capsule interpenetration penalty (SMPLify's body-part capsules), pure torch, CPU and GPU.
 
-The body is approximated by 15 capsules (2 torso halves, head, and per side upper arm, forearm,
-hand, thigh, shin, foot). Each capsule's segment runs along bones: its two endpoints are fixed
-linear combinations of joint (bone head) positions (:data:`CAPSULE_SPECS`, one table per rig
-family, anny ``cmu_mb`` and SMPL/SMPL+H/SMPL-X), so they follow the posed skeleton from
+The body is approximated by 23 capsules: the torso (4: lower and upper half of each side), the
+head, and per side the upper arm, the forearm (2), the hand, the thigh (2), the shin (2) and the
+foot; tapering parts (forearm, thigh, shin) and the torso are split in two along their length so
+that each piece gets its own radius. Each capsule's segment runs along bones: its endpoints are
+fixed linear combinations of joint (bone head) positions (:data:`CAPSULE_SPECS`, one table per rig
+family: anny ``cmu_mb`` and SMPL/SMPL+H/SMPL-X), so they follow the posed skeleton from
 ``BodyModel.forward(...).joints`` alone. Leaf parts (head, hands, feet) extend their last bone by
 a fixed fraction. Radii are fitted to the body's own mesh per shape by :func:`fit_capsules`.
 
-Pairs that may touch are not penalised: capsules of one limb, a torso half and the upper arm of
-its side, the torsos and the thighs, the torsos and the head, the two torso halves
-(:func:`penalised_pairs`; 84 of the 105 pairs remain, e.g. forearm vs torso, hand vs thigh, left
-vs right leg, arm vs head). The penalty is a squared hinge of the capsules' overlap,
+Pairs that may touch are not penalised (:func:`penalised_pairs`): capsules of one limb (upper
+arm, forearm, hand of a side; thigh, shin, foot of a side), any two torso capsules, a torso
+capsule and the upper arm of its side, the torso and the thighs, the torso and the head, the
+two upper thighs. The
+rest is penalised, e.g. forearm vs torso, hand vs thigh, left vs right leg, arm vs head, hand vs
+hand. The penalty is a squared hinge of the capsules' overlap,
 
     E = sum_pairs (relu(r_a + r_b - dist(seg_a, seg_b) - slack_ab) / scale)^2,
 
 with ``dist`` the exact segment-segment distance (C1 almost everywhere) and ``slack_ab`` the overlap
-the pair already has in the rest pose of that shape (so the rest pose costs 0 for every shape,
-e.g. heavy bodies whose thighs touch).
+the pair already has in the rest pose of that shape (so the rest pose costs 0 for every shape).
 """
 
 from __future__ import annotations
@@ -28,91 +31,93 @@ import torch
 from smplify.errors import ConfigError, check_shape
 
 __all__ = [
+    "CAPSULE_NAMES",
+    "CAPSULE_KINDS",
     "CAPSULE_SPECS",
     "CapsuleSet",
     "CapsulePenalty",
     "fit_capsules",
     "penalised_pairs",
-    "part_capsule_index",
     "vertex_owner",
     "point_segment_distance",
     "segment_segment_distance",
 ]
 
-def _mirror(spec: dict, pairs: tuple[tuple[str, str], ...]) -> dict:
-    """Add the right-side capsules by renaming the left-side joint names."""
-    out = dict(spec)
-    for name, (a, b) in spec.items():
-        if name.endswith("_L"):
-            def swap(ends):
-                res = {}
-                for k, w in ends.items():
-                    for left, right in pairs:
-                        k = k.replace(left, right)
-                    res[k] = w
-                return res
-            out[name[:-2] + "_R"] = (swap(a), swap(b))
-    return out
-
-
-# Each capsule: (endpoint A, endpoint B), each {joint name: weight} (weights sum to 1). A joint
-# name "a|b" takes the first of the alternatives present in the rig.
+# Per side (the left one; the right is mirrored) and kind: the segment (endpoint A, endpoint B),
+# each endpoint a {joint name: weight} combination. "a|b" takes the first name the rig has.
 _ANNY_LEFT = {
-    "torso_L": ({"Hips": 0.5, "LeftUpLeg": 0.5}, {"Spine1": 0.5, "LeftArm": 0.5}),
+    "torso": ({"Hips": 0.5, "LeftUpLeg": 0.5}, {"Spine1": 0.5, "LeftArm": 0.5}),
     "head": ({"Head": 1.0}, {"Head": 2.0, "Neck": -1.0}),
-    "upperarm_L": ({"LeftArm": 1.0}, {"LeftForeArm": 1.0}),
-    "forearm_L": ({"LeftForeArm": 1.0}, {"LeftHand": 1.0}),
-    "hand_L": ({"LeftHand": 1.0}, {"LeftHand": -0.6, "LeftHandFinger1": 1.6}),
-    "thigh_L": ({"LeftUpLeg": 1.0}, {"LeftLeg": 1.0}),
-    "shin_L": ({"LeftLeg": 1.0}, {"LeftFoot": 1.0}),
-    "foot_L": ({"LeftFoot": 1.0}, {"LeftFoot": -0.4, "LeftToeBase": 1.4}),
+    "upperarm": ({"LeftArm": 1.0}, {"LeftForeArm": 1.0}),
+    "forearm": ({"LeftForeArm": 1.0}, {"LeftHand": 1.0}),
+    "hand": ({"LeftHand": 1.0}, {"LeftHand": -0.6, "LeftHandFinger1": 1.6}),
+    "thigh": ({"LeftUpLeg": 1.0}, {"LeftLeg": 1.0}),
+    "shin": ({"LeftLeg": 1.0}, {"LeftFoot": 1.0}),
+    "foot": ({"LeftFoot": 1.0}, {"LeftFoot": -0.4, "LeftToeBase": 1.4}),
 }
 _SMPL_LEFT = {
-    "torso_L": ({"pelvis": 0.5, "left_hip": 0.5}, {"spine3": 0.5, "left_shoulder": 0.5}),
+    "torso": ({"pelvis": 0.5, "left_hip": 0.5}, {"spine3": 0.5, "left_shoulder": 0.5}),
     "head": ({"head": 1.0}, {"head": 2.0, "neck": -1.0}),
-    "upperarm_L": ({"left_shoulder": 1.0}, {"left_elbow": 1.0}),
-    "forearm_L": ({"left_elbow": 1.0}, {"left_wrist": 1.0}),
-    "hand_L": ({"left_wrist": 1.0}, {"left_wrist": -0.5, "left_hand|left_middle1": 1.5}),
-    "thigh_L": ({"left_hip": 1.0}, {"left_knee": 1.0}),
-    "shin_L": ({"left_knee": 1.0}, {"left_ankle": 1.0}),
-    "foot_L": ({"left_ankle": 1.0}, {"left_ankle": -0.3, "left_foot": 1.3}),
+    "upperarm": ({"left_shoulder": 1.0}, {"left_elbow": 1.0}),
+    "forearm": ({"left_elbow": 1.0}, {"left_wrist": 1.0}),
+    "hand": ({"left_wrist": 1.0}, {"left_wrist": -0.5, "left_hand|left_middle1": 1.5}),
+    "thigh": ({"left_hip": 1.0}, {"left_knee": 1.0}),
+    "shin": ({"left_knee": 1.0}, {"left_ankle": 1.0}),
+    "foot": ({"left_ankle": 1.0}, {"left_ankle": -0.3, "left_foot": 1.3}),
 }
+#: Capsule endpoint tables per rig family, keyed by a joint name that identifies the family,
+#: with the left/right spelling used to mirror the left side.
+CAPSULE_SPECS: dict[str, tuple[dict, tuple[str, str]]] = {
+    "LeftForeArm": (_ANNY_LEFT, ("Left", "Right")),
+    "left_elbow": (_SMPL_LEFT, ("left_", "right_")),
+}
+_PIECES = {"torso": 2, "forearm": 2, "thigh": 2, "shin": 2}
+_LIMB = {"upperarm": "arm", "forearm": "arm", "hand": "arm",
+         "thigh": "leg", "shin": "leg", "foot": "leg"}
 
-#: Capsule endpoint tables per rig family, keyed by a joint name that identifies the family.
-CAPSULE_SPECS: dict[str, dict] = {
-    "LeftForeArm": _mirror(_ANNY_LEFT, (("Left", "Right"),)),
-    "left_elbow": _mirror(_SMPL_LEFT, (("left_", "right_"),)),
-}
-CAPSULE_NAMES = ("torso_L", "torso_R", "head", "upperarm_L", "forearm_L", "hand_L", "upperarm_R",
-                 "forearm_R", "hand_R", "thigh_L", "shin_L", "foot_L", "thigh_R", "shin_R",
-                 "foot_R")
+
+def _capsule_list():
+    caps = []
+    for kind in ("torso", "head", "upperarm", "forearm", "hand", "thigh", "shin", "foot"):
+        for side in (("",) if kind == "head" else ("L", "R")):
+            for k in range(_PIECES.get(kind, 1)):
+                num = str(k + 1) if _PIECES.get(kind, 1) > 1 else ""
+                caps.append((kind + num + ("_" + side if side else ""), kind, side, k))
+    return caps
+
+
+_CAPSULES = _capsule_list()
+#: The 23 capsule names (``torso1_L`` is the lower and ``torso2_L`` the upper left torso; ``1``
+#: is the piece nearer the body for split limbs).
+CAPSULE_NAMES: tuple[str, ...] = tuple(c[0] for c in _CAPSULES)
+#: Kind (``torso``, ``head``, ``upperarm``, ...) of each capsule.
+CAPSULE_KINDS: tuple[str, ...] = tuple(c[1] for c in _CAPSULES)
+_SIDES = tuple(c[2] for c in _CAPSULES)
 
 
 def penalised_pairs(names=CAPSULE_NAMES) -> tuple[tuple[int, int], ...]:
-    """The capsule pairs that may not overlap (index pairs into ``names``).
+    """The capsule pairs that may not overlap (index pairs into :data:`CAPSULE_NAMES`).
 
-    Excluded (allowed to touch): two capsules of the same limb (upper arm, forearm, hand of one
-    side; thigh, shin, foot of one side), a torso half and the upper arm of its side, any torso
-    half and any thigh, the torso halves and the head, the two torso halves.
+    Excluded (allowed to touch): two capsules of one limb of one side, two torso capsules, a
+    torso capsule and the upper arm of its side, a torso capsule and a thigh or the head, the
+    two upper thighs (``thigh1_L``, ``thigh1_R``: their soft inner sides touch in most standing
+    poses; the lower thighs, knees and shins may not cross).
     """
-    def group(n):
-        base, _, side = n.partition("_")
-        limb = {"upperarm": "arm", "forearm": "arm", "hand": "arm",
-                "thigh": "leg", "shin": "leg", "foot": "leg"}.get(base, base)
-        return base, limb, side
-
+    info = {n: (k, s, piece) for n, k, s, piece in _CAPSULES}
     pairs = []
     for i in range(len(names)):
         for j in range(i + 1, len(names)):
-            (bi, li, si), (bj, lj, sj) = group(names[i]), group(names[j])
-            kinds = {bi, bj}
-            if li == lj and si == sj:  # same limb, or the two torso halves / head
+            (ki, si, pi), (kj, sj, pj) = info[names[i]], info[names[j]]
+            kinds = {ki, kj}
+            if ki == kj == "torso":
                 continue
-            if li == lj == "torso":
+            if si == sj and (ki == kj or (_LIMB.get(ki) and _LIMB.get(ki) == _LIMB.get(kj))):
                 continue
             if "torso" in kinds and ("head" in kinds or "thigh" in kinds):
                 continue
             if kinds == {"torso", "upperarm"} and si == sj:
+                continue
+            if ki == kj == "thigh" and pi == pj == 0:  # inner upper thighs: soft, they touch
                 continue
             pairs.append((i, j))
     return tuple(pairs)
@@ -121,19 +126,26 @@ def penalised_pairs(names=CAPSULE_NAMES) -> tuple[tuple[int, int], ...]:
 def _endpoint_matrix(joint_names, dtype=torch.float32) -> torch.Tensor:
     """``(C, 2, J)`` weights so that ``endpoints = W @ joints`` for this rig."""
     names = list(joint_names)
-    spec = next((s for key, s in CAPSULE_SPECS.items() if key in names), None)
-    if spec is None:
+    hit = next((v for key, v in CAPSULE_SPECS.items() if key in names), None)
+    if hit is None:
         raise ConfigError(
             f"no capsule table for a rig with joints {names[:6]}...; add one to "
             "smplify.priors.capsules.CAPSULE_SPECS")
+    spec, (left, right) = hit
     w = torch.zeros(len(CAPSULE_NAMES), 2, len(names), dtype=dtype)
-    for c, cname in enumerate(CAPSULE_NAMES):
-        for e, ends in enumerate(spec[cname]):
-            for key, weight in ends.items():
-                hit = next((k for k in key.split("|") if k in names), None)
-                if hit is None:
+    for c, (cname, kind, side, piece) in enumerate(_CAPSULES):
+        ends = torch.zeros(2, len(names), dtype=torch.float64)
+        for e, combo in enumerate(spec[kind]):
+            for key, weight in combo.items():
+                if side == "R":  # mirror: swap the left and right spellings
+                    key = key.replace(left, "\0").replace(right, left).replace("\0", right)
+                found = next((k for k in key.split("|") if k in names), None)
+                if found is None:
                     raise ConfigError(f"capsule {cname}: the rig has no joint named {key!r}")
-                w[c, e, names.index(hit)] += weight
+                ends[e, names.index(found)] += weight
+        n = _PIECES.get(kind, 1)
+        a, b = ends[0] + (ends[1] - ends[0]) * piece / n, ends[0] + (ends[1] - ends[0]) * (piece + 1) / n
+        w[c, 0], w[c, 1] = a.to(dtype), b.to(dtype)
     return w
 
 
@@ -171,7 +183,7 @@ class CapsuleSet:
     """Capsule radii of a batch of shapes.
 
     Attributes:
-        radii: ``(B, C)`` radius of each capsule, metres (``C = 15``, order :data:`CAPSULE_NAMES`).
+        radii: ``(B, C)`` radius of each capsule, metres (``C = 23``, order :data:`CAPSULE_NAMES`).
         slack: ``(B, P)`` overlap each penalised pair already has in the rest pose, metres.
         names: the ``C`` capsule names.
     """
@@ -183,47 +195,74 @@ class CapsuleSet:
 
 _INTERNAL_PARTS = ("eye", "mouth", "tongue", "teeth", "cavity")
 
-#: Body-part names (lower case, letters and digits only) whose vertices a capsule is fitted to;
-#: anny's adapter segmentation and SMPL's usual one. Torso vertices go to the half of their side.
-PART_CAPSULE = {
+#: Body-part names (lower case, letters and digits only) -> the capsule kind fitted to their
+#: vertices: anny's adapter segmentation and SMPL's usual one. A part's vertices are shared out
+#: among the capsules of that kind (and side) by nearest segment.
+PART_KIND = {
     **{n: "torso" for n in ("pelvis", "abdomen", "chest", "hips", "spine", "spine1", "spine2")},
     "head": "head",
-    **{f"{s}{n}": f"{c}_{s[0].upper()}" for s in ("left", "right") for c, names in (
+    **{f"{s}{n}": f"{kind}_{s[0].upper()}" for s in ("left", "right") for kind, names in (
         ("upperarm", ("upperarm", "arm")), ("forearm", ("forearm",)),
         ("hand", ("hand", "handindex1")), ("thigh", ("thigh", "upleg")),
         ("shin", ("shin", "leg")), ("foot", ("foot", "toebase"))) for n in names},
 }
 
-
-def part_capsule_index(part_names) -> torch.Tensor:
-    """``(P,)`` capsule index of each body part (-1: none, -2: torso, split by side)."""
-    idx = []
-    for name in part_names:
-        key = "".join(ch for ch in name.lower() if ch.isalnum())
-        cap = PART_CAPSULE.get(key)
-        idx.append(-1 if cap is None else (-2 if cap == "torso" else CAPSULE_NAMES.index(cap)))
-    return torch.tensor(idx, dtype=torch.long)
+#: Radius quantile per capsule kind (default: ``quantile`` of :func:`fit_capsules`). The hand is
+#: flat, so the median distance of its vertices overstates its thickness.
+KIND_QUANTILE = {"hand": 0.3}
 
 
-def vertex_owner(body, rest_vertices: torch.Tensor) -> torch.Tensor | None:
-    """Capsule owning each vertex by the body's part segmentation, or ``None`` if it has none
-    we know.
+def _part_groups(part_names) -> torch.Tensor:
+    """``(P, C)`` bool: the capsules that may own each body part's vertices."""
+    allowed = torch.zeros(len(part_names), len(CAPSULE_NAMES), dtype=torch.bool)
+    for p, name in enumerate(part_names):
+        key = PART_KIND.get("".join(ch for ch in name.lower() if ch.isalnum()))
+        if key is None or any(s in name.lower() for s in _INTERNAL_PARTS):
+            continue
+        kind, _, side = key.partition("_")
+        for c, (_n, k, s, _piece) in enumerate(_CAPSULES):
+            allowed[p, c] = k == kind and (not side or s == side)
+    return allowed
+
+
+def vertex_owner(body, rest_vertices: torch.Tensor, rest_joints: torch.Tensor,
+                 penalty: "CapsulePenalty | None" = None) -> torch.Tensor:
+    """The capsule each vertex belongs to.
+
+    By the body's part segmentation when its part names are known (a part's vertices go to the
+    nearest capsule of the matching kind and side: torso parts to one of the 4 torso capsules,
+    the thigh's to the upper or lower thigh, ...); vertices of other parts (neck, clavicles)
+    belong to none. For a model with no known segmentation, every vertex goes to the nearest
+    capsule.
 
     Args:
         body: the body model (``part_names``, ``vertex_part``).
-        rest_vertices: ``(B, V, 3)`` rest-pose vertices, model frame (``+x`` = body's left).
+        rest_vertices: ``(B, V, 3)`` rest-pose vertices, metres, model frame.
+        rest_joints: ``(B, J, 3)`` rest-pose joints.
+        penalty: the body's :class:`CapsulePenalty` (built if not given).
 
     Returns:
-        ``(B, V)`` capsule index per vertex, ``-1`` for parts no capsule stands for (neck,
-        clavicles, eyes...).
+        ``(B, V)`` capsule index per vertex, ``-1`` for none.
     """
-    table = part_capsule_index(body.part_names).to(rest_vertices.device)
-    if not (table >= 0).any():
-        return None
-    owner = table[body.vertex_part.to(rest_vertices.device)].expand(rest_vertices.shape[:2])
-    torso = torch.where(rest_vertices[..., 0] >= 0, CAPSULE_NAMES.index("torso_L"),
-                        CAPSULE_NAMES.index("torso_R"))
-    return torch.where(owner == -2, torso, owner)
+    pen = penalty if penalty is not None else CapsulePenalty(body)
+    ends = pen.endpoints(rest_joints)
+    dist = point_segment_distance(rest_vertices[:, :, None], ends[:, None, :, 0],
+                                  ends[:, None, :, 1])
+    return _owner(body, dist)
+
+
+def _owner(body, dist: torch.Tensor) -> torch.Tensor:
+    """:func:`vertex_owner` from ``(B, V, C)`` vertex-segment distances."""
+    groups = _part_groups(body.part_names).to(dist.device)
+    if not groups.any():
+        groups = torch.ones(1, dist.shape[-1], dtype=torch.bool, device=dist.device)
+        part = torch.zeros(dist.shape[1], dtype=torch.long, device=dist.device)
+    else:
+        part = body.vertex_part.to(dist.device)
+    ok = groups[part]                                                   # (V, C)
+    masked = torch.where(ok[None], dist, torch.full_like(dist, float("inf")))
+    owner = masked.argmin(-1)
+    return torch.where(ok.any(-1)[None], owner, torch.full_like(owner, -1))
 
 
 class CapsulePenalty(torch.nn.Module):
@@ -292,32 +331,30 @@ class CapsulePenalty(torch.nn.Module):
         return caps
 
 
-def fit_capsules(body, shape: torch.Tensor, *, quantile: float = 0.5, chunk: int = 16,
+def fit_capsules(body, shape: torch.Tensor, *, quantile: float = 0.4, chunk: int = 16,
                  penalty: CapsulePenalty | None = None) -> CapsuleSet:
     """Fit capsule radii to the body's rest mesh for each shape (no gradient).
 
     Each mesh vertex belongs to a capsule by the body's part segmentation
     (:func:`vertex_owner`; anny: upper arm, forearm, hand, thigh, shin, foot, head, and pelvis +
-    abdomen + chest split left/right for the torso halves); for a model without a known
-    segmentation, to the capsule whose surface is nearest (internal eye/mouth parts excluded).
-    A capsule's radius is the ``quantile`` of its vertices' distances to its segment.
+    abdomen + chest for the 4 torso capsules); for a model without a known segmentation, to the
+    nearest capsule. A capsule's radius is the ``quantile`` of its vertices' distances to its
+    segment (:data:`KIND_QUANTILE` overrides it per kind).
 
     Args:
         body: the :class:`~smplify.body.base.BodyModel`.
         shape: ``(B, S)`` shape parameters.
-        quantile: which quantile of the distances is the radius (0.5: median, the capsule
-            surface runs through the middle of the skin's bumps).
-        chunk: shapes per body forward pass (memory: chunk x V x 15 floats).
+        quantile: which quantile of the distances is the radius (0.4: the capsule surface runs
+            a little inside the skin, so surfaces in contact in natural poses, e.g. an arm
+            resting on the belly, barely overlap; 0.5 would be the median).
+        chunk: shapes per body forward pass (memory: chunk x V x 23 floats).
 
     Returns:
-        :class:`CapsuleSet` with ``(B, 15)`` radii and ``(B, 84)`` rest-pose pair slack.
+        :class:`CapsuleSet` with ``(B, 23)`` radii and ``(B, P)`` rest-pose pair slack.
     """
     pen = penalty if penalty is not None else CapsulePenalty(body)
     check_shape("shape", tuple(shape.shape), (None, body.num_shape))
-    keep = torch.ones(body.num_vertices, dtype=torch.bool)
-    for p, pname in enumerate(body.part_names):
-        if any(s in pname.lower() for s in _INTERNAL_PARTS):
-            keep &= body.vertex_part.cpu() != p
+    q = torch.tensor([KIND_QUANTILE.get(k, quantile) for k in CAPSULE_KINDS])
     radii, slack = [], []
     with torch.no_grad():
         for s in shape.split(chunk):
@@ -327,22 +364,16 @@ def fit_capsules(body, shape: torch.Tensor, *, quantile: float = 0.5, chunk: int
             ends = pen.endpoints(out.joints)  # (b, C, 2, 3)
             dist = point_segment_distance(out.vertices[:, :, None], ends[:, None, :, 0],
                                           ends[:, None, :, 1])  # (b, V, C)
-            owner = vertex_owner(body, out.vertices)
-            if owner is None:  # no known segmentation: nearest capsule surface
-                owner = dist.argmin(-1)
-                for _ in range(2):
-                    r = _owner_quantile(dist, owner, quantile)
-                    owner = (dist - r[:, None]).argmin(-1)
-            owner = torch.where(keep.to(owner.device), owner, torch.full_like(owner, -1))
-            r = _owner_quantile(dist, owner, quantile)
+            r = _owner_quantile(dist, _owner(body, dist), q.to(dist))
             radii.append(r)
             slack.append(torch.relu(pen.pair_overlap(out.joints, r)))
     return CapsuleSet(radii=torch.cat(radii), slack=torch.cat(slack))
 
 
-def _owner_quantile(dist: torch.Tensor, owner: torch.Tensor, q: float) -> torch.Tensor:
-    """``(b, C)`` quantile of each capsule's own vertices' distances (2 cm if it has none)."""
+def _owner_quantile(dist: torch.Tensor, owner: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """``(b, C)`` quantile ``q (C,)`` of each capsule's own vertices' distances (2 cm if none)."""
     mine = owner[..., None] == torch.arange(dist.shape[-1], device=owner.device)
-    vals = torch.where(mine, dist, torch.full_like(dist, float("nan")))
-    r = torch.nanquantile(vals.transpose(1, 2), q, dim=-1)
+    vals = torch.where(mine, dist, torch.full_like(dist, float("nan"))).transpose(1, 2)
+    r = torch.stack([torch.nanquantile(vals[:, c], float(q[c]), dim=-1)
+                     for c in range(vals.shape[1])], -1)
     return torch.nan_to_num(r, nan=0.02)

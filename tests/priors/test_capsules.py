@@ -50,14 +50,16 @@ def test_segment_distance_matches_dense_sampling():
 
 def test_pair_list():
     pairs = {(CAPSULE_NAMES[i], CAPSULE_NAMES[j]) for i, j in penalised_pairs()}
-    assert len(pairs) == 84
-    for must in [("torso_L", "forearm_L"), ("torso_R", "hand_L"), ("hand_L", "thigh_L"),
-                 ("thigh_L", "thigh_R"), ("shin_L", "foot_R"), ("head", "forearm_R"),
-                 ("upperarm_L", "upperarm_R"), ("torso_L", "upperarm_R")]:
+    assert len(CAPSULE_NAMES) == 23 and len(pairs) == 190
+    for must in [("torso2_L", "forearm1_L"), ("torso1_R", "hand_L"), ("hand_L", "thigh2_L"),
+                 ("thigh2_L", "thigh2_R"), ("thigh1_L", "thigh2_R"), ("shin2_L", "foot_R"),
+                 ("head", "forearm2_R"), ("upperarm_L", "upperarm_R"), ("torso2_L", "upperarm_R"),
+                 ("hand_L", "hand_R")]:
         assert must in pairs or must[::-1] in pairs, must
-    for allowed in [("torso_L", "upperarm_L"), ("upperarm_L", "forearm_L"), ("forearm_L", "hand_L"),
-                    ("torso_R", "thigh_L"), ("torso_L", "head"), ("thigh_R", "shin_R"),
-                    ("torso_L", "torso_R")]:
+    for allowed in [("torso2_L", "upperarm_L"), ("upperarm_L", "forearm1_L"),
+                    ("forearm1_L", "forearm2_L"), ("forearm2_L", "hand_L"), ("torso1_R", "thigh1_L"),
+                    ("torso2_L", "head"), ("thigh2_R", "shin1_R"), ("torso1_L", "torso2_R"),
+                    ("thigh1_L", "thigh1_R")]:
         assert allowed not in pairs and allowed[::-1] not in pairs, allowed
 
 
@@ -66,10 +68,10 @@ def test_fit_recovers_known_radii_and_rest_costs_nothing():
     body = ChainBody()
     pen = CapsulePenalty(body)
     caps = fit_capsules(body, torch.tensor([[0.0, 0.0], [1.0, 0.0]]), penalty=pen)
-    assert caps.radii.shape == (2, 15) and caps.slack.shape == (2, 84)
+    assert caps.radii.shape == (2, 23) and caps.slack.shape == (2, 190)
     r = dict(zip(CAPSULE_NAMES, caps.radii[0].tolist()))
-    for cap, joint in [("forearm_L", "elbow"), ("upperarm_R", "shoulder"), ("thigh_L", "hip"),
-                       ("shin_R", "knee")]:
+    for cap, joint in [("forearm1_L", "elbow"), ("forearm2_L", "elbow"), ("upperarm_R", "shoulder"),
+                       ("thigh2_L", "hip"), ("shin1_R", "knee")]:
         assert r[cap] == pytest.approx(RADIUS[joint], rel=0.05), cap
     assert torch.all(caps.radii[1] > caps.radii[0] * 1.3)
     j = _joints(body, torch.zeros(2, 23, 3))
@@ -97,12 +99,15 @@ def test_anny_arm_through_torso_high_arms_free_zero(anny, anny_caps):
 def test_anny_radii_plausible_and_cached(anny, anny_caps):
     pen, caps = anny_caps
     r = dict(zip(CAPSULE_NAMES, caps.radii[0].tolist()))
-    assert 0.07 < r["torso_L"] < 0.16 and 0.06 < r["head"] < 0.12
-    assert 0.04 < r["thigh_L"] < 0.11 and 0.015 < r["forearm_R"] < 0.05
+    assert 0.07 < r["torso1_L"] < 0.16 and 0.07 < r["torso2_R"] < 0.16
+    assert 0.06 < r["head"] < 0.12
+    assert 0.04 < r["thigh2_L"] < r["thigh1_L"] < 0.11
+    assert 0.015 < r["forearm2_R"] < r["forearm1_R"] < 0.05
     assert r["upperarm_L"] == pytest.approx(r["upperarm_R"], abs=2e-3)
     assert pen.fit(anny.shape_default[None]) is caps          # cached per exact shape
     heavy = pen.fit(torch.tensor([[0.5, 0.5, 0.5, 1.0, 0.5, 0.5]]))
-    assert heavy.radii[0, CAPSULE_NAMES.index("thigh_L")] > caps.radii[0, 9] + 0.003
+    k = CAPSULE_NAMES.index("thigh1_L")
+    assert heavy.radii[0, k] > caps.radii[0, k] + 0.003
 
 
 def test_finite_and_batched_extreme_poses(anny, anny_caps):
@@ -130,7 +135,7 @@ def test_gradcheck_float64():
     j = j.clone()
     j[0, 20] = torch.tensor([0.05, 0.2, 0.02], dtype=torch.float64)
     j = (j + 0.01 * torch.randn(j.shape, generator=g, dtype=torch.float64)).requires_grad_(True)
-    radii = torch.full((1, 15), 0.06, dtype=torch.float64, requires_grad=True)
-    caps = lambda jj, rr: pen(jj, CapsuleSet(radii=rr, slack=torch.zeros(1, 84, dtype=rr.dtype)))
+    radii = torch.full((1, 23), 0.06, dtype=torch.float64, requires_grad=True)
+    caps = lambda jj, rr: pen(jj, CapsuleSet(radii=rr, slack=torch.zeros(1, 190, dtype=rr.dtype)))
     assert float(caps(j, radii).detach()) > 0
     assert torch.autograd.gradcheck(caps, (j, radii), eps=1e-6, atol=1e-5)
