@@ -131,7 +131,7 @@ class BlazePoseDetector:
     name = "blazepose"
 
     def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.3,
-                 hands: bool = False, num_threads: int = 0, refine: bool = True,
+                 hands: bool = False, num_threads: int = 0, refine: bool = False,
                  min_presence: float = 0.75, tiling: int | None = None) -> None:
         if model in _NOT_BUNDLED:
             raise ModelFileError(
@@ -261,6 +261,8 @@ class BlazePoseDetector:
         t1 = time.perf_counter()
         people = []
         for kp, score in zip(det_kps, det_scores):
+            if _already_found(kp, people):
+                continue
             res = self._person(rgb, kp)
             if res is not None:
                 people.append(res + (float(score),))
@@ -286,7 +288,7 @@ class BlazePoseDetector:
         Two results are one person when their faces (points 0-10) coincide, or when more than
         half of their 33 points do; "coincide" is a median / per-point distance under 0.1 x the
         better one's box diagonal (box IoU alone would merge people who cross); or when one lies
-        inside the better one's box and shares its two shoulders or two hips. The better one
+        mostly (60 %) inside the better one's box and shares its two shoulders or two hips. The better one
         has the higher presence x detector score x mean point confidence, so a full view beats
         a partial one from a tile.
         """
@@ -304,7 +306,7 @@ class BlazePoseDetector:
                 # a shrunken re-reading of part of the better one (the landmark model taking an
                 # upper body for a whole one): inside its box, sharing its shoulders or its hips
                 pb = _box(p[0])
-                inside = _area(_intersection(pb, b)) > 0.8 * max(_area(pb), 1e-6)
+                inside = _area(_intersection(pb, b)) > 0.6 * max(_area(pb), 1e-6)
                 shared = (d[[11, 12]] < 1.5 * tol).all() or (d[[23, 24]] < 1.5 * tol).all()
                 if inside and shared:
                     dup = True
@@ -327,6 +329,21 @@ class BlazePoseDetector:
 def _box(xy: np.ndarray) -> np.ndarray:
     p = xy[:33]
     return np.array([p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()], np.float32)
+
+
+def _already_found(det_kp: np.ndarray, people: list) -> bool:
+    """Whether a detection's mid-hip and mid-shoulder points sit on a person already found.
+
+    Saves the landmark run for the same person seen again in another tile.
+    """
+    for xy, *_ in people:
+        b = _box(xy)
+        tol = 0.1 * math.hypot(b[2] - b[0], b[3] - b[1])
+        hip = 0.5 * (xy[_I["left_hip"]] + xy[_I["right_hip"]])
+        shoulder = 0.5 * (xy[_I["left_shoulder"]] + xy[_I["right_shoulder"]])
+        if np.linalg.norm(det_kp[0] - hip) < tol and np.linalg.norm(det_kp[2] - shoulder) < tol:
+            return True
+    return False
 
 
 def _roi_box(roi: Roi) -> np.ndarray:

@@ -88,13 +88,17 @@ def image_to_crop(xy: np.ndarray, roi: Roi, n: int) -> np.ndarray:
 def crop(image: np.ndarray, roi: Roi, n: int, *, border: str = "replicate") -> np.ndarray:
     """The ``(n, n, C)`` crop of ``image`` inside ``roi``, bilinear.
 
+    As mediapipe's ImageToTensorCalculator does (and so as the BlazePose models were trained),
+    the ROI's corner coordinates are used as OpenCV pixel-index coordinates: crop pixel index
+    ``u`` samples image pixel index ``crop_to_image(u)``. Against the corner-origin convention of
+    :func:`crop_to_image` this is a half-pixel shift, which the models expect: matching it
+    brings the landmarks 1-8 px closer to mediapipe's own on 720p images.
+
     ``border``: ``"replicate"`` repeats the edge pixels outside the image, ``"zero"`` fills 0.
     """
     lin = roi.linear(n)
     t = np.array([roi.cx, roi.cy]) - lin @ np.array([n / 2.0, n / 2.0])
-    # OpenCV samples at pixel centres: image index = image coord - 0.5, crop coord = index + 0.5.
-    t_idx = lin @ np.array([0.5, 0.5]) + t - 0.5
-    m = np.hstack([lin, t_idx[:, None]]).astype(np.float64)
+    m = np.hstack([lin, t[:, None]]).astype(np.float64)
     mode = cv2.BORDER_REPLICATE if border == "replicate" else cv2.BORDER_CONSTANT
     return cv2.warpAffine(image, m, (n, n), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                           borderMode=mode, borderValue=0)

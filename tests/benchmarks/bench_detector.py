@@ -161,7 +161,7 @@ def main(argv=None) -> int:
         "multi, tiling 0": dict(tiling=0),
         "multi, tiling 1": dict(tiling=1),
         "multi, tiling 2 (default)": dict(),
-        "multi, tiling 2, no refine": dict(refine=False),
+        "multi, tiling 2, refine": dict(refine=True),
         "multi, tiling 2, score 0.5": dict(min_score=0.5),
     }
     print(f"BlazePose (full) on onnxruntime, {args.threads} thread(s); "
