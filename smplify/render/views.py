@@ -195,7 +195,7 @@ def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: Outpu
     img = (_fit_image(image_bgr, cam).astype(np.float32) * 0.55).astype(np.uint8)
     sx, sy = cam.width / camera.width, cam.height / camera.height
     fs, th = _ui(img)
-    rad = max(2, int(round(4 * fs / 0.7)))
+    rad = max(2, int(round(5 * fs / 0.7)))
     for i, p in enumerate(people):
         kp = p.keypoints2d
         key = p.track_id if p.track_id is not None else i
