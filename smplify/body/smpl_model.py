@@ -244,7 +244,7 @@ class SmplFamilyBody(BodyModel):
         if layout is not None:
             key = self._layout_key(layout)
             combo = getattr(self, key + "_combo")
-            valid = getattr(self, key + "_valid")
+            valid = getattr(self, key + "_valid").clone()  # callers may edit theirs
             points = joints
             sub = tuple(getattr(self, key + s) for s in ("_vt", "_sd", "_pd", "_w"))
             if sub[0].shape[0]:
