@@ -10,8 +10,9 @@ direction the body faces, ``+x`` its left):
   forward (the hand comes up in front of the body, ``+z``), knees flex backward (the heel goes
   toward the buttock, ``-z``);
 - the axis ``n = normalize(d x f)`` (positive rotation about ``n`` swings ``d`` toward ``f``), or,
-  when the rest limb is already bent by more than ``plane_min_deg`` *in the natural direction*, the
-  normal of the rig's own bending plane ``normalize(u x d)`` (the two agree in sign then);
+  when the rest limb is already bent by more than ``plane_min_deg`` roughly *in the natural
+  direction* (its plane normal within about 37 degrees of ``d x f``), the normal of the rig's own
+  bending plane ``normalize(u x d)``;
 - the rest flexion angle, the signed angle from ``u`` to ``d`` about ``n`` (anny's rest A-pose has
   the elbows bent by about 40 degrees, SMPL's T-pose has straight limbs).
 
@@ -129,13 +130,15 @@ def _unit(v: np.ndarray) -> np.ndarray:
     return v / max(float(np.linalg.norm(v)), 1e-12)
 
 
-def hinge_axes_from_rest(rest_joints, joint_names, parents, *, plane_min_deg: float = 10.0):
+def hinge_axes_from_rest(rest_joints, joint_names, parents, *, plane_min_deg: float = 10.0,
+                         plane_agree: float = 0.8):
     """Model-frame hinge axes from rest joint positions (no pose-parameter frame).
 
     Args:
         rest_joints: ``(J, 3)`` rest joint positions, metres, model frame.
         joint_names, parents: the rig.
-        plane_min_deg: rest bends larger than this (in the natural direction) define the axis.
+        plane_min_deg: rest bends larger than this (in the natural direction) define the axis...
+        plane_agree: ...if the plane normal is within ``acos(plane_agree)`` of ``d x f``.
 
     Returns:
         ``{hinge: (axis_model (3,), rest_flexion rad, from_plane, parent, joint, child)}``.
@@ -148,7 +151,7 @@ def hinge_axes_from_rest(rest_joints, joint_names, parents, *, plane_min_deg: fl
         n_face = _unit(np.cross(d, f))
         plane = np.cross(u, d)
         bend = math.degrees(math.atan2(np.linalg.norm(plane), float(u @ d)))
-        from_plane = bend > plane_min_deg and float(plane @ n_face) > 0
+        from_plane = bend > plane_min_deg and float(_unit(plane) @ n_face) > plane_agree
         n = _unit(plane) if from_plane else n_face
         rest_flexion = math.atan2(float(np.cross(u, d) @ n), float(u @ d))
         out[hinge] = (n, rest_flexion, from_plane, p, j, c)

@@ -3,13 +3,16 @@
 One class for every body model, chosen per shape parameter from the model's declared range
 (``shape_low``, ``shape_high``, ``shape_default``; :class:`smplify.body.base.BodyModel`):
 
-- **bounded parameters** (anny's 6 phenotypes, each in ``[0, 1]``, 0.5 default): with ``u`` the
+- **range parameters**, a finite range whose default is not a centred zero (anny's 6
+  phenotypes, each in ``[0, 1]``, 0.5 default): with ``u`` the
   value rescaled to ``[0, 1]``, a soft barrier that is zero inside ``[margin, 1 - margin]`` and
   rises quadratically outside, ``huber(excess / width)`` (linear beyond ``huber_at`` widths so it
   stays finite for any input), plus a weak quadratic pull ``pull * ((clamp(u, 0, 1) - u_default) / 0.5)^2``
   toward the population mean (cost ``pull`` at either end of the range);
-- **unbounded parameters** (SMPL-family betas, which are already standardised by the PCA): the
-  SMPLify shape prior ``beta^2``.
+- **coefficient parameters**, default 0 and a range symmetric about 0 or none (SMPL-family
+  betas, standardised by the PCA; the adapter declares ``[-5, 5]``): the SMPLify shape prior
+  ``beta^2``, plus the same barrier beyond the declared limits (no margin), so inside the range
+  the energy is exactly ``||beta||^2``.
 
 Why not anny's ``anny.shape_distribution``: it is a sampler of plausible phenotypes (uniform
 gender and morphological age, Beta distributions of height/weight/muscle given age, uniform
@@ -53,30 +56,34 @@ class ShapePrior(torch.nn.Module):
         super().__init__()
         low = torch.as_tensor(body.shape_low, dtype=torch.float32).flatten()
         high = torch.as_tensor(body.shape_high, dtype=torch.float32).flatten()
-        bounded = torch.isfinite(low) & torch.isfinite(high)
-        span = torch.where(bounded, high - low, torch.ones_like(low))
-        self.register_buffer("bounded", bounded)
-        self.register_buffer("low", torch.where(bounded, low, torch.zeros_like(low)))
-        self.register_buffer("span", span)
         default = torch.as_tensor(body.shape_default, dtype=torch.float32).flatten()
-        self.register_buffer("u_default", torch.where(bounded, (default - self.low) / span,
+        finite = torch.isfinite(low) & torch.isfinite(high)
+        coeff = (default == 0) & (~finite | (low == -high))
+        span = torch.where(finite, high - low, torch.ones_like(low))
+        self.register_buffer("ranged", finite & ~coeff)
+        self.register_buffer("finite", finite)
+        self.register_buffer("low", torch.where(finite, low, torch.zeros_like(low)))
+        self.register_buffer("span", span)
+        self.register_buffer("u_default", torch.where(finite, (default - self.low) / span,
                                                       torch.zeros_like(default)))
         self.num_shape = int(low.numel())
         self.margin, self.width, self.pull, self.huber_at = margin, width, pull, huber_at
 
     @property
     def mode(self) -> str:
-        """``"range"`` (all bounded), ``"l2"`` (none bounded) or ``"mixed"``."""
-        n = int(self.bounded.sum())
+        """``"range"`` (all range parameters), ``"l2"`` (all coefficients) or ``"mixed"``."""
+        n = int(self.ranged.sum())
         return "range" if n == self.num_shape else ("l2" if n == 0 else "mixed")
 
     def forward(self, shape: torch.Tensor) -> torch.Tensor:
         """Energy ``(B,)`` of shape parameters ``(B, S)``."""
         check_shape("shape", tuple(shape.shape), (None, self.num_shape))
         dt = shape.dtype
+        ranged = self.ranged
         u = (shape - self.low.to(dt)) / self.span.to(dt)
-        excess = torch.relu(self.margin - u) + torch.relu(u - (1.0 - self.margin))
-        ranged = _huber(excess / self.width, self.huber_at) \
-            + self.pull * ((u.clamp(0.0, 1.0) - self.u_default.to(dt)) / 0.5).square()
-        per = torch.where(self.bounded, ranged, shape.square())
+        m = torch.where(ranged, self.margin, 0.0).to(dt)
+        excess = torch.relu(m - u) + torch.relu(u - (1.0 - m))
+        barrier = torch.where(self.finite, _huber(excess / self.width, self.huber_at), 0.0)
+        pull = self.pull * ((u.clamp(0.0, 1.0) - self.u_default.to(dt)) / 0.5).square()
+        per = barrier + torch.where(ranged, pull, shape.square())
         return per.sum(-1)

@@ -133,3 +133,24 @@ def test_gradcheck_float64():
     prior = BendingPrior(body).double()
     pose = (torch.randn(2, 23, 3, dtype=torch.float64) * 0.5).requires_grad_(True)
     assert torch.autograd.gradcheck(prior, (pose,), eps=1e-6, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["smpl", "smplx"])
+def test_smpl_family_adapter_axes(kind, tmp_path):
+    """The SMPL-family adapter (synthetic model files): knees about +x, elbows about -/+y."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
+    synth = pytest.importorskip("smpl_synth")
+    from smplify.body.smpl_model import load_smpl_family
+    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, 300 if kind == "smpl" else 1200, seed=1))
+    body = load_smpl_family(tmp_path / "m.npz", kind)
+    axes = {a.hinge: a for a in derive_hinge_axes(body)}
+    for hinge, e in {"left_knee": (1, 0, 0), "right_knee": (1, 0, 0),
+                     "left_elbow": (0, -1, 0), "right_elbow": (0, 1, 0)}.items():
+        assert np.dot(axes[hinge].axis_param, e) > 0.95, (hinge, axes[hinge].axis_param)
+    prior = BendingPrior(body, axes=tuple(axes.values()))
+    pose = _bent(body, prior.axes, "left_knee", -1.0, batch=2)
+    pose[1] = 0
+    e = prior(pose)
+    assert float(e[0]) > float(e[1]) + 1.0

@@ -139,3 +139,21 @@ def test_gradcheck_float64():
     caps = lambda jj, rr: pen(jj, CapsuleSet(radii=rr, slack=torch.zeros(1, 190, dtype=rr.dtype)))
     assert float(caps(j, radii).detach()) > 0
     assert torch.autograd.gradcheck(caps, (j, radii), eps=1e-6, atol=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["smpl", "smplx"])
+def test_smpl_family_adapter_capsules(kind, tmp_path):
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
+    synth = pytest.importorskip("smpl_synth")
+    from smplify.body.smpl_model import load_smpl_family
+    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, 300 if kind == "smpl" else 1200, seed=1))
+    body = load_smpl_family(tmp_path / "m.npz", kind)
+    pen = CapsulePenalty(body)
+    caps = pen.fit(body.shape_default[None])
+    assert torch.all((caps.radii > 0.005) & (caps.radii < 0.2))
+    pose = torch.zeros(2, body.num_pose_joints, 3)
+    pose[1, body.joint_index("left_shoulder") - 1] = torch.tensor([0.0, 0.0, -2.6])  # across chest
+    e = pen(_joints(body, pose), caps)
+    assert float(e[0]) == 0.0 and float(e[1]) > 10.0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import pytest
 import torch
 
@@ -44,6 +46,18 @@ def test_smpl_mode_is_beta_squared():
     assert prior.mode == "l2"
     beta = torch.tensor([[0.0, 0.0], [1.0, -2.0], [3.0, 0.5]])
     assert torch.allclose(prior(beta), (beta ** 2).sum(-1))
+
+
+def test_smpl_adapter_limits_keep_beta_squared_inside():
+    """SMPL-family adapters declare betas in [-5, 5] with default 0: still ||beta||^2 inside,
+    a barrier beyond the limits."""
+    body = SimpleNamespace(shape_low=torch.full((3,), -5.0), shape_high=torch.full((3,), 5.0),
+                           shape_default=torch.zeros(3))
+    prior = ShapePrior(body)
+    assert prior.mode == "l2"
+    beta = torch.tensor([[0.0, 1.0, -4.9], [2.0, 0.0, 0.0]])
+    assert torch.allclose(prior(beta), (beta ** 2).sum(-1))
+    assert float(prior(torch.tensor([[6.0, 0.0, 0.0]]))) > 36.0 + 3.0
 
 
 def test_finite_batched_and_gradcheck():
