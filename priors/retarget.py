@@ -24,7 +24,8 @@ from smplify.errors import ConfigError
 from smplify.priors.mocap import CMU_MB_BONES, T_POSE_DIRECTIONS
 
 __all__ = [
-    "SMPL_JOINTS", "SMPL_TO_CMU_MB", "rest_directions", "retarget_global", "global_to_local",
+    "SMPL_JOINTS", "SMPL_TO_CMU_MB", "RIGID_CMU_BONES", "rest_directions", "retarget_global",
+    "global_to_local",
     "retarget", "rest_skeleton_of", "retarget_corpus",
 ]
 
@@ -48,6 +49,9 @@ for _s, _S in (("left", "Left"), ("right", "Right")):
         f"{_s}_shoulder": f"{_S}Arm", f"{_s}_elbow": f"{_S}ForeArm", f"{_s}_wrist": f"{_S}Hand",
         f"{_s}_hand": f"{_S}FingerBase",
     })
+#: cmu_mb bones with no degree of freedom in CMU's skeletons: they follow their parent rigidly
+#: (local rotation 0) on every target, so a prior that leaves them out stays consistent
+RIGID_CMU_BONES = ("LHipJoint", "RHipJoint")
 #: for a bone with several children, the one its direction points to
 _MAIN_CHILD = {"Hips": "LowerBack", "Spine1": "Neck", "LeftHand": "LeftFingerBase",
                "RightHand": "RightFingerBase", "pelvis": "spine1", "spine3": "neck"}
@@ -123,7 +127,8 @@ def retarget(rot_aa: np.ndarray, joint_names, parents, rest_dirs: np.ndarray,
         joint_names, parents: the target rig (``J`` joints, root first).
         rest_dirs: ``(J, 3)`` its rest bone directions, model frame.
         name_map: target joint name -> cmu_mb bone (identity for anny's cmu_mb). A joint absent
-            from the map follows its parent rigidly.
+            from the map, or mapped to a bone of :data:`RIGID_CMU_BONES`, follows its parent
+            rigidly (its pose is 0).
 
     Returns:
         ``pose (N, J-1, 3)`` and ``global_orient (N, 3)``, float32 axis-angle, radians.
@@ -142,7 +147,7 @@ def retarget(rot_aa: np.ndarray, joint_names, parents, rest_dirs: np.ndarray,
     glob = retarget_global(rot, cmu, rest_dirs)
     # a joint that follows its parent's bone keeps its parent's rotation
     for j, n in enumerate(names):
-        if j and name_map.get(n) is None:
+        if j and (name_map.get(n) is None or name_map[n] in RIGID_CMU_BONES):
             glob[:, j] = glob[:, parents[j]]
     local = global_to_local(glob, parents)
     aa = roma.rotmat_to_rotvec(local).float().numpy()
@@ -166,13 +171,14 @@ def retarget_corpus(body, split: str = "test", name_map: dict[str, str] | None =
     """Retarget the shipped skeleton-agnostic corpus onto ``body`` (any BodyModel).
 
     ``name_map`` defaults to the identity for anny (cmu_mb) and :data:`SMPL_TO_CMU_MB` for a
-    model whose joint names are SMPL's. Returns ``(pose (N, J-1, 3), global_orient (N, 3))``.
+    model whose joint names are SMPL's (SMPL+H / SMPL-X finger, jaw and eye joints stay at 0).
+    Returns ``(pose (N, J-1, 3), global_orient (N, 3))``.
     """
     from smplify.priors.corpus import load_raw_corpus
 
     names, parents, heads, tails = rest_skeleton_of(body)
     if name_map is None:
-        if set(SMPL_JOINTS) <= set(names):
+        if set(SMPL_JOINTS[:22]) <= set(names):  # SMPL, SMPL+H, SMPL-X bodies
             name_map = SMPL_TO_CMU_MB
         elif set(names) <= set(CMU_MB_BONES):
             name_map = {n: n for n in names}

@@ -1,0 +1,296 @@
+"""SMPLify-style Gaussian-mixture pose prior: the module, our EM fit, and a gmm_08.pkl loader.
+
+The mixture (Bogo et al. 2016, Sec. 3) has ``K = 8`` full-covariance Gaussians over the body
+joints' axis-angle rotations (global orientation excluded). SMPLify replaces the sum over
+components by the best single one, so the energy is
+
+    E(x) = min_k [ 0.5 (x - mu_k)^T Sigma_k^-1 (x - mu_k) + c_k ] - min_k c_k,
+    c_k = -log w_k + 0.5 log det Sigma_k + 0.5 D log(2 pi),
+
+the negative log-likelihood of the best component, shifted by the constant ``min_k c_k`` so that
+``E >= 0`` (0 at the mean of the most likely component). ``x`` is the ``D = 3 n`` vector of the
+prior's joints' axis-angles, picked from the body's pose tensor by joint name.
+
+The EM (:func:`fit_gmm`) is ours, in torch float64: k-means++ initialisation, a few Lloyd
+steps, then EM with ``reg * I`` added to every covariance. :func:`load_smplify_gmm` reads SMPLify's official
+``gmm_08.pkl`` (keys ``means (8, 69)``, ``covars (8, 69, 69)``, ``weights (8,)``, SMPL joints
+1..23) with a restricted unpickler that builds numpy arrays and nothing else.
+"""
+
+from __future__ import annotations
+
+import io
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.linalg import solve_triangular
+
+from smplify.errors import ModelFileError, check_shape
+from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, joint_indices
+
+__all__ = ["GMMPosePrior", "fit_gmm", "load_smplify_gmm", "train_gmm", "gmm_figures"]
+
+GMM_FILE = "gmm_cmu_mb_v1.npz"
+
+
+class GMMPosePrior(torch.nn.Module):
+    """Mixture-of-Gaussians pose prior (SMPLify's max-component energy).
+
+    Args:
+        means: ``(K, D)`` component means (axis-angle, radians, ``D = 3 * len(prior_joints)``).
+        covars: ``(K, D, D)`` covariances (radians^2).
+        weights: ``(K,)`` mixture weights (normalised here).
+        prior_joints: the joints of the ``D`` dimensions, in order.
+        pose_joint_names: the joints of the pose tensor's columns (e.g. ``body.joint_names[1:]``).
+    """
+
+    def __init__(self, means, covars, weights, prior_joints, pose_joint_names=None) -> None:
+        super().__init__()
+        means = np.asarray(means, dtype=np.float64)
+        covars = np.asarray(covars, dtype=np.float64)
+        weights = np.asarray(weights, dtype=np.float64)
+        k, d = means.shape
+        if covars.shape != (k, d, d) or weights.shape != (k,) or d != 3 * len(prior_joints):
+            raise ModelFileError(f"GMM arrays disagree: means {means.shape}, covars {covars.shape}, "
+                                 f"weights {weights.shape}, {len(prior_joints)} joints")
+        weights = weights / weights.sum()
+        chol = np.linalg.cholesky(covars)
+        # precision P = Sigma^-1 = A^T A with A = chol^-1, so maha = ||A (x - mu)||^2
+        eye = np.eye(d)
+        A = np.stack([solve_triangular(c, eye, lower=True) for c in chol])
+        logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1)
+        const = -np.log(weights) + 0.5 * logdet + 0.5 * d * np.log(2 * np.pi)
+        self.prior_joints = tuple(prior_joints)
+        self.pose_joint_names = tuple(pose_joint_names) if pose_joint_names is not None else None
+        self.register_buffer("means", torch.tensor(means, dtype=torch.float32))
+        self.register_buffer("whiten", torch.tensor(A, dtype=torch.float32))
+        self.register_buffer("const", torch.tensor(const - const.min(), dtype=torch.float32))
+        self.register_buffer("weights", torch.tensor(weights, dtype=torch.float32))
+        self.register_buffer("sample_chol", torch.tensor(chol, dtype=torch.float32))
+        names = self.pose_joint_names or self.prior_joints
+        self._index = joint_indices(self.prior_joints, names)
+        self._num_pose = len(names)
+
+    @property
+    def dim(self) -> int:
+        return int(self.means.shape[1])
+
+    def select(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B, J-1, 3)`` body pose -> ``(B, D)`` the prior's joints, flattened."""
+        check_shape("pose", tuple(pose.shape), (None, self._num_pose, 3))
+        return pose[:, self._index].reshape(pose.shape[0], -1)
+
+    def component_energies(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B, K)`` each component's ``0.5 maha + c_k - min c``."""
+        x = self.select(pose)
+        d = x[:, None, :] - self.means.to(x.dtype)
+        y = torch.einsum("kij,bkj->bki", self.whiten.to(x.dtype), d)
+        return 0.5 * (y * y).sum(-1) + self.const.to(x.dtype)
+
+    def energy(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` SMPLify's GMM energy (>= 0) of ``pose (B, J-1, 3)`` axis-angle, radians."""
+        return self.component_energies(pose).min(dim=-1).values
+
+    forward = energy
+
+    def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
+        """``(n, J-1, 3)`` poses drawn from the mixture (other joints zero)."""
+        comp = torch.multinomial(self.weights, n, replacement=True, generator=generator)
+        eps = torch.randn(n, self.dim, generator=generator)
+        x = self.means[comp] + torch.einsum("nij,nj->ni", self.sample_chol[comp], eps)
+        pose = torch.zeros(n, self._num_pose, 3)
+        pose[:, self._index] = x.reshape(n, -1, 3)
+        return pose
+
+    def save(self, path: str | Path, **meta) -> Path:
+        """Write the means, covariances, weights and joint names to an ``.npz`` (atomically)."""
+        from smplify.priors.corpus import save_npz
+
+        chol = self.sample_chol.double().numpy()
+        arrays = {"means": self.means.double().numpy(), "covars": chol @ chol.transpose(0, 2, 1),
+                  "weights": self.weights.double().numpy(),
+                  "joint_names": np.asarray(self.prior_joints)}
+        arrays.update({k: np.asarray(v) for k, v in meta.items()})
+        # keep float32 (not float16): covariances are ill-conditioned
+        return _save_npz32(path, arrays)
+
+    @classmethod
+    def load(cls, path: str | Path, pose_joint_names=None) -> "GMMPosePrior":
+        """Load our ``.npz``; ``pose_joint_names`` default: anny cmu_mb's 30 non-root bones."""
+        from smplify.priors.mocap import CMU_MB_BONES
+
+        path = Path(path)
+        try:
+            with np.load(path) as z:
+                means, covars, weights = z["means"], z["covars"], z["weights"]
+                joints = tuple(str(s) for s in z["joint_names"])
+        except (OSError, KeyError, ValueError) as exc:
+            raise ModelFileError(f"{path}: not a GMM prior file ({exc}); rebuild it with "
+                                 "`python -m smplify.priors train gmm`") from exc
+        names = pose_joint_names if pose_joint_names is not None else CMU_MB_BONES[1:]
+        return cls(means, covars, weights, joints, names)
+
+
+def _save_npz32(path, arrays) -> Path:
+    import os
+    import tempfile
+
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.npz")
+    os.close(fd)
+    try:
+        np.savez_compressed(tmp, **{k: (v.astype(np.float32) if v.dtype.kind == "f" else v)
+                                    for k, v in arrays.items()})
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+# ---------------------------------------------------------------- EM
+
+
+def _log_gauss(X: torch.Tensor, means: torch.Tensor, covars: torch.Tensor) -> torch.Tensor:
+    """``(N, K)`` log N(x; mu_k, Sigma_k) (torch float64, so torch's thread setting applies)."""
+    d = X.shape[1]
+    L = torch.linalg.cholesky(covars)
+    diff = (X[None] - means[:, None]).transpose(1, 2)  # (K, D, N)
+    z = torch.linalg.solve_triangular(L, diff, upper=False)
+    logdet = 2.0 * torch.log(torch.diagonal(L, dim1=1, dim2=2)).sum(-1)
+    return (-0.5 * (z * z).sum(1) - 0.5 * logdet[:, None] - 0.5 * d * np.log(2 * np.pi)).T
+
+
+def fit_gmm(X: np.ndarray, k: int = 8, *, iters: int = 200, reg: float = 1e-3, tol: float = 1e-4,
+            seed: int = 0, verbose: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """Fit a full-covariance GMM to ``X (N, D)`` by EM.
+
+    k-means++ seeding and 10 Lloyd steps, then EM until the mean log-likelihood improves by less
+    than ``tol``; ``reg`` (data units^2) is added to each covariance's diagonal.
+
+    Returns:
+        ``means (K, D)``, ``covars (K, D, D)``, ``weights (K,)``, final mean log-likelihood.
+    """
+    rng = np.random.default_rng(seed)
+    Xn = np.asarray(X, dtype=np.float64)
+    n, d = Xn.shape
+    centers = [Xn[rng.integers(n)]]
+    d2 = ((Xn - centers[0]) ** 2).sum(1)
+    for _ in range(1, k):
+        centers.append(Xn[rng.choice(n, p=d2 / d2.sum())])
+        d2 = np.minimum(d2, ((Xn - centers[-1]) ** 2).sum(1))
+    X = torch.from_numpy(Xn)
+    C = torch.from_numpy(np.stack(centers))
+    for _ in range(10):
+        lab = torch.cdist(X, C).argmin(1)
+        C = torch.stack([X[lab == j].mean(0) if bool((lab == j).any()) else C[j] for j in range(k)])
+    resp = torch.nn.functional.one_hot(lab, k).double()
+    eye = torch.eye(d, dtype=torch.float64) * reg
+    prev, mean_ll = -np.inf, -np.inf
+    for it in range(iters):
+        nk = resp.sum(0) + 1e-10
+        weights = nk / n
+        means = (resp.T @ X) / nk[:, None]
+        diff = X[None] - means[:, None]  # (K, N, D)
+        covars = torch.bmm((diff * resp.T[..., None]).transpose(1, 2), diff) / nk[:, None, None] + eye
+        logp = _log_gauss(X, means, covars) + torch.log(weights)
+        ll = torch.logsumexp(logp, dim=1)
+        resp = torch.exp(logp - ll[:, None])
+        mean_ll = float(ll.mean())
+        if verbose and (it % 25 == 0):
+            print(f"   EM {it:3d}: mean log-likelihood {mean_ll:.3f}", flush=True)
+        if mean_ll - prev < tol:
+            break
+        prev = mean_ll
+    if verbose:
+        print(f"   EM stopped after {it + 1} iterations: mean log-likelihood {mean_ll:.3f}")
+    return means.numpy(), covars.numpy(), weights.numpy(), mean_ll
+
+
+# ---------------------------------------------------------------- SMPLify's gmm_08.pkl
+
+
+class _NumpyOnlyUnpickler(pickle.Unpickler):
+    """Builds numpy arrays, dtypes and plain containers; refuses every other global."""
+
+    _ALLOWED = {
+        ("numpy.core.multiarray", "_reconstruct"), ("numpy._core.multiarray", "_reconstruct"),
+        ("numpy.core.multiarray", "scalar"), ("numpy._core.multiarray", "scalar"),
+        ("numpy", "ndarray"), ("numpy", "dtype"), ("copy_reg", "_reconstructor"),
+        ("copyreg", "_reconstructor"), ("__builtin__", "object"), ("builtins", "object"),
+        ("_codecs", "encode"),  # how protocol-2 pickles written by Python 3 store bytes
+    }
+
+    def find_class(self, module, name):
+        if (module, name) in self._ALLOWED:
+            return super().find_class(module, name)
+        raise pickle.UnpicklingError(f"refusing to load {module}.{name}")
+
+
+def load_smplify_gmm(path: str | Path, pose_joint_names=None) -> GMMPosePrior:
+    """SMPLify's official ``gmm_08.pkl`` as a :class:`GMMPosePrior` over SMPL joints 1..23.
+
+    ``pose_joint_names`` defaults to SMPL's 23 non-root joints (the SMPL adapter's pose columns).
+    Raises :class:`ModelFileError` for anything but a pickle of numpy arrays with those keys.
+    """
+    from smplify.priors.retarget import SMPL_JOINTS
+
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        data = _NumpyOnlyUnpickler(io.BytesIO(raw), encoding="latin1").load()
+        means, covars, weights = (np.asarray(data[k], dtype=np.float64)
+                                  for k in ("means", "covars", "weights"))
+    except (OSError, pickle.UnpicklingError, KeyError, TypeError, EOFError, ValueError) as exc:
+        raise ModelFileError(f"{path}: not SMPLify's gmm_08.pkl ({exc}); download it from the "
+                             "SMPLify site and pass its path") from exc
+    if means.shape[1] != 69:
+        raise ModelFileError(f"{path}: means have shape {means.shape}, expected (K, 69)")
+    names = pose_joint_names if pose_joint_names is not None else SMPL_JOINTS[1:]
+    return GMMPosePrior(means, covars, weights, SMPL_JOINTS[1:], names)
+
+
+# ---------------------------------------------------------------- training step
+
+
+def gmm_figures(prior: GMMPosePrior, pose: np.ndarray, seed: int = 0, deg: float = 30.0) -> dict:
+    """Held-out figures: energies of ``pose`` vs the same poses with ``deg`` noise per joint."""
+    from smplify.priors.pose_prior import add_rotation_noise
+
+    g = torch.Generator().manual_seed(seed)
+    p = torch.as_tensor(pose, dtype=torch.float32)
+    noisy = add_rotation_noise(p, deg, prior._index, generator=g)
+    with torch.no_grad():
+        e0, e1 = prior.energy(p).numpy(), prior.energy(noisy).numpy()
+    thr = np.percentile(e0, 95)
+    return {"test_frames": len(e0), "energy_test_mean": round(float(e0.mean()), 2),
+            "energy_test_median": round(float(np.median(e0)), 2),
+            f"energy_noisy{deg:.0f}_mean": round(float(e1.mean()), 2),
+            f"energy_noisy{deg:.0f}_median": round(float(np.median(e1)), 2),
+            "noisy_above_test_p95": round(float((e1 > thr).mean()), 4)}
+
+
+def train_gmm(ctx, *, k: int = 8, reg: float = 1e-3) -> dict:
+    """Fit on the train split (plus its left/right mirror) and write ``gmm_cmu_mb_v1.npz``."""
+    from smplify.priors.corpus import load_corpus
+    from smplify.priors.mocap import CMU_MB_BONES
+    from smplify.priors.pose_prior import mirror_pose
+
+    corpus = ctx.out_dir / "corpus_anny_v1.npz"
+    train = load_corpus("train", path=corpus)
+    train = np.concatenate([train, mirror_pose(train, CMU_MB_BONES[1:])])
+    idx = joint_indices(PRIOR_JOINTS_CMU_MB, CMU_MB_BONES[1:])
+    X = train[:, idx].reshape(len(train), -1)
+    t0 = time.perf_counter()
+    means, covars, weights, ll = fit_gmm(X, k, reg=reg, seed=ctx.seed, verbose=ctx.verbose)
+    prior = GMMPosePrior(means, covars, weights, PRIOR_JOINTS_CMU_MB, CMU_MB_BONES[1:])
+    prior.save(ctx.out_dir / GMM_FILE, reg=reg, train_frames=len(X), version=1)
+    prior = GMMPosePrior.load(ctx.out_dir / GMM_FILE)
+    figs = {"train_frames": len(X), "fit_seconds": round(time.perf_counter() - t0, 1),
+            "train_mean_loglik": round(ll, 2)}
+    figs.update(gmm_figures(prior, load_corpus("test", path=corpus), seed=ctx.seed))
+    return figs

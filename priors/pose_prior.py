@@ -1,0 +1,137 @@
+"""Load a pose prior by kind, and the pose utilities the priors share (joint selection by name,
+left/right mirroring, rotation noise).
+
+``load_pose_prior("gmm" | "vae", body_model_name="anny")`` returns a ``torch.nn.Module`` with
+``energy(pose (B, J-1, 3)) -> (B,)`` (non-negative, lower is more plausible; differentiable,
+finite for any input, batched) and ``sample(n) -> (n, J-1, 3)``. The pose is the body model's
+pose tensor (axis-angle per non-root joint, radians, :mod:`smplify.body.base` convention); the
+prior picks its joints from it by name, so it only needs the body's joint names.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import roma
+import torch
+
+from smplify.errors import ConfigError, ModelFileError
+
+__all__ = [
+    "PRIOR_JOINTS_CMU_MB", "load_pose_prior", "joint_indices", "mirror_names", "mirror_pose",
+    "add_rotation_noise", "geodesic_deg",
+]
+
+#: The joints the shipped cmu_mb priors model (22 x 3 = 66 numbers): every bone that moves in
+#: the corpus except the root (the global orientation is excluded, as in SMPLify), the two rigid
+#: hip bones (``LHipJoint``/``RHipJoint``: no degree of freedom in CMU's skeleton) and the hand's
+#: finger and thumb bones (CMU records them coarsely or not at all; 2D body keypoints cannot
+#: see them). Their pose entries are ignored by the energies and zero in samples.
+PRIOR_JOINTS_CMU_MB: tuple[str, ...] = (
+    "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "LowerBack", "Spine", "Spine1",
+    "LeftShoulder", "LeftArm", "LeftForeArm", "LeftHand", "Neck", "Neck1", "Head",
+    "RightShoulder", "RightArm", "RightForeArm", "RightHand", "RightUpLeg", "RightLeg",
+    "RightFoot", "RightToeBase",
+)
+
+
+def joint_indices(prior_joints, pose_joint_names) -> list[int]:
+    """Column of each prior joint in a pose tensor whose joints are ``pose_joint_names``.
+
+    Raises :class:`ConfigError` naming the missing joints.
+    """
+    names = list(pose_joint_names)
+    missing = [j for j in prior_joints if j not in names]
+    if missing:
+        raise ConfigError(f"the body model's pose has no joints {missing}; this prior was trained "
+                          f"for {list(prior_joints)[:4]}...; use a prior for this body model")
+    return [names.index(j) for j in prior_joints]
+
+
+def mirror_names(names) -> list[str]:
+    """Left <-> right counterpart of each joint name (cmu_mb and SMPL spellings)."""
+    pairs = (("Left", "Right"), ("LHip", "RHip"), ("LThumb", "RThumb"), ("left_", "right_"))
+    out = []
+    for n in names:
+        m = n
+        for a, b in pairs:
+            if a in n:
+                m = n.replace(a, b)
+                break
+            if b in n:
+                m = n.replace(b, a)
+                break
+        out.append(m)
+    return out
+
+
+def mirror_pose(pose: np.ndarray, joint_names) -> np.ndarray:
+    """Mirror ``(N, J, 3)`` axis-angle poses through the body's sagittal plane (``x -> -x``).
+
+    Valid for a rig whose rest pose is left/right symmetric (anny, SMPL): joint ``j`` takes its
+    counterpart's rotation with the axis reflected, ``(ax, ay, az) -> (ax, -ay, -az)``.
+    """
+    names = list(joint_names)
+    idx = [names.index(m) for m in mirror_names(names)]
+    return pose[:, idx] * np.array([1.0, -1.0, -1.0], dtype=pose.dtype)
+
+
+def add_rotation_noise(pose: torch.Tensor, deg: float, columns, generator=None) -> torch.Tensor:
+    """Compose each joint of ``columns`` with a rotation of exactly ``deg`` degrees about a
+    uniformly random axis: ``R' = R_noise R``. ``pose (N, J, 3)`` axis-angle; returns a copy."""
+    out = pose.clone().double()
+    cols = list(columns)
+    axis = torch.randn(pose.shape[0], len(cols), 3, generator=generator, dtype=torch.float64)
+    axis = axis / axis.norm(dim=-1, keepdim=True)
+    noise = roma.rotvec_to_rotmat(axis * np.deg2rad(deg))
+    R = roma.rotvec_to_rotmat(out[:, cols])
+    out[:, cols] = roma.rotmat_to_rotvec(noise @ R)
+    return out.to(pose.dtype)
+
+
+def geodesic_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """``(..., 3)`` axis-angle pairs -> ``(...)`` angle between the rotations, degrees."""
+    return torch.rad2deg(roma.rotmat_geodesic_distance(
+        roma.rotvec_to_rotmat(a.double()), roma.rotvec_to_rotmat(b.double())))
+
+
+def _default_path(kind: str, body_model_name: str) -> Path:
+    from smplify.priors.corpus import DATA_DIR
+
+    files = {("gmm", "anny"): "gmm_cmu_mb_v1.npz", ("vae", "anny"): "vae_cmu_mb_v1.pt"}
+    if (kind, body_model_name) not in files:
+        raise ConfigError(
+            f"no shipped {kind!r} prior for body model {body_model_name!r}: shipped are "
+            f"{sorted(files)}; for SMPL-family models pass path= to SMPLify's gmm_08.pkl")
+    return DATA_DIR / files[(kind, body_model_name)]
+
+
+def load_pose_prior(kind: str = "gmm", body_model_name: str = "anny", *, path: str | Path | None = None,
+                    pose_joint_names=None):
+    """The pose prior ``kind`` (``"gmm"`` or ``"vae"``) for ``body_model_name``.
+
+    Args:
+        kind: ``"gmm"`` (SMPLify-style mixture) or ``"vae"`` (VPoser-style autoencoder).
+        body_model_name: ``"anny"`` for the shipped cmu_mb weights; for ``"smpl"``-family models
+            give ``path`` to SMPLify's ``gmm_08.pkl`` (``kind="gmm"``).
+        path: a weight file instead of the shipped one (``.npz``/``.pt`` ours, ``.pkl`` SMPLify).
+        pose_joint_names: joint names of the pose tensor's columns (default: the body model's
+            non-root joints, cmu_mb for anny, SMPL's 23 for a ``.pkl``).
+    """
+    kind = kind.lower()
+    if kind not in ("gmm", "vae"):
+        raise ConfigError(f"pose prior kind {kind!r} is unknown; use 'gmm' or 'vae'")
+    p = Path(path) if path is not None else _default_path(kind, body_model_name)
+    if not p.exists():
+        raise ModelFileError(f"{p}: pose prior weights missing; rebuild them with "
+                             f"`python -m smplify.priors train {kind}`")
+    if kind == "gmm":
+        from smplify.priors.gmm import GMMPosePrior, load_smplify_gmm
+
+        if p.suffix == ".pkl":
+            return load_smplify_gmm(p, pose_joint_names=pose_joint_names)
+        return GMMPosePrior.load(p, pose_joint_names=pose_joint_names)
+    from smplify.priors.vae import VAEPosePrior
+
+    return VAEPosePrior.load(p, pose_joint_names=pose_joint_names)

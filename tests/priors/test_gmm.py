@@ -1,0 +1,120 @@
+"""GMM pose prior: EM, the SMPLify energy, the shipped weights and the gmm_08.pkl loader."""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from smplify.errors import ConfigError, ModelFileError, ShapeError
+from smplify.priors.gmm import GMMPosePrior, fit_gmm, load_smplify_gmm
+from smplify.priors.mocap import CMU_MB_BONES
+from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, load_pose_prior
+
+DATA = Path(__file__).resolve().parents[2] / "priors" / "data"
+
+
+def _small_gmm(dtype=torch.float32):
+    rng = np.random.default_rng(0)
+    means = rng.normal(size=(3, 6)) * 0.3
+    A = rng.normal(size=(3, 6, 6)) * 0.2
+    covars = A @ A.transpose(0, 2, 1) + 0.05 * np.eye(6)
+    g = GMMPosePrior(means, covars, [0.5, 0.3, 0.2], ("a", "b"), ("x", "a", "b"))
+    return g.to(dtype), means
+
+
+def test_em_recovers_two_clusters():
+    rng = np.random.default_rng(1)
+    X = np.concatenate([rng.normal(-2, 0.3, size=(600, 3)), rng.normal(2, 0.6, size=(400, 3))])
+    means, covars, weights, _ = fit_gmm(X, 2, reg=1e-6, verbose=False)
+    order = np.argsort(means[:, 0])
+    np.testing.assert_allclose(means[order], [[-2] * 3, [2] * 3], atol=0.1)
+    np.testing.assert_allclose(weights[order], [0.6, 0.4], atol=0.02)
+    np.testing.assert_allclose(np.sqrt(np.diagonal(covars[order], axis1=1, axis2=2)),
+                               [[0.3] * 3, [0.6] * 3], atol=0.06)
+
+
+def test_energy_is_smplify_min_component_and_nonnegative():
+    g, means = _small_gmm(torch.float64)
+    pose = torch.randn(64, 3, 3, dtype=torch.float64)
+    e = g.energy(pose)
+    assert e.shape == (64,) and (e >= 0).all()
+    ce = g.component_energies(pose)
+    np.testing.assert_allclose(e.numpy(), ce.min(1).values.numpy())
+    # the mean of the component with the smallest constant has energy exactly 0
+    k = int(torch.argmin(g.const))
+    at_mean = torch.zeros(1, 3, 3, dtype=torch.float64)
+    at_mean[0, 1:] = torch.as_tensor(means[k]).reshape(2, 3)
+    assert float(g.energy(at_mean)) == pytest.approx(0.0, abs=1e-9)
+    # joint "x" (not in the prior) is ignored
+    moved = pose.clone()
+    moved[:, 0] += 5.0
+    torch.testing.assert_close(g.energy(moved), e)
+
+
+def test_gradcheck_and_extreme_angles():
+    g, _ = _small_gmm(torch.float64)
+    pose = (0.3 * torch.randn(2, 3, 3, dtype=torch.float64)).requires_grad_()
+    assert torch.autograd.gradcheck(g.energy, (pose,))
+    big = torch.full((4, 3, 3), 10 * np.pi, requires_grad=True)
+    e = _small_gmm()[0].energy(big)
+    e.sum().backward()
+    assert torch.isfinite(e).all() and torch.isfinite(big.grad).all()
+    with pytest.raises(ShapeError):
+        g.energy(torch.zeros(2, 4, 3, dtype=torch.float64))
+
+
+def test_shipped_gmm_separates_noise_and_samples():
+    from smplify.priors.corpus import load_corpus
+    from smplify.priors.gmm import gmm_figures
+
+    prior = load_pose_prior("gmm", "anny")
+    assert prior.prior_joints == PRIOR_JOINTS_CMU_MB and prior.means.shape == (8, 66)
+    test = load_corpus("test")[::10]
+    figs = gmm_figures(prior, test)
+    assert figs["energy_noisy30_mean"] > 5 * figs["energy_test_mean"]
+    assert figs["noisy_above_test_p95"] > 0.95
+    s = prior.sample(200, generator=torch.Generator().manual_seed(0))
+    assert s.shape == (200, 30, 3)
+    assert float(prior.energy(s).median()) < float(prior.energy(torch.as_tensor(test)).mean()) * 3
+    # joints are picked by name: a permuted pose tensor gives the same energies
+    perm = np.random.default_rng(0).permutation(30)
+    names = [CMU_MB_BONES[1:][i] for i in perm]
+    p2 = load_pose_prior("gmm", "anny", pose_joint_names=names)
+    x = torch.as_tensor(test[:8])
+    torch.testing.assert_close(p2.energy(x[:, perm]), prior.energy(x))
+
+
+def test_smplify_pickle_loader(tmp_path):
+    rng = np.random.default_rng(0)
+    A = rng.normal(size=(8, 69, 69)) * 0.05
+    data = {"means": rng.normal(size=(8, 69)) * 0.1, "covars": A @ A.transpose(0, 2, 1) + 0.01 * np.eye(69),
+            "weights": np.full(8, 1 / 8)}
+    p = tmp_path / "gmm_08.pkl"
+    p.write_bytes(pickle.dumps(data, protocol=2))
+    g = load_smplify_gmm(p)
+    assert g.prior_joints[0] == "left_hip" and len(g.prior_joints) == 23
+    e = g.energy(torch.zeros(3, 23, 3))
+    assert e.shape == (3,) and torch.isfinite(e).all()
+    assert load_pose_prior("gmm", "smpl", path=p).dim == 69
+
+    class Evil:
+        def __reduce__(self):
+            return (print, ("pwned",))
+
+    bad = tmp_path / "evil.pkl"
+    bad.write_bytes(pickle.dumps({"means": Evil()}))
+    with pytest.raises(ModelFileError, match="evil.pkl"):
+        load_smplify_gmm(bad)
+
+
+def test_load_pose_prior_errors(tmp_path):
+    with pytest.raises(ConfigError):
+        load_pose_prior("flow")
+    with pytest.raises(ConfigError):
+        load_pose_prior("gmm", "smplx")
+    with pytest.raises(ModelFileError):
+        load_pose_prior("gmm", path=tmp_path / "nope.npz")
