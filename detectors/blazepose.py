@@ -319,7 +319,8 @@ class BlazePoseDetector:
         hxy, hconf = [xy], [conf]
         for side in ("left", "right"):
             pts = [xy[_I[f"{side}_{n}"]] for n in ("wrist", "index_knuckle", "pinky_knuckle")]
-            hand = self._hands.from_body_points(rgb, *pts)
+            forearm = float(np.linalg.norm(xy[_I[f"{side}_wrist"]] - xy[_I[f"{side}_elbow"]]))
+            hand = self._hands.from_body_points(rgb, *pts, min_size=1.2 * forearm)
             c = hand.presence if hand.presence >= 0.5 else 0.0
             hxy.append(hand.xy)
             hconf.append(np.full(21, c, np.float32))

@@ -134,6 +134,45 @@ def _draw(img, people, gts, names, out: Path):
     cv2.imwrite(str(out), vis)
 
 
+def evaluate_hands(det: BlazePoseDetector, folder: Path):
+    """Hand points vs COCO-WholeBody GT: PCK at 0.2 x the GT hand box's long side, and the
+    fraction of GT hands whose detection has confidence > 0."""
+    d = json.loads((folder / "test_coco_wholebody.json").read_text())
+    files = {im["id"]: im["file_name"] for im in d["images"]}
+    lay = get_layout("blazepose33_hands")
+    hits = total = hands = found = 0
+    for image_id, name in files.items():
+        anns = [a for a in d["annotations"] if a["image_id"] == image_id and
+                (a.get("lefthand_valid") or a.get("righthand_valid"))]
+        if not anns:
+            continue
+        people = det.detect(cv2.imread(str(folder / name)))
+        for a in anns:
+            body = np.asarray(a["keypoints"], float).reshape(-1, 3)[:17]
+            best, best_oks = None, 0.0
+            for p in people:
+                pr = to_eval_layout(p, get_layout("coco17").joints)
+                o = oks(pr, body[:, :2], body[:, 2] > 0, a["area"], COCO_SIGMAS)
+                if o > best_oks:
+                    best, best_oks = p, o
+            for side in ("left", "right"):
+                if not a.get(f"{side}hand_valid"):
+                    continue
+                gt = np.asarray(a[f"{side}hand_kpts"], float).reshape(21, 3)
+                box = a[f"{side}hand_box"]
+                vis = gt[:, 2] > 0
+                hands += 1
+                total += int(vis.sum())
+                if best is None:
+                    continue
+                i0 = lay.index(f"{side}_hand_root")
+                pr, conf = best.xy[i0:i0 + 21], best.conf[i0:i0 + 21]
+                found += int(conf.max() > 0)
+                ok = np.linalg.norm(pr - gt[:, :2], axis=1) <= 0.2 * max(box[2], box[3], 1.0)
+                hits += int((ok & vis & (conf > 0)).sum())
+    return hits / max(total, 1), found, hands
+
+
 def video_frame(path: Path, index: int):
     cap = cv2.VideoCapture(str(path))
     cap.set(cv2.CAP_PROP_POS_FRAMES, index)
@@ -176,6 +215,10 @@ def main(argv=None) -> int:
             pck, mo, ms, n = evaluate(det, items, names, sig, args.draw, tag)
             v, a = pck["vis200"], pck["all"]
             print(f"{name:28s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms[0]:7.1f} {ms[1]:7.1f}")
+    hdet = BlazePoseDetector(num_threads=args.threads, hands=True)
+    pck_h, found, n_hands = evaluate_hands(hdet, data / "images" / "coco")
+    print(f"hands (COCO-WholeBody, {n_hands} valid GT hands, 11-29 px boxes): found {found}, "
+          f"PCK@0.2 of the hand box {pck_h:.3f}")
     det = BlazePoseDetector(num_threads=args.threads, **settings[args.video_setting])
     print(f"videos with setting {args.video_setting!r}:")
     for rel, idx in (("video/pose2sim/multi_person_cam01.mp4", 0), ("video/sports2d/two_people.mp4", 60)):

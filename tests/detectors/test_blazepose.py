@@ -241,3 +241,43 @@ def test_two_people_in_shared_videos(detector, rel, frame):
     assert areas == sorted(areas, reverse=True)
     a, b = people[:2]
     assert np.linalg.norm(a.xy[0] - b.xy[0]) > 50  # two different people, not one twice
+
+
+def test_roi_from_hand_landmarks_upright_hand():
+    from smplify.detectors.hands import roi_from_hand_landmarks
+
+    xy = np.zeros((21, 2))
+    xy[:, 0] = 100 + np.linspace(-10, 10, 21)
+    xy[:, 1] = 200 - np.linspace(0, 40, 21)  # wrist at the bottom, fingers up
+    xy[0] = (100, 200)
+    xy[9] = (100, 180)
+    roi = roi_from_hand_landmarks(xy)
+    assert roi.rotation == pytest.approx(0.0, abs=1e-9)
+    pts = xy[[0, 1, 2, 5, 9, 13, 17]]
+    h = np.ptp(pts[:, 1])
+    assert roi.cy == pytest.approx(0.5 * (pts[:, 1].min() + pts[:, 1].max()) - 0.1 * h)
+    assert roi.size == pytest.approx(2.0 * max(h, np.ptp(pts[:, 0])))
+
+
+@pytest.mark.shared
+@pytest.mark.slow
+def test_hand_found_on_a_raised_hand():
+    path = SHARED / "data" / "video" / "pose2sim" / "single_person_cam01.mp4"
+    if not path.is_file():
+        pytest.skip(f"{path} not available")
+    from smplify.detectors.blazepose import BlazePoseDetector
+
+    cap = cv2.VideoCapture(str(path))
+    cap.set(cv2.CAP_PROP_POS_FRAMES, 50)
+    ok, img = cap.read()
+    cap.release()
+    assert ok
+    p = BlazePoseDetector(hands=True, max_people=1, num_threads=1).detect(img)[0]
+    lay = get_layout(p.layout)
+    i0 = lay.index("right_hand_root")
+    assert p.conf[i0] > 0.5
+    hand = p.xy[i0:i0 + 21]
+    wrist = p.xy[lay.index("right_wrist")]
+    forearm = np.linalg.norm(wrist - p.xy[lay.index("right_elbow")])
+    assert np.linalg.norm(hand[0] - wrist) < 0.5 * forearm
+    assert np.linalg.norm(hand[12] - hand[0]) > 0.3 * forearm  # middle fingertip away from the wrist
