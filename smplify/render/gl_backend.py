@@ -9,8 +9,10 @@ processes through ``SMPLIFY_GL_PLATFORM`` (a platform name, or ``none``) so they
 
 Order tried: the platform in ``PYOPENGL_PLATFORM`` if the user set one, then ``egl`` (GPU or
 Mesa's surfaceless driver), then ``osmesa`` (pure software Mesa), and on a desktop (macOS,
-Windows, or ``DISPLAY`` set) the windowing default. If OpenGL was already imported in this
-process, only its platform can be used.
+Windows, or ``DISPLAY`` set) the windowing default. When EGL turns out to run on Mesa's CPU
+driver (llvmpipe) and the user did not ask for EGL, OSMesa is preferred if it works: same CPU,
+no multisampling, about twice as fast. If OpenGL was already imported in this process, only its
+platform can be used.
 """
 
 from __future__ import annotations
@@ -70,6 +72,8 @@ if not GL.glGetShaderiv(sh, GL.GL_COMPILE_STATUS):
 print("SMPLIFY_GL_OK", GL.glGetString(GL.GL_RENDERER).decode(errors="replace"))
 """
 
+_CPU_DRIVERS = ("llvmpipe", "softpipe", "swrast")
+_renderer_names: dict[str, str] = {}  # platform -> GL_RENDERER string of its probe
 _lock = threading.Lock()
 _decided = False
 _choice: str | None = None
@@ -101,6 +105,7 @@ def _finish(platform: str, proc: subprocess.Popen, timeout: float) -> tuple[bool
         proc.communicate()
         return False, f"{platform}: timed out after {timeout:.0f} s"
     if proc.returncode == 0 and "SMPLIFY_GL_OK" in out:
+        _renderer_names[platform] = out.split("SMPLIFY_GL_OK", 1)[1].strip().lower()
         return True, ""
     lines = [ln for ln in (err or "").strip().splitlines() if ln.strip()]
     why = lines[-1] if lines else (f"exit code {proc.returncode}" if proc.returncode >= 0
@@ -168,6 +173,12 @@ def choose_gl_platform() -> str | None:
         else:
             cands = _candidates()
             _choice = _probe_all(cands[:1]) or _probe_all(cands[1:])
+            # EGL on Mesa's CPU driver multisamples and is ~2x slower than OSMesa on the same CPU:
+            # unless the user asked for EGL, prefer OSMesa when EGL has no hardware behind it.
+            if (_choice == "egl" and _renderer_names.get("egl", "").startswith(_CPU_DRIVERS)
+                    and os.environ.get("PYOPENGL_PLATFORM") != "egl" and "osmesa" in cands
+                    and "OpenGL" not in sys.modules and _probe_all(["osmesa"])):
+                _choice = "osmesa"
         if _choice is not None and "OpenGL" not in sys.modules:
             if _choice == DEFAULT:
                 os.environ.pop("PYOPENGL_PLATFORM", None)
@@ -189,3 +200,4 @@ def reset_cache() -> None:
     with _lock:
         _decided, _choice = False, None
         _failures.clear()
+        _renderer_names.clear()

@@ -76,10 +76,16 @@ def _fit_image(image_bgr: np.ndarray, camera: Camera) -> np.ndarray:
 
 def composite(image_bgr: np.ndarray, out: RenderOutput, alpha: float) -> np.ndarray:
     """``image * (1 - alpha * coverage) + alpha * color``: the rendered meshes over the image."""
-    a = (float(alpha) * out.coverage)[..., None]
-    img = image_bgr.astype(np.float32)
-    res = img * (1.0 - a) + float(alpha) * out.color[..., ::-1] * 255.0
-    return np.clip(res + 0.5, 0, 255).astype(np.uint8)
+    res = image_bgr.copy()
+    rows = np.flatnonzero(out.coverage.any(axis=1))
+    if len(rows) == 0:
+        return res
+    cols = np.flatnonzero(out.coverage[rows[0]:rows[-1] + 1].any(axis=0))
+    box = (slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1))  # only where meshes are
+    a = (float(alpha) * out.coverage[box])[..., None]
+    mix = image_bgr[box].astype(np.float32) * (1.0 - a) + float(alpha) * 255.0 * out.color[box][..., ::-1]
+    res[box] = np.clip(mix + 0.5, 0, 255).astype(np.uint8)
+    return res
 
 
 def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: Camera,
