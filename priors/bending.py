@@ -65,8 +65,8 @@ class BendingPrior(torch.nn.Module):
         self.num_pose_joints = body.num_pose_joints
         self.hinge_names = tuple(a.hinge for a in self.axes)
         self.register_buffer("pose_rows", torch.tensor([a.joint_index - 1 for a in self.axes]))
-        self.register_buffer("axis_param",
-                             torch.as_tensor(np.stack([a.axis_param for a in self.axes]), dtype=torch.float32))
+        axis = np.stack([a.axis_param for a in self.axes])
+        self.register_buffer("axis_param", torch.as_tensor(axis, dtype=torch.float32))
         self.register_buffer("rest_flexion",
                              torch.tensor([a.rest_flexion for a in self.axes], dtype=torch.float32))
 

@@ -144,13 +144,16 @@ def _endpoint_matrix(joint_names, dtype=torch.float32) -> torch.Tensor:
                     raise ConfigError(f"capsule {cname}: the rig has no joint named {key!r}")
                 ends[e, names.index(found)] += weight
         n = _PIECES.get(kind, 1)
-        a, b = ends[0] + (ends[1] - ends[0]) * piece / n, ends[0] + (ends[1] - ends[0]) * (piece + 1) / n
-        w[c, 0], w[c, 1] = a.to(dtype), b.to(dtype)
+        step = (ends[1] - ends[0]) / n
+        w[c, 0], w[c, 1] = (ends[0] + step * piece).to(dtype), (ends[0] + step * (piece + 1)).to(dtype)
     return w
 
 
 def point_segment_distance(x: torch.Tensor, a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Distance of points to segments: ``x (..., 3)``, ``a, b (..., 3)`` broadcast -> ``(...)``, m."""
+    """Distance of points ``x (..., 3)`` to segments ``[a, b]`` (``(..., 3)``, broadcast), metres.
+
+    Returns ``(...)``.
+    """
     ab = b - a
     t = (((x - a) * ab).sum(-1) / (ab * ab).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
     diff = x - (a + t[..., None] * ab)

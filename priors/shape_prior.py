@@ -7,8 +7,8 @@ One class for every body model, chosen per shape parameter from the model's decl
   phenotypes, each in ``[0, 1]``, 0.5 default): with ``u`` the
   value rescaled to ``[0, 1]``, a soft barrier that is zero inside ``[margin, 1 - margin]`` and
   rises quadratically outside, ``huber(excess / width)`` (linear beyond ``huber_at`` widths so it
-  stays finite for any input), plus a weak quadratic pull ``pull * ((clamp(u, 0, 1) - u_default) / 0.5)^2``
-  toward the population mean (cost ``pull`` at either end of the range);
+  stays finite for any input), plus a weak quadratic pull
+  ``pull * ((clamp(u, 0, 1) - u_default) / 0.5)^2`` toward the population mean (cost ``pull`` at either end of the range);
 - **coefficient parameters**, default 0 and a range symmetric about 0 or none (SMPL-family
   betas, standardised by the PCA; the adapter declares ``[-5, 5]``): the SMPLify shape prior
   ``beta^2``, plus the same barrier beyond the declared limits (no margin), so inside the range

@@ -72,6 +72,7 @@ def main() -> int:
     ap.add_argument("--pull", type=float, default=10.0, help="weight of ||theta - theta0||^2")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--timing-only", action="store_true", help="skip the optimisation part")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     dev = torch.device(args.device)
@@ -105,9 +106,13 @@ def main() -> int:
                 flag.append(b)
         return torch.cat(fr), torch.cat(flag)
 
+    if args.timing_only:
+        time_penalty(body, pen, caps, pose0, shape, p, dev, args)
+        return 0
     before, bad_before = evaluate(pose0)
     with torch.no_grad():
-        e0 = pen(body(pose0, shape.expand(args.n, -1), p["global_orient"], p["transl"]).joints, caps)
+        j0 = body(pose0, shape.expand(args.n, -1), p["global_orient"], p["transl"]).joints
+        e0 = pen(j0, caps)
     print(f"penalty on the samples: zero for {int((e0 == 0).sum())}/{args.n}, median "
           f"{e0.median():.2f}, 90th percentile {e0.quantile(0.9):.2f}, max {e0.max():.1f}")
 
@@ -133,7 +138,12 @@ def main() -> int:
     if after.mean() >= before.mean() and before.mean() > 0:
         print("WARNING: the fraction did not drop")
 
-    # Timing of the penalty alone (joints given), forward and forward+backward.
+    time_penalty(body, pen, caps, pose0, shape, p, dev, args)
+    return 0
+
+
+def time_penalty(body, pen, caps, pose0, shape, p, dev, args) -> None:
+    """Timing of the penalty alone (joints given), forward and forward+backward."""
     for b in (1, 64):
         q = pose0[torch.arange(b) % args.n]
         j = body(q, shape.expand(b, -1), p["global_orient"][:1].expand(b, -1),
@@ -145,16 +155,16 @@ def main() -> int:
                 if k == 10:
                     if dev.type == "cuda":
                         torch.cuda.synchronize()
-                    t0 = time.perf_counter()
+                    t0, c0 = time.perf_counter(), time.process_time()
                 e = pen(j, caps)
                 if mode != "forward":
                     e.sum().backward()
             if dev.type == "cuda":
                 torch.cuda.synchronize()
             ms = 1e3 * (time.perf_counter() - t0) / reps
-            print(f"penalty {mode:17s} batch {b:3d}: {ms:.3f} ms  ({args.device}, "
-                  f"{torch.get_num_threads()} threads)")
-    return 0
+            cpu = 1e3 * (time.process_time() - c0) / reps
+            print(f"penalty {mode:17s} batch {b:3d}: {ms:.3f} ms wall, {cpu:.3f} ms process CPU "
+                  f"({args.device}, {torch.get_num_threads()} threads)")
 
 
 if __name__ == "__main__":

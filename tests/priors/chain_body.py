@@ -87,7 +87,8 @@ class ChainBody(BodyModel):
         x = rest_joints()
         for j, n in enumerate(NAMES):
             c = _main_child(j)
-            a, b = (x[j], x[c]) if c is not None else (x[j], x[j] + 0.1 * _unit(x[j] - x[PARENTS[j]]))
+            tip = x[j] + 0.1 * _unit(x[j] - x[PARENTS[j]])  # leaves: 10 cm past their joint
+            a, b = (x[j], x[c]) if c is not None else (x[j], tip)
             r = RADIUS.get(n, RADIUS.get(n.split("_")[-1]))
             axis = _unit(b - a)
             e1 = _unit(np.cross(axis, [0.3, 0.5, 0.8]))
@@ -101,10 +102,11 @@ class ChainBody(BodyModel):
         self.register_buffer("v_offset", torch.tensor(np.array(verts), dtype=torch.float32))
         self.register_buffer("vertex_part", torch.tensor(part))
         self.register_buffer("v_radius", torch.tensor(rad, dtype=torch.float32))
+        child = [(_main_child(j) if _main_child(j) is not None else j) for j in range(24)]
+        self.register_buffer("v_child", torch.tensor(child)[self.vertex_part])
         self.faces = torch.zeros(0, 3, dtype=torch.long)
 
     def forward(self, pose, shape, global_orient, transl, *, layout=None, vertices=False):
-        B = pose.shape[0]
         dt = pose.dtype
         size = 1.0 + 0.1 * (shape[:, 1] - self.shape_default[1])            # (B,)
         girth = 1.0 + 0.5 * (shape[:, 0] - self.shape_default[0])
@@ -121,17 +123,14 @@ class ChainBody(BodyModel):
         joints = X + transl[:, None]  # G_root rotates about the rest root joint
         verts = None
         if vertices:
-            off = self.v_offset.to(dt)[None] * size[:, None, None]
-            # Scale the radial part of each offset by girth: offsets are radial + axial.
+            # offsets = along the bone + radial; girth scales the radial part
+            local = self.v_offset.to(dt)[None] * size[:, None, None]
             jp = self.vertex_part
-            local = off
-            radial_scale = girth[:, None, None]
-            c = torch.tensor([(_main_child(int(j)) if _main_child(int(j)) is not None else int(j))
-                              for j in jp])
-            ax = rest[:, c] - rest[:, jp]
+            ax = rest[:, self.v_child] - rest[:, jp]
             ax_len2 = (ax * ax).sum(-1, keepdim=True)
-            along = torch.where(ax_len2 > 0, (local * ax).sum(-1, keepdim=True) / ax_len2.clamp_min(1e-12), torch.zeros_like(ax_len2)) * ax
-            local = along + (local - along) * radial_scale
+            t = (local * ax).sum(-1, keepdim=True) / ax_len2.clamp_min(1e-12)
+            along = torch.where(ax_len2 > 0, t, torch.zeros_like(t)) * ax
+            local = along + (local - along) * girth[:, None, None]
             verts = X[:, jp] + (G[:, jp] @ local[..., None])[..., 0] + transl[:, None]
         return BodyOutput(joints=joints, vertices=verts)
 

@@ -143,7 +143,8 @@ def test_smpl_family_adapter_axes(kind, tmp_path):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
     synth = pytest.importorskip("smpl_synth")
     from smplify.body.smpl_model import load_smpl_family
-    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, 300 if kind == "smpl" else 1200, seed=1))
+    nv = 300 if kind == "smpl" else 1200
+    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, nv, seed=1))
     body = load_smpl_family(tmp_path / "m.npz", kind)
     axes = {a.hinge: a for a in derive_hinge_axes(body)}
     for hinge, e in {"left_knee": (1, 0, 0), "right_knee": (1, 0, 0),

@@ -57,7 +57,8 @@ def test_pair_list():
                  ("hand_L", "hand_R")]:
         assert must in pairs or must[::-1] in pairs, must
     for allowed in [("torso2_L", "upperarm_L"), ("upperarm_L", "forearm1_L"),
-                    ("forearm1_L", "forearm2_L"), ("forearm2_L", "hand_L"), ("torso1_R", "thigh1_L"),
+                    ("forearm1_L", "forearm2_L"), ("forearm2_L", "hand_L"),
+                    ("torso1_R", "thigh1_L"),
                     ("torso2_L", "head"), ("thigh2_R", "shin1_R"), ("torso1_L", "torso2_R"),
                     ("thigh1_L", "thigh1_R")]:
         assert allowed not in pairs and allowed[::-1] not in pairs, allowed
@@ -148,7 +149,8 @@ def test_smpl_family_adapter_capsules(kind, tmp_path):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
     synth = pytest.importorskip("smpl_synth")
     from smplify.body.smpl_model import load_smpl_family
-    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, 300 if kind == "smpl" else 1200, seed=1))
+    nv = 300 if kind == "smpl" else 1200
+    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, nv, seed=1))
     body = load_smpl_family(tmp_path / "m.npz", kind)
     pen = CapsulePenalty(body)
     caps = pen.fit(body.shape_default[None])
