@@ -173,6 +173,25 @@ def evaluate_hands(det: BlazePoseDetector, folder: Path):
     return hits / max(total, 1), found, hands
 
 
+def compare_to_mediapipe(ref_path: Path, threads: int) -> None:
+    """Mean pixel distance of our single-person, one-pass pipeline to mediapipe's own Pose."""
+    ref = np.load(ref_path)
+    det = BlazePoseDetector(num_threads=threads, max_people=1, min_score=0.5)
+    folders = [Path(__file__).resolve().parents[2] / "samples"] + [
+        SHARED / "data" / "images" / k for k in ("coco", "mpii")]
+    rows = []
+    for name in ref.files:
+        path = next((f / name for f in folders if (f / name).is_file()), None)
+        if path is None:
+            continue
+        people = det.detect(cv2.imread(str(path)))
+        r = ref[name]
+        d = [float(np.linalg.norm(p.xy - r[:, :2], axis=1).mean()) for p in people]
+        rows.append(min(d) if d else float("nan"))
+    print(f"vs mediapipe 0.10.21 Pose (static, full): mean landmark distance per image "
+          f"{np.round(rows, 2).tolist()} px, mean {np.nanmean(rows):.2f} px")
+
+
 def video_frame(path: Path, index: int):
     cap = cv2.VideoCapture(str(path))
     cap.set(cv2.CAP_PROP_POS_FRAMES, index)
@@ -185,6 +204,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--draw", type=Path, help="write skeleton PNGs here (never commit them)")
     ap.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    ap.add_argument("--mediapipe-ref", type=Path,
+                    help="npz from tests/benchmarks/mediapipe_reference.py: compare to mediapipe")
     ap.add_argument("--video-setting", default="multi, tiling 2 (default)",
                     help="setting for the video checks")
     args = ap.parse_args(argv)
@@ -215,6 +236,8 @@ def main(argv=None) -> int:
             pck, mo, ms, n = evaluate(det, items, names, sig, args.draw, tag)
             v, a = pck["vis200"], pck["all"]
             print(f"{name:28s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms[0]:7.1f} {ms[1]:7.1f}")
+    if args.mediapipe_ref is not None:
+        compare_to_mediapipe(args.mediapipe_ref, args.threads)
     hdet = BlazePoseDetector(num_threads=args.threads, hands=True)
     pck_h, found, n_hands = evaluate_hands(hdet, data / "images" / "coco")
     print(f"hands (COCO-WholeBody, {n_hands} valid GT hands, 11-29 px boxes): found {found}, "
