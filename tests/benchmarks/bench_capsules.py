@@ -115,6 +115,18 @@ def main() -> int:
         e0 = pen(j0, caps)
     print(f"penalty on the samples: zero for {int((e0 == 0).sum())}/{args.n}, median "
           f"{e0.median():.2f}, 90th percentile {e0.quantile(0.9):.2f}, max {e0.max():.1f}")
+    try:  # for scale: real motion (no self-penetration but contacts)
+        from smplify.priors.corpus import load_corpus
+        real = torch.as_tensor(load_corpus("test"))[::10].to(dev)
+        with torch.no_grad():
+            pr = body.zero_params(real.shape[0], device=dev)
+            er = pen(body(real, shape.expand(real.shape[0], -1), pr["global_orient"],
+                          pr["transl"]).joints, caps)
+        print(f"penalty on {real.shape[0]} CMU test-split frames (real motion): zero for "
+              f"{int((er == 0).sum())}, median {er.median():.2f}, 90th percentile "
+              f"{er.quantile(0.9):.2f}, max {er.max():.1f}")
+    except Exception as exc:  # noqa: BLE001
+        print(f"(no corpus for the real-motion line: {type(exc).__name__})")
 
     theta = pose0.clone().requires_grad_(True)
     opt = torch.optim.Adam([theta], lr=args.lr)

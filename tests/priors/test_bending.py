@@ -155,3 +155,17 @@ def test_smpl_family_adapter_axes(kind, tmp_path):
     pose[1] = 0
     e = prior(pose)
     assert float(e[0]) > float(e[1]) + 1.0
+
+
+def test_real_mocap_never_bends_backwards(anny):
+    """On the CMU test split retargeted to anny, elbows and knees flex the natural way only:
+    the derived axes and signs agree with real motion."""
+    from smplify.errors import InputFileError
+    try:
+        from smplify.priors.corpus import load_corpus
+        pose = torch.as_tensor(load_corpus("test"))
+    except (ImportError, InputFileError) as exc:
+        pytest.skip(f"no corpus: {exc}")
+    flex = torch.rad2deg(BendingPrior(anny).flexion(pose))
+    assert (flex < -10).float().mean() < 0.005
+    assert (flex.median(0).values > 20).all()      # typically bent, naturally
