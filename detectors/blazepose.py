@@ -104,7 +104,7 @@ def _as_bgr(image: np.ndarray) -> np.ndarray:
         if np.issubdtype(image.dtype, np.floating) and image.size and float(np.nanmax(image)) <= 1.0:
             image = image * 255.0
         image = np.clip(np.nan_to_num(image), 0, 255).astype(np.uint8)
-    return image
+    return np.ascontiguousarray(image)
 
 
 class BlazePoseDetector:

@@ -187,6 +187,8 @@ def test_odd_inputs(detector, skier):
     assert detector.detect(np.zeros((4, 4, 3), np.uint8)) == []
     gray = cv2.cvtColor(skier, cv2.COLOR_BGR2GRAY)
     assert len(detector.detect(gray)) == 1
+    assert len(detector.detect(skier[:, ::-1])) == 1  # a non-contiguous view
+    assert len(detector.detect(skier.astype(np.float32) / 255.0)) == 1
     with pytest.raises(InputFileError, match="numpy image"):
         detector.detect(None)
     with pytest.raises(InputFileError, match="shape"):
