@@ -17,6 +17,7 @@ Pipeline per image (numpy + OpenCV + onnxruntime; models from ``smplify.detector
 
 Confidence of a point = sigmoid(visibility logit) x sigmoid(presence logit) of the landmark
 model; a person's ``score`` is the landmark model's pose-presence output (already a probability).
+Hand points all get the hand model's hand-presence output, or 0 when it is below 0.5.
 """
 
 from __future__ import annotations
