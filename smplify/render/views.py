@@ -21,7 +21,7 @@ from smplify.render.colors import person_color, to_bgr255
 from smplify.render.renderer import Renderer, RenderOutput, get_renderer
 from smplify.render.scene import RenderScene, SceneMesh, side_view_scene, side_view_transform
 
-__all__ = ["render_overlay", "render_side", "draw_keypoints", "make_report", "person_meshes",
+__all__ = ["render_overlay", "render_result_overlay", "render_side", "draw_keypoints", "make_report", "person_meshes",
            "body_up_vectors", "composite", "report_caption", "SIDE_BACKGROUND"]
 
 SIDE_BACKGROUND = (236, 236, 236)  # BGR
@@ -108,6 +108,24 @@ def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: C
         return img.copy()
     r = renderer or get_renderer(opts.renderer)
     return composite(img, r.render(RenderScene(tuple(meshes), cam)), opts.alpha)
+
+
+def render_result_overlay(image_bgr: np.ndarray, result, vertices: Sequence[np.ndarray], faces: np.ndarray,
+                          options: OutputOptions | None = None, renderer: Renderer | None = None) -> np.ndarray:
+    """:func:`render_overlay` of a :class:`~smplify.fitting.result.FitResult` (one video frame).
+
+    Args:
+        image_bgr: the frame, ``(H, W, 3)`` uint8 BGR.
+        result: the frame's fit; people keep their colour across frames through ``track_id``.
+        vertices: per fitted person (``ok``, in order) ``(V, 3)`` camera-space vertices
+            (:func:`smplify.io.result_vertices`).
+        faces: ``(F, 3)`` the body model's faces.
+        options: alpha, colours, scale, renderer.
+        renderer: build it once per video (``get_renderer(options.renderer)``) and pass it here.
+    """
+    idx = [i for i, p in enumerate(result.people) if p.ok]
+    meshes = person_meshes([result.people[i] for i in idx], vertices, faces, options, indices=idx)
+    return render_overlay(image_bgr, meshes, result.camera, options, renderer)
 
 
 def _text(img, s, org, scale, color=(255, 255, 255), thick=1, outline=True):

@@ -137,3 +137,48 @@ def test_load_result_errors(tmp_path):
     bad.write_text("{not json")
     with pytest.raises(InputFileError, match="result.json"):
         load_result(bad, vertices=False)
+
+
+def test_anny_round_trip(tmp_path):
+    """The acceptance case on the real default model: 1e-5 m through result.json (and .npz)."""
+    try:
+        from smplify.body.registry import load_body_model
+
+        anny = load_body_model("anny")
+    except Exception as e:  # noqa: BLE001 - no anny cache on this machine
+        pytest.skip(f"anny body model not available: {e}")
+    import dataclasses
+
+    res = dataclasses.replace(blob_result(anny, n_people=2, seed=3), body_model="anny")
+    paths = write_fit_outputs(res, None, tmp_path, body=anny,
+                              options=OutputOptions(views=(), mesh_formats=("obj", "glb")))
+    want = result_vertices(res, anny)
+    assert len(want[0]) == 13718
+    _, back = load_result(tmp_path / "result.json")  # body model rebuilt from the spec "anny"
+    assert max(np.abs(a - b).max() for a, b in zip(back, want)) < 1e-5
+    (tmp_path / "result.npz").unlink()
+    _, back = load_result(tmp_path / "result.json", body=anny)  # json alone (rounded to 1e-6)
+    assert max(np.abs(a - b).max() for a, b in zip(back, want)) < 1e-5
+    obj = trimesh.load(paths["person_1.obj"], process=False, force="mesh")
+    assert np.abs(obj.vertices - want[1]).max() < 1e-6
+    assert len(trimesh.load(paths["person_1.glb"], force="mesh").vertices) == 13718
+
+
+def test_overlay_video_per_frame(body, tmp_path):
+    """The video path: one renderer, render_result_overlay per frame, VideoWriter."""
+    import cv2
+
+    from smplify.io.video_writer import VideoWriter
+    from smplify.render import get_renderer, render_result_overlay
+
+    r = get_renderer("software")
+    faces = body.faces.numpy()
+    with VideoWriter(tmp_path / "overlay.mp4", fps=10, quiet=True) as w:
+        for k in range(3):
+            res = blob_result(body, n_people=2, seed=k, track_ids=True)
+            frame = np.full((240, 320, 3), 60 + 40 * k, np.uint8)
+            out = render_result_overlay(frame, res, result_vertices(res, body), faces, SOFT, renderer=r)
+            assert out.shape == frame.shape and (out != frame).any()
+            w.write(out)
+    cap = cv2.VideoCapture(str(tmp_path / "overlay.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 3
