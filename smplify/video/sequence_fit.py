@@ -1,0 +1,316 @@
+"""Sequence fitting: one track's window of frames as one tensor problem.
+
+A window of ``M`` consecutive processed frames of one track is a single unit of
+:func:`smplify.fitting.core.fit_batch` (``group_size=M``, ``share_shape=True``): one body shape
+for all its frames, a per-frame pose, orientation and translation, and an extra energy term for
+temporal smoothness (second differences, i.e. accelerations, of the 3D keypoints, joint rotation
+matrices, root rotation matrix and translation). Rotations are compared as rotation matrices, not
+axis-angles, because a body facing the camera has a root rotation near pi, where axis-angles jump.
+
+Windows chain: the previous window's last two fitted frames enter the acceleration term as
+constants (so there is no kink at the boundary), the next window starts from the last fitted
+frame (warm start), and after the track's first window its shape is frozen (one shape per track).
+A track's first window starts from a single-image fit (every orientation hypothesis) of its best
+frame. The camera (intrinsics) is the video's, shared by every frame.
+
+Units of the smoothness term: accelerations of keypoints and translation in centimetres per
+frame^2, rotation-matrix accelerations times 100 (centimetres on a 1 m lever), squared and summed;
+it is added to the same objective as the data term (percent of the person's height, squared).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+import roma
+import torch
+
+from smplify.camera import Camera
+from smplify.fitting.config import CameraStageConfig, FitConfig, StageConfig
+from smplify.fitting.core import fit_batch
+from smplify.fitting.fitter import choose_fit_layout, fit_people, prepare_problem
+from smplify.fitting.terms import build_priors
+from smplify.keypoints import Keypoints2D, convert_layout
+
+__all__ = ["SequenceConfig", "TrackState", "WindowFit", "fit_track_window", "smoothness_term",
+           "keypoints_in_layout"]
+
+
+@dataclasses.dataclass(frozen=True)
+class SequenceConfig:
+    """Settings of sequence fitting.
+
+    Attributes:
+        window: frames per window (processed frames, after ``--every``).
+        keypoints: weight of the 3D keypoint acceleration (cm / frame^2, squared, summed).
+        pose: weight of the joint rotation-matrix acceleration (x100, squared, summed).
+        orient: weight of the root rotation-matrix acceleration (x100, squared, summed).
+        transl: weight of the translation acceleration (cm / frame^2, squared, summed).
+        first_stages: stages of a track's first window (shape free).
+        stages: stages of the following windows (shape frozen).
+    """
+
+    window: int = 16
+    keypoints: float = 0.3
+    pose: float = 0.3
+    orient: float = 1.0
+    transl: float = 3.0
+    first_stages: tuple[StageConfig, ...] = (
+        StageConfig("seq_first", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.0, hands=0.5,
+                    optimize=("pose", "shape", "global_orient", "transl"), max_iters=30),
+        StageConfig("seq_first_refine", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, hands=1.0,
+                    optimize=("pose", "global_orient", "transl"), max_iters=25),
+    )
+    stages: tuple[StageConfig, ...] = (
+        StageConfig("seq", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, hands=1.0,
+                    optimize=("pose", "global_orient", "transl"), max_iters=25),
+    )
+
+    def __post_init__(self) -> None:
+        from smplify.errors import ConfigError
+
+        if self.window < 2:
+            raise ConfigError(f"--window {self.window} must be >= 2 frames")
+        for f in ("keypoints", "pose", "orient", "transl"):
+            if getattr(self, f) < 0:
+                raise ConfigError(f"smoothness weight {f}={getattr(self, f)} must be >= 0")
+
+
+@dataclasses.dataclass
+class TrackState:
+    """What a track's next window needs from the previous one (numpy, float32).
+
+    Attributes:
+        shape: ``(S,)`` the track's shape.
+        pose, global_orient, transl: the last (up to) two fitted frames, ``(P, J-1, 3)``,
+            ``(P, 3)``, ``(P, 3)``, oldest first.
+        keypoints3d: ``(P, K, 3)`` their 3D keypoints in ``layout`` (camera frame, metres).
+        layout: the fit layout.
+        last_step: processed-frame number of the last fitted frame.
+    """
+
+    shape: np.ndarray
+    pose: np.ndarray
+    global_orient: np.ndarray
+    transl: np.ndarray
+    keypoints3d: np.ndarray
+    layout: str
+    last_step: int
+
+    def to_arrays(self, prefix: str) -> dict:
+        return {f"{prefix}{k}": np.asarray(getattr(self, k)) for k in
+                ("shape", "pose", "global_orient", "transl", "keypoints3d")} | {
+            f"{prefix}layout": np.asarray(self.layout), f"{prefix}last_step": np.asarray(self.last_step)}
+
+    @classmethod
+    def from_arrays(cls, d, prefix: str) -> "TrackState":
+        return cls(*(np.asarray(d[f"{prefix}{k}"]) for k in ("shape", "pose", "global_orient", "transl",
+                                                              "keypoints3d")),
+                   str(d[f"{prefix}layout"]), int(d[f"{prefix}last_step"]))
+
+
+@dataclasses.dataclass
+class WindowFit:
+    """One track's fitted window.
+
+    Attributes:
+        steps: ``(M,)`` processed-frame numbers of the window's frames.
+        detected: ``(M,)`` bool, frames where the track had a detection (others are in-filled
+            by the smoothness term).
+        params: ``pose (M, J-1, 3)``, ``shape (M, S)``, ``global_orient (M, 3)``, ``transl (M, 3)``.
+        layout: the fit layout; ``target`` ``(M, K, 2)`` / ``conf`` ``(M, K)`` the keypoints in it.
+        energy: the window's final objective.
+        state: the :class:`TrackState` for the next window.
+    """
+
+    steps: np.ndarray
+    detected: np.ndarray
+    params: dict
+    layout: str
+    target: np.ndarray
+    conf: np.ndarray
+    energy: float
+    state: TrackState
+
+
+def _rotmat(aa: torch.Tensor) -> torch.Tensor:
+    return roma.rotvec_to_rotmat(aa)
+
+
+def _accel(x: torch.Tensor) -> torch.Tensor:
+    return x[2:] - 2.0 * x[1:-1] + x[:-2]
+
+
+def smoothness_term(seq: SequenceConfig, M: int, prefix: dict | None, kp_valid: torch.Tensor):
+    """The extra energy term of one window of ``M`` frames (one unit).
+
+    Args:
+        seq: the weights.
+        M: frames in the window.
+        prefix: ``pose (P, J-1, 3)``, ``global_orient (P, 3)``, ``transl (P, 3)``,
+            ``keypoints3d (P, K, 3)`` tensors of the previous window's last ``P`` frames, or ``None``.
+        kp_valid: ``(K,)`` bool, keypoints the body regresses in the fit layout.
+    Returns:
+        ``term(params, out) -> (M,)``: the window's smoothness energy spread evenly over its frames.
+    """
+    valid = kp_valid.float()[None, :, None]
+    pre = None
+    if prefix is not None:
+        pre = {"R": _rotmat(prefix["global_orient"]), "Rj": _rotmat(prefix["pose"]),
+               "t": prefix["transl"], "kp": prefix["keypoints3d"]}
+
+    def term(params, out):
+        B = params["transl"].shape[0]
+        if B != M:  # fit_batch always evaluates whole units; one unit here
+            raise RuntimeError(f"smoothness term built for {M} frames got {B}")
+        R = _rotmat(params["global_orient"])
+        Rj = _rotmat(params["pose"])
+        t = params["transl"]
+        kp = out.keypoints
+        if pre is not None:
+            R, Rj = torch.cat([pre["R"], R]), torch.cat([pre["Rj"], Rj])
+            t, kp = torch.cat([pre["t"], t]), torch.cat([pre["kp"], kp])
+        if t.shape[0] < 3:
+            return torch.zeros(B, dtype=t.dtype)
+        e = (seq.transl * (100.0 * _accel(t)).pow(2).sum()
+             + seq.orient * (100.0 * _accel(R)).pow(2).sum()
+             + seq.pose * (100.0 * _accel(Rj)).pow(2).sum()
+             + seq.keypoints * ((100.0 * _accel(kp)) * valid).pow(2).sum())
+        return (e / B).expand(B)
+
+    return term
+
+
+def _nearest(detected: np.ndarray) -> np.ndarray:
+    idx = np.flatnonzero(detected)
+    pos = np.arange(len(detected))
+    return idx[np.abs(pos[:, None] - idx[None, :]).argmin(1)]
+
+
+def _centre(xy: np.ndarray, conf: np.ndarray) -> np.ndarray:
+    vis = conf > 0.05
+    return xy[vis].mean(0) if vis.any() else xy.mean(0)
+
+
+def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence[int], camera: Camera,
+                     config: FitConfig, seq: SequenceConfig, state: TrackState | None, *,
+                     priors=None) -> WindowFit | None:
+    """Fit one track over one window.
+
+    Args:
+        body: the body model.
+        people: per frame of the window the track's detection, or ``None`` (missed frame); at
+            least one must be given. All given ones share a layout.
+        steps: ``(M,)`` processed-frame numbers of those frames (consecutive).
+        camera: the video's intrinsics.
+        config: the fitter settings (priors, data term, optimiser, hypotheses of the first fit).
+        seq: :class:`SequenceConfig`.
+        state: the track's state after its previous window, or ``None`` for a new track.
+        priors: a built :class:`~smplify.fitting.terms.PriorSet` to reuse.
+    Returns:
+        :class:`WindowFit`, or ``None`` when a new track has no frame with enough keypoints.
+    """
+    M = len(people)
+    det = np.array([p is not None for p in people])
+    if not det.any():
+        raise ValueError("fit_track_window needs at least one detection in the window")
+    priors = priors if priors is not None else build_priors(body, config.priors)
+    layout = next(p.layout for p in people if p is not None)
+    fl = state.layout if state is not None else choose_fit_layout(body, layout)
+    near = _nearest(det)
+    filled = [people[i] if det[i] else people[int(near[i])] for i in range(M)]
+    prob = prepare_problem(body, filled, [camera] * M, config, fl, (0.0,))
+    prob.conf[torch.as_tensor(~det)] = 0.0
+    conf_np = prob.conf.numpy()
+    target_np = prob.target.numpy()
+    f = 0.5 * (camera.fx + camera.fy)
+    adjacent = state is not None and state.last_step == int(steps[0]) - 1
+    if state is None:
+        ref = _reference_fit(body, people, det, prob, config, camera)
+        if ref is None:
+            return None
+        ref_i, ref_params = ref
+        stages = seq.first_stages
+    else:
+        ref_i = int(np.flatnonzero(det)[0])
+        ref_params = {"pose": state.pose[-1], "shape": state.shape, "global_orient": state.global_orient[-1],
+                      "transl": state.transl[-1]}
+        stages = seq.stages
+    # warm start: the reference frame's body in every frame, moved with the 2D centre
+    c_ref = _centre(target_np[ref_i], conf_np[ref_i]) if state is None else None
+    if state is not None:
+        # project the last fitted frame's 3D centre: the start follows the person from there
+        kp = state.keypoints3d[-1][np.asarray(_rest_valid(body, fl))]
+        X = kp.mean(0)
+        c_ref = np.array([camera.fx * X[0] / X[2] + camera.cx, camera.fy * X[1] / X[2] + camera.cy])
+    z = float(ref_params["transl"][2])
+    init_t = []
+    for i in range(M):
+        c = _centre(target_np[i], conf_np[i]) if det[i] else _centre(target_np[int(near[i])], np.ones(len(target_np[i])))
+        d = (c - c_ref) * z / f
+        init_t.append(np.asarray(ref_params["transl"], np.float32) + np.array([d[0], d[1], 0.0], np.float32))
+    prob.init = {
+        "pose": torch.as_tensor(np.repeat(np.asarray(ref_params["pose"], np.float32)[None], M, 0)),
+        "shape": torch.as_tensor(np.repeat(np.asarray(ref_params["shape"], np.float32)[None], M, 0)),
+        "global_orient": torch.as_tensor(np.repeat(np.asarray(ref_params["global_orient"], np.float32)[None], M, 0)),
+        "transl": torch.as_tensor(np.stack(init_t)),
+    }
+    prob.group_size = M
+    prob.share_shape = True
+    prefix = None
+    if adjacent:
+        prefix = {k: torch.as_tensor(np.asarray(getattr(state, k), np.float32))
+                  for k in ("pose", "global_orient", "transl", "keypoints3d")}
+    valid = torch.as_tensor(_rest_valid(body, fl))
+    term = smoothness_term(seq, M, prefix, valid)
+    cfg = config.replace(camera=CameraStageConfig(enabled=False))
+    bf = fit_batch(body, prob, cfg, priors, extra_terms=(term,), stages=stages)
+    params = {k: v.numpy().astype(np.float32) for k, v in bf.params.items()}
+    with torch.no_grad():
+        out = body(**{k: torch.as_tensor(v) for k, v in params.items()}, layout=fl)
+    kp3d = out.keypoints.numpy().astype(np.float32)
+    P = min(2, M)
+    new_state = TrackState(params["shape"][0], params["pose"][-P:], params["global_orient"][-P:],
+                           params["transl"][-P:], kp3d[-P:], fl, int(steps[-1]))
+    return WindowFit(np.asarray(steps), det, params, fl, target_np, conf_np, float(bf.unit_energy[0]), new_state)
+
+
+def _rest_valid(body, layout: str) -> np.ndarray:
+    from smplify.fitting.fitter import _rest  # cached validity of the layout's keypoints
+
+    return _rest(body, layout)[0].numpy().astype(bool)
+
+
+def _reference_fit(body, people, det, prob, config: FitConfig, camera: Camera):
+    """Single-image fit (all orientation hypotheses) of the window's frames with the most
+    keypoints, best first; ``(frame index, params)`` of the first that fits, or ``None``."""
+    n_vis = (prob.conf.numpy() > 0).sum(1)
+    order = [int(i) for i in np.argsort(-n_vis, kind="stable") if det[i] and n_vis[i] >= config.data.min_keypoints]
+    for i in order[:3]:
+        res = fit_people(body, [people[i]], camera, config)
+        p = res.people[0]
+        if p.ok:
+            return i, p.params()
+    return None
+
+
+def keypoints_in_layout(body, params: dict, fit_layout: str, layout: str) -> tuple[np.ndarray, np.ndarray]:
+    """``(M, K, 3)`` 3D keypoints of ``layout`` (camera frame, metres) and ``(K,)`` validity, from
+    the body when it regresses ``layout``, else converted from ``fit_layout`` by joint name."""
+    from smplify.keypoints import get_layout
+
+    name = get_layout(layout).name
+    tp = {k: torch.as_tensor(v) for k, v in params.items()}
+    with torch.no_grad():
+        if name in body.layouts:
+            out = body(**tp, layout=name)
+            v = out.keypoint_valid
+            K = out.keypoints.shape[1]
+            return out.keypoints.numpy(), (np.ones(K, bool) if v is None else v.numpy().astype(bool))
+        out = body(**tp, layout=fit_layout)
+    v = out.keypoint_valid
+    vf = (np.ones(out.keypoints.shape[1]) if v is None else v.numpy()).astype(np.float32)
+    xyz, c = convert_layout(out.keypoints.numpy(), np.broadcast_to(vf, out.keypoints.shape[:2]), fit_layout, name)
+    return xyz, c[0] > 0

@@ -1,0 +1,144 @@
+"""Link people across frames: box IoU + keypoint similarity, Hungarian assignment.
+
+Every frame's people are matched to the live tracks by maximising
+``similarity = iou_weight * IoU(box) + (1 - iou_weight) * OKS(keypoints)`` with
+:func:`scipy.optimize.linear_sum_assignment`, where a track's box and keypoints are moved by its
+last observed velocity over the gap (so a person walking behind something for a few frames is
+found again where they should be). ``OKS`` is the COCO-style keypoint similarity
+``mean_k exp(-d_k^2 / (2 (kappa * s)^2))`` over the keypoints both see, ``s`` the box diagonal.
+Pairs below ``min_similarity`` are not matched; unmatched people start new tracks; a track not
+seen for more than ``max_age`` processed frames ends (its ID is never reused).
+
+The tracker's state is a JSON-ready dict (:meth:`Tracker.state_dict`) so a resumed run continues
+with exactly the IDs an uninterrupted run would give.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from smplify.keypoints import Keypoints2D
+
+__all__ = ["Tracker", "TrackerConfig", "box_iou", "keypoint_similarity"]
+
+
+@dataclasses.dataclass(frozen=True)
+class TrackerConfig:
+    """Tracker settings.
+
+    Attributes:
+        iou_weight: weight of the box IoU in the similarity (the rest is keypoint similarity).
+        min_similarity: pairs less similar than this are not linked.
+        max_age: frames (processed frames, after ``--every``) a lost track waits to be found again.
+        kappa: keypoint tolerance as a fraction of the box diagonal.
+        min_conf: keypoints below this confidence are ignored by the similarity.
+    """
+
+    iou_weight: float = 0.5
+    min_similarity: float = 0.15
+    max_age: int = 30
+    kappa: float = 0.1
+    min_conf: float = 0.3
+
+
+def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``(N, M)`` IoU of boxes ``a`` ``(N, 4)`` and ``b`` ``(M, 4)``, ``(x0, y0, x1, y1)`` pixels."""
+    a = np.asarray(a, np.float64).reshape(-1, 4)
+    b = np.asarray(b, np.float64).reshape(-1, 4)
+    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    area = lambda c: np.clip(c[:, 2] - c[:, 0], 0, None) * np.clip(c[:, 3] - c[:, 1], 0, None)  # noqa: E731
+    union = area(a)[:, None] + area(b)[None, :] - inter
+    return np.where(union > 0, inter / np.maximum(union, 1e-9), 0.0)
+
+
+def keypoint_similarity(xy_a: np.ndarray, conf_a: np.ndarray, xy_b: np.ndarray, conf_b: np.ndarray,
+                        scale: float, kappa: float = 0.1, min_conf: float = 0.3) -> float:
+    """OKS-like similarity in ``[0, 1]`` of two people's ``(K, 2)`` keypoints (same layout), pixels;
+    ``scale`` is the person size (box diagonal, px). 0 when they share fewer than 3 keypoints."""
+    both = (np.asarray(conf_a) >= min_conf) & (np.asarray(conf_b) >= min_conf)
+    if both.sum() < 3:
+        return 0.0
+    d2 = ((np.asarray(xy_a)[both] - np.asarray(xy_b)[both]) ** 2).sum(-1)
+    s = max(float(scale) * kappa, 1.0)
+    return float(np.exp(-d2 / (2 * s * s)).mean())
+
+
+def _box_of(kp: Keypoints2D) -> np.ndarray:
+    if kp.bbox is not None:
+        return np.asarray(kp.bbox, np.float64)
+    return np.zeros(4)
+
+
+class Tracker:
+    """Assigns ``track_id`` to the people of successive frames (see the module docstring)."""
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        self.config = config or TrackerConfig()
+        self.next_id = 0
+        self.tracks: list[dict] = []  # id, box, xy, conf, layout, step, vel (px/step), hits
+
+    def update(self, people: list[Keypoints2D], step: int) -> list[Keypoints2D]:
+        """Match ``people`` of processed frame number ``step`` (0, 1, 2, ... after ``--every``).
+
+        Returns:
+            the same people (same order) with ``track_id`` set.
+        """
+        cfg = self.config
+        self.tracks = [t for t in self.tracks if step - t["step"] <= cfg.max_age]
+        n, m = len(self.tracks), len(people)
+        ids: list[int | None] = [None] * m
+        if n and m:
+            sim = np.zeros((n, m))
+            pred = []
+            for t in self.tracks:
+                shift = np.asarray(t["vel"]) * (step - t["step"])
+                pred.append((np.asarray(t["box"]) + np.r_[shift, shift], np.asarray(t["xy"]) + shift))
+            iou = box_iou(np.stack([p[0] for p in pred]), np.stack([_box_of(p) for p in people]))
+            for i, t in enumerate(self.tracks):
+                box = pred[i][0]
+                diag = float(np.hypot(box[2] - box[0], box[3] - box[1]))
+                for j, p in enumerate(people):
+                    oks = 0.0
+                    if p.layout == t["layout"]:
+                        oks = keypoint_similarity(pred[i][1], t["conf"], p.xy, p.conf, diag, cfg.kappa, cfg.min_conf)
+                    sim[i, j] = cfg.iou_weight * iou[i, j] + (1 - cfg.iou_weight) * oks
+            rows, cols = linear_sum_assignment(-sim)
+            for r, c in zip(rows, cols):
+                if sim[r, c] >= cfg.min_similarity:
+                    ids[c] = self.tracks[r]["id"]
+                    self._observe(self.tracks[r], people[c], step)
+        for j, p in enumerate(people):
+            if ids[j] is None:
+                ids[j] = self.next_id
+                self.next_id += 1
+                self.tracks.append({"id": ids[j], "box": _box_of(p).tolist(), "xy": np.asarray(p.xy).tolist(),
+                                    "conf": np.asarray(p.conf).tolist(), "layout": p.layout, "step": step,
+                                    "vel": [0.0, 0.0], "hits": 1})
+        return [p.with_track_id(int(i)) for p, i in zip(people, ids)]
+
+    @staticmethod
+    def _observe(t: dict, p: Keypoints2D, step: int) -> None:
+        box = _box_of(p)
+        old = np.asarray(t["box"])
+        gap = max(step - t["step"], 1)
+        c_new = 0.5 * (box[:2] + box[2:])
+        c_old = 0.5 * (old[:2] + old[2:])
+        vel = (c_new - c_old) / gap
+        t["vel"] = (0.5 * np.asarray(t["vel"]) + 0.5 * vel).tolist() if t["hits"] > 1 else vel.tolist()
+        t.update(box=box.tolist(), xy=np.asarray(p.xy).tolist(), conf=np.asarray(p.conf).tolist(),
+                 layout=p.layout, step=step, hits=t["hits"] + 1)
+
+    def state_dict(self) -> dict:
+        """JSON-ready state (for resuming)."""
+        return {"next_id": self.next_id, "tracks": [dict(t) for t in self.tracks]}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.next_id = int(state["next_id"])
+        self.tracks = [dict(t) for t in state["tracks"]]
