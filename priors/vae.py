@@ -14,6 +14,7 @@ latent norm plus how far the pose is from its own reconstruction, i.e. from the 
 
 from __future__ import annotations
 
+import pickle
 import time
 from pathlib import Path
 
@@ -153,7 +154,8 @@ class VAEPosePrior(nn.Module):
                         hidden=int(cfg["hidden"]), beta=float(cfg["beta"]),
                         rec_weight=float(cfg["rec_weight"]))
             model.load_state_dict(blob["state_dict"])
-        except (OSError, KeyError, RuntimeError, TypeError, ValueError) as exc:
+        except (OSError, KeyError, RuntimeError, TypeError, ValueError, EOFError,
+                pickle.UnpicklingError) as exc:
             raise ModelFileError(f"{path}: not a VAE prior file ({exc}); rebuild it with "
                                  "`python -m smplify.priors train vae`") from exc
         return model.eval()
@@ -227,8 +229,8 @@ def train_vae(ctx, *, epochs: int = 60, max_seconds: float = 240.0, batch: int =
             loss.backward()
             opt.step()
             sched.step()
-            tot[0] += float(rec) / steps_per_epoch
-            tot[1] += float(kl) / steps_per_epoch
+            tot[0] += float(rec.detach()) / steps_per_epoch
+            tot[1] += float(kl.detach()) / steps_per_epoch
         elapsed = time.perf_counter() - t0
         if ctx.verbose and (ep % 5 == 0 or ep == epochs - 1):
             with torch.no_grad():
