@@ -26,7 +26,7 @@ __all__ = ["write_fit_outputs", "write_png", "render_result_views"]
 
 def write_png(path: str | os.PathLike, image_bgr: np.ndarray) -> Path:
     """Encode ``image_bgr`` ((H, W, 3) uint8 BGR) as PNG and write it atomically."""
-    ok, buf = cv2.imencode(".png", image_bgr, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    ok, buf = cv2.imencode(".png", image_bgr, [cv2.IMWRITE_PNG_COMPRESSION, 1])
     if not ok:
         raise OutputError(f"cannot encode {str(path)!r} as PNG")
     return atomic_write_bytes(path, buf.tobytes())

@@ -12,6 +12,7 @@ Lighting mimics the software renderer: one directional light plus ambient, matte
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -47,7 +48,7 @@ def _frame_with_z(z: np.ndarray) -> np.ndarray:
 class PyrenderRenderer(Renderer):
     """Offscreen OpenGL renderer; build once, call :meth:`render` per frame (any size).
 
-    Not thread-safe: use one instance per thread (GL contexts are bound to threads).
+    Calls from several threads are serialised (one GL context, made current per call).
 
     Raises:
         RenderError: on construction, when no OpenGL platform works in this process.
@@ -67,6 +68,7 @@ class PyrenderRenderer(Renderer):
         self._pr = pyrender
         self._offscreen = None
         self._size: tuple[int, int] | None = None
+        self._lock = threading.Lock()
 
     def _renderer(self, width: int, height: int):
         if self._offscreen is None:
@@ -103,15 +105,24 @@ class PyrenderRenderer(Renderer):
         ps.add(pr.DirectionalLight(color=np.ones(3), intensity=math.pi * (1.0 - a)),
                pose=_frame_with_z(np.asarray(scene.light_dir)))
         try:
-            r = self._renderer(W, H)
-            color, depth = r.render(ps, flags=pr.RenderFlags.SKIP_CULL_FACES | pr.RenderFlags.RGBA)
-            lab = None
-            if labels:
-                seg_color = self._label_pass(r, ps, scene, nodes)
-                lab = (seg_color[..., 0].astype(np.int32) + 256 * seg_color[..., 1].astype(np.int32) - 1)
-                lab = lab.astype(np.int16)
+            with self._lock:
+                color, depth, lab = self._draw(ps, scene, nodes, W, H, labels)
         except Exception as e:  # noqa: BLE001 - GL errors come in many types
             raise RenderError(f"OpenGL rendering failed on {self.platform}: {e}") from e
+        return self._output(color, depth, lab)
+
+    def _draw(self, ps, scene: RenderScene, nodes, W: int, H: int, labels: bool):
+        pr = self._pr
+        r = self._renderer(W, H)
+        color, depth = r.render(ps, flags=pr.RenderFlags.SKIP_CULL_FACES | pr.RenderFlags.RGBA)
+        lab = None
+        if labels:
+            seg = self._label_pass(r, ps, scene, nodes)
+            lab = (seg[..., 0].astype(np.int32) + 256 * seg[..., 1].astype(np.int32) - 1).astype(np.int16)
+        return color, depth, lab
+
+    @staticmethod
+    def _output(color: np.ndarray, depth: np.ndarray, lab: np.ndarray | None) -> RenderOutput:
         depth = np.asarray(depth, np.float32)
         if color.shape[2] == 4:
             coverage = np.asarray(color[..., 3], np.float32) / 255.0

@@ -172,3 +172,22 @@ def test_platform_chosen_before_opengl_import():
     assert recorded == ("none" if choice == "None" else choice)
     if choice in ("egl", "osmesa"):
         assert env_value == choice
+
+
+GOLDEN = os.path.join(os.path.dirname(__file__), "data", "golden_software_two_blobs.png")
+
+
+def test_software_golden_image():
+    """Regression picture of the software renderer (SMPLIFY_UPDATE_GOLDEN=1 rewrites it)."""
+    import cv2
+
+    out = SoftwareRenderer().render(two_blobs(Camera.from_fov(160, 120)))
+    img = (np.clip(out.color[..., ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)
+    if os.environ.get("SMPLIFY_UPDATE_GOLDEN") == "1":
+        cv2.imwrite(GOLDEN, img)
+    ref = cv2.imread(GOLDEN)
+    assert ref is not None, f"missing {GOLDEN}; run with SMPLIFY_UPDATE_GOLDEN=1 to create it"
+    diff = np.abs(img.astype(int) - ref.astype(int))
+    if os.environ.get("SMPLIFY_DUMP_IMAGES"):
+        cv2.imwrite(os.path.join(os.environ["SMPLIFY_DUMP_IMAGES"], "golden_now.png"), img)
+    assert diff.mean() < 1.0 and (diff.max(axis=2) > 24).mean() < 0.005
