@@ -104,8 +104,6 @@ class CameraStageConfig:
         max_iters: iterations at most.
         depth_weight: pull of the depth towards its similar-triangles estimate
             (per ``(dz / z0)**2``, in data-term units).
-        pose_prior: weight of the pose prior during this stage (the pose is fixed unless
-            ``free_pose``).
     """
 
     enabled: bool = True
@@ -188,7 +186,9 @@ class FitConfig:
         stages: the annealing schedule after the camera stage.
         hands: fit hand keypoints when the input and the body model have them (SMPLify-X mode).
         face: fit face keypoints likewise.
-        threads: ``torch.set_num_threads`` during a fit (0 = leave torch's setting).
+        threads: ``torch.set_num_threads`` during a fit (0 = leave torch's setting). 1 by default:
+            a single image's batch (people x hypotheses) is small, and several threads on a busy
+            2-core laptop were measured up to 20x slower than one.
     """
 
     data: DataConfig = field(default_factory=DataConfig)
@@ -199,7 +199,7 @@ class FitConfig:
     priors: PriorConfig = field(default_factory=PriorConfig)
     hands: bool = True
     face: bool = False
-    threads: int = 0
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if len(self.stages) < 1:

@@ -192,7 +192,7 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
             if stage.bending > 0 and priors.bending is not None:
                 e = e + stage.bending * priors.bending(p["pose"])
             if stage.capsules > 0 and priors.capsules is not None:
-                e = e + stage.capsules * priors.capsules(p["pose"], p["shape"], p["global_orient"], p["transl"])
+                e = e + stage.capsules * priors.capsules(p, out)
         for term in extra_terms:
             e = e + term(p, out)
         return e.view(len(idx), P.M).sum(1)

@@ -8,6 +8,7 @@ converted (by name) to the body layout that shares the most joints with it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -25,7 +26,7 @@ from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.terms import build_priors
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
 
-__all__ = ["fit_people", "choose_fit_layout", "prepare_problem", "facing_direction"]
+__all__ = ["fit_people", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem", "facing_direction"]
 
 
 def choose_fit_layout(body, layout: str) -> str:
@@ -96,6 +97,48 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
                       torch.as_tensor(keypoint_classes(names)), torso, init, depth0)
 
 
+@dataclasses.dataclass
+class Selection:
+    """People fitted under every hypothesis, and the winners.
+
+    Attributes:
+        params: winners' ``pose, shape, global_orient, transl`` ``(P, ...)``.
+        best: ``(P,)`` index of the winning hypothesis.
+        hyp_energy: ``(P, H)`` final energy of every hypothesis.
+        hyp_params: every hypothesis' parameters ``(P * H, ...)``, person-major.
+        hyp_facing: ``(P, H, 3)`` facing direction (model ``+z``) of every hypothesis, camera frame.
+        problem: the :class:`FitProblem` (``P * H`` problems).
+        timings: stage -> seconds.
+    """
+
+    params: dict
+    best: torch.Tensor
+    hyp_energy: torch.Tensor
+    hyp_params: dict
+    hyp_facing: torch.Tensor
+    problem: FitProblem
+    timings: dict
+
+
+def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
+                 fit_layout: str | None = None, *, priors=None, extra_terms: Sequence[Callable] = ()) -> Selection:
+    """Fit ``P`` people (each with its own camera) under every orientation hypothesis in one
+    batch and keep each person's lowest-energy hypothesis. People must have enough keypoints."""
+    fl = fit_layout or choose_fit_layout(body, people[0].layout)
+    priors = priors if priors is not None else build_priors(body, cfg.priors)
+    yaws = cfg.hypotheses.yaws_deg
+    H = len(yaws)
+    P = len(people)
+    prob = prepare_problem(body, people, cameras, cfg, fl, yaws)
+    bf = fit_batch(body, prob, cfg, priors, extra_terms=extra_terms)
+    E = bf.unit_energy.view(P, H)
+    best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
+    sel = torch.arange(P) * H + best
+    params = {k: v[sel] for k, v in bf.params.items()}
+    facing = facing_direction(bf.params["global_orient"]).view(P, H, 3)
+    return Selection(params, best, E, bf.params, facing, prob, dict(bf.timings))
+
+
 def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:
     q = FitQuality(float("nan"), float("nan"), float("nan"), n, (),
                    (f"{NOT_ENOUGH_KEYPOINTS}: {n} usable, need at least {need}",))
@@ -104,7 +147,7 @@ def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:
 
 def fit_people(body, people: Sequence[Keypoints2D], camera: Camera, config: FitConfig | None = None, *,
                model_spec: str | None = None, image_path: str | None = None,
-               extra_terms: Sequence[Callable] = ()) -> FitResult:
+               extra_terms: Sequence[Callable] = (), diagnostics: dict | None = None) -> FitResult:
     """Fit every person of one image (see the module docstring).
 
     Args:
@@ -115,6 +158,8 @@ def fit_people(body, people: Sequence[Keypoints2D], camera: Camera, config: FitC
         model_spec: the body spec recorded in the result (default ``body.name``).
         image_path: recorded in the result.
         extra_terms: added to the objective, see :func:`smplify.fitting.core.fit_batch`.
+        diagnostics: if a dict, it receives per input person (index -> dict) the ``hyp_energy``
+            ``(H,)``, ``hyp_facing`` ``(H, 3)`` and ``best`` hypothesis (numpy), for benchmarks.
     Returns:
         :class:`FitResult` with one :class:`PersonFit` per input person, in input order.
     """
@@ -124,13 +169,14 @@ def fit_people(body, people: Sequence[Keypoints2D], camera: Camera, config: FitC
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
     try:
-        return _fit(body, list(people), camera, cfg, model_spec or body.name, image_path, extra_terms, t_start)
+        return _fit(body, list(people), camera, cfg, model_spec or body.name, image_path, extra_terms, t_start,
+                    diagnostics)
     finally:
         if cfg.threads > 0:
             torch.set_num_threads(old_threads)
 
 
-def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start) -> FitResult:
+def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start, diagnostics) -> FitResult:
     in_layout = people[0].layout if people else "coco17"
     priors = build_priors(body, cfg.priors)
     results: list[PersonFit | None] = [None] * len(people)
@@ -145,18 +191,14 @@ def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start
         else:
             groups.setdefault(fl, []).append(i)
     timings: dict = {}
-    yaws = cfg.hypotheses.yaws_deg
-    H = len(yaws)
     for fl, idxs in groups.items():
-        prob = prepare_problem(body, [people[i] for i in idxs], [camera] * len(idxs), cfg, fl, yaws)
-        bf = fit_batch(body, prob, cfg, priors, extra_terms=extra_terms)
-        for k, v in bf.timings.items():
+        sel_fit = fit_selected(body, [people[i] for i in idxs], [camera] * len(idxs), cfg, fl,
+                               priors=priors, extra_terms=extra_terms)
+        for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
-        E = bf.unit_energy.view(len(idxs), H)
-        best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
+        prob, E, best, params, facing = sel_fit.problem, sel_fit.hyp_energy, sel_fit.best, sel_fit.params, sel_fit.hyp_facing
+        H = E.shape[1]
         sel = torch.arange(len(idxs)) * H + best
-        params = {k: v[sel] for k, v in bf.params.items()}
-        facing = facing_direction(bf.params["global_orient"]).view(len(idxs), H, 3)
         t0 = time.perf_counter()
         with torch.no_grad():
             out_fit = body(**params, layout=fl)
@@ -167,6 +209,9 @@ def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start
         fit2d_fl = project_points(out_fit.keypoints, K).numpy()
         for j, i in enumerate(idxs):
             kp = people[i]
+            if diagnostics is not None:
+                diagnostics[i] = {"hyp_energy": E[j].numpy(), "hyp_facing": facing[j].numpy(),
+                                  "best": int(best[j])}
             ok_par = all(torch.isfinite(v[j]).all() for v in params.values())
             if not ok_par:
                 results[i] = PersonFit(False, kp, FitQuality(float("nan"), float("nan"), float("nan"), 0, (),

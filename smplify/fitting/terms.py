@@ -66,7 +66,8 @@ class PriorSet:
         pose: ``pose (B, J-1, 3) -> (B,)``.
         shape: ``shape (B, S) -> (B,)``.
         bending: ``pose (B, J-1, 3) -> (B,)``.
-        capsules: ``(pose, shape, global_orient, transl) -> (B,)`` interpenetration penalty.
+        capsules: ``(params, out) -> (B,)`` interpenetration penalty of the posed joints
+            ``out.joints`` (capsule radii fitted once to the mean shape's mesh).
         decode: VAE decoder ``z (B, L) -> pose (B, J-1, 3)`` for latent-space fitting, or ``None``.
         encode: VAE encoder ``pose -> z`` (the latent mean), or ``None``.
         latent_dim: ``L``.
@@ -167,8 +168,13 @@ def build_priors(body, cfg: PriorConfig) -> PriorSet:
         try:
             from smplify.priors.capsules import CapsulePenalty  # type: ignore
             cp = CapsulePenalty(body)
-            ps.capsules = cp
-            ps.status["capsules"] = "CapsulePenalty"
+            caps = cp.fit(body.shape_default.float()[None])
+
+            def capsule_energy(params, out, _cp=cp, _caps=caps):
+                return _cp(out.joints, _caps)
+
+            ps.capsules = capsule_energy
+            ps.status["capsules"] = "CapsulePenalty (radii of the mean shape)"
         except Exception as e:  # noqa: BLE001
             ps.status["capsules"] = f"unavailable ({type(e).__name__}: {e})"
     for k, v in ps.status.items():

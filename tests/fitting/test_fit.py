@@ -1,0 +1,116 @@
+"""End-to-end fits on anny with synthetic keypoints: accuracy, hypotheses, bad input, schema."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from smplify.camera import Camera, project_points
+from smplify.fitting.config import FitConfig, HypothesesConfig, PriorConfig
+from smplify.fitting.fitter import choose_fit_layout, facing_direction, fit_people
+from smplify.fitting.init import estimate_depth, yaw_rotvec
+from smplify.fitting.result import FitResult
+from smplify.keypoints import Keypoints2D
+
+
+@pytest.fixture(scope="module")
+def body():
+    from smplify.body.registry import load_body_model
+
+    return load_body_model("anny")
+
+
+FAST = FitConfig(priors=PriorConfig(pose_prior="l2", capsules=False), hypotheses=HypothesesConfig((0.0, 180.0)))
+
+
+def _scene(body, yaw=0.3, z=4.0, layout="coco17_feet", seed=0):
+    g = torch.Generator().manual_seed(seed)
+    pose = torch.randn(1, 30, 3, generator=g) * 0.1
+    shape = body.shape_default[None].clone()
+    go = yaw_rotvec(torch.tensor([yaw]))
+    tr = torch.tensor([[0.2, 0.1, z]])
+    cam = Camera.from_fov(800, 1000, 55.0)
+    with torch.no_grad():
+        out = body(pose, shape, go, tr, layout=layout)
+    xy = project_points(out.keypoints, cam.K_tensor())[0].numpy()
+    return cam, xy, out.keypoints[0].numpy(), go
+
+
+def test_choose_fit_layout(body):
+    assert choose_fit_layout(body, "coco17") == "coco17"
+    assert choose_fit_layout(body, "blazepose") == "blazepose33"
+
+
+def test_depth_from_similar_triangles(body):
+    cam, xy, _, _ = _scene(body, yaw=0.0, z=5.0)
+    from smplify.fitting.fitter import _rest
+    _, rest3d = _rest(body, "coco17_feet")
+    from smplify.keypoints import get_layout
+    z = estimate_depth(xy, np.ones(len(xy)), rest3d, get_layout("coco17_feet").joints, cam.fx)
+    assert 4.0 < z < 6.0
+
+
+def test_fit_recovers_synthetic_body(body):
+    cam, xy, xyz, go = _scene(body, yaw=0.4, z=4.0)
+    res = fit_people(body, [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))], cam, FAST)
+    p = res.people[0]
+    assert p.ok
+    assert p.quality.reproj_median_px < 2.0
+    assert all(np.isfinite(v).all() for v in p.params().values())
+    # facing the right way, at about the right depth
+    f = facing_direction(torch.as_tensor(p.global_orient)[None])[0]
+    assert float(f @ facing_direction(go)[0]) > 0.5
+    assert abs(p.transl[2] - 4.0) < 0.6
+    assert set(res.timings) >= {"camera", "stage1", "stage4", "total"}
+    # result.json round trip
+    d = json.loads(json.dumps(res.to_dict(), allow_nan=False))
+    back = FitResult.from_dict(d)
+    assert np.allclose(back.people[0].pose, p.pose, atol=1e-5)
+    assert d["people"][0]["keypoints3d_coco17"]["xyz"] and len(d["people"][0]["keypoints3d_coco17"]["xyz"]) == 17
+
+
+def test_back_facing_person_is_found_by_hypotheses(body):
+    cam, xy, xyz, go = _scene(body, yaw=math.pi - 0.3, z=3.5, seed=1)
+    res = fit_people(body, [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))], cam, FAST)
+    f = facing_direction(torch.as_tensor(res.people[0].global_orient)[None])[0]
+    assert float(f @ facing_direction(go)[0]) > 0.5
+
+
+def test_bad_input_gives_not_enough_keypoints(body):
+    cam = Camera.from_fov(640, 480)
+    zero = Keypoints2D("coco17", np.full((17, 2), 100.0), np.zeros(17))
+    nan = Keypoints2D("coco17", np.full((17, 2), np.nan), np.ones(17))
+    three = np.zeros(17)
+    three[[5, 6, 11]] = 1
+    few = Keypoints2D("coco17", np.random.default_rng(0).uniform(0, 400, (17, 2)), three)
+    res = fit_people(body, [zero, nan, few], cam, FAST)
+    for p in res.people:
+        assert not p.ok
+        assert any("not enough keypoints" in w for w in p.quality.warnings)
+        assert p.pose is None
+    d = json.loads(json.dumps(res.to_dict(), allow_nan=False))
+    assert d["people"][0]["pose"] is None
+
+
+def test_partly_outside_image_still_fits(body):
+    cam, xy, _, _ = _scene(body, yaw=0.0, z=2.0)
+    xy = xy.copy()
+    xy[:, 1] += 350.0  # feet below the image border
+    conf = np.ones(len(xy))
+    res = fit_people(body, [Keypoints2D("coco17_feet", xy, conf)], cam, FAST)
+    p = res.people[0]
+    assert p.ok and p.quality.reproj_median_px < 3.0
+    assert "partly outside the image" in p.quality.warnings
+
+
+def test_upper_body_only_warns(body):
+    cam, xy, _, _ = _scene(body, yaw=0.0, z=3.0)
+    conf = np.ones(len(xy))
+    conf[13:] = 0
+    res = fit_people(body, [Keypoints2D("coco17_feet", xy, conf)], cam, FAST)
+    p = res.people[0]
+    assert p.ok
+    assert "only upper body visible" in p.quality.warnings
+    assert all(np.isfinite(v).all() for v in p.params().values())

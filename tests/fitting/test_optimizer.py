@@ -1,0 +1,47 @@
+"""The batched L-BFGS: per-problem convergence, compaction, agreement with one-by-one solves."""
+
+import torch
+
+from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
+
+
+def _rosen(a):
+    def energy(x, idx):
+        aa = a[idx]
+        return (aa - x[:, 0]) ** 2 + 100 * (x[:, 1] - x[:, 0] ** 2) ** 2 + ((x[:, 2:] - aa[:, None]) ** 2).sum(-1)
+    return energy
+
+
+def test_batch_converges_each_problem_to_its_own_minimum():
+    torch.manual_seed(0)
+    a = torch.rand(6, dtype=torch.float64) * 2 + 0.5
+    x0 = torch.randn(6, 4, dtype=torch.float64)
+    x, f, st = lbfgs_batched(energy_and_grad(_rosen(a)), x0, max_iters=300, ftol=1e-14, gtol=1e-8)
+    assert torch.allclose(x[:, 0], a, atol=1e-4)
+    assert torch.allclose(x[:, 2:], a[:, None].expand(-1, 2), atol=1e-4)
+    assert bool(st.converged.all())
+    # problems stop at different iterations (per-problem convergence) ...
+    assert len(set(st.iterations.tolist())) > 1
+    # ... and the evaluated problem count is below "all problems every call" (compaction)
+    assert st.problem_evaluations < st.evaluations * 6
+
+
+def test_batched_equals_single():
+    torch.manual_seed(1)
+    a = torch.rand(3, dtype=torch.float64) + 0.5
+    x0 = torch.randn(3, 3, dtype=torch.float64)
+    xb, fb, _ = lbfgs_batched(energy_and_grad(_rosen(a)), x0, max_iters=200, ftol=1e-14, gtol=1e-9)
+    for i in range(3):
+        e = _rosen(a[i:i + 1])
+        xs, fs, _ = lbfgs_batched(energy_and_grad(lambda x, idx: e(x, idx * 0)), x0[i:i + 1], max_iters=200,
+                                  ftol=1e-14, gtol=1e-9)
+        assert torch.allclose(xs[0], xb[i], atol=1e-5)
+
+
+def test_non_finite_start_is_left_alone():
+    def energy(x, idx):
+        return (x * x).sum(-1) + torch.where(idx == 1, torch.tensor(float("nan"), dtype=x.dtype), torch.zeros_like(x[:, 0]))
+    x0 = torch.ones(3, 2)
+    x, f, st = lbfgs_batched(energy_and_grad(energy), x0, max_iters=50)
+    assert torch.allclose(x[0], torch.zeros(2), atol=1e-3) and torch.allclose(x[2], torch.zeros(2), atol=1e-3)
+    assert torch.equal(x[1], x0[1])
