@@ -13,9 +13,9 @@ antialiasing and the specular highlight) as the pyrender renderer:
   from behind are lit from their visible side.
 
 Triangles with a vertex closer than :data:`ZNEAR` to the camera plane are dropped (no clipping).
-The rasteriser is vectorised: every (triangle, pixel-in-its-bounding-box) pair is one array
-element, processed in chunks of about :data:`CHUNK` pairs, and each chunk's nearest fragments are
-merged into the depth buffer.
+The rasteriser is vectorised: for every (triangle, pixel row of its bounding box) it solves for
+the span of pixel centres inside the three edges, expands the spans into fragments (in chunks of
+about :data:`CHUNK`), and merges each chunk's nearest fragments into the depth buffer.
 """
 
 from __future__ import annotations
@@ -92,11 +92,9 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, heig
     zbuf = np.full(rw * rh, np.inf)
     tbuf = np.full(rw * rh, -1, np.int64)
     wbuf = np.zeros((rw * rh, 2))
-    # Edge functions w_i(s) = A_i sx + B_i sy + C_i, normalised by the signed area (so w_i >= 0
-    # inside for either winding), in coordinates relative to each face's bounding-box corner.
-    ox, oy = x0[idx], y0[idx]
-    X = x[idx] - ox[:, None] - 0.5
-    Y = y[idx] - oy[:, None] - 0.5
+    # Edge functions w_i(s) = A_i sx + B_i sy + C_i (pixel coordinates), normalised by the signed
+    # area, so w_i >= 0 inside for either winding; w_i is the barycentric of vertex i.
+    X, Y = x[idx], y[idx]
     inv = 1.0 / area2[idx]
     A = np.empty((len(idx), 3))
     B = np.empty((len(idx), 3))
@@ -106,27 +104,43 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, heig
         B[:, i] = (X[:, k] - X[:, j]) * inv
         C[:, i] = (X[:, j] * Y[:, k] - X[:, k] * Y[:, j]) * inv
     iz = 1.0 / z[faces[idx]]           # (T, 3)
-    base_pix = (oy.astype(np.int64) - ry0) * rw + (ox.astype(np.int64) - rx0)
-    bw = (x1[idx] - x0[idx] + 1).astype(np.int64)
-    counts = bw * (y1[idx] - y0[idx] + 1).astype(np.int64)
-    ends = np.cumsum(counts)
+    # One entry per (face, pixel row of its box): the span of pixel centres inside all three
+    # edges, so only covered pixels are ever generated.
+    bh = (y1[idx] - y0[idx] + 1).astype(np.int64)
+    rt = np.repeat(np.arange(len(idx)), bh)
+    row = (np.arange(int(bh.sum()), dtype=np.int64) - np.repeat(np.cumsum(bh) - bh, bh)
+           + y0[idx].astype(np.int64)[rt])
+    sy = row + 0.5
+    lo = x0[idx][rt]
+    hi = x1[idx][rt]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(3):
+            a = A[rt, i]
+            c = B[rt, i] * sy + C[rt, i]
+            xb = -c / a                                   # where w_i = 0 on this row
+            lo = np.where(a > 0, np.maximum(lo, np.ceil(xb - 0.5)), lo)
+            hi = np.where(a < 0, np.minimum(hi, np.floor(xb - 0.5)), hi)
+            hi = np.where((a == 0) & (c < 0), lo - 1, hi)
+    n = np.maximum(hi - lo + 1, 0).astype(np.int64)
+    keep = np.nonzero(n > 0)[0]
+    rt, row, sy, lo, n = rt[keep], row[keep], sy[keep], lo[keep].astype(np.int64), n[keep]
+    ends = np.cumsum(n)
     start = 0
-    while start < len(idx):
+    while start < len(n):
         base = ends[start - 1] if start else 0
         stop = max(int(np.searchsorted(ends, base + CHUNK, side="right")), start + 1)
         sl = slice(start, stop)
-        cnt = counts[sl]
-        t = np.repeat(np.arange(start, stop), cnt)
-        k = np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(ends[sl] - cnt - base, cnt)
-        w_ = bw[t]
-        ly, lx = np.divmod(k, w_)
-        w0 = A[t, 0] * lx + B[t, 0] * ly + C[t, 0]
-        w1 = A[t, 1] * lx + B[t, 1] * ly + C[t, 1]
+        cnt = n[sl]
+        r = np.repeat(np.arange(start, stop), cnt)
+        col = lo[r] + np.arange(int(cnt.sum()), dtype=np.int64) - np.repeat(ends[sl] - cnt - base, cnt)
+        t = rt[r]
+        sx = col + 0.5
+        syr = sy[r]
+        w0 = A[t, 0] * sx + B[t, 0] * syr + C[t, 0]
+        w1 = A[t, 1] * sx + B[t, 1] * syr + C[t, 1]
         w2 = 1.0 - w0 - w1
-        inside = (w0 >= 0) & (w1 >= 0) & (w2 >= 0)
-        t, w0, w1, w2, lx, ly = t[inside], w0[inside], w1[inside], w2[inside], lx[inside], ly[inside]
         depth = 1.0 / (w0 * iz[t, 0] + w1 * iz[t, 1] + w2 * iz[t, 2])
-        pix = base_pix[t] + ly * rw + lx
+        pix = (row[r] - ry0) * rw + (col - rx0)
         # Keep the minimum depth, then let this chunk's fragments that reached it write their face
         # and barycentrics (zbuf only decreases, so the last writer is the nearest).
         np.minimum.at(zbuf, pix, depth)
