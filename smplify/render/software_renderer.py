@@ -191,7 +191,7 @@ class SoftwareRenderer(Renderer):
         f = Fc[t]                                   # (P, 3)
         pw = fr.bary / z[f]                         # perspective-correct weights
         pw /= pw.sum(1, keepdims=True)
-        n = (pw[..., None] * N[f]).sum(1)
+        n = np.einsum("pk,pkc->pc", pw, N[f])
         n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
         ray = np.stack([(xs + 0.5 - cam.cx) / cam.fx, (ys + 0.5 - cam.cy) / cam.fy, np.ones(len(xs))], 1)
         n = np.where(((n * ray).sum(1) > 0)[:, None], -n, n)   # light the side we see
