@@ -15,10 +15,7 @@ import numpy as np
 from smplify.camera import Camera
 from smplify.errors import ShapeError
 
-__all__ = ["SceneMesh", "RenderScene", "vertex_normals", "group_up", "side_view_transform", "side_view_scene", "SIDE_VIEW_DEG"]
-
-#: The side camera is turned this many degrees about the group's vertical axis.
-SIDE_VIEW_DEG = 90.0
+__all__ = ["SceneMesh", "RenderScene", "vertex_normals", "group_up", "side_view_transform", "side_view_scene"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

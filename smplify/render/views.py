@@ -247,7 +247,8 @@ def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: Outpu
             x0, y0, x1, y1 = (kp.bbox * np.array([sx, sy, sx, sy])).astype(int)
             cv2.rectangle(img, (x0, y0), (x1, y1), (0, 0, 255), th)
             _text(img, "not fitted", (x0 + 4, y0 + int(24 * fs / 0.7)), fs, (80, 80, 255), th)
-    _text(img, "white: detected keypoints   colour: fitted model, reprojected", (10, int(30 * fs / 0.7)), fs, (255, 255, 255), th)
+    _text(img, "white: detected keypoints   colour: fitted model, reprojected", (10, int(30 * fs / 0.7)), fs,
+          (255, 255, 255), th)
     return img
 
 

@@ -162,7 +162,8 @@ def test_platform_chosen_before_opengl_import():
     """In a fresh process: the probe sets PYOPENGL_PLATFORM and never imports OpenGL itself."""
     code = ("import os, sys\nfrom smplify.render.gl_backend import choose_gl_platform\n"
             "p = choose_gl_platform()\n"
-            "print(p, 'OpenGL' in sys.modules, os.environ.get('PYOPENGL_PLATFORM'), os.environ['SMPLIFY_GL_PLATFORM'])\n")
+            "print(p, 'OpenGL' in sys.modules, os.environ.get('PYOPENGL_PLATFORM'),\n"
+            "      os.environ['SMPLIFY_GL_PLATFORM'])\n")
     env = {k: v for k, v in os.environ.items() if k not in ("SMPLIFY_GL_PLATFORM",)}
     env["PYOPENGL_PLATFORM"] = "no-such-platform"  # a bad user setting falls through to the others
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
