@@ -4,8 +4,9 @@ PyOpenGL binds to one platform, read from ``PYOPENGL_PLATFORM``, the first time 
 imported in a process, and a broken GL driver can crash the process instead of raising. So each
 candidate is tried in a child process (create the context pyrender would, with pyrender's own
 platform code, and compile a GLSL 3.30 shader); the first that works is written into
-``os.environ["PYOPENGL_PLATFORM"]`` of this process before pyrender is imported here. The decision is cached per process, and passed to child
-processes through ``SMPLIFY_GL_PLATFORM`` (a platform name, or ``none``) so they skip the probe.
+``os.environ["PYOPENGL_PLATFORM"]`` of this process before pyrender is imported here. The
+decision is cached per process, and passed to child processes through ``SMPLIFY_GL_PLATFORM``
+(a platform name, or ``none``) so they skip the probe.
 
 Order tried: the platform in ``PYOPENGL_PLATFORM`` if the user set one, then ``egl`` (GPU or
 Mesa's surfaceless driver), then ``osmesa`` (pure software Mesa), and on a desktop (macOS,
