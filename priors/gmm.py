@@ -280,7 +280,7 @@ def train_gmm(ctx, *, k: int = 8, reg: float = 1e-3) -> dict:
     from smplify.priors.mocap import CMU_MB_BONES
     from smplify.priors.pose_prior import mirror_pose
 
-    corpus = ctx.out_dir / "corpus_anny_v1.npz"
+    corpus = ctx.data_file("corpus_anny_v1.npz")
     train = load_corpus("train", path=corpus)
     train = np.concatenate([train, mirror_pose(train, CMU_MB_BONES[1:])])
     idx = joint_indices(PRIOR_JOINTS_CMU_MB, CMU_MB_BONES[1:])

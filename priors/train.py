@@ -39,6 +39,13 @@ class TrainContext:
     verbose: bool = True
     threads: int = 2
 
+    def data_file(self, name: str) -> Path:
+        """``out_dir / name`` if a step wrote it, else the shipped ``priors/data/name``."""
+        from smplify.priors.corpus import DATA_DIR
+
+        p = self.out_dir / name
+        return p if p.exists() else DATA_DIR / name
+
 
 def step_corpus(ctx: TrainContext) -> dict:
     """Build ``corpus_cmu_v1.npz`` and ``corpus_anny_v1.npz`` in ``ctx.out_dir``."""

@@ -194,23 +194,23 @@ def vae_figures(model: VAEPosePrior, pose: np.ndarray, seed: int = 0, deg: float
     return out
 
 
-def train_vae(ctx, *, epochs: int = 60, max_seconds: float = 240.0, batch: int = 256,
-              lr: float = 1e-3, beta: float = 0.01) -> dict:
+def train_vae(ctx, *, epochs: int = 30, max_seconds: float = 420.0, batch: int = 512,
+              lr: float = 2e-3, beta: float = 0.01, hidden: int = 256) -> dict:
     """Train on the train split (plus its mirror), validate, write ``vae_cmu_mb_v1.pt``.
 
-    Stops after ``epochs`` or ``max_seconds`` of training, whichever first (cosine learning-rate
-    schedule over the planned epochs; deterministic for a given seed and thread count).
+    Runs ``epochs`` epochs (one-cycle learning-rate schedule; deterministic for a given seed and
+    thread count), or stops early, saying so, after ``max_seconds`` on a very busy machine.
     """
     from smplify.priors.corpus import load_corpus
     from smplify.priors.mocap import CMU_MB_BONES
     from smplify.priors.pose_prior import mirror_pose
 
     torch.manual_seed(ctx.seed)
-    corpus = ctx.out_dir / "corpus_anny_v1.npz"
+    corpus = ctx.data_file("corpus_anny_v1.npz")
     train = load_corpus("train", path=corpus)
     train = torch.from_numpy(np.concatenate([train, mirror_pose(train, CMU_MB_BONES[1:])]))
     val = torch.from_numpy(load_corpus("val", path=corpus))
-    model = VAEPosePrior(beta=beta)
+    model = VAEPosePrior(beta=beta, hidden=hidden)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     steps_per_epoch = (len(train) + batch - 1) // batch
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=epochs * steps_per_epoch,
@@ -238,12 +238,14 @@ def train_vae(ctx, *, epochs: int = 60, max_seconds: float = 240.0, batch: int =
                 vr, vk = _elbo_terms(model, val)
             print(f"   epoch {ep:3d} ({elapsed:5.0f} s): train rec {tot[0]:.4f} kl {tot[1]:.1f} | "
                   f"val rec {float(vr):.4f} kl {float(vk):.1f}", flush=True)
-        if elapsed > max_seconds:
+        if elapsed > max_seconds and ep < epochs - 1:
+            print(f"   stopping early after {ep + 1} of {epochs} epochs: the {max_seconds:.0f} s "
+                  "budget is spent (a busy machine); the weights differ from a full run")
             break
     model.eval()
     model.save(ctx.out_dir / VAE_FILE, epochs=ep + 1, train_frames=len(train), seed=ctx.seed)
     model = VAEPosePrior.load(ctx.out_dir / VAE_FILE)
-    figs = {"train_frames": len(train), "epochs": ep + 1,
+    figs = {"train_frames": len(train), "epochs": ep + 1, "hidden": hidden,
             "train_seconds": round(time.perf_counter() - t0, 1)}
     figs.update(vae_figures(model, load_corpus("test", path=corpus), seed=ctx.seed))
     return figs
