@@ -3,6 +3,9 @@ at batch 1 and 64, and the first (cold) vs warm model load.
 
     python tests/benchmarks/bench_body.py [--threads N] [--reps R] [--cold-anny]
 
+Default: 1 torch thread (stable figures on a shared machine); ``--threads 0`` keeps torch's default.
+Figures are medians over ``--reps`` steps.
+
 Timed:
 - ``keypoints``: ``forward(layout="coco17_feet")`` + backward of a loss on the 23 keypoints;
 - ``full mesh``: ``forward(vertices=True)`` + regression of the same 23 keypoints from the mesh
@@ -68,7 +71,7 @@ def warm_load() -> tuple[float, float]:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's)")
+    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1; 0: torch's default)")
     ap.add_argument("--reps", type=int, default=40)
     ap.add_argument("--cold-anny", action="store_true", help="also time anny's own first build")
     args = ap.parse_args()
