@@ -9,6 +9,7 @@ written, then a :class:`~smplify.errors.RenderError` says what failed and what w
 from __future__ import annotations
 
 import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -147,8 +148,11 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
     if not opts.views:
         return paths
     pics, errors = render_result_views(result, image_bgr, vertices, faces, opts, renderer)
-    for name, pic in pics.items():
-        paths[f"{name}.png"] = write_png(out / f"{name}.png", pic)
+    # PNG encoding releases the GIL: encode the pictures side by side.
+    with ThreadPoolExecutor(max_workers=min(4, max(1, len(pics)))) as ex:
+        futs = {name: ex.submit(write_png, out / f"{name}.png", pic) for name, pic in pics.items()}
+    for name, fut in futs.items():
+        paths[f"{name}.png"] = fut.result()
     if errors:
         failed = [v for v in opts.views if v in errors]
         why = "; ".join(f"{v}: {errors[v]}" for v in failed) or "; ".join(errors.values())

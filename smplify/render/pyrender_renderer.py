@@ -132,8 +132,7 @@ class PyrenderRenderer(Renderer):
         else:  # OSMesa reads back RGB only, and does not multisample: depth tells coverage
             mask = depth > 0
             coverage = mask.astype(np.float32)
-        rgb = np.asarray(color[..., :3], np.float32) / 255.0
-        rgb[coverage <= 0] = 0.0
+        rgb = np.multiply(color[..., :3], np.float32(1.0 / 255.0), dtype=np.float32)  # background is 0
         if lab is not None:
             lab[~mask] = -1
         return RenderOutput(rgb, depth, mask, coverage, lab)
