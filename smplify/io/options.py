@@ -40,6 +40,8 @@ class OutputOptions:
         colors: per-person mesh colours (RGB in [0, 1]), cycled; ``None`` = the default palette.
         alpha: mesh opacity over the photo in the overlay, in ``(0, 1]``.
         scale: resolution of the pictures relative to the input image, in ``(0, 4]``.
+        max_side: cap on the pictures' longer side in pixels after ``scale`` (phone photos are
+            drawn at most this big); 0 = no cap.
         world: write meshes y-up (camera coordinates rotated 180 degrees about x: x right, y up,
             z towards the viewer), which Blender's glTF/OBJ importers expect; default is OpenCV
             camera coordinates (x right, y down, z forward, metres).
@@ -54,6 +56,7 @@ class OutputOptions:
     colors: tuple[RGB, ...] | None = None
     alpha: float = 0.7
     scale: float = 1.0
+    max_side: int = 2048
     world: bool = False
     renderer: str = "auto"
     video_codec: str = "auto"
@@ -71,6 +74,8 @@ class OutputOptions:
             raise ConfigError(f"--alpha must be in (0, 1], got {self.alpha}")
         if not (isinstance(self.scale, (int, float)) and math.isfinite(self.scale) and 0.0 < self.scale <= 4.0):
             raise ConfigError(f"--render-scale must be in (0, 4], got {self.scale}")
+        if not (isinstance(self.max_side, int) and self.max_side >= 0):
+            raise ConfigError(f"--max-side must be a whole number of pixels >= 0, got {self.max_side}")
         if self.renderer not in RENDERERS:
             raise ConfigError(f"unknown renderer {self.renderer!r}: choose from {', '.join(RENDERERS)}")
         if self.video_codec not in VIDEO_CODECS:
@@ -84,6 +89,17 @@ class OutputOptions:
     @property
     def renders_anything(self) -> bool:
         return bool(self.views)
+
+    def picture_scale(self, width: int, height: int) -> float:
+        """Scale from the image to the pictures: ``scale``, reduced so the longer side fits ``max_side``.
+
+        >>> OutputOptions().picture_scale(4000, 3000), OutputOptions().picture_scale(640, 480)
+        (0.512, 1.0)
+        """
+        s = float(self.scale)
+        if self.max_side and max(width, height) * s > self.max_side:
+            s = self.max_side / max(width, height)
+        return s
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "OutputOptions":
@@ -102,6 +118,7 @@ class OutputOptions:
             colors=None if not colors else tuple(parse_color(c) for c in colors),
             alpha=_num(getattr(args, "alpha", None), d.alpha),
             scale=_num(getattr(args, "render_scale", None), d.scale),
+            max_side=int(_num(getattr(args, "max_side", None), d.max_side)),
             world=bool(getattr(args, "world", False)),
             renderer=getattr(args, "renderer", None) or d.renderer,
             video_codec=getattr(args, "video_codec", None) or d.video_codec,
@@ -141,6 +158,8 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--alpha", type=float, metavar="A", help="mesh opacity over the photo, (0, 1] (default: 0.7)")
     g.add_argument("--render-scale", type=float, metavar="S",
                    help="picture resolution relative to the input image (default: 1.0)")
+    g.add_argument("--max-side", type=int, metavar="PX",
+                   help="largest picture side in pixels after --render-scale, 0 = no limit (default: 2048)")
     g.add_argument("--renderer", choices=RENDERERS,
                    help="auto (OpenGL via EGL/OSMesa, else software; default), pyrender or software")
     g.add_argument("--video-codec", choices=VIDEO_CODECS,

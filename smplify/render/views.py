@@ -63,6 +63,11 @@ def body_up_vectors(people) -> list[np.ndarray]:
     return [r[:, 1].astype(np.float64) for r in R]
 
 
+def _picture_camera(camera: Camera, opts: OutputOptions) -> Camera:
+    s = opts.picture_scale(camera.width, camera.height)
+    return camera.scaled(s) if s != 1.0 else camera
+
+
 def _fit_image(image_bgr: np.ndarray, camera: Camera) -> np.ndarray:
     if image_bgr.ndim == 2:
         image_bgr = cv2.cvtColor(image_bgr, cv2.COLOR_GRAY2BGR)
@@ -96,13 +101,13 @@ def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: C
         image_bgr: ``(H, W, 3)`` uint8 BGR, the image ``camera`` belongs to (resized if needed).
         meshes: the people's meshes (camera coordinates of ``camera``).
         camera: the image's intrinsics.
-        options: ``alpha`` (opacity), ``scale`` (output resolution), ``renderer``.
+        options: ``alpha`` (opacity), ``scale`` and ``max_side`` (output resolution), ``renderer``.
         renderer: a renderer to reuse (default: ``get_renderer(options.renderer)``).
     Returns:
-        ``(round(H * scale), round(W * scale), 3)`` uint8 BGR.
+        ``(round(H * s), round(W * s), 3)`` uint8 BGR, ``s = options.picture_scale(W, H)``.
     """
     opts = options or OutputOptions()
-    cam = camera.scaled(opts.scale) if opts.scale != 1.0 else camera
+    cam = _picture_camera(camera, opts)
     img = _fit_image(image_bgr, cam)
     if not meshes:
         return img.copy()
@@ -154,14 +159,14 @@ def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: OutputOpti
     Args:
         meshes: the people's meshes in ``camera``'s coordinates.
         camera: the image's intrinsics (the side picture has the same size and focal length).
-        options: ``scale``, ``renderer``.
+        options: ``scale``, ``max_side``, ``renderer``.
         up: ``(3,)`` the group's up direction in camera coordinates (default ``-y``; see
             :func:`smplify.render.scene.group_up`).
     Returns:
-        ``(H * scale, W * scale, 3)`` uint8 BGR on a light grey background.
+        ``(H * s, W * s, 3)`` uint8 BGR on a light grey background (``s`` as in :func:`render_overlay`).
     """
     opts = options or OutputOptions()
-    cam = camera.scaled(opts.scale) if opts.scale != 1.0 else camera
+    cam = _picture_camera(camera, opts)
     bg = np.empty((cam.height, cam.width, 3), np.uint8)
     bg[:] = SIDE_BACKGROUND
     fs, th = _ui(bg)
@@ -201,18 +206,18 @@ def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: Outpu
                    min_side: int = 1000) -> np.ndarray:
     """Detected keypoints (white) against the fit's reprojected ones (person colour), joined by lines.
 
-    The picture has the image's size times ``options.scale``, enlarged so that its longer side
+    The picture has the image's size times ``options.picture_scale``, enlarged so that its longer side
     is at least ``min_side`` pixels (small photos would leave no room for the points).
 
     Args:
         image_bgr: the image (shown dimmed).
         people: all :class:`~smplify.fitting.result.PersonFit` of the result (unfitted people
             show their detections only).
-        camera: the image's intrinsics (pixels are scaled with ``options.scale``).
+        camera: the image's intrinsics (pixels are scaled with ``options.picture_scale``).
         options: ``scale``, ``colors``.
     """
     opts = options or OutputOptions()
-    s = opts.scale
+    s = opts.picture_scale(camera.width, camera.height)
     if max(camera.width, camera.height) * s < min_side:  # points and lines need pixels
         s = min_side / max(camera.width, camera.height)
     cam = camera.scaled(s) if s != 1.0 else camera

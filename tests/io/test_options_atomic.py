@@ -29,6 +29,9 @@ def test_defaults_and_flags():
     assert o.world and o.renderer == "software" and not o.write_npz
     assert parse("--no-render").views == () and parse("--mesh-format", "none").mesh_formats == ()
     assert OutputOptions.from_args(argparse.Namespace()) == OutputOptions()  # parser without our flags
+    assert parse("--max-side", "0").picture_scale(8000, 6000) == 1.0
+    assert OutputOptions(scale=2.0).picture_scale(4000, 3000) == 2048 / 4000  # capped after scale
+    assert OutputOptions(scale=0.5).picture_scale(640, 480) == 0.5
 
 
 @pytest.mark.parametrize("argv, match", [
@@ -36,6 +39,7 @@ def test_defaults_and_flags():
     (("--mesh-format", "fbx"), "unknown mesh format 'fbx'"),
     (("--alpha", "1.5"), "alpha"),
     (("--render-scale", "0"), "render-scale"),
+    (("--max-side", "-5"), "max-side"),
     (("--colors", "octarine"), "unknown colour 'octarine'"),
 ])
 def test_bad_flags(argv, match):

@@ -59,6 +59,9 @@ def test_overlay_composites_only_where_meshes_are():
     assert opaque[120, 160, 0] > opaque[120, 160, 2]  # BGR: the blue mesh colour, image gone
     half = render_overlay(img, [sphere([0, 0, 3.0])], CAM, OutputOptions(renderer="software", scale=0.5), renderer=SW)
     assert half.shape == (120, 160, 3)
+    capped = render_overlay(img, [sphere([0, 0, 3.0])], CAM, OutputOptions(renderer="software", max_side=200),
+                            renderer=SW)
+    assert capped.shape == (150, 200, 3)
     assert (render_overlay(img, [], CAM, OPT) == img).all()
 
 
