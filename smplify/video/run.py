@@ -61,11 +61,11 @@ def _fingerprint(src: FrameSource, camera: Camera, model: str, cfg: FitConfig, s
     return d | {"settings_hash": h}
 
 
-def _detector(detector):
+def _detector(detector, options: dict | None):
     if detector is None or isinstance(detector, str):
         from smplify.detectors.registry import create_detector
 
-        det = create_detector(detector or "blazepose")
+        det = create_detector(detector or "blazepose", **(options or {}))
         return det, str(detector or "blazepose")
     return detector, getattr(detector, "name", type(detector).__name__)
 
@@ -79,12 +79,12 @@ def _load_window(path: Path) -> dict | None:
 
 
 def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, start: int = 0,
-              end: int | None = None, window: int = 16, camera: Camera | None = None,
+              end: int | None = None, window: int = 20, camera: Camera | None = None,
               focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
               config: FitConfig | None = None, sequence: SequenceConfig | None = None,
               tracker: TrackerConfig | None = None, overlay: bool = True, overlay_scale: float = 0.5,
               renderer: str = "auto", video_codec: str = "auto", progress: bool = True,
-              fps: float = 30.0, threads: int = 1) -> dict:
+              fps: float = 30.0, threads: int = 1, detector_options: dict | None = None) -> dict:
     """Detect, track and fit every person of a video; write the outputs under ``out_dir``.
 
     Args:
@@ -106,6 +106,8 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
         progress: tqdm progress bars on stderr.
         fps: frame rate of image sequences.
         threads: torch CPU threads for the fitting (decoding and detection run beside it).
+        detector_options: keyword options of ``create_detector`` for a detector spec
+            (e.g. ``{"max_people": 2}``).
     Returns:
         the summary dict (also written to ``summary.json``): frames, tracks, errors, timings,
         ``fit_fps`` (fitted frames per second of fitting) and ``fps`` (end to end).
@@ -120,7 +122,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
     cfg = config or FitConfig()
     seq = dataclasses.replace(sequence or SequenceConfig(), window=int(window))
     tcfg = tracker or TrackerConfig()
-    det, det_name = _detector(detector)
+    det, det_name = _detector(detector, detector_options)
     from smplify.body.registry import load_body_model
 
     body = load_body_model(model) if isinstance(model, str) else model
@@ -158,7 +160,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
         states = {int(t): TrackState.from_arrays(z, f"s{t}_") for t in json.loads(str(z["state_ids"]))}
         done += 1
     bar = _bar(len(steps), done * seq.window, src.name, progress)
-    t_fit = 0.0
+    t_fit = cpu_fit = 0.0
     n_fit_frames = 0
     interrupted = False
     prefetch = None
@@ -169,7 +171,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
             for w in range(done, n_win):
                 w_steps = list(range(w * seq.window, min((w + 1) * seq.window, len(steps))))
                 frames = [next(it) for _ in w_steps]
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.thread_time()
                 win_errors, people_by_frame = [], []
                 for s, fr in zip(w_steps, frames):
                     if fr.error is not None:
@@ -202,6 +204,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
                 atomic_save_npz(out / "windows" / f"window_{w:05d}.npz", arrays)
                 vout.write_json(out / "errors.json", errors)
                 t_fit += time.perf_counter() - t0
+                cpu_fit += time.thread_time() - c0
                 n_fit_frames += len(w_steps)
                 done = w + 1
                 bar.update(len(w_steps))
@@ -221,6 +224,8 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
     summary = _finish(out, src, body, cam, seq, overlay, overlay_scale, renderer, video_codec, progress, errors)
     summary |= {"windows": n_win, "fitted_frames_this_run": n_fit_frames, "fit_seconds": round(t_fit, 3),
                 "fit_fps": round(n_fit_frames / t_fit, 3) if t_fit > 0 else None,
+                "fit_cpu_seconds": round(cpu_fit, 3),
+                "fit_fps_cpu": round(n_fit_frames / cpu_fit, 3) if cpu_fit > 0 else None,
                 "seconds": round(time.perf_counter() - t_start, 3)}
     summary["fps"] = round(len(steps) / summary["seconds"], 3)
     vout.write_json(out / "summary.json", summary)
@@ -265,8 +270,14 @@ def _fit_window(body, people_by_frame, w_steps, frames, cam, cfg, seq, states, p
             per.append(match[0] if match else None)
         det = [i for i, p in enumerate(per) if p is not None]
         lo, hi = det[0], det[-1] + 1
+        t_people, t_steps = per[lo:hi], w_steps[lo:hi]
+        st = states.get(tid)
+        gap = t_steps[0] - st.last_step - 1 if st is not None else 0
+        if 0 < gap <= seq.max_gap:  # in-fill the frames the track was missed in since its last fit
+            t_people = [None] * gap + t_people
+            t_steps = list(range(st.last_step + 1, t_steps[0])) + t_steps
         try:
-            win = fit_track_window(body, per[lo:hi], w_steps[lo:hi], cam, cfg, seq, states.get(tid), priors=priors)
+            win = fit_track_window(body, t_people, t_steps, cam, cfg, seq, st, priors=priors)
         except Exception as e:  # noqa: BLE001 - one track's failure must not stop the run
             for i in det:
                 errs.append({"frame": frames[i].index, "stage": "fit", "track_id": tid,
@@ -312,10 +323,8 @@ def _finish(out: Path, src: FrameSource, body, cam: Camera, seq: SequenceConfig,
         z = _load_window(out / "windows" / f"window_{w:05d}.npz")
         if z is None:
             raise ConfigError(f"window checkpoint {w} in {str(out)!r} is missing or damaged; rerun to redo it")
-        frame_idx = z["frames"]
         people = json.loads(str(z["people"]))
         n_people += sum(len(p) for p in people if p)
-        w0 = w * seq.window
         for tid in json.loads(str(z["fitted_ids"])):
             pre = f"w{tid}_"
             params = {k: z[pre + k] for k in ("pose", "shape", "global_orient", "transl")}
@@ -327,7 +336,7 @@ def _finish(out: Path, src: FrameSource, body, cam: Camera, seq: SequenceConfig,
             with torch.no_grad():
                 uv = project_points(torch.as_tensor(xyz_fl), cam.K_tensor().expand(len(xyz_fl), 3, 3)).numpy()
             for t, s in enumerate(win.steps):
-                fi = int(frame_idx[int(s) - w0])
+                fi = int(src.indices[int(s)])
                 p_t = {k: params[k][t] for k in params}
                 rows.setdefault(tid, []).append(p_t | {"frame_index": fi, "detected": bool(win.detected[t]),
                                                        "keypoints3d": xyz_fl[t], "keypoints2d_fit": uv[t],

@@ -48,24 +48,30 @@ class SequenceConfig:
         pose: weight of the joint rotation-matrix acceleration (x100, squared, summed).
         orient: weight of the root rotation-matrix acceleration (x100, squared, summed).
         transl: weight of the translation acceleration (cm / frame^2, squared, summed).
+        max_gap: a track missed for at most this many frames is in-filled across the gap (and
+            its motion stays smooth through it); after a longer gap it restarts from its shape.
         first_stages: stages of a track's first window (shape free).
-        stages: stages of the following windows (shape frozen).
+        frame_stages: stages of the following windows with every frame a problem of its own
+            (no smoothness; empty: skip), from the warm start.
+        stages: then the stages of the window as one problem with the smoothness term (shape frozen).
     """
 
-    window: int = 16
-    keypoints: float = 0.3
-    pose: float = 0.3
-    orient: float = 1.0
-    transl: float = 3.0
+    window: int = 20
+    keypoints: float = 0.003
+    pose: float = 0.003
+    orient: float = 0.01
+    transl: float = 0.03
+    max_gap: int = 10
     first_stages: tuple[StageConfig, ...] = (
         StageConfig("seq_first", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.0, hands=0.5,
                     optimize=("pose", "shape", "global_orient", "transl"), max_iters=30),
         StageConfig("seq_first_refine", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, hands=1.0,
-                    optimize=("pose", "global_orient", "transl"), max_iters=25),
+                    optimize=("pose", "global_orient", "transl"), max_iters=60),
     )
+    frame_stages: tuple[StageConfig, ...] = ()
     stages: tuple[StageConfig, ...] = (
         StageConfig("seq", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, hands=1.0,
-                    optimize=("pose", "global_orient", "transl"), max_iters=25),
+                    optimize=("pose", "global_orient", "transl"), max_iters=120),
     )
 
     def __post_init__(self) -> None:
@@ -266,6 +272,13 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     valid = torch.as_tensor(_rest_valid(body, fl))
     term = smoothness_term(seq, M, prefix, valid)
     cfg = config.replace(camera=CameraStageConfig(enabled=False))
+    if state is not None and seq.frame_stages:
+        # every frame alone first (M small problems converge in far fewer iterations than one
+        # big one), then the window jointly with the smoothness term from there
+        prob.group_size, prob.share_shape = 1, False
+        bf0 = fit_batch(body, prob, cfg, priors, stages=seq.frame_stages)
+        prob.init = {k: v.clone() for k, v in bf0.params.items()}
+        prob.group_size, prob.share_shape = M, True
     bf = fit_batch(body, prob, cfg, priors, extra_terms=(term,), stages=stages)
     params = {k: v.numpy().astype(np.float32) for k, v in bf.params.items()}
     with torch.no_grad():

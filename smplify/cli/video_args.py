@@ -1,0 +1,74 @@
+"""Video flags of ``smplify fit`` and the call that runs a video input.
+
+``smplify/cli/fit_command.py`` adds these flags with :func:`add_video_arguments` and, when its
+inputs are videos / frame folders / globs / ``.txt`` lists (:func:`smplify.video.inputs.is_video_input`),
+hands over to :func:`run_video_inputs`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+__all__ = ["add_video_arguments", "run_video_inputs", "is_video_input"]
+
+
+def is_video_input(spec: str) -> bool:
+    from smplify.video.inputs import is_video_input as _is
+
+    return _is(spec)
+
+
+def add_video_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--every --start --end --window --workers --ray --no-overlay --overlay-scale``."""
+    g = parser.add_argument_group("videos (a video file, a frame folder, a quoted glob or a .txt list of frames)")
+    g.add_argument("--every", type=int, default=1, metavar="N", help="fit every N-th frame (default 1)")
+    g.add_argument("--start", type=int, default=0, metavar="FRAME", help="first frame (0-based, default 0)")
+    g.add_argument("--end", type=int, default=None, metavar="FRAME", help="stop before this frame (default: the end)")
+    g.add_argument("--window", type=int, default=20, metavar="N",
+                   help="frames fitted together (one shape, smooth motion; default 20)")
+    g.add_argument("--workers", type=int, default=1, metavar="N", help="processes for several videos (default 1)")
+    g.add_argument("--ray", metavar="ADDRESS", default=None,
+                   help="shard the videos over a Ray cluster ('auto', 'ray://host:10001'; needs smplify[ray])")
+    g.add_argument("--no-overlay", action="store_true", help="do not write overlay.mp4")
+    g.add_argument("--overlay-scale", type=float, default=0.5, metavar="S",
+                   help="overlay.mp4 size relative to the video (default 0.5)")
+
+
+def _kwargs(args: argparse.Namespace) -> dict:
+    from smplify.cli.fit_command import config_from_args
+
+    options = {}
+    for flag in ("hands", "max_people"):
+        v = getattr(args, flag, None)
+        if v is not None:
+            options[flag] = v
+    return {"detector": getattr(args, "detector", None) or "blazepose", "detector_options": options,
+            "model": getattr(args, "model", "anny"), "every": args.every, "start": args.start, "end": args.end,
+            "window": args.window, "focal": getattr(args, "focal", None), "fov": getattr(args, "fov", None),
+            "intrinsics": getattr(args, "intrinsics", None), "config": config_from_args(args),
+            "overlay": not args.no_overlay, "overlay_scale": args.overlay_scale,
+            "renderer": getattr(args, "renderer", None) or "auto",
+            "video_codec": getattr(args, "video_codec", None) or "auto"}
+
+
+def run_video_inputs(args: argparse.Namespace) -> int:
+    """Fit every video input of ``args.inputs``; ``DIR/<name>/`` each. Returns the exit code."""
+    from smplify.video.parallel import fit_videos, fit_videos_ray
+
+    kw = _kwargs(args)
+    out = Path(getattr(args, "out", "smplify_out"))
+    if args.ray:
+        results = fit_videos_ray(args.inputs, out, address=args.ray, **kw)
+    else:
+        results = fit_videos(args.inputs, out, workers=args.workers, **kw)
+    bad = [r for r in results if "error" in r]
+    for r in bad:
+        print(f"smplify: error: {r['source']}: {r['error']}", file=sys.stderr)
+    if len(results) > 1:
+        for r in results:
+            if "error" not in r:
+                print(f"{r['source']}: {r['frames']} frames, {len(r['tracks'])} tracks, {r['errors']} frame errors "
+                      f"-> {r['out_dir']}")
+    return 1 if bad else 0
