@@ -63,12 +63,12 @@ class StageConfig:
 
 #: SMPLify-style annealing: strong priors first, relaxed later. Chosen on the synthetic benchmark.
 DEFAULT_STAGES: tuple[StageConfig, ...] = (
-    StageConfig("stage1", pose_prior=40.0, shape_prior=10.0, bending=40.0, capsules=0.0, max_iters=30),
-    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=1.0, max_iters=30),
+    StageConfig("stage1", pose_prior=40.0, shape_prior=10.0, bending=40.0, capsules=0.0, max_iters=15),
+    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=1.0, max_iters=15),
     StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=1.0, hands=0.5,
-                face=0.5, max_iters=30),
+                face=0.5, max_iters=15),
     StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=1.0, hands=1.0,
-                face=1.0, max_iters=40),
+                face=1.0, max_iters=30),
 )
 
 
@@ -82,11 +82,19 @@ class DataConfig:
             saturate at ``sigma**2``.
         min_conf: keypoints with confidence below this are ignored.
         min_keypoints: fewer usable keypoints than this: the person is not fitted.
+        joint_weights: ``(name, weight)`` pairs multiplying the confidence of named keypoints.
+            Points that datasets define differently (H36M's spine, thorax, neck and head top,
+            mid-torso points) get less weight than the limb joints, since a body model's
+            version of them sits elsewhere and would otherwise bend the torso to match.
     """
 
     sigma: float = 15.0
     min_conf: float = 0.05
     min_keypoints: int = 4
+    joint_weights: tuple[tuple[str, float], ...] = (
+        ("spine", 0.0), ("thorax", 0.3), ("neck_nose", 0.3), ("head_top", 0.3), ("pelvis", 0.3),
+        ("neck", 0.3), ("mid_hip", 0.3), ("upper_neck", 0.3),
+    )
 
     def __post_init__(self) -> None:
         if self.sigma <= 0:
@@ -107,7 +115,7 @@ class CameraStageConfig:
     """
 
     enabled: bool = True
-    max_iters: int = 25
+    max_iters: int = 10
     depth_weight: float = 100.0
 
 
@@ -115,17 +123,25 @@ class CameraStageConfig:
 class HypothesesConfig:
     """Orientation hypotheses: the body starts turned by each yaw, all fitted in one batch.
 
+    After the camera stage (torso only, cheap) the ``keep_yaws`` best yaws of each person go on,
+    each started from ``pose_inits`` poses (the corpus mean pose and k-means centres of the pose
+    corpus), so that limbs start in different depth basins; the lowest final energy wins.
+
     Attributes:
         yaws_deg: yaw angles (degrees, about the body's up axis; 0 = facing the camera).
-        keep_all: also return every hypothesis' parameters (diagnostics, video tracking).
+        keep_yaws: yaws kept after the camera stage (0 = all).
+        pose_inits: starting poses per kept yaw (1 = the mean pose only).
     """
 
     yaws_deg: tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
-    keep_all: bool = False
+    keep_yaws: int = 2
+    pose_inits: int = 4
 
     def __post_init__(self) -> None:
         if len(self.yaws_deg) < 1:
             raise ConfigError("at least one orientation hypothesis (yaw) is needed")
+        if self.keep_yaws < 0 or self.pose_inits < 1:
+            raise ConfigError(f"keep_yaws={self.keep_yaws} must be >= 0 and pose_inits={self.pose_inits} >= 1")
 
 
 @dataclass(frozen=True)
@@ -142,7 +158,7 @@ class OptimizerConfig:
     """
 
     history: int = 10
-    ftol: float = 1e-5
+    ftol: float = 1e-3
     gtol: float = 1e-5
     max_linesearch: int = 8
     max_step: float = 0.2
@@ -186,6 +202,7 @@ class FitConfig:
         stages: the annealing schedule after the camera stage.
         hands: fit hand keypoints when the input and the body model have them (SMPLify-X mode).
         face: fit face keypoints likewise.
+        init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         threads: ``torch.set_num_threads`` during a fit (0 = leave torch's setting). 1 by default:
             a single image's batch (people x hypotheses) is small, and several threads on a busy
             2-core laptop were measured up to 20x slower than one.
@@ -199,11 +216,14 @@ class FitConfig:
     priors: PriorConfig = field(default_factory=PriorConfig)
     hands: bool = True
     face: bool = False
+    init_pose: str = "mean"
     threads: int = 1
 
     def __post_init__(self) -> None:
         if len(self.stages) < 1:
             raise ConfigError("the schedule needs at least one stage")
+        if self.init_pose not in ("mean", "rest"):
+            raise ConfigError(f"init_pose={self.init_pose!r}: use 'mean' or 'rest'")
 
     def replace(self, **changes) -> "FitConfig":
         """A copy with some fields changed (``dataclasses.replace``)."""

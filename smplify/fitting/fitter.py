@@ -23,7 +23,7 @@ from smplify.fitting.core import FitProblem, fit_batch
 from smplify.fitting.init import TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes, yaw_rotvec
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
-from smplify.fitting.terms import build_priors
+from smplify.fitting.terms import build_priors, mean_pose, pose_inits
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
 
 __all__ = ["fit_people", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem", "facing_direction"]
@@ -69,10 +69,12 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
     lay = get_layout(fit_layout)
     names = lay.joints
     H = len(yaws_deg)
+    jwd = dict(cfg.data.joint_weights)
+    jw = np.array([jwd.get(n, 1.0) for n in names], np.float32)
     tg, cf, Ks, sc, d0 = [], [], [], [], []
     for kp, cam in zip(people, cameras):
         xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, fit_layout)
-        conf = np.where(conf >= cfg.data.min_conf, conf, 0.0) * valid.numpy()
+        conf = np.where(conf >= cfg.data.min_conf, conf, 0.0) * valid.numpy() * jw
         vis = conf > 0
         h = float(np.ptp(xy[vis, 1])) if vis.sum() >= 2 else 100.0
         w = float(np.ptp(xy[vis, 0])) if vis.sum() >= 2 else 100.0
@@ -88,6 +90,8 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
     yaws = torch.tensor([math.radians(y) for y in yaws_deg], dtype=torch.float32).repeat(len(people))
     go = yaw_rotvec(yaws)
     init = body.zero_params(B)
+    if cfg.init_pose == "mean":
+        init["pose"] = mean_pose(body)[None].expand(B, -1, -1).clone()
     init["global_orient"] = go
     with torch.no_grad():
         out = body(init["pose"], init["shape"], go, torch.zeros(B, 3), layout=fit_layout)
@@ -130,13 +134,35 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     H = len(yaws)
     P = len(people)
     prob = prepare_problem(body, people, cameras, cfg, fl, yaws)
-    bf = fit_batch(body, prob, cfg, priors, extra_terms=extra_terms)
+    hc = cfg.hypotheses
+    keep = H if hc.keep_yaws <= 0 else min(hc.keep_yaws, H)
+    M = hc.pose_inits
+    timings = {}
+    if cfg.camera.enabled and (keep < H or M > 1):
+        # camera stage on every yaw, then only the best yaws go on, each from M poses
+        cam = fit_batch(body, prob, cfg, priors, stages=())
+        timings.update(cam.timings)
+        Ec = cam.unit_energy.view(P, H)
+        top = torch.topk(-Ec, keep, dim=1).indices                      # (P, keep)
+        rows = (torch.arange(P)[:, None] * H + top).reshape(-1)          # (P*keep,)
+        rows = rows.repeat_interleave(M)                                 # (P*keep*M,)
+        inits = pose_inits(body, M).repeat(P * keep, 1, 1)
+        init = {"pose": inits, "shape": cam.params["shape"][rows],
+                "global_orient": cam.params["global_orient"][rows], "transl": cam.params["transl"][rows]}
+        prob = dataclasses.replace(prob, target=prob.target[rows], conf=prob.conf[rows], K=prob.K[rows],
+                                   scale=prob.scale[rows], depth0=prob.depth0[rows], init=init)
+        bf = fit_batch(body, prob, cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False)), priors,
+                       extra_terms=extra_terms)
+        H = keep * M
+    else:
+        bf = fit_batch(body, prob, cfg, priors, extra_terms=extra_terms)
+    timings.update(bf.timings)
     E = bf.unit_energy.view(P, H)
     best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
     sel = torch.arange(P) * H + best
     params = {k: v[sel] for k, v in bf.params.items()}
     facing = facing_direction(bf.params["global_orient"]).view(P, H, 3)
-    return Selection(params, best, E, bf.params, facing, prob, dict(bf.timings))
+    return Selection(params, best, E, bf.params, facing, prob, timings)
 
 
 def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:

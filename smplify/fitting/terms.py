@@ -21,7 +21,7 @@ from smplify.camera import project_points
 from smplify.errors import ConfigError, ModelFileError
 from smplify.fitting.config import PriorConfig
 
-__all__ = ["geman_mcclure", "reprojection_energy", "PriorSet", "build_priors", "l2_pose_energy"]
+__all__ = ["geman_mcclure", "reprojection_energy", "PriorSet", "build_priors", "l2_pose_energy", "mean_pose", "pose_inits"]
 
 
 def geman_mcclure(d2: torch.Tensor, sigma: float) -> torch.Tensor:
@@ -100,6 +100,74 @@ def _shape_l2(body) -> Callable:
     return energy
 
 
+#: weight of the L2 pull on joints a learned prior does not model (rigid hip bones, fingers).
+UNMODELLED_L2 = 10.0
+
+
+def _with_unmodelled_l2(mod, body) -> Callable:
+    """``mod.energy(pose)`` plus an L2 pull to rest on the joints ``mod`` does not model."""
+    names = list(body.joint_names[1:])
+    modelled = set(getattr(mod, "prior_joints", names))
+    mask = torch.tensor([n not in modelled for n in names])
+
+    def energy(pose: torch.Tensor) -> torch.Tensor:
+        e = mod.energy(pose)
+        if bool(mask.any()):
+            e = e + UNMODELLED_L2 * (pose[:, mask] ** 2).flatten(1).sum(-1)
+        return e
+
+    return energy
+
+
+def mean_pose(body) -> torch.Tensor:
+    """``(J-1, 3)`` a plausible starting pose: the mean of the training corpus when it exists for
+    this body (rotation vectors averaged per joint), else the rest pose."""
+    key = ("mean_pose", id(body))
+    if key not in _CACHE:
+        pose = torch.zeros(body.num_pose_joints, 3)
+        try:
+            from smplify.priors.corpus import load_corpus  # type: ignore
+
+            c = load_corpus("train", body.name)
+            if c.shape[1:] == pose.shape:
+                pose = torch.as_tensor(c, dtype=torch.float32).mean(0)
+        except Exception:  # noqa: BLE001 - no corpus: start from the rest pose
+            pass
+        _CACHE[key] = pose
+    return _CACHE[key]
+
+
+def pose_inits(body, n: int, seed: int = 0) -> torch.Tensor:
+    """``(n, J-1, 3)`` diverse plausible starting poses: the corpus mean first, then the centres of
+    a k-means (``n - 1`` clusters, joint rotation vectors) of the training corpus. Rest poses fill
+    in when there is no corpus for this body."""
+    key = ("pose_inits", id(body), n, seed)
+    if key in _CACHE:
+        return _CACHE[key]
+    out = [mean_pose(body)]
+    if n > 1:
+        try:
+            from smplify.priors.corpus import load_corpus  # type: ignore
+
+            c = torch.as_tensor(load_corpus("train", body.name), dtype=torch.float32).flatten(1)
+            g = torch.Generator().manual_seed(seed)
+            cent = c[torch.randperm(len(c), generator=g)[: n - 1]].clone()
+            for _ in range(15):
+                lab = torch.cdist(c, cent).argmin(1)
+                for k in range(n - 1):
+                    m = lab == k
+                    if bool(m.any()):
+                        cent[k] = c[m].mean(0)
+            # most populated clusters first
+            counts = torch.bincount(torch.cdist(c, cent).argmin(1), minlength=n - 1)
+            cent = cent[torch.argsort(counts, descending=True)]
+            out += list(cent.view(n - 1, -1, 3))
+        except Exception:  # noqa: BLE001 - no corpus
+            out += [torch.zeros(body.num_pose_joints, 3)] * (n - 1)
+    _CACHE[key] = torch.stack(out)
+    return _CACHE[key]
+
+
 def build_priors(body, cfg: PriorConfig) -> PriorSet:
     """Instantiate the priors ``cfg`` asks for, for ``body`` (cached per body and config).
 
@@ -131,7 +199,7 @@ def build_priors(body, cfg: PriorConfig) -> PriorSet:
         mod = mod.eval()
         for p in mod.parameters():
             p.requires_grad_(False)
-        ps.pose = mod.energy
+        ps.pose = _with_unmodelled_l2(mod, body)
         ps.status["pose"] = cfg.pose_prior
         if cfg.pose_prior == "vae":
             ps.decode = getattr(mod, "decode", None)

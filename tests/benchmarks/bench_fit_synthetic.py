@@ -45,7 +45,7 @@ def make_config(name: str):
     if name == "no_capsules":
         return cfg.replace(priors=dataclasses.replace(pri, capsules=False))
     if name == "one_hypothesis":
-        return cfg.replace(hypotheses=HypothesesConfig(yaws_deg=(0.0,)))
+        return cfg.replace(hypotheses=HypothesesConfig(yaws_deg=(0.0,), keep_yaws=1, pose_inits=1))
     raise SystemExit(f"unknown setting {name!r}; choose from {', '.join(SETTINGS)}")
 
 

@@ -1,0 +1,143 @@
+"""Real-image benchmark on the 4 Human3.6M frames in ``../shared/data/h36m`` (issue 5 acceptance).
+
+Fits the ground-truth 2D (17 H36M joints, fitted in the body's own ``h36m17`` layout) with the
+true intrinsics (focal length and principal point; lens distortion ignored), and, when the
+bundled detector is installed, the detector's 2D on the images. Prints PA-MPJPE (mm) on the 12
+limb joints (hips, knees, ankles, shoulders, elbows, wrists) against the ground-truth 3D, per frame
+and on average, and whether the fitted body faces the right way.
+
+H36M joint order (checked against the images): pelvis, r_hip, r_knee, r_ankle, l_hip, l_knee,
+l_ankle, spine, thorax, neck/nose, head, l_shoulder, l_elbow, l_wrist, r_shoulder, r_elbow, r_wrist.
+Human3.6M is evaluation-only data: never commit its images or renders of them.
+
+    python tests/benchmarks/bench_fit_h36m.py [--detector blazepose] [--pose-prior gmm] [--overlays DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import pickle
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "h36m"
+LIMBS = [1, 2, 3, 4, 5, 6, 11, 12, 13, 14, 15, 16]
+
+
+def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ma, mb = a.mean(0), b.mean(0)
+    A, B = a - ma, b - mb
+    U, S, Vt = np.linalg.svd(A.T @ B)
+    D = np.diag([1, 1, np.sign(np.linalg.det(U @ Vt))])
+    R = U @ D @ Vt
+    return (S * np.diag(D)).sum() / (A * A).sum() * A @ R + mb
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--detector", default="blazepose", help="detector for the second run ('none' to skip)")
+    ap.add_argument("--pose-prior", default=None, help="gmm (default), vae, l2, none")
+    ap.add_argument("--hypotheses", type=int, default=None)
+    ap.add_argument("--overlays", default=None, metavar="DIR", help="write overlay PNGs here (never commit them)")
+    args = ap.parse_args(argv)
+    if not (DATA / "test_h36m_body3d.npz").exists():
+        print(f"skipped: {DATA} not found")
+        return 0
+    torch.set_num_threads(1)
+    from smplify.api import fit_keypoints
+    from smplify.body.registry import load_body_model
+    from smplify.camera import Camera
+    from smplify.fitting.config import FitConfig, HypothesesConfig
+    from smplify.fitting.fitter import facing_direction
+    from smplify.keypoints import Keypoints2D
+
+    cfg = FitConfig()
+    if args.pose_prior:
+        cfg = cfg.replace(priors=dataclasses.replace(cfg.priors, pose_prior=args.pose_prior))
+    if args.hypotheses:
+        cfg = cfg.replace(hypotheses=HypothesesConfig(tuple(360.0 * i / args.hypotheses for i in range(args.hypotheses))))
+    body = load_body_model("anny")
+    d = np.load(DATA / "test_h36m_body3d.npz")
+    cams = pickle.load(open(DATA / "cameras.pkl", "rb"))
+    runs = [("GT 2D", None)]
+    det = None
+    if args.detector != "none":
+        try:
+            from smplify.detectors.registry import create_detector
+
+            det = create_detector(args.detector)
+            runs.append((f"{args.detector} 2D", det))
+        except Exception as e:  # noqa: BLE001
+            print(f"detector {args.detector!r} unavailable: {e}")
+    print(f"H36M benchmark: {len(d['imgname'])} frames, PA-MPJPE on 12 limb joints, true intrinsics, "
+          f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} hypotheses")
+    for label, detector in runs:
+        errs = []
+        for i, name in enumerate(d["imgname"]):
+            subj, rest = name.split("/")[0], name.split("/")[1]
+            cam_id = rest.split(".")[1]
+            c = cams[(subj, cam_id)]
+            path = DATA / name
+            import cv2
+
+            img = cv2.imread(str(path))
+            H, W = img.shape[:2]
+            cam = Camera(float(c["f"][0, 0]), float(c["f"][1, 0]), float(c["c"][0, 0]), float(c["c"][1, 0]), W, H)
+            if detector is None:
+                part = d["part"][i]
+                people = [Keypoints2D("h36m17", part[:, :2], part[:, 2])]
+            else:
+                people = detector.detect(img, image_path=str(path))
+                if not people:
+                    print(f"  {name}: no person detected")
+                    continue
+                people = people[:1]
+            t0 = time.perf_counter()
+            res = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
+            dt = time.perf_counter() - t0
+            p = res.people[0]
+            if not p.ok:
+                print(f"  {name}: not fitted ({p.quality.warnings})")
+                continue
+            # 3D in the H36M layout: the body regresses it directly
+            with torch.no_grad():
+                out = body(**{k: torch.as_tensor(v)[None] for k, v in p.params().items()}, layout="h36m17")
+            fit3d = out.keypoints[0].numpy()
+            gt = d["S"][i][:, :3]
+            e = np.linalg.norm(procrustes(fit3d[LIMBS], gt[LIMBS]) - gt[LIMBS], axis=-1).mean() * 1000
+            # facing: GT torso normal from hips and shoulders vs the fit's
+            def normal(k):
+                across = k[4] - k[1] + k[11] - k[14]          # right -> left
+                up = k[8] - k[0]                              # pelvis -> thorax
+                n = np.cross(across, up)                      # body front (model +z)
+                return n / np.linalg.norm(n)
+            ok_face = float(normal(fit3d) @ normal(gt)) > 0
+            errs.append(e)
+            print(f"  {label:<14} {name:<68} PA-MPJPE {e:6.1f} mm  facing {'ok' if ok_face else 'WRONG'}  "
+                  f"reproj {p.quality.reproj_median_px:5.1f} px  {dt:.2f} s")
+            if args.overlays:
+                _overlay(res, img, body, Path(args.overlays) / f"h36m_{i}_{label.split()[0]}.png")
+        if errs:
+            print(f"{label}: mean PA-MPJPE {np.mean(errs):.1f} mm over {len(errs)} frames (target <= 60)")
+    return 0
+
+
+def _overlay(res, img, body, path: Path) -> None:
+    try:
+        from smplify.io.outputs import write_fit_outputs  # noqa: F401
+        from smplify.render.renderer import render_overlay  # type: ignore
+    except ImportError:
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    import cv2
+
+    cv2.imwrite(str(path), render_overlay(res, img, body=body))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
