@@ -98,7 +98,8 @@ def read_asf(path: str | Path) -> AsfSkeleton:
     with _open_text(path) as f:
         lines = [ln.split("#", 1)[0].strip() for ln in f]
     section, bones, cur, hier = None, [], None, []
-    root_order, root_axis, root_orient, unit_len = ("TX", "TY", "TZ", "RX", "RY", "RZ"), "XYZ", np.zeros(3), 1.0
+    root_order: tuple[str, ...] = ("TX", "TY", "TZ", "RX", "RY", "RZ")
+    root_axis, root_orient, unit_len = "XYZ", np.zeros(3), 1.0
     for ln in lines:
         if not ln:
             continue
@@ -161,26 +162,32 @@ def read_asf(path: str | Path) -> AsfSkeleton:
                        0.0254 / unit_len if unit_len > 0 else CMU_UNIT_M, str(path))
 
 
-def _read_amc_values(path: Path) -> dict[str, list[list[float]]]:
-    values: dict[str, list[list[float]]] = {}
+def _read_amc_values(path: Path) -> dict[str, np.ndarray]:
+    """``{bone: (F, ndof) values}`` of an AMC file (one string join + parse per bone: fast)."""
+    rows: dict[str, list[str]] = {}
     nframes = 0
     with _open_text(path) as f:
         for ln in f:
+            ln = ln.strip()
             if not ln or ln[0] in "#:":
                 continue
-            tok = ln.split()
-            if not tok:
-                continue
-            if len(tok) == 1 and tok[0].isdigit():
+            if ln.isdigit():
                 nframes += 1
                 continue
-            values.setdefault(tok[0], []).append([float(t) for t in tok[1:]])
+            name, _, rest = ln.partition(" ")
+            rows.setdefault(name, []).append(rest)
     if nframes == 0:
         raise InputFileError(f"{path}: no frames found; is this an AMC motion file?")
-    for name, v in values.items():
+    values = {}
+    for name, v in rows.items():
         if len(v) != nframes:
             raise InputFileError(f"{path}: bone {name} has {len(v)} values for {nframes} frames; "
                                  "the AMC file is truncated or corrupt")
+        try:
+            arr = np.array(" ".join(v).split(), dtype=np.float64)
+            values[name] = arr.reshape(nframes, -1)
+        except ValueError as exc:
+            raise InputFileError(f"{path}: bone {name}: unreadable values ({exc})") from exc
     return values
 
 
@@ -197,7 +204,7 @@ def read_amc(path: str | Path, skeleton: AsfSkeleton, fps: float = 120.0) -> Moc
     nframes = len(vals["root"])
     nb = len(skeleton.bones)
     glob = torch.zeros(nframes, nb, 3, 3, dtype=torch.float64)
-    root = np.asarray(vals["root"], dtype=np.float64)
+    root = vals["root"]
     chan = {c: root[:, i] for i, c in enumerate(skeleton.root_order)}
     ang = np.stack([chan.get(c, np.zeros(nframes)) for c in ("RX", "RY", "RZ")], -1)
     pos = np.stack([chan.get(c, np.zeros(nframes)) for c in ("TX", "TY", "TZ")], -1)
@@ -208,7 +215,7 @@ def read_amc(path: str | Path, skeleton: AsfSkeleton, fps: float = 120.0) -> Moc
         c = _euler_rotmat(bone.axis_order, bone.axis)
         ang = np.zeros((nframes, 3))
         if bone.dofs and bone.name in vals:
-            v = np.asarray(vals[bone.name], dtype=np.float64)
+            v = vals[bone.name]
             for j, dof in enumerate(d for d in bone.dofs if d in ("rx", "ry", "rz")):
                 ang[:, "xyz".index(dof[1])] = v[:, j]
         local = c @ _euler_rotmat(bone.axis_order, ang) @ c.T

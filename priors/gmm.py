@@ -12,8 +12,8 @@ the negative log-likelihood of the best component, shifted by the constant ``min
 prior's joints' axis-angles, picked from the body's pose tensor by joint name.
 
 The EM (:func:`fit_gmm`) is ours, in torch float64: k-means++ initialisation, a few Lloyd
-steps, then EM with ``reg * I`` added to every covariance. :func:`load_smplify_gmm` reads SMPLify's official
-``gmm_08.pkl`` (keys ``means (8, 69)``, ``covars (8, 69, 69)``, ``weights (8,)``, SMPL joints
+steps, then EM with ``reg * I`` added to every covariance. :func:`load_smplify_gmm` reads
+SMPLify's official ``gmm_08.pkl`` (keys ``means (8, 69)``, ``covars (8, 69, 69)``, ``weights (8,)``, SMPL joints
 1..23) with a restricted unpickler that builds numpy arrays and nothing else.
 """
 

@@ -57,7 +57,8 @@ _MAIN_CHILD = {"Hips": "LowerBack", "Spine1": "Neck", "LeftHand": "LeftFingerBas
                "RightHand": "RightFingerBase", "pelvis": "spine1", "spine3": "neck"}
 
 
-def rest_directions(joint_names, parents, heads: np.ndarray, tails: np.ndarray | None = None) -> np.ndarray:
+def rest_directions(joint_names, parents, heads: np.ndarray,
+                    tails: np.ndarray | None = None) -> np.ndarray:
     """``(J, 3)`` unit rest direction of each joint's bone, model frame.
 
     From ``tails - heads`` when tails are given, else from the head to the main child's head; a

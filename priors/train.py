@@ -64,7 +64,8 @@ def step_corpus(ctx: TrainContext) -> dict:
     save_npz(ctx.out_dir / "corpus_anny_v1.npz", {
         "pose": pose, "global_orient": glob, "joint_names": np.asarray(names[1:]),
         **{k: raw[k] for k in keys}})
-    sizes = {p: (ctx.out_dir / p).stat().st_size / 1e6 for p in ("corpus_cmu_v1.npz", "corpus_anny_v1.npz")}
+    sizes = {p: (ctx.out_dir / p).stat().st_size / 1e6
+             for p in ("corpus_cmu_v1.npz", "corpus_anny_v1.npz")}
     return {"frames": int(len(pose)), **{f"{k} MB": round(v, 2) for k, v in sizes.items()}}
 
 

@@ -91,8 +91,8 @@ def test_shipped_gmm_separates_noise_and_samples():
 def test_smplify_pickle_loader(tmp_path):
     rng = np.random.default_rng(0)
     A = rng.normal(size=(8, 69, 69)) * 0.05
-    data = {"means": rng.normal(size=(8, 69)) * 0.1, "covars": A @ A.transpose(0, 2, 1) + 0.01 * np.eye(69),
-            "weights": np.full(8, 1 / 8)}
+    data = {"means": rng.normal(size=(8, 69)) * 0.1,
+            "covars": A @ A.transpose(0, 2, 1) + 0.01 * np.eye(69), "weights": np.full(8, 1 / 8)}
     p = tmp_path / "gmm_08.pkl"
     p.write_bytes(pickle.dumps(data, protocol=2))
     g = load_smplify_gmm(p)
