@@ -180,11 +180,12 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
                         people_by_frame.append(None)
                     else:
                         people_by_frame.append(tracker_obj.update(list(fr.people or []), s))
-                fits, new_states, fit_errors = _fit_window(body, people_by_frame, w_steps, frames, cam, cfg, seq,
+                fits, new_states, fit_errors, skipped = _fit_window(body, people_by_frame, w_steps, frames, cam, cfg, seq,
                                                            states, priors)
                 win_errors += fit_errors
                 states.update(new_states)
-                _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps, people_by_frame, fits)
+                _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps, people_by_frame, fits,
+                                     skipped)
                 errors = errors + win_errors
                 arrays = {"errors": np.asarray(json.dumps(errors)),
                           "tracker": np.asarray(json.dumps(tracker_obj.state_dict())),
@@ -262,13 +263,16 @@ def _fit_window(body, people_by_frame, w_steps, frames, cam, cfg, seq, states, p
     """Fit every track present in the window; returns ``{tid: (WindowFit, in_layout)}``, new
     states and fit errors."""
     tids = sorted({p.track_id for ps in people_by_frame if ps for p in ps})
-    fits, new_states, errs = {}, {}, []
+    fits, new_states, errs, skipped = {}, {}, [], {}
     for tid in tids:
         per = []
         for ps in people_by_frame:
             match = [p for p in (ps or []) if p.track_id == tid]
             per.append(match[0] if match else None)
         det = [i for i, p in enumerate(per) if p is not None]
+        if tid not in states and len(det) < seq.min_track_frames:
+            skipped[tid] = f"not fitted: track too short ({len(det)} frames, need {seq.min_track_frames})"
+            continue
         lo, hi = det[0], det[-1] + 1
         t_people, t_steps = per[lo:hi], w_steps[lo:hi]
         st = states.get(tid)
@@ -290,10 +294,11 @@ def _fit_window(body, people_by_frame, w_steps, frames, cam, cfg, seq, states, p
             continue
         fits[tid] = (win, per[det[0]].layout)
         new_states[tid] = win.state
-    return fits, new_states, errs
+    return fits, new_states, errs, skipped
 
 
-def _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps, people_by_frame, fits):
+def _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps, people_by_frame, fits,
+                                     skipped):
     """Per-frame ``result.json`` of the window's readable frames."""
     per_t = {tid: vout.frame_people(body, win, lay, cam) for tid, (win, lay) in fits.items()}
     for fr, s, ps in zip(frames, w_steps, people_by_frame):
@@ -302,7 +307,7 @@ def _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps
         fmap: dict = {}
         for tid in {p.track_id for p in ps}:
             if tid not in fits:
-                fmap[tid] = "not fitted (see errors.json)"
+                fmap[tid] = skipped.get(tid, "not fitted (see errors.json)")
                 continue
             t = s - int(fits[tid][0].steps[0])
             fmap[tid] = per_t[tid].get(t, "not fitted")

@@ -50,6 +50,9 @@ class SequenceConfig:
         transl: weight of the translation acceleration (cm / frame^2, squared, summed).
         max_gap: a track missed for at most this many frames is in-filled across the gap (and
             its motion stays smooth through it); after a longer gap it restarts from its shape.
+        min_track_frames: a new track is fitted once a window holds this many of its
+            detections (shorter ones are mostly false detections; their people say why in
+            ``result.json``).
         first_stages: stages of a track's first window (shape free).
         frame_stages: stages of the following windows with every frame a problem of its own
             (no smoothness; empty: skip), from the warm start.
@@ -62,6 +65,7 @@ class SequenceConfig:
     orient: float = 0.01
     transl: float = 0.03
     max_gap: int = 10
+    min_track_frames: int = 3
     first_stages: tuple[StageConfig, ...] = (
         StageConfig("seq_first", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.0, hands=0.5,
                     optimize=("pose", "shape", "global_orient", "transl"), max_iters=30),

@@ -1,13 +1,15 @@
 """Link people across frames: box IoU + keypoint similarity, Hungarian assignment.
 
 Every frame's people are matched to the live tracks by maximising
-``similarity = iou_weight * IoU(box) + (1 - iou_weight) * OKS(keypoints)`` with
+``similarity = iou_weight * IoU(box) + center_weight * near(box centres) + rest * OKS(keypoints)`` with
 :func:`scipy.optimize.linear_sum_assignment`, where a track's box and keypoints are moved by its
 last observed velocity over the gap (so a person walking behind something for a few frames is
 found again where they should be). ``OKS`` is the COCO-style keypoint similarity
 ``mean_k exp(-d_k^2 / (2 (kappa * s)^2))`` over the keypoints both see, ``s`` the box diagonal.
-Pairs below ``min_similarity`` are not matched; unmatched people start new tracks; a track not
-seen for more than ``max_age`` processed frames ends (its ID is never reused).
+Confirmed tracks (seen ``min_hits`` times) are matched before new ones, and a detection whose box
+area is far from the track's (a partial or merged detection) is not linked to it. Pairs below
+``min_similarity`` are not matched; unmatched people start new tracks; a track not seen for more
+than ``max_age`` processed frames ends (its ID is never reused).
 
 The tracker's state is a JSON-ready dict (:meth:`Tracker.state_dict`) so a resumed run continues
 with exactly the IDs an uninterrupted run would give.
@@ -30,18 +32,33 @@ class TrackerConfig:
     """Tracker settings.
 
     Attributes:
-        iou_weight: weight of the box IoU in the similarity (the rest is keypoint similarity).
+        iou_weight: weight of the box IoU in the similarity.
+        center_sigma: the box-centre proximity is ``exp(-d^2 / (2 (center_sigma * diag)^2))``.
+        center_weight: weight of the box-centre proximity (it
+            bridges pose changes that move the box a lot, e.g. a person lying down); the rest
+            (``1 - iou_weight - center_weight``) is the keypoint similarity.
         min_similarity: pairs less similar than this are not linked.
         max_age: frames (processed frames, after ``--every``) a lost track waits to be found again.
         kappa: keypoint tolerance as a fraction of the box diagonal.
         min_conf: keypoints below this confidence are ignored by the similarity.
+        min_hits: a track seen this often is *confirmed*: confirmed tracks are matched first, so
+            a short-lived false detection never takes a real person's detection.
+        max_predict: a lost track is moved by its velocity for at most this many frames (longer
+            extrapolations of a jumpy box drift away from where the person reappears).
+        max_area_ratio: a detection whose box area differs from the track's by more than this
+            factor (a partial or merged detection) is not linked to it.
     """
 
-    iou_weight: float = 0.5
+    iou_weight: float = 0.4
+    center_weight: float = 0.2
+    center_sigma: float = 0.35
     min_similarity: float = 0.15
     max_age: int = 30
     kappa: float = 0.1
     min_conf: float = 0.3
+    min_hits: int = 3
+    max_predict: int = 1
+    max_area_ratio: float = 4.0
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -98,7 +115,7 @@ class Tracker:
             sim = np.zeros((n, m))
             pred = []
             for t in self.tracks:
-                shift = np.asarray(t["vel"]) * (step - t["step"])
+                shift = np.asarray(t["vel"]) * min(step - t["step"], cfg.max_predict)
                 pred.append((np.asarray(t["box"]) + np.r_[shift, shift], np.asarray(t["xy"]) + shift))
             iou = box_iou(np.stack([p[0] for p in pred]), np.stack([_box_of(p) for p in people]))
             for i, t in enumerate(self.tracks):
@@ -108,12 +125,31 @@ class Tracker:
                     oks = 0.0
                     if p.layout == t["layout"]:
                         oks = keypoint_similarity(pred[i][1], t["conf"], p.xy, p.conf, diag, cfg.kappa, cfg.min_conf)
-                    sim[i, j] = cfg.iou_weight * iou[i, j] + (1 - cfg.iou_weight) * oks
-            rows, cols = linear_sum_assignment(-sim)
-            for r, c in zip(rows, cols):
-                if sim[r, c] >= cfg.min_similarity:
-                    ids[c] = self.tracks[r]["id"]
-                    self._observe(self.tracks[r], people[c], step)
+                    pb = _box_of(p)
+                    d = 0.5 * (pb[:2] + pb[2:]) - 0.5 * (box[:2] + box[2:])
+                    near = float(np.exp(-(d @ d) / (2 * (cfg.center_sigma * max(diag, 1.0)) ** 2)))
+                    sim[i, j] = (cfg.iou_weight * iou[i, j] + cfg.center_weight * near
+                                 + (1 - cfg.iou_weight - cfg.center_weight) * oks)
+            area = lambda b: max(float(b[2] - b[0]) * float(b[3] - b[1]), 1.0)  # noqa: E731
+            for i in range(n):
+                for j, p in enumerate(people):
+                    ratio = area(pred[i][0]) / area(_box_of(p))
+                    if not (1.0 / cfg.max_area_ratio <= ratio <= cfg.max_area_ratio):
+                        sim[i, j] = 0.0
+            confirmed = np.array([t["hits"] >= cfg.min_hits for t in self.tracks])
+            free = np.ones(m, bool)
+            for group in (np.flatnonzero(confirmed), np.flatnonzero(~confirmed)):
+                cols_free = np.flatnonzero(free)
+                if not len(group) or not len(cols_free):
+                    continue
+                sub = sim[np.ix_(group, cols_free)]
+                rows, cols = linear_sum_assignment(-sub)
+                for r, c in zip(rows, cols):
+                    if sub[r, c] >= cfg.min_similarity:
+                        ti, pj = int(group[r]), int(cols_free[c])
+                        ids[pj] = self.tracks[ti]["id"]
+                        free[pj] = False
+                        self._observe(self.tracks[ti], people[pj], step)
         for j, p in enumerate(people):
             if ids[j] is None:
                 ids[j] = self.next_id
