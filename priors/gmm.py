@@ -98,10 +98,11 @@ class GMMPosePrior(torch.nn.Module):
 
     def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """``(n, J-1, 3)`` poses drawn from the mixture (other joints zero)."""
-        comp = torch.multinomial(self.weights, n, replacement=True, generator=generator)
-        eps = torch.randn(n, self.dim, generator=generator)
+        comp = torch.multinomial(self.weights.cpu(), n, replacement=True, generator=generator)
+        eps = torch.randn(n, self.dim, generator=generator).to(self.means)
+        comp = comp.to(self.means.device)
         x = self.means[comp] + torch.einsum("nij,nj->ni", self.sample_chol[comp], eps)
-        pose = torch.zeros(n, self._num_pose, 3)
+        pose = torch.zeros(n, self._num_pose, 3, dtype=x.dtype, device=x.device)
         pose[:, self._index] = x.reshape(n, -1, 3)
         return pose
 

@@ -120,7 +120,7 @@ class VAEPosePrior(nn.Module):
     def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """``(n, J-1, 3)`` decodes of ``z ~ N(0, I)``."""
         z = torch.randn(n, self.latent, generator=generator)
-        return self.decode(z.to(self.encoder[0].weight.dtype))
+        return self.decode(z.to(self.encoder[0].weight))
 
     def save(self, path: str | Path, **meta) -> Path:
         """Write ``{"config", "prior_joints", "state_dict", "meta"}`` with ``torch.save``, atomically."""
