@@ -285,6 +285,8 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
         prob.group_size, prob.share_shape = M, True
     bf = fit_batch(body, prob, cfg, priors, extra_terms=(term,), stages=stages)
     params = {k: v.numpy().astype(np.float32) for k, v in bf.params.items()}
+    if state is not None:  # frozen: keep the track's shape bit for bit (not its sigmoid round trip)
+        params["shape"] = np.repeat(np.asarray(state.shape, np.float32)[None], M, 0)
     with torch.no_grad():
         out = body(**{k: torch.as_tensor(v) for k, v in params.items()}, layout=fl)
     kp3d = out.keypoints.numpy().astype(np.float32)
