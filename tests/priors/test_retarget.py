@@ -43,8 +43,8 @@ def _fk(pose, glob, parents):
     return G
 
 
-def test_smpl_tree_directions_follow_mocap():
-    # an SMPL-like T-pose skeleton (+x the body's left), joints in SMPL's order
+def _smpl_like_skeleton():
+    """An SMPL-like T-pose skeleton (+x the body's left), joints in SMPL's order."""
     parents = np.array([-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19,
                         20, 21])
     heads = np.zeros((24, 3))
@@ -57,6 +57,11 @@ def test_smpl_tree_directions_follow_mocap():
         if o is None:  # the right side mirrors the left
             o = np.array(off[j - 1]) * [-1, 1, 1]
         heads[j] = heads[parents[j]] + o
+    return parents, heads
+
+
+def test_smpl_tree_directions_follow_mocap():
+    parents, heads = _smpl_like_skeleton()
     dirs = rest_directions(SMPL_JOINTS, parents, heads)
     raw = load_raw_corpus("test")["rot"][::97]
     pose, glob = retarget(raw, SMPL_JOINTS, parents, dirs, SMPL_TO_CMU_MB)
@@ -67,6 +72,33 @@ def test_smpl_tree_directions_follow_mocap():
     posed = np.einsum("nbij,bj->nbi", G[:, idx], dirs[idx])
     want = _posed_dirs(raw, [SMPL_TO_CMU_MB[n] for n in check])
     assert _angle_deg(posed, want).max() < 0.5
+
+
+class _FakeSmplBody:
+    """Duck-typed BodyModel: SMPL joint names, rest joints from the synthetic skeleton."""
+
+    name = "smpl"
+    joint_names = SMPL_JOINTS
+
+    def __init__(self):
+        self.parents, self.heads = _smpl_like_skeleton()
+
+    def zero_params(self, b):
+        return {"pose": torch.zeros(b, 23, 3), "shape": torch.zeros(b, 10),
+                "global_orient": torch.zeros(b, 3), "transl": torch.zeros(b, 3)}
+
+    def __call__(self, pose, shape, global_orient, transl):
+        class Out:
+            joints = torch.as_tensor(self.heads, dtype=torch.float32)[None]
+        return Out()
+
+
+def test_retarget_corpus_onto_smpl_body():
+    from smplify.priors.retarget import retarget_corpus
+
+    pose, glob = retarget_corpus(_FakeSmplBody(), "val")
+    assert pose.shape == (len(load_corpus("val")), 23, 3) and glob.shape == (len(pose), 3)
+    assert np.isfinite(pose).all()
 
 
 @pytest.fixture(scope="module")
@@ -98,6 +130,7 @@ def test_anny_bone_directions_follow_mocap(anny):
     want = _posed_dirs(raw, [a for a, _ in pairs])
     err = _angle_deg(posed, want)
     assert np.median(err) < 2.0 and err.max() < 8.0, err.max()
+    assert tuple(names) == CMU_MB_BONES and (np.asarray(anny.parents) == CMU_MB_PARENTS).all()
     # rigid hip bones stay at rest relative to the pelvis
     assert np.abs(pose[:, [names.index("LHipJoint") - 1, names.index("RHipJoint") - 1]]).max() < 1e-3
 
