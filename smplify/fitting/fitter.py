@@ -78,7 +78,7 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
         vis = conf > 0
         h = float(np.ptp(xy[vis, 1])) if vis.sum() >= 2 else 100.0
         w = float(np.ptp(xy[vis, 0])) if vis.sum() >= 2 else 100.0
-        scale = max(h, 0.5 * w, 20.0)
+        scale = max(h, w, 20.0)  # the person's extent: lying people are wide, not tall
         z0 = estimate_depth(xy, conf, rest3d, names, 0.5 * (cam.fx + cam.fy))
         for _ in range(H):
             tg.append(xy), cf.append(conf), Ks.append(cam.K()), sc.append(scale), d0.append(z0)

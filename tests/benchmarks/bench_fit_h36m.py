@@ -128,15 +128,16 @@ def main(argv=None) -> int:
 
 
 def _overlay(res, img, body, path: Path) -> None:
+    """The report picture (overlay, side view, keypoints) of one fit, for looking at it."""
     try:
-        from smplify.io.outputs import write_fit_outputs  # noqa: F401
-        from smplify.render.renderer import render_overlay  # type: ignore
+        from smplify.io.options import OutputOptions
+        from smplify.io.outputs import write_fit_outputs
     except ImportError:
+        print("  (no smplify.io: overlays skipped)")
         return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    import cv2
-
-    cv2.imwrite(str(path), render_overlay(res, img, body=body))
+    out = write_fit_outputs(res, img, path.parent / path.stem, body=body,
+                            options=OutputOptions(views=("report",), mesh_formats=(), write_npz=False))
+    print(f"  -> {out.get('report.png', path.parent / path.stem)}")
 
 
 if __name__ == "__main__":
