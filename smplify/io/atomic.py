@@ -22,7 +22,7 @@ from typing import Iterator
 from smplify.errors import OutputError
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_save_npz",
-           "ensure_output_dir"]
+           "atomic_torch_save", "ensure_output_dir"]
 
 
 def _file_mode() -> int:
@@ -58,18 +58,21 @@ def ensure_output_dir(path: str | os.PathLike) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike, *, parents: bool = False) -> Iterator[Path]:
     """Yield a temporary path beside ``path`` (same suffix); on success it replaces ``path``.
 
-    For libraries that write by file name (``cv2.imwrite``, ``trimesh.export``,
-    ``cv2.VideoWriter``): they see the real suffix, so they pick the right format. On an exception
-    the temporary file is removed and ``path`` is left untouched.
+    For libraries that write by file name (``cv2.imwrite``, ``trimesh.export``, ``torch.save``):
+    they see the real suffix, so they pick the right format. On an exception the temporary file is
+    removed and ``path`` is left untouched. ``parents=True`` first creates the missing folders
+    of ``path``.
 
     Raises:
-        OutputError: when the folder cannot be written.
+        OutputError: when the folder cannot be created or written.
     """
     path = Path(path)
     try:
+        if parents:
+            path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix + ".tmp" + path.suffix,
                                    dir=path.parent)
         os.close(fd)
@@ -88,10 +91,10 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
         raise
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically; returns ``Path(path)``."""
+def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, parents: bool = False) -> Path:
+    """Write ``data`` to ``path`` atomically (``parents``: create its folders); returns ``Path(path)``."""
     path = Path(path)
-    with atomic_path(path) as tmp:
+    with atomic_path(path, parents=parents) as tmp:
         try:
             with open(tmp, "wb") as f:
                 f.write(data)
@@ -102,15 +105,34 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
-def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
-    """Write ``text`` to ``path`` atomically; returns ``Path(path)``."""
-    return atomic_write_bytes(path, text.encode(encoding))
+def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8", *,
+                      parents: bool = False) -> Path:
+    """Write ``text`` to ``path`` atomically (``parents``: create its folders); returns ``Path(path)``."""
+    return atomic_write_bytes(path, text.encode(encoding), parents=parents)
 
 
-def atomic_save_npz(path: str | os.PathLike, arrays: dict, compressed: bool = True) -> Path:
-    """``np.savez(_compressed)`` of ``arrays`` to ``path`` atomically; returns ``Path(path)``."""
+def atomic_save_npz(path: str | os.PathLike, arrays: dict, compressed: bool = True, *,
+                    parents: bool = False) -> Path:
+    """``np.savez(_compressed)`` of ``arrays`` to ``path`` atomically; returns ``Path(path)``.
+
+    ``parents=True`` creates the missing folders of ``path`` first.
+    """
     import numpy as np
 
     buf = io.BytesIO()
     (np.savez_compressed if compressed else np.savez)(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    return atomic_write_bytes(path, buf.getvalue(), parents=parents)
+
+
+def atomic_torch_save(path: str | os.PathLike, obj, *, parents: bool = False) -> Path:
+    """``torch.save(obj, path)`` atomically; returns ``Path(path)`` (torch is imported here, on use).
+
+    ``parents=True`` creates the missing folders of ``path`` first. Errors of ``torch.save``
+    itself propagate unchanged; ``path`` is then left as it was.
+    """
+    import torch
+
+    path = Path(path)
+    with atomic_path(path, parents=parents) as tmp:
+        torch.save(obj, tmp)
+    return path

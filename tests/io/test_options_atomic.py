@@ -70,3 +70,28 @@ def test_ensure_output_dir(tmp_path):
         ensure_output_dir(f)
     with pytest.raises(OutputError, match=str(f / "sub")):
         ensure_output_dir(f / "sub")
+
+
+def test_atomic_parents_and_torch_save(tmp_path):
+    torch = pytest.importorskip("torch")
+    from smplify.io.atomic import atomic_torch_save, atomic_write_bytes
+
+    with pytest.raises(OutputError, match="missing"):  # no folder made unless asked
+        atomic_write_bytes(tmp_path / "missing" / "a.bin", b"x")
+    assert atomic_write_bytes(tmp_path / "new" / "a.bin", b"x", parents=True).read_bytes() == b"x"
+    out = atomic_torch_save(tmp_path / "deep" / "er" / "t.pt", {"w": torch.arange(3)}, parents=True)
+    assert torch.load(out, weights_only=True)["w"].tolist() == [0, 1, 2]
+    assert sorted(p.name for p in out.parent.iterdir()) == ["t.pt"]  # no temporary file left
+    with pytest.raises(Exception):
+        atomic_torch_save(tmp_path / "bad.pt", {"f": lambda: 0})  # torch.save cannot pickle a lambda
+    assert not list(tmp_path.glob("*bad*"))
+
+
+def test_atomic_imports_no_heavy_modules():
+    import subprocess
+    import sys
+
+    code = ("import sys, smplify.io, smplify.io.atomic, smplify.io.options; "
+            "print(sorted(m for m in ('torch', 'cv2', 'trimesh', 'numpy') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
