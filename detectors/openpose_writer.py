@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
-from smplify.errors import OutputError
+from smplify.io.atomic import atomic_write_bytes as _atomic_write_bytes
 from smplify.keypoints import Keypoints2D, get_layout, layout_mapping
 
 __all__ = ["openpose_dict", "write_openpose_json", "atomic_write_bytes"]
@@ -62,24 +61,12 @@ def openpose_dict(people: Sequence[Keypoints2D], *, extra: dict | None = None) -
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    except OSError as e:
-        raise OutputError(f"cannot write {str(path)!r}: {e.strerror or e}; choose another --out folder") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except OSError as e:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise OutputError(f"cannot write {str(path)!r}: {e.strerror or e}") from None
-    return path
+    """Write ``data`` to ``path`` atomically, creating its folder first; returns the path.
+
+    :func:`smplify.io.atomic.atomic_write_bytes` with ``parents=True`` (kept here for
+    ``smplify detect``, which writes into a ``--out`` folder that may not exist yet).
+    """
+    return _atomic_write_bytes(path, data, parents=True)
 
 
 def write_openpose_json(path: str | os.PathLike, people: Sequence[Keypoints2D], *,

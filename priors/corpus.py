@@ -17,8 +17,6 @@ into ``clip_names``, ``frame (N,)`` frame number at 30 fps, ``clip_split`` per c
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +24,7 @@ import roma
 import torch
 
 from smplify.errors import ConfigError, InputFileError
+from smplify.io.atomic import atomic_save_npz
 from smplify.priors.asf_amc import read_amc, read_asf
 from smplify.priors.bvh import bvh_to_clip, read_bvh
 from smplify.priors.mocap import CMU_MB_BONES, CMU_MB_PARENTS, T_POSE_DIRECTIONS, MocapClip
@@ -181,20 +180,9 @@ def build_corpus(mocap_dir: str | Path | None = None, *, dedup_deg: float = DEDU
 
 def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
     """Write ``arrays`` to ``path`` atomically, float arrays as float16 (compressed npz)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     cast = {k: (v.astype(np.float16) if v.dtype.kind == "f" and v.ndim > 0 else v)
             for k, v in arrays.items()}
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **cast)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_save_npz(path, cast, parents=True)
 
 
 def _select(data, split: str) -> np.ndarray:

@@ -108,8 +108,6 @@ class GMMPosePrior(torch.nn.Module):
 
     def save(self, path: str | Path, **meta) -> Path:
         """Write the means, covariances, weights and joint names to an ``.npz`` (atomically)."""
-        from smplify.priors.corpus import save_npz
-
         chol = self.sample_chol.double().numpy()
         arrays = {"means": self.means.double().numpy(), "covars": chol @ chol.transpose(0, 2, 1),
                   "weights": self.weights.double().numpy(),
@@ -136,21 +134,11 @@ class GMMPosePrior(torch.nn.Module):
 
 
 def _save_npz32(path, arrays) -> Path:
-    import os
-    import tempfile
+    """Write ``arrays`` to ``path`` atomically, float arrays as float32 (compressed npz)."""
+    from smplify.io.atomic import atomic_save_npz
 
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.npz")
-    os.close(fd)
-    try:
-        np.savez_compressed(tmp, **{k: (v.astype(np.float32) if v.dtype.kind == "f" else v)
-                                    for k, v in arrays.items()})
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return path
+    return atomic_save_npz(path, {k: (v.astype(np.float32) if v.dtype.kind == "f" else v)
+                                  for k, v in arrays.items()})
 
 
 # ---------------------------------------------------------------- EM

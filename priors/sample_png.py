@@ -2,16 +2,15 @@
 
 ``python -m smplify.priors.sample_png {gmm,vae,corpus} OUT.png [--n 16] [--seed 0]`` renders
 GMM samples, VAE decodes of ``z ~ N(0, I)``, or retargeted test-split corpus frames on the anny
-mesh (default shape, root orientation dropped for prior samples). Offscreen pyrender (set
-``PYOPENGL_PLATFORM=osmesa`` without a display); each tile shows the body from the front
-(the body's left on the image's right) and, in a second row, from its left side.
+mesh (default shape, root orientation dropped for prior samples). Offscreen pyrender on the
+platform :func:`smplify.render.gl_backend.choose_gl_platform` picks (EGL or OSMesa); each tile
+shows the body from the front (the body's left on the image's right) and, in a second row, from
+its left side.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -42,8 +41,16 @@ def render_grid(vertices: np.ndarray, faces: np.ndarray, path: str | Path, *, nc
 
     ``views`` are camera azimuths in degrees about ``+y``: 0 looks at the body's front (camera on
     ``+z``), 90 at its left side (camera on ``+x``). Written atomically.
+
+    Raises:
+        RenderError: no offscreen OpenGL platform works here.
     """
-    os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    from smplify.errors import RenderError
+    from smplify.io.atomic import atomic_path
+    from smplify.render.gl_backend import choose_gl_platform, last_failure
+
+    if choose_gl_platform() is None:  # sets PYOPENGL_PLATFORM before pyrender imports OpenGL
+        raise RenderError(f"cannot render {path}: no OpenGL platform works here ({last_failure()})")
     import cv2
     import pyrender
     import trimesh
@@ -83,14 +90,8 @@ def render_grid(vertices: np.ndarray, faces: np.ndarray, path: str | Path, *, nc
     finally:
         r.delete()
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.png")
-    os.close(fd)
-    try:
-        cv2.imwrite(tmp, img[:, :, ::-1])
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_path(path) as tmp:
+        cv2.imwrite(str(tmp), img[:, :, ::-1])
     return path
 
 

@@ -124,24 +124,13 @@ class VAEPosePrior(nn.Module):
 
     def save(self, path: str | Path, **meta) -> Path:
         """Write ``{"config", "prior_joints", "state_dict", "meta"}`` with ``torch.save``, atomically."""
-        import os
-        import tempfile
+        from smplify.io.atomic import atomic_torch_save
 
-        path = Path(path)
         blob = {"config": dict(self.config), "prior_joints": list(self.prior_joints),
                 "state_dict": {k: v.detach().cpu().float() for k, v in self.state_dict().items()},
                 "meta": {k: (float(v) if isinstance(v, (int, float, np.floating)) else str(v))
                          for k, v in meta.items()}}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp.pt")
-        os.close(fd)
-        try:
-            torch.save(blob, tmp)
-            os.chmod(tmp, 0o644)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
+        return atomic_torch_save(path, blob)
 
     @classmethod
     def load(cls, path: str | Path, pose_joint_names=None) -> "VAEPosePrior":

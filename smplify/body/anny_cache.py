@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -31,6 +30,7 @@ import numpy as np
 import torch
 
 from smplify.errors import ModelFileError
+from smplify.io.atomic import atomic_torch_save
 
 __all__ = [
     "CACHE_VERSION",
@@ -257,15 +257,7 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
         "bank_rows": f32(rows), "bank_vreg": names,
         **_phenotype_tables(model),
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(data, tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic_torch_save(path, data, parents=True)
     size = path.stat().st_size / 1e6
     _say(f"wrote {path} ({size:.0f} MB) in {time.perf_counter() - t0:.1f} s", verbose)
     return path

@@ -118,3 +118,14 @@ def test_load_pose_prior_errors(tmp_path):
         load_pose_prior("gmm", "smplx")
     with pytest.raises(ModelFileError):
         load_pose_prior("gmm", path=tmp_path / "nope.npz")
+
+
+def test_save_load_round_trip(tmp_path):
+    g, _ = _small_gmm()
+    p = g.save(tmp_path / "g.npz", epochs=3)
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["g.npz"]  # no temporary file left
+    with np.load(p) as z:
+        assert z["means"].dtype == np.float32 and int(z["epochs"]) == 3
+    g2 = GMMPosePrior.load(p, pose_joint_names=("x", "a", "b"))
+    pose = torch.randn(4, 3, 3) * 0.3  # joints x, a, b
+    torch.testing.assert_close(g2.energy(pose), g.energy(pose), rtol=1e-4, atol=1e-4)

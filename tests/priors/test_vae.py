@@ -72,3 +72,8 @@ def test_save_load_round_trip(tmp_path):
     (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(ModelFileError, match="bad.pt"):
         VAEPosePrior.load(tmp_path / "bad.pt")
+
+
+def test_save_leaves_no_temporary_file(tmp_path):
+    _tiny(torch.float32).save(tmp_path / "v.pt")
+    assert [x.name for x in tmp_path.iterdir()] == ["v.pt"]
