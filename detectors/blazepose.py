@@ -29,6 +29,7 @@ import cv2
 import numpy as np
 
 from smplify.detectors.blazepose_anchors import box_iou, decode_detections, ssd_anchors, weighted_nms
+from smplify.detectors.base import Detector
 from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment
 from smplify.detectors.bundled_models import load_bundled_model
 from smplify.errors import ConfigError, InputFileError, LayoutError, ModelFileError
@@ -108,7 +109,7 @@ def _as_bgr(image: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(image)
 
 
-class BlazePoseDetector:
+class BlazePoseDetector(Detector):
     """BlazePose-33 keypoints for every person in a BGR image (mediapipe's models, onnxruntime).
 
     Args:

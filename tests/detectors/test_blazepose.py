@@ -283,3 +283,11 @@ def test_hand_found_on_a_raised_hand():
     forearm = np.linalg.norm(wrist - p.xy[lay.index("right_elbow")])
     assert np.linalg.norm(hand[0] - wrist) < 0.5 * forearm
     assert np.linalg.norm(hand[12] - hand[0]) > 0.3 * forearm  # middle fingertip away from the wrist
+
+
+def test_blazepose_is_a_detector():
+    from smplify.detectors import Detector, create_detector
+
+    det = create_detector("blazepose", max_people=1)
+    assert isinstance(det, Detector) and det.name == "blazepose" and det.layout == "blazepose33"
+    assert det.detect(np.zeros((64, 64, 3), np.uint8)) == []

@@ -116,3 +116,14 @@ def test_sort_people_largest_first():
     out = sort_people([person(2), person(5), person(3)])
     assert [float(p.bbox[2]) for p in out] == [5, 3, 2]
     assert Detector.detect.__isabstractmethod__
+
+
+def test_package_exports_are_lazy():
+    import subprocess
+    import sys
+
+    code = ("import sys, smplify.detectors as d; "
+            "heavy = [m for m in ('numpy', 'cv2', 'onnxruntime') if m in sys.modules]; "
+            "names = [n for n in d.__all__ if getattr(d, n, None) is None]; print(heavy, names)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[] []"
