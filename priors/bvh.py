@@ -22,25 +22,15 @@ import numpy as np
 import roma
 import torch
 
+from smplify.body.anny_model import CMU_BVH_TO_ANNY
 from smplify.errors import InputFileError
 from smplify.priors.mocap import CMU_MB_BONES, CMU_MB_PARENTS, CMU_UNIT_M, MocapClip
 
 __all__ = ["BvhJoint", "BvhMotion", "read_bvh", "bvh_to_clip", "CMU_BVH_TO_CMU_MB"]
 
-_SIDE = {"Left": "L", "Right": "R"}
-#: The older CMU BVH naming (``LeftHip``, ``LeftCollar``, ...) -> anny ``cmu_mb`` bone names.
-CMU_BVH_TO_CMU_MB: dict[str, str] = {
-    "Hips": "Hips", "lowerback": "LowerBack", "Chest": "Spine", "Chest2": "Spine1",
-    "lowerneck": "Neck", "Neck": "Neck1", "Head": "Head",
-}
-for _S, _s in _SIDE.items():
-    CMU_BVH_TO_CMU_MB.update({
-        f"{_s}HipJoint": f"{_s}HipJoint", f"{_S}Hip": f"{_S}UpLeg", f"{_S}Knee": f"{_S}Leg",
-        f"{_S}Ankle": f"{_S}Foot", f"{_S}Toe": f"{_S}ToeBase", f"{_S}Collar": f"{_S}Shoulder",
-        f"{_S}Shoulder": f"{_S}Arm", f"{_S}Elbow": f"{_S}ForeArm", f"{_S}Wrist": f"{_S}Hand",
-        f"{_s.lower()}hand": f"{_S}FingerBase", f"{_s}Fingers": f"{_S}HandFinger1",
-        f"{_s}Thumb": f"{_s}Thumb",
-    })
+#: The older CMU BVH naming (``LeftHip``, ``LeftCollar``, ...) -> anny ``cmu_mb`` bone names
+#: (defined with the anny body model, whose rig this is).
+CMU_BVH_TO_CMU_MB: dict[str, str] = CMU_BVH_TO_ANNY
 _MAIN_CHILD = {"Hips": "LowerBack", "Spine1": "Neck", "LeftHand": "LeftFingerBase",
                "RightHand": "RightFingerBase"}
 

@@ -58,8 +58,9 @@ __all__ = ["AnnyBody", "SHAPE_NAMES", "CMU_BVH_TO_ANNY"]
 
 SHAPE_NAMES = ("gender", "age", "muscle", "weight", "height", "proportions")
 
-# Joint names of the CMU MotionBuilder-friendly BVH conversion (``../shared/data/mocap/cmu/bvh``)
-# -> cmu_mb bone names. Same tree, bone for bone (checked on 131_01.bvh).
+# Joint names of the older CMU BVH naming (``LeftHip``, ``LeftCollar``, ``Chest``, ..., as in
+# ``../shared/data/mocap/cmu/bvh``) -> cmu_mb bone names. Same tree, bone for bone (checked on
+# 131_01.bvh); the MotionBuilder-friendly conversion already uses the cmu_mb names.
 CMU_BVH_TO_ANNY: dict[str, str] = {"Hips": "Hips", "lowerback": "LowerBack", "Chest": "Spine",
                                    "Chest2": "Spine1", "lowerneck": "Neck", "Neck": "Neck1", "Head": "Head"}
 for _bvh, _an in (("L", "Left"), ("R", "Right")):
