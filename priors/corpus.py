@@ -185,6 +185,16 @@ def save_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> Path:
     return atomic_save_npz(path, cast, parents=True)
 
 
+def _read_npz(path: str | Path | None, default: Path, what: str) -> dict[str, np.ndarray]:
+    """Every array of the corpus file ``path`` (``default`` when ``None``)."""
+    path = Path(path) if path is not None else default
+    if not path.exists():
+        raise InputFileError(f"{path}: {what} is missing; rebuild it with "
+                             "`python -m smplify.priors train corpus`")
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
 def _select(data, split: str) -> np.ndarray:
     if split == "all":
         return np.ones(len(data["clip"]), dtype=bool)
@@ -196,12 +206,7 @@ def _select(data, split: str) -> np.ndarray:
 def load_raw_corpus(split: str = "all", path: str | Path | None = None) -> dict[str, np.ndarray]:
     """The skeleton-agnostic corpus rows of ``split``: ``rot (N, 31, 3)`` float32 T-pose-relative
     global axis-angle per cmu_mb bone, ``root_position``, ``clip``, ``frame`` and the clip tables."""
-    path = Path(path) if path is not None else DATA_DIR / "corpus_cmu_v1.npz"
-    if not path.exists():
-        raise InputFileError(f"{path}: the pose corpus is missing; rebuild it with "
-                             "`python -m smplify.priors train corpus`")
-    with np.load(path) as z:
-        data = {k: z[k] for k in z.files}
+    data = _read_npz(path, DATA_DIR / "corpus_cmu_v1.npz", "the pose corpus")
     m = _select(data, split)
     for k in ("rot", "root_position", "clip", "frame"):
         data[k] = data[k][m].astype(np.float32) if data[k].dtype.kind == "f" else data[k][m]
@@ -226,12 +231,7 @@ def load_corpus(split: str = "test", body_model_name: str = "anny", *, with_glob
     if body_model_name != "anny":
         raise ConfigError(f"no shipped corpus for body model {body_model_name!r}; retarget with "
                           "smplify.priors.retarget.retarget_corpus(body_model) instead")
-    path = Path(path) if path is not None else DATA_DIR / "corpus_anny_v1.npz"
-    if not path.exists():
-        raise InputFileError(f"{path}: the retargeted corpus is missing; rebuild it with "
-                             "`python -m smplify.priors train corpus`")
-    with np.load(path) as z:
-        data = {k: z[k] for k in z.files}
+    data = _read_npz(path, DATA_DIR / "corpus_anny_v1.npz", "the retargeted corpus")
     m = _select(data, split)
     pose = data["pose"][m].astype(np.float32)
     if with_global:

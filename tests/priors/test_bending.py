@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from chain_body import ChainBody
+from chain_body import ChainBody, smpl_family_body
 from smplify.priors.bending import BendingPrior, twist_angle
 from smplify.priors.rig_axes import derive_hinge_axes, find_hinge_joints
 
@@ -138,14 +138,7 @@ def test_gradcheck_float64():
 @pytest.mark.parametrize("kind", ["smpl", "smplx"])
 def test_smpl_family_adapter_axes(kind, tmp_path):
     """The SMPL-family adapter (synthetic model files): knees about +x, elbows about -/+y."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
-    synth = pytest.importorskip("smpl_synth")
-    from smplify.body.smpl_model import load_smpl_family
-    nv = 300 if kind == "smpl" else 1200
-    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, nv, seed=1))
-    body = load_smpl_family(tmp_path / "m.npz", kind)
+    body = smpl_family_body(kind, tmp_path)
     axes = {a.hinge: a for a in derive_hinge_axes(body)}
     for hinge, e in {"left_knee": (1, 0, 0), "right_knee": (1, 0, 0),
                      "left_elbow": (0, -1, 0), "right_elbow": (0, 1, 0)}.items():

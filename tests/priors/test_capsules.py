@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from chain_body import RADIUS, ChainBody
+from chain_body import RADIUS, ChainBody, smpl_family_body
 from smplify.priors.bending import BendingPrior
 from smplify.priors.capsules import (CAPSULE_NAMES, CapsulePenalty, CapsuleSet, fit_capsules,
                                      penalised_pairs, point_segment_distance,
@@ -144,14 +144,7 @@ def test_gradcheck_float64():
 
 @pytest.mark.parametrize("kind", ["smpl", "smplx"])
 def test_smpl_family_adapter_capsules(kind, tmp_path):
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
-    synth = pytest.importorskip("smpl_synth")
-    from smplify.body.smpl_model import load_smpl_family
-    nv = 300 if kind == "smpl" else 1200
-    synth.write_npz(tmp_path / "m.npz", synth.make_model(kind, nv, seed=1))
-    body = load_smpl_family(tmp_path / "m.npz", kind)
+    body = smpl_family_body(kind, tmp_path)
     pen = CapsulePenalty(body)
     caps = pen.fit(body.shape_default[None])
     assert torch.all((caps.radii > 0.005) & (caps.radii < 0.2))
