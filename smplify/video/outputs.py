@@ -113,7 +113,8 @@ def track_arrays(track_id: int, rows: list[dict], joint_names, shape_names, fit_
 
     Keys: ``track_id``, ``frame_index (T,)``, ``detected (T,)`` bool (False: in-filled by the
     smoothness term), ``pose (T, J-1, 3)`` axis-angle rad, ``global_orient (T, 3)``,
-    ``transl (T, 3)`` m, ``shape (S,)`` (one per track), ``keypoints3d (T, K, 3)`` m and
+    ``transl (T, 3)`` m, ``shape (S,)`` (the track's frozen shape), ``shape_per_frame (T, S)``
+    (equal to ``shape`` except in the windows before it froze, see ``SequenceConfig.shape_frames``), ``keypoints3d (T, K, 3)`` m and
     ``keypoints2d_fit (T, K, 2)`` px in ``layout``, ``keypoints3d_coco17 (T, 17, 3)`` m,
     ``keypoints2d (T, K, 2)`` / ``keypoints2d_conf (T, K)`` the detections in ``layout``
     (conf 0 where missed), ``joint_names``, ``shape_names``, ``joints`` (of ``layout``), ``layout``,
@@ -125,7 +126,7 @@ def track_arrays(track_id: int, rows: list[dict], joint_names, shape_names, fit_
         "track_id": np.asarray(track_id), "frame_index": np.array([r["frame_index"] for r in rows], np.int64),
         "detected": np.array([r["detected"] for r in rows], bool),
         "pose": st("pose"), "global_orient": st("global_orient"), "transl": st("transl"),
-        "shape": np.asarray(rows[0]["shape"], np.float32),
+        "shape": np.asarray(rows[-1]["shape"], np.float32), "shape_per_frame": st("shape"),
         "keypoints3d": st("keypoints3d"), "keypoints2d_fit": st("keypoints2d_fit"),
         "keypoints3d_coco17": st("keypoints3d_coco17"), "keypoints2d": st("target"),
         "keypoints2d_conf": st("conf"), "joint_names": np.array(joint_names), "shape_names": np.array(shape_names),

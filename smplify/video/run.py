@@ -180,8 +180,8 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
                         people_by_frame.append(None)
                     else:
                         people_by_frame.append(tracker_obj.update(list(fr.people or []), s))
-                fits, new_states, fit_errors, skipped = _fit_window(body, people_by_frame, w_steps, frames, cam, cfg, seq,
-                                                           states, priors)
+                fits, new_states, fit_errors, skipped = _fit_window(body, people_by_frame, w_steps, frames, cam,
+                                                                    cfg, seq, states, priors)
                 win_errors += fit_errors
                 states.update(new_states)
                 _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps, people_by_frame, fits,

@@ -9,9 +9,10 @@ axis-angles, because a body facing the camera has a root rotation near pi, where
 
 Windows chain: the previous window's last two fitted frames enter the acceleration term as
 constants (so there is no kink at the boundary), the next window starts from the last fitted
-frame (warm start), and after the track's first window its shape is frozen (one shape per track).
-A track's first window starts from a single-image fit (every orientation hypothesis) of its best
-frame. The camera (intrinsics) is the video's, shared by every frame.
+frame (warm start), and once the track has ``shape_frames`` detected frames its shape is frozen
+(one shape per track from then on; before, each window refines it, shared by its frames).
+A track's windows start from a single-image fit (every orientation hypothesis) of their best
+frame until its shape is frozen. The camera (intrinsics) is the video's, shared by every frame.
 
 Units of the smoothness term: accelerations of keypoints and translation in centimetres per
 frame^2, rotation-matrix accelerations times 100 (centimetres on a 1 m lever), squared and summed;
@@ -50,6 +51,9 @@ class SequenceConfig:
         transl: weight of the translation acceleration (cm / frame^2, squared, summed).
         max_gap: a track missed for at most this many frames is in-filled across the gap (and
             its motion stays smooth through it); after a longer gap it restarts from its shape.
+        shape_frames: the shape is re-estimated (from the previous one, shared within the
+            window) until the track has this many detected frames, then frozen: a person
+            entering the image is not stuck with the shape of a half-visible first window.
         min_track_frames: a new track is fitted once a window holds this many of its
             detections (shorter ones are mostly false detections; their people say why in
             ``result.json``).
@@ -60,17 +64,18 @@ class SequenceConfig:
     """
 
     window: int = 20
-    keypoints: float = 0.003
-    pose: float = 0.003
-    orient: float = 0.01
-    transl: float = 0.03
+    keypoints: float = 0.0015
+    pose: float = 0.0015
+    orient: float = 0.005
+    transl: float = 0.015
     max_gap: int = 10
+    shape_frames: int = 20
     min_track_frames: int = 3
     first_stages: tuple[StageConfig, ...] = (
         StageConfig("seq_first", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.0, hands=0.5,
                     optimize=("pose", "shape", "global_orient", "transl"), max_iters=30),
         StageConfig("seq_first_refine", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, hands=1.0,
-                    optimize=("pose", "global_orient", "transl"), max_iters=60),
+                    optimize=("pose", "global_orient", "transl"), max_iters=120),
     )
     frame_stages: tuple[StageConfig, ...] = ()
     stages: tuple[StageConfig, ...] = (
@@ -99,6 +104,7 @@ class TrackState:
         keypoints3d: ``(P, K, 3)`` their 3D keypoints in ``layout`` (camera frame, metres).
         layout: the fit layout.
         last_step: processed-frame number of the last fitted frame.
+        n_detected: detected frames of the track fitted so far.
     """
 
     shape: np.ndarray
@@ -108,17 +114,19 @@ class TrackState:
     keypoints3d: np.ndarray
     layout: str
     last_step: int
+    n_detected: int = 0
 
     def to_arrays(self, prefix: str) -> dict:
         return {f"{prefix}{k}": np.asarray(getattr(self, k)) for k in
                 ("shape", "pose", "global_orient", "transl", "keypoints3d")} | {
-            f"{prefix}layout": np.asarray(self.layout), f"{prefix}last_step": np.asarray(self.last_step)}
+            f"{prefix}layout": np.asarray(self.layout), f"{prefix}last_step": np.asarray(self.last_step),
+            f"{prefix}n_detected": np.asarray(self.n_detected)}
 
     @classmethod
     def from_arrays(cls, d, prefix: str) -> "TrackState":
         return cls(*(np.asarray(d[f"{prefix}{k}"]) for k in ("shape", "pose", "global_orient", "transl",
                                                               "keypoints3d")),
-                   str(d[f"{prefix}layout"]), int(d[f"{prefix}last_step"]))
+                   str(d[f"{prefix}layout"]), int(d[f"{prefix}last_step"]), int(d[f"{prefix}n_detected"]))
 
 
 @dataclasses.dataclass
@@ -237,24 +245,26 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     target_np = prob.target.numpy()
     f = 0.5 * (camera.fx + camera.fy)
     adjacent = state is not None and state.last_step == int(steps[0]) - 1
-    if state is None:
+    frozen = state is not None and state.n_detected >= seq.shape_frames
+    ref = None
+    if not frozen:
+        # a new or young track restarts from a single-image fit of this window's best frame, so
+        # a wrong start (a person entering the image half visible) is not carried on
         ref = _reference_fit(body, people, det, prob, config, camera)
-        if ref is None:
+        if ref is None and state is None:
             return None
+    if ref is not None:
         ref_i, ref_params = ref
+        c_ref = _centre(target_np[ref_i], conf_np[ref_i])
         stages = seq.first_stages
     else:
-        ref_i = int(np.flatnonzero(det)[0])
         ref_params = {"pose": state.pose[-1], "shape": state.shape, "global_orient": state.global_orient[-1],
                       "transl": state.transl[-1]}
-        stages = seq.stages
-    # warm start: the reference frame's body in every frame, moved with the 2D centre
-    c_ref = _centre(target_np[ref_i], conf_np[ref_i]) if state is None else None
-    if state is not None:
         # project the last fitted frame's 3D centre: the start follows the person from there
-        kp = state.keypoints3d[-1][np.asarray(_rest_valid(body, fl))]
-        X = kp.mean(0)
+        X = state.keypoints3d[-1][np.asarray(_rest_valid(body, fl))].mean(0)
         c_ref = np.array([camera.fx * X[0] / X[2] + camera.cx, camera.fy * X[1] / X[2] + camera.cy])
+        stages = seq.stages if frozen else seq.first_stages
+    # warm start: the reference body in every frame, moved with the 2D centre
     z = float(ref_params["transl"][2])
     init_t = []
     for i in range(M):
@@ -276,7 +286,7 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     valid = torch.as_tensor(_rest_valid(body, fl))
     term = smoothness_term(seq, M, prefix, valid)
     cfg = config.replace(camera=CameraStageConfig(enabled=False))
-    if state is not None and seq.frame_stages:
+    if frozen and seq.frame_stages:
         # every frame alone first (M small problems converge in far fewer iterations than one
         # big one), then the window jointly with the smoothness term from there
         prob.group_size, prob.share_shape = 1, False
@@ -285,14 +295,15 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
         prob.group_size, prob.share_shape = M, True
     bf = fit_batch(body, prob, cfg, priors, extra_terms=(term,), stages=stages)
     params = {k: v.numpy().astype(np.float32) for k, v in bf.params.items()}
-    if state is not None:  # frozen: keep the track's shape bit for bit (not its sigmoid round trip)
+    if frozen:  # keep the track's shape bit for bit (not its sigmoid round trip)
         params["shape"] = np.repeat(np.asarray(state.shape, np.float32)[None], M, 0)
     with torch.no_grad():
         out = body(**{k: torch.as_tensor(v) for k, v in params.items()}, layout=fl)
     kp3d = out.keypoints.numpy().astype(np.float32)
     P = min(2, M)
     new_state = TrackState(params["shape"][0], params["pose"][-P:], params["global_orient"][-P:],
-                           params["transl"][-P:], kp3d[-P:], fl, int(steps[-1]))
+                           params["transl"][-P:], kp3d[-P:], fl, int(steps[-1]),
+                           (state.n_detected if state is not None else 0) + int(det.sum()))
     return WindowFit(np.asarray(steps), det, params, fl, target_np, conf_np, float(bf.unit_energy[0]), new_state)
 
 

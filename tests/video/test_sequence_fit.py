@@ -77,12 +77,12 @@ def walk():
 def test_windows_share_one_shape_and_chain(walk):
     body, people, cam = walk
     cfg, seq = synth.fast_configs()
-    seq = SequenceConfig(window=4, first_stages=seq.first_stages, stages=seq.stages)
+    seq = SequenceConfig(window=4, shape_frames=4, first_stages=seq.first_stages, stages=seq.stages)
     w1 = fit_track_window(body, people[:4], [0, 1, 2, 3], cam, cfg, seq, None)
     assert w1.params["pose"].shape[0] == 4
     assert np.ptp(w1.params["shape"], axis=0).max() == 0  # one shape for the window
     assert w1.state.last_step == 3 and w1.state.transl.shape == (2, 3)
-    # a missed frame in the next window is in-filled, the shape stays the track's
+    # 4 detected frames: the shape froze; a missed frame in the next window is in-filled
     w2 = fit_track_window(body, [people[4], None, people[6], people[7]], [4, 5, 6, 7], cam, cfg, seq, w1.state)
     assert w2.detected.tolist() == [True, False, True, True]
     np.testing.assert_array_equal(w2.params["shape"][0], w1.params["shape"][0])
