@@ -1,8 +1,11 @@
 """Video flags of ``smplify fit`` and the call that runs a video input.
 
-``smplify/cli/fit_command.py`` adds these flags with :func:`add_video_arguments` and, when its
-inputs are videos / frame folders / globs / ``.txt`` lists (:func:`smplify.video.inputs.is_video_input`),
-hands over to :func:`run_video_inputs`.
+``smplify/cli/fit_command.py`` adds these flags with :func:`add_video_arguments` and, when
+:func:`wants_video` says its inputs are videos (video files, quoted globs, ``.txt`` frame lists,
+or folders given with ``--sequence``), hands over to :func:`run_video_inputs`::
+
+    if wants_video(args):
+        return run_video_inputs(args)
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ import argparse
 import sys
 from pathlib import Path
 
-__all__ = ["add_video_arguments", "run_video_inputs", "is_video_input"]
+__all__ = ["add_video_arguments", "run_video_inputs", "is_video_input", "wants_video"]
 
 
 def is_video_input(spec: str) -> bool:
@@ -20,9 +23,25 @@ def is_video_input(spec: str) -> bool:
     return _is(spec)
 
 
+def wants_video(args: argparse.Namespace) -> bool:
+    """True when ``args.inputs`` are to be fitted as sequences: any video file, quoted glob or
+    ``.txt`` list, or folders with ``--sequence`` (a plain folder stays a folder of photos)."""
+    import os
+
+    for s in args.inputs:
+        if os.path.isdir(s):
+            if getattr(args, "sequence", False):
+                return True
+        elif is_video_input(s):
+            return True
+    return False
+
+
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--every --start --end --window --workers --ray --no-overlay --overlay-scale``."""
+    """``--sequence --every --start --end --window --workers --ray --no-overlay --overlay-scale``."""
     g = parser.add_argument_group("videos (a video file, a frame folder, a quoted glob or a .txt list of frames)")
+    g.add_argument("--sequence", action="store_true",
+                   help="fit a folder of images as the frames of one video (tracking, smooth motion)")
     g.add_argument("--every", type=int, default=1, metavar="N", help="fit every N-th frame (default 1)")
     g.add_argument("--start", type=int, default=0, metavar="FRAME", help="first frame (0-based, default 0)")
     g.add_argument("--end", type=int, default=None, metavar="FRAME", help="stop before this frame (default: the end)")

@@ -43,7 +43,8 @@ def frame_dir(out_dir: Path, frame_index: int) -> Path:
 
 
 def frame_people(body, win, in_layout: str, camera: Camera) -> dict[int, dict]:
-    """Per window frame index ``t`` (detected frames only) the arrays a :class:`PersonFit` needs.
+    """Per window frame index ``t`` (detected frames only) the arrays a :class:`PersonFit` needs
+    (``quality.energy`` is the window's final objective divided by its frames).
 
     Args:
         body: the body model.
@@ -70,7 +71,7 @@ def frame_people(body, win, in_layout: str, camera: Camera) -> dict[int, dict]:
         used = win.conf[t] > 0
         vis = win.target[t][used]
         h = float(np.ptp(vis[:, 1])) if len(vis) >= 2 else 100.0
-        q = assess_fit(win.energy, fit2d_fl[t], win.target[t], used, names, max(h, 20.0),
+        q = assess_fit(win.energy / M, fit2d_fl[t], win.target[t], used, names, max(h, 20.0),
                        (camera.width, camera.height), float(p["transl"][t, 2]), ())
         out[t] = dict(pose=p["pose"][t], shape=p["shape"][t], global_orient=p["global_orient"][t],
                       transl=p["transl"][t], keypoints3d=xyz_in[t].astype(np.float32),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from smplify.cli.video_args import _kwargs, add_video_arguments, is_video_input
+from smplify.cli.video_args import _kwargs, add_video_arguments, is_video_input, wants_video
 
 
 def test_flags_map_onto_fit_video():
@@ -19,3 +19,13 @@ def test_flags_map_onto_fit_video():
     assert (kw["every"], kw["start"], kw["end"], kw["window"]) == (2, 10, 50, 8)
     assert kw["overlay"] is False and kw["fov"] == 60 and kw["detector_options"] == {"max_people": 2}
     assert args.workers == 3 and is_video_input("clip.mp4") and not is_video_input("photo.jpg")
+
+
+def test_folders_are_photos_unless_sequence(tmp_path):
+    p = argparse.ArgumentParser()
+    p.add_argument("inputs", nargs="+")
+    add_video_arguments(p)
+    assert not wants_video(p.parse_args([str(tmp_path)]))
+    assert wants_video(p.parse_args([str(tmp_path), "--sequence"]))
+    assert wants_video(p.parse_args(["a.mp4"])) and wants_video(p.parse_args([str(tmp_path / "*.jpg")]))
+    assert not wants_video(p.parse_args(["a.jpg", "b.png"]))
