@@ -248,7 +248,8 @@ class BlazePoseDetector(Detector):
         """Everyone's keypoints in one image.
 
         Args:
-            image: ``(H, W, 3)`` uint8 BGR, as ``cv2.imread`` returns (grayscale/BGRA accepted).
+            image: ``(H, W, 3)`` uint8 BGR, as ``cv2.imread`` returns (grayscale and BGRA are
+                converted; float images are read as 0-1 when their maximum is <= 1, else 0-255).
             image_path: unused (the protocol passes it for annotation readers).
         Returns:
             one :class:`Keypoints2D` per person (layout :attr:`layout`, pixels), sorted by box

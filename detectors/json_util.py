@@ -38,7 +38,7 @@ def load_json(path: str | os.PathLike):
 def as_triplets(values, k: int, *, path: str | os.PathLike, what: str) -> tuple[np.ndarray, np.ndarray]:
     """A flat ``[x0, y0, c0, x1, y1, c1, ...]`` list of ``3 * k`` numbers as ``((k, 2), (k,))``.
 
-    ``None`` or non-numeric entries become NaN (and so confidence 0 in :class:`Keypoints2D`).
+    ``None`` or non-numeric entries become NaN (and so confidence 0 in :class:`~smplify.keypoints.Keypoints2D`).
 
     Raises:
         KeypointFormatError: the list does not hold exactly ``3 * k`` values.

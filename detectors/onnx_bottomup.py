@@ -87,7 +87,8 @@ class BottomUpOnnxDetector(Detector):
     """A YOLO-pose style ONNX model that finds people and keypoints in one pass.
 
     Args:
-        model, config: from :class:`OnnxModel` / :func:`resolve_config`.
+        model, config: from :class:`~smplify.detectors.onnx_model.OnnxModel` /
+            :func:`~smplify.detectors.onnx_model.resolve_config`.
         min_conf: keypoint confidences below this become 0.
         score_threshold, iou_threshold: person score threshold and NMS overlap.
     """

@@ -130,7 +130,8 @@ class TopDownOnnxDetector(Detector):
     """A top-down ONNX pose model (SimCC or heatmaps) fed with person boxes.
 
     Args:
-        model, config: from :class:`OnnxModel` / :func:`resolve_config`.
+        model, config: from :class:`~smplify.detectors.onnx_model.OnnxModel` /
+            :func:`~smplify.detectors.onnx_model.resolve_config`.
         box_provider: ``None`` (bundled BlazePose, created on first use), ``"image"`` (whole
             image), a :class:`Detector`, or a callable ``image -> (N, 4|5)`` array of
             ``x0, y0, x1, y1[, score]``.
@@ -153,7 +154,11 @@ class TopDownOnnxDetector(Detector):
         self._box_detector = None
 
     def person_boxes(self, image: np.ndarray, image_path: str | None = None) -> np.ndarray:
-        """``(N, 5)`` person boxes ``x0, y0, x1, y1, score`` in pixels, largest first."""
+        """``(N, 5)`` person boxes ``x0, y0, x1, y1, score`` in pixels, in the provider's order.
+
+        A :class:`~smplify.detectors.base.Detector` gives them largest first; :meth:`detect`
+        sorts its people by box area whatever the order here.
+        """
         bp = self._box_provider
         if isinstance(bp, str) and bp == "image":
             h, w = image.shape[:2]

@@ -2,10 +2,10 @@
 
 ``python -m smplify.priors.sample_png {gmm,vae,corpus} OUT.png [--n 16] [--seed 0]`` renders
 GMM samples, VAE decodes of ``z ~ N(0, I)``, or retargeted test-split corpus frames on the anny
-mesh (default shape, root orientation dropped for prior samples). Offscreen pyrender on the
-platform :func:`smplify.render.gl_backend.choose_gl_platform` picks (EGL or OSMesa); each tile
-shows the body from the front (the body's left on the image's right) and, in a second row, from
-its left side.
+mesh (default shape, root orientation dropped: every body stands upright facing the camera).
+Offscreen pyrender on the platform :func:`smplify.render.gl_backend.choose_gl_platform` picks
+(EGL or OSMesa); each tile shows the body from the front (the body's left on the image's right)
+and, in a second row, from its left side.
 """
 
 from __future__ import annotations
@@ -107,20 +107,20 @@ def main(argv: list[str] | None = None) -> int:
 
     body = load_body_model("anny")
     g = torch.Generator().manual_seed(args.seed)
-    labels, go = None, None
+    labels = None
     if args.what == "corpus":
         from smplify.priors.corpus import load_corpus
 
-        pose, glob = load_corpus("test", with_global=True)
+        pose = load_corpus("test")
         idx = torch.randperm(len(pose), generator=g)[: args.n].numpy()
-        pose, go = torch.from_numpy(pose[idx]), None
+        pose = torch.from_numpy(pose[idx])
     else:
         from smplify.priors import load_pose_prior
 
         prior = load_pose_prior(args.what, body_model_name="anny")
         with torch.no_grad():
             pose = prior.sample(args.n, generator=g)
-    verts = pose_vertices(body, pose, go)
+    verts = pose_vertices(body, pose)
     render_grid(verts, body.faces.cpu().numpy(), args.out, labels=labels)
     print(f"wrote {args.out}")
     return 0

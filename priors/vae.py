@@ -46,7 +46,7 @@ class VAEPosePrior(nn.Module):
         prior_joints: the joints it models (default :data:`PRIOR_JOINTS_CMU_MB`).
         pose_joint_names: the joints of the pose tensor's columns (default anny cmu_mb's 30).
         latent: latent size (32). hidden: MLP width (512). beta: KL weight used in training.
-        rec_weight: weight of the reconstruction term in :meth:`energy`.
+        rec_weight: weight of the reconstruction term in :meth:`energy` (default ``2 / beta``).
     """
 
     def __init__(self, prior_joints=PRIOR_JOINTS_CMU_MB, pose_joint_names=None, *, latent: int = 32,

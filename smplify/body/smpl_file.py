@@ -90,7 +90,7 @@ def read_smpl_arrays(path: str | Path, kind: str) -> dict[str, np.ndarray]:
         kind: ``"smpl"``, ``"smplh"`` or ``"smplx"``.
 
     Returns:
-        float64 ``v_template (V, 3)``, ``shapedirs (V, 3, S)``, ``posedirs (V, 3, 9 (J-1))``,
+        a dict of float64 ``v_template (V, 3)``, ``shapedirs (V, 3, S)``, ``posedirs (V, 3, 9 (J-1))``,
         ``J_regressor (J, V)`` (dense), ``weights (V, J)``; int64 ``parents (J,)``, ``f (F, 3)``.
     """
     path = Path(path)

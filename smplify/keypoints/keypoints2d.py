@@ -77,7 +77,7 @@ class Keypoints2D:
         return np.array([p[:, 0].min(), p[:, 1].min(), p[:, 0].max(), p[:, 1].max()], np.float32)
 
     def to_layout(self, layout: str) -> "Keypoints2D":
-        """The same person in another layout, matched by joint name (see :func:`convert_layout`)."""
+        """The same person in another layout, matched by joint name (see :func:`~smplify.keypoints.convert.convert_layout`)."""
         from smplify.keypoints.convert import convert_layout
 
         xy, conf = convert_layout(self.xy, self.conf, self.layout, layout)
