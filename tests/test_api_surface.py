@@ -81,21 +81,24 @@ print("OpenGL imported" if "OpenGL" in sys.modules else "", *bad, sep="\n")
     assert out.stdout.strip() == "", out.stdout
 
 
+HEAVY = ("torch", "cv2", "onnxruntime", "trimesh", "pyrender")
+
+
+def _heavy_modules_after(code: str) -> str:
+    """The heavy packages loaded in a fresh interpreter after running ``code``."""
+    probe = f"{code}\nimport sys; print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout.strip()
+
+
 def test_light_imports():
     """``import smplify``, the CLI entry point and the package inits stay free of torch and OpenCV."""
-    code = ("import sys, smplify, smplify.cli.main, smplify.detectors, smplify.priors, smplify.io; "
-            "print(sorted(m for m in ('torch', 'cv2', 'onnxruntime', 'trimesh', 'pyrender') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip() == "[]"
+    code = "import smplify, smplify.cli.main, smplify.detectors, smplify.priors, smplify.io"
+    assert _heavy_modules_after(code) == "[]"
 
 
 def test_cli_help_is_light():
     """``smplify --help`` builds every command's parser; none may import torch or OpenCV for it."""
-    code = ("import sys; from smplify.cli.main import build_parser; build_parser().format_help(); "
-            "print(sorted(m for m in ('torch', 'cv2', 'onnxruntime', 'trimesh', 'pyrender') "
-            "if m in sys.modules))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.strip() == "[]", "a command module imports a heavy package at module level"
+    code = "from smplify.cli.main import build_parser; build_parser().format_help()"
+    assert _heavy_modules_after(code) == "[]", "a command module imports a heavy package at module level"
