@@ -131,11 +131,22 @@ class HypothesesConfig:
         yaws_deg: yaw angles (degrees, about the body's up axis; 0 = facing the camera).
         keep_yaws: yaws kept after the camera stage (0 = all).
         pose_inits: starting poses per kept yaw (1 = the mean pose only).
+        limb_flips: after ``flip_after`` annealing stages, refit each person's best hypothesis
+            once per mirrored limb bone (see :mod:`smplify.fitting.flips`) and keep the lowest
+            energy.
+        flip_after: annealing stages before the flips (0 or >= the number of stages: no flips).
+        retrieved: also start from this many corpus poses whose orthographic projection best
+            matches the 2D keypoints, each at its own yaw (:mod:`smplify.fitting.retrieval`);
+            then every yaw x mean-pose and retrieved start is fitted to the end (no pruning).
+            0 = off.
     """
 
     yaws_deg: tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
     keep_yaws: int = 2
     pose_inits: int = 4
+    limb_flips: bool = False
+    flip_after: int = 2
+    retrieved: int = 4
 
     def __post_init__(self) -> None:
         if len(self.yaws_deg) < 1:

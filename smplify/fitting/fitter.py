@@ -20,6 +20,8 @@ import torch
 from smplify.camera import Camera
 from smplify.fitting.config import FitConfig
 from smplify.fitting.core import FitProblem, fit_batch
+from smplify.fitting.flips import flip_variants, limb_flip_pairs
+from smplify.fitting.retrieval import corpus_bank, retrieve_starts
 from smplify.fitting.init import TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes, yaw_rotvec
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
@@ -110,8 +112,10 @@ class Selection:
         best: ``(P,)`` index of the winning hypothesis.
         hyp_energy: ``(P, H)`` final energy of every hypothesis.
         hyp_params: every hypothesis' parameters ``(P * H, ...)``, person-major.
-        hyp_facing: ``(P, H, 3)`` facing direction (model ``+z``) of every hypothesis, camera frame.
-        problem: the :class:`FitProblem` (``P * H`` problems).
+        hyp_facing: ``(P, H1, 3)`` facing direction (model ``+z``, camera frame) of every
+            orientation hypothesis, before the limb flips.
+        yaw_energy: ``(P, H1)`` their energies at that point (comparable within a person).
+        problem: the :class:`FitProblem` of the final stages (``P * H`` problems).
         timings: stage -> seconds.
     """
 
@@ -120,6 +124,7 @@ class Selection:
     hyp_energy: torch.Tensor
     hyp_params: dict
     hyp_facing: torch.Tensor
+    yaw_energy: torch.Tensor
     problem: FitProblem
     timings: dict
 
@@ -138,6 +143,31 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     keep = H if hc.keep_yaws <= 0 else min(hc.keep_yaws, H)
     M = hc.pose_inits
     timings = {}
+    run_cfg = cfg
+    no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    bank = corpus_bank(body, fl) if hc.retrieved > 0 else None
+    if bank is not None:
+        # mean pose at every yaw + the corpus poses that project most like each person
+        R = hc.retrieved
+        base = prepare_problem(body, people, cameras, cfg, fl, (0.0,) * R)
+        pose_r, go_r = [], []
+        for i in range(P):
+            c = base.conf[i * R]
+            starts = retrieve_starts(bank, base.target[i * R], c, R)
+            starts = starts or [(mean_pose(body), 0.0)]
+            starts = (starts * R)[:R]
+            pose_r += [s_[0] for s_ in starts]
+            go_r += [float(s_[1]) for s_ in starts]
+        init = dict(base.init)
+        init["pose"] = torch.stack(pose_r)
+        init["global_orient"] = yaw_rotvec(torch.tensor(go_r))
+        with torch.no_grad():
+            out = body(init["pose"], init["shape"], init["global_orient"], torch.zeros(P * R, 3), layout=fl)
+        init["transl"] = initial_translation(out.keypoints, base.conf, base.target, base.K, base.depth0)
+        base = dataclasses.replace(base, init=init)
+        prob = _interleave(prob, H, base, R, P)
+        H = H + R
+        keep, M = H, 1
     if cfg.camera.enabled and (keep < H or M > 1):
         # camera stage on every yaw, then only the best yaws go on, each from M poses
         cam = fit_batch(body, prob, cfg, priors, stages=())
@@ -149,20 +179,53 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         inits = pose_inits(body, M).repeat(P * keep, 1, 1)
         init = {"pose": inits, "shape": cam.params["shape"][rows],
                 "global_orient": cam.params["global_orient"][rows], "transl": cam.params["transl"][rows]}
-        prob = dataclasses.replace(prob, target=prob.target[rows], conf=prob.conf[rows], K=prob.K[rows],
-                                   scale=prob.scale[rows], depth0=prob.depth0[rows], init=init)
-        bf = fit_batch(body, prob, cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False)), priors,
-                       extra_terms=extra_terms)
+        prob = _take(prob, rows, init)
         H = keep * M
+        run_cfg = no_cam
+    stages = tuple(cfg.stages)
+    pairs = limb_flip_pairs(body) if hc.limb_flips else []
+    if pairs and 0 < hc.flip_after < len(stages):
+        bf1 = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[:hc.flip_after])
+        timings.update(bf1.timings)
+        E1 = bf1.unit_energy.view(P, H)
+        best1 = torch.argmin(torch.where(torch.isfinite(E1), E1, torch.full_like(E1, float("inf"))), 1)
+        sel1 = torch.arange(P) * H + best1
+        yaw_facing = facing_direction(bf1.params["global_orient"]).view(P, H, 3)
+        t0 = time.perf_counter()
+        var = flip_variants(body, {k: v[sel1] for k, v in bf1.params.items()}, pairs)
+        V = 1 + len(pairs)
+        prob = _take(prob, sel1.repeat_interleave(V), var)
+        timings["flips"] = time.perf_counter() - t0
+        bf = fit_batch(body, prob, no_cam, priors, extra_terms=extra_terms, stages=stages[hc.flip_after:])
+        H = V
     else:
-        bf = fit_batch(body, prob, cfg, priors, extra_terms=extra_terms)
+        bf = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms)
+        E1, yaw_facing = None, None
     timings.update(bf.timings)
     E = bf.unit_energy.view(P, H)
     best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
     sel = torch.arange(P) * H + best
     params = {k: v[sel] for k, v in bf.params.items()}
     facing = facing_direction(bf.params["global_orient"]).view(P, H, 3)
-    return Selection(params, best, E, bf.params, facing, prob, timings)
+    if E1 is None:
+        E1, yaw_facing = E, facing
+    return Selection(params, best, E, bf.params, yaw_facing, E1, prob, timings)
+
+
+def _interleave(a: FitProblem, Ha: int, b: FitProblem, Hb: int, P: int) -> FitProblem:
+    """Problems of ``a`` (``P * Ha``) and ``b`` (``P * Hb``) merged person-major (``P * (Ha + Hb)``)."""
+    def cat(x, y):
+        return torch.cat([x.view(P, Ha, *x.shape[1:]), y.view(P, Hb, *y.shape[1:])], 1).reshape(
+            P * (Ha + Hb), *x.shape[1:])
+    init = {k: cat(a.init[k], b.init[k]) for k in a.init}
+    return dataclasses.replace(a, target=cat(a.target, b.target), conf=cat(a.conf, b.conf), K=cat(a.K, b.K),
+                               scale=cat(a.scale, b.scale), depth0=cat(a.depth0, b.depth0), init=init)
+
+
+def _take(prob: FitProblem, rows: torch.Tensor, init: dict) -> FitProblem:
+    """The problems ``rows`` of ``prob`` (repeats allowed) with new starting parameters."""
+    return dataclasses.replace(prob, target=prob.target[rows], conf=prob.conf[rows], K=prob.K[rows],
+                               scale=prob.scale[rows], depth0=prob.depth0[rows], init=init)
 
 
 def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:
@@ -222,7 +285,8 @@ def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start
                                priors=priors, extra_terms=extra_terms)
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
-        prob, E, best, params, facing = sel_fit.problem, sel_fit.hyp_energy, sel_fit.best, sel_fit.params, sel_fit.hyp_facing
+        prob, E, best, params = sel_fit.problem, sel_fit.hyp_energy, sel_fit.best, sel_fit.params
+        facing, Ey = sel_fit.hyp_facing, sel_fit.yaw_energy
         H = E.shape[1]
         sel = torch.arange(len(idxs)) * H + best
         t0 = time.perf_counter()
@@ -246,12 +310,12 @@ def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start
                 continue
             extra = []
             # a runner-up hypothesis facing the other way with nearly the same energy
-            e = E[j]
+            e = Ey[j]
             order = torch.argsort(e)
-            if H > 1:
-                r = order[1]
-                cosang = float((facing[j, best[j]] * facing[j, r]).sum())
-                if cosang < 0 and float(e[r] - e[best[j]]) < 0.05 * max(float(e[best[j]]), 1.0):
+            if len(e) > 1:
+                b0, r = order[0], order[1]
+                cosang = float((facing[j, b0] * facing[j, r]).sum())
+                if cosang < 0 and float(e[r] - e[b0]) < 0.05 * max(float(e[b0]), 1.0):
                     extra.append("facing direction ambiguous")
             conf_used = prob.conf[j * H].numpy() > 0
             q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], prob.target[j * H].numpy(), conf_used,

@@ -1,0 +1,104 @@
+"""Pose retrieval for starting points: the corpus poses whose projection looks like the 2D input.
+
+Gradient-based fitting lands in the basin of its starting pose, and a mean pose starts many
+limbs in the wrong depth basin. So the fitter also starts from poses looked up in the training
+corpus: every corpus pose (rest shape) is turned by each of ``Y`` yaws, projected
+orthographically, aligned to the observed keypoints by the best 2D similarity (scale, in-plane
+rotation, translation; closed form) and scored by the confidence-weighted residual relative to
+the person's size. The best ``n`` (pose, yaw) pairs with distinct yaws become hypotheses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from smplify.fitting.init import yaw_rotvec
+
+__all__ = ["corpus_bank", "retrieve_starts"]
+
+_BANK: dict = {}
+
+
+def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
+    """``(poses (N, J-1, 3), keypoints (N, K, 3))``: training-corpus poses and their rest-shape
+    keypoints of ``layout`` in the model frame (cached), or ``None`` without a corpus."""
+    key = (id(body), layout, max_poses)
+    if key in _BANK:
+        return _BANK[key]
+    try:
+        from smplify.priors.corpus import load_corpus  # type: ignore
+
+        poses = torch.as_tensor(load_corpus("train", body.name), dtype=torch.float32)
+    except Exception:  # noqa: BLE001 - no corpus for this body
+        _BANK[key] = None
+        return None
+    if len(poses) > max_poses:
+        g = torch.Generator().manual_seed(seed)
+        poses = poses[torch.randperm(len(poses), generator=g)[:max_poses]]
+    kps = []
+    with torch.no_grad():
+        for chunk in poses.split(1024):
+            p = body.zero_params(len(chunk))
+            out = body(chunk, p["shape"], p["global_orient"], p["transl"], layout=layout)
+            kps.append(out.keypoints)
+    _BANK[key] = (poses, torch.cat(kps))
+    return _BANK[key]
+
+
+def retrieve_starts(bank, xy: torch.Tensor, conf: torch.Tensor, n: int, num_yaws: int = 12,
+                    min_yaw_gap_deg: float = 45.0) -> list[tuple[torch.Tensor, float]]:
+    """The ``n`` best ``(pose (J-1, 3), yaw_rad)`` starts for one person.
+
+    Args:
+        bank: from :func:`corpus_bank`.
+        xy: ``(K, 2)`` observed keypoints, pixels; conf: ``(K,)`` weights (0 = missing).
+        n: starts to return (fewer when the yaws run out).
+        num_yaws: yaws tried, evenly spaced.
+        min_yaw_gap_deg: returned starts differ in yaw by at least this much.
+    """
+    poses, kp = bank
+    w = conf.float()
+    if float(w.sum()) <= 0:
+        return []
+    w = w / w.sum()
+    t = xy.float() - (w[:, None] * xy).sum(0)
+    tc = torch.complex(t[:, 0], t[:, 1])                                  # (K,)
+    tt = (w * tc.abs() ** 2).sum()
+    cands = []
+    for k in range(num_yaws):
+        yaw = 2 * math.pi * k / num_yaws
+        R = _rotmat(yaw_rotvec(torch.tensor(yaw)))
+        P = kp @ R.T                                                      # (N, K, 3) camera axes
+        p = P[..., :2] - (w[None, :, None] * P[..., :2]).sum(1, keepdim=True)
+        pc = torch.complex(p[..., 0], p[..., 1])                          # (N, K)
+        cross = (w * pc.conj() * tc).sum(-1)                              # (N,)
+        pp = (w * pc.abs() ** 2).sum(-1).clamp_min(1e-12)
+        res = (tt - cross.abs() ** 2 / pp) / tt.clamp_min(1e-12)          # relative residual
+        # keep only upright-ish alignments (in-plane rotation within +-60 degrees)
+        ang = torch.angle(cross)
+        res = torch.where(ang.abs() < math.radians(60), res, torch.full_like(res, float("inf")))
+        i = int(torch.argmin(res))
+        cands.append((float(res[i]), yaw, i))
+    cands.sort()
+    out: list[tuple[torch.Tensor, float]] = []
+    for r, yaw, i in cands:
+        if not math.isfinite(r):
+            continue
+        if all(_yaw_gap(yaw, y) >= math.radians(min_yaw_gap_deg) for _, y in out):
+            out.append((poses[i], yaw))
+        if len(out) >= n:
+            break
+    return out
+
+
+def _yaw_gap(a: float, b: float) -> float:
+    d = abs(a - b) % (2 * math.pi)
+    return min(d, 2 * math.pi - d)
+
+
+def _rotmat(rv: torch.Tensor) -> torch.Tensor:
+    import roma
+
+    return roma.rotvec_to_rotmat(rv)
