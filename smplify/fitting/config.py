@@ -1,10 +1,21 @@
 """Typed settings of the fitter: one frozen dataclass per part, nested in :class:`FitConfig`.
 
 Every weight here multiplies a term of :mod:`smplify.fitting.terms`. The data term is measured in
-*percent of the person's 2D height* (so a weight means the same for a 300 px and a 3000 px
-person): a keypoint off by 1 % of the height costs 1 before robustification. The schedule
-(:data:`DEFAULT_STAGES`) and its values were chosen with ``tests/benchmarks/bench_fit_synthetic.py``
-(see the module docstring there for the run).
+*percent of the person's 2D extent* (so a weight means the same for a 300 px and a 3000 px
+person): a keypoint off by 1 % of the height costs 1 before robustification.
+
+Tuning record (``tests/benchmarks/bench_fit_synthetic.py``, seed 0, 2 px noise, 10 % dropped,
+one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
+
+- pose start: rest pose 80 (L2 prior) -> corpus mean pose 59 (L2) / 46 (GMM);
+- learned prior: GMM 46-48, VAE 48-50, L2 59-61, none 53; GMM is the default;
+- prior weight scale x0.1 / x1 / x3 (all stages): 49 / 46 / similar; x1 kept;
+- iterations per stage 10/15/15/15/30 (camera, stage 1-4) with ``ftol=1e-3`` against 25/30/30/30/40
+  with ``ftol=1e-5``: 48.4 vs 47.1 at half the time; the shorter schedule is the default;
+- hypotheses: 4 yaws (22 % facing errors with one) -> camera stage -> best 2 yaws x 4 k-means pose
+  starts: 47.7 -> 44.8; + 4 retrieved corpus starts (:mod:`smplify.fitting.retrieval`): 47.0 -> 41.9
+  on the same 30 fits (8 retrieved: 43.2, slower);
+- limb depth flips after stage 1 / 2 / 3: 55.7 / 49.8 / 48.2 against 47.0 without: off by default.
 """
 
 from __future__ import annotations

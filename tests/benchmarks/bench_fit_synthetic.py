@@ -25,7 +25,8 @@ import time
 import numpy as np
 import torch
 
-SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "one_hypothesis")
+SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "one_hypothesis",
+            "no_retrieval", "limb_flips")
 
 
 def make_config(name: str):
@@ -45,7 +46,11 @@ def make_config(name: str):
     if name == "no_capsules":
         return cfg.replace(priors=dataclasses.replace(pri, capsules=False))
     if name == "one_hypothesis":
-        return cfg.replace(hypotheses=HypothesesConfig(yaws_deg=(0.0,), keep_yaws=1, pose_inits=1))
+        return cfg.replace(hypotheses=HypothesesConfig(yaws_deg=(0.0,), keep_yaws=1, pose_inits=1, retrieved=0))
+    if name == "no_retrieval":
+        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, retrieved=0))
+    if name == "limb_flips":
+        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, limb_flips=True))
     raise SystemExit(f"unknown setting {name!r}; choose from {', '.join(SETTINGS)}")
 
 
