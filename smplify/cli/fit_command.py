@@ -49,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--face", action="store_true", help="also fit face keypoints (when the body has them)")
     g.add_argument("--hypotheses", type=int, default=None, metavar="N",
                    help="orientation hypotheses: N yaws evenly spaced (default 4; 1 = facing the camera only)")
+    g.add_argument("--retrieved", type=int, default=None, metavar="N",
+                   help="also start from the N corpus poses whose projection matches the keypoints best "
+                        "(default 4; 0 = off)")
     g.add_argument("--sigma", type=float, default=None, metavar="PCT",
                    help="robust reprojection scale, percent of the person's height (default 15)")
     g.add_argument("--max-iters", type=int, default=None, metavar="N",
@@ -70,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace):
     """The :class:`FitConfig` the fitting flags describe (unset flags keep the defaults)."""
-    from smplify.fitting.config import FitConfig, HypothesesConfig
+    from smplify.fitting.config import FitConfig
 
     cfg = FitConfig()
     pri = cfg.priors
@@ -95,7 +98,13 @@ def config_from_args(args: argparse.Namespace):
     if n is not None:
         if n < 1:
             raise ConfigError(f"--hypotheses {n} must be >= 1")
-        top["hypotheses"] = HypothesesConfig(yaws_deg=tuple(360.0 * i / n for i in range(n)))
+        top["hypotheses"] = dataclasses.replace(cfg.hypotheses, yaws_deg=tuple(360.0 * i / n for i in range(n)),
+                                                keep_yaws=min(cfg.hypotheses.keep_yaws, n))
+    r = getattr(args, "retrieved", None)
+    if r is not None:
+        if r < 0:
+            raise ConfigError(f"--retrieved {r} must be >= 0")
+        top["hypotheses"] = dataclasses.replace(top.get("hypotheses", cfg.hypotheses), retrieved=int(r))
     if getattr(args, "sigma", None) is not None:
         top["data"] = dataclasses.replace(cfg.data, sigma=float(args.sigma))
     if getattr(args, "max_iters", None) is not None:
