@@ -141,7 +141,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--clips", default="single,two")
     ap.add_argument("--per-frame-frames", type=int, default=60, help="frames fitted one by one (slow)")
-    ap.add_argument("--window", type=int, default=16)
+    ap.add_argument("--window", type=int, default=20)
     ap.add_argument("--e2e-frames", type=int, default=40, help="frames of the end-to-end runs (real BlazePose)")
     ap.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "smplify_bench_video"))
     args = ap.parse_args()
