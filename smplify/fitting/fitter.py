@@ -145,6 +145,7 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     timings = {}
     run_cfg = cfg
     no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    t_ret = time.perf_counter()
     bank = corpus_bank(body, fl) if hc.retrieved > 0 else None
     if bank is not None:
         # mean pose at every yaw + the corpus poses that project most like each person
@@ -168,6 +169,7 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         prob = _interleave(prob, H, base, R, P)
         H = H + R
         keep, M = H, 1
+        timings["retrieval"] = time.perf_counter() - t_ret
     if cfg.camera.enabled and (keep < H or M > 1):
         # camera stage on every yaw, then only the best yaws go on, each from M poses
         cam = fit_batch(body, prob, cfg, priors, stages=())

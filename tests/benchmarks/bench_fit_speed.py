@@ -1,7 +1,7 @@
 """Speed of the fitter (issue 5 acceptance: single person, fit only, warm, <= 1.0 s median).
 
-1. One person per image, the default settings (4 yaws -> camera stage -> best 2 yaws x 4 pose
-   starts): median wall time over ``--repeats`` fits, and the split by stage. Inputs: the
+1. One person per image, the default settings (4 yaws x mean pose + 4 retrieved corpus starts,
+   8 problems in one batch): median wall time over ``--repeats`` fits, and the split by stage. Inputs: the
    skier's BlazePose keypoints (``samples/skier.jpg``, when the detector is installed) and
    synthetic COCO-17+feet keypoints of corpus poses.
 2. ``--batch 16``: 16 independent images as one batch against the same 16 one by one
@@ -62,9 +62,9 @@ def main(argv=None) -> int:
     sc = syn.make_scenes(body, max(args.batch, 1), 0)
     kps = [Keypoints2D("coco17_feet", sc["xy"][i], np.ones(23, np.float32)) for i in range(len(sc["cams"]))]
     inputs.append(("synthetic coco17_feet", kps[:1], sc["cams"][0]))
+    hc = cfg.hypotheses
     print(f"speed benchmark: {args.threads} thread(s), {args.repeats} warm repeats, default settings "
-          f"({len(cfg.hypotheses.yaws_deg)} yaws -> {cfg.hypotheses.keep_yaws} x {cfg.hypotheses.pose_inits} "
-          f"pose starts)")
+          f"({len(hc.yaws_deg)} yaws x mean pose + {hc.retrieved} retrieved corpus starts, one batch)")
     for label, people, cam in inputs:
         fit_people(body, people, cam, cfg)  # warm-up
         runs = []
