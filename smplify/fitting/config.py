@@ -15,7 +15,9 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 - hypotheses: 4 yaws (22 % facing errors with one) -> camera stage -> best 2 yaws x 4 k-means pose
   starts: 47.7 -> 44.8; + 4 retrieved corpus starts (:mod:`smplify.fitting.retrieval`): 47.0 -> 41.9
   on the same 30 fits (8 retrieved: 43.2, slower);
-- limb depth flips after stage 1 / 2 / 3: 55.7 / 49.8 / 48.2 against 47.0 without: off by default.
+- limb depth flips after stage 1 / 2 / 3: 55.7 / 49.8 / 48.2 against 47.0 without: off by default
+  (with retrieval, 50 fits: 37.3 with flips against 38.2 without: noise, still off);
+- stage 4 at most 20 iterations instead of 30: same accuracy on 16 fits (59.2 vs 59.3), 12 % faster.
 """
 
 from __future__ import annotations
@@ -79,7 +81,7 @@ DEFAULT_STAGES: tuple[StageConfig, ...] = (
     StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=1.0, hands=0.5,
                 face=0.5, max_iters=15),
     StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=1.0, hands=1.0,
-                face=1.0, max_iters=30),
+                face=1.0, max_iters=20),
 )
 
 
