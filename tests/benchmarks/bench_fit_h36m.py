@@ -75,7 +75,8 @@ def main(argv=None) -> int:
         except Exception as e:  # noqa: BLE001
             print(f"detector {args.detector!r} unavailable: {e}")
     print(f"H36M benchmark: {len(d['imgname'])} frames, PA-MPJPE on 12 limb joints, true intrinsics, "
-          f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} hypotheses")
+          f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} yaws + "
+          f"{cfg.hypotheses.retrieved} retrieved starts")
     for label, detector in runs:
         errs = []
         for i, name in enumerate(d["imgname"]):
