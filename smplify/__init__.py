@@ -1,7 +1,10 @@
 """smplify: fit 3D human bodies to photos and videos, SMPLify-style, on a laptop CPU.
 
-Public API (more lands as the parts do): body models (:func:`load_body_model`), keypoint
-layouts (:mod:`smplify.keypoints`), errors (:mod:`smplify.errors`).
+Public API: :func:`fit_image` (one photo), :func:`fit_keypoints` (keypoints you already have),
+:func:`fit_video` / :func:`fit_videos` (videos and frame folders); body models in
+:mod:`smplify.body` (``load_body_model``), keypoint layouts in :mod:`smplify.keypoints`, detectors
+in :mod:`smplify.detectors`, priors in :mod:`smplify.priors`, files in :mod:`smplify.io`, errors in
+:mod:`smplify.errors`.
 """
 
 from smplify.errors import SmplifyError
@@ -13,9 +16,13 @@ def __getattr__(name):
         from smplify import api
 
         return getattr(api, name)
+    if name in ("fit_video", "fit_videos"):
+        from smplify import video
+
+        return getattr(video, name)
     raise AttributeError(f"module 'smplify' has no attribute {name!r}")
 
 
 __version__ = "0.1.0"
 
-__all__ = ["SmplifyError", "__version__", "fit_image", "fit_keypoints"]
+__all__ = ["SmplifyError", "__version__", "fit_image", "fit_keypoints", "fit_video", "fit_videos"]

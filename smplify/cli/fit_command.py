@@ -22,8 +22,9 @@ __all__ = ["add_arguments", "run", "config_from_args", "write_result_json"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("inputs", nargs="+", metavar="IMAGE_OR_DIR",
-                        help="image files, or folders whose image files are all processed")
+    parser.add_argument("inputs", nargs="+", metavar="INPUT",
+                        help="image files, folders of images, videos, quoted globs or .txt lists of frames "
+                             "(a folder is a video's frames with --sequence)")
     parser.add_argument("--out", default="smplify_out", metavar="DIR",
                         help="output folder; each image gets DIR/<stem>/ (default: ./smplify_out)")
     parser.add_argument("--keypoints", metavar="FILE", default=None,
@@ -40,7 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="body model: anny (default), smpl:PATH, smplh:PATH, smplx:PATH")
     g = parser.add_argument_group("fitting")
     g.add_argument("--pose-prior", choices=("gmm", "vae", "l2", "none"), default=None,
-                   help="pose prior (default: gmm)")
+                   help="pose prior (default: gmm for anny; l2 for SMPL-family models)")
     g.add_argument("--pose-space", choices=("axis_angle", "vae_latent"), default=None,
                    help="optimise joint rotations (default) or the VAE latent code (needs --pose-prior vae)")
     g.add_argument("--no-capsules", action="store_true", help="switch off the interpenetration penalty")
@@ -69,6 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         add_output_arguments(parser)
     except ImportError:  # pragma: no cover
         pass
+    from smplify.cli.video_args import add_video_arguments
+
+    add_video_arguments(parser)
 
 
 def config_from_args(args: argparse.Namespace):
@@ -159,18 +163,30 @@ def _write_outputs(result, image, out_dir: Path, body, args) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
+    from smplify.cli.video_args import run_video_inputs, wants_video
+
+    if wants_video(args):  # video files, quoted globs, .txt frame lists, folders with --sequence
+        return run_video_inputs(args)
+
     from smplify.api import fit_keypoints, load_keypoints_file
     from smplify.body.registry import load_body_model
     from smplify.camera import resolve_camera
+    from smplify.io.options import OutputOptions
 
     if args.layout and not args.keypoints:
         raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
+    OutputOptions.from_args(args)  # a bad output flag fails before any fitting
     cfg = config_from_args(args)
     images = _images(args.inputs)
     if args.keypoints and len(images) > 1 and not Path(args.keypoints).is_dir():
         print("smplify: note: one --keypoints file for several images: each image takes its own "
               "entries from it", file=sys.stderr)
     body = load_body_model(args.model)
+    if getattr(args, "pose_prior", None) is None and body.name != "anny" and cfg.priors.pose_prior in ("gmm", "vae"):
+        # The shipped GMM/VAE are trained on anny's rig; SMPL-family fits default to the L2 prior.
+        cfg = cfg.replace(priors=dataclasses.replace(cfg.priors, pose_prior="l2"))
+        print(f"smplify: note: no shipped pose prior for the {body.name} rig; using the L2 pose prior "
+              f"(choose with --pose-prior l2|none)", file=sys.stderr)
     detector = None
     if not args.keypoints:
         from smplify.cli.detect_command import detector_from_args

@@ -97,9 +97,10 @@ class VideoWriter:
                               f"folder exists and is writable") from None
         tried = []
         with _quiet_stderr():
-            old = cv2.getLogLevel() if hasattr(cv2, "getLogLevel") else None
+            log = getattr(getattr(cv2, "utils", None), "logging", None)
+            old = log.getLogLevel() if log is not None else None
             if old is not None:
-                cv2.setLogLevel(0)
+                log.setLogLevel(log.LOG_LEVEL_SILENT)
             try:
                 for cc in self._want:
                     w = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*cc), self.fps, size)
@@ -110,7 +111,7 @@ class VideoWriter:
                     tried.append(cc)
             finally:
                 if old is not None:
-                    cv2.setLogLevel(old)
+                    log.setLogLevel(old)
         if self._writer is None:
             Path(tmp).unlink(missing_ok=True)
             raise OutputError(f"cannot encode video {str(self.path)!r}: this OpenCV has no encoder for "
@@ -144,6 +145,7 @@ class VideoWriter:
         self._writer.release()
         self._writer = None
         try:
+            os.chmod(self._tmp, 0o644)  # mkstemp makes 0600; a video is as readable as the other outputs
             os.replace(self._tmp, self.path)
         except OSError as e:
             raise OutputError(f"cannot write video {str(self.path)!r} ({e.strerror or e})") from None

@@ -26,7 +26,7 @@ import torch
 from smplify.camera import Camera, project_points
 from smplify.fitting.quality import assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
-from smplify.io.atomic import atomic_path, atomic_save_npz, atomic_write_text
+from smplify.io.atomic import atomic_save_npz, atomic_write_text
 from smplify.keypoints import Keypoints2D, get_layout
 
 __all__ = ["frame_people", "frame_result", "write_json", "write_frame_result", "track_arrays",
@@ -140,10 +140,6 @@ def write_track(out_dir: Path, arrays: dict) -> Path:
     return atomic_save_npz(Path(out_dir) / f"track_{int(arrays['track_id'])}.npz", arrays)
 
 
-def _fourcc_candidates(codec: str) -> list[str]:
-    return ["avc1", "vp09", "mp4v"] if codec == "auto" else [codec]
-
-
 def write_overlay(path: Path, frames, fps: float, body, per_frame: dict[int, list[tuple[int, dict]]],
                   camera: Camera, *, scale: float = 0.5, alpha: float = 0.7, renderer: str = "auto",
                   codec: str = "auto", progress=None) -> Path:
@@ -163,64 +159,52 @@ def write_overlay(path: Path, frames, fps: float, body, per_frame: dict[int, lis
     """
     import cv2
 
-    from smplify.errors import OutputError
     from smplify.io.options import OutputOptions
+    from smplify.io.video_writer import VideoWriter
     from smplify.render.colors import person_color, to_bgr255
     from smplify.render.renderer import get_renderer
     from smplify.render.scene import SceneMesh
     from smplify.render.views import render_overlay
 
-    opts = OutputOptions(alpha=alpha, scale=scale, renderer=renderer)
+    opts = OutputOptions(alpha=alpha, scale=scale, renderer=renderer, max_side=0)  # labels assume `scale`
     r = get_renderer(renderer)
     W, H = int(round(camera.width * scale)), int(round(camera.height * scale))
     W, H = W - W % 2, H - H % 2
     faces = body.faces.cpu().numpy()
     cam_s = camera.scaled(scale)
-    with atomic_path(path) as tmp:
-        writer = None
-        for cc in _fourcc_candidates(codec):
-            w = cv2.VideoWriter(str(tmp), cv2.VideoWriter_fourcc(*cc), float(fps), (W, H))
-            if w.isOpened():
-                writer = w
-                break
-            w.release()
-        if writer is None:
-            raise OutputError(f"OpenCV cannot write {str(path)!r} with codec(s) {_fourcc_candidates(codec)}; "
-                              "try --video-codec mp4v")
-        try:
-            for fr in frames:
-                if fr.image is None:
-                    img = np.zeros((H, W, 3), np.uint8)
-                    cv2.putText(img, f"frame {fr.index}: unreadable", (10, 30), cv2.FONT_HERSHEY_SIMPLEX,
-                                0.8, (0, 0, 255), 2, cv2.LINE_AA)
-                else:
-                    people = per_frame.get(fr.index, [])
-                    meshes, labels = [], []
-                    if people:
-                        tp = {k: torch.as_tensor(np.stack([p[k] for _, p in people])) for k in
-                              ("pose", "shape", "global_orient", "transl")}
-                        with torch.no_grad():
-                            verts = body(**tp, vertices=True).vertices.numpy()
-                        for (tid, p), v in zip(people, verts):
-                            meshes.append(SceneMesh(v, faces, person_color(tid)))
-                            labels.append((tid, v))
-                    img = render_overlay(fr.image, meshes, camera, opts, renderer=r)
-                    for tid, v in labels:
-                        top = v[np.argmin(v[:, 1])]
-                        u = cam_s.fx * top[0] / top[2] + cam_s.cx
-                        vv = cam_s.fy * top[1] / top[2] + cam_s.cy
-                        org = (int(u) - 20, max(int(vv) - 12, 24))
-                        txt = f"id {tid}"
-                        cv2.putText(img, txt, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 0), 5, cv2.LINE_AA)
-                        cv2.putText(img, txt, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, to_bgr255(person_color(tid)),
-                                    2, cv2.LINE_AA)
-                    cv2.putText(img, f"{fr.index}", (8, H - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                                (255, 255, 255), 2, cv2.LINE_AA)
-                if img.shape[:2] != (H, W):
-                    img = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
-                writer.write(img)
-                if progress is not None:
-                    progress(1)
-        finally:
-            writer.release()
+    # smplify.io.VideoWriter: codec probing without FFmpeg noise, temp file + rename on success.
+    with VideoWriter(path, fps, (W, H), codec=codec) as writer:
+        for fr in frames:
+            if fr.image is None:
+                img = np.zeros((H, W, 3), np.uint8)
+                cv2.putText(img, f"frame {fr.index}: unreadable", (10, 30), cv2.FONT_HERSHEY_SIMPLEX,
+                            0.8, (0, 0, 255), 2, cv2.LINE_AA)
+            else:
+                people = per_frame.get(fr.index, [])
+                meshes, labels = [], []
+                if people:
+                    tp = {k: torch.as_tensor(np.stack([p[k] for _, p in people])) for k in
+                          ("pose", "shape", "global_orient", "transl")}
+                    with torch.no_grad():
+                        verts = body(**tp, vertices=True).vertices.numpy()
+                    for (tid, p), v in zip(people, verts):
+                        meshes.append(SceneMesh(v, faces, person_color(tid)))
+                        labels.append((tid, v))
+                img = render_overlay(fr.image, meshes, camera, opts, renderer=r)
+                for tid, v in labels:
+                    top = v[np.argmin(v[:, 1])]
+                    u = cam_s.fx * top[0] / top[2] + cam_s.cx
+                    vv = cam_s.fy * top[1] / top[2] + cam_s.cy
+                    org = (int(u) - 20, max(int(vv) - 12, 24))
+                    txt = f"id {tid}"
+                    cv2.putText(img, txt, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 0), 5, cv2.LINE_AA)
+                    cv2.putText(img, txt, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, to_bgr255(person_color(tid)),
+                                2, cv2.LINE_AA)
+                cv2.putText(img, f"{fr.index}", (8, H - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                            (255, 255, 255), 2, cv2.LINE_AA)
+            if img.shape[:2] != (H, W):
+                img = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
+            writer.write(img)
+            if progress is not None:
+                progress(1)
     return Path(path)

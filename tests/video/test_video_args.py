@@ -12,7 +12,7 @@ def test_flags_map_onto_fit_video():
 
     p = argparse.ArgumentParser()
     add_arguments(p)
-    add_video_arguments(p)  # no clash with the image flags
+    # fit_command adds the video flags itself; parsing proves they don't clash with the image flags
     args = p.parse_args(["clip.mp4", "--every", "2", "--start", "10", "--end", "50", "--window", "8",
                          "--workers", "3", "--no-overlay", "--fov", "60", "--max-people", "2"])
     kw = _kwargs(args)
