@@ -76,7 +76,9 @@ def fit_videos_ray(sources, out_root, *, address: str | None = None, num_cpus_pe
             node can write (a shared file system).
         address: the cluster (``"auto"``, ``"ray://host:10001"``), or ``None`` for a local Ray.
         num_cpus_per_video: CPUs Ray reserves per task.
-        local_mode: run tasks in this process (Ray's local mode, for tests and debugging).
+        local_mode: for tests and debugging: Ray's local mode (tasks in this process) where the
+            installed Ray still has it; newer Ray (which removed it) gets a small single-node Ray
+            started on this machine instead.
     Raises:
         ConfigError: Ray is not installed (``pip install smplify[ray]``).
     """
@@ -87,8 +89,12 @@ def fit_videos_ray(sources, out_root, *, address: str | None = None, num_cpus_pe
     if not ray.is_initialized():
         init = {"address": address} if address else {}
         if local_mode:
-            init["local_mode"] = True
-        ray.init(ignore_reinit_error=True, log_to_driver=False, **init)
+            try:
+                ray.init(ignore_reinit_error=True, log_to_driver=False, local_mode=True, **init)
+            except (RuntimeError, TypeError):  # Ray >= 2.x without local mode
+                ray.init(ignore_reinit_error=True, log_to_driver=False, num_cpus=2, include_dashboard=False)
+        else:
+            ray.init(ignore_reinit_error=True, log_to_driver=False, **init)
     srcs = [str(s) for s in sources]
     outs = [str(p) for p in output_dirs(srcs, out_root)]
     kwargs = dict(kwargs)

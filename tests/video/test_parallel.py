@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -49,6 +50,14 @@ def test_ray_local_mode(tmp_path):
                                             "its wheel is ~80 MB with its dependencies")
     cfg, seq = synth.fast_configs()
     det = synth.SyntheticDetector(synth.people_keypoints(4, 1))
+    # Newer Ray has no in-process local mode: its workers are new processes, which must find the
+    # tests' `synth` helper module (the detector object travels to them pickled).
+    here = str(Path(__file__).resolve().parent)
+    env = {"PYTHONPATH": os.pathsep.join([here] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])}
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": env})
+    except (RuntimeError, TypeError, ValueError):
+        pass  # fit_videos_ray starts its own
     try:
         res = fit_videos_ray(_clips(tmp_path), tmp_path / "out", local_mode=True, detector=det, window=4,
                              config=cfg, sequence=seq, overlay=False)
