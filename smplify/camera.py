@@ -164,6 +164,9 @@ def parse_intrinsics(text: str, width: int, height: int) -> Camera:
     if len(vals) != 4:
         raise ConfigError(f"--intrinsics {text!r} must be four numbers fx,fy,cx,cy in pixels, "
                           "e.g. 1500,1500,960,540")
+    if not all(math.isfinite(v) for v in vals) or vals[0] <= 0 or vals[1] <= 0:
+        raise ConfigError(f"--intrinsics {text!r} needs positive focal lengths fx, fy and finite cx, cy "
+                          "in pixels, e.g. 1500,1500,960,540")
     return Camera(vals[0], vals[1], vals[2], vals[3], int(width), int(height))
 
 
@@ -198,6 +201,9 @@ def resolve_camera(width: int, height: int, *, camera: Camera | None = None, foc
             raise ConfigError(f"--focal {focal} must be a positive focal length in pixels")
         return Camera.from_focal(width, height, float(focal)), "user"
     if fov is not None:
+        if not (math.isfinite(float(fov)) and 1.0 < float(fov) < 179.0):
+            raise ConfigError(f"--fov {fov} must be a field of view between 1 and 179 degrees "
+                              "(across the longer image side), e.g. --fov 55")
         return Camera.from_fov(width, height, float(fov)), "user"
     if image is not None:
         f = exif_focal_px(image, width, height)

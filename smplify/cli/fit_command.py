@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from smplify.errors import ConfigError, InputFileError, SmplifyError
+from smplify.errors import ConfigError, InputFileError, OutputError, SmplifyError
 
 __all__ = ["add_arguments", "run", "config_from_args", "write_result_json"]
 
@@ -178,6 +178,7 @@ def run(args: argparse.Namespace) -> int:
     OutputOptions.from_args(args)  # a bad output flag fails before any fitting
     cfg = config_from_args(args)
     images = _images(args.inputs)
+    _check_run_settings(args)  # camera flags, --keypoints path, --out: once, not once per image
     if args.keypoints and len(images) > 1 and not Path(args.keypoints).is_dir():
         print("smplify: note: one --keypoints file for several images: each image takes its own "
               "entries from it", file=sys.stderr)
@@ -223,9 +224,28 @@ def run(args: argparse.Namespace) -> int:
                 extra = f"; warnings: {'; '.join(sorted(set(notes)))}" if notes else ""
                 print(f"{path}: {n_ok}/{n} people fitted in {dt:.2f} s "
                       f"(camera: {result.camera_source}, f={result.camera.fx:.0f} px) -> {out_dir}{extra}")
-        except (InputFileError, SmplifyError) as e:
+        except OutputError:
+            raise  # the output folder will not get better for the next image
+        except SmplifyError as e:
             if len(images) == 1:
                 raise
-            print(f"smplify: error: {path}: {e}", file=sys.stderr)
+            msg = str(e)
+            print(f"smplify: error: {msg if str(path) in msg else f'{path}: {msg}'}", file=sys.stderr)
             failures += 1
+    if failures:
+        print(f"smplify: {failures} of {len(images)} images failed; the others were written to {out_root}",
+              file=sys.stderr)
     return 1 if failures else 0
+
+
+def _check_run_settings(args: argparse.Namespace) -> None:
+    """Fail before the first image on settings that would fail every image the same way."""
+    from smplify.camera import resolve_camera
+    from smplify.io.atomic import ensure_output_dir
+
+    if args.focal is not None or args.fov is not None or args.intrinsics is not None:
+        # Validates the values; the image size only matters to where the principal point may lie.
+        resolve_camera(4096, 4096, focal=args.focal, fov=args.fov, intrinsics=args.intrinsics)
+    if args.keypoints and not Path(args.keypoints).exists():
+        raise InputFileError(f"keypoint file {args.keypoints!r} does not exist; check the --keypoints path")
+    ensure_output_dir(args.out)

@@ -52,6 +52,10 @@ def ensure_output_dir(path: str | os.PathLike) -> Path:
     except OutputError:
         raise
     except OSError as e:
+        blocker = next((a for a in p.parents if a.exists() and not a.is_dir()), None)
+        if blocker is not None:
+            raise OutputError(f"cannot create output folder {str(p)!r}: {str(blocker)!r} is an existing file; "
+                              f"give a folder path with --out") from None
         raise OutputError(f"cannot write to output folder {str(p)!r} ({e.strerror or e}); "
                           f"choose a folder you can write to with --out") from None
     return p
