@@ -76,6 +76,11 @@ def run_video_inputs(args: argparse.Namespace) -> int:
     """Fit every video input of ``args.inputs``; ``DIR/<name>/`` each. Returns the exit code."""
     from smplify.video.parallel import fit_videos, fit_videos_ray
 
+    if getattr(args, "keypoints", None):
+        from smplify.errors import ConfigError
+
+        raise ConfigError(f"--keypoints {args.keypoints!r} is for photos; a video's frames take their keypoints "
+                          "from a detector: give per-frame files with --detector openpose:DIR (or coco:FILE)")
     kw = _kwargs(args)
     out = Path(getattr(args, "out", "smplify_out"))
     if args.ray:
@@ -84,10 +89,40 @@ def run_video_inputs(args: argparse.Namespace) -> int:
         results = fit_videos(args.inputs, out, workers=args.workers, **kw)
     bad = [r for r in results if "error" in r]
     for r in bad:
-        print(f"smplify: error: {r['source']}: {r['error']}", file=sys.stderr)
+        print(f"smplify: error: {_error_line(r['source'], r['error'])}", file=sys.stderr)
     if len(results) > 1:
         for r in results:
             if "error" not in r:
                 print(f"{r['source']}: {r['frames']} frames, {len(r['tracks'])} tracks, {r['errors']} frame errors "
                       f"-> {r['out_dir']}")
-    return 1 if bad else 0
+    partial = [r for r in results if "error" not in r and r.get("errors")]
+    for r in partial:
+        print(f"smplify: error: {_frame_errors_line(r)}", file=sys.stderr)
+    return 1 if bad or partial else 0
+
+
+def _error_line(source: str, error: str) -> str:
+    """``"SOURCE: message"`` without a smplify error's class name and without naming SOURCE twice."""
+    import re
+
+    from smplify import errors
+
+    m = re.match(r"(\w+): (.*)", error, re.S)
+    if m and m.group(1) in errors.__all__:
+        error = m.group(2)
+    return error if str(source) in error else f"{source}: {error}"
+
+
+def _frame_errors_line(summary: dict) -> str:
+    """One line for a video whose run finished with some frames failed (listed in errors.json)."""
+    import json
+
+    n, total, out_dir = summary["errors"], summary.get("frames", "?"), Path(summary["out_dir"])
+    first = ""
+    try:
+        e = json.loads((out_dir / "errors.json").read_text(encoding="utf-8"))[0]
+        first = f" (first: frame {e['frame']}, {e['stage']}: {e['message']})"
+    except (OSError, ValueError, LookupError, TypeError):
+        pass
+    return (f"{summary['source']}: {n} of {total} frames failed{first}; they are listed in "
+            f"{out_dir / 'errors.json'}, the other frames' results were written; fix or drop those frames")
