@@ -130,10 +130,14 @@ class FrameSource:
             import cv2
 
             self.kind = "video"
-            cap = cv2.VideoCapture(self.source)
+            from smplify.io.video_writer import _quiet_stderr
+
+            with _quiet_stderr():  # FFmpeg prints its own line ("moov atom not found") for broken files
+                cap = cv2.VideoCapture(self.source)
             if not cap.isOpened():
-                raise InputFileError(f"OpenCV cannot open video {self.source!r}; is it a video file "
-                                     f"({', '.join(VIDEO_EXTENSIONS)})?")
+                raise InputFileError(f"cannot open video {self.source!r}: it is corrupt, truncated or not a video "
+                                     f"OpenCV reads ({', '.join(VIDEO_EXTENSIONS)}); check the file or re-encode "
+                                     "it (e.g. ffmpeg -i IN -c:v libx264 OUT.mp4)")
             self.fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0) or float(fps)
             n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
             self.width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH) or 0)
@@ -188,11 +192,11 @@ class FrameSource:
             err = None
             try:
                 if not os.path.isfile(path):
-                    err = f"image file {path!r} does not exist"
+                    err = f"image file {path!r} does not exist; check the frame list or folder"
                 else:
                     img = cv2.imread(path, cv2.IMREAD_COLOR)
                     if img is None:
-                        err = f"OpenCV cannot decode image {path!r} (corrupt or unsupported)"
+                        err = f"cannot decode image {path!r}: the file is empty, corrupt or not an image; replace or drop it"
             except cv2.error as e:  # pragma: no cover - OpenCV raises for some broken files
                 err = f"OpenCV cannot decode image {path!r}: {e}"
             if img is not None and (img.shape[1], img.shape[0]) != (self.width, self.height):
