@@ -217,8 +217,11 @@ def run(args: argparse.Namespace) -> int:
             n_ok = sum(p.ok for p in result.people)
             n = len(result.people)
             dt = time.perf_counter() - t0
-            if n == 0:
-                print(f"no person found in {path} -> {paths.get('result.json')}")
+            if n == 0 and args.keypoints:
+                print(f"no person in {args.keypoints} for {path} (no keypoint with confidence > 0) "
+                      f"-> {paths.get('result.json')} (empty)")
+            elif n == 0:
+                print(f"no person found in {path} -> {paths.get('result.json')} (empty)")
             else:
                 notes = [w for p in result.people for w in p.quality.warnings]
                 extra = f"; warnings: {'; '.join(sorted(set(notes)))}" if notes else ""
