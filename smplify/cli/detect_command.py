@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from smplify.errors import ConfigError, InputFileError, SmplifyError
+from smplify.errors import ConfigError, InputFileError, OutputError, SmplifyError
 
 __all__ = ["add_arguments", "run", "add_detector_arguments", "detector_from_args", "collect_images"]
 
@@ -156,12 +156,15 @@ def run(args: argparse.Namespace) -> int:
     images = collect_images(args.inputs)
     detector = detector_from_args(args)
     out_dir = Path(args.out)
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError(f"--out {str(out_dir)!r} is a file, not a folder; choose a folder")
+    from smplify.io.atomic import ensure_output_dir
+
+    ensure_output_dir(out_dir)  # an unwritable --out fails once, before the first image
     failed = 0
     for path, stem in zip(images, _output_stems(images)):
         try:
             print(_detect_one(detector, path, stem, out_dir, args.min_conf), flush=True)
+        except OutputError:
+            raise  # the output folder will not get better for the next image
         except SmplifyError as e:
             if len(images) == 1 or getattr(args, "debug", False):
                 raise
