@@ -249,6 +249,10 @@ def _check_run_settings(args: argparse.Namespace) -> None:
     if args.focal is not None or args.fov is not None or args.intrinsics is not None:
         # Validates the values; the image size only matters to where the principal point may lie.
         resolve_camera(4096, 4096, focal=args.focal, fov=args.fov, intrinsics=args.intrinsics)
+    if args.layout:
+        from smplify.keypoints import get_layout
+
+        get_layout(args.layout)  # LayoutError naming the known layouts
     if args.keypoints and not Path(args.keypoints).exists():
         raise InputFileError(f"keypoint file {args.keypoints!r} does not exist; check the --keypoints path")
     ensure_output_dir(args.out)

@@ -59,10 +59,12 @@ def _kwargs(args: argparse.Namespace) -> dict:
     from smplify.cli.fit_command import config_from_args
 
     options = {}
-    for flag in ("hands", "max_people"):
+    for flag, key in (("hands", "hands"), ("max_people", "max_people"), ("detector_layout", "layout"),
+                      ("detector_input_size", "input_size"), ("detector_mean", "mean"),
+                      ("detector_std", "std"), ("detector_format", "format")):
         v = getattr(args, flag, None)
-        if v is not None:
-            options[flag] = v
+        if v is not None:  # the same create_detector options as smplify detect's --detector* flags
+            options[key] = v
     return {"detector": getattr(args, "detector", None) or "blazepose", "detector_options": options,
             "model": getattr(args, "model", "anny"), "every": args.every, "start": args.start, "end": args.end,
             "window": args.window, "focal": getattr(args, "focal", None), "fov": getattr(args, "fov", None),
