@@ -149,7 +149,8 @@ class FrameSource:
         stop = n if end is None else min(int(end), n)
         self.indices: list[int] = list(range(self.start, stop, self.every))
         if not self.indices:
-            raise ConfigError(f"--start {start} / --end {end} select no frames of {self.source!r} "
+            sel = f"--start {start}" + (f" / --end {end}" if end is not None else "")
+            raise ConfigError(f"{sel} select no frames of {self.source!r} "
                               f"({n} frames)")
 
     def _probe_images(self) -> tuple[int, int]:

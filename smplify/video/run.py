@@ -115,7 +115,6 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
         KeyboardInterrupt: after writing what was finished, when the run is interrupted.
     """
     t_start = time.perf_counter()
-    out = ensure_output_dir(out_dir)
     src = FrameSource(source, every=every, start=start, end=end, fps=fps)
     cam, cam_source = resolve_camera(src.width, src.height, camera=camera, focal=focal, fov=fov,
                                      intrinsics=intrinsics, image=None)
@@ -127,6 +126,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
 
     body = load_body_model(model) if isinstance(model, str) else model
     model_spec = model if isinstance(model, str) else getattr(model, "name", "custom")
+    out = ensure_output_dir(out_dir)  # after the inputs and settings are checked: no empty folder for a bad video
     fp = _fingerprint(src, cam, model_spec, cfg, seq, tcfg, det_name)
     run_json = out / "run.json"
     if run_json.exists():

@@ -189,7 +189,7 @@ def test_bad_video_is_one_line(files, tmp_path, capsys, name, needle):
     assert main([str(files / name), "--end", "3", "--no-overlay", "--out", str(out), *FAST]) == 1
     line = _one_error_line(capsys.readouterr().err, name, needle)
     assert "Error:" not in line  # no exception class name
-    assert not list(out.rglob("result.json"))
+    assert not out.exists() or not any(out.iterdir())  # not even an empty per-video folder
 
 
 def test_keypoints_flag_with_a_video_is_refused(files, tmp_path, capsys):
