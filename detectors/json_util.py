@@ -47,7 +47,8 @@ def as_triplets(values, k: int, *, path: str | os.PathLike, what: str) -> tuple[
         raise KeypointFormatError(f"{path}: {what} must be a list of numbers, found {type(values).__name__}")
     if len(values) != 3 * k:
         raise KeypointFormatError(
-            f"{path}: {what} has {len(values)} values, expected {3 * k} ({k} keypoints x 3: x, y, confidence)")
+            f"{path}: {what} has {len(values)} values, expected {3 * k} ({k} keypoints x 3: x, y, confidence); "
+            "the file is truncated or of another layout: regenerate it")
     arr = np.array([_num(v) for v in values], dtype=np.float64).reshape(k, 3)
     return arr[:, :2].astype(np.float32), arr[:, 2].astype(np.float32)
 

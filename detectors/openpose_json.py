@@ -100,7 +100,8 @@ def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float 
         if len(pose) % 3 != 0 or len(pose) // 3 not in (*_POSE_LAYOUTS, 0):
             raise KeypointFormatError(
                 f"{path}: people[{i}].pose_keypoints_2d has {len(pose)} values, expected 75 "
-                f"(BODY_25: 25 keypoints x 3) or 54 (COCO-18: 18 x 3)")
+                f"(BODY_25: 25 keypoints x 3) or 54 (COCO-18: 18 x 3); regenerate the file with OpenPose "
+                f"(or smplify detect), or give CSV rows x,y,conf with --layout")
         body = as_triplets(pose, len(pose) // 3, path=path, what=f"people[{i}].pose_keypoints_2d") if pose else None
         parts = {key: _part(person, key, k, path) for key, k in
                  (("hand_left_keypoints_2d", 21), ("hand_right_keypoints_2d", 21), ("face_keypoints_2d", 70))}

@@ -225,3 +225,13 @@ def test_render_failure_keeps_result_json_and_says_so(files, tmp_path, capsys, m
     assert main(argv) == 1
     _one_error_line(capsys.readouterr().err, "overlay", "GL context lost", "result.json")
     assert (out / "good" / "result.json").is_file() and not (out / "good" / "overlay.png").exists()
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_debug_flag_shows_the_exception(files, tmp_path, where):
+    from smplify.errors import InputFileError
+
+    argv = [str(files / "missing.jpg"), "--keypoints", str(files / "good.csv"), "--out", str(tmp_path)]
+    argv = ["--debug", *argv] if where == "before" else [*argv, "--debug"]
+    with pytest.raises(InputFileError, match="missing.jpg"):
+        main(argv)
