@@ -15,12 +15,14 @@ from pathlib import Path
 import numpy as np
 
 from smplify.camera import Camera, resolve_camera
-from smplify.errors import ConfigError, InputFileError
+from smplify.errors import ConfigError, InputFileError, KeypointFormatError
 from smplify.fitting.config import FitConfig
 from smplify.fitting.result import FitResult
 from smplify.keypoints import Keypoints2D, get_layout
 
-__all__ = ["fit_image", "fit_keypoints", "load_keypoints_file"]
+__all__ = ["fit_image", "fit_keypoints", "load_keypoints_file", "keypoint_reader"]
+
+_KEYPOINT_SUFFIXES = frozenset({".json", ".csv", ".npy"})
 
 
 def _body(model):
@@ -54,18 +56,51 @@ def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny"
                       extra_terms=extra_terms)
 
 
-def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path: str | None) -> list[Keypoints2D]:
-    """Read the people of one image from an annotation / keypoint file (no detector runs).
+def keypoint_reader(path: str | os.PathLike, layout: str | None = None):
+    """The :class:`~smplify.detectors.base.Detector` that reads a keypoint file or folder (no model runs).
 
-    ``.json`` files are OpenPose or COCO (recognised by content), ``.csv`` / ``.npy`` are plain
-    ``x, y, conf`` rows and need ``layout``; see :mod:`smplify.detectors.registry`.
+    Build it once and pass it as ``reader=`` to :func:`load_keypoints_file` for many images: the
+    file is parsed once. ``.json`` files are OpenPose or COCO (recognised by content), ``.csv`` /
+    ``.npy`` are plain ``x, y, conf`` rows and need ``layout``; see :mod:`smplify.detectors.registry`.
+
+    Raises:
+        InputFileError: ``path`` does not exist.
+        KeypointFormatError: not a keypoint file, or a folder of unknown format.
+        ConfigError: CSV/NPY rows without ``layout``.
+        LayoutError: an unknown ``layout`` name.
     """
     p = Path(path)
     if not p.exists():
         raise InputFileError(f"keypoint file {str(p)!r} does not exist; check the --keypoints path")
     from smplify.detectors.registry import create_detector
 
-    det = create_detector(str(p), layout=get_layout(layout).name if layout else None)
+    lay = get_layout(layout).name if layout else None
+    kinds = {q.suffix.lower() for q in p.iterdir() if q.is_file()} if p.is_dir() else {p.suffix.lower()}
+    if not p.is_dir() and not kinds & _KEYPOINT_SUFFIXES:
+        raise KeypointFormatError(f"--keypoints {str(p)!r} is not a keypoint file; give OpenPose/COCO .json, "
+                                  "or .csv/.npy rows of x,y,conf with --layout NAME")
+    if lay is None and kinds & {".csv", ".npy"} and ".json" not in kinds:
+        raise ConfigError(f"{str(p)!r} holds plain x,y,conf rows; say which joints they are with --layout NAME "
+                          "(coco17, body25, blazepose33, wholebody133, h36m17, ...)")
+    try:
+        return create_detector(str(p), layout=lay)
+    except ConfigError:
+        if not p.is_dir():
+            raise
+        raise KeypointFormatError(f"cannot tell the keypoint format of folder {str(p)!r}; it should hold "
+                                  "OpenPose <image stem>_keypoints.json files, or <image stem>.csv/.npy files "
+                                  "with --layout NAME") from None
+
+
+def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path: str | None, *,
+                        reader=None) -> list[Keypoints2D]:
+    """Read the people of one image from an annotation / keypoint file (no detector runs).
+
+    ``.json`` files are OpenPose or COCO (recognised by content), ``.csv`` / ``.npy`` are plain
+    ``x, y, conf`` rows and need ``layout``; see :func:`keypoint_reader` (``reader``: one built
+    before, reused across images).
+    """
+    det = reader if reader is not None else keypoint_reader(path, layout)
     people = det.detect(None, image_path=image_path)
     if layout is not None:
         lay = get_layout(layout).name

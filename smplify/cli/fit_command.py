@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from smplify.errors import ConfigError, InputFileError, OutputError, SmplifyError
+from smplify.errors import ConfigError, OutputError, SmplifyError
 
 __all__ = ["add_arguments", "run", "config_from_args", "write_result_json"]
 
@@ -178,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
     OutputOptions.from_args(args)  # a bad output flag fails before any fitting
     cfg = config_from_args(args)
     images = _images(args.inputs)
-    _check_run_settings(args)  # camera flags, --keypoints path, --out: once, not once per image
+    kp_reader = _check_run_settings(args, images)  # camera flags, --keypoints path, --out: once, not once per image
     if args.keypoints and len(images) > 1 and not Path(args.keypoints).is_dir():
         print("smplify: note: one --keypoints file for several images: each image takes its own "
               "entries from it", file=sys.stderr)
@@ -207,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
             if detector is not None:
                 people = detector.detect(image, image_path=str(path))
             else:
-                people = load_keypoints_file(args.keypoints, args.layout, str(path))
+                people = load_keypoints_file(args.keypoints, args.layout, str(path), reader=kp_reader)
             t_det = time.perf_counter() - t0
             result = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
             result.timings["detect"] = t_det
@@ -241,8 +241,9 @@ def run(args: argparse.Namespace) -> int:
     return 1 if failures else 0
 
 
-def _check_run_settings(args: argparse.Namespace) -> None:
-    """Fail before the first image on settings that would fail every image the same way."""
+def _check_run_settings(args: argparse.Namespace, images: list[Path]):
+    """Fail before the first image on settings that would fail every image the same way; returns
+    the --keypoints reader (``None`` without --keypoints), built once for all images."""
     from smplify.camera import resolve_camera
     from smplify.io.atomic import ensure_output_dir
 
@@ -253,6 +254,12 @@ def _check_run_settings(args: argparse.Namespace) -> None:
         from smplify.keypoints import get_layout
 
         get_layout(args.layout)  # LayoutError naming the known layouts
-    if args.keypoints and not Path(args.keypoints).exists():
-        raise InputFileError(f"keypoint file {args.keypoints!r} does not exist; check the --keypoints path")
+    reader = None
+    if args.keypoints:
+        from smplify.api import keypoint_reader, load_keypoints_file
+
+        reader = keypoint_reader(args.keypoints, args.layout)
+        if images and Path(args.keypoints).is_file():  # one file for all images: a malformed file fails once
+            load_keypoints_file(args.keypoints, args.layout, str(images[0]), reader=reader)
     ensure_output_dir(args.out)
+    return reader

@@ -102,11 +102,17 @@ def test_bad_keypoint_files(files, tmp_path, capsys, kp, layout, needle):
     assert not (out / "good").exists()
 
 
-def test_keypoint_file_error_is_reported_once_for_a_batch(files, tmp_path, capsys):
-    rc = main([str(files / "batch"), "--keypoints", str(files / "missing.csv"), "--layout", "coco17",
+@pytest.mark.parametrize("kp, layout, needle", [
+    ("missing.csv", "coco17", "does not exist"), ("bad.json", None, "not valid JSON"),
+    ("good.csv", None, "--layout NAME"), ("good.jpg", None, "not a keypoint file"),
+    ("noimg", "coco17", "keypoint format of folder")])
+def test_keypoint_file_error_is_reported_once_for_a_batch(files, tmp_path, capsys, kp, layout, needle):
+    rc = main([str(files / "batch"), "--keypoints", str(files / kp), *(["--layout", layout] if layout else []),
                "--out", str(tmp_path / "o"), *FAST])
     assert rc == 1
-    _one_error_line(capsys.readouterr().err, "missing.csv")
+    line = _one_error_line(capsys.readouterr().err, kp, needle)
+    assert "--detector" not in line  # the message speaks of --keypoints / --layout, the flags the user gave
+    assert _files_under(tmp_path / "o") == []
 
 
 def test_nan_and_inf_coordinates_are_missing_points(files, tmp_path, capsys):
@@ -231,7 +237,8 @@ def test_render_failure_keeps_result_json_and_says_so(files, tmp_path, capsys, m
 def test_debug_flag_shows_the_exception(files, tmp_path, where):
     from smplify.errors import InputFileError
 
-    argv = [str(files / "missing.jpg"), "--keypoints", str(files / "good.csv"), "--out", str(tmp_path)]
+    argv = [str(files / "missing.jpg"), "--keypoints", str(files / "good.csv"), "--layout", "coco17",
+            "--out", str(tmp_path)]
     argv = ["--debug", *argv] if where == "before" else [*argv, "--debug"]
     with pytest.raises(InputFileError, match="missing.jpg"):
         main(argv)
