@@ -101,14 +101,34 @@ def layout_spec(layout_joints: tuple[str, ...], hands: bool) -> list[tuple[tuple
     return out
 
 
+#: H36M's hip joints sit higher and wider than the anatomical hip centres (the UpLeg heads). Its
+#: skeleton (mean bone lengths over the subjects, also the 4 benchmark frames): pelvis-hip
+#: ~0.13 m, thigh ~ shank (~0.44 m), pelvis-thorax ~1.05-1.17 shank. On the anny template the
+#: UpLeg heads give pelvis-hip 0.10 m, thigh 0.98 shank and pelvis-thorax 1.30 shank: a torso
+#: too long for the legs, which the 2D fit absorbed by leaning or crouching. The H36M hip is the
+#: UpLeg head moved up the femur axis (head -> knee; the LeftLeg head is the UpLeg tail, so every
+#: term is a bone head and the mesh path works too) by ``_H36M_HIP_UP`` of the femur length and
+#: away from the pelvis centre by ``_H36M_HIP_OUT`` of the pelvis-hip offset (template: pelvis-hip
+#: 0.13 m, thigh 1.03 shank, pelvis-thorax 1.25 shank). A larger ``_H36M_HIP_UP`` (0.12: thigh 1.08
+#: shank) made the thighs too long for the shanks and did worse on the benchmark.
+_H36M_HIP_UP = 0.05
+_H36M_HIP_OUT = 0.3
+
+
+def _h36m_hip(B: str, H: str) -> tuple[tuple[str, float], ...]:
+    return ((f"joint:{B}UpLeg", 1.0 + _H36M_HIP_UP + _H36M_HIP_OUT), (f"joint:{B}Leg", -_H36M_HIP_UP),
+            (f"joint:{H}HipJoint", -_H36M_HIP_OUT))
+
+
 def _h36m_spec() -> list[tuple[tuple[str, float], ...] | None]:
     """H36M-17 joint centres from the cmu_mb bone heads (see LAYOUT_SPECS' doc)."""
     j = _joint_exprs()
+    rhip, lhip = _h36m_hip("Right", "R"), _h36m_hip("Left", "L")
     return [
-        ((("joint:LeftUpLeg", 0.5), ("joint:RightUpLeg", 0.5))),  # pelvis
-        j["right_hip_joint"], j["right_knee_joint"], j["right_ankle_joint"],
-        j["left_hip_joint"], j["left_knee_joint"], j["left_ankle_joint"],
-        (("joint:Spine1", 1.0),),  # spine: the thoracolumbar bone head, ~mid torso
+        tuple((n, 0.5 * w) for n, w in rhip + lhip),  # pelvis: the midpoint of the hips
+        rhip, j["right_knee_joint"], j["right_ankle_joint"],
+        lhip, j["left_knee_joint"], j["left_ankle_joint"],
+        (("joint:Spine", 0.5), ("joint:Spine1", 0.5)),  # spine: ~half way from pelvis to thorax
         (("joint:Neck", 1.0),),  # thorax: the base of the neck
         (("joint:Head", 0.5), ("nose", 0.5)),  # neck_nose: between the skull base and the nose
         (("head_top", 1.0),),
@@ -129,6 +149,9 @@ def _layout_specs() -> dict[str, list]:
     # MPII's own joints (joint centres, like H36M's).
     mp = get_layout("mpii16").joints
     h36 = dict(zip(get_layout("h36m17").joints, _h36m_spec()))
+    j = _joint_exprs()  # MPII keeps the UpLeg heads for its hips and their midpoint for the pelvis
+    h36.update(right_hip=j["right_hip_joint"], left_hip=j["left_hip_joint"],
+               pelvis=(("joint:LeftUpLeg", 0.5), ("joint:RightUpLeg", 0.5)))
     specs["mpii16"] = [h36.get(n) if n in h36 else
                        ((("joint:Neck1", 1.0),) if n == "upper_neck" else None) for n in mp]
     specs["h36m17"] = _h36m_spec()
@@ -142,10 +165,11 @@ def _layout_specs() -> dict[str, list]:
 #   OpenPose definition). blazepose33: COCO points; eye inner/outer corners and mouth corners are
 #   single mesh vertices we picked (:func:`extra_vertex_points`); the knuckles are the index / pinky
 #   MCP and the thumb MCP joint centres; ``foot_index`` is the big-toe point. No BlazePose point is
-#   missing. h36m17 / mpii16: joint centres from bone heads (hips LeftUpLeg/RightUpLeg, knees
+#   missing. h36m17 / mpii16: joint centres from bone heads (hips: H36M's hips, the LeftUpLeg/
+#   RightUpLeg heads moved up the femur and outwards, see _h36m_hip; knees
 #   LeftLeg/RightLeg, ankles LeftFoot/RightFoot, shoulders LeftArm/RightArm, elbows
-#   LeftForeArm/RightForeArm, wrists LeftHand/RightHand; pelvis the mean of the hip joints; spine
-#   the Spine1 head; thorax the Neck head; neck_nose halfway from the Head head to the nose;
+#   LeftForeArm/RightForeArm, wrists LeftHand/RightHand; pelvis the mean of the hips; spine
+#   the mean of the Spine and Spine1 heads; thorax the Neck head; neck_nose halfway from the Head head to the nose;
 #   head_top the mean of the top ~1 cm of the scalp; mpii upper_neck the Neck1 head).
 # Hands (body25_hands, wholebody133, hand21_*): the 21 points are the MakeHuman finger joint-cube
 #   centres, each as a fixed mix of nearby mesh vertices; they follow the shape, but cmu_mb skins a
