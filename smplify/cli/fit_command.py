@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -109,7 +110,11 @@ def config_from_args(args: argparse.Namespace):
         if r < 0:
             raise ConfigError(f"--retrieved {r} must be >= 0")
         top["hypotheses"] = dataclasses.replace(top.get("hypotheses", cfg.hypotheses), retrieved=int(r))
+    if getattr(args, "threads", 0) and args.threads < 0:
+        raise ConfigError(f"--threads {args.threads} must be >= 0 (0 = torch's default)")
     if getattr(args, "sigma", None) is not None:
+        if not (math.isfinite(args.sigma) and args.sigma > 0):
+            raise ConfigError(f"--sigma {args.sigma} must be a positive percentage of the person's height, e.g. 15")
         top["data"] = dataclasses.replace(cfg.data, sigma=float(args.sigma))
     if getattr(args, "max_iters", None) is not None:
         if args.max_iters < 1:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import sys
 import time
@@ -115,6 +116,9 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
         KeyboardInterrupt: after writing what was finished, when the run is interrupted.
     """
     t_start = time.perf_counter()
+    if overlay and not (math.isfinite(float(overlay_scale)) and 0 < float(overlay_scale) <= 4):
+        raise ConfigError(f"--overlay-scale {overlay_scale} must be in (0, 4] (size of overlay.mp4 relative to "
+                          "the video), e.g. 0.5")
     src = FrameSource(source, every=every, start=start, end=end, fps=fps)
     cam, cam_source = resolve_camera(src.width, src.height, camera=camera, focal=focal, fov=fov,
                                      intrinsics=intrinsics, image=None)

@@ -170,7 +170,8 @@ def test_unwritable_out_is_one_line_before_any_work(files, tmp_path, capsys, out
     (["--model", "blah"], "unknown body model"), (["--model", "smpl:/nonexistent.pkl"], "/nonexistent.pkl"),
     (["--model", "smpl:{d}/corrupt.pkl"], "corrupt.pkl"), (["--layout", "foo17"], "unknown keypoint layout"),
     (["--focal", "-5"], "--focal"), (["--fov", "500"], "--fov 500"), (["--intrinsics", "1,2"], "--intrinsics"),
-    (["--intrinsics=-1,1,nan,3"], "positive focal")])
+    (["--intrinsics=-1,1,nan,3"], "positive focal"), (["--sigma", "nan"], "--sigma"),
+    (["--threads", "-1"], "--threads")])
 def test_bad_settings_fail_once_before_fitting(files, tmp_path, capsys, flags, needle):
     flags = [f.format(d=files) for f in flags]
     argv = [str(files / "batch"), "--keypoints", str(files / "good.csv"), *FAST, "--out", str(tmp_path / "o")]
@@ -242,3 +243,23 @@ def test_debug_flag_shows_the_exception(files, tmp_path, where):
     argv = ["--debug", *argv] if where == "before" else [*argv, "--debug"]
     with pytest.raises(InputFileError, match="missing.jpg"):
         main(argv)
+
+
+def test_bad_overlay_scale_fails_before_fitting(files, tmp_path, capsys):
+    assert main([str(files / "corrupt.mp4"), "--overlay-scale", "0", "--out", str(tmp_path / "o")]) == 1
+    _one_error_line(capsys.readouterr().err, "--overlay-scale 0")
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_unwritable_out_folder_names_it(files, tmp_path, capsys, monkeypatch):
+    import smplify.io.atomic as atomic
+
+    def denied(*a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(atomic.tempfile, "mkstemp", denied)  # root ignores chmod: simulate a read-only folder
+    out = tmp_path / "ro"
+    assert main([str(files / "good.jpg"), "--keypoints", str(files / "good.csv"), "--layout", "coco17",
+                 "--out", str(out), *FAST]) == 1
+    _one_error_line(capsys.readouterr().err, str(out), "Permission denied", "--out")
+    assert _files_under(out) == []
