@@ -106,18 +106,22 @@ def layout_spec(layout_joints: tuple[str, ...], hands: bool) -> list[tuple[tuple
 #: ~0.13 m, thigh ~ shank (~0.44 m), pelvis-thorax ~1.05-1.17 shank. On the anny template the
 #: UpLeg heads give pelvis-hip 0.10 m, thigh 0.98 shank and pelvis-thorax 1.30 shank: a torso
 #: too long for the legs, which the 2D fit absorbed by leaning or crouching. The H36M hip is the
-#: UpLeg head moved up the femur axis (head -> knee; the LeftLeg head is the UpLeg tail, so every
-#: term is a bone head and the mesh path works too) by ``_H36M_HIP_UP`` of the femur length and
-#: away from the pelvis centre by ``_H36M_HIP_OUT`` of the pelvis-hip offset (template: pelvis-hip
-#: 0.13 m, thigh 1.03 shank, pelvis-thorax 1.25 shank). A larger ``_H36M_HIP_UP`` (0.12: thigh 1.08
-#: shank) made the thighs too long for the shanks and did worse on the benchmark.
+#: UpLeg head moved up the pelvis (every term a bone head, so the mesh path works too) by
+#: ``_H36M_HIP_UP`` of the template femur length (0.39 m) and away from the pelvis centre by
+#: ``_H36M_HIP_OUT`` of the pelvis-hip offset (template: pelvis-hip 0.13 m, thigh 1.03 shank,
+#: pelvis-thorax 1.25 shank). 0.12 up (thigh 1.08 shank) made the thighs too long for the shanks.
+#: On the 4-frame H36M benchmark the variants differ by less than its basin-selection noise.
 _H36M_HIP_UP = 0.05
 _H36M_HIP_OUT = 0.3
 
 
 def _h36m_hip(B: str, H: str) -> tuple[tuple[str, float], ...]:
-    return ((f"joint:{B}UpLeg", 1.0 + _H36M_HIP_UP + _H36M_HIP_OUT), (f"joint:{B}Leg", -_H36M_HIP_UP),
-            (f"joint:{H}HipJoint", -_H36M_HIP_OUT))
+    # "up" is the pelvis' own axis (Hips head -> LowerBack head, 7.6 cm on the template; both points
+    # are fixed in the pelvis), so the hip is a joint centre rigid with the pelvis, as H36M's are
+    # (its pelvis-hip distances are constant); the step scales with the shape.
+    up = _H36M_HIP_UP * 0.39 / 0.0756
+    return ((f"joint:{B}UpLeg", 1.0 + _H36M_HIP_OUT), (f"joint:{H}HipJoint", -_H36M_HIP_OUT),
+            ("joint:LowerBack", up), ("joint:Hips", -up))
 
 
 def _h36m_spec() -> list[tuple[tuple[str, float], ...] | None]:

@@ -78,6 +78,36 @@ def test_fast_path_matches_full_mesh(model, layout):
     assert float(err.max()) < 1e-5  # 0.01 mm
 
 
+def test_h36m17_proportions_follow_h36m(model):
+    """h36m17 uses H36M's skeleton, not the anatomical hip centres: pelvis-hip ~0.13 m, thigh about
+    the shank, pelvis-thorax 1.05-1.3 shanks (the UpLeg heads gave 0.10 m, 0.98 and 1.30, which
+    bent fits of H36M 2D into a crouch); the pelvis is the hips' midpoint and the hips are fixed
+    in the pelvis; mpii16 keeps the UpLeg heads."""
+    for seed in (None, 3):
+        p = model.zero_params(1)
+        if seed is not None:  # the legs posed (pose rows are joint_names[1:]), same shape
+            p["pose"] = p["pose"].clone()
+            for b in ("LeftUpLeg", "LeftLeg", "RightUpLeg"):
+                p["pose"][0, model.joint_names.index(b) - 1] = torch.tensor([0.9, 0.3, -0.4])
+        k = dict(zip(get_layout("h36m17").joints, model(**p, layout="h36m17").keypoints[0]))
+        L = lambda a, b: float((k[a] - k[b]).norm())  # noqa: E731
+        torch.testing.assert_close(k["pelvis"], 0.5 * (k["left_hip"] + k["right_hip"]))
+        if seed is None:
+            ph0, thigh0 = L("pelvis", "left_hip"), L("left_hip", "left_knee")
+            shank = L("left_knee", "left_ankle")
+            assert 0.12 < L("pelvis", "left_hip") < 0.14
+            assert 1.0 < thigh0 / shank < 1.06
+            assert 1.15 < L("pelvis", "thorax") / shank < 1.3
+            assert 0.35 < L("pelvis", "spine") / L("pelvis", "thorax") < 0.6
+        else:
+            # joint centres fixed in the pelvis; the thigh keeps its length up to the ~2 cm
+            # between H36M's hip and anny's rotation centre
+            assert abs(L("pelvis", "left_hip") - ph0) < 1e-4
+            assert abs(L("left_hip", "left_knee") - thigh0) < 5e-3
+    m = dict(zip(get_layout("mpii16").joints, model(**model.zero_params(1), layout="mpii16").keypoints[0]))
+    torch.testing.assert_close(m["left_hip"], model(**model.zero_params(1)).joints[0, model.joint_names.index("LeftUpLeg")])
+
+
 def test_rest_pose_frame(model):
     out = model(**model.zero_params(1), layout="coco17_feet", vertices=True)
     k = dict(zip(get_layout("coco17_feet").joints, out.keypoints[0]))
