@@ -17,7 +17,9 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   on the same 30 fits (8 retrieved: 43.2, slower);
 - limb depth flips after stage 1 / 2 / 3: 55.7 / 49.8 / 48.2 against 47.0 without: off by default
   (with retrieval, 50 fits: 37.3 with flips against 38.2 without: noise, still off);
-- stage 4 at most 20 iterations instead of 30: same accuracy on 16 fits (59.2 vs 59.3), 12 % faster.
+- stage 4 at most 20 iterations instead of 30: same accuracy on 16 fits (59.2 vs 59.3), 12 % faster,
+  but a close-up person with the feet cut off (``tests/fitting/test_fit.py``) stopped at the cap
+  with 3.8 px instead of 3.0 px: 30 kept (the stage still ends earlier when it converges).
 """
 
 from __future__ import annotations
@@ -81,7 +83,7 @@ DEFAULT_STAGES: tuple[StageConfig, ...] = (
     StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=1.0, hands=0.5,
                 face=0.5, max_iters=15),
     StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=1.0, hands=1.0,
-                face=1.0, max_iters=20),
+                face=1.0, max_iters=30),
 )
 
 
