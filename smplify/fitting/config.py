@@ -19,7 +19,10 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   (with retrieval, 50 fits: 37.3 with flips against 38.2 without: noise, still off);
 - stage 4 at most 20 iterations instead of 30: same accuracy on 16 fits (59.2 vs 59.3), 12 % faster,
   but a close-up person with the feet cut off (``tests/fitting/test_fit.py``) stopped at the cap
-  with 3.8 px instead of 3.0 px: 30 kept (the stage still ends earlier when it converges).
+  with 3.8 px instead of 3.0 px: 30 kept (the stage still ends earlier when it converges);
+- capsule weight 1 -> 0.1 (stages 2-4): synthetic 2 px, 50 fits: 38.2 -> 34.9 (off: 37.4); H36M GT 2D
+  (``bench_fit_h36m.py`` over 3 yaw offsets, 12 fits): 96.7 -> 81.2 mm (off: 78.8). At full weight
+  the capsules pushed arms held across the chest (S7 Greeting) out towards the camera (153 -> 86).
 """
 
 from __future__ import annotations
@@ -79,10 +82,10 @@ class StageConfig:
 #: SMPLify-style annealing: strong priors first, relaxed later. Chosen on the synthetic benchmark.
 DEFAULT_STAGES: tuple[StageConfig, ...] = (
     StageConfig("stage1", pose_prior=40.0, shape_prior=10.0, bending=40.0, capsules=0.0, max_iters=15),
-    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=1.0, max_iters=15),
-    StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=1.0, hands=0.5,
+    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=0.1, max_iters=15),
+    StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.1, hands=0.5,
                 face=0.5, max_iters=15),
-    StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=1.0, hands=1.0,
+    StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.1, hands=1.0,
                 face=1.0, max_iters=30),
 )
 
