@@ -11,6 +11,11 @@ l_ankle, spine, thorax, neck/nose, head, l_shoulder, l_elbow, l_wrist, r_shoulde
 Human3.6M is evaluation-only data: never commit its images or renders of them.
 
     python tests/benchmarks/bench_fit_h36m.py [--detector blazepose] [--pose-prior gmm] [--overlays DIR]
+    python tests/benchmarks/bench_fit_h36m.py --detector none --yaw-offsets 0,15,30
+
+With 4 frames the figure is noisy: which depth basin wins (an arm in front of or behind the
+body) flips with small changes, worth +-50 mm on a frame. ``--yaw-offsets`` reruns the GT-2D fits
+with the orientation hypotheses turned by each offset (degrees) and prints the mean over all runs.
 """
 
 from __future__ import annotations
@@ -43,6 +48,8 @@ def main(argv=None) -> int:
     ap.add_argument("--detector", default="blazepose", help="detector for the second run ('none' to skip)")
     ap.add_argument("--pose-prior", default=None, help="gmm (default), vae, l2, none")
     ap.add_argument("--hypotheses", type=int, default=None)
+    ap.add_argument("--yaw-offsets", default="0", help="comma-separated degrees added to the hypotheses' yaws; "
+                    "each offset is one more GT-2D run, the mean over all runs is printed")
     ap.add_argument("--overlays", default=None, metavar="DIR", help="write overlay PNGs here (never commit them)")
     args = ap.parse_args(argv)
     if not (DATA / "test_h36m_body3d.npz").exists():
@@ -64,20 +71,24 @@ def main(argv=None) -> int:
     body = load_body_model("anny")
     d = np.load(DATA / "test_h36m_body3d.npz")
     cams = pickle.load(open(DATA / "cameras.pkl", "rb"))
-    runs = [("GT 2D", None)]
+    offsets = [float(x) for x in args.yaw_offsets.split(",")]
+    base_yaws = cfg.hypotheses.yaws_deg
+    runs = [(f"GT 2D{'' if o == 0 else f' +{o:g}deg'}", None, o) for o in offsets]
     det = None
     if args.detector != "none":
         try:
             from smplify.detectors.registry import create_detector
 
             det = create_detector(args.detector)
-            runs.append((f"{args.detector} 2D", det))
+            runs.append((f"{args.detector} 2D", det, offsets[0]))
         except Exception as e:  # noqa: BLE001
             print(f"detector {args.detector!r} unavailable: {e}")
     print(f"H36M benchmark: {len(d['imgname'])} frames, PA-MPJPE on 12 limb joints, true intrinsics, "
           f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} yaws + "
           f"{cfg.hypotheses.retrieved} retrieved starts")
-    for label, detector in runs:
+    all_gt = []
+    for label, detector, off in runs:
+        cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, yaws_deg=tuple(y + off for y in base_yaws)))
         errs = []
         for i, name in enumerate(d["imgname"]):
             subj, rest = name.split("/")[0], name.split("/")[1]
@@ -122,9 +133,13 @@ def main(argv=None) -> int:
             print(f"  {label:<14} {name:<68} PA-MPJPE {e:6.1f} mm  facing {'ok' if ok_face else 'WRONG'}  "
                   f"reproj {p.quality.reproj_median_px:5.1f} px  {dt:.2f} s")
             if args.overlays:
-                _overlay(res, img, body, Path(args.overlays) / f"h36m_{i}_{label.split()[0]}.png")
+                _overlay(res, img, body, Path(args.overlays) / f"h36m_{i}_{label.split()[0]}{'' if off == 0 else f'_{off:g}'}.png")
         if errs:
             print(f"{label}: mean PA-MPJPE {np.mean(errs):.1f} mm over {len(errs)} frames (target <= 60)")
+            if detector is None:
+                all_gt += errs
+    if len(offsets) > 1 and all_gt:
+        print(f"GT 2D over yaw offsets {args.yaw_offsets}: mean PA-MPJPE {np.mean(all_gt):.1f} mm over {len(all_gt)} fits")
     return 0
 
 
