@@ -1,5 +1,6 @@
 """End-to-end fits on anny with synthetic keypoints: accuracy, hypotheses, bad input, schema."""
 
+import dataclasses
 import json
 import math
 
@@ -99,7 +100,11 @@ def test_partly_outside_image_still_fits(body):
     xy = xy.copy()
     xy[:, 1] += 350.0  # feet below the image border
     conf = np.ones(len(xy))
-    res = fit_people(body, [Keypoints2D("coco17_feet", xy, conf)], cam, FAST)
+    # Noise-free keypoints of a close-up body: let the stages run to convergence, so the check is
+    # about the cut-off feet, not about where the default iteration caps stop (which varies by a
+    # px or two with the CPU thread count's round-off).
+    cfg = FAST.replace(stages=tuple(dataclasses.replace(s, max_iters=80) for s in FAST.stages))
+    res = fit_people(body, [Keypoints2D("coco17_feet", xy, conf)], cam, cfg)
     p = res.people[0]
     assert p.ok and p.quality.reproj_median_px < 3.0
     assert "partly outside the image" in p.quality.warnings
