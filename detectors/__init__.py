@@ -14,7 +14,7 @@ onnxruntime.
 
 from __future__ import annotations
 
-import importlib
+from smplify._lazy import lazy_exports
 
 __all__ = ["Detector", "read_image", "create_detector", "available_detectors"]
 
@@ -26,14 +26,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'smplify.detectors' has no attribute {name!r}")
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

@@ -12,7 +12,7 @@ Attributes are imported lazily, so ``import smplify.priors`` stays cheap.
 
 from __future__ import annotations
 
-import importlib
+from smplify._lazy import lazy_exports
 
 __all__ = [
     "load_pose_prior", "GMMPosePrior", "VAEPosePrior", "load_corpus", "load_raw_corpus",
@@ -31,17 +31,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'smplify.priors' has no attribute {name!r}")
-    try:
-        value = getattr(importlib.import_module(mod), name)
-    except (ImportError, AttributeError) as exc:
-        raise AttributeError(f"smplify.priors.{name} is not available ({exc})") from exc
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(list(globals()) + __all__)
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__, missing_is_attribute_error=True)

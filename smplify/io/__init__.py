@@ -7,7 +7,7 @@ function says otherwise (``--world`` meshes are y-up). Heavy parts load on first
 
 from __future__ import annotations
 
-import importlib
+from smplify._lazy import lazy_exports
 
 from smplify.io.atomic import (atomic_path, atomic_save_npz, atomic_torch_save, atomic_write_bytes,
                                atomic_write_text, ensure_output_dir)
@@ -31,14 +31,4 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str):
-    mod = _LAZY.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'smplify.io' has no attribute {name!r}")
-    value = getattr(importlib.import_module(mod), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__():
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)
