@@ -63,10 +63,13 @@ class SequenceConfig:
         stages: then the stages of the window as one problem with the smoothness term (shape frozen).
     """
 
+    # Smoothness weights retuned on bench_video.py for the fitter as submitted (keypoint/pose/orient
+    # halved from 0.0015/0.0015/0.005; translation kept): two_people 2D x1.28 -> x1.07 against
+    # per-frame fitting, jitter /4.4 -> /3.8; single person 2D x0.87, jitter /7.4.
     window: int = 20
-    keypoints: float = 0.0015
-    pose: float = 0.0015
-    orient: float = 0.005
+    keypoints: float = 0.00075
+    pose: float = 0.00075
+    orient: float = 0.0025
     transl: float = 0.015
     max_gap: int = 10
     shape_frames: int = 20
