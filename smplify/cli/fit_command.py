@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 import time
@@ -19,7 +18,7 @@ from pathlib import Path
 
 from smplify.errors import ConfigError, OutputError, SmplifyError
 
-__all__ = ["add_arguments", "run", "config_from_args", "write_result_json"]
+__all__ = ["add_arguments", "run", "config_from_args"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -59,18 +58,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-iters", type=int, default=None, metavar="N",
                    help="iterations per annealing stage at most (default per stage: 30-40)")
     g.add_argument("--threads", type=int, default=0, metavar="N", help="torch CPU threads (default: torch's)")
-    try:
-        from smplify.cli.detect_command import add_detector_arguments
+    from smplify.cli.detect_command import add_detector_arguments
 
-        add_detector_arguments(parser)
-    except ImportError:  # pragma: no cover - detectors not installed
-        parser.add_argument("--detector", default="blazepose", metavar="SPEC")
-    try:
-        from smplify.io.options import add_output_arguments
+    add_detector_arguments(parser)
+    from smplify.io.options import add_output_arguments
 
-        add_output_arguments(parser)
-    except ImportError:  # pragma: no cover
-        pass
+    add_output_arguments(parser)
     from smplify.cli.video_args import add_video_arguments
 
     add_video_arguments(parser)
@@ -123,26 +116,6 @@ def config_from_args(args: argparse.Namespace):
     return cfg.replace(**top)
 
 
-def write_result_json(result, path: Path) -> Path:
-    """Write ``result.to_dict()`` to ``path`` atomically (temp file + ``os.replace``)."""
-    text = json.dumps(result.to_dict(), indent=1, allow_nan=False)
-    try:
-        from smplify.io.atomic import atomic_write_text, ensure_output_dir
-
-        ensure_output_dir(path.parent)
-        return atomic_write_text(path, text)
-    except ImportError:  # pragma: no cover
-        import os
-        import tempfile
-
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-        return path
-
-
 def _images(inputs: list[str]) -> list[Path]:
     try:
         from smplify.cli.detect_command import collect_images
@@ -153,18 +126,11 @@ def _images(inputs: list[str]) -> list[Path]:
 
 
 def _write_outputs(result, image, out_dir: Path, body, args) -> dict:
-    """result.json always; meshes / pictures / npz through smplify.io when it is available."""
-    paths = {}
-    try:
-        from smplify.io.options import OutputOptions
-        from smplify.io.outputs import write_fit_outputs
-    except ImportError:
-        write_fit_outputs = None
-    if write_fit_outputs is not None:
-        paths = dict(write_fit_outputs(result, image, out_dir, body=body, options=OutputOptions.from_args(args)))
-    if "result.json" not in paths and "json" not in paths:
-        paths["result.json"] = write_result_json(result, out_dir / "result.json")
-    return paths
+    """result.json first, then npz, meshes and pictures (see :func:`smplify.io.write_fit_outputs`)."""
+    from smplify.io.options import OutputOptions
+    from smplify.io.outputs import write_fit_outputs
+
+    return dict(write_fit_outputs(result, image, out_dir, body=body, options=OutputOptions.from_args(args)))
 
 
 def run(args: argparse.Namespace) -> int:
