@@ -335,7 +335,7 @@ class AnnyBody(BodyModel):
                                                  self.bank_p0, self.bank_pb, self._available)
         return key, self._tables[tk]
 
-    def layout_valid(self, layout: str) -> torch.Tensor:
+    def keypoint_valid(self, layout: str) -> torch.Tensor:
         """``(K,)`` bool: which points of ``layout`` this model regresses (without a forward)."""
         return self._table(layout)[1]["valid"]
 

@@ -116,6 +116,17 @@ class BodyModel(torch.nn.Module, abc.ABC):
             vertices: also return the ``(B, V, 3)`` mesh (slower; the fitter's loss does not need it).
         """
 
+    def keypoint_valid(self, layout: str) -> torch.Tensor:
+        """``(K,)`` bool: which keypoints of ``layout`` this model really regresses.
+
+        This default runs one rest-pose forward; adapters override it with a table lookup.
+        """
+        with torch.no_grad():
+            out = self.forward(**self.zero_params(1), layout=layout)
+        if out.keypoint_valid is None:
+            return torch.ones(out.keypoints.shape[1], dtype=torch.bool)
+        return out.keypoint_valid.bool()
+
     def zero_params(self, batch: int = 1, device=None) -> dict[str, torch.Tensor]:
         """Rest pose, default shape: a dict of ``pose, shape, global_orient, transl`` tensors."""
         dev = device if device is not None else self.shape_default.device

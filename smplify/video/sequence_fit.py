@@ -311,9 +311,8 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
 
 
 def _rest_valid(body, layout: str) -> np.ndarray:
-    from smplify.fitting.fitter import _rest  # cached validity of the layout's keypoints
-
-    return _rest(body, layout)[0].numpy().astype(bool)
+    """``(K,)`` bool validity of the layout's keypoints for this body model."""
+    return body.keypoint_valid(layout).cpu().numpy().astype(bool)
 
 
 def _reference_fit(body, people, det, prob, config: FitConfig, camera: Camera):

@@ -56,7 +56,7 @@ def test_output_shapes(model, layout):
     assert out.keypoints.shape == (2, K, 3) and out.keypoints.dtype == torch.float32
     assert out.keypoint_valid.shape == (K,) and out.keypoint_valid.dtype == torch.bool
     assert torch.all(out.keypoints[:, ~out.keypoint_valid] == 0)
-    assert torch.equal(model.layout_valid(layout), out.keypoint_valid)
+    assert torch.equal(model.keypoint_valid(layout), out.keypoint_valid)
     if layout != "wholebody133":
         assert bool(out.keypoint_valid.all())
     else:  # the 68 face points are not regressed
