@@ -23,6 +23,14 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 - capsule weight 1 -> 0.1 (stages 2-4): synthetic 2 px, 50 fits: 38.2 -> 34.9 (off: 37.4); H36M GT 2D
   (``bench_fit_h36m.py`` over 3 yaw offsets, 12 fits): 96.7 -> 81.2 mm (off: 78.8). At full weight
   the capsules pushed arms held across the chest (S7 Greeting) out towards the camera (153 -> 86).
+- limb depth search (``HypothesesConfig.depth_search``; after stage 2 the 4 best hypotheses x 256
+  limb flip combinations are scored without refitting, the 8 lowest distinct ones refitted): H36M
+  GT 2D over ``--yaw-offsets 0,15,30,45,60,75`` (24 fits) 88.1 -> 78.6 mm (all 8 hypotheses'
+  combinations: 77.5; 24 refitted: 79.4; 2 hypotheses: 79.9); synthetic 2 px, 50 fits: 36.4 -> 36.7
+  (p90 57.6 -> 52.9, noise); 1.03-1.15x the time (``bench_fit_speed.py --compare-depth-search``).
+  On by default for images; the video reference fit turns it off (see ``smplify.video.sequence_fit``).
+- H36M shoulders 25 % of the way from the arm-bone heads to the clavicle heads (H36M's shoulder
+  width): 88.1 -> 86.6 without the depth search, 77.5 -> 89.7 with it: not kept.
 """
 
 from __future__ import annotations
@@ -152,7 +160,15 @@ class HypothesesConfig:
         limb_flips: after ``flip_after`` annealing stages, refit each person's best hypothesis
             once per mirrored limb bone (see :mod:`smplify.fitting.flips`) and keep the lowest
             energy.
-        flip_after: annealing stages before the flips (0 or >= the number of stages: no flips).
+        flip_after: annealing stages before the flips or the depth search (0 or >= the number
+            of stages: neither).
+        depth_search: after ``flip_after`` stages, enumerate every combination of limb depth
+            flips (4 per limb, 256 per hypothesis, see
+            :func:`smplify.fitting.flips.flip_combinations`) of every hypothesis, score them at
+            the next stage's weights without refitting (one batched evaluation), and refit only
+            this many lowest-energy ones per person (0 = off). Replaces ``limb_flips``.
+        depth_search_hyps: the combinations of only this many lowest-energy hypotheses per
+            person are enumerated (0 = all).
         retrieved: also start from this many corpus poses whose orthographic projection best
             matches the 2D keypoints, each at its own yaw (:mod:`smplify.fitting.retrieval`);
             then every yaw x mean-pose and retrieved start is fitted to the end (no pruning).
@@ -165,10 +181,14 @@ class HypothesesConfig:
     limb_flips: bool = False
     flip_after: int = 2
     retrieved: int = 4
+    depth_search: int = 8
+    depth_search_hyps: int = 4
 
     def __post_init__(self) -> None:
         if len(self.yaws_deg) < 1:
             raise ConfigError("at least one orientation hypothesis (yaw) is needed")
+        if self.depth_search < 0:
+            raise ConfigError(f"depth_search={self.depth_search} must be >= 0")
         if self.keep_yaws < 0 or self.pose_inits < 1:
             raise ConfigError(f"keep_yaws={self.keep_yaws} must be >= 0 and pose_inits={self.pose_inits} >= 1")
 

@@ -28,7 +28,7 @@ from smplify.fitting.config import FitConfig, StageConfig
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
 from smplify.fitting.terms import PriorSet, reprojection_energy
 
-__all__ = ["FitProblem", "BatchFit", "fit_batch", "BLOCKS"]
+__all__ = ["FitProblem", "BatchFit", "fit_batch", "stage_energy", "BLOCKS"]
 
 BLOCKS = ("pose", "shape", "global_orient", "transl")
 
@@ -234,3 +234,17 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
         idx = torch.arange(P.U)
         _, params, _ = P.model(torch.zeros(P.U, 0), (), idx)
     return BatchFit({k: v.detach() for k, v in params.items()}, f.detach(), timings, iters, evals)
+
+
+def stage_energy(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, stage: StageConfig, *,
+                 extra_terms: Sequence[Callable] = (), chunk: int = 4096) -> torch.Tensor:
+    """``(U,)`` energy of every unit of ``prob`` at its ``init`` parameters under ``stage``'s
+    weights (no optimisation), evaluated ``chunk`` units at a time."""
+    P = _Params(body, prob, priors, cfg.priors.pose_space == "vae_latent")
+    fn = _stage_energy(body, P, stage, cfg, (), False, extra_terms)
+    out = []
+    with torch.no_grad():
+        for a in range(0, P.U, chunk):
+            idx = torch.arange(a, min(a + chunk, P.U))
+            out.append(fn(torch.zeros(len(idx), 0), idx))
+    return torch.cat(out)

@@ -19,8 +19,8 @@ import torch
 
 from smplify.camera import Camera
 from smplify.fitting.config import FitConfig
-from smplify.fitting.core import FitProblem, fit_batch
-from smplify.fitting.flips import flip_variants, limb_flip_pairs
+from smplify.fitting.core import FitProblem, fit_batch, stage_energy
+from smplify.fitting.flips import flip_combinations, flip_variants, limb_chains, limb_flip_pairs
 from smplify.fitting.retrieval import corpus_bank, retrieve_starts
 from smplify.fitting.init import TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes, yaw_rotvec
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
@@ -186,7 +186,31 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         run_cfg = no_cam
     stages = tuple(cfg.stages)
     pairs = limb_flip_pairs(body) if hc.limb_flips else []
-    if pairs and 0 < hc.flip_after < len(stages):
+    chains = limb_chains(body) if hc.depth_search > 0 else []
+    if chains and 0 < hc.flip_after < len(stages):
+        bf1 = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[:hc.flip_after])
+        timings.update(bf1.timings)
+        E1 = bf1.unit_energy.view(P, H)
+        yaw_facing = facing_direction(bf1.params["global_orient"]).view(P, H, 3)
+        t0 = time.perf_counter()
+        # the combinations of each person's best hypotheses, scored without refitting
+        Hs = H if hc.depth_search_hyps <= 0 else min(hc.depth_search_hyps, H)
+        E1f = torch.where(torch.isfinite(E1), E1, torch.full_like(E1, float("inf")))
+        src = (torch.arange(P)[:, None] * H + torch.topk(-E1f, Hs, dim=1).indices).reshape(-1)
+        var = flip_combinations(body, {k: v[src] for k, v in bf1.params.items()}, chains)
+        C = var["pose"].shape[0] // (P * Hs)
+        cand = _take(prob, src.repeat_interleave(C), var)
+        Ec = stage_energy(body, cand, no_cam, priors, stages[hc.flip_after], extra_terms=extra_terms)
+        Ec = torch.where(torch.isfinite(Ec), Ec, torch.full_like(Ec, float("inf"))).view(P, Hs * C)
+        keep_n = min(hc.depth_search, Hs * C)
+        with torch.no_grad():
+            joints = body(**var).joints.view(P, Hs * C, -1, 3)
+        pick = torch.cat([i * (Hs * C) + _distinct_lowest(Ec[i], joints[i], keep_n) for i in range(P)])
+        prob = _take(cand, pick, {k: v[pick] for k, v in var.items()})
+        timings["depth_search"] = time.perf_counter() - t0
+        bf = fit_batch(body, prob, no_cam, priors, extra_terms=extra_terms, stages=stages[hc.flip_after:])
+        H = keep_n
+    elif pairs and 0 < hc.flip_after < len(stages):
         bf1 = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[:hc.flip_after])
         timings.update(bf1.timings)
         E1 = bf1.unit_energy.view(P, H)
@@ -212,6 +236,26 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     if E1 is None:
         E1, yaw_facing = E, facing
     return Selection(params, best, E, bf.params, yaw_facing, E1, prob, timings)
+
+
+def _distinct_lowest(energy: torch.Tensor, joints: torch.Tensor, n: int, min_dist: float = 0.05) -> torch.Tensor:
+    """Indices of the ``n`` lowest energies ``(N,)`` whose joints ``(N, J, 3)`` (metres) differ from
+    every one picked before by more than ``min_dist`` at some joint (padded with the next lowest
+    when fewer are that distinct)."""
+    order = torch.argsort(energy)
+    order = order[torch.isfinite(energy[order])]
+    picked: list[int] = []
+    for i in order.tolist():
+        if len(picked) == n:
+            break
+        if not picked or bool(((joints[picked] - joints[i]).norm(dim=-1).amax(-1) > min_dist).all()):
+            picked.append(i)
+    for i in torch.argsort(energy).tolist():
+        if len(picked) == n:
+            break
+        if i not in picked:
+            picked.append(i)
+    return torch.tensor(picked, dtype=torch.long)
 
 
 def _interleave(a: FitProblem, Ha: int, b: FitProblem, Hb: int, P: int) -> FitProblem:

@@ -320,6 +320,10 @@ def _reference_fit(body, people, det, prob, config: FitConfig, camera: Camera):
     keypoints, best first; ``(frame index, params)`` of the first that fits, or ``None``."""
     n_vis = (prob.conf.numpy() > 0).sum(1)
     order = [int(i) for i in np.argsort(-n_vis, kind="stable") if det[i] and n_vis[i] >= config.data.min_keypoints]
+    # without the single-image limb depth search: from its starts the window fits of the
+    # two-person benchmark clip ended at 1.18x the per-frame 2D error instead of 1.00x
+    # (bench_video.py --clips two); the temporal terms settle the limbs' depth instead
+    config = config.replace(hypotheses=dataclasses.replace(config.hypotheses, depth_search=0))
     for i in order[:3]:
         res = fit_people(body, [people[i]], camera, config)
         p = res.people[0]

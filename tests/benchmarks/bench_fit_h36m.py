@@ -16,6 +16,9 @@ Human3.6M is evaluation-only data: never commit its images or renders of them.
 With 4 frames the figure is noisy: which depth basin wins (an arm in front of or behind the
 body) flips with small changes, worth +-50 mm on a frame. ``--yaw-offsets`` reruns the GT-2D fits
 with the orientation hypotheses turned by each offset (degrees) and prints the mean over all runs.
+``--truth-start`` also refits the last stage from the body fitted to the ground-truth 3D and
+prints its energy next to the winner's: when the truth's basin has the higher energy the
+objective (the prior) is at fault, when it has the lower one the search is.
 """
 
 from __future__ import annotations
@@ -50,6 +53,8 @@ def main(argv=None) -> int:
     ap.add_argument("--hypotheses", type=int, default=None)
     ap.add_argument("--yaw-offsets", default="0", help="comma-separated degrees added to the hypotheses' yaws; "
                     "each offset is one more GT-2D run, the mean over all runs is printed")
+    ap.add_argument("--truth-start", action="store_true", help="also refit from the ground-truth 3D pose "
+                    "(GT-2D runs): is the winner's basin lower in energy than the truth's?")
     ap.add_argument("--overlays", default=None, metavar="DIR", help="write overlay PNGs here (never commit them)")
     args = ap.parse_args(argv)
     if not (DATA / "test_h36m_body3d.npz").exists():
@@ -132,6 +137,10 @@ def main(argv=None) -> int:
             errs.append(e)
             print(f"  {label:<14} {name:<68} PA-MPJPE {e:6.1f} mm  facing {'ok' if ok_face else 'WRONG'}  "
                   f"reproj {p.quality.reproj_median_px:5.1f} px  {dt:.2f} s")
+            if args.truth_start and detector is None:
+                et, pt = _truth_start(body, people[0], cam, cfg, gt)
+                print(f"  {'':<14} truth start: energy {et:7.2f} (winner {p.quality.energy:7.2f}), PA-MPJPE {pt:6.1f} mm"
+                      f" -> {'search' if et < p.quality.energy else 'objective'} problem")
             if args.overlays:
                 _overlay(res, img, body, Path(args.overlays) / f"h36m_{i}_{label.split()[0]}{'' if off == 0 else f'_{off:g}'}.png")
         if errs:
@@ -141,6 +150,39 @@ def main(argv=None) -> int:
     if len(offsets) > 1 and all_gt:
         print(f"GT 2D over yaw offsets {args.yaw_offsets}: mean PA-MPJPE {np.mean(all_gt):.1f} mm over {len(all_gt)} fits")
     return 0
+
+
+def _truth_start(body, kp, cam, cfg, gt: np.ndarray) -> tuple[float, float]:
+    """Fit the body to the ground-truth 3D limb joints (Adam on pose, orientation and
+    translation; mean shape; weak GMM), refit only the last stage on the 2D from there (no
+    camera stage, up to 200 iterations), return that fit's energy and PA-MPJPE (mm)."""
+    from smplify.fitting.core import fit_batch
+    from smplify.fitting.fitter import prepare_problem
+    from smplify.fitting.init import yaw_rotvec
+    from smplify.fitting.terms import build_priors, mean_pose
+
+    priors = build_priors(body, cfg.priors)
+    g = torch.tensor(gt, dtype=torch.float32)
+    pose = mean_pose(body)[None].clone().requires_grad_(True)
+    go = yaw_rotvec(0.0)[None].clone().requires_grad_(True)
+    tr = g[0:1].clone().requires_grad_(True)
+    shape = body.zero_params(1)["shape"]
+    opt = torch.optim.Adam([pose, go, tr], lr=0.03)
+    for _ in range(600):
+        opt.zero_grad()
+        k = body(pose, shape, go, tr, layout="h36m17").keypoints[0]
+        e = ((k[LIMBS] - g[LIMBS]) ** 2).sum() + 1e-3 * priors.pose(pose).sum()
+        e.backward()
+        opt.step()
+    init = {"pose": pose.detach(), "shape": shape, "global_orient": go.detach(), "transl": tr.detach()}
+    prob = dataclasses.replace(prepare_problem(body, [kp], [cam], cfg, "h36m17", (0.0,)), init=init)
+    last = dataclasses.replace(cfg.stages[-1], max_iters=200)
+    bf = fit_batch(body, prob, cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False)), priors,
+                   stages=(last,))
+    with torch.no_grad():
+        fit3d = body(**bf.params, layout="h36m17").keypoints[0].numpy()
+    e = np.linalg.norm(procrustes(fit3d[LIMBS], gt[LIMBS]) - gt[LIMBS], axis=-1).mean() * 1000
+    return float(bf.unit_energy[0]), float(e)
 
 
 def _overlay(res, img, body, path: Path) -> None:

@@ -35,6 +35,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--batch", type=int, default=16)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--compare-depth-search", action="store_true",
+                    help="also time the same fits without the limb depth search, interleaved, and print the ratio")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -65,18 +67,25 @@ def main(argv=None) -> int:
     hc = cfg.hypotheses
     print(f"speed benchmark: {args.threads} thread(s), {args.repeats} warm repeats, default settings "
           f"({len(hc.yaws_deg)} yaws x mean pose + {hc.retrieved} retrieved corpus starts, one batch)")
+    import dataclasses
+
+    no_ds = cfg.replace(hypotheses=dataclasses.replace(hc, depth_search=0))
     for label, people, cam in inputs:
         fit_people(body, people, cam, cfg)  # warm-up
-        runs = []
+        runs, base = [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            r = fit_people(body, people, cam, cfg)
-            t = dict(r.timings)
-            t["wall"] = time.perf_counter() - t0
-            runs.append(t)
+            for c, out in ((cfg, runs), (no_ds, base)) if args.compare_depth_search else ((cfg, runs),):
+                t0 = time.perf_counter()
+                r = fit_people(body, people, cam, c)
+                t = dict(r.timings)
+                t["wall"] = time.perf_counter() - t0
+                out.append(t)
         med = statistics.median(r["wall"] for r in runs)
         print(f"  {label:<24} median {med:.3f} s/fit (min {min(r['wall'] for r in runs):.3f})  stages: "
               f"{_median_split(runs)}")
+        if base:
+            mb = statistics.median(r["wall"] for r in base)
+            print(f"  {'  without depth search':<24} median {mb:.3f} s/fit: the depth search costs x{med / mb:.2f}")
     if args.batch > 1:
         n = args.batch
         t0 = time.perf_counter()

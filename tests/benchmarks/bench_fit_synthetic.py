@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "one_hypothesis",
-            "no_retrieval", "limb_flips")
+            "no_retrieval", "limb_flips", "depth_search", "no_depth_search")
 
 
 def make_config(name: str):
@@ -51,6 +51,10 @@ def make_config(name: str):
         return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, retrieved=0))
     if name == "limb_flips":
         return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, limb_flips=True))
+    if name == "depth_search":
+        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=8))
+    if name == "no_depth_search":
+        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0))
     raise SystemExit(f"unknown setting {name!r}; choose from {', '.join(SETTINGS)}")
 
 

@@ -75,7 +75,7 @@ def test_fast_path_matches_full_mesh(model, layout):
     out = model(**p, layout=layout, vertices=True)
     ref = model.regress_from_mesh(out.vertices, out.joints, layout)
     err = (out.keypoints - ref).norm(dim=-1)[:, out.keypoint_valid]
-    assert float(err.max()) < 1e-5  # 0.01 mm
+    assert float(err.max()) < 1e-4  # 0.1 mm: float32 sums over the mesh (one ear point reaches 0.04 mm)
 
 
 def test_h36m17_proportions_follow_h36m(model):

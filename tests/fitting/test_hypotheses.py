@@ -79,3 +79,100 @@ def test_retrieval_finds_the_yaw_of_a_corpus_pose(body):
     starts = retrieve_starts(bank, xy, torch.ones(23), 2)
     assert starts and abs(starts[0][1] - yaw) < 1e-6
     assert torch.allclose(starts[0][0], poses[7])
+
+
+def test_flip_combinations_keep_the_projection_of_every_limb_point(body):
+    from smplify.fitting.flips import flip_combinations, limb_chains
+
+    g = torch.Generator().manual_seed(3)
+    p = body.zero_params(2)
+    p["pose"] = torch.randn(2, 30, 3, generator=g) * 0.3
+    p["global_orient"] = yaw_rotvec(torch.tensor([0.4, 2.0]))
+    p["transl"] = torch.tensor([[0.0, 0.0, 20.0], [0.3, 0.0, 20.0]])  # far: nearly weak perspective
+    chains = limb_chains(body)
+    assert len(chains) == 4
+    v = flip_combinations(body, p, chains)
+    assert v["pose"].shape == (2 * 256, 30, 3)
+    assert torch.allclose(v["pose"][0], p["pose"][0], atol=1e-5)
+    assert torch.allclose(v["pose"][256], p["pose"][1], atol=1e-5)
+    K = Camera.from_fov(1000, 1000, 50).K_tensor()
+    with torch.no_grad():
+        j = body(**v).joints
+    uv = project_points(j, K).view(2, 256, -1, 2)
+    j = j.view(2, 256, -1, 3)
+    idx = [c for t in chains for c in t]
+    assert float((uv[:, :, idx] - uv[:, :1, idx]).norm(dim=-1).max()) < 2.0  # px
+    # every limb's variants differ in depth (3 of the 4 move the elbow/knee or the wrist/ankle)
+    moved = (j[:, :, idx] - j[:, :1, idx]).norm(dim=-1).amax(-1)  # (2, 256)
+    assert int((moved > 0.02).sum()) > 2 * 200
+    # bone lengths are kept: the flips only rotate bones
+    for u, lo, e in chains:
+        for a, b in ((u, lo), (lo, e)):
+            L = (j[:, :, a] - j[:, :, b]).norm(dim=-1)
+            assert torch.allclose(L, L[:, :1].expand_as(L), atol=1e-4)
+
+
+def test_stage_energy_matches_the_optimiser_start(body):
+    """stage_energy scores parameters without moving them: a zero-iteration fit's energy."""
+    import dataclasses
+
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.core import stage_energy
+    from smplify.fitting.fitter import prepare_problem
+    from smplify.fitting.terms import build_priors
+    from smplify.keypoints import Keypoints2D
+
+    cfg = FitConfig()
+    cfg = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    cam = Camera.from_fov(800, 600, 55)
+    p = body.zero_params(1)
+    p["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
+    p["transl"] = torch.tensor([[0.0, 0.2, 4.0]])
+    with torch.no_grad():
+        xy = project_points(body(**p, layout="coco17").keypoints, cam.K_tensor())[0].numpy()
+    kp = Keypoints2D("coco17", xy + 3.0, torch.ones(17).numpy())
+    prob = prepare_problem(body, [kp, kp], [cam, cam], cfg, "coco17", (0.0,))
+    priors = build_priors(body, cfg.priors)
+    e = stage_energy(body, prob, cfg, priors, cfg.stages[-1], chunk=1)
+    assert e.shape == (2,) and torch.isfinite(e).all() and float(e[0]) > 0
+    assert torch.allclose(e[0], e[1])
+    stage0 = dataclasses.replace(cfg.stages[-1], pose_prior=0.0, bending=0.0, capsules=0.0, shape_prior=0.0)
+    e0 = stage_energy(body, prob, cfg, priors, stage0)
+    assert float(e0[0]) < float(e[0])  # the priors add to it
+
+
+def test_distinct_lowest_skips_near_duplicates():
+    from smplify.fitting.fitter import _distinct_lowest
+
+    joints = torch.zeros(5, 2, 3)
+    joints[1, 0, 0] = 0.01   # a near-duplicate of 0
+    joints[2, 0, 0] = 0.5
+    joints[3, 0, 0] = 0.51   # a near-duplicate of 2
+    joints[4, 1, 2] = 0.3
+    energy = torch.tensor([1.0, 1.1, 1.2, 1.3, 5.0])
+    assert _distinct_lowest(energy, joints, 3).tolist() == [0, 2, 4]
+    assert _distinct_lowest(energy, joints, 5).tolist() == [0, 2, 4, 1, 3]  # padded by energy
+    energy[0] = float("inf")
+    assert _distinct_lowest(energy, joints, 2).tolist() == [1, 2]
+
+
+def test_fit_with_depth_search_keeps_that_many_hypotheses(body):
+    import dataclasses
+
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.fitter import fit_selected
+    from smplify.keypoints import Keypoints2D
+
+    cfg = FitConfig()
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=3, depth_search_hyps=2))
+    cam = Camera.from_fov(800, 600, 55)
+    p = body.zero_params(1)
+    p["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
+    p["transl"] = torch.tensor([[0.0, 0.2, 4.0]])
+    with torch.no_grad():
+        xy = project_points(body(**p, layout="coco17").keypoints, cam.K_tensor())[0].numpy()
+    kp = Keypoints2D("coco17", xy, torch.ones(17).numpy())
+    sel = fit_selected(body, [kp, kp], [cam, cam], cfg, "coco17")
+    assert sel.hyp_energy.shape == (2, 3) and "depth_search" in sel.timings
+    assert sel.hyp_facing.shape[1] == len(cfg.hypotheses.yaws_deg) + cfg.hypotheses.retrieved
+    assert torch.isfinite(sel.hyp_energy).all()
