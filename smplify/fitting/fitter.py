@@ -22,7 +22,8 @@ from smplify.fitting.config import FitConfig
 from smplify.fitting.core import FitProblem, fit_batch, stage_energy
 from smplify.fitting.flips import flip_combinations, flip_variants, limb_chains, limb_flip_pairs
 from smplify.fitting.retrieval import corpus_bank, retrieve_starts
-from smplify.fitting.init import TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes, yaw_rotvec
+from smplify.fitting.init import (TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes,
+                                  oriented_rotvec, torso_roll, yaw_rotvec)
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.terms import build_priors, mean_pose, pose_inits
@@ -73,7 +74,7 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
     H = len(yaws_deg)
     jwd = dict(cfg.data.joint_weights)
     jw = np.array([jwd.get(n, 1.0) for n in names], np.float32)
-    tg, cf, Ks, sc, d0 = [], [], [], [], []
+    tg, cf, Ks, sc, d0, rolls = [], [], [], [], [], []
     for kp, cam in zip(people, cameras):
         xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, fit_layout)
         conf = np.where(conf >= cfg.data.min_conf, conf, 0.0) * valid.numpy() * jw
@@ -82,15 +83,17 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
         w = float(np.ptp(xy[vis, 0])) if vis.sum() >= 2 else 100.0
         scale = max(h, w, 20.0)  # the person's extent: lying people are wide, not tall
         z0 = estimate_depth(xy, conf, rest3d, names, 0.5 * (cam.fx + cam.fy))
+        roll = torso_roll(xy, conf, names)
         for _ in range(H):
             tg.append(xy), cf.append(conf), Ks.append(cam.K()), sc.append(scale), d0.append(z0)
+            rolls.append(roll)
     B = len(tg)
     target = torch.as_tensor(np.stack(tg), dtype=torch.float32)
     conf = torch.as_tensor(np.stack(cf), dtype=torch.float32)
     K = torch.as_tensor(np.stack(Ks), dtype=torch.float32)
     depth0 = torch.as_tensor(d0, dtype=torch.float32)
     yaws = torch.tensor([math.radians(y) for y in yaws_deg], dtype=torch.float32).repeat(len(people))
-    go = yaw_rotvec(yaws)
+    go = oriented_rotvec(yaws, torch.tensor(rolls, dtype=torch.float32))
     init = body.zero_params(B)
     if cfg.init_pose == "mean":
         init["pose"] = mean_pose(body)[None].expand(B, -1, -1).clone()
@@ -151,17 +154,18 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         # mean pose at every yaw + the corpus poses that project most like each person
         R = hc.retrieved
         base = prepare_problem(body, people, cameras, cfg, fl, (0.0,) * R)
-        pose_r, go_r = [], []
+        pose_r, go_r, roll_r = [], [], []
         for i in range(P):
             c = base.conf[i * R]
             starts = retrieve_starts(bank, base.target[i * R], c, R)
-            starts = starts or [(mean_pose(body), 0.0)]
+            starts = starts or [(mean_pose(body), 0.0, 0.0)]
             starts = (starts * R)[:R]
             pose_r += [s_[0] for s_ in starts]
             go_r += [float(s_[1]) for s_ in starts]
+            roll_r += [float(s_[2]) for s_ in starts]
         init = dict(base.init)
         init["pose"] = torch.stack(pose_r)
-        init["global_orient"] = yaw_rotvec(torch.tensor(go_r))
+        init["global_orient"] = oriented_rotvec(torch.tensor(go_r), torch.tensor(roll_r))
         with torch.no_grad():
             out = body(init["pose"], init["shape"], init["global_orient"], torch.zeros(P * R, 3), layout=fl)
         init["transl"] = initial_translation(out.keypoints, base.conf, base.target, base.K, base.depth0)

@@ -17,7 +17,7 @@ import numpy as np
 import roma
 import torch
 
-__all__ = ["yaw_rotvec", "facing_rotvec", "estimate_depth", "initial_translation", "TORSO_JOINTS",
+__all__ = ["yaw_rotvec", "oriented_rotvec", "torso_roll", "facing_rotvec", "estimate_depth", "initial_translation", "TORSO_JOINTS",
            "keypoint_classes"]
 
 #: Keypoints of the camera stage (SMPLify fits the camera on the torso first).
@@ -48,6 +48,31 @@ def yaw_rotvec(yaw_rad: float | torch.Tensor) -> torch.Tensor:
     ry = roma.rotvec_to_rotmat(torch.stack([torch.zeros_like(yaw), yaw, torch.zeros_like(yaw)], -1))
     rx = roma.rotvec_to_rotmat(torch.tensor([math.pi, 0.0, 0.0]))
     return roma.rotmat_to_rotvec(rx @ ry)
+
+
+def oriented_rotvec(yaw_rad: float | torch.Tensor, roll_rad: float | torch.Tensor) -> torch.Tensor:
+    """Axis-angle ``(..., 3)`` of ``Rz(roll) @ Rx(pi) @ Ry(yaw)``: :func:`yaw_rotvec` turned in the
+    image plane by ``roll`` (about the camera's optical axis; positive turns the body's up
+    direction from the image's up towards its right, i.e. clockwise on screen)."""
+    yaw = torch.as_tensor(yaw_rad, dtype=torch.float32)
+    roll = torch.as_tensor(roll_rad, dtype=torch.float32).expand_as(yaw)
+    rz = roma.rotvec_to_rotmat(torch.stack([torch.zeros_like(roll), torch.zeros_like(roll), roll], -1))
+    return roma.rotmat_to_rotvec(rz @ roma.rotvec_to_rotmat(yaw_rotvec(yaw)))
+
+
+def torso_roll(xy: np.ndarray, conf: np.ndarray, names) -> float:
+    """In-plane angle (radians) of the 2D hips -> shoulders direction from the image's up
+    (``atan2(dx, -dy)``, positive clockwise on screen); 0 when the shoulders or hips are missing.
+    A lying or bending person's hypotheses start rolled by it, so the camera stage starts with
+    the torso along its 2D direction instead of upright."""
+    s = _mid(xy, conf, names, "left_shoulder", "right_shoulder")
+    h = _mid(xy, conf, names, "left_hip", "right_hip")
+    if s is None or h is None:
+        return 0.0
+    d = s - h
+    if float(np.hypot(d[0], d[1])) < 1e-6:
+        return 0.0
+    return float(math.atan2(d[0], -d[1]))
 
 
 def facing_rotvec() -> torch.Tensor:

@@ -48,8 +48,9 @@ def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
 
 
 def retrieve_starts(bank, xy: torch.Tensor, conf: torch.Tensor, n: int, num_yaws: int = 12,
-                    min_yaw_gap_deg: float = 45.0) -> list[tuple[torch.Tensor, float]]:
-    """The ``n`` best ``(pose (J-1, 3), yaw_rad)`` starts for one person.
+                    min_yaw_gap_deg: float = 45.0) -> list[tuple[torch.Tensor, float, float]]:
+    """The ``n`` best ``(pose (J-1, 3), yaw_rad, roll_rad)`` starts for one person (``roll``: the
+    in-plane rotation of the best 2D alignment, see :func:`smplify.fitting.init.oriented_rotvec`).
 
     Args:
         bank: from :func:`corpus_bank`.
@@ -80,14 +81,14 @@ def retrieve_starts(bank, xy: torch.Tensor, conf: torch.Tensor, n: int, num_yaws
         ang = torch.angle(cross)
         res = torch.where(ang.abs() < math.radians(60), res, torch.full_like(res, float("inf")))
         i = int(torch.argmin(res))
-        cands.append((float(res[i]), yaw, i))
+        cands.append((float(res[i]), yaw, i, float(ang[i])))
     cands.sort()
-    out: list[tuple[torch.Tensor, float]] = []
-    for r, yaw, i in cands:
+    out: list[tuple[torch.Tensor, float, float]] = []
+    for r, yaw, i, roll in cands:
         if not math.isfinite(r):
             continue
-        if all(_yaw_gap(yaw, y) >= math.radians(min_yaw_gap_deg) for _, y in out):
-            out.append((poses[i], yaw))
+        if all(_yaw_gap(yaw, y) >= math.radians(min_yaw_gap_deg) for _, y, _ in out):
+            out.append((poses[i], yaw, roll))
         if len(out) >= n:
             break
     return out

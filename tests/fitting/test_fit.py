@@ -79,6 +79,34 @@ def test_back_facing_person_is_found_by_hypotheses(body):
     assert float(f @ facing_direction(go)[0]) > 0.5
 
 
+@pytest.mark.parametrize("roll", [2.5, -2.5])
+def test_inverted_person_fits_from_the_rolled_start(body, roll):
+    """A body upside down in the image (a handstand, a cartwheel) fits the right way up: the
+    hypotheses start rolled along the 2D torso (``torso_roll``). Started upright, the same fits
+    ended with the body's up axis 40-60 degrees off (cosine 0.46-0.76)."""
+    from smplify.fitting.init import oriented_rotvec
+
+    g = torch.Generator().manual_seed(2)
+    pose = torch.randn(1, 30, 3, generator=g) * 0.1
+    go = oriented_rotvec(torch.tensor([0.3]), torch.tensor([roll]))
+    cam = Camera.from_fov(1000, 800, 55.0)
+    with torch.no_grad():
+        out = body(pose, body.shape_default[None], go, torch.tensor([[0.0, 0.2, 4.0]]), layout="coco17_feet")
+    xy = project_points(out.keypoints, cam.K_tensor())[0].numpy()
+    res = fit_people(body, [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))], cam, FAST)
+    p = res.people[0]
+    assert p.ok and p.quality.reproj_median_px < 3.0
+    up = torch.as_tensor(_rotmat(p.global_orient))[:, 1]         # the model's up axis, camera frame
+    want = _rotmat(go[0].numpy())[:, 1]
+    assert float(up @ torch.as_tensor(want)) > 0.9
+
+
+def _rotmat(rv):
+    import roma
+
+    return roma.rotvec_to_rotmat(torch.as_tensor(np.asarray(rv), dtype=torch.float32)).numpy()
+
+
 def test_bad_input_gives_not_enough_keypoints(body):
     cam = Camera.from_fov(640, 480)
     zero = Keypoints2D("coco17", np.full((17, 2), 100.0), np.zeros(17))

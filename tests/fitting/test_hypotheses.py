@@ -176,3 +176,33 @@ def test_fit_with_depth_search_keeps_that_many_hypotheses(body):
     assert sel.hyp_energy.shape == (2, 3) and "depth_search" in sel.timings
     assert sel.hyp_facing.shape[1] == len(cfg.hypotheses.yaws_deg) + cfg.hypotheses.retrieved
     assert torch.isfinite(sel.hyp_energy).all()
+
+
+def test_torso_roll_and_oriented_rotvec_agree_on_screen(body):
+    """A body started with the 2D torso roll has its projected torso along the 2D torso."""
+    import numpy as np
+
+    from smplify.fitting.init import oriented_rotvec, torso_roll
+
+    names = ("left_shoulder", "right_shoulder", "left_hip", "right_hip")
+    conf = np.ones(4, np.float32)
+    up = np.array([[10.0, 0.0], [-10.0, 0.0], [10.0, 50.0], [-10.0, 50.0]])  # shoulders above the hips
+    assert abs(torso_roll(up, conf, names)) < 1e-9
+    right = np.array([[50.0, 10.0], [50.0, -10.0], [0.0, 10.0], [0.0, -10.0]])  # lying, head to the right
+    assert math.isclose(torso_roll(right, conf, names), math.pi / 2, abs_tol=1e-9)
+    assert torso_roll(up, np.array([1, 1, 0, 0], np.float32), names) == 0.0  # no hips: no roll
+    cam = Camera.from_fov(1000, 1000, 50)
+    p = body.zero_params(2)
+    p["global_orient"] = oriented_rotvec(torch.tensor([0.0, 0.7]), torch.tensor([math.pi / 2, -0.6]))
+    p["transl"] = torch.tensor([[0.0, 0.0, 5.0], [0.0, 0.0, 5.0]])
+    with torch.no_grad():
+        kp = body(**p, layout="coco17").keypoints
+    uv = project_points(kp, cam.K_tensor()).numpy()
+    from smplify.keypoints import get_layout
+
+    idx = [get_layout("coco17").joints.index(n) for n in names]
+    for b, want in ((0, math.pi / 2), (1, -0.6)):
+        got = torso_roll(uv[b, idx], conf, names)
+        assert abs(got - want) < math.radians(6), (b, got, want)
+    # zero roll is the plain yaw hypothesis
+    assert torch.allclose(oriented_rotvec(torch.tensor([0.3]), torch.tensor([0.0])), yaw_rotvec(torch.tensor([0.3])), atol=1e-6)
