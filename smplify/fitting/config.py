@@ -29,6 +29,12 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   combinations: 77.5; 24 refitted: 79.4; 2 hypotheses: 79.9); synthetic 2 px, 50 fits: 36.4 -> 36.7
   (p90 57.6 -> 52.9, noise); 1.03-1.15x the time (``bench_fit_speed.py --compare-depth-search``).
   On by default for images; the video reference fit turns it off (see ``smplify.video.sequence_fit``).
+- hypotheses rolled in the image plane along the 2D hips -> shoulders direction
+  (:func:`smplify.fitting.init.torso_roll`) and retrieved starts keeping the in-plane rotation of
+  their 2D alignment: H36M (24 fits) 78.6 -> 70.9 mm (S5, lying, 48 -> 43 mm and 2.6 -> 1.8 px);
+  synthetic 2 px 36.7 -> 36.2; bodies upside down in the image (``tests/fitting/test_fit.py``) end
+  the right way up (cosine of the up axes 0.46-0.76 -> 1.0).
+- shape prior x0.1 in every stage: H36M 70.9 -> 70.5 (noise): not kept.
 - H36M shoulders 25 % of the way from the arm-bone heads to the clavicle heads (H36M's shoulder
   width): 88.1 -> 86.6 without the depth search, 77.5 -> 89.7 with it: not kept.
 """
