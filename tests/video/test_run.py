@@ -111,10 +111,12 @@ def test_outputs_schema_tracks_and_resume_skips(clip, tmp_path):
     assert all(p.quality.reproj_median_px < 8 for p in r.people)
     z = np.load(tmp_path / "track_0.npz")
     assert z["pose"].shape[0] == N and z["shape"].ndim == 1 and z["keypoints3d_coco17"].shape == (N, 17, 3)
-    # person 0 walks right (x grows), person 1 walks left: the IDs stay with them
+    # person 0 walks right (x grows), person 1 walks left: the IDs stay with them (a swap would
+    # jump ~1.8 m; the fast test schedule leaves a few cm of frame-to-frame wobble)
     x0 = np.load(tmp_path / "track_0.npz")["transl"][:, 0]
     x1 = np.load(tmp_path / "track_1.npz")["transl"][:, 0]
-    assert (np.diff(x0) > -0.01).all() and x0[-1] > x0[0] and x1[-1] < x1[0]
+    assert (np.abs(np.diff(x0)) < 0.3).all() and (np.abs(np.diff(x1)) < 0.3).all()
+    assert x0[-1] > x0[0] + 0.05 and x1[-1] < x1[0] - 0.05 and (x0 < x1).all()
     import cv2
 
     cap = cv2.VideoCapture(str(tmp_path / "overlay.mp4"))
