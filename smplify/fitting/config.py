@@ -35,6 +35,8 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   synthetic 2 px 36.7 -> 36.2; bodies upside down in the image (``tests/fitting/test_fit.py``) end
   the right way up (cosine of the up axes 0.46-0.76 -> 1.0).
 - shape prior x0.1 in every stage: H36M 70.9 -> 70.5 (noise): not kept.
+- GMM with 4 or 16 components instead of 8 (same corpus and EM, trained for the test only):
+  H36M 70.9 -> 82.4 / 88.1: 8 kept.
 - H36M shoulders 25 % of the way from the arm-bone heads to the clavicle heads (H36M's shoulder
   width): 88.1 -> 86.6 without the depth search, 77.5 -> 89.7 with it: not kept.
 """
