@@ -112,6 +112,20 @@ def test_flip_combinations_keep_the_projection_of_every_limb_point(body):
             assert torch.allclose(L, L[:, :1].expand_as(L), atol=1e-4)
 
 
+def _coco_person(body, offset_px: float = 0.0):
+    """A camera and the COCO-17 keypoints of the rest body 4 m away, turned 0.3 rad, shifted by
+    ``offset_px`` pixels."""
+    from smplify.keypoints import Keypoints2D
+
+    cam = Camera.from_fov(800, 600, 55)
+    p = body.zero_params(1)
+    p["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
+    p["transl"] = torch.tensor([[0.0, 0.2, 4.0]])
+    with torch.no_grad():
+        xy = project_points(body(**p, layout="coco17").keypoints, cam.K_tensor())[0].numpy()
+    return cam, Keypoints2D("coco17", xy + offset_px, torch.ones(17).numpy())
+
+
 def test_stage_energy_matches_the_optimiser_start(body):
     """stage_energy scores parameters without moving them: a zero-iteration fit's energy."""
     import dataclasses
@@ -120,17 +134,10 @@ def test_stage_energy_matches_the_optimiser_start(body):
     from smplify.fitting.core import stage_energy
     from smplify.fitting.fitter import prepare_problem
     from smplify.fitting.terms import build_priors
-    from smplify.keypoints import Keypoints2D
 
     cfg = FitConfig()
     cfg = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
-    cam = Camera.from_fov(800, 600, 55)
-    p = body.zero_params(1)
-    p["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
-    p["transl"] = torch.tensor([[0.0, 0.2, 4.0]])
-    with torch.no_grad():
-        xy = project_points(body(**p, layout="coco17").keypoints, cam.K_tensor())[0].numpy()
-    kp = Keypoints2D("coco17", xy + 3.0, torch.ones(17).numpy())
+    cam, kp = _coco_person(body, offset_px=3.0)
     prob = prepare_problem(body, [kp, kp], [cam, cam], cfg, "coco17", (0.0,))
     priors = build_priors(body, cfg.priors)
     e = stage_energy(body, prob, cfg, priors, cfg.stages[-1], chunk=1)
@@ -161,17 +168,10 @@ def test_fit_with_depth_search_keeps_that_many_hypotheses(body):
 
     from smplify.fitting.config import FitConfig
     from smplify.fitting.fitter import fit_selected
-    from smplify.keypoints import Keypoints2D
 
     cfg = FitConfig()
     cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=3, depth_search_hyps=2))
-    cam = Camera.from_fov(800, 600, 55)
-    p = body.zero_params(1)
-    p["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
-    p["transl"] = torch.tensor([[0.0, 0.2, 4.0]])
-    with torch.no_grad():
-        xy = project_points(body(**p, layout="coco17").keypoints, cam.K_tensor())[0].numpy()
-    kp = Keypoints2D("coco17", xy, torch.ones(17).numpy())
+    cam, kp = _coco_person(body)
     sel = fit_selected(body, [kp, kp], [cam, cam], cfg, "coco17")
     assert sel.hyp_energy.shape == (2, 3) and "depth_search" in sel.timings
     assert sel.hyp_facing.shape[1] == len(cfg.hypotheses.yaws_deg) + cfg.hypotheses.retrieved
