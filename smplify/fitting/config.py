@@ -172,9 +172,10 @@ class HypothesesConfig:
             of stages: neither).
         depth_search: after ``flip_after`` stages, enumerate every combination of limb depth
             flips (4 per limb, 256 per hypothesis, see
-            :func:`smplify.fitting.flips.flip_combinations`) of every hypothesis, score them at
-            the next stage's weights without refitting (one batched evaluation), and refit only
-            this many lowest-energy ones per person (0 = off). Replaces ``limb_flips``.
+            :func:`smplify.fitting.flips.flip_combinations`) of each person's
+            ``depth_search_hyps`` best hypotheses, score them at the next stage's weights without
+            refitting (one batched evaluation), and refit only this many lowest-energy ones that
+            differ by more than 5 cm at some joint (0 = off). Takes precedence over ``limb_flips``.
         depth_search_hyps: the combinations of only this many lowest-energy hypotheses per
             person are enumerated (0 = all).
         retrieved: also start from this many corpus poses whose orthographic projection best

@@ -23,7 +23,7 @@ from smplify.fitting.core import FitProblem, fit_batch, stage_energy
 from smplify.fitting.flips import flip_combinations, flip_variants, limb_chains, limb_flip_pairs
 from smplify.fitting.retrieval import corpus_bank, retrieve_starts
 from smplify.fitting.init import (TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes,
-                                  oriented_rotvec, torso_roll, yaw_rotvec)
+                                  oriented_rotvec, torso_roll)
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.terms import build_priors, mean_pose, pose_inits

@@ -17,8 +17,8 @@ import numpy as np
 import roma
 import torch
 
-__all__ = ["yaw_rotvec", "oriented_rotvec", "torso_roll", "facing_rotvec", "estimate_depth", "initial_translation", "TORSO_JOINTS",
-           "keypoint_classes"]
+__all__ = ["yaw_rotvec", "oriented_rotvec", "torso_roll", "facing_rotvec", "estimate_depth",
+           "initial_translation", "TORSO_JOINTS", "keypoint_classes"]
 
 #: Keypoints of the camera stage (SMPLify fits the camera on the torso first).
 TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip",
