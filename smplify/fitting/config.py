@@ -35,6 +35,8 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   synthetic 2 px 36.7 -> 36.2; bodies upside down in the image (``tests/fitting/test_fit.py``) end
   the right way up (cosine of the up axes 0.46-0.76 -> 1.0).
 - shape prior x0.1 in every stage: H36M 70.9 -> 70.5 (noise): not kept.
+- capsules again, with the depth search and the roll starts: H36M (24 fits) off 77.2 / 0.1 70.9 /
+  0.3 86.1; synthetic 2 px off 36.8 / 0.1 36.2: 0.1 kept.
 - GMM with 4 or 16 components instead of 8 (same corpus and EM, trained for the test only):
   H36M 70.9 -> 82.4 / 88.1: 8 kept.
 - H36M shoulders 25 % of the way from the arm-bone heads to the clavicle heads (H36M's shoulder
