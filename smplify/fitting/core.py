@@ -173,9 +173,11 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
         conf_all = prob.conf * kw[None]
     sigma = cfg.data.sigma
 
-    def energy(x, idx):
+    def energy(x, idx, joints_sink=None):
         members, p, z = P.model(x, free, idx)
         out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout)
+        if joints_sink is not None:
+            joints_sink.append(out.joints)
         e = reprojection_energy(out.keypoints, prob.K[members], prob.target[members], conf_all[members],
                                 prob.scale[members], sigma)
         if camera_stage:
@@ -237,14 +239,17 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
 
 
 def stage_energy(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, stage: StageConfig, *,
-                 extra_terms: Sequence[Callable] = (), chunk: int = 4096) -> torch.Tensor:
+                 extra_terms: Sequence[Callable] = (), chunk: int = 4096,
+                 return_joints: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """``(U,)`` energy of every unit of ``prob`` at its ``init`` parameters under ``stage``'s
-    weights (no optimisation), evaluated ``chunk`` units at a time."""
+    weights (no optimisation), evaluated ``chunk`` units at a time; with ``return_joints`` also
+    the ``(B, J, 3)`` posed joints (metres) of that same evaluation."""
     P = _Params(body, prob, priors, cfg.priors.pose_space == "vae_latent")
     fn = _stage_energy(body, P, stage, cfg, (), False, extra_terms)
-    out = []
+    out, joints = [], []
     with torch.no_grad():
         for a in range(0, P.U, chunk):
             idx = torch.arange(a, min(a + chunk, P.U))
-            out.append(fn(torch.zeros(len(idx), 0), idx))
-    return torch.cat(out)
+            out.append(fn(torch.zeros(len(idx), 0), idx, joints))
+    energy = torch.cat(out)
+    return (energy, torch.cat(joints)) if return_joints else energy

@@ -189,45 +189,39 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         H = keep * M
         run_cfg = no_cam
     stages = tuple(cfg.stages)
-    pairs = limb_flip_pairs(body) if hc.limb_flips else []
     chains = limb_chains(body) if hc.depth_search > 0 else []
-    if chains and 0 < hc.flip_after < len(stages):
+    pairs = limb_flip_pairs(body) if (hc.limb_flips and not chains) else []
+    if (chains or pairs) and 0 < hc.flip_after < len(stages):
+        # the first stages on every hypothesis, then limb depth variants of the best ones
         bf1 = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[:hc.flip_after])
         timings.update(bf1.timings)
         E1 = bf1.unit_energy.view(P, H)
-        yaw_facing = facing_direction(bf1.params["global_orient"]).view(P, H, 3)
-        t0 = time.perf_counter()
-        # the combinations of each person's best hypotheses, scored without refitting
-        Hs = H if hc.depth_search_hyps <= 0 else min(hc.depth_search_hyps, H)
         E1f = torch.where(torch.isfinite(E1), E1, torch.full_like(E1, float("inf")))
-        src = (torch.arange(P)[:, None] * H + torch.topk(-E1f, Hs, dim=1).indices).reshape(-1)
-        var = flip_combinations(body, {k: v[src] for k, v in bf1.params.items()}, chains)
-        C = var["pose"].shape[0] // (P * Hs)
-        cand = _take(prob, src.repeat_interleave(C), var)
-        Ec = stage_energy(body, cand, no_cam, priors, stages[hc.flip_after], extra_terms=extra_terms)
-        Ec = torch.where(torch.isfinite(Ec), Ec, torch.full_like(Ec, float("inf"))).view(P, Hs * C)
-        keep_n = min(hc.depth_search, Hs * C)
-        with torch.no_grad():
-            joints = body(**var).joints.view(P, Hs * C, -1, 3)
-        pick = torch.cat([i * (Hs * C) + _distinct_lowest(Ec[i], joints[i], keep_n) for i in range(P)])
-        prob = _take(cand, pick, {k: v[pick] for k, v in var.items()})
-        timings["depth_search"] = time.perf_counter() - t0
-        bf = fit_batch(body, prob, no_cam, priors, extra_terms=extra_terms, stages=stages[hc.flip_after:])
-        H = keep_n
-    elif pairs and 0 < hc.flip_after < len(stages):
-        bf1 = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[:hc.flip_after])
-        timings.update(bf1.timings)
-        E1 = bf1.unit_energy.view(P, H)
-        best1 = torch.argmin(torch.where(torch.isfinite(E1), E1, torch.full_like(E1, float("inf"))), 1)
-        sel1 = torch.arange(P) * H + best1
         yaw_facing = facing_direction(bf1.params["global_orient"]).view(P, H, 3)
         t0 = time.perf_counter()
-        var = flip_variants(body, {k: v[sel1] for k, v in bf1.params.items()}, pairs)
-        V = 1 + len(pairs)
-        prob = _take(prob, sel1.repeat_interleave(V), var)
-        timings["flips"] = time.perf_counter() - t0
+        if chains:
+            # every flip combination of each person's best hypotheses, scored without refitting
+            Hs = H if hc.depth_search_hyps <= 0 else min(hc.depth_search_hyps, H)
+            src = (torch.arange(P)[:, None] * H + torch.topk(-E1f, Hs, dim=1).indices).reshape(-1)
+            var = flip_combinations(body, {k: v[src] for k, v in bf1.params.items()}, chains)
+            C = var["pose"].shape[0] // (P * Hs)
+            cand = _take(prob, src.repeat_interleave(C), var)
+            Ec, joints = stage_energy(body, cand, no_cam, priors, stages[hc.flip_after], extra_terms=extra_terms,
+                                      return_joints=True)
+            Ec = torch.where(torch.isfinite(Ec), Ec, torch.full_like(Ec, float("inf"))).view(P, Hs * C)
+            joints = joints.view(P, Hs * C, -1, 3)
+            H = min(hc.depth_search, Hs * C)
+            pick = torch.cat([i * (Hs * C) + _distinct_lowest(Ec[i], joints[i], H) for i in range(P)])
+            prob = _take(cand, pick, {k: v[pick] for k, v in var.items()})
+            timings["depth_search"] = time.perf_counter() - t0
+        else:
+            # the best hypothesis once per mirrored limb bone
+            sel1 = torch.arange(P) * H + torch.argmin(E1f, 1)
+            var = flip_variants(body, {k: v[sel1] for k, v in bf1.params.items()}, pairs)
+            H = 1 + len(pairs)
+            prob = _take(prob, sel1.repeat_interleave(H), var)
+            timings["flips"] = time.perf_counter() - t0
         bf = fit_batch(body, prob, no_cam, priors, extra_terms=extra_terms, stages=stages[hc.flip_after:])
-        H = V
     else:
         bf = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms)
         E1, yaw_facing = None, None

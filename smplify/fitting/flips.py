@@ -95,9 +95,7 @@ def flip_variants(body, params: dict, pairs: list[tuple[int, int]]) -> dict:
     parents = np.asarray(body.parents)
     for j, c in pairs:
         d = out.joints[:, c] - out.joints[:, j]
-        r = torch.nn.functional.normalize(out.joints[:, j], dim=-1)
-        d2 = d - 2 * (d * r).sum(-1, keepdim=True) * r
-        D = _rotation_between(d, d2)
+        D = _rotation_between(d, _mirror(d, out.joints[:, j]))
         Gp = G[:, int(parents[j])]
         Rj = roma.rotvec_to_rotmat(params["pose"][:, j - 1])
         Rn = Gp.transpose(-1, -2) @ D @ Gp @ Rj

@@ -206,3 +206,17 @@ def test_torso_roll_and_oriented_rotvec_agree_on_screen(body):
         assert abs(got - want) < math.radians(6), (b, got, want)
     # zero roll is the plain yaw hypothesis
     assert torch.allclose(oriented_rotvec(torch.tensor([0.3]), torch.tensor([0.0])), yaw_rotvec(torch.tensor([0.3])), atol=1e-6)
+
+
+def test_fit_with_limb_flips_refits_one_copy_per_bone(body):
+    import dataclasses
+
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.fitter import fit_selected
+
+    cfg = FitConfig()
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0, limb_flips=True))
+    cam, kp = _coco_person(body)
+    sel = fit_selected(body, [kp], [cam], cfg, "coco17")
+    assert sel.hyp_energy.shape == (1, 1 + len(limb_flip_pairs(body))) and "flips" in sel.timings
+    assert "depth_search" not in sel.timings and torch.isfinite(sel.hyp_energy).all()
