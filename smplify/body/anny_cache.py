@@ -2,7 +2,7 @@
 
 anny (PyPI ``anny``) builds its model data on first use: about a minute and ~775 MB written to
 ``$ANNY_CACHE_DIR`` (default ``~/.cache/anny``). We run that once, keep only what the adapter
-needs (about 40 MB) in one file, ``$SMPLIFY_CACHE_DIR/anny_cmu_mb_v1.pt`` (default
+needs (about 40 MB) in one file, ``$SMPLIFY_CACHE_DIR/anny_cmu_mb_v2.pt`` (default
 ``~/.cache/smplify``), and afterwards load that file without importing anny.
 
 Everything in the cache is in the *model frame* of :mod:`smplify.body.base` (+y up, +z the
@@ -10,13 +10,15 @@ direction the body faces, +x the body's own left, metres). anny's native frame i
 +z up, the body facing -y, its left +x; the conversion is ``(x, y, z)_model = (x, z, -y)_anny``
 (a rotation, see :data:`ANNY_TO_MODEL`).
 
-Keys (``J = 31`` bones, ``V = 13718`` vertices, ``S = 135`` compact shape blendshapes):
+Keys (``J = 31`` bones, ``V = 13718`` vertices, ``S = 153`` shape blendshapes: anny's 135 compact
+phenotype ones, then a positive and a negative target for each of the 9 :data:`LOCAL_CHANGES`):
 ``bone_names``, ``parents (J,)``, ``template (V, 3)``, ``blendshapes (S, V, 3)``, ``heads (J, 3)``,
 ``heads_bs (S, J, 3)``, ``tails``, ``tails_bs``, ``rolls (J, 3, 3)`` (anny's Blender bone-roll
 matrices, bone-local), ``skin_weights (V, J)`` dense, ``faces (F, 3)`` int64, ``vertex_part (V,)``,
 ``part_names``, ``bank_*`` (the keypoint point bank, see :mod:`smplify.body.anny_keypoints`),
 ``bank_rows (Pv, V)`` (vertex regressors, for the full-mesh path and tests), ``pheno_*`` (the
-phenotype -> blendshape-coefficient map), ``meta`` (versions).
+phenotype -> blendshape-coefficient map), ``local_names``, ``local_pos`` / ``local_neg`` (the
+blendshape rows of each local change's two sides), ``meta`` (versions).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ __all__ = [
     "CACHE_VERSION",
     "ANNY_TO_MODEL",
     "PART_OF_BONE",
+    "LOCAL_CHANGES",
     "cache_dir",
     "cache_path",
     "anny_cache_dir",
@@ -45,9 +48,29 @@ __all__ = [
     "prune_anny_cache",
 ]
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 RIG = "cmu_mb"
 TOPOLOGY = "anny"
+
+# The MakeHuman "local change" targets we add to the 6 phenotypes as proportion parameters: our
+# name -> anny's label of the target's positive side (its negative side comes with it). Each moves
+# one length of the skeleton and nothing else (measured on the rest bone heads, cm at +1 / -1):
+# nape-to-waist and waist-to-hip the shoulders over the hips (+7.8/-4.6, +7.6/-3.6), thigh and
+# shin the leg (+10.6/-7.4, +8.1/-5.8), upper arm and forearm the arm (+6.9/-4.8, +6.5/-4.5),
+# shoulder and hip width (+-6.8, +-4.4), neck the head over the shoulders (+-3.0). Without them
+# no phenotype brings anny's shoulder-hip distance below 0.58 of its leg length (Human3.6M's
+# subjects: 0.53), and a fit makes up the difference by leaning or crouching.
+LOCAL_CHANGES: dict[str, str] = {
+    "torso_length": "measure-napetowaist-dist-incr",
+    "waist_to_hip": "measure-waisttohip-dist-incr",
+    "thigh_length": "upperlegs-height-incr",
+    "shin_length": "lowerlegs-height-incr",
+    "upper_arm_length": "measure-upperarm-length-incr",
+    "forearm_length": "measure-lowerarm-length-incr",
+    "shoulder_width": "torso-scale-horiz-incr",
+    "hip_width": "hip-scale-horiz-incr",
+    "neck_length": "measure-neck-height-incr",
+}
 
 # anny (Blender: z up, facing -y) -> model frame (y up, facing +z); rows are the model axes.
 ANNY_TO_MODEL = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
@@ -105,7 +128,8 @@ def _load_anny(verbose: bool):
     if not any(anny_cache_dir().glob("*/build_compact_model_data_*.safetensors")):
         _say(f"building anny body model data in {anny_cache_dir()} (about a minute and ~800 MB, once)", verbose)
     try:
-        model = anny.Anny(rig=RIG, topology=TOPOLOGY, skinning_method="lbs")
+        model = anny.Anny(rig=RIG, topology=TOPOLOGY, skinning_method="lbs",
+                          local_changes=list(LOCAL_CHANGES.values()))
     except Exception as e:
         raise ModelFileError(
             f"anny could not build its model data in {anny_cache_dir()}: {e}; delete that folder "
@@ -215,6 +239,17 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
     BS = rot(model.blendshapes)
     heads0, heads_bs = rot(model.template_bone_heads), rot(model.bone_heads_blendshapes)
     tails0, tails_bs = rot(model.template_bone_tails), rot(model.bone_tails_blendshapes)
+    # anny's blendshapes end with a (positive, negative) pair per local change in its label order;
+    # reorder those pairs into ours (LOCAL_CHANGES), so row n_compact + 2i (+1) is our i-th.
+    labels = list(model.local_change_labels)
+    local_names = list(LOCAL_CHANGES)
+    try:
+        local_index = [labels.index(LOCAL_CHANGES[n]) for n in local_names]
+    except ValueError as e:
+        raise ModelFileError(f"this anny lacks a local change we use: {e}") from e
+    n_compact = BS.shape[0] - 2 * len(labels)
+    order = list(range(n_compact)) + [n_compact + 2 * i + k for i in local_index for k in (0, 1)]
+    BS, heads_bs, tails_bs = BS[order], heads_bs[order], tails_bs[order]
     rolls = d(model.bone_rolls_rotmat)[0]  # bone-local: stays as is; see rest_bone_frames
     W = d(model.dense_vertex_bone_weights)
     bones = list(model.bone_labels)
@@ -255,6 +290,9 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
         "part_names": list(PART_NAMES),
         "bank_names": bank["names"], "bank_a": bank["a"], "bank_p0": bank["p0"], "bank_pb": bank["pb"],
         "bank_rows": f32(rows), "bank_vreg": names,
+        "local_names": local_names,
+        "local_pos": n_compact + 2 * torch.arange(len(local_names)),
+        "local_neg": n_compact + 2 * torch.arange(len(local_names)) + 1,
         **_phenotype_tables(model),
     }
     atomic_torch_save(path, data, parents=True)
@@ -305,7 +343,7 @@ def _skin_vertices(anny_mod, model) -> np.ndarray:
 _REQUIRED = ("bone_names", "parents", "template", "blendshapes", "heads", "heads_bs", "tails",
              "tails_bs", "rolls", "skin_weights", "faces", "vertex_part", "part_names", "bank_names",
              "bank_a", "bank_p0", "bank_pb", "bank_rows", "bank_vreg", "pheno_gather", "pheno_proj",
-             "pheno_lo", "pheno_step", "pheno_n", "meta")
+             "pheno_lo", "pheno_step", "pheno_n", "local_names", "local_pos", "local_neg", "meta")
 
 
 def load_cache(path: Path | None = None) -> dict:

@@ -38,10 +38,13 @@ left, metres):
   without the mesh; ``vertices=True`` adds the mesh.
 - Parts (``part_names`` / ``vertex_part``): pelvis, abdomen, chest, neck, head, and per side
   shoulder (clavicle), upper_arm, forearm, hand, thigh, shin, foot.
-- ``shape`` is anny's 6 phenotypes ``(gender, age, muscle, weight, height, proportions)``, each in
-  ``[0, 1]`` (0.5 default). gender 0 male .. 1 female; age 0 baby, 1/3 child, 2/3 young adult,
-  1 old (anny also reaches a newborn at -1/3; we advertise ``[0, 1]``); values outside anny's
-  anchors are clamped, with zero gradient there.
+- ``shape`` ``(B, 15)`` is anny's 6 phenotypes ``(gender, age, muscle, weight, height,
+  proportions)``, each in ``[0, 1]`` (0.5 default), then 9 proportions of the skeleton
+  (:data:`LOCAL_NAMES`: torso, waist-to-hip, thigh, shin, upper-arm and forearm lengths, shoulder
+  and hip width, neck length), each in ``[-1, 1]`` (0 default), MakeHuman "local change" targets
+  (see :data:`smplify.body.anny_cache.LOCAL_CHANGES` for what +-1 does, in cm). gender 0 male ..
+  1 female; age 0 baby, 1/3 child, 2/3 young adult, 1 old (anny also reaches a newborn at -1/3;
+  we advertise ``[0, 1]``); values outside anny's anchors are clamped, with zero gradient there.
 """
 
 from __future__ import annotations
@@ -52,11 +55,15 @@ from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
 from smplify.body import anny_keypoints as ak
 from smplify.body.base import BodyModel, BodyOutput
-from smplify.errors import LayoutError, ShapeError, check_shape
+from smplify.errors import LayoutError, ModelFileError, ShapeError, check_shape
 
-__all__ = ["AnnyBody", "SHAPE_NAMES", "CMU_BVH_TO_ANNY"]
+__all__ = ["AnnyBody", "SHAPE_NAMES", "PHENOTYPE_NAMES", "LOCAL_NAMES", "CMU_BVH_TO_ANNY"]
 
-SHAPE_NAMES = ("gender", "age", "muscle", "weight", "height", "proportions")
+PHENOTYPE_NAMES = ("gender", "age", "muscle", "weight", "height", "proportions")
+# then the proportion parameters (MakeHuman local changes, see anny_cache.LOCAL_CHANGES)
+LOCAL_NAMES = ("torso_length", "waist_to_hip", "thigh_length", "shin_length", "upper_arm_length",
+               "forearm_length", "shoulder_width", "hip_width", "neck_length")
+SHAPE_NAMES = PHENOTYPE_NAMES + LOCAL_NAMES
 
 # Joint names of the older CMU BVH naming (``LeftHip``, ``LeftCollar``, ``Chest``, ..., as in
 # ``../shared/data/mocap/cmu/bvh``) -> cmu_mb bone names. Same tree, bone for bone (checked on
@@ -119,6 +126,9 @@ class AnnyBody(BodyModel):
         self.parents = data["parents"].numpy().astype(np.int64)
         self.parents.setflags(write=False)
         self.shape_names = SHAPE_NAMES
+        # the local changes are fitted only on request: from one image they are weakly determined
+        # (no gain on the benchmarks) and in video windows they cost 2D accuracy; see the README
+        self.default_fixed_shape = LOCAL_NAMES
         self.part_names = tuple(data["part_names"])
         self.bank_names = list(data["bank_names"])
         self._vreg_names = list(data["bank_vreg"])
@@ -126,9 +136,13 @@ class AnnyBody(BodyModel):
         J = len(self.joint_names)
         buf = lambda n, t: self.register_buffer(n, t, persistent=False)  # noqa: E731
         S, V = data["blendshapes"].shape[:2]
-        buf("shape_low", torch.zeros(len(SHAPE_NAMES)))
-        buf("shape_high", torch.ones(len(SHAPE_NAMES)))
-        buf("shape_default", torch.full((len(SHAPE_NAMES),), 0.5))
+        if tuple(data["local_names"]) != LOCAL_NAMES:
+            raise ModelFileError(f"anny cache has local changes {data['local_names']}, expected "
+                                 f"{LOCAL_NAMES}; run `smplify cache build`")
+        P, L = len(PHENOTYPE_NAMES), len(LOCAL_NAMES)
+        buf("shape_low", torch.cat([torch.zeros(P), -torch.ones(L)]))
+        buf("shape_high", torch.ones(P + L))
+        buf("shape_default", torch.cat([torch.full((P,), 0.5), torch.zeros(L)]))
         buf("faces", data["faces"].long())
         buf("vertex_part", data["vertex_part"].long())
         buf("template", data["template"])
@@ -148,8 +162,13 @@ class AnnyBody(BodyModel):
         buf("pheno_lo", data["pheno_lo"])
         buf("pheno_step", data["pheno_step"])
         buf("pheno_n", data["pheno_n"].long())
+        # compact phenotype blendshapes first, then each local change's (+, -) pair in our order
+        n_compact = data["pheno_proj"].shape[1]
+        lp, ln = data["local_pos"].long(), data["local_neg"].long()
+        if not (torch.equal(lp, n_compact + 2 * torch.arange(L)) and torch.equal(ln, lp + 1)) or S != n_compact + 2 * L:
+            raise ModelFileError("anny cache: unexpected local-change blendshape rows; run `smplify cache build`")
         buf("_anchor_range", torch.arange(5))
-        for f in range(len(SHAPE_NAMES)):
+        for f in range(len(PHENOTYPE_NAMES)):
             buf(f"_pheno_col{f}", data["pheno_gather"][:, f].long().contiguous())
         levels, order, inverse, local = _levels(self.parents)
         self._levels = levels
@@ -165,17 +184,22 @@ class AnnyBody(BodyModel):
 
     @property
     def _pheno_cols(self) -> list[torch.Tensor]:
-        return [getattr(self, f"_pheno_col{f}") for f in range(len(SHAPE_NAMES))]
+        return [getattr(self, f"_pheno_col{f}") for f in range(len(PHENOTYPE_NAMES))]
 
     # ------------------------------------------------------------------ shape
     def shape_to_coeffs(self, shape: torch.Tensor) -> torch.Tensor:
-        """Phenotypes ``(B, 6)`` -> anny's compact blendshape coefficients ``(B, 135)``.
+        """Shape ``(B, 15)`` -> blendshape coefficients ``(B, 153)``.
 
-        The same map as anny's ``phenotype_blendshape_weights`` + projection (piecewise-linear
-        interpolation between each phenotype's anchors, products over the anchors a blendshape
-        mixes, race fixed at 1/3 each, cup size and firmness at 0.5), written as a few batched
-        gathers. Gradients at an anchor are one-sided from below, as in anny.
+        The 6 phenotypes give anny's 135 compact coefficients by the same map as anny's
+        ``phenotype_blendshape_weights`` + projection (piecewise-linear interpolation between each
+        phenotype's anchors, products over the anchors a blendshape mixes, race fixed at 1/3 each,
+        cup size and firmness at 0.5), written as a few batched gathers. Gradients at an anchor
+        are one-sided from below, as in anny. Each of the 9 proportions ``v`` in ``[-1, 1]`` then
+        weighs its positive target by ``max(v, 0)`` and its negative one by ``max(-v, 0)``, as
+        anny does (at exactly 0 both sides pass a gradient).
         """
+        local = shape[:, len(PHENOTYPE_NAMES):]
+        shape = shape[:, :len(PHENOTYPE_NAMES)]
         lo, step, n = self.pheno_lo, self.pheno_step, self.pheno_n
         hi = lo + step * (n - 1).to(lo.dtype)
         v = torch.where(shape < lo, lo, shape)
@@ -194,7 +218,8 @@ class AnnyBody(BodyModel):
         prods = flat[:, g[0]]
         for gi in g[1:]:
             prods = prods * flat[:, gi]                           # (B, 624)
-        return prods @ self.pheno_proj
+        sides = torch.stack([local.clamp_min(0), (-local).clamp_min(0)], -1).flatten(1)  # (B, 18)
+        return torch.cat([prods @ self.pheno_proj, sides], 1)
 
     def rest_joints(self, shape: torch.Tensor) -> torch.Tensor:
         """``(B, J, 3)`` rest-pose bone heads (joint positions), metres, model frame."""
@@ -245,6 +270,10 @@ class AnnyBody(BodyModel):
 
     # ------------------------------------------------------------------ forward
     def _check_shape_arg(self, shape: torch.Tensor) -> torch.Tensor:
+        """``(B, 15)`` as is; ``(B, 6)`` phenotypes only (results of smplify before the
+        proportions) get the 9 proportions at 0."""
+        if shape.dim() == 2 and shape.shape[1] == len(PHENOTYPE_NAMES):
+            return torch.cat([shape, shape.new_zeros(shape.shape[0], len(LOCAL_NAMES))], 1)
         check_shape("shape", tuple(shape.shape), (None, self.num_shape))
         return shape
 
@@ -279,7 +308,7 @@ class AnnyBody(BodyModel):
 
         Args:
             pose: ``(B, 30, 3)`` axis-angle per non-root bone, radians (parent frame, model axes).
-            shape: ``(B, 6)`` phenotypes in [0, 1] (a ``(1, 6)`` shape is shared by the batch).
+            shape: ``(B, 15)`` (6 phenotypes in [0, 1], 9 proportions in [-1, 1]; a ``(1, 15)`` shape is shared by the batch).
             global_orient: ``(B, 3)`` root axis-angle, model frame -> output frame, about the rest
                 root joint.
             transl: ``(B, 3)`` metres; the output is ``R (X - root_rest) + root_rest + transl``.
@@ -294,7 +323,7 @@ class AnnyBody(BodyModel):
         check_shape("pose", tuple(pose.shape), (None, self.num_pose_joints, 3))
         check_shape("global_orient", tuple(global_orient.shape), (B, 3))
         check_shape("transl", tuple(transl.shape), (B, 3))
-        self._check_shape_arg(shape)
+        shape = self._check_shape_arg(shape)
         if shape.shape[0] not in (1, B):
             raise ShapeError(f"shape has batch {shape.shape[0]}, expected {B} (or 1) like pose")
         c = self.shape_to_coeffs(shape)

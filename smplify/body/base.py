@@ -53,6 +53,8 @@ class BodyModel(torch.nn.Module, abc.ABC):
         shape_low, shape_high: ``(S,)`` valid range of each shape parameter (``-inf``/``inf``
             where unbounded).
         shape_default: ``(S,)`` the population mean / neutral shape.
+        default_fixed_shape: shape parameters a fit holds at their start unless told otherwise
+            (:attr:`smplify.fitting.config.FitConfig.fixed_shape`); ``()`` by default.
         faces: ``(F, 3)`` int64 triangle vertex indices.
         layouts: the keypoint layout names :meth:`forward` can regress.
         part_names: names of the body parts of the part segmentation.
@@ -69,6 +71,7 @@ class BodyModel(torch.nn.Module, abc.ABC):
     shape_low: torch.Tensor
     shape_high: torch.Tensor
     shape_default: torch.Tensor
+    default_fixed_shape: tuple[str, ...] = ()
     faces: torch.Tensor
     layouts: tuple[str, ...]
     part_names: tuple[str, ...]

@@ -57,6 +57,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="robust reprojection scale, percent of the person's height (default 15)")
     g.add_argument("--max-iters", type=int, default=None, metavar="N",
                    help="iterations per annealing stage at most (default per stage: 30-40)")
+    g.add_argument("--fit-local-changes", action="store_true",
+                   help="anny: also fit the 9 skeleton lengths and widths (torso_length ... neck_length), "
+                        "held at 0 by default")
+    g.add_argument("--fix-shape", default=None, metavar="NAMES",
+                   help="comma-separated shape parameters held at the model's default instead of fitted "
+                        "(replaces the model's default list), "
+                        "e.g. torso_length,thigh_length (result.json lists a model's names as shape_names; "
+                        "anny: gender, age, muscle, weight, height, proportions, torso_length, waist_to_hip, "
+                        "thigh_length, shin_length, upper_arm_length, forearm_length, shoulder_width, "
+                        "hip_width, neck_length)")
     g.add_argument("--threads", type=int, default=0, metavar="N", help="torch CPU threads (default: torch's)")
     from smplify.cli.detect_command import add_detector_arguments
 
@@ -88,6 +98,10 @@ def config_from_args(args: argparse.Namespace):
         changes["bending"] = False
     pri = dataclasses.replace(pri, **changes)
     top = {"priors": pri, "threads": int(getattr(args, "threads", 0) or 0)}
+    if getattr(args, "fit_local_changes", False):
+        top["fixed_shape"] = ()
+    if getattr(args, "fix_shape", None):
+        top["fixed_shape"] = tuple(n.strip() for n in args.fix_shape.split(",") if n.strip())
     if getattr(args, "no_hands", False):
         top["hands"] = False
     if getattr(args, "face", False):

@@ -263,6 +263,10 @@ class FitConfig:
         hands: fit hand keypoints when the input and the body model have them (SMPLify-X mode).
         face: fit face keypoints likewise.
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
+        fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
+            starting value (the model's default, or a video track's shape) instead of fitted;
+            ``None`` (default): the model's ``default_fixed_shape`` (anny: its 9 local changes,
+            :data:`smplify.body.anny_model.LOCAL_NAMES`; SMPL: none); ``()`` fits every one.
         threads: ``torch.set_num_threads`` during a fit (0 = leave torch's setting). 1 by default:
             a single image's batch (people x hypotheses) is small, and several threads on a busy
             2-core laptop were measured up to 20x slower than one.
@@ -278,10 +282,13 @@ class FitConfig:
     face: bool = False
     init_pose: str = "mean"
     threads: int = 1
+    fixed_shape: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         if len(self.stages) < 1:
             raise ConfigError("the schedule needs at least one stage")
+        if isinstance(self.fixed_shape, str) or not isinstance(self.fixed_shape, (tuple, type(None))):
+            raise ConfigError("fixed_shape is a tuple of shape parameter names, not one string")
         if self.init_pose not in ("mean", "rest"):
             raise ConfigError(f"init_pose={self.init_pose!r}: use 'mean' or 'rest'")
 

@@ -24,6 +24,7 @@ from collections.abc import Callable, Sequence
 
 import torch
 
+from smplify.errors import ConfigError
 from smplify.fitting.config import FitConfig, StageConfig
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
 from smplify.fitting.terms import PriorSet, reprojection_energy
@@ -90,7 +91,8 @@ class BatchFit:
 class _Params:
     """Raw (optimiser) parameters and their mapping to model parameters."""
 
-    def __init__(self, body, prob: FitProblem, priors: PriorSet, latent: bool):
+    def __init__(self, body, prob: FitProblem, priors: PriorSet, latent: bool,
+                 fixed_shape: Sequence[str] | None = None):
         self.body, self.prob, self.priors, self.latent = body, prob, priors, latent
         self.M = prob.group_size
         self.U = prob.batch // self.M
@@ -102,6 +104,15 @@ class _Params:
         shape = init["shape"].float()
         if prob.share_shape:
             shape = shape.view(self.U, self.M, -1)[:, 0]
+        if fixed_shape is None:
+            fixed_shape = tuple(getattr(body, "default_fixed_shape", ()))
+        unknown = sorted(set(fixed_shape) - set(body.shape_names))
+        if unknown:
+            raise ConfigError(f"fixed_shape: {', '.join(unknown)} not among this body model's shape "
+                              f"parameters ({', '.join(body.shape_names)})")
+        # shape parameters held at their starting value (rows as raw["shape"])
+        self.fixed = torch.tensor([n in fixed_shape for n in body.shape_names])
+        self.shape0 = shape.clone()
         frac = ((shape - self.lo) / self.rng).clamp(1e-4, 1 - 1e-4)
         u = torch.where(self.bounded, torch.log(frac) - torch.log1p(-frac), shape)
         pose = init["pose"].float()
@@ -150,6 +161,8 @@ class _Params:
                 v = base[rows]
             vals[n] = v
         shape = self.shape_of(vals["shape"])
+        if bool(self.fixed.any()):
+            shape = torch.where(self.fixed, self.shape0[self._rows("shape", idx, members)], shape)
         if self.prob.share_shape:
             shape = shape.repeat_interleave(M, 0)
         z = vals["pose"] if self.latent else None
@@ -212,7 +225,7 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
     if prob.batch % prob.group_size:
         raise ValueError(f"batch {prob.batch} is not a multiple of group_size {prob.group_size}")
     latent = cfg.priors.pose_space == "vae_latent"
-    P = _Params(body, prob, priors, latent)
+    P = _Params(body, prob, priors, latent, cfg.fixed_shape)
     oc = cfg.optimizer
     timings, iters, evals = {}, {}, {}
     plan = []
@@ -244,7 +257,7 @@ def stage_energy(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, stage
     """``(U,)`` energy of every unit of ``prob`` at its ``init`` parameters under ``stage``'s
     weights (no optimisation), evaluated ``chunk`` units at a time; with ``return_joints`` also
     the ``(B, J, 3)`` posed joints (metres) of that same evaluation."""
-    P = _Params(body, prob, priors, cfg.priors.pose_space == "vae_latent")
+    P = _Params(body, prob, priors, cfg.priors.pose_space == "vae_latent", cfg.fixed_shape)
     fn = _stage_energy(body, P, stage, cfg, (), False, extra_terms)
     out, joints = [], []
     with torch.no_grad():

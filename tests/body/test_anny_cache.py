@@ -17,14 +17,14 @@ def test_missing_file_names_it(tmp_path):
 
 
 def test_corrupt_file_names_it(tmp_path):
-    f = tmp_path / "anny_cmu_mb_v1.pt"
+    f = tmp_path / "anny_cmu_mb_v2.pt"
     f.write_bytes(b"not a torch file")
     with pytest.raises(ModelFileError, match=f"{f}.*corrupt"):
         ac.load_cache(f)
 
 
 def test_incomplete_file_names_it(tmp_path):
-    f = tmp_path / "anny_cmu_mb_v1.pt"
+    f = tmp_path / "anny_cmu_mb_v2.pt"
     torch.save({"meta": {"cache_version": ac.CACHE_VERSION}}, f)
     with pytest.raises(ModelFileError, match=f"{f} lacks"):
         ac.load_cache(f)
@@ -32,7 +32,7 @@ def test_incomplete_file_names_it(tmp_path):
 
 def test_cache_dir_env(monkeypatch, tmp_path):
     monkeypatch.setenv("SMPLIFY_CACHE_DIR", str(tmp_path))
-    assert ac.cache_path() == tmp_path / "anny_cmu_mb_v1.pt"
+    assert ac.cache_path() == tmp_path / "anny_cmu_mb_v2.pt"
     monkeypatch.setenv("ANNY_CACHE_DIR", str(tmp_path / "a"))
     assert ac.anny_cache_dir() == tmp_path / "a"
 
@@ -69,7 +69,7 @@ def test_cache_info_command(capsys):
 
     assert main(["cache", "info"]) == 0
     out = capsys.readouterr().out
-    assert "anny_cmu_mb_v1.pt" in out and "anny's own cache" in out
+    assert f"anny_cmu_mb_v{ac.CACHE_VERSION}.pt" in out and "anny's own cache" in out
 
 
 def test_cache_of_another_anny_version_is_rebuilt(monkeypatch, capsys):

@@ -32,7 +32,9 @@ def test_attributes(model):
     assert model.name == "anny" and model.num_joints == 31 and model.num_pose_joints == 30
     assert model.joint_names[0] == "Hips" and model.parents[0] == -1
     assert all(0 <= p < j for j, p in enumerate(model.parents) if j > 0)
-    assert model.shape_names == ("gender", "age", "muscle", "weight", "height", "proportions")
+    assert model.shape_names[:6] == ("gender", "age", "muscle", "weight", "height", "proportions")
+    assert model.num_shape == 15 and model.shape_names[6] == "torso_length"
+    assert torch.equal(model.shape_low[6:], -torch.ones(9)) and torch.equal(model.shape_default[6:], torch.zeros(9))
     assert torch.all(model.shape_low <= model.shape_default) and torch.all(model.shape_default <= model.shape_high)
     assert model.faces.dtype == torch.int64 and model.faces.shape[1] == 3
     assert int(model.faces.max()) < model.num_vertices == 13718
@@ -201,7 +203,7 @@ def test_shape_changes_height_and_batch_broadcast(model):
 
 
 def test_rest_helpers(model):
-    shape = torch.rand(2, 6)
+    shape = torch.rand(2, 15)
     frames = model.rest_bone_frames(shape)
     assert frames.shape == (2, 31, 3, 3)
     eye = torch.eye(3).expand_as(frames)
@@ -252,38 +254,45 @@ def test_gradcheck_float64(model):
 
 
 def test_gradient_at_default_shape_is_not_zero(model):
-    """0.5 is an anchor of most phenotypes: the gradient there must still flow (one-sided)."""
+    """0.5 is an anchor of most phenotypes: the gradient there must still flow (one-sided); the
+    proportions at 0 (between their two targets) pass a gradient too."""
     p = model.zero_params(1)
     p["shape"].requires_grad_(True)
     out = model(**p, layout="coco17")
-    out.keypoints[..., 1].sum().backward()
+    w = torch.rand(out.keypoints.shape, generator=torch.Generator().manual_seed(0))
+    (out.keypoints * w).sum().backward()  # random weights: widths move x only, lengths mostly y
     assert bool((p["shape"].grad.abs() > 0).all())
 
 
 def test_matches_anny_forward(model):
     """Our own FK + LBS equals anny's forward (local-ref pose, converted into the model frame)."""
     anny = pytest.importorskip("anny")
-    from smplify.body.anny_cache import anny_cache_dir
+    from smplify.body.anny_cache import LOCAL_CHANGES, anny_cache_dir
 
     if not any(anny_cache_dir().glob("*/build_compact_model_data_*.safetensors")):
         pytest.skip("anny's own model data is not built (run `smplify cache build`)")
 
-    a = anny.Anny(rig="cmu_mb", topology="anny", skinning_method="lbs")
+    a = anny.Anny(rig="cmu_mb", topology="anny", skinning_method="lbs", local_changes=list(LOCAL_CHANGES.values()))
     C = torch.tensor([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]], dtype=torch.float64)
     p = _params(model, B=2, seed=7, scale=0.5)
-    ph = p["shape"].double()
-    c_anny = a._get_phenotype_blendshape_coefficients(ph, ph[:, :0], ph[:, :0])
-    assert torch.allclose(model.shape_to_coeffs(p["shape"]).double(), c_anny, atol=1e-5)
+    p["shape"][:, 6:] = p["shape"][:, 6:] * 2 - 1  # proportions of both signs
+    ph = p["shape"][:, :6].double()
+    n = model.pheno_proj.shape[1]  # the compact phenotype coefficients come first in both
+    no_local = torch.zeros(2, len(a.local_change_labels), dtype=torch.float64)
+    c_anny = a._get_phenotype_blendshape_coefficients(ph, no_local, ph[:, :0])[:, :n]
+    assert torch.allclose(model.shape_to_coeffs(p["shape"])[:, :n].double(), c_anny, atol=1e-5)
     edge = torch.tensor([[0.0, 0.0, 0.5, 1.0, 1.0, 0.5], [1.0, 1 / 3, 0.0, 0.5, 0.0, 1.0],
                          [0.5, 2 / 3, 1.0, 0.0, 0.5, 0.0], [-0.2, 1.3, 0.5, 0.5, 0.5, 0.5]])
     none = torch.zeros(4, 0, dtype=torch.float64)
-    c_edge = a._get_phenotype_blendshape_coefficients(edge.double(), none, none)
-    assert torch.allclose(model.shape_to_coeffs(edge).double(), c_edge, atol=1e-5)
+    c_edge = a._get_phenotype_blendshape_coefficients(edge.double(), no_local[:1].expand(4, -1), none)[:, :n]
+    edge15 = torch.cat([edge, torch.zeros(4, 9)], 1)
+    assert torch.allclose(model.shape_to_coeffs(edge15)[:, :n].double(), c_edge, atol=1e-5)
+    local_kw = {lab: p["shape"][:, 6 + i].double() for i, lab in enumerate(LOCAL_CHANGES.values())}
     R = axis_angle_to_rotation_matrix(torch.cat([p["global_orient"][:, None], p["pose"]], 1).double().view(-1, 3))
     R = R.view(2, 31, 3, 3)
     D = torch.eye(4, dtype=torch.float64).repeat(2, 31, 1, 1)
     D[..., :3, :3] = C.T @ R @ C
-    oa = a(pose_parameters=D, phenotype_kwargs=ph)
+    oa = a(pose_parameters=D, phenotype_kwargs=ph, local_changes_kwargs=local_kw)
     root = oa["rest_bone_heads"][:, 0] @ C.T
     va = oa["vertices"] @ C.T + root[:, None] + p["transl"].double()[:, None]
     ours = model(**p, vertices=True)
@@ -341,3 +350,22 @@ def test_first_call_under_inference_mode_then_autograd():
     p["pose"].requires_grad_(True)
     m(**p, layout="h36m17").keypoints.sum().backward()
     assert p["pose"].grad is not None
+
+
+def test_proportions_move_their_lengths_and_old_shapes_still_load(model):
+    """Each proportion changes its own length (+1 longer, -1 shorter); a 6-value shape (results
+    from before the proportions) poses like the same phenotypes with proportions 0."""
+    s = model.shape_default[None].repeat(3, 1)
+    k = model.shape_names.index("thigh_length")
+    s[1, k], s[2, k] = 1.0, -1.0
+    j = model.rest_joints(s)
+    hip, knee = model.joint_index("LeftUpLeg"), model.joint_index("LeftLeg")
+    thigh = (j[:, hip] - j[:, knee]).norm(dim=-1)
+    assert float(thigh[1] - thigh[0]) > 0.05 and float(thigh[0] - thigh[2]) > 0.03
+    sh, el = model.joint_index("LeftArm"), model.joint_index("LeftForeArm")
+    assert torch.allclose(j[:, sh] - j[:, el], j[:1, sh] - j[:1, el], atol=1e-5)  # arms untouched
+    p = _params(model, B=2)
+    p["shape"][:, 6:] = 0
+    full = model(**p, layout="coco17").keypoints
+    old = model(**{**p, "shape": p["shape"][:, :6]}, layout="coco17").keypoints
+    assert torch.allclose(full, old)

@@ -43,7 +43,7 @@ def test_fit_cli_writes_result_json(scene, tmp_path, capsys):
     assert doc["schema"] == "smplify.result" and doc["camera_source"] == "user"
     assert doc["camera"]["fx"] == pytest.approx(cam.fx, rel=1e-6)
     p = doc["people"][0]
-    assert p["ok"] and len(p["pose"]) == 30 and len(p["shape"]) == 6
+    assert p["ok"] and len(p["pose"]) == 30 and len(p["shape"]) == 15 == len(p["shape_names"])
     assert p["quality"]["reproj_median_px"] < 3.0
     assert len(p["keypoints3d"]["xyz"]) == 17 and p["keypoints3d"]["layout"] == "coco17"
     assert not list((out / "person").glob(".tmp*"))  # no temp files left behind
@@ -58,6 +58,11 @@ def test_fit_cli_bad_inputs_are_one_line_errors(scene, tmp_path, capsys):
     assert main([str(img), "--keypoints", str(csv), "--layout", "coco17", "--intrinsics", "1,2",
                  "--out", str(tmp_path)]) == 1
     assert "fx,fy,cx,cy" in capsys.readouterr().err
+    assert main([str(img), "--keypoints", str(csv), "--layout", "coco17", "--fix-shape", "beta0",
+                 "--out", str(tmp_path / "o"), "--no-render"]) == 1
+    err = capsys.readouterr().err
+    assert "beta0" in err and "torso_length" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o" / "person" / "result.json").exists()
 
 
 def test_fit_cli_not_enough_keypoints(scene, tmp_path):

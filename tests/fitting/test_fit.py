@@ -147,3 +147,36 @@ def test_upper_body_only_warns(body):
     assert p.ok
     assert "only upper body visible" in p.quality.warnings
     assert all(np.isfinite(v).all() for v in p.params().values())
+
+
+def test_fixed_shape_holds_named_parameters(body):
+    """``fixed_shape`` keeps those shape parameters at their start; the others are still fitted;
+    an unknown name is refused naming the model's parameters."""
+    from smplify.body.anny_model import LOCAL_NAMES
+    from smplify.errors import ConfigError
+
+    cam, xy, _, _ = _scene(body, yaw=0.4, z=4.0)
+    kp = [Keypoints2D("coco17_feet", xy * 1.0, np.ones(len(xy)))]
+    cfg = FAST.replace(fixed_shape=LOCAL_NAMES + ("height",))
+    p = fit_people(body, kp, cam, cfg).people[0]
+    assert p.ok and p.quality.reproj_median_px < 3.0
+    d0 = body.shape_default.numpy()
+    fixed = [body.shape_names.index(n) for n in cfg.fixed_shape]
+    free = [i for i in range(body.num_shape) if i not in fixed]
+    assert np.array_equal(p.shape[fixed], d0[fixed])
+    assert np.abs(p.shape[free] - d0[free]).max() > 1e-4
+    with pytest.raises(ConfigError, match="beta0.*not among"):
+        fit_people(body, kp, cam, FAST.replace(fixed_shape=("beta0",)))
+    with pytest.raises(ConfigError, match="tuple"):
+        FAST.replace(fixed_shape="height")
+
+
+def test_anny_local_changes_are_held_unless_asked(body):
+    """By default the fit keeps anny's 9 local changes at 0 (``default_fixed_shape``);
+    ``fixed_shape=()`` fits them too."""
+    cam, xy, _, _ = _scene(body, yaw=0.4, z=4.0)
+    kp = [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))]
+    p = fit_people(body, kp, cam, FAST).people[0]
+    assert p.ok and np.array_equal(p.shape[6:], np.zeros(9, np.float32))
+    q = fit_people(body, kp, cam, FAST.replace(fixed_shape=())).people[0]
+    assert q.ok and np.abs(q.shape[6:]).max() > 1e-4

@@ -106,7 +106,9 @@ def test_anny_radii_plausible_and_cached(anny, anny_caps):
     assert 0.015 < r["forearm2_R"] < r["forearm1_R"] < 0.05
     assert r["upperarm_L"] == pytest.approx(r["upperarm_R"], abs=2e-3)
     assert pen.fit(anny.shape_default[None]) is caps          # cached per exact shape
-    heavy = pen.fit(torch.tensor([[0.5, 0.5, 0.5, 1.0, 0.5, 0.5]]))
+    heavy = anny.shape_default[None].clone()
+    heavy[0, 3] = 1.0  # weight
+    heavy = pen.fit(heavy)
     k = CAPSULE_NAMES.index("thigh1_L")
     assert heavy.radii[0, k] > caps.radii[0, k] + 0.003
 

@@ -17,10 +17,15 @@ def anny():
     return load_body_model("anny")
 
 
-def test_anny_is_range_mode_zero_at_default(anny):
+def test_anny_is_mixed_mode_zero_at_default(anny):
+    """anny: 6 range phenotypes, then 9 proportions in [-1, 1] with default 0 (beta^2)."""
     prior = ShapePrior(anny)
-    assert prior.mode == "range"
+    assert prior.mode == "mixed"
+    assert bool(prior.ranged[:6].all()) and not bool(prior.ranged[6:].any())
     assert float(prior(anny.shape_default[None])) == 0.0
+    s = anny.shape_default[None].clone()
+    s[0, 6], s[0, 9] = 0.5, -0.3
+    assert float(prior(s)) == pytest.approx(0.25 + 0.09, rel=1e-5)
 
 
 def test_range_barrier_and_pull(anny):
