@@ -180,3 +180,31 @@ def test_anny_local_changes_are_held_unless_asked(body):
     assert p.ok and np.array_equal(p.shape[6:], np.zeros(9, np.float32))
     q = fit_people(body, kp, cam, FAST.replace(fixed_shape=())).people[0]
     assert q.ok and np.abs(q.shape[6:]).max() > 1e-4
+
+
+def test_smpl_family_fit_frees_every_shape_parameter(tmp_path):
+    """An SMPL-family model declares no default-fixed shape: the fit moves its betas, and
+    ``fixed_shape`` holds the ones named."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "priors"))
+    from chain_body import smpl_family_body
+
+    smpl = smpl_family_body("smpl", tmp_path)
+    assert smpl.default_fixed_shape == ()
+    layout = smpl.layouts[0]
+    g = torch.Generator().manual_seed(0)
+    p = smpl.zero_params(1)
+    p["shape"] = torch.randn(1, smpl.num_shape, generator=g)
+    p["transl"] = torch.tensor([[0.0, 0.2, 4.0]])
+    cam = Camera.from_fov(800, 1000, 55.0)
+    with torch.no_grad():
+        out = smpl(**p, layout=layout)
+    valid = out.keypoint_valid.numpy()
+    xy = project_points(out.keypoints, cam.K_tensor())[0].numpy()
+    kp = [Keypoints2D(layout, xy, valid.astype(np.float32))]
+    fit = fit_people(smpl, kp, cam, FAST).people[0]
+    assert fit.ok and np.abs(fit.shape).max() > 1e-3
+    held = fit_people(smpl, kp, cam, FAST.replace(fixed_shape=("beta0", "beta1"))).people[0]
+    assert held.ok and np.array_equal(held.shape[:2], np.zeros(2, np.float32))
