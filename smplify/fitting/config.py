@@ -46,8 +46,9 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   31-44 to 18-41 mm; their prior x0.2 / x5: 75.1 / 80.0. Synthetic 2 px with true local changes
   of sd 0.3 (``--proportions-sd 0.3``): 41.7 fitted vs 43.1 held; with none: 35.3 vs 36.2 (noise).
   Video (``bench_video.py --clips two``): the sequence's 2D error over the first 60 frames 3.76 px
-  fitted vs 3.26 held (x1.23 / x1.03 the per-frame fits'). Held by default (anny's
-  ``default_fixed_shape``).
+  fitted vs 3.26 held (x1.23 / x1.03 the per-frame fits'); fitted only in the windows (the
+  single-frame reference fit holding them) 3.53 px (x1.11), and the single person 4.81 vs 4.65 px.
+  Held by default (anny's ``default_fixed_shape``).
 - a flat-bottomed pose prior, ``0.1 E + 0.9 softplus(E - tau)`` (the fits' GMM energies are 14-22
   where the corpus' median pose costs 47): H36M (24 fits) tau 20 / 35: 96.3 / 86.7 against 69.6.
 - the GMM refitted with each motion file's frames weighted by ``1/sqrt(n)`` / ``1/n`` (fewer
