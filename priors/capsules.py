@@ -166,10 +166,21 @@ def segment_segment_distance(p1, q1, p2, q2) -> torch.Tensor:
     Clamped closest-point parameters (s on the first, t on the second, in ``[0, 1]``); parallel
     segments take ``s = 0``. Continuous, and differentiable wherever the closest pair is unique.
     """
-    d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a = (d1 * d1).sum(-1).clamp_min(1e-12)
-    e = (d2 * d2).sum(-1).clamp_min(1e-12)
-    b, c, f = (d1 * d2).sum(-1), (d1 * r).sum(-1), (d2 * r).sum(-1)
+    x = torch.stack(torch.broadcast_tensors(q1 - p1, q2 - p2, p1 - p2))   # (3, ..., 3)
+    return _segment_distance(x.movedim(-1, 1))
+
+
+def _segment_distance(x: torch.Tensor) -> torch.Tensor:
+    """:func:`segment_segment_distance` from ``x`` ``(3, 3, ...)``: the directions
+    ``d1 = q1 - p1``, ``d2 = q2 - p2`` and the offset ``r = p1 - p2``, coordinates second.
+
+    Coordinates lead and the batch trails, so each operation runs over long contiguous rows:
+    the fitter calls this every evaluation, where the number and the shape of the operations
+    are what cost (about 3x faster than ``(..., 3)`` vectors with five dot products).
+    """
+    G = (x.unsqueeze(1) * x.unsqueeze(0)).sum(2)                        # (3, 3, ...) Gram
+    a, b, c = G[0, 0].clamp_min(1e-12), G[0, 1], G[0, 2]
+    e, f = G[1, 1].clamp_min(1e-12), G[1, 2]
     denom = a * e - b * b
     parallel = denom <= 1e-9 * a * e
     s = torch.where(parallel, torch.zeros_like(a),
@@ -177,8 +188,8 @@ def segment_segment_distance(p1, q1, p2, q2) -> torch.Tensor:
     s = s.clamp(0.0, 1.0)
     t = ((b * s + f) / e).clamp(0.0, 1.0)
     s = ((b * t - c) / a).clamp(0.0, 1.0)
-    diff = (p1 + s[..., None] * d1) - (p2 + t[..., None] * d2)
-    return ((diff * diff).sum(-1) + 1e-12).sqrt()
+    diff = x[2] + s * x[0] - t * x[1]                                   # (3, ...)
+    return ((diff * diff).sum(0) + 1e-12).sqrt()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -291,7 +302,13 @@ class CapsulePenalty(torch.nn.Module):
         pairs = torch.tensor(penalised_pairs(self.names), dtype=torch.long)
         self.register_buffer("pair_a", pairs[:, 0])
         self.register_buffer("pair_b", pairs[:, 1])
+        # per pair, the joint weights of d1 = q1 - p1, d2 = q2 - p2 and r = p1 - p2 (the first
+        # capsule's segment [p1, q1], the second's [p2, q2]): one product with the joints
+        wa, wb = self.weights[pairs[:, 0]], self.weights[pairs[:, 1]]         # (P, 2, J)
+        pw = torch.stack([wa[:, 1] - wa[:, 0], wb[:, 1] - wb[:, 0], wa[:, 0] - wb[:, 0]], 1)
+        self.register_buffer("pair_weights", pw)                             # (P, 3, J)
         self._cache: dict = {}
+        self._limit: tuple | None = None
 
     @property
     def num_pairs(self) -> int:
@@ -302,23 +319,32 @@ class CapsulePenalty(torch.nn.Module):
         check_shape("joints", tuple(joints.shape), (None, self.weights.shape[-1], 3))
         return torch.einsum("cej,bjk->bcek", self.weights.to(joints.dtype), joints)
 
+    def pair_distance(self, joints: torch.Tensor) -> torch.Tensor:
+        """Closest distance between the two segments of each penalised pair, ``(B, P)``, metres."""
+        check_shape("joints", tuple(joints.shape), (None, self.weights.shape[-1], 3))
+        x = torch.einsum("pvj,bjk->vkbp", self.pair_weights.to(joints.dtype), joints)  # (3, 3, B, P)
+        return _segment_distance(x)
+
     def pair_overlap(self, joints: torch.Tensor, radii: torch.Tensor) -> torch.Tensor:
         """``r_a + r_b - dist`` per penalised pair, ``(B, P)``, metres (> 0: overlapping)."""
-        ends = self.endpoints(joints)
-        ea, eb = ends[:, self.pair_a], ends[:, self.pair_b]
-        dist = segment_segment_distance(ea[..., 0, :], ea[..., 1, :], eb[..., 0, :], eb[..., 1, :])
-        return radii[:, self.pair_a] + radii[:, self.pair_b] - dist
+        return radii[:, self.pair_a] + radii[:, self.pair_b] - self.pair_distance(joints)
 
     def forward(self, joints: torch.Tensor, capsules) -> torch.Tensor:
         """Penalty ``(B,)`` for posed joints ``(B, J, 3)`` (any frame, metres)."""
-        if isinstance(capsules, CapsuleSet):
-            radii, slack = capsules.radii, capsules.slack
+        if self._limit is not None and self._limit[0] is capsules and self._limit[1] == joints.dtype:
+            limit = self._limit[2]  # the same capsules as last call: their pair limits as they were
         else:
-            radii, slack = capsules, None
-        radii = radii.to(joints.dtype)
-        over = self.pair_overlap(joints, radii)
-        if slack is not None:
-            over = over - slack.to(joints.dtype)
+            if isinstance(capsules, CapsuleSet):
+                radii, slack = capsules.radii, capsules.slack
+            else:
+                radii, slack = capsules, None
+            radii = radii.to(joints.dtype)
+            limit = radii[:, self.pair_a] + radii[:, self.pair_b]
+            if slack is not None:
+                limit = limit - slack.to(joints.dtype)
+            if isinstance(capsules, CapsuleSet) and not limit.requires_grad:
+                self._limit = (capsules, joints.dtype, limit)
+        over = limit - self.pair_distance(joints)
         return (torch.relu(over) / self.scale).square().sum(-1)
 
     def fit(self, shape: torch.Tensor, *, cache: bool = True, **kwargs) -> CapsuleSet:

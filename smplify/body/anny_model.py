@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
 from smplify.body import anny_keypoints as ak
 from smplify.body.base import BodyModel, BodyOutput
@@ -82,9 +81,12 @@ for _bvh, _an in (("L", "Left"), ("R", "Right")):
 
 
 def _rotmat(axis_angle: torch.Tensor) -> torch.Tensor:
-    """``(..., 3)`` axis-angle -> ``(..., 3, 3)`` rotation matrices (kornia; roma's import pulls in
-    torch._dynamo, ~0.9 s)."""
-    return axis_angle_to_rotation_matrix(axis_angle.reshape(-1, 3)).view(*axis_angle.shape, 3)
+    """``(..., 3)`` axis-angle -> ``(..., 3, 3)`` rotation matrices, by roma (forward + backward of
+    a fit's 248 rotations: 0.93 ms against kornia's 1.30). Imported on first use: roma's import
+    pulls in torch._dynamo (~0.9 s), which loading the model alone should not pay."""
+    import roma
+
+    return roma.rotvec_to_rotmat(axis_angle)
 
 
 def _levels(parents: np.ndarray) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray]:

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _median_split(runs: list[dict]) -> str:
-    keys = [k for k in runs[0] if k not in ("total", "outputs")]
+    keys = [k for k in runs[0] if k not in ("total", "outputs", "cpu")]
     return ", ".join(f"{k} {statistics.median(r.get(k, 0.0) for r in runs):.3f}" for k in keys)
 
 
@@ -75,13 +75,15 @@ def main(argv=None) -> int:
         runs, base = [], []
         for _ in range(args.repeats):
             for c, out in ((cfg, runs), (no_ds, base)) if args.compare_depth_search else ((cfg, runs),):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 r = fit_people(body, people, cam, c)
                 t = dict(r.timings)
                 t["wall"] = time.perf_counter() - t0
+                t["cpu"] = time.process_time() - c0  # this process's CPU time: robust to a busy host
                 out.append(t)
         med = statistics.median(r["wall"] for r in runs)
-        print(f"  {label:<24} median {med:.3f} s/fit (min {min(r['wall'] for r in runs):.3f})  stages: "
+        cpu = statistics.median(r["cpu"] for r in runs)
+        print(f"  {label:<24} median {med:.3f} s/fit (min {min(r['wall'] for r in runs):.3f}, CPU {cpu:.3f})  stages: "
               f"{_median_split(runs)}")
         if base:
             mb = statistics.median(r["wall"] for r in base)
