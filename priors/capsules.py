@@ -331,8 +331,9 @@ class CapsulePenalty(torch.nn.Module):
 
     def forward(self, joints: torch.Tensor, capsules) -> torch.Tensor:
         """Penalty ``(B,)`` for posed joints ``(B, J, 3)`` (any frame, metres)."""
-        if self._limit is not None and self._limit[0] is capsules and self._limit[1] == joints.dtype:
-            limit = self._limit[2]  # the same capsules as last call: their pair limits as they were
+        lim = self._limit
+        if lim is not None and lim[0] is capsules and lim[1] == joints.dtype and lim[2].device == joints.device:
+            limit = lim[2]  # the same capsules as last call: their pair limits as they were
         else:
             if isinstance(capsules, CapsuleSet):
                 radii, slack = capsules.radii, capsules.slack

@@ -10,8 +10,8 @@ One class for every body model, chosen per shape parameter from the model's decl
   stays finite for any input), plus a weak quadratic pull
   ``pull * ((clamp(u, 0, 1) - u_default) / 0.5)^2`` toward the population mean (cost ``pull`` at either end of the range);
 - **coefficient parameters**, default 0 and a range symmetric about 0 or none (SMPL-family
-  betas, standardised by the PCA; the adapter declares ``[-5, 5]``; anny's 9 skeleton
-  proportions in ``[-1, 1]``, so a MakeHuman slider at its end costs 1): the SMPLify shape prior
+  betas, standardised by the PCA; the adapter declares ``[-5, 5]``; anny's 9 local
+  changes in ``[-1, 1]``, so a MakeHuman slider at its end costs 1): the SMPLify shape prior
   ``beta^2``, plus the same barrier beyond the declared limits (no margin), so inside the range
   the energy is exactly ``||beta||^2``.
 

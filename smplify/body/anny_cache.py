@@ -52,7 +52,7 @@ CACHE_VERSION = 2
 RIG = "cmu_mb"
 TOPOLOGY = "anny"
 
-# The MakeHuman "local change" targets we add to the 6 phenotypes as proportion parameters: our
+# The MakeHuman "local change" targets we add to the 6 phenotypes as shape parameters: our
 # name -> anny's label of the target's positive side (its negative side comes with it). Each moves
 # one length of the skeleton and nothing else (measured on the rest bone heads, cm at +1 / -1):
 # nape-to-waist and waist-to-hip the shoulders over the hips (+7.8/-4.6, +7.6/-3.6), thigh and

@@ -39,7 +39,7 @@ left, metres):
 - Parts (``part_names`` / ``vertex_part``): pelvis, abdomen, chest, neck, head, and per side
   shoulder (clavicle), upper_arm, forearm, hand, thigh, shin, foot.
 - ``shape`` ``(B, 15)`` is anny's 6 phenotypes ``(gender, age, muscle, weight, height,
-  proportions)``, each in ``[0, 1]`` (0.5 default), then 9 proportions of the skeleton
+  proportions)``, each in ``[0, 1]`` (0.5 default), then 9 local changes of the skeleton
   (:data:`LOCAL_NAMES`: torso, waist-to-hip, thigh, shin, upper-arm and forearm lengths, shoulder
   and hip width, neck length), each in ``[-1, 1]`` (0 default), MakeHuman "local change" targets
   (see :data:`smplify.body.anny_cache.LOCAL_CHANGES` for what +-1 does, in cm). gender 0 male ..
@@ -59,7 +59,7 @@ from smplify.errors import LayoutError, ModelFileError, ShapeError, check_shape
 __all__ = ["AnnyBody", "SHAPE_NAMES", "PHENOTYPE_NAMES", "LOCAL_NAMES", "CMU_BVH_TO_ANNY"]
 
 PHENOTYPE_NAMES = ("gender", "age", "muscle", "weight", "height", "proportions")
-# then the proportion parameters (MakeHuman local changes, see anny_cache.LOCAL_CHANGES)
+# then the skeleton's local changes (MakeHuman targets, see anny_cache.LOCAL_CHANGES)
 LOCAL_NAMES = ("torso_length", "waist_to_hip", "thigh_length", "shin_length", "upper_arm_length",
                "forearm_length", "shoulder_width", "hip_width", "neck_length")
 SHAPE_NAMES = PHENOTYPE_NAMES + LOCAL_NAMES
@@ -196,7 +196,7 @@ class AnnyBody(BodyModel):
         ``phenotype_blendshape_weights`` + projection (piecewise-linear interpolation between each
         phenotype's anchors, products over the anchors a blendshape mixes, race fixed at 1/3 each,
         cup size and firmness at 0.5), written as a few batched gathers. Gradients at an anchor
-        are one-sided from below, as in anny. Each of the 9 proportions ``v`` in ``[-1, 1]`` then
+        are one-sided from below, as in anny. Each of the 9 local changes ``v`` in ``[-1, 1]`` then
         weighs its positive target by ``max(v, 0)`` and its negative one by ``max(-v, 0)``, as
         anny does (at exactly 0 both sides pass a gradient).
         """
@@ -272,8 +272,8 @@ class AnnyBody(BodyModel):
 
     # ------------------------------------------------------------------ forward
     def _check_shape_arg(self, shape: torch.Tensor) -> torch.Tensor:
-        """``(B, 15)`` as is; ``(B, 6)`` phenotypes only (results of smplify before the
-        proportions) get the 9 proportions at 0."""
+        """``(B, 15)`` as is; ``(B, 6)`` phenotypes only (results of smplify before the local
+        changes) get the 9 local changes at 0."""
         if shape.dim() == 2 and shape.shape[1] == len(PHENOTYPE_NAMES):
             return torch.cat([shape, shape.new_zeros(shape.shape[0], len(LOCAL_NAMES))], 1)
         check_shape("shape", tuple(shape.shape), (None, self.num_shape))
@@ -310,7 +310,8 @@ class AnnyBody(BodyModel):
 
         Args:
             pose: ``(B, 30, 3)`` axis-angle per non-root bone, radians (parent frame, model axes).
-            shape: ``(B, 15)`` (6 phenotypes in [0, 1], 9 proportions in [-1, 1]; a ``(1, 15)`` shape is shared by the batch).
+            shape: ``(B, 15)`` (6 phenotypes in [0, 1], 9 local changes in [-1, 1];
+                a ``(1, 15)`` shape is shared by the batch).
             global_orient: ``(B, 3)`` root axis-angle, model frame -> output frame, about the rest
                 root joint.
             transl: ``(B, 3)`` metres; the output is ``R (X - root_rest) + root_rest + transl``.

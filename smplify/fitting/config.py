@@ -44,7 +44,7 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 - anny's 9 local changes (skeleton lengths and widths) fitted (``fixed_shape=()``) against held
   at 0: H36M (24 fits) 75.0 vs 69.6-71.0 mm, though the truth's basins (``--truth-start``) drop from
   31-44 to 18-41 mm; their prior x0.2 / x5: 75.1 / 80.0. Synthetic 2 px with true local changes
-  of sd 0.3 (``--proportions-sd 0.3``): 41.7 fitted vs 43.1 held; with none: 35.3 vs 36.2 (noise).
+  of sd 0.3 (``--local-changes-sd 0.3``): 41.7 fitted vs 43.1 held; with none: 35.3 vs 36.2 (noise).
   Video (``bench_video.py --clips two``): the sequence's 2D error over the first 60 frames 3.76 px
   fitted vs 3.26 held (x1.23 / x1.03 the per-frame fits'); fitted only in the windows (the
   single-frame reference fit holding them) 3.53 px (x1.11), and the single person 4.81 vs 4.65 px.

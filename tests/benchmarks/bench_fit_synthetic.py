@@ -1,7 +1,7 @@
 """Synthetic accuracy benchmark of the fitter (issue 5 acceptance).
 
 Data: test-split poses of the priors' corpus (CMU mocap retargeted to anny), random adult anny
-phenotypes (``--proportions-sd`` also varies anny's 9 skeleton lengths and widths), random
+phenotypes (``--local-changes-sd`` also varies anny's 9 skeleton lengths and widths), random
 cameras (2-8 m away, 40-70 degree field of view across the longer side of a
 1280x960 or 960x1280 image, any yaw, +-10 degree tilt), COCO-17+feet keypoints projected with
 0/2/5 px Gaussian noise and 10 % of the keypoints dropped; fitted with the true focal length.
@@ -13,7 +13,7 @@ per fit (each image fitted alone, all hypotheses in one batch).
 
     python tests/benchmarks/bench_fit_synthetic.py            # default: 50 fits per setting
     python tests/benchmarks/bench_fit_synthetic.py --n 200 --settings default,l2 --noise 2
-    python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,local_changes --proportions-sd 0.3
+    python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,local_changes --local-changes-sd 0.3
 """
 
 from __future__ import annotations
@@ -65,7 +65,8 @@ def make_config(name: str):
 def sample_shapes(rng: np.random.Generator, n: int, num_shape: int = 15,
                   prop_rng: np.random.Generator | None = None, prop_sd: float = 0.0) -> np.ndarray:
     """Adult anny shapes: gender any, age young adult..old, the other phenotypes mid-range; the
-    9 skeleton proportions (``num_shape`` 15) normal with sd ``prop_sd``, clipped to [-1, 1], drawn from ``prop_rng`` (default ``rng``)."""
+    9 local changes (``num_shape`` 15) normal with sd ``prop_sd``, clipped to [-1, 1], drawn
+    from ``prop_rng`` (default ``rng``)."""
     s = np.zeros((n, num_shape), np.float32)
     s[:, 0] = rng.uniform(0, 1, n)        # gender
     s[:, 1] = rng.uniform(0.55, 0.95, n)  # age (2/3 = young adult)
@@ -86,7 +87,7 @@ def make_scenes(body, n: int, seed: int, prop_sd: float = 0.0):
     rng = np.random.default_rng(seed)
     poses = load_corpus("test")
     pose = torch.as_tensor(poses[rng.choice(len(poses), n, replace=False)])
-    # proportions from their own stream: the other draws (poses, cameras) stay those of earlier runs
+    # local changes from their own stream: the other draws (poses, cameras) stay those of earlier runs
     shape = torch.as_tensor(sample_shapes(rng, n, body.num_shape, np.random.default_rng(seed + 10_000), prop_sd))
     yaw = torch.as_tensor(rng.uniform(0, 2 * math.pi, n), dtype=torch.float32)
     tilt = torch.as_tensor(rng.uniform(-1, 1, (n, 3)) * np.radians(10) * np.array([1, 0, 1]), dtype=torch.float32)
@@ -167,7 +168,7 @@ def main(argv=None) -> int:
     ap.add_argument("--settings", default=",".join(SETTINGS), help="comma-separated settings (ablations at 2 px)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--proportions-sd", type=float, default=0.0,
+    ap.add_argument("--local-changes-sd", type=float, default=0.0,
                     help="sd of the true bodies' 9 local changes (skeleton lengths and widths, in [-1, 1]); "
                          "default 0: anny's default skeleton, as the fit assumes unless asked to fit them "
                          "(setting local_changes)")
@@ -177,7 +178,7 @@ def main(argv=None) -> int:
     from smplify.fitting.terms import build_priors
 
     body = load_body_model("anny")
-    scenes = make_scenes(body, args.n, args.seed, args.proportions_sd)
+    scenes = make_scenes(body, args.n, args.seed, args.local_changes_sd)
     noises = [float(x) for x in args.noise.split(",") if x]
     settings = [s for s in args.settings.split(",") if s]
     print(f"synthetic benchmark: {args.n} fits per setting, seed {args.seed}, {args.threads} threads")
