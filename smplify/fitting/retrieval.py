@@ -65,23 +65,29 @@ def retrieve_starts(bank, xy: torch.Tensor, conf: torch.Tensor, n: int, num_yaws
         return []
     w = w / w.sum()
     t = xy.float() - (w[:, None] * xy).sum(0)
-    tc = torch.complex(t[:, 0], t[:, 1])                                  # (K,)
-    tt = (w * tc.abs() ** 2).sum()
-    cands = []
-    for k in range(num_yaws):
-        yaw = 2 * math.pi * k / num_yaws
-        R = _rotmat(yaw_rotvec(torch.tensor(yaw)))
-        P = kp @ R.T                                                      # (N, K, 3) camera axes
-        p = P[..., :2] - (w[None, :, None] * P[..., :2]).sum(1, keepdim=True)
-        pc = torch.complex(p[..., 0], p[..., 1])                          # (N, K)
-        cross = (w * pc.conj() * tc).sum(-1)                              # (N,)
-        pp = (w * pc.abs() ** 2).sum(-1).clamp_min(1e-12)
-        res = (tt - cross.abs() ** 2 / pp) / tt.clamp_min(1e-12)          # relative residual
-        # keep only upright-ish alignments (in-plane rotation within +-60 degrees)
-        ang = torch.angle(cross)
-        res = torch.where(ang.abs() < math.radians(60), res, torch.full_like(res, float("inf")))
-        i = int(torch.argmin(res))
-        cands.append((float(res[i]), yaw, i, float(ang[i])))
+    tt = (w * (t * t).sum(-1)).sum()
+    # Every yaw at once, from moments of the bank computed once: with the alignment's 2D complex
+    # form (p = P_x + i P_y centred, tc the centred target), cross = sum w conj(p) tc and
+    # pp = sum w |p|^2 are linear / quadratic in the rotated points, so they come from
+    # (N, 3) first and (N, 3, 3) second moments instead of rotating all N x K points per yaw.
+    yaws = [2 * math.pi * k / num_yaws for k in range(num_yaws)]
+    R = _rotmat(yaw_rotvec(torch.tensor(yaws)))                           # (Y, 3, 3)
+    a, b = w * t[:, 0], w * t[:, 1]                                       # sum a = sum b = 0
+    kp = kp - kp.mean(1, keepdim=True)  # the alignment ignores translation; centred, the
+    # variances below (second moment minus squared mean) lose no float32 precision
+    Ma, Mb, Mw = (torch.einsum("nkd,k->nd", kp, v) for v in (a, b, w))     # (N, 3)
+    S = torch.einsum("nkd,nke,k->nde", kp, kp, w)                         # (N, 3, 3)
+    r0, r1 = R[:, 0], R[:, 1]                                             # (Y, 3): camera x, y rows
+    re = Ma @ r0.T + Mb @ r1.T                                            # (N, Y)
+    im = Mb @ r0.T - Ma @ r1.T
+    var = lambda r: torch.einsum("yd,nde,ye->ny", r, S, r) - (Mw @ r.T) ** 2  # noqa: E731
+    pp = (var(r0) + var(r1)).clamp_min(1e-12)
+    res = ((tt - (re * re + im * im) / pp) / tt.clamp_min(1e-12)).T       # (Y, N) relative residual
+    # keep only upright-ish alignments (in-plane rotation within +-60 degrees)
+    ang = torch.atan2(im, re).T
+    res = torch.where(ang.abs() < math.radians(60), res, torch.full_like(res, float("inf")))
+    best = torch.argmin(res, dim=1)                                       # (Y,)
+    cands = [(float(res[k, i]), yaws[k], int(i), float(ang[k, i])) for k, i in enumerate(best.tolist())]
     cands.sort()
     out: list[tuple[torch.Tensor, float, float]] = []
     for r, yaw, i, roll in cands:

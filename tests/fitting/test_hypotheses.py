@@ -81,6 +81,37 @@ def test_retrieval_finds_the_yaw_of_a_corpus_pose(body):
     assert torch.allclose(starts[0][0], poses[7])
 
 
+def test_retrieval_moments_match_rotating_every_pose(body):
+    """The moment form of the 2D alignment scores equals rotating each bank pose by each yaw and
+    aligning it (similarity, least squares) to the keypoints directly."""
+    pytest.importorskip("smplify.priors.corpus")
+    from smplify.fitting import retrieval
+
+    bank = retrieval.corpus_bank(body, "coco17_feet", max_poses=300)
+    if bank is None:
+        pytest.skip("no pose corpus")
+    poses, kp = bank
+    g = torch.Generator().manual_seed(5)
+    xy = torch.rand(23, 2, generator=g) * torch.tensor([200.0, 500.0]) + 300.0
+    xy[:, 1] = xy[:, 1].sort().values  # top (head) to bottom (feet), as an upright person
+    conf = (torch.rand(23, generator=g) > 0.2).float()
+    w = conf / conf.sum()
+    t = torch.complex(*(xy - (w[:, None] * xy).sum(0)).T)
+    scores = []
+    for k in range(12):
+        R = retrieval._rotmat(yaw_rotvec(torch.tensor(2 * math.pi * k / 12)))
+        P = (kp @ R.T)[..., :2]
+        pc = torch.complex(*(P - (w[None, :, None] * P).sum(1, keepdim=True)).permute(2, 0, 1))
+        cross = (w * pc.conj() * t).sum(-1)
+        res = 1 - cross.abs() ** 2 / ((w * pc.abs() ** 2).sum(-1) * (w * t.abs() ** 2).sum())
+        res = torch.where(torch.angle(cross).abs() < math.radians(60), res, torch.full_like(res, math.inf))
+        scores.append((float(res.min()), k, int(res.argmin())))
+    scores.sort()
+    starts = retrieval.retrieve_starts(bank, xy, conf, 1)
+    assert starts and math.isclose(starts[0][1], 2 * math.pi * scores[0][1] / 12)
+    assert torch.equal(starts[0][0], poses[scores[0][2]])
+
+
 def test_flip_combinations_keep_the_projection_of_every_limb_point(body):
     from smplify.fitting.flips import flip_combinations, limb_chains
 
