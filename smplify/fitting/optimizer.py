@@ -56,16 +56,18 @@ def _two_loop(g, S, Y, rho, gamma):
     """``-H g`` for each problem: ``g`` ``(A, n)``, history ``S, Y`` ``(A, m, n)`` newest last,
     ``rho`` ``(A, m)`` (0 marks an empty slot), ``gamma`` ``(A,)`` initial scaling."""
     q = g.clone()
-    m = S.shape[1]
-    alpha = torch.zeros(g.shape[0], m, dtype=g.dtype, device=g.device)
-    for i in range(m - 1, -1, -1):
+    # only the slots some problem has filled (rho = 0 everywhere adds nothing): early on, and
+    # after resets, most are empty
+    slots = torch.nonzero((rho != 0).any(0)).flatten().tolist()
+    alpha = {}
+    for i in reversed(slots):
         a = rho[:, i] * (S[:, i] * q).sum(-1)
-        alpha[:, i] = a
+        alpha[i] = a
         q = q - a[:, None] * Y[:, i]
     r = gamma[:, None] * q
-    for i in range(m):
+    for i in slots:
         b = rho[:, i] * (Y[:, i] * r).sum(-1)
-        r = r + S[:, i] * (alpha[:, i] - b)[:, None]
+        r = r + S[:, i] * (alpha[i] - b)[:, None]
     return -r
 
 
@@ -117,15 +119,15 @@ def lbfgs_batched(
     for _ in range(max_iters):
         if not bool(active.any()):
             break
-        # choose which problems to evaluate: all (cheap indexing) or only the active ones
-        if float(active.float().mean()) < compact_below:
-            idx = all_idx[active]
-        else:
-            idx = all_idx
-        act = active[idx]
-        xi, fi, gi = x[idx], f[idx], g[idx]
-        d = _two_loop(gi, S[idx], Y[idx], rho[idx], gamma[idx])
-        fst = first[idx]
+        # choose which problems to evaluate: all (no copies: views of the state) or only the
+        # active ones (gathered); the fast paths below skip indexing that would select everything
+        full = float(active.float().mean()) >= compact_below
+        idx = all_idx if full else all_idx[active]
+        take = (lambda T: T) if full else (lambda T: T[idx])  # noqa: E731
+        act = take(active)
+        xi, fi, gi = take(x), take(f), take(g)
+        d = _two_loop(gi, take(S), take(Y), take(rho), take(gamma))
+        fst = take(first)
         if bool(fst.any()):
             sd = -gi[fst]
             scale = (max_step / sd.abs().amax(-1).clamp_min(1e-12)).clamp(max=1.0)
@@ -144,47 +146,72 @@ def lbfgs_batched(
         for _ls in range(max_linesearch):
             if not bool(pending.any()):
                 break
-            sub = pending.nonzero().squeeze(1)
-            xt = xi[sub] + t[sub, None] * d[sub]
-            ft, gt = fn(xt, idx[sub])
-            stats.evaluations += 1
-            stats.problem_evaluations += len(sub)
-            ok = torch.isfinite(ft) & (ft <= fi[sub] + c1 * t[sub] * gd[sub])
-            acc = sub[ok]
-            f_new[acc], g_new[acc] = ft[ok], gt[ok]
-            pending[acc] = False
+            if bool(pending.all()):  # every problem still searching (the first trial, mostly)
+                ft, gt = fn(xi + t[:, None] * d, idx)
+                stats.evaluations += 1
+                stats.problem_evaluations += len(idx)
+                ok = torch.isfinite(ft) & (ft <= fi + c1 * t * gd)
+                f_new, g_new = torch.where(ok, ft, f_new), torch.where(ok[:, None], gt, g_new)
+                pending = ~ok
+                if bool(ok.all()):
+                    break
+                sub = pending.nonzero().squeeze(1)
+                ftr = ft[sub]
+            else:
+                sub = pending.nonzero().squeeze(1)
+                xt = xi[sub] + t[sub, None] * d[sub]
+                ft, gt = fn(xt, idx[sub])
+                stats.evaluations += 1
+                stats.problem_evaluations += len(sub)
+                ok = torch.isfinite(ft) & (ft <= fi[sub] + c1 * t[sub] * gd[sub])
+                acc = sub[ok]
+                f_new[acc], g_new[acc] = ft[ok], gt[ok]
+                pending[acc] = False
+                sub, ftr = sub[~ok], ft[~ok]
             # quadratic interpolation of the step, kept within [0.1, 0.5] of the last one
-            rej = sub[~ok]
-            if len(rej):
-                ftr = ft[~ok]
-                tt = t[rej]
-                denom = 2.0 * (ftr - fi[rej] - gd[rej] * tt)
-                tq = torch.where(torch.isfinite(ftr) & (denom > 0), -gd[rej] * tt * tt / denom, 0.5 * tt)
-                t[rej] = torch.minimum(torch.maximum(tq, 0.1 * tt), 0.5 * tt)
+            if len(sub):
+                tt = t[sub]
+                denom = 2.0 * (ftr - fi[sub] - gd[sub] * tt)
+                tq = torch.where(torch.isfinite(ftr) & (denom > 0), -gd[sub] * tt * tt / denom, 0.5 * tt)
+                t[sub] = torch.minimum(torch.maximum(tq, 0.1 * tt), 0.5 * tt)
         moved = act & ~pending
         failed = act & pending
-        gidx = idx[moved]
+        allm = full and bool(moved.all())  # every problem took a step: whole-tensor updates
+        gidx = all_idx if allm else idx[moved]
         if len(gidx):
-            s = t[moved, None] * d[moved]
-            y = g_new[moved] - gi[moved]
+            mv = (lambda T: T) if allm else (lambda T: T[moved])  # noqa: E731
+            s = mv(t)[:, None] * mv(d)
+            y = mv(g_new) - mv(gi)
             sy = (s * y).sum(-1)
-            good = sy > 1e-10 * (y * y).sum(-1).clamp_min(1e-30)
+            yy = (y * y).sum(-1).clamp_min(1e-30)
+            good = sy > 1e-10 * yy
+            new_rho = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
             # shift the history of every moved problem; problems whose pair fails the curvature
             # condition get an empty slot (rho = 0), which the two-loop recursion skips.
-            S[gidx] = torch.roll(S[gidx], -1, dims=1)
-            Y[gidx] = torch.roll(Y[gidx], -1, dims=1)
-            rho[gidx] = torch.roll(rho[gidx], -1, dims=1)
-            S[gidx, -1] = s
-            Y[gidx, -1] = y
-            rho[gidx, -1] = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
-            gamma[gidx] = torch.where(good, sy / (y * y).sum(-1).clamp_min(1e-30), gamma[gidx])
-            first[gidx] = False
-            df = f[gidx] - f_new[moved]
-            x[gidx] = xi[moved] + s
-            f[gidx] = f_new[moved]
-            g[gidx] = g_new[moved]
-            stats.iterations[gidx.cpu()] += 1
-            fails[gidx] = 0
+            df = f[gidx] - mv(f_new)
+            if allm:
+                S, Y, rho = (torch.roll(T, -1, dims=1) for T in (S, Y, rho))
+                S[:, -1], Y[:, -1], rho[:, -1] = s, y, new_rho
+                gamma = torch.where(good, sy / yy, gamma)
+                first.fill_(False)
+                x = xi + s
+                f, g = f_new.clone(), g_new.clone()
+                fails.zero_()
+                stats.iterations += 1
+            else:
+                S[gidx] = torch.roll(S[gidx], -1, dims=1)
+                Y[gidx] = torch.roll(Y[gidx], -1, dims=1)
+                rho[gidx] = torch.roll(rho[gidx], -1, dims=1)
+                S[gidx, -1] = s
+                Y[gidx, -1] = y
+                rho[gidx, -1] = new_rho
+                gamma[gidx] = torch.where(good, sy / yy, gamma[gidx])
+                first[gidx] = False
+                x[gidx] = xi[moved] + s
+                f[gidx] = f_new[moved]
+                g[gidx] = g_new[moved]
+                stats.iterations[gidx.cpu()] += 1
+                fails[gidx] = 0
             done = (df < ftol * f[gidx].abs().clamp_min(1.0)) | (g[gidx].abs().amax(-1) < gtol)
             converged[gidx[done]] = True
             active[gidx[done]] = False
