@@ -46,6 +46,7 @@ __all__ = [
     "load_cache",
     "ensure_cache",
     "prune_anny_cache",
+    "remove_stale_caches",
 ]
 
 CACHE_VERSION = 2
@@ -298,7 +299,23 @@ def build_cache(path: Path | None = None, *, verbose: bool = True) -> Path:
     atomic_torch_save(path, data, parents=True)
     size = path.stat().st_size / 1e6
     _say(f"wrote {path} ({size:.0f} MB) in {time.perf_counter() - t0:.1f} s", verbose)
+    remove_stale_caches(path, verbose=verbose)
     return path
+
+
+def remove_stale_caches(path: Path, *, verbose: bool = True) -> list[Path]:
+    """Delete our caches of older versions beside ``path`` (``anny_<rig>_v<N>.pt``, N below this
+    version's): this smplify cannot read them, and each is ~40 MB. A newer smplify's cache (another
+    environment sharing the folder) is left alone. Returns what was deleted."""
+    path = Path(path)
+    gone = []
+    for f in sorted(path.parent.glob(f"anny_{RIG}_v*.pt")):
+        n = f.stem.rsplit("_v", 1)[-1]
+        if f != path and n.isdigit() and int(n) < CACHE_VERSION:
+            f.unlink()
+            gone.append(f)
+            _say(f"deleted {f} (the cache of an older smplify)", verbose)
+    return gone
 
 
 def _vertex_parts(W: np.ndarray, X0: np.ndarray, heads0: np.ndarray, bones: list[str]) -> np.ndarray:

@@ -117,3 +117,14 @@ def test_prune_deletes_only_anny_data(monkeypatch, tmp_path, capsys):
     assert main(["cache", "build", "--prune"]) == 0
     assert not big.exists() and keep.exists() and real.is_file()
     assert "freed" in capsys.readouterr().out
+
+
+def test_stale_caches_of_other_versions_are_removed(tmp_path):
+    cur = tmp_path / f"anny_cmu_mb_v{ac.CACHE_VERSION}.pt"
+    old = tmp_path / "anny_cmu_mb_v1.pt"
+    other = tmp_path / "anny_cmu_mb_v1_backup.pt"  # not ours: kept
+    newer = tmp_path / f"anny_cmu_mb_v{ac.CACHE_VERSION + 1}.pt"  # a newer smplify's: kept
+    for f in (cur, old, other, newer):
+        f.write_bytes(b"x")
+    assert ac.remove_stale_caches(cur, verbose=False) == [old]
+    assert cur.exists() and other.exists() and newer.exists() and not old.exists()
