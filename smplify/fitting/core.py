@@ -22,8 +22,10 @@ import dataclasses
 import time
 from collections.abc import Callable, Sequence
 
+import roma
 import torch
 
+from smplify.body.base import BodyOutput
 from smplify.errors import ConfigError
 from smplify.fitting.config import FitConfig, StageConfig
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
@@ -171,6 +173,35 @@ class _Params:
                          "transl": vals["transl"]}, z
 
 
+#: The camera stage moves each body rigidly (pose and shape fixed): pose it once, without
+#: ``global_orient`` and ``transl``, and rotate and translate its points per evaluation
+#: (``R (X - root) + root + transl``, the convention of :mod:`smplify.body.base`) instead of
+#: running the body model every evaluation. Off only to test the two against each other.
+RIGID_CAMERA_STAGE = True
+
+
+def _rigid_rest(body, P: _Params, layout: str):
+    """Keypoints and joints of every problem member at zero ``global_orient`` and ``transl``,
+    relative to the root joint, and the root: ``(kp (B, K, 3), joints (B, J, 3), root (B, 1, 3),
+    keypoint_valid, layout)``."""
+    with torch.no_grad():
+        _, p, _ = P.model(torch.zeros(P.U, 0), (), torch.arange(P.U))
+        zero = torch.zeros_like(p["transl"])
+        out = body(p["pose"], p["shape"], zero, zero, layout=layout)
+        root = out.joints[:, :1]
+        return out.keypoints - root, out.joints - root, root, out.keypoint_valid, out.layout
+
+
+def _rigid_move(rigid, members: torch.Tensor, global_orient: torch.Tensor, transl: torch.Tensor) -> BodyOutput:
+    """The :func:`_rigid_rest` bodies of ``members`` turned by ``global_orient`` ``(A, 3)`` about
+    their root and moved by ``transl`` ``(A, 3)``."""
+    kp0, j0, root, valid, layout = rigid
+    Rt = roma.rotvec_to_rotmat(global_orient).transpose(-1, -2)
+    t = root[members] + transl[:, None]
+    return BodyOutput(joints=j0[members] @ Rt + t, keypoints=kp0[members] @ Rt + t, vertices=None,
+                      layout=layout, keypoint_valid=valid)
+
+
 def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, camera_stage: bool,
                   extra_terms: Sequence[Callable]):
     prob, priors = P.prob, P.priors
@@ -185,10 +216,15 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
     else:
         conf_all = prob.conf * kw[None]
     sigma = cfg.data.sigma
+    rigid = _rigid_rest(body, P, prob.layout) if camera_stage and RIGID_CAMERA_STAGE and \
+        set(free) <= {"global_orient", "transl"} else None
 
     def energy(x, idx, joints_sink=None):
         members, p, z = P.model(x, free, idx)
-        out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout)
+        if rigid is not None:  # pose and shape fixed: the body moves rigidly
+            out = _rigid_move(rigid, members, p["global_orient"], p["transl"])
+        else:
+            out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout)
         if joints_sink is not None:
             joints_sink.append(out.joints)
         e = reprojection_energy(out.keypoints, prob.K[members], prob.target[members], conf_all[members],

@@ -208,3 +208,50 @@ def test_smpl_family_fit_frees_every_shape_parameter(tmp_path):
     assert fit.ok and np.abs(fit.shape).max() > 1e-3
     held = fit_people(smpl, kp, cam, FAST.replace(fixed_shape=("beta0", "beta1"))).people[0]
     assert held.ok and np.array_equal(held.shape[:2], np.zeros(2, np.float32))
+
+
+@pytest.mark.parametrize("kind", ["anny", "smpl"])
+def test_rigid_camera_stage_matches_the_body_model(body, kind, tmp_path, monkeypatch):
+    """The camera stage's rigid shortcut (posed once, then rotated about the root and moved)
+    gives the energies and gradients of running the body model every evaluation."""
+    import smplify.fitting.core as core
+    from smplify.fitting.fitter import prepare_problem
+    from smplify.fitting.optimizer import energy_and_grad
+    from smplify.fitting.terms import build_priors
+
+    model = body
+    if kind == "smpl":
+        import sys
+        from pathlib import Path
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "priors"))
+        from chain_body import smpl_family_body
+
+        model = smpl_family_body("smpl", tmp_path)
+    layout = "coco17" if "coco17" in model.layouts else model.layouts[0]
+    g = torch.Generator().manual_seed(2)
+    cam = Camera.from_fov(800, 1000, 55.0)
+    p = model.zero_params(1)
+    p["transl"] = torch.tensor([[0.1, 0.2, 4.0]])
+    with torch.no_grad():
+        out = model(**p, layout=layout)
+    xy = project_points(out.keypoints, cam.K_tensor())[0].numpy() + 3.0
+    kp = Keypoints2D(layout, xy, out.keypoint_valid.numpy().astype(np.float32))
+    cfg = FAST
+    prob = prepare_problem(model, [kp, kp], [cam, cam], cfg, layout, (0.0, 180.0))
+    prob.init["pose"] = prob.init["pose"] + 0.2 * torch.randn(prob.init["pose"].shape, generator=g)
+    prob.init["global_orient"] = prob.init["global_orient"] + 0.3 * torch.randn(prob.batch, 3, generator=g)
+    priors = build_priors(model, cfg.priors)
+    cam_stage = core.StageConfig("camera", optimize=("global_orient", "transl"))
+    free = ("global_orient", "transl")
+    res, noise = {}, None
+    for rigid in (True, False):
+        monkeypatch.setattr(core, "RIGID_CAMERA_STAGE", rigid)
+        P = core._Params(model, prob, priors, False)
+        fn = energy_and_grad(core._stage_energy(model, P, cam_stage, cfg, free, True, ()))
+        x = P.pack(free)
+        noise = 0.05 * torch.randn(x.shape, generator=g) if noise is None else noise
+        x = x + noise
+        res[rigid] = fn(x, torch.arange(P.U)), fn(x[1:], torch.arange(1, P.U))
+    for (f1, g1), (f2, g2) in zip(res[True], res[False]):
+        assert torch.allclose(f1, f2, rtol=1e-4, atol=1e-4) and torch.allclose(g1, g2, rtol=1e-3, atol=1e-3)
