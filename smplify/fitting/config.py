@@ -299,8 +299,8 @@ class FitConfig:
     def __post_init__(self) -> None:
         if len(self.stages) < 1:
             raise ConfigError("the schedule needs at least one stage")
-        if isinstance(self.fixed_shape, str) or not isinstance(self.fixed_shape, (tuple, type(None))):
-            raise ConfigError("fixed_shape is a tuple of shape parameter names, not one string")
+        if not isinstance(self.fixed_shape, (tuple, type(None))):
+            raise ConfigError(f"fixed_shape={self.fixed_shape!r}: give a tuple of shape parameter names")
         if self.init_pose not in ("mean", "rest"):
             raise ConfigError(f"init_pose={self.init_pose!r}: use 'mean' or 'rest'")
 

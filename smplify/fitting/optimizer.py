@@ -195,7 +195,7 @@ def lbfgs_batched(
                 gamma = torch.where(good, sy / yy, gamma)
                 first.fill_(False)
                 x = xi + s
-                f, g = f_new.clone(), g_new.clone()
+                f, g = f_new, g_new
                 fails.zero_()
                 stats.iterations += 1
             else:

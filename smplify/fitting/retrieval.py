@@ -23,7 +23,9 @@ _BANK: dict = {}
 
 def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
     """``(poses (N, J-1, 3), keypoints (N, K, 3))``: training-corpus poses and their rest-shape
-    keypoints of ``layout`` in the model frame (cached), or ``None`` without a corpus."""
+    keypoints of ``layout`` in the model frame, each pose's centred on their mean (the 2D
+    alignment ignores translation; centred, its variances lose no float32 precision); cached,
+    or ``None`` without a corpus."""
     key = (id(body), layout, max_poses)
     if key in _BANK:
         return _BANK[key]
@@ -43,7 +45,8 @@ def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
             p = body.zero_params(len(chunk))
             out = body(chunk, p["shape"], p["global_orient"], p["transl"], layout=layout)
             kps.append(out.keypoints)
-    _BANK[key] = (poses, torch.cat(kps))
+    kp = torch.cat(kps)
+    _BANK[key] = (poses, kp - kp.mean(1, keepdim=True))
     return _BANK[key]
 
 
@@ -66,15 +69,14 @@ def retrieve_starts(bank, xy: torch.Tensor, conf: torch.Tensor, n: int, num_yaws
     w = w / w.sum()
     t = xy.float() - (w[:, None] * xy).sum(0)
     tt = (w * (t * t).sum(-1)).sum()
-    # Every yaw at once, from moments of the bank computed once: with the alignment's 2D complex
-    # form (p = P_x + i P_y centred, tc the centred target), cross = sum w conj(p) tc and
-    # pp = sum w |p|^2 are linear / quadratic in the rotated points, so they come from
-    # (N, 3) first and (N, 3, 3) second moments instead of rotating all N x K points per yaw.
+    # Every yaw at once, from moments of the bank under this query's weights: with the
+    # alignment's 2D complex form (p = P_x + i P_y centred, tc the centred target),
+    # cross = sum w conj(p) tc and pp = sum w |p|^2 are linear / quadratic in the rotated points,
+    # so they come from (N, 3) first and (N, 3, 3) second moments instead of rotating all N x K
+    # points per yaw.
     yaws = [2 * math.pi * k / num_yaws for k in range(num_yaws)]
     R = _rotmat(yaw_rotvec(torch.tensor(yaws)))                           # (Y, 3, 3)
     a, b = w * t[:, 0], w * t[:, 1]                                       # sum a = sum b = 0
-    kp = kp - kp.mean(1, keepdim=True)  # the alignment ignores translation; centred, the
-    # variances below (second moment minus squared mean) lose no float32 precision
     Ma, Mb, Mw = (torch.einsum("nkd,k->nd", kp, v) for v in (a, b, w))     # (N, 3)
     S = torch.einsum("nkd,nke,k->nde", kp, kp, w)                         # (N, 3, 3)
     r0, r1 = R[:, 0], R[:, 1]                                             # (Y, 3): camera x, y rows

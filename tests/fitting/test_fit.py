@@ -167,7 +167,7 @@ def test_fixed_shape_holds_named_parameters(body):
     assert np.abs(p.shape[free] - d0[free]).max() > 1e-4
     with pytest.raises(ConfigError, match="beta0.*not among"):
         fit_people(body, kp, cam, FAST.replace(fixed_shape=("beta0",)))
-    with pytest.raises(ConfigError, match="tuple"):
+    with pytest.raises(ConfigError, match="tuple of shape parameter names"):
         FAST.replace(fixed_shape="height")
 
 
