@@ -53,6 +53,24 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   where the corpus' median pose costs 47): H36M (24 fits) tau 20 / 35: 96.3 / 86.7 against 69.6.
 - the GMM refitted with each motion file's frames weighted by ``1/sqrt(n)`` / ``1/n`` (fewer
   playground and locomotion frames): H36M 82.8 / 86.4: not kept.
+- only each person's best hypothesis (scored at stage 4's weights) goes through stage 4
+  (``HypothesesConfig.stage_keep=(0, 0, 0, 1)``), and ``ftol`` stops a problem only after 3
+  iterations (``OptimizerConfig.min_iters``; before, a lone problem could stop after a tiny
+  steepest-descent step and one badly scaled quasi-Newton step: the skier's stage 4 ended after 2
+  iterations at 3.3 px instead of 2.4). Against the previous default: H36M (24 fits) 70.2 -> 66.9
+  mm (4 frames 69.9 -> 68.0; BlazePose 2D 110.1 -> 116.1, S5 109 -> 138); synthetic 2 px, 50 fits
+  36.1 -> 36.5 mm, 2D 2.43 -> 2.48 px; video two people x1.03 -> x1.05; 0.90-0.95x the time
+  (``bench_fit_speed.py --against optimizer.min_iters=0 --against hypotheses.stage_keep=0``): one
+  problem's evaluation costs 70-80 % of eight's, as the cost is per operation, not per problem.
+  Keeping 2 in stage 4: H36M 69.3. Keeping 4 of 8 in stage 2: 0.94-0.97x the time.
+  Stage 4 at 20 iterations on top: H36M 66.2, synthetic 37.5 mm but 2.61 px, and the per-frame
+  video fits' 2D error 3.30 -> 3.65 px, for 0.83-0.85x the time: 30 kept.
+- stage caps (cold L-BFGS, stage 4 kept to 1): stages 1-3 at 10 / 12 / 15 / 20 iterations: H36M
+  88.7 / 96.9 / 66-68 / 82.7 mm (synthetic at 12: 38.0, at 20: 41.7 on 30 fits); stage 1 alone at 10: 79.5; stage 3 alone at 10: 76.1; ``ftol`` 3e-3: 80.7 (and
+  synthetic 44.1): H36M swings by +-10 mm between such neighbours (4 frames whose winners jump
+  between basins), so these are chosen on the synthetic benchmark and H36M is reported.
+- each stage warm-started with the previous stage's L-BFGS curvature history: no fewer
+  evaluations at equal iterations (stages 2-3: 24 and 21 evaluations against 22 and 23), not kept.
 """
 
 from __future__ import annotations
@@ -64,7 +82,7 @@ from smplify.errors import ConfigError
 
 __all__ = [
     "StageConfig", "DataConfig", "CameraStageConfig", "HypothesesConfig", "OptimizerConfig",
-    "PriorConfig", "FitConfig", "DEFAULT_STAGES", "POSE_PRIORS",
+    "PriorConfig", "FitConfig", "DEFAULT_STAGES", "POSE_PRIORS", "apply_overrides",
 ]
 
 #: Pose priors the fitter knows: a learned GMM or VAE from :mod:`smplify.priors`, a plain L2
@@ -196,6 +214,10 @@ class HypothesesConfig:
             matches the 2D keypoints, each at its own yaw (:mod:`smplify.fitting.retrieval`);
             then every yaw x mean-pose and retrieved start is fitted to the end (no pruning).
             0 = off.
+        stage_keep: per annealing stage, how many of each person's hypotheses enter it (0 or
+            missing = all): the ones of lowest energy at that stage's weights, scored once at
+            the end of the previous stage without refitting. The depth search's refitted
+            candidates count as the hypotheses of the stages after it.
     """
 
     yaws_deg: tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
@@ -206,10 +228,13 @@ class HypothesesConfig:
     retrieved: int = 4
     depth_search: int = 8
     depth_search_hyps: int = 4
+    stage_keep: tuple[int, ...] = (0, 0, 0, 1)
 
     def __post_init__(self) -> None:
         if len(self.yaws_deg) < 1:
             raise ConfigError("at least one orientation hypothesis (yaw) is needed")
+        if any(k < 0 for k in self.stage_keep):
+            raise ConfigError(f"stage_keep={self.stage_keep}: every entry must be >= 0 (0 = all)")
         if self.depth_search < 0:
             raise ConfigError(f"depth_search={self.depth_search} must be >= 0")
         if self.keep_yaws < 0 or self.pose_inits < 1:
@@ -227,6 +252,8 @@ class OptimizerConfig:
         gtol: ... or its largest gradient entry is below this.
         max_linesearch: trial steps per iteration before a problem is declared stuck.
         max_step: largest change of any parameter (rad, m, shape unit) in the first step.
+        min_iters: iterations before ``ftol`` can stop a problem (the first steps, steepest
+            descent and then one curvature pair, are often tiny and badly scaled).
     """
 
     history: int = 10
@@ -234,6 +261,7 @@ class OptimizerConfig:
     gtol: float = 1e-5
     max_linesearch: int = 8
     max_step: float = 0.2
+    min_iters: int = 3
 
 
 @dataclass(frozen=True)
@@ -307,3 +335,52 @@ class FitConfig:
     def replace(self, **changes) -> "FitConfig":
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
+
+
+def _override(obj, path: list[str], text: str, full: str):
+    """``obj`` with the field at ``path`` set from ``text`` (parsed like the field's current value)."""
+    key, rest = path[0], path[1:]
+    if isinstance(obj, tuple):
+        if not key.isdigit() or int(key) >= len(obj):
+            raise ConfigError(f"--set {full}: {key!r} is not an index below {len(obj)}")
+        i = int(key)
+        return obj[:i] + (_override(obj[i], rest, text, full),) + obj[i + 1:]
+    if not dataclasses.is_dataclass(obj) or key not in {f.name for f in dataclasses.fields(obj)}:
+        names = ", ".join(f.name for f in dataclasses.fields(obj)) if dataclasses.is_dataclass(obj) else "none"
+        raise ConfigError(f"--set {full}: no setting {key!r} here (fields: {names})")
+    cur = getattr(obj, key)
+    if rest:
+        return dataclasses.replace(obj, **{key: _override(cur, rest, text, full)})
+    try:
+        if isinstance(cur, bool):
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError("expected true or false")
+            val = text.lower() in ("true", "1")
+        elif isinstance(cur, (int, float, str)):
+            val = type(cur)(text)
+        elif isinstance(cur, tuple) and cur and all(isinstance(v, int) for v in cur):
+            val = tuple(int(v) for v in text.split(",") if v)
+        elif isinstance(cur, tuple) and all(isinstance(v, (int, float)) for v in cur):
+            val = tuple(float(v) for v in text.split(",") if v)
+        else:
+            raise ValueError(f"cannot set a {type(cur).__name__} from text")
+    except ValueError as e:
+        raise ConfigError(f"--set {full}: {e}") from None
+    return dataclasses.replace(obj, **{key: val})
+
+
+def apply_overrides(cfg: FitConfig, items) -> FitConfig:
+    """``cfg`` with ``"dotted.path=value"`` overrides applied in order, for experiments.
+
+    Paths name dataclass fields, tuple entries by index (``stages.3.max_iters=20``); values are
+    parsed like the field's current value (numbers, ``true``/``false``, comma-separated floats).
+
+    >>> apply_overrides(FitConfig(), ["hypotheses.depth_search=4", "stages.0.max_iters=9"]).stages[0].max_iters
+    9
+    """
+    for item in items:
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: use PATH=VALUE, e.g. hypotheses.depth_search=4")
+        path, text = item.split("=", 1)
+        cfg = _override(cfg, path.strip().split("."), text.strip(), item)
+    return cfg

@@ -276,7 +276,8 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
         fn = energy_and_grad(_stage_energy(body, P, stage, cfg, free, is_cam, extra_terms))
         x0 = P.pack(free)
         x, f, st = lbfgs_batched(fn, x0, max_iters=stage.max_iters, history=oc.history, ftol=oc.ftol,
-                                 gtol=oc.gtol, max_linesearch=oc.max_linesearch, max_step=oc.max_step)
+                                 gtol=oc.gtol, max_linesearch=oc.max_linesearch, max_step=oc.max_step,
+                                 min_iters=oc.min_iters)
         P.unpack_into_raw(x, free)
         timings[stage.name] = time.perf_counter() - t0
         iters[stage.name] = st.iterations

@@ -113,10 +113,11 @@ class Selection:
     Attributes:
         params: winners' ``pose, shape, global_orient, transl`` ``(P, ...)``.
         best: ``(P,)`` index of the winning hypothesis.
-        hyp_energy: ``(P, H)`` final energy of every hypothesis.
-        hyp_params: every hypothesis' parameters ``(P * H, ...)``, person-major.
+        hyp_energy: ``(P, H)`` final energy of every hypothesis that went through the last stage
+            (``HypothesesConfig.stage_keep``: by default only the best one).
+        hyp_params: those hypotheses' parameters ``(P * H, ...)``, person-major.
         hyp_facing: ``(P, H1, 3)`` facing direction (model ``+z``, camera frame) of every
-            orientation hypothesis, before the limb flips.
+            orientation hypothesis, before the limb flips (those left by ``stage_keep``).
         yaw_energy: ``(P, H1)`` their energies at that point (comparable within a person).
         problem: the :class:`FitProblem` of the final stages (``P * H`` problems).
         timings: stage -> seconds.
@@ -193,8 +194,8 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     pairs = limb_flip_pairs(body) if (hc.limb_flips and not chains) else []
     if (chains or pairs) and 0 < hc.flip_after < len(stages):
         # the first stages on every hypothesis, then limb depth variants of the best ones
-        bf1 = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[:hc.flip_after])
-        timings.update(bf1.timings)
+        bf1, prob, H = _fit_pruned(body, prob, run_cfg, priors, extra_terms, stages[:hc.flip_after],
+                                   hc.stage_keep[:hc.flip_after], P, H, timings)
         E1 = bf1.unit_energy.view(P, H)
         E1f = torch.where(torch.isfinite(E1), E1, torch.full_like(E1, float("inf")))
         yaw_facing = facing_direction(bf1.params["global_orient"]).view(P, H, 3)
@@ -221,11 +222,12 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
             H = 1 + len(pairs)
             prob = _take(prob, sel1.repeat_interleave(H), var)
             timings["flips"] = time.perf_counter() - t0
-        bf = fit_batch(body, prob, no_cam, priors, extra_terms=extra_terms, stages=stages[hc.flip_after:])
+        bf, prob, H = _fit_pruned(body, prob, no_cam, priors, extra_terms, stages[hc.flip_after:],
+                                  hc.stage_keep[hc.flip_after:], P, H, timings)
     else:
-        bf = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms)
+        bf, prob, H = _fit_pruned(body, prob, run_cfg, priors, extra_terms, stages, hc.stage_keep, P, H,
+                                  timings)
         E1, yaw_facing = None, None
-    timings.update(bf.timings)
     E = bf.unit_energy.view(P, H)
     best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
     sel = torch.arange(P) * H + best
@@ -234,6 +236,47 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     if E1 is None:
         E1, yaw_facing = E, facing
     return Selection(params, best, E, bf.params, yaw_facing, E1, prob, timings)
+
+
+def _fit_pruned(body, prob: FitProblem, cfg: FitConfig, priors, extra_terms, stages, keeps, P: int, H: int,
+                timings: dict):
+    """Fit ``prob`` (``P * H`` problems, person-major) through ``stages``; before stage ``i``, when
+    ``0 < keeps[i] < H``, only each person's ``keeps[i]`` hypotheses of lowest energy at that
+    stage's weights (scored once at the current parameters, without refitting) go on.
+
+    Returns:
+        ``(BatchFit of the last fitted problems, their FitProblem, hypotheses per person)``.
+    """
+    keeps = tuple(keeps) + (0,) * (len(stages) - len(keeps))
+    no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    prune = prob.group_size == 1
+    run_cfg, i, bf = cfg, 0, None
+    while i < len(stages):
+        j = i + 1
+        while j < len(stages) and not (prune and 0 < keeps[j] < H):
+            j += 1
+        bf = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[i:j])
+        timings.update(bf.timings)
+        run_cfg = no_cam
+        if j < len(stages):
+            t0 = time.perf_counter()
+            mid = _take(prob, torch.arange(prob.batch), bf.params)
+            E = stage_energy(body, mid, no_cam, priors, stages[j], extra_terms=extra_terms).view(P, H)
+            rows = lowest_per_person(E, keeps[j])
+            prob = _take(mid, rows, {k: v[rows] for k, v in bf.params.items()})
+            H = keeps[j]
+            timings[f"prune_{stages[j].name}"] = time.perf_counter() - t0
+        i = j
+    return bf, prob, H
+
+
+def lowest_per_person(energy: torch.Tensor, k: int) -> torch.Tensor:
+    """Rows (person-major, ``(P * k,)``) of each person's ``k`` lowest energies ``(P, H)``, in
+    their original order; NaN counts as infinite."""
+    P, H = energy.shape
+    e = torch.where(torch.isnan(energy), torch.full_like(energy, float("inf")), energy)
+    top = torch.topk(-e, k, dim=1).indices.sort(1).values
+    return (torch.arange(P)[:, None] * H + top).reshape(-1)
 
 
 def _distinct_lowest(energy: torch.Tensor, joints: torch.Tensor, n: int, min_dist: float = 0.05) -> torch.Tensor:

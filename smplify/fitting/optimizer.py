@@ -83,6 +83,7 @@ def lbfgs_batched(
     max_step: float = 0.2,
     c1: float = 1e-4,
     compact_below: float = 0.75,
+    min_iters: int = 3,
 ) -> tuple[torch.Tensor, torch.Tensor, LbfgsStats]:
     """Minimise ``U`` independent problems at once.
 
@@ -98,6 +99,7 @@ def lbfgs_batched(
         max_step: largest entry of the first (steepest-descent) step.
         c1: Armijo constant.
         compact_below: evaluate only the active problems once fewer than this fraction are active.
+        min_iters: iterations a problem makes before ``ftol`` can stop it.
     Returns:
         ``(x (U, n), f (U,), stats)``.
     """
@@ -212,7 +214,11 @@ def lbfgs_batched(
                 g[gidx] = g_new[moved]
                 stats.iterations[gidx.cpu()] += 1
                 fails[gidx] = 0
-            done = (df < ftol * f[gidx].abs().clamp_min(1.0)) | (g[gidx].abs().amax(-1) < gtol)
+            # a small decrease stops a problem only after min_iters steps: the first ones (steepest
+            # descent, then a quasi-Newton step from one curvature pair) are often tiny, badly
+            # scaled steps far from a minimum
+            small = (df < ftol * f[gidx].abs().clamp_min(1.0)) & (stats.iterations[gidx.cpu()].to(dev) >= min_iters)
+            done = small | (g[gidx].abs().amax(-1) < gtol)
             converged[gidx[done]] = True
             active[gidx[done]] = False
         fidx = idx[failed]

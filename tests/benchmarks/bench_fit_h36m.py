@@ -55,6 +55,8 @@ def main(argv=None) -> int:
                     "each offset is one more GT-2D run, the mean over all runs is printed")
     ap.add_argument("--truth-start", action="store_true", help="also refit from the ground-truth 3D pose "
                     "(GT-2D runs): is the winner's basin lower in energy than the truth's?")
+    ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                    help="FitConfig override, e.g. hypotheses.depth_search=4 (repeatable)")
     ap.add_argument("--overlays", default=None, metavar="DIR", help="write overlay PNGs here (never commit them)")
     args = ap.parse_args(argv)
     if not (DATA / "test_h36m_body3d.npz").exists():
@@ -73,6 +75,10 @@ def main(argv=None) -> int:
         cfg = cfg.replace(priors=dataclasses.replace(cfg.priors, pose_prior=args.pose_prior))
     if args.hypotheses:
         cfg = cfg.replace(hypotheses=HypothesesConfig(tuple(360.0 * i / args.hypotheses for i in range(args.hypotheses))))
+    if args.set:
+        from smplify.fitting.config import apply_overrides
+
+        cfg = apply_overrides(cfg, args.set)
     body = load_body_model("anny")
     d = np.load(DATA / "test_h36m_body3d.npz")
     cams = pickle.load(open(DATA / "cameras.pkl", "rb"))

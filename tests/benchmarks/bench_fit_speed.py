@@ -9,6 +9,10 @@
    L-BFGS.
 
     python tests/benchmarks/bench_fit_speed.py [--repeats 10] [--batch 16] [--threads 1]
+        [--set PATH=VALUE ...] [--against PATH=VALUE ... | --compare-depth-search]
+
+``--against`` times a second configuration (the first plus its overrides) interleaved with the
+first, fit for fit, and prints the ratio: on a noisy host only such ratios are comparable.
 """
 
 from __future__ import annotations
@@ -37,6 +41,11 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--compare-depth-search", action="store_true",
                     help="also time the same fits without the limb depth search, interleaved, and print the ratio")
+    ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                    help="FitConfig override, e.g. hypotheses.depth_search=4 (repeatable)")
+    ap.add_argument("--against", action="append", default=[], metavar="PATH=VALUE",
+                    help="time a second config (the first plus these overrides) interleaved with the first "
+                         "and print the ratio (repeatable)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -47,8 +56,10 @@ def main(argv=None) -> int:
     from smplify.fitting.fitter import fit_people, fit_selected
     from smplify.keypoints import Keypoints2D
 
+    from smplify.fitting.config import apply_overrides
+
     body = load_body_model("anny")
-    cfg = FitConfig(threads=args.threads)
+    cfg = apply_overrides(FitConfig(threads=args.threads), args.set)
     inputs = []
     try:
         from smplify.camera import resolve_camera
@@ -69,12 +80,18 @@ def main(argv=None) -> int:
           f"({len(hc.yaws_deg)} yaws x mean pose + {hc.retrieved} retrieved corpus starts, one batch)")
     import dataclasses
 
-    no_ds = cfg.replace(hypotheses=dataclasses.replace(hc, depth_search=0))
+    other, other_label = None, ""
+    if args.compare_depth_search:
+        other, other_label = cfg.replace(hypotheses=dataclasses.replace(hc, depth_search=0)), "without depth search"
+    if args.against:
+        other, other_label = apply_overrides(cfg, args.against), "with " + " ".join(args.against)
     for label, people, cam in inputs:
         fit_people(body, people, cam, cfg)  # warm-up
+        if other is not None:
+            fit_people(body, people, cam, other)
         runs, base = [], []
         for _ in range(args.repeats):
-            for c, out in ((cfg, runs), (no_ds, base)) if args.compare_depth_search else ((cfg, runs),):
+            for c, out in ((cfg, runs), (other, base)) if other is not None else ((cfg, runs),):
                 t0, c0 = time.perf_counter(), time.process_time()
                 r = fit_people(body, people, cam, c)
                 t = dict(r.timings)
@@ -87,7 +104,8 @@ def main(argv=None) -> int:
               f"{_median_split(runs)}")
         if base:
             mb = statistics.median(r["wall"] for r in base)
-            print(f"  {'  without depth search':<24} median {mb:.3f} s/fit: the depth search costs x{med / mb:.2f}")
+            print(f"    {other_label}: median {mb:.3f} s/fit (min {min(r['wall'] for r in base):.3f}), "
+                  f"x{mb / med:.2f} the time (interleaved)  stages: {_median_split(base)}")
     if args.batch > 1:
         n = args.batch
         t0 = time.perf_counter()

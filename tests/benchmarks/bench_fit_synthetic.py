@@ -22,6 +22,7 @@ import argparse
 import dataclasses
 import math
 import sys
+import re
 import time
 
 import numpy as np
@@ -57,6 +58,10 @@ def make_config(name: str):
         return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=8))
     if name == "no_depth_search":
         return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0))
+    if name.startswith("set:"):  # the default with FitConfig overrides, "+"-separated
+        from smplify.fitting.config import apply_overrides
+
+        return apply_overrides(cfg, name[4:].split("+"))
     if name == "local_changes":  # also fit anny's 9 skeleton lengths and widths
         return cfg.replace(fixed_shape=())
     raise SystemExit(f"unknown setting {name!r}; choose from {', '.join(SETTINGS)}")
@@ -165,7 +170,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--n", type=int, default=50, help="fits per setting (default 50)")
     ap.add_argument("--noise", default="0,2,5", help="noise levels in px for the default setting")
-    ap.add_argument("--settings", default=",".join(SETTINGS), help="comma-separated settings (ablations at 2 px)")
+    ap.add_argument("--settings", default=",".join(SETTINGS), help="comma-separated settings (ablations at 2 px); also 'set:PATH=V+PATH=V' (the default "
+                    "with FitConfig overrides, e.g. set:hypotheses.last_stage_keep=2+stages.3.max_iters=20)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--local-changes-sd", type=float, default=0.0,
@@ -180,7 +186,8 @@ def main(argv=None) -> int:
     body = load_body_model("anny")
     scenes = make_scenes(body, args.n, args.seed, args.local_changes_sd)
     noises = [float(x) for x in args.noise.split(",") if x]
-    settings = [s for s in args.settings.split(",") if s]
+    # commas inside a "set:" value (tuples such as stage_keep=0,0,0,1) are followed by a digit
+    settings = [s for s in re.split(r",(?![\d.-])", args.settings) if s]
     print(f"synthetic benchmark: {args.n} fits per setting, seed {args.seed}, {args.threads} threads")
     print(f"{'setting':<16}{'noise':>6}{'n':>5}{'MPJPE':>8}{'med':>7}{'PA-MPJPE':>10}{'med':>7}{'p90':>7}"
           f"{'2D px':>7}{'facing>90':>10}{'oracle':>8}{'s/fit':>7}  priors")

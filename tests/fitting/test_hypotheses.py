@@ -201,7 +201,8 @@ def test_fit_with_depth_search_keeps_that_many_hypotheses(body):
     from smplify.fitting.fitter import fit_selected
 
     cfg = FitConfig()
-    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=3, depth_search_hyps=2))
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=3, depth_search_hyps=2,
+                                                     stage_keep=()))
     cam, kp = _coco_person(body)
     sel = fit_selected(body, [kp, kp], [cam, cam], cfg, "coco17")
     assert sel.hyp_energy.shape == (2, 3) and "depth_search" in sel.timings
@@ -246,8 +247,40 @@ def test_fit_with_limb_flips_refits_one_copy_per_bone(body):
     from smplify.fitting.fitter import fit_selected
 
     cfg = FitConfig()
-    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0, limb_flips=True))
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0, limb_flips=True,
+                                                     stage_keep=()))
     cam, kp = _coco_person(body)
     sel = fit_selected(body, [kp], [cam], cfg, "coco17")
     assert sel.hyp_energy.shape == (1, 1 + len(limb_flip_pairs(body))) and "flips" in sel.timings
     assert "depth_search" not in sel.timings and torch.isfinite(sel.hyp_energy).all()
+
+
+def test_lowest_per_person_keeps_order_and_skips_nan():
+    from smplify.fitting.fitter import lowest_per_person
+
+    E = torch.tensor([[3.0, 1.0, 2.0, 0.5], [float("nan"), 4.0, 9.0, 5.0]])
+    assert lowest_per_person(E, 2).tolist() == [1, 3, 5, 7]
+    assert lowest_per_person(E, 1).tolist() == [3, 5]
+
+
+def test_stage_keep_prunes_hypotheses_between_stages(body):
+    """``stage_keep`` lets only each person's best hypotheses into a stage: the final energies have
+    that many columns, the stage before the depth search too, and the fit is still good."""
+    import dataclasses
+
+    import numpy as np
+
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.fitter import fit_selected
+
+    cfg = FitConfig()
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, stage_keep=(0, 3, 0, 1)))
+    cam, kp = _coco_person(body)
+    sel = fit_selected(body, [kp, kp], [cam, cam], cfg, "coco17")
+    assert sel.hyp_energy.shape == (2, 1) and sel.yaw_energy.shape == (2, 3)
+    assert "prune_stage2" in sel.timings and "prune_stage4" in sel.timings
+    with torch.no_grad():
+        out = body(**sel.params, layout="coco17")
+    uv = project_points(out.keypoints, cam.K_tensor()).numpy()
+    ok = kp.conf > 0
+    assert np.median(np.linalg.norm(uv[0][ok] - kp.xy[ok], axis=-1)) < 5.0

@@ -45,3 +45,18 @@ def test_non_finite_start_is_left_alone():
     x, f, st = lbfgs_batched(energy_and_grad(energy), x0, max_iters=50)
     assert torch.allclose(x[0], torch.zeros(2), atol=1e-3) and torch.allclose(x[2], torch.zeros(2), atol=1e-3)
     assert torch.equal(x[1], x0[1])
+
+
+def test_a_tiny_first_step_does_not_stop_a_problem():
+    """A badly scaled problem whose steepest-descent first step barely lowers the energy: ftol
+    stops it only after ``min_iters`` iterations, by which time L-BFGS has its curvature."""
+    w = torch.tensor([1e4, 1e-2])
+
+    def fn(x, idx):
+        return 0.5 * (w * x * x).sum(-1), w * x
+
+    x0 = torch.tensor([[0.003, 100.0]])
+    _, f_early, st_early = lbfgs_batched(fn, x0, max_iters=30, ftol=1e-3, min_iters=0)
+    assert f_early.item() > 40 and st_early.iterations.item() == 1  # stopped after one tiny step
+    _, f, st = lbfgs_batched(fn, x0, max_iters=30, ftol=1e-3)
+    assert f.item() < 1e-6 and bool(st.converged.all())
