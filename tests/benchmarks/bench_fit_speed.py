@@ -52,11 +52,9 @@ def main(argv=None) -> int:
     import bench_fit_synthetic as syn
 
     from smplify.body.registry import load_body_model
-    from smplify.fitting.config import FitConfig
+    from smplify.fitting.config import FitConfig, apply_overrides
     from smplify.fitting.fitter import fit_people, fit_selected
     from smplify.keypoints import Keypoints2D
-
-    from smplify.fitting.config import apply_overrides
 
     body = load_body_model("anny")
     cfg = apply_overrides(FitConfig(threads=args.threads), args.set)
@@ -76,7 +74,8 @@ def main(argv=None) -> int:
     kps = [Keypoints2D("coco17_feet", sc["xy"][i], np.ones(23, np.float32)) for i in range(len(sc["cams"]))]
     inputs.append(("synthetic coco17_feet", kps[:1], sc["cams"][0]))
     hc = cfg.hypotheses
-    print(f"speed benchmark: {args.threads} thread(s), {args.repeats} warm repeats, default settings "
+    print(f"speed benchmark: {args.threads} thread(s), {args.repeats} warm repeats, "
+          f"{'settings ' + ' '.join(args.set) if args.set else 'default settings'} "
           f"({len(hc.yaws_deg)} yaws x mean pose + {hc.retrieved} retrieved corpus starts, one batch)")
     import dataclasses
 
