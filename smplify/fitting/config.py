@@ -373,7 +373,8 @@ def apply_overrides(cfg: FitConfig, items) -> FitConfig:
     """``cfg`` with ``"dotted.path=value"`` overrides applied in order, for experiments.
 
     Paths name dataclass fields, tuple entries by index (``stages.3.max_iters=20``); values are
-    parsed like the field's current value (numbers, ``true``/``false``, comma-separated floats).
+    parsed like the field's current value (numbers, ``true``/``false``, comma-separated
+    numbers for tuples such as ``yaws_deg`` or ``stage_keep``).
 
     >>> apply_overrides(FitConfig(), ["hypotheses.depth_search=4", "stages.0.max_iters=9"]).stages[0].max_iters
     9
