@@ -88,4 +88,46 @@ class BendingPrior(torch.nn.Module):
 
     def forward(self, pose: torch.Tensor) -> torch.Tensor:
         """Energy ``sum_hinges exp(-sharpness * flexion)``: ``(B, J-1, 3)`` -> ``(B,)``."""
-        return torch.exp(-self.sharpness * self.flexion(pose)).sum(-1)
+        check_shape("pose", tuple(pose.shape), (None, self.num_pose_joints, 3))
+        return _BendingEnergy.apply(pose, self.pose_rows, self.axis_param.to(pose.dtype),
+                                    self.rest_flexion.to(pose.dtype), self.sharpness)
+
+
+class _BendingEnergy(torch.autograd.Function):
+    """:meth:`BendingPrior.forward` as one autograd node (the fit evaluates it about a hundred
+    times; autograd through :func:`twist_angle` is about 60 small operations, this backward 12).
+
+    With ``r`` a hinge's rotation vector, ``t = |r|`` and ``a`` its axis, the twist is
+    ``2 atan2(y, x)`` with ``y = k (r . a)``, ``k = sin(t/2) / t``, ``x = cos(t/2)`` (the
+    quaternion's sign does not matter after wrapping: it moves the twist by 2 pi), so
+    ``d twist / dr = 2 [x (k'/t (r . a) r + k a) + y k/2 r] / (x^2 + y^2)``.
+    """
+
+    @staticmethod
+    def forward(ctx, pose, rows, axis, rest, sharpness):
+        r = pose[:, rows]                                          # (B, H, 3)
+        t2 = (r * r).sum(-1)
+        small = t2 < 1e-6
+        t = t2.sqrt()
+        ts = torch.where(small, torch.ones_like(t), t)
+        k = torch.where(small, 0.5 - t2 / 48.0, torch.sin(0.5 * t) / ts)
+        x = torch.cos(0.5 * t)
+        ra = (r * axis).sum(-1)
+        y = k * ra
+        phi = 2.0 * torch.atan2(y, x) + rest
+        e = torch.exp(-sharpness * (torch.remainder(phi + math.pi, 2 * math.pi) - math.pi))
+        kp = torch.where(small, t2 / 960.0 - 1.0 / 24.0, (0.5 * t * x - k * t) / (ts * ts * ts))  # k'/t
+        ctx.save_for_backward(r, rows, axis, x, y, k, kp, ra, e)
+        ctx.sharpness = sharpness
+        ctx.pose_shape = pose.shape
+        return e.sum(-1)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, gE):
+        r, rows, axis, x, y, k, kp, ra, e = ctx.saved_tensors
+        coef = (-2.0 * ctx.sharpness) * e * gE[:, None] / (x * x + y * y).clamp_min(1e-12)  # (B, H)
+        gr = coef.unsqueeze(-1) * ((x * kp * ra + 0.5 * y * k).unsqueeze(-1) * r + (x * k).unsqueeze(-1) * axis)
+        g = torch.zeros(ctx.pose_shape, dtype=gr.dtype, device=gr.device)
+        g.index_add_(1, rows, gr)
+        return g, None, None, None, None

@@ -192,6 +192,43 @@ def _segment_distance(x: torch.Tensor) -> torch.Tensor:
     return ((diff * diff).sum(0) + 1e-12).sqrt()
 
 
+class _PairPenalty(torch.autograd.Function):
+    """:meth:`CapsulePenalty.forward` for fixed radii as one autograd node (the fitter evaluates it
+    about a hundred times; autograd through :func:`_segment_distance` is about 40 nodes).
+
+    The closest-point parameters ``(s, t)`` minimise ``|r + s d1 - t d2|`` over ``[0, 1]^2``
+    (the clamped solution is the exact minimiser), so by Danskin's theorem the distance's gradient
+    is that of ``|r + s d1 - t d2|`` at fixed ``(s, t)``: ``u = diff / dist`` on ``r``, ``s u`` on
+    ``d1`` and ``-t u`` on ``d2``, where the minimiser is unique; the same as autograd's."""
+
+    @staticmethod
+    def forward(ctx, joints, pair_weights, limit, scale):
+        x = torch.einsum("pvj,bjk->vkbp", pair_weights, joints)          # (3, 3, B, P)
+        G = (x.unsqueeze(1) * x.unsqueeze(0)).sum(2)
+        a, b, c = G[0, 0].clamp_min(1e-12), G[0, 1], G[0, 2]
+        e, f = G[1, 1].clamp_min(1e-12), G[1, 2]
+        denom = a * e - b * b
+        parallel = denom <= 1e-9 * a * e
+        s = torch.where(parallel, torch.zeros_like(a),
+                        (b * f - c * e) / torch.where(parallel, torch.ones_like(denom), denom))
+        s = s.clamp(0.0, 1.0)
+        t = ((b * s + f) / e).clamp(0.0, 1.0)
+        s = ((b * t - c) / a).clamp(0.0, 1.0)
+        diff = x[2] + s * x[0] - t * x[1]                                 # (3, B, P)
+        dist = ((diff * diff).sum(0) + 1e-12).sqrt()
+        over = torch.relu(limit - dist) / scale
+        ctx.save_for_backward(pair_weights, s, t, diff * ((-2.0 / scale) * over / dist))
+        return (over * over).sum(-1)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, gE):
+        pw, s, t, gdiff = ctx.saved_tensors                               # gdiff: dE/d diff, (3, B, P)
+        gd = gdiff * gE[:, None]
+        gx = torch.stack([s * gd, -t * gd, gd])                           # (3, 3, B, P)
+        return torch.einsum("pvj,vkbp->bjk", pw, gx), None, None, None
+
+
 @dataclasses.dataclass(frozen=True)
 class CapsuleSet:
     """Capsule radii of a batch of shapes.
@@ -345,6 +382,8 @@ class CapsulePenalty(torch.nn.Module):
                 limit = limit - slack.to(joints.dtype)
             if isinstance(capsules, CapsuleSet) and not limit.requires_grad:
                 self._limit = (capsules, joints.dtype, limit)
+        if not limit.requires_grad:
+            return _PairPenalty.apply(joints, self.pair_weights.to(joints.dtype), limit, self.scale)
         over = limit - self.pair_distance(joints)
         return (torch.relu(over) / self.scale).square().sum(-1)
 

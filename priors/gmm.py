@@ -36,6 +36,32 @@ __all__ = ["GMMPosePrior", "fit_gmm", "load_smplify_gmm", "train_gmm", "gmm_figu
 GMM_FILE = "gmm_cmu_mb_v1.npz"
 
 
+class _MinComponentEnergy(torch.autograd.Function):
+    """:meth:`GMMPosePrior.energy` as one autograd node: ``min_k 0.5 |A_k (x - mu_k)|^2 + c_k`` of
+    the prior's joints ``x``, whose gradient is ``A_k*^T A_k* (x - mu_k*)`` for the minimising
+    component (4 operations instead of autograd's 15 nodes; the fit evaluates it about a hundred
+    times)."""
+
+    @staticmethod
+    def forward(ctx, pose, index, means, whiten, const):
+        B = pose.shape[0]
+        x = pose.index_select(1, index).reshape(B, -1)
+        y = torch.einsum("kij,bkj->bki", whiten, x[:, None, :] - means)
+        e, k = (0.5 * (y * y).sum(-1) + const).min(-1)
+        ctx.save_for_backward(y[torch.arange(B, device=k.device), k], whiten.index_select(0, k), index)
+        ctx.pose_shape = pose.shape
+        return e
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, gE):
+        yk, Ak, index = ctx.saved_tensors
+        gx = torch.einsum("bij,bi->bj", Ak, yk * gE[:, None])
+        g = torch.zeros(ctx.pose_shape, dtype=gx.dtype, device=gx.device)
+        g.index_add_(1, index, gx.view(gx.shape[0], -1, 3))
+        return g, None, None, None, None
+
+
 class GMMPosePrior(torch.nn.Module):
     """Mixture-of-Gaussians pose prior (SMPLify's max-component energy).
 
@@ -73,6 +99,7 @@ class GMMPosePrior(torch.nn.Module):
         names = self.pose_joint_names or self.prior_joints
         self._index = joint_indices(self.prior_joints, names)
         self._num_pose = len(names)
+        self._index_t = None
 
     @property
     def dim(self) -> int:
@@ -92,7 +119,11 @@ class GMMPosePrior(torch.nn.Module):
 
     def energy(self, pose: torch.Tensor) -> torch.Tensor:
         """``(B,)`` SMPLify's GMM energy (>= 0) of ``pose (B, J-1, 3)`` axis-angle, radians."""
-        return self.component_energies(pose).min(dim=-1).values
+        check_shape("pose", tuple(pose.shape), (None, self._num_pose, 3))
+        if self._index_t is None or self._index_t.device != pose.device:
+            self._index_t = torch.tensor(self._index, dtype=torch.long, device=pose.device)
+        return _MinComponentEnergy.apply(pose, self._index_t, self.means.to(pose.dtype),
+                                         self.whiten.to(pose.dtype), self.const.to(pose.dtype))
 
     forward = energy
 

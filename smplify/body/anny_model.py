@@ -54,6 +54,8 @@ import torch
 
 from smplify.body import anny_keypoints as ak
 from smplify.body.base import BodyModel, BodyOutput
+from smplify.body.anny_shape import shape_coefficients
+from smplify.body.tree_kinematics import TreePlan, tree_kinematics
 from smplify.errors import LayoutError, ModelFileError, ShapeError, check_shape
 
 __all__ = ["AnnyBody", "SHAPE_NAMES", "PHENOTYPE_NAMES", "LOCAL_NAMES", "CMU_BVH_TO_ANNY"]
@@ -78,6 +80,14 @@ for _bvh, _an in (("L", "Left"), ("R", "Right")):
         f"{_bvh.lower()}hand": f"{_an}FingerBase", f"{_bvh}Fingers": f"{_an}HandFinger1",
         f"{_bvh}Thumb": f"{_bvh}Thumb",
     })
+
+
+#: Forward kinematics and the shape coefficients through one autograd node each with a hand-written
+#: backward (:func:`~smplify.body.tree_kinematics.tree_kinematics`,
+#: :func:`~smplify.body.anny_shape.shape_coefficients`) instead of autograd through their loops and
+#: gathers: the same values and gradients, 0.8-0.9x a fit's time. Off only to test the two ways
+#: against each other.
+FAST_KINEMATICS = True
 
 
 def _rotmat(axis_angle: torch.Tensor) -> torch.Tensor:
@@ -178,6 +188,7 @@ class AnnyBody(BodyModel):
         buf("_inverse", torch.from_numpy(inverse))
         self._local = [torch.from_numpy(local[a:b]) for a, b in levels]
         buf("_bottom", torch.tensor([[0.0, 0.0, 0.0, 1.0]]))
+        self._tree = TreePlan.from_parents(self.parents)
         buf("_parent_or_self", torch.from_numpy(np.where(self.parents < 0, 0, self.parents)))
         specs = ak.all_layout_specs()
         self._specs = specs
@@ -200,6 +211,9 @@ class AnnyBody(BodyModel):
         weighs its positive target by ``max(v, 0)`` and its negative one by ``max(-v, 0)``, as
         anny does (at exactly 0 both sides pass a gradient).
         """
+        if FAST_KINEMATICS:
+            return shape_coefficients(shape, self.pheno_lo, self.pheno_step, self.pheno_n, self.pheno_gather,
+                                      self.pheno_proj, len(PHENOTYPE_NAMES))
         local = shape[:, len(PHENOTYPE_NAMES):]
         shape = shape[:, :len(PHENOTYPE_NAMES)]
         lo, step, n = self.pheno_lo, self.pheno_step, self.pheno_n
@@ -290,9 +304,13 @@ class AnnyBody(BodyModel):
         """
         B, J = pose.shape[0], self.num_joints
         rv = torch.cat([global_orient.unsqueeze(1), pose], 1)             # (B, J, 3)
-        D = _rotmat(rv[:, self._order])                                    # depth order
-        off = (heads - heads[:, self._parent_or_self])[:, self._order]    # h_c - h_p
+        off = heads - heads[:, self._parent_or_self]                       # h_c - h_p
         off = torch.cat([(heads[:, 0] + transl).unsqueeze(1), off[:, 1:]], 1)  # root: its place
+        if FAST_KINEMATICS:
+            G, w = tree_kinematics(rv, off, self._tree)
+            return G, w - (G @ heads.unsqueeze(-1)).squeeze(-1), w
+        D = _rotmat(rv[:, self._order])                                    # depth order
+        off = off[:, self._order]
         # homogeneous local transforms K_c = [D_c | h_c - h_p]; posed X_c = X_p K_c = [G_c | w_c]
         bottom = self._bottom.to(D.dtype).expand(B, J, 1, 4)
         K = torch.cat([torch.cat([D, off.unsqueeze(-1)], -1), bottom], -2)  # (B, J, 4, 4)

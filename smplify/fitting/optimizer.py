@@ -52,6 +52,28 @@ def energy_and_grad(energy: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]
     return fn
 
 
+def _compact_direction(g, S, Y, rho, gamma):
+    """``-H g`` for each problem by L-BFGS's compact representation (Byrd, Nocedal & Schnabel,
+    "Representations of quasi-Newton matrices and their use in limited memory methods", 1994,
+    eq. 3.13): ``H = gamma I + [S gamma Y] M [S gamma Y]^T`` with the ``2m x 2m`` middle matrix
+    applied through two triangular solves with ``R = triu(S^T Y)``. The same direction as the
+    two-loop recursion (:func:`_two_loop`) in about 20 tensor operations instead of about 10 per
+    history slot. Arguments as :func:`_two_loop`; empty slots (``rho = 0``) are zeroed out and get
+    an identity row in ``R``, which decouples them."""
+    m = (rho != 0).to(g.dtype)                                   # (A, m)
+    Sm, Ym = S * m[..., None], Y * m[..., None]                  # (A, m, n)
+    SY = Sm @ Ym.transpose(1, 2)                                 # SY[i, j] = s_i . y_j
+    R = torch.triu(SY) + torch.diag_embed(1.0 - m)
+    gam = gamma[:, None, None]
+    gc = g.unsqueeze(-1)                                         # (A, n, 1)
+    p2 = -torch.linalg.solve_triangular(R, Sm @ gc, upper=True)  # -R^-1 S^T g
+    rhs = -(torch.diagonal(SY, dim1=1, dim2=2).unsqueeze(-1) * p2 + gam * (Ym @ (Ym.transpose(1, 2) @ p2))) \
+        - gam * (Ym @ gc)
+    p1 = torch.linalg.solve_triangular(R.transpose(1, 2), rhs, upper=False)
+    Hg = gamma[:, None] * g + (Sm.transpose(1, 2) @ p1 + gam * (Ym.transpose(1, 2) @ p2)).squeeze(-1)
+    return -Hg
+
+
 def _two_loop(g, S, Y, rho, gamma):
     """``-H g`` for each problem: ``g`` ``(A, n)``, history ``S, Y`` ``(A, m, n)`` newest last,
     ``rho`` ``(A, m)`` (0 marks an empty slot), ``gamma`` ``(A,)`` initial scaling."""
@@ -128,7 +150,7 @@ def lbfgs_batched(
         take = (lambda T: T) if full else (lambda T: T[idx])  # noqa: E731
         act = take(active)
         xi, fi, gi = take(x), take(f), take(g)
-        d = _two_loop(gi, take(S), take(Y), take(rho), take(gamma))
+        d = _compact_direction(gi, take(S), take(Y), take(rho), take(gamma))
         fst = take(first)
         if bool(fst.any()):
             sd = -gi[fst]

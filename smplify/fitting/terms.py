@@ -108,12 +108,13 @@ def _with_unmodelled_l2(mod, body) -> Callable:
     """``mod.energy(pose)`` plus an L2 pull to rest on the joints ``mod`` does not model."""
     names = list(body.joint_names[1:])
     modelled = set(getattr(mod, "prior_joints", names))
-    mask = torch.tensor([n not in modelled for n in names])
+    rows = torch.tensor([i for i, n in enumerate(names) if n not in modelled], dtype=torch.long)
 
     def energy(pose: torch.Tensor) -> torch.Tensor:
         e = mod.energy(pose)
-        if bool(mask.any()):
-            e = e + UNMODELLED_L2 * (pose[:, mask] ** 2).flatten(1).sum(-1)
+        if len(rows):
+            r = pose.index_select(1, rows.to(pose.device))
+            e = e + UNMODELLED_L2 * (r * r).flatten(1).sum(-1)
         return e
 
     return energy

@@ -60,3 +60,25 @@ def test_a_tiny_first_step_does_not_stop_a_problem():
     assert f_early.item() > 40 and st_early.iterations.item() == 1  # stopped after one tiny step
     _, f, st = lbfgs_batched(fn, x0, max_iters=30, ftol=1e-3)
     assert f.item() < 1e-6 and bool(st.converged.all())
+
+
+def test_compact_direction_equals_the_two_loop_recursion():
+    """The compact-representation direction is the two-loop recursion's, with empty history slots
+    (rho = 0: unfilled, rejected curvature pairs, resets) anywhere in the history."""
+    from smplify.fitting.optimizer import _compact_direction, _two_loop
+
+    g = torch.Generator().manual_seed(3)
+    A, m, n = 5, 10, 30
+    H = torch.randn(A, n, n, generator=g, dtype=torch.float64)
+    H = H @ H.transpose(1, 2) + torch.eye(n, dtype=torch.float64)
+    S = torch.randn(A, m, n, generator=g, dtype=torch.float64)
+    Y = (H @ S.transpose(1, 2)).transpose(1, 2)   # curvature pairs of a convex quadratic
+    rho = 1.0 / (S * Y).sum(-1)
+    rho[1, :4] = 0.0
+    rho[2, 5] = 0.0
+    rho[3] = 0.0
+    gamma = torch.rand(A, generator=g, dtype=torch.float64) + 0.1
+    grad = torch.randn(A, n, generator=g, dtype=torch.float64)
+    ref = _two_loop(grad, S, Y, rho, gamma)
+    assert torch.allclose(_compact_direction(grad, S, Y, rho, gamma), ref, atol=1e-10 * float(ref.abs().max()))
+    assert torch.allclose(ref[3], -gamma[3] * grad[3])   # no history: scaled steepest descent

@@ -162,3 +162,18 @@ def test_real_mocap_never_bends_backwards(anny):
     flex = torch.rad2deg(BendingPrior(anny).flexion(pose))
     assert (flex < -10).float().mean() < 0.005
     assert (flex.median(0).values > 20).all()      # typically bent, naturally
+
+
+@pytest.mark.parametrize("scale", [0.0, 1e-4, 0.5, 2.5])
+def test_energy_node_equals_autograd_through_flexion(anny, scale):
+    """The energy's hand-written backward equals autograd through :meth:`BendingPrior.flexion`,
+    at and near the zero rotation too."""
+    prior = BendingPrior(anny).double()
+    g = torch.Generator().manual_seed(7)
+    pose = (scale * torch.randn(5, anny.num_pose_joints, 3, generator=g, dtype=torch.float64)).requires_grad_(True)
+    e = prior(pose)
+    ref = torch.exp(-prior.sharpness * prior.flexion(pose)).sum(-1)
+    (ge,) = torch.autograd.grad(e.sum(), pose)
+    (gr,) = torch.autograd.grad(ref.sum(), pose)
+    assert torch.allclose(e, ref, atol=1e-12)
+    assert torch.allclose(ge, gr, atol=1e-10 * max(1.0, float(gr.abs().max())))

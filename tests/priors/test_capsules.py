@@ -154,3 +154,26 @@ def test_smpl_family_adapter_capsules(kind, tmp_path):
     pose[1, body.joint_index("left_shoulder") - 1] = torch.tensor([0.0, 0.0, -2.6])  # across chest
     e = pen(_joints(body, pose), caps)
     assert float(e[0]) == 0.0 and float(e[1]) > 10.0
+
+
+def test_fixed_radii_backward_equals_autograd():
+    """With fixed radii the penalty is one autograd node with a hand-written (Danskin) gradient:
+    it must match autograd through the closest-point computation, and pass gradcheck."""
+    body = ChainBody()
+    pen = CapsulePenalty(body).double()
+    g = torch.Generator().manual_seed(5)
+    j = _joints(body, torch.zeros(1, 23, 3)).double().repeat(6, 1, 1)
+    j[:, 20] = torch.tensor([0.05, 0.2, 0.02], dtype=torch.float64)
+    j = (j + 0.03 * torch.randn(j.shape, generator=g, dtype=torch.float64)).requires_grad_(True)
+    caps = CapsuleSet(radii=torch.full((1, 23), 0.06, dtype=torch.float64),
+                      slack=torch.zeros(1, 190, dtype=torch.float64))
+    e = pen(j, caps)
+    assert e.grad_fn is not None and type(e.grad_fn).__name__ == "_PairPenaltyBackward"
+    (gj,) = torch.autograd.grad(e.sum(), j)
+    over = (caps.radii[:, pen.pair_a] + caps.radii[:, pen.pair_b]) - pen.pair_distance(j)
+    ref = (torch.relu(over) / pen.scale).square().sum(-1)
+    (gref,) = torch.autograd.grad(ref.sum(), j)
+    assert float(ref.detach().min()) > 0 and torch.allclose(e, ref, atol=1e-12)
+    assert torch.allclose(gj, gref, atol=1e-9 * float(gref.abs().max()))
+    assert torch.autograd.gradcheck(lambda x: pen(x, caps), (j[:2].detach().requires_grad_(True),),
+                                    eps=1e-6, atol=1e-5)
