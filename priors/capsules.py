@@ -178,6 +178,14 @@ def _segment_distance(x: torch.Tensor) -> torch.Tensor:
     the fitter calls this every evaluation, where the number and the shape of the operations
     are what cost (about 3x faster than ``(..., 3)`` vectors with five dot products).
     """
+    s, t = _closest_params(x)
+    diff = x[2] + s * x[0] - t * x[1]                                   # (3, ...)
+    return ((diff * diff).sum(0) + 1e-12).sqrt()
+
+
+def _closest_params(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Clamped closest-point parameters ``(s, t)`` (each ``(...)``, in ``[0, 1]``) of the
+    segments in ``x`` (as :func:`_segment_distance`)."""
     G = (x.unsqueeze(1) * x.unsqueeze(0)).sum(2)                        # (3, 3, ...) Gram
     a, b, c = G[0, 0].clamp_min(1e-12), G[0, 1], G[0, 2]
     e, f = G[1, 1].clamp_min(1e-12), G[1, 2]
@@ -188,8 +196,7 @@ def _segment_distance(x: torch.Tensor) -> torch.Tensor:
     s = s.clamp(0.0, 1.0)
     t = ((b * s + f) / e).clamp(0.0, 1.0)
     s = ((b * t - c) / a).clamp(0.0, 1.0)
-    diff = x[2] + s * x[0] - t * x[1]                                   # (3, ...)
-    return ((diff * diff).sum(0) + 1e-12).sqrt()
+    return s, t
 
 
 class _PairPenalty(torch.autograd.Function):
@@ -204,16 +211,7 @@ class _PairPenalty(torch.autograd.Function):
     @staticmethod
     def forward(ctx, joints, pair_weights, limit, scale):
         x = torch.einsum("pvj,bjk->vkbp", pair_weights, joints)          # (3, 3, B, P)
-        G = (x.unsqueeze(1) * x.unsqueeze(0)).sum(2)
-        a, b, c = G[0, 0].clamp_min(1e-12), G[0, 1], G[0, 2]
-        e, f = G[1, 1].clamp_min(1e-12), G[1, 2]
-        denom = a * e - b * b
-        parallel = denom <= 1e-9 * a * e
-        s = torch.where(parallel, torch.zeros_like(a),
-                        (b * f - c * e) / torch.where(parallel, torch.ones_like(denom), denom))
-        s = s.clamp(0.0, 1.0)
-        t = ((b * s + f) / e).clamp(0.0, 1.0)
-        s = ((b * t - c) / a).clamp(0.0, 1.0)
+        s, t = _closest_params(x)
         diff = x[2] + s * x[0] - t * x[1]                                 # (3, B, P)
         dist = ((diff * diff).sum(0) + 1e-12).sqrt()
         over = torch.relu(limit - dist) / scale

@@ -85,7 +85,7 @@ for _bvh, _an in (("L", "Left"), ("R", "Right")):
 #: Forward kinematics and the shape coefficients through one autograd node each with a hand-written
 #: backward (:func:`~smplify.body.tree_kinematics.tree_kinematics`,
 #: :func:`~smplify.body.anny_shape.shape_coefficients`) instead of autograd through their loops and
-#: gathers: the same values and gradients, 0.8-0.9x a fit's time. Off only to test the two ways
+#: gathers: the same values and gradients, 0.88-0.93x the time per evaluation. Off only to test the two ways
 #: against each other.
 FAST_KINEMATICS = True
 

@@ -71,6 +71,16 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   between basins), so these are chosen on the synthetic benchmark and H36M is reported.
 - each stage warm-started with the previous stage's L-BFGS curvature history: no fewer
   evaluations at equal iterations (stages 2-3: 24 and 21 evaluations against 22 and 23), not kept.
+- hand-written backward passes for the inner loop (same values and gradients, 0.76-0.85x the time
+  per evaluation) moved rounding, and with it H36M's S5 from its 42.7 mm basin to 72.4 (4 frames
+  68.0 -> 75.4): *any* one of those changes alone does it, even the GMM's (gradients equal to
+  1e-13). ``bench_fit_h36m.py --jitter 5`` (the ground-truth 2D moved by 0.3 px of noise, 5 more
+  runs) shows the 68.0 was a lucky run: the old code scores 81.6 mm over those 24 fits (runs 68.0 -
+  88.7), the new 80.1 (75.4 - 91.6). H36M figures are compared on ``--jitter 5`` from here on.
+- stage 4 keeps each person's best 2 (``stage_keep=(0, 0, 0, 2)``), not 1: with one, the skier's
+  winner after stage 3 ended stage 4 at energy 84.2 and 3.2 px; with 2, 76.7 and 2.7 px (all 8:
+  74.8 and 2.6 px). Synthetic 2 px, 50 fits: 35.9 mm / 2.48 px against 35.6 / 2.50; H36M
+  (``--jitter 5``) 80.9 against 80.1; 1.06x the time.
 """
 
 from __future__ import annotations
@@ -228,7 +238,7 @@ class HypothesesConfig:
     retrieved: int = 4
     depth_search: int = 8
     depth_search_hyps: int = 4
-    stage_keep: tuple[int, ...] = (0, 0, 0, 1)
+    stage_keep: tuple[int, ...] = (0, 0, 0, 2)
 
     def __post_init__(self) -> None:
         if len(self.yaws_deg) < 1:

@@ -76,7 +76,8 @@ def _compact_direction(g, S, Y, rho, gamma):
 
 def _two_loop(g, S, Y, rho, gamma):
     """``-H g`` for each problem: ``g`` ``(A, n)``, history ``S, Y`` ``(A, m, n)`` newest last,
-    ``rho`` ``(A, m)`` (0 marks an empty slot), ``gamma`` ``(A,)`` initial scaling."""
+    ``rho`` ``(A, m)`` (0 marks an empty slot), ``gamma`` ``(A,)`` initial scaling. The reference
+    for :func:`_compact_direction` (tests); the optimiser uses that."""
     q = g.clone()
     # only the slots some problem has filled (rho = 0 everywhere adds nothing): early on, and
     # after resets, most are empty

@@ -12,10 +12,13 @@ Human3.6M is evaluation-only data: never commit its images or renders of them.
 
     python tests/benchmarks/bench_fit_h36m.py [--detector blazepose] [--pose-prior gmm] [--overlays DIR]
     python tests/benchmarks/bench_fit_h36m.py --detector none --yaw-offsets 0,15,30
+    python tests/benchmarks/bench_fit_h36m.py --detector none --jitter 5
 
 With 4 frames the figure is noisy: which depth basin wins (an arm in front of or behind the
 body) flips with small changes, worth +-50 mm on a frame. ``--yaw-offsets`` reruns the GT-2D fits
-with the orientation hypotheses turned by each offset (degrees) and prints the mean over all runs.
+with the orientation hypotheses turned by each offset (degrees) and prints the mean over all runs;
+``--jitter N`` reruns them on the 2D moved by 0.3 px of noise, N times (the mean over such runs
+is the figure to compare: a single run's can move by 10 mm with rounding-level changes).
 ``--truth-start`` also refits the last stage from the body fitted to the ground-truth 3D and
 prints its energy next to the winner's: when the truth's basin has the higher energy the
 objective (the prior) is at fault, when it has the lower one the search is.
@@ -37,6 +40,11 @@ DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "h36m"
 LIMBS = [1, 2, 3, 4, 5, 6, 11, 12, 13, 14, 15, 16]
 
 
+#: ``--jitter``: standard deviation of the noise added to the ground-truth 2D, pixels (well under
+#: the annotations' own error, so a fit that moves with it is on a knife edge between basins).
+JITTER_PX = 0.3
+
+
 def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ma, mb = a.mean(0), b.mean(0)
     A, B = a - ma, b - mb
@@ -53,6 +61,9 @@ def main(argv=None) -> int:
     ap.add_argument("--hypotheses", type=int, default=None)
     ap.add_argument("--yaw-offsets", default="0", help="comma-separated degrees added to the hypotheses' yaws; "
                     "each offset is one more GT-2D run, the mean over all runs is printed")
+    ap.add_argument("--jitter", type=int, default=0, metavar="N",
+                    help=f"also refit the GT 2D N times with the keypoints moved by N(0, {JITTER_PX} px) noise "
+                         "(seeds 1..N) and print the mean over all GT-2D fits: the figure's spread")
     ap.add_argument("--truth-start", action="store_true", help="also refit from the ground-truth 3D pose "
                     "(GT-2D runs): is the winner's basin lower in energy than the truth's?")
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
@@ -84,21 +95,22 @@ def main(argv=None) -> int:
     cams = pickle.load(open(DATA / "cameras.pkl", "rb"))
     offsets = [float(x) for x in args.yaw_offsets.split(",")]
     base_yaws = cfg.hypotheses.yaws_deg
-    runs = [(f"GT 2D{'' if o == 0 else f' +{o:g}deg'}", None, o) for o in offsets]
+    runs = [(f"GT 2D{'' if o == 0 else f' +{o:g}deg'}", None, o, 0) for o in offsets]
+    runs += [(f"GT 2D jitter {k}", None, offsets[0], k) for k in range(1, args.jitter + 1)]
     det = None
     if args.detector != "none":
         try:
             from smplify.detectors.registry import create_detector
 
             det = create_detector(args.detector)
-            runs.append((f"{args.detector} 2D", det, offsets[0]))
+            runs.append((f"{args.detector} 2D", det, offsets[0], 0))
         except Exception as e:  # noqa: BLE001
             print(f"detector {args.detector!r} unavailable: {e}")
     print(f"H36M benchmark: {len(d['imgname'])} frames, PA-MPJPE on 12 limb joints, true intrinsics, "
           f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} yaws + "
           f"{cfg.hypotheses.retrieved} retrieved starts")
     all_gt = []
-    for label, detector, off in runs:
+    for label, detector, off, seed in runs:
         cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, yaws_deg=tuple(y + off for y in base_yaws)))
         errs = []
         for i, name in enumerate(d["imgname"]):
@@ -112,7 +124,10 @@ def main(argv=None) -> int:
             H, W = img.shape[:2]
             cam = Camera(float(c["f"][0, 0]), float(c["f"][1, 0]), float(c["c"][0, 0]), float(c["c"][1, 0]), W, H)
             if detector is None:
-                part = d["part"][i]
+                part = d["part"][i].copy()
+                if seed:
+                    rng = np.random.default_rng(1000 * seed + i)
+                    part[:, :2] += rng.normal(0.0, JITTER_PX, size=part[:, :2].shape)
                 people = [Keypoints2D("h36m17", part[:, :2], part[:, 2])]
             else:
                 people = detector.detect(img, image_path=str(path))
@@ -153,8 +168,12 @@ def main(argv=None) -> int:
             print(f"{label}: mean PA-MPJPE {np.mean(errs):.1f} mm over {len(errs)} frames (target <= 60)")
             if detector is None:
                 all_gt += errs
-    if len(offsets) > 1 and all_gt:
-        print(f"GT 2D over yaw offsets {args.yaw_offsets}: mean PA-MPJPE {np.mean(all_gt):.1f} mm over {len(all_gt)} fits")
+    if (len(offsets) > 1 or args.jitter) and all_gt and len(all_gt) % len(d["imgname"]) == 0:
+        per_run = np.asarray(all_gt).reshape(-1, len(d["imgname"])).mean(1)
+        print(f"GT 2D over yaw offsets {args.yaw_offsets}{f' and {args.jitter} jitters' if args.jitter else ''}: "
+              f"mean PA-MPJPE {np.mean(all_gt):.1f} mm over {len(all_gt)} fits (per run {per_run.min():.1f}-"
+              f"{per_run.max():.1f}, per frame " + ", ".join(
+                  f"{np.mean(all_gt[i::len(d['imgname'])]):.1f}" for i in range(len(d["imgname"]))) + ")")
     return 0
 
 

@@ -3,6 +3,8 @@ shape coefficients. Each must give autograd's values and gradients (float64, to 
 
 from __future__ import annotations
 
+import copy
+
 import pytest
 import roma
 import torch
@@ -14,7 +16,7 @@ from smplify.body.tree_kinematics import TreePlan, rodrigues, rotvec_grad, tree_
 
 @pytest.fixture(scope="module")
 def model():
-    return load_body_model("anny").double()
+    return copy.deepcopy(load_body_model("anny")).double()  # not the shared float32 instance
 
 
 @pytest.fixture
