@@ -7,8 +7,8 @@ computes the same values with one autograd node whose backward is about 20 opera
 the tree's depth (a subtree sum, see ``_TreeFK``).
 
 The rotations are the exponential map ``R = exp([v]x)`` (:func:`rodrigues`, equal to
-:func:`roma.rotvec_to_rotmat`); their gradient uses the exponential map's right Jacobian (e.g. Sola et al., "A micro Lie theory
-for state estimation in robotics", 2018, eq. 143): ``exp([v + d]x) ~ exp([v]x) exp([J_r(v) d]x)``
+:func:`roma.rotvec_to_rotmat`); their gradient uses the exponential map's right Jacobian (e.g.
+Sola et al., "A micro Lie theory for state estimation in robotics", 2018, eq. 143): ``exp([v + d]x) ~ exp([v]x) exp([J_r(v) d]x)``
 with ``J_r(v) = I - (1 - cos t) / t^2 [v]x + (t - sin t) / t^3 [v]x^2``, ``t = |v|``, so a gradient
 ``A`` on ``R`` becomes ``J_r(v)^T vee(R^T A - A^T R)`` on ``v``.
 
@@ -29,8 +29,8 @@ __all__ = ["TreePlan", "tree_kinematics", "rotvec_grad", "rodrigues"]
 def rodrigues(v: torch.Tensor) -> torch.Tensor:
     """``(N, 3)`` rotation vectors (radians) -> ``(N, 3, 3)`` matrices ``exp([v]x)``, no autograd.
 
-    The same values as :func:`roma.rotvec_to_rotmat` (tested to 1e-6) in 12 tensor operations
-    instead of roma's 81: Rodrigues' formula ``R = I + a [v]x + b [v]x^2`` written as
+    The same values as :func:`roma.rotvec_to_rotmat` (tested to 1e-12 in float64) in about 17
+    tensor operations instead of roma's 81 (the inner loop's cost is its number of operations): Rodrigues' formula ``R = I + a [v]x + b [v]x^2`` written as
     ``R = c I + a [v]x + b v v^T`` with ``a = sin t / t``, ``b = (1 - cos t) / t^2``, ``c = cos t``,
     and their Taylor series below ``t = 1e-3``. For the fit's inner loop only; use roma elsewhere.
     """
