@@ -36,6 +36,12 @@ __all__ = ["GMMPosePrior", "fit_gmm", "load_smplify_gmm", "train_gmm", "gmm_figu
 GMM_FILE = "gmm_cmu_mb_v1.npz"
 
 
+def _whitened(x: torch.Tensor, means: torch.Tensor, whiten: torch.Tensor) -> torch.Tensor:
+    """``(B, K, D)`` ``A_k (x - mu_k)`` of ``x`` ``(B, D)`` for every component (means ``(K, D)``,
+    whitening ``(K, D, D)``): ``0.5 |.|^2`` is the component's Mahalanobis term."""
+    return torch.einsum("kij,bkj->bki", whiten, x[:, None, :] - means)
+
+
 class _MinComponentEnergy(torch.autograd.Function):
     """:meth:`GMMPosePrior.energy` as one autograd node: ``min_k 0.5 |A_k (x - mu_k)|^2 + c_k`` of
     the prior's joints ``x``, whose gradient is ``A_k*^T A_k* (x - mu_k*)`` for the minimising
@@ -45,8 +51,7 @@ class _MinComponentEnergy(torch.autograd.Function):
     @staticmethod
     def forward(ctx, pose, index, means, whiten, const):
         B = pose.shape[0]
-        x = pose.index_select(1, index).reshape(B, -1)
-        y = torch.einsum("kij,bkj->bki", whiten, x[:, None, :] - means)
+        y = _whitened(pose.index_select(1, index).reshape(B, -1), means, whiten)
         e, k = (0.5 * (y * y).sum(-1) + const).min(-1)
         ctx.save_for_backward(y[torch.arange(B, device=k.device), k], whiten.index_select(0, k), index)
         ctx.pose_shape = pose.shape
@@ -113,8 +118,7 @@ class GMMPosePrior(torch.nn.Module):
     def component_energies(self, pose: torch.Tensor) -> torch.Tensor:
         """``(B, K)`` each component's ``0.5 maha + c_k - min c``."""
         x = self.select(pose)
-        d = x[:, None, :] - self.means.to(x.dtype)
-        y = torch.einsum("kij,bkj->bki", self.whiten.to(x.dtype), d)
+        y = _whitened(x, self.means.to(x.dtype), self.whiten.to(x.dtype))
         return 0.5 * (y * y).sum(-1) + self.const.to(x.dtype)
 
     def energy(self, pose: torch.Tensor) -> torch.Tensor:

@@ -82,40 +82,13 @@ for _bvh, _an in (("L", "Left"), ("R", "Right")):
     })
 
 
-#: Forward kinematics and the shape coefficients through one autograd node each with a hand-written
-#: backward (:func:`~smplify.body.tree_kinematics.tree_kinematics`,
-#: :func:`~smplify.body.anny_shape.shape_coefficients`) instead of autograd through their loops and
-#: gathers: the same values and gradients, 0.88-0.93x the time per evaluation. Off only to test the two ways
-#: against each other.
-FAST_KINEMATICS = True
-
-
 def _rotmat(axis_angle: torch.Tensor) -> torch.Tensor:
-    """``(..., 3)`` axis-angle -> ``(..., 3, 3)`` rotation matrices, by roma (forward + backward of
-    a fit's 248 rotations: 0.93 ms against kornia's 1.30). Imported on first use: roma's import
-    pulls in torch._dynamo (~0.9 s), which loading the model alone should not pay."""
+    """``(..., 3)`` axis-angle -> ``(..., 3, 3)`` rotation matrices, by roma. Imported on first
+    use: roma's import pulls in torch._dynamo (~0.9 s), which loading the model alone should not
+    pay."""
     import roma
 
     return roma.rotvec_to_rotmat(axis_angle)
-
-
-def _levels(parents: np.ndarray) -> tuple[list[tuple[int, int]], np.ndarray, np.ndarray, np.ndarray]:
-    """Bones in depth order: level slices, the order, its inverse and each position's parent's
-    position within the previous level."""
-    children = [[] for _ in parents]
-    for j, p in enumerate(parents[1:], start=1):
-        children[p].append(j)
-    order, local, levels, first = [0], [0], [], 0
-    while first < len(order):
-        last = len(order)
-        levels.append((first, last))
-        for pos in range(first, last):
-            for c in children[order[pos]]:
-                order.append(c)
-                local.append(pos - first)
-        first = last
-    order = np.array(order)
-    return levels, order, np.argsort(order), np.array(local)
 
 
 class AnnyBody(BodyModel):
@@ -179,25 +152,12 @@ class AnnyBody(BodyModel):
         lp, ln = data["local_pos"].long(), data["local_neg"].long()
         if not (torch.equal(lp, n_compact + 2 * torch.arange(L)) and torch.equal(ln, lp + 1)) or S != n_compact + 2 * L:
             raise ModelFileError("anny cache: unexpected local-change blendshape rows; run `smplify cache build`")
-        buf("_anchor_range", torch.arange(5))
-        for f in range(len(PHENOTYPE_NAMES)):
-            buf(f"_pheno_col{f}", data["pheno_gather"][:, f].long().contiguous())
-        levels, order, inverse, local = _levels(self.parents)
-        self._levels = levels
-        buf("_order", torch.from_numpy(order))
-        buf("_inverse", torch.from_numpy(inverse))
-        self._local = [torch.from_numpy(local[a:b]) for a, b in levels]
-        buf("_bottom", torch.tensor([[0.0, 0.0, 0.0, 1.0]]))
         self._tree = TreePlan.from_parents(self.parents)
         buf("_parent_or_self", torch.from_numpy(np.where(self.parents < 0, 0, self.parents)))
         specs = ak.all_layout_specs()
         self._specs = specs
         self.layouts = tuple(specs)
         self._tables: dict = {}
-
-    @property
-    def _pheno_cols(self) -> list[torch.Tensor]:
-        return [getattr(self, f"_pheno_col{f}") for f in range(len(PHENOTYPE_NAMES))]
 
     # ------------------------------------------------------------------ shape
     def shape_to_coeffs(self, shape: torch.Tensor) -> torch.Tensor:
@@ -206,36 +166,14 @@ class AnnyBody(BodyModel):
         The 6 phenotypes give anny's 135 compact coefficients by the same map as anny's
         ``phenotype_blendshape_weights`` + projection (piecewise-linear interpolation between each
         phenotype's anchors, products over the anchors a blendshape mixes, race fixed at 1/3 each,
-        cup size and firmness at 0.5), written as a few batched gathers. Gradients at an anchor
+        cup size and firmness at 0.5), written as a few batched gathers with a hand-written
+        backward (:func:`~smplify.body.anny_shape.shape_coefficients`). Gradients at an anchor
         are one-sided from below, as in anny. Each of the 9 local changes ``v`` in ``[-1, 1]`` then
         weighs its positive target by ``max(v, 0)`` and its negative one by ``max(-v, 0)``, as
         anny does (at exactly 0 both sides pass a gradient).
         """
-        if FAST_KINEMATICS:
-            return shape_coefficients(shape, self.pheno_lo, self.pheno_step, self.pheno_n, self.pheno_gather,
-                                      self.pheno_proj, len(PHENOTYPE_NAMES))
-        local = shape[:, len(PHENOTYPE_NAMES):]
-        shape = shape[:, :len(PHENOTYPE_NAMES)]
-        lo, step, n = self.pheno_lo, self.pheno_step, self.pheno_n
-        hi = lo + step * (n - 1).to(lo.dtype)
-        v = torch.where(shape < lo, lo, shape)
-        v = torch.where(v > hi, hi, v)
-        u = (v - lo) / step                                        # (B, 6) in [0, n-1]
-        with torch.no_grad():
-            upper = torch.minimum(torch.clamp(torch.ceil(u), min=1).long(), n - 1)
-        alpha = (u - (upper - 1).to(u.dtype)).unsqueeze(-1)        # (B, 6, 1)
-        r = self._anchor_range
-        w = (r == (upper - 1).unsqueeze(-1)).to(u.dtype) * (1 - alpha) + \
-            (r == upper.unsqueeze(-1)).to(u.dtype) * alpha          # (B, 6, 5)
-        flat = torch.cat([w.flatten(1), torch.ones_like(w[:, :1, 0])], 1)  # (B, 31)
-        # product over the 6 phenotypes of the anchor weight each blendshape mixes (1 if none);
-        # explicit products, as torch.prod's backward is slow when factors are exactly 0
-        g = self._pheno_cols
-        prods = flat[:, g[0]]
-        for gi in g[1:]:
-            prods = prods * flat[:, gi]                           # (B, 624)
-        sides = torch.stack([local.clamp_min(0), (-local).clamp_min(0)], -1).flatten(1)  # (B, 18)
-        return torch.cat([prods @ self.pheno_proj, sides], 1)
+        return shape_coefficients(shape, self.pheno_lo, self.pheno_step, self.pheno_n, self.pheno_gather,
+                                  self.pheno_proj, len(PHENOTYPE_NAMES))
 
     def rest_joints(self, shape: torch.Tensor) -> torch.Tensor:
         """``(B, J, 3)`` rest-pose bone heads (joint positions), metres, model frame."""
@@ -294,7 +232,8 @@ class AnnyBody(BodyModel):
         return shape
 
     def skinning_transforms(self, pose, global_orient, transl, heads):
-        """Forward kinematics.
+        """Forward kinematics (:func:`~smplify.body.tree_kinematics.tree_kinematics`: one autograd
+        node with a hand-written backward).
 
         Args:
             pose: ``(B, J-1, 3)``; global_orient, transl: ``(B, 3)``; heads: ``(B, J, 3)`` rest heads.
@@ -302,25 +241,11 @@ class AnnyBody(BodyModel):
             ``(G, t, joints)``: ``(B, J, 3, 3)`` rotations and ``(B, J, 3)`` translations with which
             bone ``j`` moves a rest point ``x`` to ``G_j x + t_j``, and the posed heads ``(B, J, 3)``.
         """
-        B, J = pose.shape[0], self.num_joints
         rv = torch.cat([global_orient.unsqueeze(1), pose], 1)             # (B, J, 3)
         off = heads - heads[:, self._parent_or_self]                       # h_c - h_p
         off = torch.cat([(heads[:, 0] + transl).unsqueeze(1), off[:, 1:]], 1)  # root: its place
-        if FAST_KINEMATICS:
-            G, w = tree_kinematics(rv, off, self._tree)
-            return G, w - (G @ heads.unsqueeze(-1)).squeeze(-1), w
-        D = _rotmat(rv[:, self._order])                                    # depth order
-        off = off[:, self._order]
-        # homogeneous local transforms K_c = [D_c | h_c - h_p]; posed X_c = X_p K_c = [G_c | w_c]
-        bottom = self._bottom.to(D.dtype).expand(B, J, 1, 4)
-        K = torch.cat([torch.cat([D, off.unsqueeze(-1)], -1), bottom], -2)  # (B, J, 4, 4)
-        Xs = [K[:, :1]]
-        for (a, b), local in zip(self._levels[1:], self._local[1:]):
-            Xs.append(Xs[-1][:, local] @ K[:, a:b])
-        X = torch.cat(Xs, 1)[:, self._inverse]
-        G, w = X[..., :3, :3], X[..., :3, 3]
-        t = w - (G @ heads.unsqueeze(-1)).squeeze(-1)
-        return G, t, w
+        G, w = tree_kinematics(rv, off, self._tree)
+        return G, w - (G @ heads.unsqueeze(-1)).squeeze(-1), w
 
     def forward(self, pose: torch.Tensor, shape: torch.Tensor, global_orient: torch.Tensor,
                 transl: torch.Tensor, *, layout: str | None = None, vertices: bool = False) -> BodyOutput:

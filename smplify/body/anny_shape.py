@@ -7,7 +7,9 @@ blendshapes takes the product of the anchor weights it mixes (one per phenotype,
 none), and a fixed matrix projects those onto the 135 compact coefficients; the 9 local changes
 ``v`` add ``(max(v, 0), max(-v, 0))`` pairs. A fit evaluates it about a hundred times with shape
 free; autograd's backward of the products and gathers is about 160 small operations, this one's
-about 20 (the product's gradient uses leave-one-out products, exact when a factor is 0).
+about 20 (the product's gradient uses leave-one-out products, exact when a factor is 0). The
+values are checked against anny's own (``tests/body/test_anny_model.py``), the gradients against
+autograd through the same forward.
 
 Gradients follow anny: zero outside a phenotype's anchor range, one-sided from below at an anchor;
 a local change at exactly 0 passes the gradient of both sides.
@@ -20,27 +22,36 @@ import torch
 __all__ = ["shape_coefficients"]
 
 
+def _coefficients(shape, lo, step, n, gather, proj, n_pheno):
+    """The map itself, differentiable by autograd too (the test oracle of the hand-written
+    backward): ``(coefficients (B, C + 2 L), (local, inside, upper, factors))``."""
+    B = shape.shape[0]
+    pheno, local = shape[:, :n_pheno], shape[:, n_pheno:]
+    hi = lo + step * (n - 1).to(lo.dtype)
+    inside = (pheno >= lo) & (pheno <= hi)
+    v = torch.where(pheno < lo, lo, pheno)
+    u = (torch.where(v > hi, hi, v) - lo) / step                         # (B, 6) in [0, n-1]
+    with torch.no_grad():
+        upper = torch.minimum(torch.clamp(torch.ceil(u), min=1).long(), n - 1)
+    alpha = u - (upper - 1).to(u.dtype)                                  # (B, 6)
+    w = torch.zeros(B, n_pheno, 5, dtype=shape.dtype, device=shape.device)
+    w = w.scatter(2, (upper - 1).unsqueeze(-1), (1 - alpha).unsqueeze(-1))
+    w = w.scatter(2, upper.unsqueeze(-1), alpha.unsqueeze(-1))
+    flat = torch.cat([w.flatten(1), torch.ones_like(w[:, :1, 0])], 1)  # (B, 31), last = 1
+    factors = flat.index_select(1, gather.view(-1)).view(B, gather.shape[0], gather.shape[1])  # (B, 624, 6)
+    prods = factors.prod(-1)                                             # (B, 624)
+    sides = torch.stack([local.clamp_min(0), (-local).clamp_min(0)], -1).flatten(1)
+    return torch.cat([prods @ proj, sides], 1), (local, inside, upper, factors)
+
+
 class _ShapeCoeffs(torch.autograd.Function):
     @staticmethod
     def forward(ctx, shape, lo, step, n, gather, proj, n_pheno):
-        B = shape.shape[0]
-        pheno, local = shape[:, :n_pheno], shape[:, n_pheno:]
-        hi = lo + step * (n - 1).to(lo.dtype)
-        inside = (pheno >= lo) & (pheno <= hi)
-        u = (torch.minimum(torch.maximum(pheno, lo), hi) - lo) / step       # (B, 6) in [0, n-1]
-        upper = torch.minimum(torch.clamp(torch.ceil(u), min=1).long(), n - 1)
-        alpha = u - (upper - 1).to(u.dtype)                                  # (B, 6)
-        w = torch.zeros(B, n_pheno, 5, dtype=shape.dtype, device=shape.device)
-        w.scatter_(2, (upper - 1).unsqueeze(-1), (1 - alpha).unsqueeze(-1))
-        w.scatter_(2, upper.unsqueeze(-1), alpha.unsqueeze(-1))
-        flat = torch.cat([w.flatten(1), torch.ones_like(w[:, :1, 0])], 1)  # (B, 31), last = 1
-        factors = flat.index_select(1, gather.view(-1)).view(B, gather.shape[0], gather.shape[1])  # (B, 624, 6)
-        prods = factors.prod(-1)                                             # (B, 624)
-        sides = torch.stack([local.clamp_min(0), (-local).clamp_min(0)], -1).flatten(1)
+        c, (local, inside, upper, factors) = _coefficients(shape, lo, step, n, gather, proj, n_pheno)
         ctx.save_for_backward(local, inside, upper, factors, gather, proj)
         ctx.n_pheno = n_pheno
         ctx.step = step
-        return torch.cat([prods @ proj, sides], 1)
+        return c
 
     @staticmethod
     @torch.autograd.function.once_differentiable

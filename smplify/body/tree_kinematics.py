@@ -6,11 +6,14 @@ rotation conversion is about 900 small operations for a 31-bone tree. :func:`tre
 computes the same values with one autograd node whose backward is about 20 operations whatever
 the tree's depth (a subtree sum, see ``_TreeFK``).
 
-The rotations are the exponential map ``R = exp([v]x)`` (:func:`rodrigues`, equal to
-:func:`roma.rotvec_to_rotmat`); their gradient uses the exponential map's right Jacobian (e.g.
-Sola et al., "A micro Lie theory for state estimation in robotics", 2018, eq. 143): ``exp([v + d]x) ~ exp([v]x) exp([J_r(v) d]x)``
+The rotations are roma's (:func:`roma.rotvec_to_rotmat`, the exponential map ``R = exp([v]x)``);
+their gradient uses the exponential map's right Jacobian (e.g. Sola et al., "A micro Lie theory
+for state estimation in robotics", 2018, eq. 143): ``exp([v + d]x) ~ exp([v]x) exp([J_r(v) d]x)``
 with ``J_r(v) = I - (1 - cos t) / t^2 [v]x + (t - sin t) / t^3 [v]x^2``, ``t = |v|``, so a gradient
 ``A`` on ``R`` becomes ``J_r(v)^T vee(R^T A - A^T R)`` on ``v``.
+
+The tree's levels are :func:`smplify.body.lbs.kinematic_levels`'s; the values equal
+:func:`smplify.body.lbs.forward_kinematics`'s (tested, with its gradients by autograd).
 
 Conventions: bone ``c`` with parent ``p`` is posed by
 ``G_c = G_p D_c`` and ``w_c = G_p o_c + w_p``, where ``D_c = exp([v_c]x)`` is its local rotation and
@@ -21,29 +24,18 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import torch
 
-__all__ = ["TreePlan", "tree_kinematics", "rotvec_grad", "rodrigues"]
+from smplify.body.lbs import KinematicPlan, kinematic_levels
+
+__all__ = ["TreePlan", "tree_kinematics", "rotvec_grad"]
 
 
-def rodrigues(v: torch.Tensor) -> torch.Tensor:
-    """``(N, 3)`` rotation vectors (radians) -> ``(N, 3, 3)`` matrices ``exp([v]x)``, no autograd.
+def _rotmat(v: torch.Tensor) -> torch.Tensor:
+    import roma  # imported on first use: roma's import pulls in torch._dynamo (~0.9 s)
 
-    The same values as :func:`roma.rotvec_to_rotmat` (tested to 1e-12 in float64) in about 17
-    tensor operations instead of roma's 81 (the inner loop's cost is its number of operations): Rodrigues' formula ``R = I + a [v]x + b [v]x^2`` written as
-    ``R = c I + a [v]x + b v v^T`` with ``a = sin t / t``, ``b = (1 - cos t) / t^2``, ``c = cos t``,
-    and their Taylor series below ``t = 1e-3``. For the fit's inner loop only; use roma elsewhere.
-    """
-    t2 = (v * v).sum(-1, keepdim=True)                                    # (N, 1)
-    small = t2 < 1e-6
-    t = torch.where(small, torch.ones_like(t2), t2).sqrt()
-    a = torch.where(small, 1.0 - t2 / 6.0, torch.sin(t) / t)
-    b = torch.where(small, 0.5 - t2 / 24.0, (1.0 - torch.cos(t)) / (t * t))
-    c = 1.0 - b * t2                                                      # cos t
-    av = a * v
-    # rows of c I + a [v]x, flattened row-major: (c, -a z, a y, a z, c, -a x, -a y, a x, c)
-    K = torch.cat([c, -av[:, 2:3], av[:, 1:2], av[:, 2:3], c, -av[:, 0:1], -av[:, 1:2], av[:, 0:1], c], 1)
-    return K.view(-1, 3, 3) + (b * v).unsqueeze(-1) * v.unsqueeze(-2)
+    return roma.rotvec_to_rotmat(v)
 
 
 def rotvec_grad(v: torch.Tensor, R: torch.Tensor, gR: torch.Tensor) -> torch.Tensor:
@@ -67,56 +59,36 @@ class TreePlan:
     """A bone tree arranged for :func:`tree_kinematics` (build it once with :meth:`from_parents`).
 
     Attributes:
-        order: ``(J,)`` long, the bones in depth order (root first); ``inverse`` undoes it.
-        levels: ``(start, stop)`` of each depth's block in ``order``, the root's ``(0, 1)`` first.
-        parent_pos: per level, ``(n,)`` long, each bone's parent's position inside the previous
-            level's block (the root level's entry is empty).
+        levels: :func:`~smplify.body.lbs.kinematic_levels` of the tree (``order``, ``inverse``,
+            each depth's ``bounds`` in ``order`` and its bones' ``parent_pos`` in the previous
+            depth's block), as long tensors.
         parent: ``(J - 1,)`` long, the depth-order position of the parent of positions ``1..J-1``.
         subtree: ``(J, J)`` float, ``subtree[c, k] = 1`` when position ``k`` is ``c`` or below it.
     """
 
-    order: torch.Tensor
-    inverse: torch.Tensor
-    levels: tuple[tuple[int, int], ...]
-    parent_pos: tuple[torch.Tensor, ...]
+    levels: KinematicPlan
     parent: torch.Tensor
     subtree: torch.Tensor
 
     @classmethod
     def from_parents(cls, parents) -> "TreePlan":
-        """Plan of a tree given by ``parents`` (``(J,)`` ints, ``-1`` for the root at 0)."""
-        parents = [int(p) for p in parents]
-        children = [[] for _ in parents]
-        for j, p in enumerate(parents[1:], start=1):
-            children[p].append(j)
-        order, local, levels, first = [0], [], [], 0
-        while first < len(order):
-            last = len(order)
-            levels.append((first, last))
-            lv = []
-            for pos in range(first, last):
-                for c in children[order[pos]]:
-                    order.append(c)
-                    lv.append(pos - first)
-            local.append(lv)
-            first = last
-        J = len(parents)
+        """Plan of a tree given by ``parents`` (``(J,)`` ints, ``-1`` for the root at 0, every
+        parent before its child)."""
+        parents = np.array(parents, dtype=np.int64)  # a writable copy (the plan's tensors share it)
+        plan = kinematic_levels(parents).to("cpu")
+        order = plan.order.tolist()
         pos_of = {b: i for i, b in enumerate(order)}
-        sub = torch.zeros(J, J)
+        sub = torch.zeros(len(order), len(order))
         for k, b in enumerate(order):
             while b >= 0:
                 sub[pos_of[b], k] = 1.0
-                b = parents[b]
-        long = lambda x: torch.tensor(x, dtype=torch.long)  # noqa: E731
-        return cls(long(order), torch.argsort(long(order)), tuple(levels),
-                   (long([]),) + tuple(long(lv) for lv in local[:-1]),
-                   long([pos_of[parents[b]] for b in order[1:]]), sub)
+                b = int(parents[b])
+        parent = torch.tensor([pos_of[int(parents[b])] for b in order[1:]], dtype=torch.long)
+        return cls(plan, parent, sub)
 
     def to(self, device) -> "TreePlan":
         """The same plan on ``device``."""
-        return TreePlan(self.order.to(device), self.inverse.to(device), self.levels,
-                        tuple(p.to(device) for p in self.parent_pos), self.parent.to(device),
-                        self.subtree.to(device))
+        return TreePlan(self.levels.to(device), self.parent.to(device), self.subtree.to(device))
 
 
 class _TreeFK(torch.autograd.Function):
@@ -132,21 +104,22 @@ class _TreeFK(torch.autograd.Function):
     @staticmethod
     def forward(ctx, rotvec, offsets, plan):
         B, J = rotvec.shape[:2]
-        v = rotvec.transpose(0, 1).index_select(0, plan.order).reshape(J * B, 3)
-        D = rodrigues(v).view(J, B, 3, 3)
-        o = offsets.transpose(0, 1).index_select(0, plan.order)
+        lv = plan.levels
+        v = rotvec.transpose(0, 1).index_select(0, lv.order).reshape(J * B, 3)
+        D = _rotmat(v).view(J, B, 3, 3)
+        o = offsets.transpose(0, 1).index_select(0, lv.order)
         K = torch.zeros(J, B, 4, 4, dtype=D.dtype, device=D.device)
         K[..., :3, :3] = D
         K[..., :3, 3] = o
         K[..., 3, 3] = 1.0
         X = torch.empty_like(K)
         X[0] = K[0]
-        for (a, b), (pa, pb), pos in zip(plan.levels[1:], plan.levels[:-1], plan.parent_pos[1:]):
+        for (a, b), (pa, pb), pos in zip(lv.bounds[1:], lv.bounds[:-1], lv.parent_pos):
             torch.bmm(X[pa:pb].index_select(0, pos).view(-1, 4, 4), K[a:b].view(-1, 4, 4),
                       out=X[a:b].view(-1, 4, 4))
         ctx.save_for_backward(v, D, X)
         ctx.plan = plan
-        out = X.index_select(0, plan.inverse).transpose(0, 1)       # (B, J, 4, 4), bone order
+        out = X.index_select(0, lv.inverse).transpose(0, 1)       # (B, J, 4, 4), bone order
         return out[..., :3, :3].contiguous(), out[..., :3, 3].contiguous()
 
     @staticmethod
@@ -157,9 +130,9 @@ class _TreeFK(torch.autograd.Function):
         J, B = X.shape[:2]
         g = torch.zeros(J, B, 4, 4, dtype=X.dtype, device=X.device)  # direct gradients on X
         if gG is not None:
-            g[..., :3, :3] = gG.transpose(0, 1).index_select(0, plan.order)
+            g[..., :3, :3] = gG.transpose(0, 1).index_select(0, plan.levels.order)
         if gw is not None:
-            g[..., :3, 3] = gw.transpose(0, 1).index_select(0, plan.order)
+            g[..., :3, 3] = gw.transpose(0, 1).index_select(0, plan.levels.order)
         Xf = X.view(-1, 4, 4)
         psi = torch.bmm(g.view(-1, 4, 4), Xf.transpose(1, 2)).view(J, -1)
         Psi = (plan.subtree.to(X.dtype) @ psi).view(-1, 4, 4)
@@ -175,7 +148,8 @@ class _TreeFK(torch.autograd.Function):
                   out=gK[1:].view(-1, 4, 4))
         gv = rotvec_grad(v, D.view(-1, 3, 3), gK[..., :3, :3].reshape(-1, 3, 3)).view(J, B, 3)
         go = gK[..., :3, 3]
-        return gv.index_select(0, plan.inverse).transpose(0, 1), go.index_select(0, plan.inverse).transpose(0, 1), None
+        inv = plan.levels.inverse
+        return gv.index_select(0, inv).transpose(0, 1), go.index_select(0, inv).transpose(0, 1), None
 
 
 def tree_kinematics(rotvec: torch.Tensor, offsets: torch.Tensor, plan: TreePlan
@@ -193,6 +167,6 @@ def tree_kinematics(rotvec: torch.Tensor, offsets: torch.Tensor, plan: TreePlan
     """
     dt = torch.promote_types(rotvec.dtype, offsets.dtype)
     rotvec, offsets = rotvec.to(dt), offsets.to(dt)
-    if plan.order.device != rotvec.device:
+    if plan.parent.device != rotvec.device:
         plan = plan.to(rotvec.device)
     return _TreeFK.apply(rotvec, offsets, plan)

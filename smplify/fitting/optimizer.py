@@ -57,9 +57,11 @@ def _compact_direction(g, S, Y, rho, gamma):
     "Representations of quasi-Newton matrices and their use in limited memory methods", 1994,
     eq. 3.13): ``H = gamma I + [S gamma Y] M [S gamma Y]^T`` with the ``2m x 2m`` middle matrix
     applied through two triangular solves with ``R = triu(S^T Y)``. The same direction as the
-    two-loop recursion (:func:`_two_loop`) in about 20 tensor operations instead of about 10 per
-    history slot. Arguments as :func:`_two_loop`; empty slots (``rho = 0``) are zeroed out and get
-    an identity row in ``R``, which decouples them."""
+    two-loop recursion (tested against it) in about 20 tensor operations instead of about 10 per
+    history slot. ``g`` ``(A, n)``, history ``S, Y`` ``(A, m, n)`` newest last, ``rho`` ``(A, m)``
+    (0 marks an empty slot: unfilled, a rejected curvature pair or a reset), ``gamma`` ``(A,)``
+    initial scaling; empty slots are zeroed out and get an identity row in ``R``, which decouples
+    them."""
     m = (rho != 0).to(g.dtype)                                   # (A, m)
     Sm, Ym = S * m[..., None], Y * m[..., None]                  # (A, m, n)
     SY = Sm @ Ym.transpose(1, 2)                                 # SY[i, j] = s_i . y_j
@@ -72,26 +74,6 @@ def _compact_direction(g, S, Y, rho, gamma):
     p1 = torch.linalg.solve_triangular(R.transpose(1, 2), rhs, upper=False)
     Hg = gamma[:, None] * g + (Sm.transpose(1, 2) @ p1 + gam * (Ym.transpose(1, 2) @ p2)).squeeze(-1)
     return -Hg
-
-
-def _two_loop(g, S, Y, rho, gamma):
-    """``-H g`` for each problem: ``g`` ``(A, n)``, history ``S, Y`` ``(A, m, n)`` newest last,
-    ``rho`` ``(A, m)`` (0 marks an empty slot), ``gamma`` ``(A,)`` initial scaling. The reference
-    for :func:`_compact_direction` (tests); the optimiser uses that."""
-    q = g.clone()
-    # only the slots some problem has filled (rho = 0 everywhere adds nothing): early on, and
-    # after resets, most are empty
-    slots = torch.nonzero((rho != 0).any(0)).flatten().tolist()
-    alpha = {}
-    for i in reversed(slots):
-        a = rho[:, i] * (S[:, i] * q).sum(-1)
-        alpha[i] = a
-        q = q - a[:, None] * Y[:, i]
-    r = gamma[:, None] * q
-    for i in slots:
-        b = rho[:, i] * (Y[:, i] * r).sum(-1)
-        r = r + S[:, i] * (alpha[i] - b)[:, None]
-    return -r
 
 
 def lbfgs_batched(

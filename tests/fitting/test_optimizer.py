@@ -62,10 +62,25 @@ def test_a_tiny_first_step_does_not_stop_a_problem():
     assert f.item() < 1e-6 and bool(st.converged.all())
 
 
+def _two_loop(g, S, Y, rho, gamma):
+    """L-BFGS's two-loop recursion (Nocedal & Wright, algorithm 7.4): ``-H g`` per problem,
+    skipping empty slots (``rho = 0``); the reference for the optimiser's compact form."""
+    q = g.clone()
+    alpha = {}
+    for i in reversed(range(S.shape[1])):
+        alpha[i] = rho[:, i] * (S[:, i] * q).sum(-1)
+        q = q - alpha[i][:, None] * Y[:, i]
+    r = gamma[:, None] * q
+    for i in range(S.shape[1]):
+        b = rho[:, i] * (Y[:, i] * r).sum(-1)
+        r = r + S[:, i] * (alpha[i] - b)[:, None]
+    return -r
+
+
 def test_compact_direction_equals_the_two_loop_recursion():
     """The compact-representation direction is the two-loop recursion's, with empty history slots
     (rho = 0: unfilled, rejected curvature pairs, resets) anywhere in the history."""
-    from smplify.fitting.optimizer import _compact_direction, _two_loop
+    from smplify.fitting.optimizer import _compact_direction
 
     g = torch.Generator().manual_seed(3)
     A, m, n = 5, 10, 30
