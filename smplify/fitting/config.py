@@ -264,6 +264,9 @@ class OptimizerConfig:
         max_step: largest change of any parameter (rad, m, shape unit) in the first step.
         min_iters: iterations before ``ftol`` can stop a problem (the first steps, steepest
             descent and then one curvature pair, are often tiny and badly scaled).
+        ftol_iters: ``ftol`` stops a problem only after this many small decreases in a row (one
+            tiny, badly scaled step is not convergence: a video window far from its minimum,
+            gradient 6e3, stopped at 80 px after 3 iterations on one).
     """
 
     history: int = 10
@@ -272,6 +275,7 @@ class OptimizerConfig:
     max_linesearch: int = 8
     max_step: float = 0.2
     min_iters: int = 3
+    ftol_iters: int = 2
 
 
 @dataclass(frozen=True)

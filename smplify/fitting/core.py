@@ -277,7 +277,7 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
         x0 = P.pack(free)
         x, f, st = lbfgs_batched(fn, x0, max_iters=stage.max_iters, history=oc.history, ftol=oc.ftol,
                                  gtol=oc.gtol, max_linesearch=oc.max_linesearch, max_step=oc.max_step,
-                                 min_iters=oc.min_iters)
+                                 min_iters=oc.min_iters, ftol_iters=oc.ftol_iters)
         P.unpack_into_raw(x, free)
         timings[stage.name] = time.perf_counter() - t0
         iters[stage.name] = st.iterations

@@ -89,6 +89,7 @@ def lbfgs_batched(
     c1: float = 1e-4,
     compact_below: float = 0.75,
     min_iters: int = 3,
+    ftol_iters: int = 2,
 ) -> tuple[torch.Tensor, torch.Tensor, LbfgsStats]:
     """Minimise ``U`` independent problems at once.
 
@@ -105,6 +106,7 @@ def lbfgs_batched(
         c1: Armijo constant.
         compact_below: evaluate only the active problems once fewer than this fraction are active.
         min_iters: iterations a problem makes before ``ftol`` can stop it.
+        ftol_iters: consecutive iterations below ``ftol`` that stop a problem.
     Returns:
         ``(x (U, n), f (U,), stats)``.
     """
@@ -121,6 +123,7 @@ def lbfgs_batched(
     active = torch.isfinite(f) & (g.abs().amax(-1) > gtol)
     converged = ~active.clone()
     fails = torch.zeros(U, dtype=torch.long, device=dev)
+    n_small = torch.zeros(U, dtype=torch.long, device=dev)  # consecutive small decreases
     first = torch.ones(U, dtype=torch.bool, device=dev)
 
     for _ in range(max_iters):
@@ -194,7 +197,7 @@ def lbfgs_batched(
             good = sy > 1e-10 * yy
             new_rho = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
             # shift the history of every moved problem; problems whose pair fails the curvature
-            # condition get an empty slot (rho = 0), which the two-loop recursion skips.
+            # condition get an empty slot (rho = 0), which the search direction skips.
             df = f[gidx] - mv(f_new)
             if allm:
                 S, Y, rho = (torch.roll(T, -1, dims=1) for T in (S, Y, rho))
@@ -219,11 +222,15 @@ def lbfgs_batched(
                 g[gidx] = g_new[moved]
                 stats.iterations[gidx.cpu()] += 1
                 fails[gidx] = 0
-            # a small decrease stops a problem only after min_iters steps: the first ones (steepest
-            # descent, then a quasi-Newton step from one curvature pair) are often tiny, badly
-            # scaled steps far from a minimum
-            small = (df < ftol * f[gidx].abs().clamp_min(1.0)) & (stats.iterations[gidx.cpu()].to(dev) >= min_iters)
-            done = small | (g[gidx].abs().amax(-1) < gtol)
+            # small decreases stop a problem only after min_iters steps (the first ones, steepest
+            # descent and then a quasi-Newton step from one curvature pair, are often tiny, badly
+            # scaled steps far from a minimum) and ftol_iters in a row (one badly scaled step far
+            # from the minimum is not convergence)
+            small = df < ftol * f[gidx].abs().clamp_min(1.0)
+            run = torch.where(small, n_small[gidx] + 1, torch.zeros_like(n_small[gidx]))
+            n_small[gidx] = run
+            stop = (run >= ftol_iters) & (stats.iterations[gidx.cpu()].to(dev) >= min_iters)
+            done = stop | (g[gidx].abs().amax(-1) < gtol)
             converged[gidx[done]] = True
             active[gidx[done]] = False
         fidx = idx[failed]

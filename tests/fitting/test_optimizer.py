@@ -56,10 +56,25 @@ def test_a_tiny_first_step_does_not_stop_a_problem():
         return 0.5 * (w * x * x).sum(-1), w * x
 
     x0 = torch.tensor([[0.003, 100.0]])
-    _, f_early, st_early = lbfgs_batched(fn, x0, max_iters=30, ftol=1e-3, min_iters=0)
+    _, f_early, st_early = lbfgs_batched(fn, x0, max_iters=30, ftol=1e-3, min_iters=0, ftol_iters=1)
     assert f_early.item() > 40 and st_early.iterations.item() == 1  # stopped after one tiny step
     _, f, st = lbfgs_batched(fn, x0, max_iters=30, ftol=1e-3)
     assert f.item() < 1e-6 and bool(st.converged.all())
+
+
+def test_one_small_decrease_later_on_does_not_stop_a_problem():
+    """Past the first steps, one iteration that barely lowers the energy (a badly scaled
+    quasi-Newton step in Rosenbrock's valley) is not convergence: ftol stops a problem only after
+    ``ftol_iters`` such iterations in a row."""
+    def rosen(x, idx):
+        return (1 - x[:, 0]) ** 2 + 100 * (x[:, 1] - x[:, 0] ** 2) ** 2
+
+    torch.manual_seed(0)
+    x0 = (torch.randn(12, 2, dtype=torch.float64) * 1.5)[1:2]
+    _, f_one, st_one = lbfgs_batched(energy_and_grad(rosen), x0, max_iters=200, ftol=1e-3, ftol_iters=1)
+    assert f_one.item() > 1.0 and st_one.iterations.item() < 10     # stopped far from the minimum
+    _, f, st = lbfgs_batched(energy_and_grad(rosen), x0, max_iters=200, ftol=1e-3)
+    assert f.item() < 1e-3
 
 
 def _two_loop(g, S, Y, rho, gamma):
