@@ -81,6 +81,10 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   winner after stage 3 ended stage 4 at energy 84.2 and 3.2 px; with 2, 76.7 and 2.7 px (all 8:
   74.8 and 2.6 px). Synthetic 2 px, 50 fits: 35.9 mm / 2.48 px against 35.6 / 2.50; H36M
   (``--jitter 5``) 80.9 against 80.1; 1.06x the time.
+- ``ftol`` stops a problem only after 2 small decreases in a row (``OptimizerConfig.ftol_iters``):
+  with one, a video window far from its minimum (energy 79k, gradient 6e3) stopped after 3
+  iterations at 80 px, and the two-person clip scored 1.46x the per-frame 2D error (1.04x with
+  2). Synthetic 34.4 mm / 2.44 px, H36M (``--jitter 5``) 78.2 mm; 1.02-1.03x the time.
 """
 
 from __future__ import annotations
