@@ -5,7 +5,8 @@ Public API (installed as ``smplify.priors``):
 - :func:`load_pose_prior` (``"gmm"`` or ``"vae"``) -> a ``torch.nn.Module`` with
   ``energy(pose (B, J-1, 3)) -> (B,)``; the classes :class:`GMMPosePrior`, :class:`VAEPosePrior`;
 - :func:`load_corpus` (retargeted CMU poses per split), :func:`load_raw_corpus`;
-- ``BendingPrior``, ``ShapePrior``, ``CapsulePenalty`` (from their own modules, when present).
+- ``BendingPrior``, ``ShapePrior``, ``CapsulePenalty``, ``GravityPrior`` (from their own modules,
+  when present).
 
 Attributes are imported lazily, so ``import smplify.priors`` stays cheap.
 """
@@ -16,7 +17,7 @@ from smplify._lazy import lazy_exports
 
 __all__ = [
     "load_pose_prior", "GMMPosePrior", "VAEPosePrior", "load_corpus", "load_raw_corpus",
-    "BendingPrior", "ShapePrior", "CapsulePenalty",
+    "BendingPrior", "ShapePrior", "CapsulePenalty", "GravityPrior",
 ]
 
 _LAZY = {
@@ -28,6 +29,7 @@ _LAZY = {
     "BendingPrior": "smplify.priors.bending",
     "ShapePrior": "smplify.priors.shape_prior",
     "CapsulePenalty": "smplify.priors.capsules",
+    "GravityPrior": "smplify.priors.gravity",
 }
 
 

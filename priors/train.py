@@ -88,7 +88,8 @@ STEPS: dict[str, Callable[[TrainContext], dict]] = {
     "corpus": step_corpus, "gmm": step_gmm, "vae": step_vae,
 }
 #: modules whose ``TRAIN_STEPS`` dict is appended (missing modules are skipped)
-PLUGIN_MODULES = ("smplify.priors.capsules", "smplify.priors.bending", "smplify.priors.shape_prior")
+PLUGIN_MODULES = ("smplify.priors.capsules", "smplify.priors.bending", "smplify.priors.shape_prior",
+                  "smplify.priors.gravity")
 _EXTRA: dict[str, Callable[[TrainContext], dict]] = {}
 
 

@@ -19,7 +19,7 @@ PUBLIC = {
     "smplify.body": ["BodyModel", "BodyOutput", "AnnyBody", "load_body_model"],
     "smplify.detectors": ["Detector", "read_image", "create_detector", "available_detectors"],
     "smplify.priors": ["load_pose_prior", "GMMPosePrior", "VAEPosePrior", "load_corpus",
-                       "load_raw_corpus", "BendingPrior", "ShapePrior", "CapsulePenalty"],
+                       "load_raw_corpus", "BendingPrior", "ShapePrior", "CapsulePenalty", "GravityPrior"],
     "smplify.io": ["OutputOptions", "add_output_arguments", "load_result", "result_vertices",
                    "write_result_json", "write_result_npz", "write_fit_outputs", "write_mesh",
                    "VideoWriter", "atomic_path", "atomic_write_bytes", "atomic_write_text",

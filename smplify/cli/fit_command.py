@@ -46,6 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="optimise joint rotations (default) or the VAE latent code (needs --pose-prior vae)")
     g.add_argument("--no-capsules", action="store_true", help="switch off the interpenetration penalty")
     g.add_argument("--no-bending", action="store_true", help="switch off the elbow/knee bending prior")
+    g.add_argument("--no-gravity", action="store_true",
+                   help="switch off the gravity prior (upright torso and legs, camera roughly level); "
+                        "for people upside down or lying, or a camera looking straight down")
     g.add_argument("--no-hands", action="store_true", help="ignore hand keypoints (no SMPLify-X hand fitting)")
     g.add_argument("--face", action="store_true", help="also fit face keypoints (when the body has them)")
     g.add_argument("--hypotheses", type=int, default=None, metavar="N",
@@ -96,6 +99,8 @@ def config_from_args(args: argparse.Namespace):
         changes["capsules"] = False
     if getattr(args, "no_bending", False):
         changes["bending"] = False
+    if getattr(args, "no_gravity", False):
+        changes["gravity"] = False
     pri = dataclasses.replace(pri, **changes)
     top = {"priors": pri, "threads": int(getattr(args, "threads", 0) or 0)}
     if getattr(args, "fit_local_changes", False):

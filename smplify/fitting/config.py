@@ -85,6 +85,22 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   with one, a video window far from its minimum (energy 79k, gradient 6e3) stopped after 3
   iterations at 80 px, and the two-person clip scored 1.46x the per-frame 2D error (1.04x with
   2). Synthetic 34.4 mm / 2.44 px, H36M (``--jitter 5``) 78.2 mm; 1.02-1.03x the time.
+- gravity prior (:mod:`smplify.priors.gravity`, ``StageConfig.gravity=1`` in stages 1-4 and the
+  video windows, camera stage without it): H36M (``--jitter 5``) 78.2 -> 68.5 mm (S5 74 -> 44,
+  S1 84 -> 74); ``--truth-start`` turns S5, S7 and S8 into search problems (the truth's basin now
+  has the lower energy; S1 stays an objective one). Concentration scale
+  (``priors.gravity_sharpness``) 3 / 4 / 6: 71.7 / 69.1 / 75.5 (5 degree grid); pitch sd 10 / 15:
+  71.7 / 69.1; roll sd 0 / 5 / 10: 69.6 / 69.1 / 71.7; grid step 5 -> 2.5 degrees (less ripple):
+  69.1 -> 71.4 (noise), then 68.5 with the one-node gradient. Prototypes before it (as extra
+  terms): known gravity with ``30 (1 - cos)`` per segment 63.9 (the bound for a known camera),
+  the camera held level 71.0, a learned 5-D GMM of the segments' cosines 71-79, the torso alone
+  84. Synthetic 2 px, 50 fits: 35.6 mm / 2.49 px against 34.4 / 2.44 without (its bodies stand
+  with an upright pelvis whatever the pose); video two people 2D x0.98, single person per-frame
+  jitter 140 -> 68; 1.04-1.10x the time. Also measured and not kept: the bending prior as a
+  hyper-extension hinge only (``exp(relu(-phi)) - 1`` or ``2 relu(-phi)^2``, no reward for
+  bending): H36M 84.5 / 84.4 without gravity, 77.1 with it; stage 1 bending 10: 78.8; stage 1
+  pose prior 10 / 20 with gravity: 75.4 / 80.3; a factorised pose prior (one GMM per limb and
+  the torso, or per half body): 77.2 / 83.1.
 """
 
 from __future__ import annotations
@@ -110,7 +126,8 @@ class StageConfig:
 
     Attributes:
         name: stage name (timings and logs).
-        pose_prior, shape_prior, bending, capsules, depth: term weights (0 switches a term off).
+        pose_prior, shape_prior, bending, capsules, gravity, depth: term weights (0 switches a
+            term off).
         hands, face: weight of the hand / face keypoints relative to the body keypoints
             (SMPLify-X mode; 0 = not fitted in this stage).
         optimize: parameter blocks this stage frees (others stay fixed):
@@ -123,6 +140,7 @@ class StageConfig:
     shape_prior: float = 1.0
     bending: float = 1.0
     capsules: float = 0.0
+    gravity: float = 0.0
     depth: float = 0.0
     hands: float = 0.0
     face: float = 0.0
@@ -134,7 +152,7 @@ class StageConfig:
         if bad:
             raise ConfigError(f"stage {self.name!r}: unknown parameter blocks {sorted(bad)}; "
                               "use pose, shape, global_orient, transl")
-        for f in ("pose_prior", "shape_prior", "bending", "capsules", "depth", "hands", "face"):
+        for f in ("pose_prior", "shape_prior", "bending", "capsules", "gravity", "depth", "hands", "face"):
             if getattr(self, f) < 0:
                 raise ConfigError(f"stage {self.name!r}: weight {f}={getattr(self, f)} must be >= 0")
         if self.max_iters < 1:
@@ -143,12 +161,14 @@ class StageConfig:
 
 #: SMPLify-style annealing: strong priors first, relaxed later. Chosen on the synthetic benchmark.
 DEFAULT_STAGES: tuple[StageConfig, ...] = (
-    StageConfig("stage1", pose_prior=40.0, shape_prior=10.0, bending=40.0, capsules=0.0, max_iters=15),
-    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=0.1, max_iters=15),
-    StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.1, hands=0.5,
-                face=0.5, max_iters=15),
-    StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.1, hands=1.0,
-                face=1.0, max_iters=30),
+    StageConfig("stage1", pose_prior=40.0, shape_prior=10.0, bending=40.0, capsules=0.0, gravity=1.0,
+                max_iters=15),
+    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=0.1, gravity=1.0,
+                max_iters=15),
+    StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.1, gravity=1.0,
+                hands=0.5, face=0.5, max_iters=15),
+    StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.1, gravity=1.0,
+                hands=1.0, face=1.0, max_iters=30),
 )
 
 
@@ -294,6 +314,11 @@ class PriorConfig:
         bending: use the bending prior (elbows/knees bending the wrong way), if available.
         shape: use the learned shape prior if available, else an L2 pull to the mean shape.
         capsules: use the capsule interpenetration penalty, if available.
+        gravity: use the gravity prior (:mod:`smplify.priors.gravity`: torso, thighs and shins
+            against the world's up, the camera's pitch and roll marginalised), if available.
+        gravity_sharpness: multiplies the prior's concentrations fitted to the mocap corpus.
+        gravity_pitch_sd_deg, gravity_roll_sd_deg: the camera's pitch and roll prior (degrees;
+            0 holds the camera level on that axis).
     """
 
     pose_prior: str = "gmm"
@@ -301,6 +326,10 @@ class PriorConfig:
     bending: bool = True
     shape: bool = True
     capsules: bool = True
+    gravity: bool = True
+    gravity_sharpness: float = 4.0
+    gravity_pitch_sd_deg: float = 15.0
+    gravity_roll_sd_deg: float = 5.0
 
     def __post_init__(self) -> None:
         if self.pose_prior not in POSE_PRIORS:
@@ -309,6 +338,9 @@ class PriorConfig:
             raise ConfigError(f"unknown pose space {self.pose_space!r}; use axis_angle or vae_latent")
         if self.pose_space == "vae_latent" and self.pose_prior != "vae":
             raise ConfigError("pose_space='vae_latent' needs pose_prior='vae'")
+        if self.gravity_sharpness <= 0 or self.gravity_pitch_sd_deg < 0 or self.gravity_roll_sd_deg < 0:
+            raise ConfigError(f"gravity prior: sharpness {self.gravity_sharpness} must be > 0 and the pitch / "
+                              f"roll deviations ({self.gravity_pitch_sd_deg}, {self.gravity_roll_sd_deg}) >= 0")
 
 
 @dataclass(frozen=True)

@@ -244,6 +244,8 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
                 e = e + stage.bending * priors.bending(p["pose"])
             if stage.capsules > 0 and priors.capsules is not None:
                 e = e + stage.capsules * priors.capsules(p, out)
+            if stage.gravity > 0 and priors.gravity is not None:
+                e = e + stage.gravity * priors.gravity(out.joints)
         for term in extra_terms:
             e = e + term(p, out)
         return e.view(len(idx), P.M).sum(1)

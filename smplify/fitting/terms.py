@@ -68,6 +68,7 @@ class PriorSet:
         bending: ``pose (B, J-1, 3) -> (B,)``.
         capsules: ``(params, out) -> (B,)`` interpenetration penalty of the posed joints
             ``out.joints`` (capsule radii fitted once to the mean shape's mesh).
+        gravity: ``joints (B, J, 3) -> (B,)`` the gravity prior of the camera-frame joints.
         decode: VAE decoder ``z (B, L) -> pose (B, J-1, 3)`` for latent-space fitting, or ``None``.
         encode: VAE encoder ``pose -> z`` (the latent mean), or ``None``.
         latent_dim: ``L``.
@@ -79,6 +80,7 @@ class PriorSet:
     shape: Callable | None = None
     bending: Callable | None = None
     capsules: Callable | None = None
+    gravity: Callable | None = None
     decode: Callable | None = None
     encode: Callable | None = None
     latent_dim: int = 0
@@ -246,6 +248,18 @@ def build_priors(body, cfg: PriorConfig) -> PriorSet:
             ps.status["capsules"] = "CapsulePenalty (radii of the mean shape)"
         except Exception as e:  # noqa: BLE001
             ps.status["capsules"] = f"unavailable ({type(e).__name__}: {e})"
+    # gravity
+    if not cfg.gravity:
+        ps.status["gravity"] = "off"
+    else:
+        try:
+            from smplify.priors.gravity import GravityPrior  # type: ignore
+            ps.gravity = GravityPrior.load(body.joint_names, sharpness=cfg.gravity_sharpness,
+                                           pitch_sd_deg=cfg.gravity_pitch_sd_deg,
+                                           roll_sd_deg=cfg.gravity_roll_sd_deg)
+            ps.status["gravity"] = "GravityPrior"
+        except Exception as e:  # noqa: BLE001
+            ps.status["gravity"] = f"unavailable ({type(e).__name__}: {e})"
     for k, v in ps.status.items():
         if v.startswith("unavailable"):
             warnings.warn(f"smplify fitting: {k} prior {v}", stacklevel=2)

@@ -28,12 +28,12 @@ import time
 import numpy as np
 import torch
 
-SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "one_hypothesis",
+SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "no_gravity", "one_hypothesis",
             "no_retrieval", "limb_flips", "depth_search", "no_depth_search", "local_changes")
 
 
 def make_config(name: str):
-    from smplify.fitting.config import FitConfig, HypothesesConfig, PriorConfig
+    from smplify.fitting.config import FitConfig, HypothesesConfig
 
     cfg = FitConfig()
     pri = cfg.priors
@@ -44,10 +44,11 @@ def make_config(name: str):
     if name in ("l2", "gmm", "vae"):
         return cfg.replace(priors=dataclasses.replace(pri, pose_prior=name))
     if name == "vae_latent":
-        return cfg.replace(priors=PriorConfig(pose_prior="vae", pose_space="vae_latent",
-                                              bending=pri.bending, shape=pri.shape, capsules=pri.capsules))
+        return cfg.replace(priors=dataclasses.replace(pri, pose_prior="vae", pose_space="vae_latent"))
     if name == "no_capsules":
         return cfg.replace(priors=dataclasses.replace(pri, capsules=False))
+    if name == "no_gravity":
+        return cfg.replace(priors=dataclasses.replace(pri, gravity=False))
     if name == "one_hypothesis":
         return cfg.replace(hypotheses=HypothesesConfig(yaws_deg=(0.0,), keep_yaws=1, pose_inits=1, retrieved=0))
     if name == "no_retrieval":

@@ -77,3 +77,17 @@ def test_fit_cli_not_enough_keypoints(scene, tmp_path):
     p = doc["people"][0]
     assert p["ok"] is False and p["pose"] is None
     assert "not enough keypoints" in p["quality"]["warnings"][0]
+
+
+def test_prior_switches_reach_the_config():
+    import argparse
+
+    from smplify.cli.fit_command import add_arguments, config_from_args
+
+    ap = argparse.ArgumentParser()
+    add_arguments(ap)
+    default = config_from_args(ap.parse_args(["x.jpg"])).priors
+    assert default.gravity and default.capsules and default.bending
+    off = config_from_args(ap.parse_args(["x.jpg", "--no-gravity", "--no-capsules", "--no-bending"])).priors
+    assert not (off.gravity or off.capsules or off.bending)
+    assert off.pose_prior == default.pose_prior

@@ -177,6 +177,17 @@ def test_stage_energy_matches_the_optimiser_start(body):
     stage0 = dataclasses.replace(cfg.stages[-1], pose_prior=0.0, bending=0.0, capsules=0.0, shape_prior=0.0)
     e0 = stage_energy(body, prob, cfg, priors, stage0)
     assert float(e0[0]) < float(e[0])  # the priors add to it
+    # the gravity prior adds its weight times its energy of the posed joints
+    assert priors.status["gravity"] == "GravityPrior" and cfg.stages[-1].gravity > 0
+    no_g = dataclasses.replace(cfg.stages[-1], gravity=0.0)
+    e_ng, joints = stage_energy(body, prob, cfg, priors, no_g, return_joints=True)
+    g = priors.gravity(joints)
+    assert float(g[0]) >= 0.0
+    assert torch.allclose(e - e_ng, cfg.stages[-1].gravity * g, atol=1e-4)
+    # the rest pose standing upright in the camera frame costs little (its legs splay 7-8 degrees)
+    rest = body.zero_params(1)
+    rest["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
+    assert float(priors.gravity(body(**rest).joints)) < 1.0 < float(g[0])
 
 
 def test_distinct_lowest_skips_near_duplicates():
