@@ -100,7 +100,11 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   hyper-extension hinge only (``exp(relu(-phi)) - 1`` or ``2 relu(-phi)^2``, no reward for
   bending): H36M 84.5 / 84.4 without gravity, 77.1 with it; stage 1 bending 10: 78.8; stage 1
   pose prior 10 / 20 with gravity: 75.4 / 80.3; a factorised pose prior (one GMM per limb and
-  the torso, or per half body): 77.2 / 83.1.
+  the torso, or per half body): 77.2 / 83.1. A heavy-tailed gravity prior (each segment's von
+  Mises-Fisher mixed with a uniform density, both fitted by EM: kappa 25.4 / 14.6 / 7.2, uniform
+  weight 0.12 / 0.23 / 0.01 for torso / thighs / shins) at sharpness 1 / 2 / 3 / 4: 78.7 / 84.1 /
+  82.7 / 88.2 (S5 back at 78-88): not kept; the pure density's unbounded cost is what settles S5.
+  More segments (Spine1 -> Neck, and Neck -> Head): 74.1 / 75.1 (S8 85).
 """
 
 from __future__ import annotations

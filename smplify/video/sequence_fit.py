@@ -76,11 +76,9 @@ class SequenceConfig:
     min_track_frames: int = 3
     first_stages: tuple[StageConfig, ...] = (
         StageConfig("seq_first", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.0, gravity=1.0,
-                    hands=0.5,
-                    optimize=("pose", "shape", "global_orient", "transl"), max_iters=30),
+                    hands=0.5, optimize=("pose", "shape", "global_orient", "transl"), max_iters=30),
         StageConfig("seq_first_refine", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, gravity=1.0,
-                    hands=1.0,
-                    optimize=("pose", "global_orient", "transl"), max_iters=120),
+                    hands=1.0, optimize=("pose", "global_orient", "transl"), max_iters=120),
     )
     frame_stages: tuple[StageConfig, ...] = ()
     stages: tuple[StageConfig, ...] = (

@@ -28,8 +28,8 @@ import time
 import numpy as np
 import torch
 
-SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "no_gravity", "one_hypothesis",
-            "no_retrieval", "limb_flips", "depth_search", "no_depth_search", "local_changes")
+SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "no_gravity",
+            "one_hypothesis", "no_retrieval", "limb_flips", "depth_search", "no_depth_search", "local_changes")
 
 
 def make_config(name: str):
