@@ -105,6 +105,12 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   weight 0.12 / 0.23 / 0.01 for torso / thighs / shins) at sharpness 1 / 2 / 3 / 4: 78.7 / 84.1 /
   82.7 / 88.2 (S5 back at 78-88): not kept; the pure density's unbounded cost is what settles S5.
   More segments (Spine1 -> Neck, and Neck -> Head): 74.1 / 75.1 (S8 85).
+- the gravity prior fades out per person as the 2D body axis turns from 60 to 90 degrees off the
+  image's up (``PriorConfig.gravity_fade_deg``): synthetic bodies turned 90 degrees in the image
+  (``bench_fit_synthetic.py --roll 90 --n 30``) 61.1 mm (median 63.2) with the prior everywhere,
+  55.6 (44.6) with the fade, 58.0 (42.8) without the prior; at ``--roll 45`` 43.6 against 42.7.
+  A whole-body uniform floor instead (``p = 0.95 p_upright + 0.05 (4 pi)^-5``): H36M 76.0 (S5
+  back at 80; its 2D torso is at 60 degrees, so the fade starts there). H36M with the fade: 68.5.
 """
 
 from __future__ import annotations
@@ -323,6 +329,9 @@ class PriorConfig:
         gravity_sharpness: multiplies the prior's concentrations fitted to the mocap corpus.
         gravity_pitch_sd_deg, gravity_roll_sd_deg: the camera's pitch and roll prior (degrees;
             0 holds the camera level on that axis).
+        gravity_fade_deg: ``(a, b)``: a person's gravity prior fades out as their 2D torso turns
+            from ``a`` to ``b`` degrees off the image's up (a person lying across the image);
+            Human3.6M's S5, sitting and leaning back, is at 60 and gains from the prior.
     """
 
     pose_prior: str = "gmm"
@@ -334,6 +343,7 @@ class PriorConfig:
     gravity_sharpness: float = 4.0
     gravity_pitch_sd_deg: float = 15.0
     gravity_roll_sd_deg: float = 5.0
+    gravity_fade_deg: tuple[float, float] = (60.0, 90.0)
 
     def __post_init__(self) -> None:
         if self.pose_prior not in POSE_PRIORS:
@@ -342,6 +352,9 @@ class PriorConfig:
             raise ConfigError(f"unknown pose space {self.pose_space!r}; use axis_angle or vae_latent")
         if self.pose_space == "vae_latent" and self.pose_prior != "vae":
             raise ConfigError("pose_space='vae_latent' needs pose_prior='vae'")
+        a, b = self.gravity_fade_deg
+        if not 0 <= a <= b <= 180:
+            raise ConfigError(f"gravity_fade_deg {self.gravity_fade_deg}: need 0 <= a <= b <= 180 degrees")
         if self.gravity_sharpness <= 0 or self.gravity_pitch_sd_deg < 0 or self.gravity_roll_sd_deg < 0:
             raise ConfigError(f"gravity prior: sharpness {self.gravity_sharpness} must be > 0 and the pitch / "
                               f"roll deviations ({self.gravity_pitch_sd_deg}, {self.gravity_roll_sd_deg}) >= 0")

@@ -52,6 +52,8 @@ class FitProblem:
         depth0: ``(B,)`` similar-triangles depth, metres (the camera stage's depth anchor).
         group_size: problems per unit (``M``); ``B`` must be a multiple of it.
         share_shape: one shape per unit (the first member's ``init["shape"]`` starts it).
+        gravity: ``(B,)`` multiplier of the gravity prior per problem (1 upright in the image,
+            fading to 0 for a torso lying across it); ``None``: 1 everywhere.
     """
 
     layout: str
@@ -65,6 +67,7 @@ class FitProblem:
     depth0: torch.Tensor
     group_size: int = 1
     share_shape: bool = False
+    gravity: torch.Tensor | None = None
 
     @property
     def batch(self) -> int:
@@ -245,7 +248,8 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
             if stage.capsules > 0 and priors.capsules is not None:
                 e = e + stage.capsules * priors.capsules(p, out)
             if stage.gravity > 0 and priors.gravity is not None:
-                e = e + stage.gravity * priors.gravity(out.joints)
+                g = priors.gravity(out.joints)
+                e = e + stage.gravity * (g if prob.gravity is None else prob.gravity[members] * g)
         for term in extra_terms:
             e = e + term(p, out)
         return e.view(len(idx), P.M).sum(1)

@@ -17,7 +17,7 @@ import numpy as np
 import roma
 import torch
 
-__all__ = ["yaw_rotvec", "oriented_rotvec", "torso_roll", "facing_rotvec", "estimate_depth",
+__all__ = ["yaw_rotvec", "oriented_rotvec", "torso_roll", "body_axis_angle", "facing_rotvec", "estimate_depth",
            "initial_translation", "TORSO_JOINTS", "keypoint_classes"]
 
 #: Keypoints of the camera stage (SMPLify fits the camera on the torso first).
@@ -72,6 +72,34 @@ def torso_roll(xy: np.ndarray, conf: np.ndarray, names) -> float:
     d = s - h
     if float(np.hypot(d[0], d[1])) < 1e-6:
         return 0.0
+    return float(math.atan2(d[0], -d[1]))
+
+
+#: keypoints that stand for the lower and the upper end of the body's 2D axis, by preference
+_AXIS_ENDS = ((("left_hip", "right_hip"), ("left_knee", "right_knee"), ("left_ankle", "right_ankle")),
+              (("left_shoulder", "right_shoulder"), ("left_ear", "right_ear"), ("nose",)))
+
+
+def body_axis_angle(xy: np.ndarray, conf: np.ndarray, names) -> float | None:
+    """Angle (radians, ``atan2(dx, -dy)``) of the body's 2D axis from the image's up: from the
+    visible hips (else knees, else ankles) to the visible shoulders (else ears, else the nose),
+    each end the mean of whichever of its pair is visible; ``None`` when either end is missing.
+    Unlike :func:`torso_roll` it survives a missing hip or shoulder."""
+    idx = {n: i for i, n in enumerate(names)}
+    ends = []
+    for options in _AXIS_ENDS:
+        pt = None
+        for group in options:
+            vis = [idx[n] for n in group if n in idx and conf[idx[n]] > 0]
+            if vis:
+                pt = xy[vis].mean(0)
+                break
+        if pt is None:
+            return None
+        ends.append(pt)
+    d = ends[1] - ends[0]
+    if float(np.hypot(d[0], d[1])) < 1e-6:
+        return None
     return float(math.atan2(d[0], -d[1]))
 
 

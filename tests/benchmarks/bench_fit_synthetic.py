@@ -14,6 +14,10 @@ per fit (each image fitted alone, all hypotheses in one batch).
     python tests/benchmarks/bench_fit_synthetic.py            # default: 50 fits per setting
     python tests/benchmarks/bench_fit_synthetic.py --n 200 --settings default,l2 --noise 2
     python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,local_changes --local-changes-sd 0.3
+    python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,no_gravity --roll 90 --n 20
+
+``--roll DEG`` turns every body by DEG in the image plane on top of its tilt (people lying across
+the image: what the gravity prior must leave alone).
 """
 
 from __future__ import annotations
@@ -82,8 +86,9 @@ def sample_shapes(rng: np.random.Generator, n: int, num_shape: int = 15,
     return s
 
 
-def make_scenes(body, n: int, seed: int, prop_sd: float = 0.0):
-    """``n`` synthetic scenes: GT params, cameras, noise-free 2D and GT 3D coco17_feet."""
+def make_scenes(body, n: int, seed: int, prop_sd: float = 0.0, roll_deg: float = 0.0):
+    """``n`` synthetic scenes: GT params, cameras, noise-free 2D and GT 3D coco17_feet; every
+    body turned by ``roll_deg`` about the camera's axis (the other draws are unchanged)."""
     import roma
 
     from smplify.camera import Camera, project_points
@@ -97,7 +102,8 @@ def make_scenes(body, n: int, seed: int, prop_sd: float = 0.0):
     shape = torch.as_tensor(sample_shapes(rng, n, body.num_shape, np.random.default_rng(seed + 10_000), prop_sd))
     yaw = torch.as_tensor(rng.uniform(0, 2 * math.pi, n), dtype=torch.float32)
     tilt = torch.as_tensor(rng.uniform(-1, 1, (n, 3)) * np.radians(10) * np.array([1, 0, 1]), dtype=torch.float32)
-    go = roma.rotmat_to_rotvec(roma.rotvec_to_rotmat(tilt) @ roma.rotvec_to_rotmat(yaw_rotvec(yaw)))
+    roll = roma.rotvec_to_rotmat(torch.tensor([0.0, 0.0, math.radians(roll_deg)]))
+    go = roma.rotmat_to_rotvec(roll @ roma.rotvec_to_rotmat(tilt) @ roma.rotvec_to_rotmat(yaw_rotvec(yaw)))
     cams, trs = [], []
     for i in range(n):
         W, H = (1280, 960) if rng.uniform() < 0.5 else (960, 1280)
@@ -179,13 +185,15 @@ def main(argv=None) -> int:
                     help="sd of the true bodies' 9 local changes (skeleton lengths and widths, in [-1, 1]); "
                          "default 0: anny's default skeleton, as the fit assumes unless asked to fit them "
                          "(setting local_changes)")
+    ap.add_argument("--roll", type=float, default=0.0, metavar="DEG",
+                    help="turn every body by DEG in the image plane (90: lying across the image)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     from smplify.body.registry import load_body_model
     from smplify.fitting.terms import build_priors
 
     body = load_body_model("anny")
-    scenes = make_scenes(body, args.n, args.seed, args.local_changes_sd)
+    scenes = make_scenes(body, args.n, args.seed, args.local_changes_sd, args.roll)
     noises = [float(x) for x in args.noise.split(",") if x]
     # commas inside a "set:" value (tuples such as stage_keep=0,0,0,1) are followed by a digit
     settings = [s for s in re.split(r",(?![\d.-])", args.settings) if s]

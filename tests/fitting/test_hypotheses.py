@@ -295,3 +295,35 @@ def test_stage_keep_prunes_hypotheses_between_stages(body):
     uv = project_points(out.keypoints, cam.K_tensor()).numpy()
     ok = kp.conf > 0
     assert np.median(np.linalg.norm(uv[0][ok] - kp.xy[ok], axis=-1)) < 5.0
+
+
+def test_gravity_fades_for_a_person_lying_across_the_image(body):
+    """The gravity prior's per-person weight: 1 upright, 0 for a torso across the image."""
+    import numpy as np
+
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.fitter import gravity_weight, prepare_problem
+    from smplify.keypoints import Keypoints2D
+    from smplify.keypoints.layouts import get_layout
+
+    w = gravity_weight(torch.deg2rad(torch.tensor([0.0, 30.0, -60.0, 75.0, -90.0, 180.0])), (60.0, 90.0))
+    assert torch.allclose(w, torch.tensor([1.0, 1.0, 1.0, 0.5, 0.0, 0.0]))
+    cfg = FitConfig()
+    cam, kp = _coco_person(body)
+    # the same person turned 90 degrees in the image (about the image centre)
+    c = np.array([cam.cx, cam.cy])
+    xy = kp.xy - c
+    lying = Keypoints2D("coco17", np.stack([-xy[:, 1], xy[:, 0]], 1) + c, kp.conf)
+    prob = prepare_problem(body, [kp, lying], [cam, cam], cfg, "coco17", (0.0, 180.0))
+    assert prob.gravity[:2].tolist() == [1.0, 1.0] and float(prob.gravity[2:].max()) < 0.05
+    assert math.isclose(float(prob.scale[0]), float(prob.scale[2]), rel_tol=1e-5)
+    # a missing hip and shoulder do not hide that the person lies: the axis falls back on the
+    # visible ones (right hip -> right shoulder, ~80 degrees here), where the torso roll gives up
+    from smplify.fitting.init import torso_roll
+
+    conf = kp.conf.copy()
+    conf[[5, 11]] = 0.0  # left shoulder, left hip
+    lying2 = Keypoints2D("coco17", lying.xy, conf)
+    assert torso_roll(lying2.xy, conf, get_layout("coco17").joints) == 0.0
+    prob = prepare_problem(body, [lying2], [cam], cfg, "coco17", (0.0,))
+    assert float(prob.gravity[0]) < 0.4
