@@ -111,6 +111,8 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   55.6 (44.6) with the fade, 58.0 (42.8) without the prior; at ``--roll 45`` 43.6 against 42.7.
   A whole-body uniform floor instead (``p = 0.95 p_upright + 0.05 (4 pi)^-5``): H36M 76.0 (S5
   back at 80; its 2D torso is at 60 degrees, so the fade starts there). H36M with the fade: 68.5.
+- ``bench_fit_h36m.py`` now undistorts the 2D with the camera's lens coefficients (up to 2.4 px):
+  68.5 -> 68.4 mm, 78.2 -> 81.0 without the gravity prior (``--keep-distortion``: as before).
 """
 
 from __future__ import annotations

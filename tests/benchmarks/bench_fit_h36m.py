@@ -1,8 +1,10 @@
 """Real-image benchmark on the 4 Human3.6M frames in ``../shared/data/h36m`` (issue 5 acceptance).
 
 Fits the ground-truth 2D (17 H36M joints, fitted in the body's own ``h36m17`` layout) with the
-true intrinsics (focal length and principal point; lens distortion ignored), and, when the
-bundled detector is installed, the detector's 2D on the images. Prints PA-MPJPE (mm) on the 12
+true intrinsics (focal length and principal point; the 2D is first undistorted with the camera's
+own radial and tangential coefficients, which the fitter's pinhole camera does not model:
+``--keep-distortion`` fits it as it is, up to 2.4 px off), and, when the bundled detector is
+installed, the detector's 2D on the images (undistorted likewise). Prints PA-MPJPE (mm) on the 12
 limb joints (hips, knees, ankles, shoulders, elbows, wrists) against the ground-truth 3D, per frame
 and on average, and whether the fitted body faces the right way.
 
@@ -45,6 +47,28 @@ LIMBS = [1, 2, 3, 4, 5, 6, 11, 12, 13, 14, 15, 16]
 JITTER_PX = 0.3
 
 
+def _distort(xn: np.ndarray, k: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Human3.6M's lens model on normalised image points ``(N, 2)``: radial ``k1..k3`` and its
+    tangential ``p1, p2`` (the dataset's own convention, not OpenCV's)."""
+    r2 = (xn ** 2).sum(-1, keepdims=True)
+    radial = 1 + k[0] * r2 + k[1] * r2 ** 2 + k[2] * r2 ** 3
+    tan = p[0] * xn[:, 1:2] + p[1] * xn[:, 0:1]
+    return xn * (radial + tan) + np.array([p[1], p[0]]) * r2
+
+
+def undistort(uv: np.ndarray, cam: dict) -> np.ndarray:
+    """``(N, 2)`` distorted pixels of an H36M camera -> pinhole pixels (fixed-point inversion of
+    :func:`_distort`; exact to 1e-6 px on the benchmark's frames, where the ground-truth 2D is the
+    distorted projection of the ground-truth 3D)."""
+    f, c = cam["f"][:, 0], cam["c"][:, 0]
+    k, p = cam["k"].ravel(), cam["p"].ravel()
+    xd = (uv - c) / f
+    xn = xd.copy()
+    for _ in range(50):
+        xn = xn + (xd - _distort(xn, k, p))
+    return xn * f + c
+
+
 def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ma, mb = a.mean(0), b.mean(0)
     A, B = a - ma, b - mb
@@ -69,6 +93,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override, e.g. hypotheses.depth_search=4 (repeatable)")
     ap.add_argument("--overlays", default=None, metavar="DIR", help="write overlay PNGs here (never commit them)")
+    ap.add_argument("--keep-distortion", action="store_true",
+                    help="fit the 2D as given, without removing the lens distortion (the figures before 2026-12-18)")
     args = ap.parse_args(argv)
     if not (DATA / "test_h36m_body3d.npz").exists():
         print(f"skipped: {DATA} not found")
@@ -128,6 +154,8 @@ def main(argv=None) -> int:
                 if seed:
                     rng = np.random.default_rng(1000 * seed + i)
                     part[:, :2] += rng.normal(0.0, JITTER_PX, size=part[:, :2].shape)
+                if not args.keep_distortion:
+                    part[:, :2] = undistort(part[:, :2], c)
                 people = [Keypoints2D("h36m17", part[:, :2], part[:, 2])]
             else:
                 people = detector.detect(img, image_path=str(path))
@@ -135,6 +163,10 @@ def main(argv=None) -> int:
                     print(f"  {name}: no person detected")
                     continue
                 people = people[:1]
+                if not args.keep_distortion:
+                    kp = people[0]
+                    people = [Keypoints2D(kp.layout, undistort(np.asarray(kp.xy, np.float64), c), kp.conf,
+                                          bbox=kp.bbox, score=kp.score)]
             t0 = time.perf_counter()
             res = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
             dt = time.perf_counter() - t0
