@@ -113,6 +113,12 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   back at 80; its 2D torso is at 60 degrees, so the fade starts there). H36M with the fade: 68.5.
 - ``bench_fit_h36m.py`` now undistorts the 2D with the camera's lens coefficients (up to 2.4 px):
   68.5 -> 68.4 mm, 78.2 -> 81.0 without the gravity prior (``--keep-distortion``: as before).
+- the gravity prior weaker in the last stage (a basin selector only): stage 4 at 0 / 0.25 / 0.5:
+  H36M 75.2 / 73.5 / 72.1 (S1 87 / 83 / 80), stages 3-4 at 0.5: 71.3; kept at 1. It costs some 2D
+  fit on seated people (a COCO photo of two: 2.6 / 2.5 px against 1.9 / 2.0 without, the same 3D
+  posture); over the 21 people of the shared COCO and MPII photos the median 2D error is 2.75
+  against 2.48 px and the mean 2.93 against 2.99. Stage 1 pose prior 20 / 30: 76.7 / 76.1; all 8
+  hypotheses through stage 4: 70.1; stage 4 at 60 iterations: 75.0.
 """
 
 from __future__ import annotations
