@@ -5,7 +5,8 @@ project alike (the depth ambiguity of every bone). The pose prior cannot settle 
 it scores joint rotations relative to the pelvis, blind to which way is up. Left to the data and
 the pose prior, fits lean back 35 degrees where the person stands straight, or crouch with both
 thighs towards the camera where the legs are straight (Human3.6M S1 and S8 in
-``tests/benchmarks/bench_fit_h36m.py``).
+``tests/benchmarks/bench_fit_h36m.py``). This prior narrows that down, it does not remove it: it
+takes that benchmark from 78 to 68 mm, and S1 still leans (the README's figures).
 
 This prior scores the world direction of the five segments that carry the body, against the
 world's up ``u``: the torso (mid-hip to the base of the neck), both thighs (knee to hip) and both
