@@ -119,6 +119,10 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   posture); over the 21 people of the shared COCO and MPII photos the median 2D error is 2.75
   against 2.48 px and the mean 2.93 against 2.99. Stage 1 pose prior 20 / 30: 76.7 / 76.1; all 8
   hypotheses through stage 4: 70.1; stage 4 at 60 iterations: 75.0.
+- the hypotheses' start roll and the gravity fade share one 2D body axis
+  (:func:`smplify.fitting.init.torso_roll` now falls back on one hip or shoulder, then knees,
+  ankles, ears or the nose, where it used to start upright): ``--roll 90`` 55.6 / 58.0 -> 53.5 /
+  54.9 mm with / without the gravity prior; synthetic 2 px 35.6 -> 35.5 mm; H36M unchanged (68.4).
 """
 
 from __future__ import annotations

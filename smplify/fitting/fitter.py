@@ -22,8 +22,8 @@ from smplify.fitting.config import FitConfig
 from smplify.fitting.core import FitProblem, fit_batch, stage_energy
 from smplify.fitting.flips import flip_combinations, flip_variants, limb_chains, limb_flip_pairs
 from smplify.fitting.retrieval import corpus_bank, retrieve_starts
-from smplify.fitting.init import (TORSO_JOINTS, body_axis_angle, estimate_depth, initial_translation,
-                                  keypoint_classes, oriented_rotvec, torso_roll)
+from smplify.fitting.init import (TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes,
+                                  oriented_rotvec, torso_roll)
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.terms import build_priors, mean_pose, pose_inits
@@ -74,7 +74,7 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
     H = len(yaws_deg)
     jwd = dict(cfg.data.joint_weights)
     jw = np.array([jwd.get(n, 1.0) for n in names], np.float32)
-    tg, cf, Ks, sc, d0, rolls, axes = [], [], [], [], [], [], []
+    tg, cf, Ks, sc, d0, rolls = [], [], [], [], [], []
     for kp, cam in zip(people, cameras):
         xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, fit_layout)
         conf = np.where(conf >= cfg.data.min_conf, conf, 0.0) * valid.numpy() * jw
@@ -84,10 +84,9 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
         scale = max(h, w, 20.0)  # the person's extent: lying people are wide, not tall
         z0 = estimate_depth(xy, conf, rest3d, names, 0.5 * (cam.fx + cam.fy))
         roll = torso_roll(xy, conf, names)
-        axis = body_axis_angle(xy, conf, names)
         for _ in range(H):
             tg.append(xy), cf.append(conf), Ks.append(cam.K()), sc.append(scale), d0.append(z0)
-            rolls.append(roll), axes.append(0.0 if axis is None else axis)
+            rolls.append(roll)
     B = len(tg)
     target = torch.as_tensor(np.stack(tg), dtype=torch.float32)
     conf = torch.as_tensor(np.stack(cf), dtype=torch.float32)
@@ -105,14 +104,14 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
     torso = torch.tensor([n in TORSO_JOINTS for n in names])
     return FitProblem(fit_layout, target, conf, K, torch.as_tensor(sc, dtype=torch.float32),
                       torch.as_tensor(keypoint_classes(names)), torso, init, depth0,
-                      gravity=gravity_weight(torch.tensor(axes, dtype=torch.float32), cfg.priors.gravity_fade_deg))
+                      gravity=gravity_weight(torch.tensor(rolls, dtype=torch.float32), cfg.priors.gravity_fade_deg))
 
 
 def gravity_weight(roll: torch.Tensor, fade_deg: tuple[float, float]) -> torch.Tensor:
     """``(B,)`` the gravity prior's weight for people whose 2D body axis
-    (:func:`~smplify.fitting.init.body_axis_angle`) is at ``roll`` radians from the image's up:
-    1 below ``fade_deg[0]`` degrees, 0 beyond ``fade_deg[1]``, linear between (an axis that cannot
-    be measured counts as upright). No camera roll turns an upright body that far, so such a
+    (:func:`~smplify.fitting.init.torso_roll`) is at ``roll`` radians from the image's up: 1 below
+    ``fade_deg[0]`` degrees, 0 beyond ``fade_deg[1]``, linear between (an axis that cannot be
+    measured counts as upright). No camera roll turns an upright body that far, so such a
     person lies (or hangs): the prior's upright segments would only bend the limbs."""
     a, b = fade_deg
     deg = torch.rad2deg(roll.abs())

@@ -61,18 +61,13 @@ def oriented_rotvec(yaw_rad: float | torch.Tensor, roll_rad: float | torch.Tenso
 
 
 def torso_roll(xy: np.ndarray, conf: np.ndarray, names) -> float:
-    """In-plane angle (radians) of the 2D hips -> shoulders direction from the image's up
-    (``atan2(dx, -dy)``, positive clockwise on screen); 0 when the shoulders or hips are missing.
-    A lying or bending person's hypotheses start rolled by it, so the camera stage starts with
-    the torso along its 2D direction instead of upright."""
-    s = _mid(xy, conf, names, "left_shoulder", "right_shoulder")
-    h = _mid(xy, conf, names, "left_hip", "right_hip")
-    if s is None or h is None:
-        return 0.0
-    d = s - h
-    if float(np.hypot(d[0], d[1])) < 1e-6:
-        return 0.0
-    return float(math.atan2(d[0], -d[1]))
+    """In-plane angle (radians) of the 2D body axis from the image's up (:func:`body_axis_angle`:
+    hips -> shoulders, or the keypoints that stand in for them; ``atan2(dx, -dy)``, positive
+    clockwise on screen); 0 when it cannot be measured. A lying or bending person's hypotheses
+    start rolled by it, so the camera stage starts with the torso along its 2D direction instead
+    of upright, and the gravity prior fades out as it nears 90 degrees."""
+    a = body_axis_angle(xy, conf, names)
+    return 0.0 if a is None else a
 
 
 #: keypoints that stand for the lower and the upper end of the body's 2D axis, by preference
@@ -83,8 +78,8 @@ _AXIS_ENDS = ((("left_hip", "right_hip"), ("left_knee", "right_knee"), ("left_an
 def body_axis_angle(xy: np.ndarray, conf: np.ndarray, names) -> float | None:
     """Angle (radians, ``atan2(dx, -dy)``) of the body's 2D axis from the image's up: from the
     visible hips (else knees, else ankles) to the visible shoulders (else ears, else the nose),
-    each end the mean of whichever of its pair is visible; ``None`` when either end is missing.
-    Unlike :func:`torso_roll` it survives a missing hip or shoulder."""
+    each end the mean of whichever of its pair is visible; ``None`` when either end is missing,
+    so a missing hip or shoulder does not hide a lying person."""
     idx = {n: i for i, n in enumerate(names)}
     ends = []
     for options in _AXIS_ENDS:

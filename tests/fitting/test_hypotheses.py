@@ -318,12 +318,12 @@ def test_gravity_fades_for_a_person_lying_across_the_image(body):
     assert prob.gravity[:2].tolist() == [1.0, 1.0] and float(prob.gravity[2:].max()) < 0.05
     assert math.isclose(float(prob.scale[0]), float(prob.scale[2]), rel_tol=1e-5)
     # a missing hip and shoulder do not hide that the person lies: the axis falls back on the
-    # visible ones (right hip -> right shoulder, ~80 degrees here), where the torso roll gives up
+    # visible ones (right hip -> right shoulder, ~80 degrees here)
     from smplify.fitting.init import torso_roll
 
     conf = kp.conf.copy()
     conf[[5, 11]] = 0.0  # left shoulder, left hip
     lying2 = Keypoints2D("coco17", lying.xy, conf)
-    assert torso_roll(lying2.xy, conf, get_layout("coco17").joints) == 0.0
+    assert abs(torso_roll(lying2.xy, conf, get_layout("coco17").joints)) > math.radians(75)
     prob = prepare_problem(body, [lying2], [cam], cfg, "coco17", (0.0,))
     assert float(prob.gravity[0]) < 0.4
