@@ -44,8 +44,8 @@ import torch
 
 from smplify.errors import ConfigError, ModelFileError, check_shape
 
-__all__ = ["GravityPrior", "SEGMENTS", "GRAVITY_SEGMENTS", "GRAVITY_FILE", "segment_matrix", "fit_kappa",
-           "corpus_cosines", "train_gravity"]
+__all__ = ["GravityPrior", "SEGMENTS", "GRAVITY_SEGMENTS", "GRAVITY_FILE", "segment_matrix",
+           "segment_directions", "fit_kappa", "corpus_cosines", "train_gravity"]
 
 GRAVITY_FILE = "gravity_cmu_mb_v1.npz"
 
@@ -85,6 +85,11 @@ def segment_matrix(joint_names) -> torch.Tensor:
         return C
     raise ConfigError("the gravity prior knows anny's cmu_mb and SMPL-family rigs; this body's joints "
                       f"({names[:4]}...) are neither: switch it off with PriorConfig(gravity=False)")
+
+
+def segment_directions(C: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
+    """``(B, S, 3)`` unit directions of the segments ``C (S, J)`` of the joints ``(B, J, 3)``."""
+    return torch.nn.functional.normalize(torch.matmul(C.to(joints.dtype), joints), dim=-1)
 
 
 def fit_kappa(mean_cos: float) -> float:
@@ -181,21 +186,13 @@ class GravityPrior(torch.nn.Module):
         return _GravityEnergy.apply(joints, self.C.to(dt), self.kappa.to(dt), self.up_t.to(dt),
                                     self.logpi_k.to(dt), self.e0.to(dt))
 
-    def reference_energy(self, joints: torch.Tensor) -> torch.Tensor:
-        """:meth:`forward` in plain autograd operations (the test oracle of its gradient)."""
-        dt = joints.dtype
-        d = torch.nn.functional.normalize(torch.einsum("sj,bjc->bsc", self.C.to(dt), joints), dim=-1)
-        s = torch.einsum("bsc,gc->bsg", d, self.up.to(dt)) - 1.0                     # (B, 5, G)
-        s = torch.einsum("s,bsg->bg", self.kappa.to(dt), s) + self.logpi.to(dt)
-        return -torch.logsumexp(s, -1) - self.e0.to(dt)
-
     def camera_pitch_roll(self, joints: torch.Tensor) -> torch.Tensor:
-        """``(B, 2)`` the grid's most probable camera pitch and roll (degrees) for these joints."""
+        """``(B, 2)`` the grid's most probable camera pitch and roll (degrees) for these joints: a
+        diagnostic of the prior, not a camera estimate (a fit's own lean moves it; on Human3.6M's
+        fits it reads -10 to 45 degrees where the cameras look down 11-13)."""
         with torch.no_grad():
-            d = torch.nn.functional.normalize(torch.einsum("sj,bjc->bsc", self.C.to(joints.dtype), joints), dim=-1)
-            s = torch.einsum("s,bsg->bg", self.kappa.to(d.dtype), torch.einsum("bsc,gc->bsg", d, self.up.to(d.dtype)))
-            g = (s + self.logpi.to(d.dtype)).argmax(-1)
-            u = self.up[g]
+            m = (segment_directions(self.C, joints) * self.kappa.to(joints.dtype)[:, None]).sum(1)
+            u = self.up[(m @ self.up_t.to(m.dtype) + self.logpi.to(m.dtype)).argmax(-1)]
             return torch.rad2deg(torch.stack([torch.asin(-u[:, 2]), torch.atan2(u[:, 0], -u[:, 1])], -1))
 
     @classmethod
@@ -227,8 +224,7 @@ def corpus_cosines(body, pose: np.ndarray, global_orient: np.ndarray, chunk: int
             n = len(p)
             shape = body.zero_params(n)["shape"]
             j = body(p, shape, torch.as_tensor(global_orient[a:a + chunk]), torch.zeros(n, 3)).joints
-            d = torch.nn.functional.normalize(torch.einsum("sj,bjc->bsc", C.to(j.dtype), j), dim=-1)
-            out.append(d[..., 1].numpy())
+            out.append(segment_directions(C, j)[..., 1].numpy())
     return np.concatenate(out)
 
 
@@ -250,15 +246,15 @@ def train_gravity(ctx) -> dict:
         figs[f"kappa_{g}"] = round(float(kappa[cols[0]]), 2)
         figs[f"median_tilt_deg_{g}"] = round(float(np.degrees(np.arccos(np.median(cos[:, cols])))), 1)
     test = corpus_cosines(body, *load_corpus("test", with_global=True, path=corpus))
-    # held-out mean log-density per segment (vMF on the sphere), nats
+    # held-out mean log-density of a frame's 5 segments (vMF on the sphere, camera level), nats
     ll = np.log(kappa / (2 * np.pi * (1 - np.exp(-2 * kappa)))) + kappa * (test - 1)
     figs["test_mean_loglik"] = round(float(ll.sum(1).mean()), 3)
     figs["test_frames"] = int(len(test))
-    path = ctx.out_dir / GRAVITY_FILE
-    tmp = path.with_suffix(".tmp.npz")
-    np.savez(tmp, kappa=kappa.astype(np.float32), segments=np.asarray(SEGMENTS),
-             train_frames=np.asarray(len(cos)), version=np.asarray(1))
-    tmp.replace(path)
+    from smplify.io.atomic import atomic_save_npz
+
+    atomic_save_npz(ctx.out_dir / GRAVITY_FILE, {
+        "kappa": kappa.astype(np.float32), "segments": np.asarray(SEGMENTS),
+        "train_frames": np.asarray(len(cos)), "version": np.asarray(1)})
     return figs
 
 

@@ -11,7 +11,7 @@ import torch
 
 from smplify.errors import ConfigError
 from smplify.priors.gravity import (GRAVITY_FILE, SEGMENTS, GravityPrior, corpus_cosines, fit_kappa,
-                                    segment_matrix)
+                                    segment_directions, segment_matrix)
 
 # a stick figure in camera coordinates (OpenCV: y down), metres: joints of a tiny SMPL-like rig
 NAMES = ("pelvis", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "neck")
@@ -31,6 +31,14 @@ def _standing(lean_deg: float = 0.0, thigh_deg: float = 0.0) -> torch.Tensor:
         j[f"{side}_ankle"] = (x, knee[1] + 0.45, knee[2])
     j["neck"] = (0.0, -0.5 * math.cos(a), 5.0 - 0.5 * math.sin(a))
     return torch.tensor([[j[n] for n in NAMES]], dtype=torch.float32)
+
+
+def _reference_energy(p: GravityPrior, joints: torch.Tensor) -> torch.Tensor:
+    """The prior's energy in plain autograd operations: the oracle of its one-node gradient."""
+    d = segment_directions(p.C, joints)
+    s = torch.einsum("bsc,gc->bsg", d, p.up.to(joints.dtype)) - 1.0
+    s = torch.einsum("s,bsg->bg", p.kappa.to(joints.dtype), s) + p.logpi.to(joints.dtype)
+    return -torch.logsumexp(s, -1) - p.e0.to(joints.dtype)
 
 
 @pytest.fixture(scope="module")
@@ -96,8 +104,8 @@ def test_gradient_matches_autograd_and_finite_differences(prior):
     assert torch.autograd.gradcheck(p64, (x,))
     w = torch.tensor([1.0, -0.5, 2.0], dtype=torch.float64)
     g_node, = torch.autograd.grad((p64(x) * w).sum(), x)
-    g_ref, = torch.autograd.grad((p64.reference_energy(x) * w).sum(), x)
-    assert torch.allclose(p64(x), p64.reference_energy(x), atol=1e-12)
+    g_ref, = torch.autograd.grad((_reference_energy(p64, x) * w).sum(), x)
+    assert torch.allclose(p64(x), _reference_energy(p64, x), atol=1e-12)
     assert torch.allclose(g_node, g_ref, atol=1e-10)
     x32 = _standing(12.0, 18.0).requires_grad_(True)
     prior(x32).sum().backward()
