@@ -123,6 +123,23 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   (:func:`smplify.fitting.init.torso_roll` now falls back on one hip or shoulder, then knees,
   ankles, ears or the nose, where it used to start upright): ``--roll 90`` 55.6 / 58.0 -> 53.5 /
   54.9 mm with / without the gravity prior; synthetic 2 px 35.6 -> 35.5 mm; H36M unchanged (68.4).
+- ``bench_fit_h36m.py --truth-start`` compared the truth's basin, refined for 200 iterations,
+  with the winner as fitted, and stage 4 stops at 30: refined alike, S7's winner falls from 39.7
+  to 30.9 (the truth's basin: 34.9), so S1 and S7 are objective problems and S5 and S8 search
+  ones (S8 by 0.3). Measured there and not kept (H36M ``--jitter 5``, 68.4 mm): the GMM refitted
+  with a covariance floor of 0.01 / 0.03 rad^2 instead of 0.001: 90.1 / 85.8; data weight of
+  the thorax 1: 74.7; of the thorax, neck_nose and head_top 1 / 0.1: 85.4 / 70.0; head_top 0:
+  71.1; 8 retrieved starts: 69.4; the depth search refitting 16: 68.0, or enumerating every
+  hypothesis: 69.6; the depth search after stage 3: 76.1; stage 4 pose prior 0.5 / 2: 70.3 /
+  77.6; stage 4 pose prior and bending 0.5: 70.2; the VAE prior: 83.6.
+- each person's winner continues its last stage when it stopped at the cap
+  (``OptimizerConfig.polish_iters=100``): H36M 68.4 -> 68.4 mm (S7 84.3 -> 75.9 and 3.6 -> 2.8
+  px; S1 74.2 -> 79.7 and S8 72.9 -> 75.0 with lower energies: the objective's own minima);
+  synthetic 2 px 35.5 -> 35.3 mm, 2.47 -> 2.43 px; the skier 2.92 -> 2.65 px; 1.00-1.12x the
+  time. With stage 4 at 20 iterations before it: H36M 71.7, synthetic 35.7 mm / 2.47 px. Video
+  (``bench_video.py``, the sequence windows do not polish): the per-frame fits' 2D error 3.38 ->
+  3.07 px (two people) and 5.03 -> 4.85 px (single person), so the sequences score x1.075 and
+  x0.96 against them (3.30 and 4.65 px).
 """
 
 from __future__ import annotations
@@ -313,6 +330,9 @@ class OptimizerConfig:
         ftol_iters: ``ftol`` stops a problem only after this many small decreases in a row (one
             tiny, badly scaled step is not convergence: a video window far from its minimum,
             gradient 6e3, stopped at 80 px after 3 iterations on one).
+        polish_iters: a person's winning hypothesis whose last stage stopped at its
+            ``max_iters`` continues that stage for up to this many more iterations (0 = off), so
+            that the returned fit has converged; the hypotheses are still compared at the cap.
     """
 
     history: int = 10
@@ -322,6 +342,7 @@ class OptimizerConfig:
     max_step: float = 0.2
     min_iters: int = 3
     ftol_iters: int = 2
+    polish_iters: int = 100
 
 
 @dataclass(frozen=True)
@@ -416,6 +437,24 @@ class FitConfig:
         return dataclasses.replace(self, **changes)
 
 
+def _parse(cur, text: str, full: str):
+    """``text`` parsed like the current value ``cur`` (a bool, number, string or numeric tuple)."""
+    try:
+        if isinstance(cur, bool):
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError("expected true or false")
+            return text.lower() in ("true", "1")
+        if isinstance(cur, (int, float, str)):
+            return type(cur)(text)
+        if isinstance(cur, tuple) and cur and all(isinstance(v, int) for v in cur):
+            return tuple(int(v) for v in text.split(",") if v)
+        if isinstance(cur, tuple) and all(isinstance(v, (int, float)) for v in cur):
+            return tuple(float(v) for v in text.split(",") if v)
+        raise ValueError(f"cannot set a {type(cur).__name__} from text")
+    except ValueError as e:
+        raise ConfigError(f"--set {full}: {e}") from None
+
+
 def _override(obj, path: list[str], text: str, full: str):
     """``obj`` with the field at ``path`` set from ``text`` (parsed like the field's current value)."""
     key, rest = path[0], path[1:]
@@ -423,29 +462,15 @@ def _override(obj, path: list[str], text: str, full: str):
         if not key.isdigit() or int(key) >= len(obj):
             raise ConfigError(f"--set {full}: {key!r} is not an index below {len(obj)}")
         i = int(key)
-        return obj[:i] + (_override(obj[i], rest, text, full),) + obj[i + 1:]
+        val = _override(obj[i], rest, text, full) if rest else _parse(obj[i], text, full)
+        return obj[:i] + (val,) + obj[i + 1:]
     if not dataclasses.is_dataclass(obj) or key not in {f.name for f in dataclasses.fields(obj)}:
         names = ", ".join(f.name for f in dataclasses.fields(obj)) if dataclasses.is_dataclass(obj) else "none"
         raise ConfigError(f"--set {full}: no setting {key!r} here (fields: {names})")
     cur = getattr(obj, key)
     if rest:
         return dataclasses.replace(obj, **{key: _override(cur, rest, text, full)})
-    try:
-        if isinstance(cur, bool):
-            if text.lower() not in ("true", "false", "1", "0"):
-                raise ValueError("expected true or false")
-            val = text.lower() in ("true", "1")
-        elif isinstance(cur, (int, float, str)):
-            val = type(cur)(text)
-        elif isinstance(cur, tuple) and cur and all(isinstance(v, int) for v in cur):
-            val = tuple(int(v) for v in text.split(",") if v)
-        elif isinstance(cur, tuple) and all(isinstance(v, (int, float)) for v in cur):
-            val = tuple(float(v) for v in text.split(",") if v)
-        else:
-            raise ValueError(f"cannot set a {type(cur).__name__} from text")
-    except ValueError as e:
-        raise ConfigError(f"--set {full}: {e}") from None
-    return dataclasses.replace(obj, **{key: val})
+    return dataclasses.replace(obj, **{key: _parse(cur, text, full)})
 
 
 def apply_overrides(cfg: FitConfig, items) -> FitConfig:

@@ -244,10 +244,50 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
     sel = torch.arange(P) * H + best
     params = {k: v[sel] for k, v in bf.params.items()}
+    polished = _polish(body, prob, bf, sel, stages[-1], cfg, priors, extra_terms, timings)
+    if polished is not None:
+        rows, pf = polished
+        hyp = {k: v.clone() for k, v in bf.params.items()}
+        E = E.clone().view(-1)
+        for k in params:
+            hyp[k][sel[rows]] = pf.params[k]
+            params[k] = params[k].clone()
+            params[k][rows] = pf.params[k]
+        E[sel[rows]] = pf.unit_energy
+        E = E.view(P, H)
+        bf = dataclasses.replace(bf, params=hyp)
     facing = facing_direction(bf.params["global_orient"]).view(P, H, 3)
     if E1 is None:
         E1, yaw_facing = E, facing
     return Selection(params, best, E, bf.params, yaw_facing, E1, prob, timings)
+
+
+def _polish(body, prob: FitProblem, bf, sel: torch.Tensor, last, cfg: FitConfig, priors, extra_terms,
+            timings: dict):
+    """Continue the last stage on the winners ``sel`` that stopped at its iteration cap, up to
+    ``cfg.optimizer.polish_iters`` more iterations, so that every returned fit has converged
+    (the hypotheses were compared at the cap; a winner still moving along a valley, such as
+    depth against size, can lower its energy by a fifth more).
+
+    Returns:
+        ``(rows, BatchFit)``: the positions in ``sel`` that were refitted and their fits, or
+        ``None`` when every winner had converged (or polishing is off).
+    """
+    n = cfg.optimizer.polish_iters
+    its = bf.iterations.get(last.name)
+    if n <= 0 or its is None or prob.group_size != 1:
+        return None
+    rows = torch.nonzero(its[sel] >= last.max_iters).ravel()
+    if len(rows) == 0:
+        return None
+    t0 = time.perf_counter()
+    pick = sel[rows]
+    sub = _take(prob, pick, {k: v[pick] for k, v in bf.params.items()})
+    no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    pf = fit_batch(body, sub, no_cam, priors, extra_terms=extra_terms,
+                   stages=(dataclasses.replace(last, max_iters=n),))
+    timings["polish"] = time.perf_counter() - t0
+    return rows, pf
 
 
 def _fit_pruned(body, prob: FitProblem, cfg: FitConfig, priors, extra_terms, stages, keeps, P: int, H: int,

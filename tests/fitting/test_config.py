@@ -17,8 +17,17 @@ def test_overrides_set_nested_fields_with_their_types():
     assert FitConfig().hypotheses.depth_search == 8  # the default is untouched
 
 
+def test_overrides_reach_entries_of_plain_tuples():
+    # one yaw of the hypotheses, one joint's data weight (a (name, weight) pair in a tuple)
+    c = apply_overrides(FitConfig(), ["hypotheses.yaws_deg.1=45", "data.joint_weights.1.1=1"])
+    assert c.hypotheses.yaws_deg == (0.0, 45.0, 180.0, 270.0)
+    assert c.data.joint_weights[1] == ("thorax", 1.0)
+    assert c.data.joint_weights[2:] == FitConfig().data.joint_weights[2:]
+
+
 @pytest.mark.parametrize("item, msg", [("hypotheses.foo=1", "no setting 'foo'"),
                                        ("stages.9.max_iters=1", "index below"),
+                                       ("hypotheses.yaws_deg.x=1", "index below"),
                                        ("priors.capsules=maybe", "true or false"),
                                        ("hypotheses.depth_search=x", "invalid literal"),
                                        ("hypotheses.depth_search", "PATH=VALUE"),

@@ -327,3 +327,32 @@ def test_gravity_fades_for_a_person_lying_across_the_image(body):
     assert abs(torso_roll(lying2.xy, conf, get_layout("coco17").joints)) > math.radians(75)
     prob = prepare_problem(body, [lying2], [cam], cfg, "coco17", (0.0,))
     assert float(prob.gravity[0]) < 0.4
+
+
+def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
+    """A winner whose last stage hit ``max_iters`` continues it (``polish_iters``): lower energy,
+    the returned energy is that of the returned parameters, and polishing off changes nothing."""
+    import dataclasses
+
+    from smplify.fitting.config import FitConfig, apply_overrides
+    from smplify.fitting.core import stage_energy
+    from smplify.fitting.fitter import _take, fit_selected
+    from smplify.fitting.terms import build_priors
+
+    cfg = apply_overrides(FitConfig(), ["stages.3.max_iters=2", "hypotheses.retrieved=0",
+                                        "hypotheses.depth_search=0", "hypotheses.pose_inits=1",
+                                        "hypotheses.stage_keep=0"])
+    cam, kp = _coco_person(body, offset_px=2.0)
+    off = fit_selected(body, [kp], [cam], apply_overrides(cfg, ["optimizer.polish_iters=0"]), "coco17")
+    on = fit_selected(body, [kp], [cam], cfg, "coco17")
+    assert "polish" not in off.timings and "polish" in on.timings
+    b = int(on.best[0])
+    e_off, e_on = float(off.hyp_energy[0, b]), float(on.hyp_energy[0, b])
+    assert int(off.best[0]) == b and e_on < e_off
+    # the returned energy is the returned parameters' (stage 4's weights), and they are the winner's row
+    for k in on.params:
+        assert torch.equal(on.params[k][0], on.hyp_params[k][b])
+    prob = _take(on.problem, torch.tensor([b]), {k: v[:1] for k, v in on.params.items()})
+    no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    e = stage_energy(body, prob, no_cam, build_priors(body, cfg.priors), cfg.stages[-1])
+    assert float(e[0]) == pytest.approx(e_on, rel=1e-3)  # float32, shape through its logit
