@@ -60,6 +60,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="robust reprojection scale, percent of the person's height (default 15)")
     g.add_argument("--max-iters", type=int, default=None, metavar="N",
                    help="iterations per annealing stage at most (default per stage: 30-40)")
+    g.add_argument("--converge", action="store_true",
+                   help="run each person's winning fit on until it converges (up to 100 more iterations of the "
+                        "last stage) instead of stopping at the stage's cap: a lower 2D error, 1.0-1.1x the time")
     g.add_argument("--fit-local-changes", action="store_true",
                    help="anny: also fit the 9 skeleton lengths and widths (torso_length ... neck_length), "
                         "held at 0 by default")
@@ -132,6 +135,8 @@ def config_from_args(args: argparse.Namespace):
         if args.max_iters < 1:
             raise ConfigError(f"--max-iters {args.max_iters} must be >= 1")
         top["stages"] = tuple(dataclasses.replace(s, max_iters=int(args.max_iters)) for s in cfg.stages)
+    if getattr(args, "converge", False):
+        top["optimizer"] = dataclasses.replace(cfg.optimizer, polish_iters=100)
     return cfg.replace(**top)
 
 

@@ -133,7 +133,8 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   hypothesis: 69.6; the depth search after stage 3: 76.1; stage 4 pose prior 0.5 / 2: 70.3 /
   77.6; stage 4 pose prior and bending 0.5: 70.2; the VAE prior: 83.6.
 - each person's winner continues its last stage when it stopped at the cap
-  (``OptimizerConfig.polish_iters=100``): H36M 68.4 -> 68.4 mm (S7 84.3 -> 75.9 and 3.6 -> 2.8
+  (``OptimizerConfig.polish_iters=100``, ``smplify --converge``; off by default, since it puts
+  the skier at 1.05 s against 0.94 in the same run, over the 1.0 s target): H36M 68.4 -> 68.4 mm (S7 84.3 -> 75.9 and 3.6 -> 2.8
   px; S1 74.2 -> 79.7 and S8 72.9 -> 75.0 with lower energies: the objective's own minima);
   synthetic 2 px 35.5 -> 35.3 mm, 2.47 -> 2.43 px; the skier 2.92 -> 2.65 px; 1.00-1.12x the
   time. With stage 4 at 20 iterations before it: H36M 71.7, synthetic 35.7 mm / 2.47 px. Video
@@ -331,8 +332,10 @@ class OptimizerConfig:
             tiny, badly scaled step is not convergence: a video window far from its minimum,
             gradient 6e3, stopped at 80 px after 3 iterations on one).
         polish_iters: a person's winning hypothesis whose last stage stopped at its
-            ``max_iters`` continues that stage for up to this many more iterations (0 = off), so
-            that the returned fit has converged; the hypotheses are still compared at the cap.
+            ``max_iters`` continues that stage for up to this many more iterations (0 = off, the
+            default; ``smplify --converge`` sets 100), so that the returned fit has converged;
+            the hypotheses are still compared at the cap. Off by default: 1.00-1.12x the time
+            (the speed target) for a lower 2D error, the same Human3.6M mean.
     """
 
     history: int = 10
@@ -342,7 +345,7 @@ class OptimizerConfig:
     max_step: float = 0.2
     min_iters: int = 3
     ftol_iters: int = 2
-    polish_iters: int = 100
+    polish_iters: int = 0
 
 
 @dataclass(frozen=True)

@@ -91,3 +91,5 @@ def test_prior_switches_reach_the_config():
     off = config_from_args(ap.parse_args(["x.jpg", "--no-gravity", "--no-capsules", "--no-bending"])).priors
     assert not (off.gravity or off.capsules or off.bending)
     assert off.pose_prior == default.pose_prior
+    assert config_from_args(ap.parse_args(["x.jpg"])).optimizer.polish_iters == 0
+    assert config_from_args(ap.parse_args(["x.jpg", "--converge"])).optimizer.polish_iters == 100

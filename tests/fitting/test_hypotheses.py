@@ -341,7 +341,7 @@ def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
 
     cfg = apply_overrides(FitConfig(), ["stages.3.max_iters=2", "hypotheses.retrieved=0",
                                         "hypotheses.depth_search=0", "hypotheses.pose_inits=1",
-                                        "hypotheses.stage_keep=0"])
+                                        "hypotheses.stage_keep=0", "optimizer.polish_iters=40"])
     cam, kp = _coco_person(body, offset_px=2.0)
     off = fit_selected(body, [kp], [cam], apply_overrides(cfg, ["optimizer.polish_iters=0"]), "coco17")
     on = fit_selected(body, [kp], [cam], cfg, "coco17")
