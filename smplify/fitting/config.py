@@ -134,10 +134,10 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   77.6; stage 4 pose prior and bending 0.5: 70.2; the VAE prior: 83.6.
 - each person's winner continues its last stage when it stopped at the cap
   (``OptimizerConfig.polish_iters=100``, ``smplify --converge``; off by default, since it puts
-  the skier at 1.05 s against 0.94 in the same run, over the 1.0 s target): H36M 68.4 -> 68.4 mm (S7 84.3 -> 75.9 and 3.6 -> 2.8
-  px; S1 74.2 -> 79.7 and S8 72.9 -> 75.0 with lower energies: the objective's own minima);
-  synthetic 2 px 35.5 -> 35.3 mm, 2.47 -> 2.43 px; the skier 2.92 -> 2.65 px; 1.00-1.12x the
-  time. With stage 4 at 20 iterations before it: H36M 71.7, synthetic 35.7 mm / 2.47 px. Video
+  the skier at 1.05 s against 0.94 in the same run, over the 1.0 s target): H36M 68.4 -> 68.4
+  mm (S7 84.3 -> 75.9 and 3.6 -> 2.8 px; S1 74.2 -> 79.7 and S8 72.9 -> 75.0 with lower
+  energies: the objective's own minima); synthetic 2 px 35.5 -> 35.3 mm, 2.47 -> 2.43 px; the
+  skier (``smplify samples/skier.jpg``) 2.78 -> 2.65 px; 1.00-1.12x the time. With stage 4 at 20 iterations before it: H36M 71.7, synthetic 35.7 mm / 2.47 px. Video
   (``bench_video.py``, the sequence windows do not polish): the per-frame fits' 2D error 3.38 ->
   3.07 px (two people) and 5.03 -> 4.85 px (single person), so the sequences score x1.075 and
   x0.96 against them (3.30 and 4.65 px).
