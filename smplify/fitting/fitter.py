@@ -248,14 +248,12 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     if polished is not None:
         rows, pf = polished
         hyp = {k: v.clone() for k, v in bf.params.items()}
-        E = E.clone().view(-1)
-        for k in params:
+        for k in hyp:
             hyp[k][sel[rows]] = pf.params[k]
-            params[k] = params[k].clone()
-            params[k][rows] = pf.params[k]
-        E[sel[rows]] = pf.unit_energy
-        E = E.view(P, H)
+        E = E.clone()
+        E.view(-1)[sel[rows]] = pf.unit_energy
         bf = dataclasses.replace(bf, params=hyp)
+        params = {k: v[sel] for k, v in hyp.items()}
     facing = facing_direction(bf.params["global_orient"]).view(P, H, 3)
     if E1 is None:
         E1, yaw_facing = E, facing

@@ -192,7 +192,10 @@ def main(argv=None) -> int:
                   f"reproj {p.quality.reproj_median_px:5.1f} px  {dt:.2f} s")
             if args.truth_start and detector is None:
                 et, pt = _truth_start(body, people[0], cam, cfg, gt)
-                ew, pw = _truth_start(body, people[0], cam, cfg, gt, start=p.params())
+                from smplify.fitting.terms import build_priors
+
+                winner = {k: torch.as_tensor(v, dtype=torch.float32)[None] for k, v in p.params().items()}
+                ew, pw = _refit_last(body, people[0], cam, cfg, build_priors(body, cfg.priors), winner, gt)
                 print(f"  {'':<14} truth start: energy {et:7.2f}, PA-MPJPE {pt:6.1f} mm; winner refined alike: energy "
                       f"{ew:7.2f}, PA-MPJPE {pw:6.1f} mm (as fitted {p.quality.energy:7.2f}) -> "
                       f"{'search' if et < ew else 'objective'} problem")
@@ -211,21 +214,16 @@ def main(argv=None) -> int:
     return 0
 
 
-def _truth_start(body, kp, cam, cfg, gt: np.ndarray, start: dict | None = None) -> tuple[float, float]:
+def _truth_start(body, kp, cam, cfg, gt: np.ndarray) -> tuple[float, float]:
     """Fit the body to the ground-truth 3D limb joints (Adam on pose, orientation and
     translation; mean shape; weak GMM), refit only the last stage on the 2D from there (no
-    camera stage, up to 200 iterations), return that fit's energy and PA-MPJPE (mm).
-
-    ``start`` (the winner's parameters, :meth:`PersonFit.params`) refines that fit with the same last
-    stage instead, so that both energies are compared at the same convergence: the default
-    last stage stops at 30 iterations, where the winner's energy can still fall by 15 %."""
+    camera stage, up to 200 iterations), return that fit's energy and PA-MPJPE (mm). The winner
+    is refined by the same :func:`_refit_last` before the two are compared: the default last
+    stage stops at 30 iterations, where a winner's energy can still fall by a fifth."""
     from smplify.fitting.init import yaw_rotvec
     from smplify.fitting.terms import build_priors, mean_pose
 
     priors = build_priors(body, cfg.priors)
-    if start is not None:
-        init = {k: torch.as_tensor(v, dtype=torch.float32)[None] for k, v in start.items()}
-        return _refit_last(body, kp, cam, cfg, priors, init, gt)
     g = torch.tensor(gt, dtype=torch.float32)
     pose = mean_pose(body)[None].clone().requires_grad_(True)
     go = yaw_rotvec(0.0)[None].clone().requires_grad_(True)
