@@ -10,6 +10,13 @@ whatever the rest pose (anny's A-pose, SMPL's T-pose). The per-joint pose is the
 axes carried by its parent (the :mod:`smplify.body.base` convention), and ``global_orient`` is
 the root's ``G``.
 
+Direction matching is right where two rigs' bones join the same anatomical points (the limbs).
+The clavicles do not: CMU's runs from its thorax joint to the shoulder, 8-26 degrees above
+horizontal at rest (and its rotation only raises it further), anny's from the sternum outwards,
+10 degrees below, so corpus poses raise anny's clavicles by about 30 degrees from its rest (the
+shoulders 7 cm higher). Retargeting them rest-to-rest instead was measured and not kept: it cost
+18 mm on the Human3.6M benchmark (tuning record in :mod:`smplify.fitting.config`).
+
 Rigs: anny ``cmu_mb`` (its bone names are the corpus's), and SMPL's 24-joint tree
 (:data:`SMPL_TO_CMU_MB`) from a user's model file through any :class:`~smplify.body.base.BodyModel`.
 """

@@ -137,10 +137,37 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   the skier at 1.05 s against 0.94 in the same run, over the 1.0 s target): H36M 68.4 -> 68.4
   mm (S7 84.3 -> 75.9 and 3.6 -> 2.8 px; S1 74.2 -> 79.7 and S8 72.9 -> 75.0 with lower
   energies: the objective's own minima); synthetic 2 px 35.5 -> 35.3 mm, 2.47 -> 2.43 px; the
-  skier (``smplify samples/skier.jpg``) 2.78 -> 2.65 px; 1.00-1.12x the time. With stage 4 at 20 iterations before it: H36M 71.7, synthetic 35.7 mm / 2.47 px. Video
-  (``bench_video.py``, the sequence windows do not polish): the per-frame fits' 2D error 3.38 ->
-  3.07 px (two people) and 5.03 -> 4.85 px (single person), so the sequences score x1.075 and
-  x0.96 against them (3.30 and 4.65 px).
+  skier (``smplify samples/skier.jpg``) 2.78 -> 2.65 px; 1.00-1.12x the time. With stage 4 at
+  20 iterations before it: H36M 71.7, synthetic 35.7 mm / 2.47 px. Video (``bench_video.py``,
+  the sequence windows do not polish): the per-frame fits' 2D error 3.38 -> 3.07 px (two people)
+  and 5.03 -> 4.85 px (single person), so the sequences score x1.075 and x0.96 against them
+  (3.30 and 4.65 px).
+- the clavicles retargeted rest-to-rest instead of by direction (see
+  :mod:`smplify.priors.retarget`: matching the direction of CMU's clavicle, 8-26 degrees above
+  horizontal at rest, turns anny's, 10 degrees below, up by ~30 degrees, so the corpus' mean pose
+  has its shoulders 7 cm higher than anny's rest: mid-hip to mid-shoulder 49 cm, where anny's
+  rest and Human3.6M's subjects S1 / S5 / S7 have 40-43), corpus, GMM, retrieval and starts
+  rebuilt from it: H36M (``--jitter 5``) 68.4 -> 86.4 mm (S1 74 -> 47, S8 73 -> 63, but S5 42 ->
+  86 and S7 84 -> 150: its torso pitched 20 degrees back and the left elbow in front), though
+  the truth's basins (``--truth-start``) improve from 36 to 32 mm on average; BlazePose 2D 112.3
+  -> 105.0; synthetic 2 px 35.5 -> 37.1 mm; the shared COCO and MPII photos' median 2D error
+  2.75 -> 2.44 px (mean 2.93 -> 2.95). With 15 degrees of elevation kept at rest (the mean
+  pose's shoulders at H36M's height below the thorax): H36M 88.1. With the new corpus, also
+  H36M's shoulders moved 25 % towards the clavicle heads / 27 % towards the neck base (its 0.26 m
+  shoulder width): 82.9 / 83.6; the thorax at the clavicle heads, or half way: 83.1 / 84.3; no
+  thorax, neck or head points: 91.6; 8 retrieved starts, 4 hypotheses in stage 4, 16 refitted
+  depth candidates, the polish: 85.1 / 85.4 / 79.8 / 87.7; stage 4 pose prior 0.5: 87.4; capsules
+  0.3 / 0: 82.7 / 94.2; the GMM's arm deviations x1.5: 86.7; torso length fitted: 85.4. Not kept.
+- also measured on the default (H36M ``--jitter 5``, 68.4 mm) and not kept: data sigma 10 / 25:
+  97.3 / 75.8; the camera stage's depth weight 30 / 300: 76.5 / 72.3, its 20 iterations: 71.2;
+  8 yaws: 68.6; pelvis weight 1: 73.1; no thorax, neck or head points: 69.7; a depth pull in
+  stages 1-4 (``StageConfig.depth``) 1 / 10: 72.4 / 73.4; H36M shoulders 25 % towards the
+  clavicle heads: 77.8, 27 % towards the neck base: 80.7; the thorax at the clavicle heads: 73.2;
+  the GMM's arm deviations x1.5: 94.1; torso length fitted: 72.3; the posterior mean over all 8
+  hypotheses run through stage 4 (3D keypoints weighted by ``exp(-(E - E_min) / T)``) T = 0 / 0.5
+  / 1 / 2 / 4: 70.1 / 68.2 / 68.4 / 69.6 / 72.7; the best of those 8 hypotheses by PA-MPJPE
+  (an oracle): 65.3 (S1 66, S5 44, S7 87, S8 64): no hypothesis of S7 comes near its truth's
+  basin (30-46 mm), from the first stage on.
 """
 
 from __future__ import annotations
@@ -166,8 +193,9 @@ class StageConfig:
 
     Attributes:
         name: stage name (timings and logs).
-        pose_prior, shape_prior, bending, capsules, gravity, depth: term weights (0 switches a
-            term off).
+        pose_prior, shape_prior, bending, capsules, gravity: term weights (0 switches a term off).
+        depth: pull of the root's depth towards its similar-triangles estimate, per
+            ``(dz / z0)**2`` like :attr:`CameraStageConfig.depth_weight` (0, the default: free).
         hands, face: weight of the hand / face keypoints relative to the body keypoints
             (SMPLify-X mode; 0 = not fitted in this stage).
         optimize: parameter blocks this stage frees (others stay fixed):

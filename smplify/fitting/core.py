@@ -232,10 +232,11 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
             joints_sink.append(out.joints)
         e = reprojection_energy(out.keypoints, prob.K[members], prob.target[members], conf_all[members],
                                 prob.scale[members], sigma)
-        if camera_stage:
+        depth_w = cfg.camera.depth_weight if camera_stage else stage.depth
+        if depth_w > 0:  # the depth's pull towards its similar-triangles estimate
             dz = (p["transl"][:, 2] - prob.depth0[members]) / prob.depth0[members]
-            e = e + cfg.camera.depth_weight * dz * dz
-        else:
+            e = e + depth_w * dz * dz
+        if not camera_stage:
             if stage.pose_prior > 0:
                 if z is not None:
                     e = e + stage.pose_prior * 0.5 * (z * z).sum(-1)

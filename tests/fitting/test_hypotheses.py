@@ -190,6 +190,29 @@ def test_stage_energy_matches_the_optimiser_start(body):
     assert float(priors.gravity(body(**rest).joints)) < 1.0 < float(g[0])
 
 
+def test_stage_depth_weight_pulls_the_depth_towards_its_estimate(body):
+    """StageConfig.depth adds ``depth * ((z - z0) / z0)**2``; 0 leaves the energy alone."""
+    import dataclasses
+
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.core import stage_energy
+    from smplify.fitting.fitter import prepare_problem
+    from smplify.fitting.terms import build_priors
+
+    cfg = FitConfig()
+    cfg = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    cam, kp = _coco_person(body, offset_px=3.0)
+    prob = prepare_problem(body, [kp], [cam], cfg, "coco17", (0.0,))
+    priors = build_priors(body, cfg.priors)
+    last = cfg.stages[-1]
+    assert last.depth == 0.0
+    e0 = stage_energy(body, prob, cfg, priors, last)
+    e1 = stage_energy(body, prob, cfg, priors, dataclasses.replace(last, depth=50.0))
+    dz = (prob.init["transl"][:, 2] - prob.depth0) / prob.depth0
+    assert float(dz.abs()) > 1e-3  # the start is not exactly at the estimate
+    assert torch.allclose(e1 - e0, 50.0 * dz * dz, rtol=1e-4, atol=1e-5)
+
+
 def test_distinct_lowest_skips_near_duplicates():
     from smplify.fitting.fitter import _distinct_lowest
 
