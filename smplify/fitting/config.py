@@ -168,6 +168,16 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   / 1 / 2 / 4: 70.1 / 68.2 / 68.4 / 69.6 / 72.7; the best of those 8 hypotheses by PA-MPJPE
   (an oracle): 65.3 (S1 66, S5 44, S7 87, S8 64): no hypothesis of S7 comes near its truth's
   basin (30-46 mm), from the first stage on.
+- one camera shared by the people of an image (a prototype, not kept): after the fits, every
+  person's final hypotheses ran stage 4 again with, as the gravity prior's distribution over the
+  camera's pitch and roll, the pitch / roll prior times the other people's likelihoods on its
+  grid (people with 3 or more knees and ankles seen). On the shared COCO, MPII and PoseTrack
+  photos the people's implied pitches stay as spread as before (one crowd: 15, 43, 30, 5, -7
+  degrees; 15, 40, 30, 5, -2 shared). On synthetic images of 3 people under a camera looking down
+  45 degrees (12 images, 2 px): PA-MPJPE 46.1 -> 43.0 mm and the bodies' up axes 9.0 -> 7.4
+  degrees off, but the same refit with each person's own prior gives 43.2 mm and 7.7: the gain
+  is the extra iterations (at 30 degrees: 34.0 -> 33.8 mm), for +0.25-0.4 s per image. Each
+  person's own segments outweigh the others' evidence about the camera.
 """
 
 from __future__ import annotations
