@@ -166,8 +166,8 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   the GMM's arm deviations x1.5: 94.1; torso length fitted: 72.3; the posterior mean over all 8
   hypotheses run through stage 4 (3D keypoints weighted by ``exp(-(E - E_min) / T)``) T = 0 / 0.5
   / 1 / 2 / 4: 70.1 / 68.2 / 68.4 / 69.6 / 72.7; the best of those 8 hypotheses by PA-MPJPE
-  (an oracle): 65.3 (S1 66, S5 44, S7 87, S8 64): no hypothesis of S7 comes near its truth's
-  basin (30-46 mm), from the first stage on.
+  (an oracle, one run): 65.3 (S1 66, S5 44, S7 87, S8 64): no hypothesis of S7 comes near its
+  truth's basin (30-46 mm), from the first stage on.
 - one camera shared by the people of an image (a prototype, not kept): after the fits, every
   person's final hypotheses ran stage 4 again with, as the gravity prior's distribution over the
   camera's pitch and roll, the pitch / roll prior times the other people's likelihoods on its
