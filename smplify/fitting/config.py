@@ -157,7 +157,14 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   shoulder width): 82.9 / 83.6; the thorax at the clavicle heads, or half way: 83.1 / 84.3; no
   thorax, neck or head points: 91.6; 8 retrieved starts, 4 hypotheses in stage 4, 16 refitted
   depth candidates, the polish: 85.1 / 85.4 / 79.8 / 87.7; stage 4 pose prior 0.5: 87.4; capsules
-  0.3 / 0: 82.7 / 94.2; the GMM's arm deviations x1.5: 86.7; torso length fitted: 85.4. Not kept.
+  0.3 / 0: 82.7 / 94.2; the GMM's arm deviations x1.5: 86.7; torso length fitted: 85.4; gravity
+  sharpness 3 / 6: 85.3 / 82.3; pitch sd 10 / 25: 86.1 / 84.3; no gravity prior: 84.6; stage 1
+  pose prior 20 / 80: 79.2 / 83.4; the depth search after stage 3: 76.9; data sigma 20: 75.0,
+  with H36M's shoulders 25 % towards the clavicle heads 73.4. With sigma 20, S1, S5 and S8 come to
+  46.8, 41.2 and 61.4 mm (49.8 on average, 63.1 with the default), but S7 stays at 128-161 in
+  every setting tried: its truth's basin costs 57 against the winner's 41 (the GMM: 45 against
+  21, most of it the left upper arm held back), where the default's costs 35 against 31. Not
+  kept; on the default, sigma 17.5 / 20 gives 76.1 / 77.9.
 - also measured on the default (H36M ``--jitter 5``, 68.4 mm) and not kept: data sigma 10 / 25:
   97.3 / 75.8; the camera stage's depth weight 30 / 300: 76.5 / 72.3, its 20 iterations: 71.2;
   8 yaws: 68.6; pelvis weight 1: 73.1; no thorax, neck or head points: 69.7; a depth pull in
