@@ -3,7 +3,9 @@
 Pipeline (:func:`build_corpus`): read every ASF/AMC and BVH file; resample to 30 fps (nearest
 frame: CMU captures at 120 fps, so every 4th frame); express each bone's global rotation relative
 to the canonical T-pose (:data:`smplify.priors.mocap.T_POSE_DIRECTIONS`): ``G_T = G A^T`` with
-``A`` the smallest rotation taking the file's rest bone direction onto the T-pose direction;
+``A`` the smallest rotation taking the file's rest bone direction onto the T-pose direction
+(``A = I`` for :data:`~smplify.priors.mocap.REST_RELATIVE_BONES`, the clavicles, which are kept
+relative to the file's own rest);
 drop near-duplicate frames (every body bone within :data:`DEDUP_DEG` of the last kept frame, in
 root-relative terms); split train / val / test by motion file (:data:`TEST_FILES`,
 :data:`VAL_FILES`, the rest train).
@@ -27,7 +29,8 @@ from smplify.errors import ConfigError, InputFileError
 from smplify.io.atomic import atomic_save_npz
 from smplify.priors.asf_amc import read_amc, read_asf
 from smplify.priors.bvh import bvh_to_clip, read_bvh
-from smplify.priors.mocap import CMU_MB_BONES, CMU_MB_PARENTS, T_POSE_DIRECTIONS, MocapClip
+from smplify.priors.mocap import (CMU_MB_BONES, CMU_MB_PARENTS, REST_RELATIVE_BONES, T_POSE_DIRECTIONS,
+                                  MocapClip)
 
 __all__ = [
     "TARGET_FPS", "DEDUP_DEG", "TEST_FILES", "VAL_FILES", "DATA_DIR", "default_mocap_dir",
@@ -92,15 +95,16 @@ def _min_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def clip_to_tpose(clip: MocapClip) -> np.ndarray:
     """``(F, 31, 3, 3)`` each cmu_mb bone's global rotation relative to the canonical T-pose.
 
-    A bone the clip lacks moves rigidly with its parent.
+    A bone the clip lacks moves rigidly with its parent. The root and
+    :data:`~smplify.priors.mocap.REST_RELATIVE_BONES` keep the clip's rest-relative rotation.
     """
     nf = clip.num_frames
     out = np.zeros((nf, len(CMU_MB_BONES), 3, 3))
     for i, bone in enumerate(CMU_MB_BONES):
         if bone in clip.bones:
             k = clip.bones.index(bone)
-            if i == 0:
-                out[:, 0] = clip.global_rotmat[:, k]
+            if i == 0 or bone in REST_RELATIVE_BONES:
+                out[:, i] = clip.global_rotmat[:, k]
             else:
                 A = _min_rotation(clip.rest_directions[k], T_POSE_DIRECTIONS[bone])
                 out[:, i] = clip.global_rotmat[:, k] @ A.T

@@ -298,7 +298,7 @@ def gmm_figures(prior: GMMPosePrior, pose: np.ndarray, seed: int = 0, deg: float
             "noisy_above_test_p95": round(float((e1 > thr).mean()), 4)}
 
 
-def train_gmm(ctx, *, k: int = 8, reg: float = 1e-3) -> dict:
+def train_gmm(ctx, *, k: int = 16, reg: float = 1e-3) -> dict:
     """Fit on the train split (plus its left/right mirror) and write ``gmm_cmu_mb_v1.npz``."""
     from smplify.priors.corpus import load_corpus
     from smplify.priors.mocap import CMU_MB_BONES

@@ -18,7 +18,8 @@ import dataclasses
 
 import numpy as np
 
-__all__ = ["CMU_MB_BONES", "CMU_MB_PARENTS", "T_POSE_DIRECTIONS", "MocapClip", "CMU_UNIT_M"]
+__all__ = ["CMU_MB_BONES", "CMU_MB_PARENTS", "T_POSE_DIRECTIONS", "REST_RELATIVE_BONES", "MocapClip",
+           "CMU_UNIT_M"]
 
 #: anny's ``cmu_mb`` rig, in its bone order (the root first, parents before children).
 CMU_MB_BONES: tuple[str, ...] = (
@@ -75,6 +76,15 @@ def _t_pose() -> dict[str, np.ndarray]:
 #: Canonical T-pose direction of each bone (unit, model frame): legs down, feet forward, spine
 #: and head up, arms straight out sideways (``+x`` for the left arm), thumbs forward-out.
 T_POSE_DIRECTIONS: dict[str, np.ndarray] = _t_pose()
+
+#: Bones stored and retargeted relative to each skeleton's *own* rest orientation instead of by
+#: direction: the clavicles. Their bone joins two points that skeletons place differently (CMU's
+#: runs from its thorax joint up to the shoulder, 8-26 degrees above horizontal at rest, and its
+#: rotation only ever raises it further; anny's runs from the sternum outwards, 10 degrees below
+#: horizontal), so matching its direction raised anny's shoulders by about 30 degrees of clavicle
+#: (7 cm) in every pose: the corpus' mean pose had a torso (mid-hip to mid-shoulder) of 49 cm
+#: where anny's rest and Human3.6M's subjects have 40-43.
+REST_RELATIVE_BONES: tuple[str, ...] = ("LeftShoulder", "RightShoulder")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -11,11 +11,11 @@ axes carried by its parent (the :mod:`smplify.body.base` convention), and ``glob
 the root's ``G``.
 
 Direction matching is right where two rigs' bones join the same anatomical points (the limbs).
-The clavicles do not: CMU's runs from its thorax joint to the shoulder, 8-26 degrees above
-horizontal at rest (and its rotation only raises it further), anny's from the sternum outwards,
-10 degrees below, so corpus poses raise anny's clavicles by about 30 degrees from its rest (the
-shoulders 7 cm higher). Retargeting them rest-to-rest instead was measured and not kept: it cost
-18 mm on the Human3.6M benchmark (tuning record in :mod:`smplify.fitting.config`).
+The clavicles do not (:data:`~smplify.priors.mocap.REST_RELATIVE_BONES`): CMU's runs from its
+thorax joint to the shoulder, 8-26 degrees above horizontal at rest, anny's from the sternum
+outwards, 10 degrees below, so matching directions raised anny's clavicles by about 30 degrees
+(its shoulders 7 cm high in every pose). They are kept rest-relative instead: each rig's rest
+clavicle stands for the mocap skeleton's rest one (``B = I``).
 
 Rigs: anny ``cmu_mb`` (its bone names are the corpus's), and SMPL's 24-joint tree
 (:data:`SMPL_TO_CMU_MB`) from a user's model file through any :class:`~smplify.body.base.BodyModel`.
@@ -28,7 +28,7 @@ import roma
 import torch
 
 from smplify.errors import ConfigError
-from smplify.priors.mocap import CMU_MB_BONES, T_POSE_DIRECTIONS
+from smplify.priors.mocap import CMU_MB_BONES, REST_RELATIVE_BONES, T_POSE_DIRECTIONS
 
 __all__ = [
     "SMPL_JOINTS", "SMPL_TO_CMU_MB", "RIGID_CMU_BONES", "rest_directions", "retarget_global",
@@ -108,12 +108,17 @@ def retarget_global(rot_t: torch.Tensor, cmu_bones, rest_dirs: np.ndarray) -> to
         rest_dirs: ``(J, 3)`` target rest directions (:func:`rest_directions`).
 
     Returns:
-        ``(N, J, 3, 3)``; the root's is ``G_T`` of ``Hips`` unchanged.
+        ``(N, J, 3, 3)``; the root's is ``G_T`` of ``Hips`` unchanged, and so is that of a joint
+        following one of :data:`~smplify.priors.mocap.REST_RELATIVE_BONES` (its rest maps onto
+        the mocap skeleton's rest).
     """
     idx = [CMU_MB_BONES.index(b) for b in cmu_bones]
     t = torch.as_tensor(np.stack([T_POSE_DIRECTIONS[b] for b in cmu_bones]))
     B = _min_rotation(torch.as_tensor(rest_dirs, dtype=torch.float64), t).to(rot_t)
     B[0] = torch.eye(3, dtype=rot_t.dtype)
+    for j, b in enumerate(cmu_bones):  # kept rest-relative in the corpus: rest maps onto rest
+        if j and b in REST_RELATIVE_BONES:
+            B[j] = torch.eye(3, dtype=rot_t.dtype)
     return rot_t[:, idx] @ B
 
 

@@ -165,6 +165,14 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   every setting tried: its truth's basin costs 57 against the winner's 41 (the GMM: 45 against
   21, most of it the left upper arm held back), where the default's costs 35 against 31. Not
   kept; on the default, sigma 17.5 / 20 gives 76.1 / 77.9.
+- the same rest-to-rest corpus with a 16-component GMM: kept (``train_gmm(k=16)``,
+  :data:`smplify.priors.mocap.REST_RELATIVE_BONES`). The GMM's EM start (``--seed``, 0 for the
+  shipped files) moves H36M by +-10 mm, so each variant was trained with 5 seeds (H36M ``--jitter
+  5``, mm, seeds 0 / 1 / 2 / 3 / 4): the previous corpus with 8 components 68.4 / 80.7 / 70.5 /
+  89.3 / 88.9 (mean 79.6: its shipped 68.4 was its luckiest seed); rest-to-rest with 8: 86.4 /
+  74.3 / 84.8 (mean 81.8); rest-to-rest with 16: 63.6 / 61.9 / 84.4 / 80.9 / 71.3 (mean 72.4).
+  Seed 0 only: 12 components 71.7 (with sigma 20), 24: 81.3; the previous corpus with 16: 79.6.
+  The shipped seed 0 figures against the previous default: see the next entry.
 - also measured on the default (H36M ``--jitter 5``, 68.4 mm) and not kept: data sigma 10 / 25:
   97.3 / 75.8; the camera stage's depth weight 30 / 300: 76.5 / 72.3, its 20 iterations: 71.2;
   8 yaws: 68.6; pelvis weight 1: 73.1; no thorax, neck or head points: 69.7; a depth pull in

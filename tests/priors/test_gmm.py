@@ -72,7 +72,7 @@ def test_shipped_gmm_separates_noise_and_samples():
     from smplify.priors.gmm import gmm_figures
 
     prior = load_pose_prior("gmm", "anny")
-    assert prior.prior_joints == PRIOR_JOINTS_CMU_MB and prior.means.shape == (8, 66)
+    assert prior.prior_joints == PRIOR_JOINTS_CMU_MB and prior.means.shape == (16, 66)
     test = load_corpus("test")[::10]
     figs = gmm_figures(prior, test)
     assert figs["energy_noisy30_mean"] > 5 * figs["energy_test_mean"]

@@ -135,6 +135,23 @@ def test_anny_bone_directions_follow_mocap(anny):
     assert np.abs(pose[:, [names.index("LHipJoint") - 1, names.index("RHipJoint") - 1]]).max() < 1e-3
 
 
+@pytest.mark.slow
+def test_anny_clavicles_follow_the_mocap_from_their_own_rest(anny):
+    """The clavicles are retargeted rest-to-rest (REST_RELATIVE_BONES): the corpus' mean pose
+    keeps anny's shoulders within 2 cm of their rest height below the neck base. Matching the
+    direction of CMU's clavicle, which points 8-26 degrees up at rest, raised them 7 cm."""
+    from smplify.fitting.terms import mean_pose
+
+    names = list(anny.joint_names)
+    rest = anny.zero_params(2)
+    rest["pose"] = torch.stack([torch.zeros_like(mean_pose(anny)), mean_pose(anny)])
+    with torch.no_grad():
+        j = anny(**rest).joints.numpy()
+    drop = j[:, names.index("Neck"), 1] - 0.5 * (j[:, names.index("LeftArm"), 1] + j[:, names.index("RightArm"), 1])
+    assert drop[0] > 0.05  # at rest the shoulders sit 9 cm below the neck base
+    assert abs(drop[1] - drop[0]) < 0.02, drop
+
+
 def test_mirror_is_an_involution():
     pose = load_corpus("val")[:50]
     names = CMU_MB_BONES[1:]
