@@ -172,7 +172,12 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   89.3 / 88.9 (mean 79.6: its shipped 68.4 was its luckiest seed); rest-to-rest with 8: 86.4 /
   74.3 / 84.8 (mean 81.8); rest-to-rest with 16: 63.6 / 61.9 / 84.4 / 80.9 / 71.3 (mean 72.4).
   Seed 0 only: 12 components 71.7 (with sigma 20), 24: 81.3; the previous corpus with 16: 79.6.
-  The shipped seed 0 figures against the previous default: see the next entry.
+  The shipped seed 0 against the previous default: H36M 68.4 -> 63.6 mm (S1 74.2 -> 46.3, S5
+  42.1 -> 30.2, S7 84.3 -> 85.6, S8 72.9 -> 92.2; one run 67.6 -> 63.6), the truth's basins 36
+  -> 32; BlazePose 2D 112.3 -> 105.9; synthetic 2 px 35.5 -> 37.9 mm, 2.47 -> 2.62 px (its test
+  poses changed with the clavicles); the shared COCO and MPII photos' median / mean 2D error
+  2.75 / 2.93 -> 2.61 / 3.01 px; the skier 0.925 -> 0.962-0.988 s in the same session (the GMM's
+  16 components).
 - also measured on the default (H36M ``--jitter 5``, 68.4 mm) and not kept: data sigma 10 / 25:
   97.3 / 75.8; the camera stage's depth weight 30 / 300: 76.5 / 72.3, its 20 iterations: 71.2;
   8 yaws: 68.6; pelvis weight 1: 73.1; no thorax, neck or head points: 69.7; a depth pull in
