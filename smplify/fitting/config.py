@@ -177,7 +177,9 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   -> 32; BlazePose 2D 112.3 -> 105.9; synthetic 2 px 35.5 -> 37.9 mm, 2.47 -> 2.62 px (its test
   poses changed with the clavicles); the shared COCO and MPII photos' median / mean 2D error
   2.75 / 2.93 -> 2.61 / 3.01 px; the skier 0.925 -> 0.962-0.988 s in the same session (the GMM's
-  16 components).
+  16 components). Then, on the current priors (H36M 63.6): 16 refitted depth candidates / 8
+  retrieved starts / 4 hypotheses through stage 4 / data sigma 20: 63.5 / 66.0 / 62.7 / 65.0
+  (S8, whose truth's basin ties with the winner, at 91.6-95.2 in all): not kept.
 - also measured on the default (H36M ``--jitter 5``, 68.4 mm) and not kept: data sigma 10 / 25:
   97.3 / 75.8; the camera stage's depth weight 30 / 300: 76.5 / 72.3, its 20 iterations: 71.2;
   8 yaws: 68.6; pelvis weight 1: 73.1; no thorax, neck or head points: 69.7; a depth pull in
