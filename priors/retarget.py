@@ -117,7 +117,7 @@ def retarget_global(rot_t: torch.Tensor, cmu_bones, rest_dirs: np.ndarray) -> to
     B = _min_rotation(torch.as_tensor(rest_dirs, dtype=torch.float64), t).to(rot_t)
     B[0] = torch.eye(3, dtype=rot_t.dtype)
     for j, b in enumerate(cmu_bones):  # kept rest-relative in the corpus: rest maps onto rest
-        if j and b in REST_RELATIVE_BONES:
+        if b in REST_RELATIVE_BONES:
             B[j] = torch.eye(3, dtype=rot_t.dtype)
     return rot_t[:, idx] @ B
 

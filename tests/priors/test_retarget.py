@@ -147,7 +147,8 @@ def test_anny_clavicles_follow_the_mocap_from_their_own_rest(anny):
     rest["pose"] = torch.stack([torch.zeros_like(mean_pose(anny)), mean_pose(anny)])
     with torch.no_grad():
         j = anny(**rest).joints.numpy()
-    drop = j[:, names.index("Neck"), 1] - 0.5 * (j[:, names.index("LeftArm"), 1] + j[:, names.index("RightArm"), 1])
+    y = {n: j[:, names.index(n), 1] for n in ("Neck", "LeftArm", "RightArm")}
+    drop = y["Neck"] - 0.5 * (y["LeftArm"] + y["RightArm"])
     assert drop[0] > 0.05  # at rest the shoulders sit 9 cm below the neck base
     assert abs(drop[1] - drop[0]) < 0.02, drop
 
