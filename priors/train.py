@@ -31,13 +31,15 @@ __all__ = ["TrainContext", "STEPS", "PLUGIN_MODULES", "register_step", "all_step
 @dataclasses.dataclass
 class TrainContext:
     """What every step gets: ``mocap_dir`` (the CMU folder), ``out_dir`` (where weight files go,
-    default ``priors/data``), ``seed``, ``verbose``, ``threads`` (torch CPU threads)."""
+    default ``priors/data``), ``seed``, ``verbose``, ``threads`` (torch CPU threads),
+    ``gmm_components`` (the GMM step's mixture size; 16 ships)."""
 
     mocap_dir: Path
     out_dir: Path
     seed: int = 0
     verbose: bool = True
     threads: int = 2
+    gmm_components: int = 16
 
     def data_file(self, name: str) -> Path:
         """``out_dir / name`` if a step wrote it, else the shipped ``priors/data/name``."""
@@ -73,7 +75,7 @@ def step_gmm(ctx: TrainContext) -> dict:
     """Fit the GMM on the train split; write ``gmm_cmu_mb_v1.npz``; held-out figures."""
     from smplify.priors.gmm import train_gmm
 
-    return train_gmm(ctx)
+    return train_gmm(ctx, k=ctx.gmm_components)
 
 
 def step_vae(ctx: TrainContext) -> dict:
@@ -146,6 +148,8 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--out-dir", type=Path, default=DATA_DIR, help="where weight files go")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    ap.add_argument("--gmm-components", type=int, default=16, metavar="K",
+                    help="the gmm step's number of components (16 ships)")
     ap.add_argument("--list", action="store_true", help="list the steps and exit")
 
 
@@ -158,7 +162,9 @@ def main(argv: list[str] | None = None) -> int:
         for name, fn in all_steps().items():
             print(f"{name}: {(fn.__doc__ or '').strip().splitlines()[0] if fn.__doc__ else ''}")
         return 0
+    if args.gmm_components < 1:
+        ap.error(f"--gmm-components {args.gmm_components}: need at least 1")
     ctx = TrainContext(mocap_dir=args.mocap_dir, out_dir=args.out_dir, seed=args.seed,
-                       threads=args.threads)
+                       threads=args.threads, gmm_components=args.gmm_components)
     run_steps(args.steps, ctx)
     return 0

@@ -15,6 +15,7 @@ Human3.6M is evaluation-only data: never commit its images or renders of them.
     python tests/benchmarks/bench_fit_h36m.py [--detector blazepose] [--pose-prior gmm] [--overlays DIR]
     python tests/benchmarks/bench_fit_h36m.py --detector none --yaw-offsets 0,15,30
     python tests/benchmarks/bench_fit_h36m.py --detector none --jitter 5
+    python tests/benchmarks/bench_fit_h36m.py --detector none --jitter 5 --priors-dir DIR --json out.json
 
 With 4 frames the figure is noisy: which depth basin wins (an arm in front of or behind the
 body) flips with small changes, worth +-50 mm on a frame. ``--yaw-offsets`` reruns the GT-2D fits
@@ -24,14 +25,20 @@ is the figure to compare: a single run's can move by 10 mm with rounding-level c
 ``--truth-start`` also refits the last stage from the body fitted to the ground-truth 3D and
 prints its energy next to the winner's: when the truth's basin has the higher energy the
 objective (the prior) is at fault, when it has the lower one the search is.
+``--priors-dir DIR`` fits with the prior files in DIR (e.g. a GMM retrained with another EM seed
+by ``python -m smplify.priors train gmm --seed 3 --out-dir DIR``; the files DIR lacks are the
+shipped ones), as ``bench_prior_seeds.py`` does for each seed; ``--json`` writes the figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import pickle
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -69,6 +76,28 @@ def undistort(uv: np.ndarray, cam: dict) -> np.ndarray:
     return xn * f + c
 
 
+def use_priors_dir(folder: Path) -> Path:
+    """Make the priors load from ``folder``: a temporary copy of the shipped ``priors/data`` with
+    ``folder``'s files on top becomes ``smplify.priors.corpus.DATA_DIR`` (the loaders read it at
+    call time). Returns the temporary folder (removed at exit)."""
+    import atexit
+
+    import smplify.priors.corpus as corpus
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SystemExit(f"--priors-dir {folder}: no such folder; write one with "
+                         "python -m smplify.priors train gmm --out-dir DIR")
+    tmp = Path(tempfile.mkdtemp(prefix="smplify-priors-"))
+    atexit.register(shutil.rmtree, tmp, ignore_errors=True)
+    for src in (corpus.DATA_DIR, folder):
+        for f in src.iterdir():
+            if f.is_file():
+                shutil.copy2(f, tmp / f.name)
+    corpus.DATA_DIR = tmp
+    return tmp
+
+
 def procrustes(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ma, mb = a.mean(0), b.mean(0)
     A, B = a - ma, b - mb
@@ -93,6 +122,9 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override, e.g. hypotheses.depth_search=4 (repeatable)")
     ap.add_argument("--overlays", default=None, metavar="DIR", help="write overlay PNGs here (never commit them)")
+    ap.add_argument("--priors-dir", type=Path, default=None, metavar="DIR",
+                    help="prior files to fit with instead of the shipped ones (missing files: the shipped)")
+    ap.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the figures here")
     ap.add_argument("--keep-distortion", action="store_true",
                     help="fit the 2D as given, without removing the lens distortion (the figures before 2026-12-18)")
     args = ap.parse_args(argv)
@@ -100,6 +132,9 @@ def main(argv=None) -> int:
         print(f"skipped: {DATA} not found")
         return 0
     torch.set_num_threads(1)
+    if args.priors_dir is not None:
+        use_priors_dir(args.priors_dir)
+        print(f"priors: the files of {args.priors_dir}, the rest shipped")
     from smplify.api import fit_keypoints
     from smplify.body.registry import load_body_model
     from smplify.camera import Camera
@@ -135,7 +170,7 @@ def main(argv=None) -> int:
     print(f"H36M benchmark: {len(d['imgname'])} frames, PA-MPJPE on 12 limb joints, true intrinsics, "
           f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} yaws + "
           f"{cfg.hypotheses.retrieved} retrieved starts")
-    all_gt = []
+    all_gt, report = [], {"frames": [str(n) for n in d["imgname"]], "runs": {}}
     for label, detector, off, seed in runs:
         cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, yaws_deg=tuple(y + off for y in base_yaws)))
         errs = []
@@ -201,6 +236,7 @@ def main(argv=None) -> int:
                       f"{'search' if et < ew else 'objective'} problem")
             if args.overlays:
                 _overlay(res, img, body, Path(args.overlays) / f"h36m_{i}_{label.split()[0]}{'' if off == 0 else f'_{off:g}'}.png")
+        report["runs"][label] = [round(float(e), 2) for e in errs]
         if errs:
             print(f"{label}: mean PA-MPJPE {np.mean(errs):.1f} mm over {len(errs)} frames (target <= 60)")
             if detector is None:
@@ -211,6 +247,12 @@ def main(argv=None) -> int:
               f"mean PA-MPJPE {np.mean(all_gt):.1f} mm over {len(all_gt)} fits (per run {per_run.min():.1f}-"
               f"{per_run.max():.1f}, per frame " + ", ".join(
                   f"{np.mean(all_gt[i::len(d['imgname'])]):.1f}" for i in range(len(d["imgname"]))) + ")")
+    if all_gt and len(all_gt) % len(d["imgname"]) == 0:
+        report["gt2d_mean_mm"] = round(float(np.mean(all_gt)), 2)
+        report["gt2d_per_frame_mm"] = [round(float(np.mean(all_gt[i::len(d["imgname"])])), 2)
+                                       for i in range(len(d["imgname"]))]
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=1))
     return 0
 
 

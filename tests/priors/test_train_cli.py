@@ -36,3 +36,15 @@ def test_register_step_runs_in_order(tmp_path, monkeypatch):
     assert train.run_steps(["b"], ctx) and calls[-1] == "b"
     with pytest.raises(ConfigError, match="zzz"):
         train.run_steps(["zzz"], ctx)
+
+
+def test_gmm_step_takes_its_component_count_from_the_context(tmp_path, monkeypatch):
+    import smplify.priors.gmm as gmm
+
+    seen = []
+    monkeypatch.setattr(gmm, "train_gmm", lambda ctx, *, k=16: seen.append(k) or {})
+    train.step_gmm(train.TrainContext(mocap_dir=tmp_path, out_dir=tmp_path, gmm_components=12))
+    train.step_gmm(train.TrainContext(mocap_dir=tmp_path, out_dir=tmp_path))
+    assert seen == [12, 16]
+    r = _run("train", "gmm", "--gmm-components", "0", "--out-dir", str(tmp_path / "never"))
+    assert r.returncode == 2 and "--gmm-components 0" in r.stderr and not (tmp_path / "never").exists()
