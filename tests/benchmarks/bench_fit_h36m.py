@@ -25,6 +25,9 @@ is the figure to compare: a single run's can move by 10 mm with rounding-level c
 ``--truth-start`` also refits the last stage from the body fitted to the ground-truth 3D and
 prints its energy next to the winner's: when the truth's basin has the higher energy the
 objective (the prior) is at fault, when it has the lower one the search is.
+``--corpus-nearest`` prints, per frame, the PA-MPJPE of the pose corpus' closest pose to the
+truth (every split and its left/right mirror, anny's rest shape): how far the truth lies from
+what the priors were trained on.
 ``--priors-dir DIR`` fits with the prior files in DIR (e.g. a GMM retrained with another EM seed
 by ``python -m smplify.priors train gmm --seed 3 --out-dir DIR``; the files DIR lacks are the
 shipped ones), as ``bench_prior_seeds.py`` does for each seed; ``--json`` writes the figures.
@@ -122,6 +125,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override, e.g. hypotheses.depth_search=4 (repeatable)")
     ap.add_argument("--overlays", default=None, metavar="DIR", help="write overlay PNGs here (never commit them)")
+    ap.add_argument("--corpus-nearest", action="store_true",
+                    help="also print each frame's closest pose in the whole pose corpus (PA-MPJPE)")
     ap.add_argument("--priors-dir", type=Path, default=None, metavar="DIR",
                     help="prior files to fit with instead of the shipped ones (missing files: the shipped)")
     ap.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the figures here")
@@ -171,6 +176,8 @@ def main(argv=None) -> int:
           f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} yaws + "
           f"{cfg.hypotheses.retrieved} retrieved starts")
     all_gt, report = [], {"frames": [str(n) for n in d["imgname"]], "runs": {}}
+    if args.corpus_nearest:
+        report["corpus_nearest_mm"] = _corpus_nearest(body, d)
     for label, detector, off, seed in runs:
         cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, yaws_deg=tuple(y + off for y in base_yaws)))
         errs = []
@@ -254,6 +261,41 @@ def main(argv=None) -> int:
     if args.json:
         args.json.write_text(json.dumps(report, indent=1))
     return 0
+
+
+def _corpus_nearest(body, d) -> list[float]:
+    """Per frame, the PA-MPJPE (mm, 12 limb joints) of the closest of all the pose corpus' poses
+    (every split, plus their left/right mirror; anny's rest shape) to the ground-truth 3D."""
+    from smplify.priors.corpus import load_corpus
+    from smplify.priors.mocap import CMU_MB_BONES
+    from smplify.priors.pose_prior import mirror_pose
+
+    pose = load_corpus("all")
+    pose = torch.as_tensor(np.concatenate([pose, mirror_pose(pose, CMU_MB_BONES[1:])]), dtype=torch.float32)
+    with torch.no_grad():
+        kp = []
+        for chunk in pose.split(2048):
+            z = body.zero_params(len(chunk))
+            kp.append(body(chunk, z["shape"], z["global_orient"], z["transl"], layout="h36m17").keypoints[:, LIMBS])
+        kp = torch.cat(kp).double()
+    out = []
+    for i, name in enumerate(d["imgname"]):
+        gt = torch.as_tensor(d["S"][i][LIMBS, :3], dtype=torch.float64)
+        # batched similarity Procrustes of every corpus pose onto the truth
+        a = kp - kp.mean(1, keepdim=True)
+        b = gt - gt.mean(0)
+        U, S, Vh = torch.linalg.svd(a.transpose(1, 2) @ b)
+        sign = torch.sign(torch.linalg.det(U @ Vh))
+        D = torch.ones_like(S)
+        D[:, -1] = sign
+        R = U @ torch.diag_embed(D) @ Vh
+        scale = (S * D).sum(-1) / (a * a).sum((1, 2))
+        err = ((scale[:, None, None] * a @ R - b).norm(dim=-1).mean(-1) * 1000).numpy()
+        j = int(err.argmin())
+        out.append(round(float(err[j]), 1))
+        print(f"  corpus nearest  {name:<68} PA-MPJPE {err[j]:6.1f} mm (of {len(err)} poses)")
+    print(f"corpus nearest: mean {np.mean(out):.1f} mm over {len(out)} frames")
+    return out
 
 
 def _truth_start(body, kp, cam, cfg, gt: np.ndarray) -> tuple[float, float]:
