@@ -209,9 +209,10 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   seeds 0-4 (``--components``): 8: 78.3 (sd 9.8), 12: 71.8 (sd 4.0), 16: 72.4 (sd 9.7), 24:
   80.1 (sd 4.1); 16 kept. Also over EM seeds 0-3, against 72.7 for the shipped recipe: a
   covariance floor of 0.01 rad^2 76.1; the train and validation splits together 84.8 (S7
-  128-140 in every seed). The components of 5
-  seeds' GMMs pooled (80 components, weights / 5): seeds 0-4 61.8, seeds 5-9 82.8; their 5
-  energies averaged: seeds 0-4 75.6. The GMM energy as the mixture's negative log-likelihood
+  128-140 in every seed). Fitter settings over the same GMMs of seeds 0-4 (``--keep DIR
+  --reuse``, against 72.4): 4 hypotheses through stage 4 71.5, 8 retrieved starts 71.9. The
+  components of 5 seeds' GMMs pooled (80 components, weights / 5): seeds 0-4 61.8, seeds 5-9
+  82.8; their 5 energies averaged: seeds 0-4 75.6. The GMM energy as the mixture's negative log-likelihood
   (a soft minimum over components at temperature 1 / 3, instead of the best component's):
   64.1 / 75.1 against 63.6. Gravity sharpness 5 / 6: 63.6 / 67.2. Stage 1 pose prior 10 / 20:
   67.9 / 67.1, though from the body fitted to the ground truth the default stage 1 (40) takes

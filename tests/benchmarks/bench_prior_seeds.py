@@ -12,7 +12,8 @@ corpus' train split and its mirror; 1-2 min), then ``bench_fit_h36m.py --detecto
 log-likelihood on the corpus' validation and test splits (plus their mirror; the same constant
 for every seed, so comparable across seeds) and the H36M mean and per-frame PA-MPJPE (mm); then
 the mean, spread and range over the seeds. ``--set`` overrides go to every H36M run. ``--keep
-DIR`` keeps the trained files (``DIR/seedN/gmm_cmu_mb_v1.npz``).
+DIR`` keeps the trained files (``DIR/seedN/gmm_cmu_mb_v1.npz``), and ``--keep DIR --reuse`` fits
+with those instead of retraining, to compare fitter settings over the same seeds' GMMs.
 """
 
 from __future__ import annotations
@@ -63,18 +64,23 @@ def heldout_loglik(gmm_file: Path) -> dict[str, float]:
     return out
 
 
-def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16) -> dict:
-    """Train seed ``seed``'s GMM (``components`` Gaussians) into ``root/seed<N>`` and run the
-    H36M benchmark on it."""
+def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16, reuse: bool = False) -> dict:
+    """Train seed ``seed``'s GMM (``components`` Gaussians) into ``root/seed<N>`` (``reuse``: keep
+    one already there) and run the H36M benchmark on it."""
     out = root / f"seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
     log = out / "log.txt"
+    gmm = out / "gmm_cmu_mb_v1.npz"
     with open(log, "w") as f:
-        train = [sys.executable, "-m", "smplify.priors", "train", "gmm", "--seed", str(seed),
-                 "--out-dir", str(out), "--threads", "1",
-                 "--gmm-components", str(components)]
-        if subprocess.run(train, stdout=f, stderr=subprocess.STDOUT).returncode:
-            raise RuntimeError(f"seed {seed}: training failed, see {log}")
+        if reuse and gmm.exists():
+            with np.load(gmm) as z:
+                if len(z["weights"]) != components:
+                    raise RuntimeError(f"seed {seed}: {gmm} has {len(z['weights'])} components, not {components}")
+        else:
+            train = [sys.executable, "-m", "smplify.priors", "train", "gmm", "--seed", str(seed),
+                     "--out-dir", str(out), "--threads", "1", "--gmm-components", str(components)]
+            if subprocess.run(train, stdout=f, stderr=subprocess.STDOUT).returncode:
+                raise RuntimeError(f"seed {seed}: training failed, see {log}")
         bench = [sys.executable, str(HERE / "bench_fit_h36m.py"), "--detector", "none", "--jitter", "5",
                  "--priors-dir", str(out), "--json", str(out / "h36m.json")]
         for o in overrides:
@@ -83,7 +89,7 @@ def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16) 
             raise RuntimeError(f"seed {seed}: the H36M benchmark failed, see {log}")
     report = json.loads((out / "h36m.json").read_text())
     return {"seed": seed, "mean": report["gt2d_mean_mm"], "per_frame": report["gt2d_per_frame_mm"],
-            **heldout_loglik(out / "gmm_cmu_mb_v1.npz")}
+            **heldout_loglik(gmm)}
 
 
 def main(argv=None) -> int:
@@ -94,17 +100,21 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override for every H36M run (repeatable)")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the trained GMMs here")
+    ap.add_argument("--reuse", action="store_true",
+                    help="with --keep: use the GMMs already in DIR instead of retraining them (e.g. to compare --set values)")
     args = ap.parse_args(argv)
     if not (H36M / "test_h36m_body3d.npz").exists():
         print(f"skipped: {H36M} not found")
         return 0
+    if args.reuse and args.keep is None:
+        ap.error("--reuse needs --keep DIR")
     seeds = parse_seeds(args.seeds)
     with tempfile.TemporaryDirectory(prefix="smplify-seeds-") as tmp:
         root = args.keep or Path(tmp)
         print(f"GMM ({args.components} components) EM seeds {seeds}: train, then H36M --jitter 5 (24 fits) on each; {args.jobs} at a time",
               flush=True)
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-            rows = list(pool.map(lambda s: run_seed(s, root, args.set, args.components), seeds))
+            rows = list(pool.map(lambda s: run_seed(s, root, args.set, args.components, args.reuse), seeds))
     print(f"{'seed':>4}  {'val LL':>7}  {'test LL':>7}  {'H36M mm':>7}  per frame (S1, S5, S7, S8)")
     for r in rows:
         print(f"{r['seed']:>4}  {r['val']:7.2f}  {r['test']:7.2f}  {r['mean']:7.1f}  "
