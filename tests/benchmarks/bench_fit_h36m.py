@@ -278,19 +278,15 @@ def _corpus_nearest(body, d) -> list[float]:
             z = body.zero_params(len(chunk))
             kp.append(body(chunk, z["shape"], z["global_orient"], z["transl"], layout="h36m17").keypoints[:, LIMBS])
         kp = torch.cat(kp).double()
+    import roma
+
     out = []
     for i, name in enumerate(d["imgname"]):
-        gt = torch.as_tensor(d["S"][i][LIMBS, :3], dtype=torch.float64)
-        # batched similarity Procrustes of every corpus pose onto the truth
-        a = kp - kp.mean(1, keepdim=True)
-        b = gt - gt.mean(0)
-        U, S, Vh = torch.linalg.svd(a.transpose(1, 2) @ b)
-        sign = torch.sign(torch.linalg.det(U @ Vh))
-        D = torch.ones_like(S)
-        D[:, -1] = sign
-        R = U @ torch.diag_embed(D) @ Vh
-        scale = (S * D).sum(-1) / (a * a).sum((1, 2))
-        err = ((scale[:, None, None] * a @ R - b).norm(dim=-1).mean(-1) * 1000).numpy()
+        gt = torch.as_tensor(d["S"][i][LIMBS, :3], dtype=torch.float64).expand_as(kp)
+        # every corpus pose aligned onto the truth at once (similarity Procrustes, as procrustes())
+        R, t, s = roma.rigid_points_registration(kp, gt, compute_scaling=True)
+        fit = s[:, None, None] * kp @ R.transpose(1, 2) + t[:, None]
+        err = ((fit - gt).norm(dim=-1).mean(-1) * 1000).numpy()
         j = int(err.argmin())
         out.append(round(float(err[j]), 1))
         print(f"  corpus nearest  {name:<68} PA-MPJPE {err[j]:6.1f} mm (of {len(err)} poses)")
