@@ -8,7 +8,7 @@ change has to be judged over several EM seeds, not on the shipped one (seed 0) a
 
 For each seed: ``python -m smplify.priors train gmm --seed N --out-dir TMP/seedN`` (the shipped
 corpus' train split and its mirror; 1-2 min), then ``bench_fit_h36m.py --detector none --jitter 5
---priors-dir TMP/seedN`` (24 fits, about 1.5 min). Prints, per seed, the GMM's mean
+--priors-dir TMP/seedN`` (24 fits, about 1 min). Prints, per seed, the GMM's mean
 log-likelihood on the corpus' validation and test splits (plus their mirror; the same constant
 for every seed, so comparable across seeds) and the H36M mean and per-frame PA-MPJPE (mm); then
 the mean, spread and range over the seeds. ``--set`` overrides go to every H36M run. ``--keep
@@ -64,7 +64,8 @@ def heldout_loglik(gmm_file: Path) -> dict[str, float]:
     return out
 
 
-def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16, reuse: bool = False) -> dict:
+def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16,
+             reuse: bool = False) -> dict:
     """Train seed ``seed``'s GMM (``components`` Gaussians) into ``root/seed<N>`` (``reuse``: keep
     one already there) and run the H36M benchmark on it."""
     out = root / f"seed{seed}"
@@ -75,7 +76,8 @@ def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16, 
         if reuse and gmm.exists():
             with np.load(gmm) as z:
                 if len(z["weights"]) != components:
-                    raise RuntimeError(f"seed {seed}: {gmm} has {len(z['weights'])} components, not {components}")
+                    raise RuntimeError(f"seed {seed}: {gmm} has {len(z['weights'])} components, "
+                                       f"not {components}; drop --reuse or pass its --components")
         else:
             train = [sys.executable, "-m", "smplify.priors", "train", "gmm", "--seed", str(seed),
                      "--out-dir", str(out), "--threads", "1", "--gmm-components", str(components)]
@@ -89,7 +91,7 @@ def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16, 
             raise RuntimeError(f"seed {seed}: the H36M benchmark failed, see {log}")
     report = json.loads((out / "h36m.json").read_text())
     return {"seed": seed, "mean": report["gt2d_mean_mm"], "per_frame": report["gt2d_per_frame_mm"],
-            **heldout_loglik(gmm)}
+            "frames": [name.split("/")[0] for name in report["frames"]], **heldout_loglik(gmm)}
 
 
 def main(argv=None) -> int:
@@ -100,8 +102,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override for every H36M run (repeatable)")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the trained GMMs here")
-    ap.add_argument("--reuse", action="store_true",
-                    help="with --keep: use the GMMs already in DIR instead of retraining them (e.g. to compare --set values)")
+    ap.add_argument("--reuse", action="store_true", help="with --keep: fit with the GMMs already in DIR "
+                    "instead of retraining them (to compare --set values over the same GMMs)")
     args = ap.parse_args(argv)
     if not (H36M / "test_h36m_body3d.npz").exists():
         print(f"skipped: {H36M} not found")
@@ -111,11 +113,11 @@ def main(argv=None) -> int:
     seeds = parse_seeds(args.seeds)
     with tempfile.TemporaryDirectory(prefix="smplify-seeds-") as tmp:
         root = args.keep or Path(tmp)
-        print(f"GMM ({args.components} components) EM seeds {seeds}: train, then H36M --jitter 5 (24 fits) on each; {args.jobs} at a time",
-              flush=True)
+        print(f"GMM ({args.components} components) EM seeds {seeds}: train, then H36M --jitter 5 "
+              f"(24 fits) on each; {args.jobs} at a time", flush=True)
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
             rows = list(pool.map(lambda s: run_seed(s, root, args.set, args.components, args.reuse), seeds))
-    print(f"{'seed':>4}  {'val LL':>7}  {'test LL':>7}  {'H36M mm':>7}  per frame (S1, S5, S7, S8)")
+    print(f"{'seed':>4}  {'val LL':>7}  {'test LL':>7}  {'H36M mm':>7}  per frame ({', '.join(rows[0]['frames'])})")
     for r in rows:
         print(f"{r['seed']:>4}  {r['val']:7.2f}  {r['test']:7.2f}  {r['mean']:7.1f}  "
               + ", ".join(f"{e:.1f}" for e in r["per_frame"]))
@@ -124,8 +126,9 @@ def main(argv=None) -> int:
     print(f"over {len(rows)} seeds: H36M mean {m.mean():.1f} mm (sd {m.std(ddof=1) if len(m) > 1 else 0:.1f}, "
           f"{m.min():.1f}-{m.max():.1f}); per frame " + ", ".join(f"{e:.1f}" for e in pf.mean(0)))
     if len(rows) > 2:
-        val = np.array([r["val"] for r in rows])
-        rank = np.corrcoef(np.argsort(np.argsort(val)), np.argsort(np.argsort(m)))[0, 1]
+        from scipy.stats import spearmanr
+
+        rank = spearmanr([r["val"] for r in rows], m).statistic
         print(f"rank correlation of the validation log-likelihood with the H36M error: {rank:+.2f} "
               "(negative: a likelier GMM fits H36M better)")
     return 0
