@@ -200,23 +200,29 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   degrees off, but the same refit with each person's own prior gives 43.2 mm and 7.7: the gain
   is the extra iterations (at 30 degrees: 34.0 -> 33.8 mm), for +0.25-0.4 s per image. Each
   person's own segments outweigh the others' evidence about the camera.
-- the GMM's EM seed (``tests/benchmarks/bench_prior_seeds.py --seeds 0-9``: the GMM retrained
-  with each seed, H36M ``--jitter 5`` on each): 63.6 / 61.9 / 84.4 / 81.0 / 71.2 / 84.3 / 82.9 /
-  82.3 / 78.0 / 76.4 mm, mean 76.6 (sd 8.4); per frame S1 46-50 in every seed, S5 28-80, S7
-  86-170, S8 74-92. The shipped seed 0 is the second best of the ten. Choosing the seed by the
-  GMM's held-out (validation split) log-likelihood is no better (rank correlation with the H36M
-  error -0.49; the likeliest seed, 1, scores 61.9, the third, 7, 82.3). The component count over
-  seeds 0-4 (``--components``): 8: 78.3 (sd 9.8), 12: 71.8 (sd 4.0), 16: 72.4 (sd 9.7), 24:
-  80.1 (sd 4.1); 16 kept. Also over EM seeds 0-3, against 72.7 for the shipped recipe: a
-  covariance floor of 0.01 rad^2 76.1; the train and validation splits together 84.8 (S7
-  128-140 in every seed). Fitter settings over the same GMMs of seeds 0-4 (``--keep DIR
-  --reuse``, against 72.4): 4 hypotheses through stage 4 71.5, 8 retrieved starts 71.9. The
-  components of 5 seeds' GMMs pooled (80 components, weights / 5): seeds 0-4 61.8, seeds 5-9
-  82.8; their 5 energies averaged: seeds 0-4 75.6. The GMM energy as the mixture's negative log-likelihood
-  (a soft minimum over components at temperature 1 / 3, instead of the best component's):
-  64.1 / 75.1 against 63.6. Gravity sharpness 5 / 6: 63.6 / 67.2. Stage 1 pose prior 10 / 20:
-  67.9 / 67.1, though from the body fitted to the ground truth the default stage 1 (40) takes
-  S7 from 27 to 81 mm and S8 from 28 to 120 (10 / 3: S7 28 / 28, S8 46 / 37 at the end).
+- the GMM's EM seed (``tests/benchmarks/bench_prior_seeds.py --seeds 0-9``: the GMM retrained with
+  each seed, H36M ``--jitter 5`` on each): 63.6 / 61.9 / 84.4 / 81.0 / 71.2 / 84.3 / 82.9 / 82.3 /
+  78.0 / 76.4 mm, mean 76.6 (sd 8.4); per frame S1 46-50 in every seed, S5 28-80, S7 86-170, S8
+  74-92. The shipped seed 0 is the second best of the ten. Choosing the seed by the GMM's held-out
+  (validation split) log-likelihood is no better (rank correlation with the H36M error -0.49; the
+  likeliest seed, 1, scores 61.9, the third, 7, 82.3). The component count over seeds 0-4
+  (``--components``): 8: 78.3 (sd 9.8), 12: 71.8 (sd 4.0), 16: 72.4 (sd 9.7), 24: 80.1 (sd 4.1);
+  16 kept. Also over EM seeds 0-3, against 72.7 for the shipped recipe: a covariance floor of 0.01
+  rad^2 76.1; the train and validation splits together 84.8 (S7 128-140 in every seed). Fitter
+  settings over the same GMMs of seeds 0-4 (``--keep DIR --reuse``, against 72.4): 4 hypotheses
+  through stage 4 71.5, 8 retrieved starts 71.9, stage 4 pose prior 0.5 / 2: 71.5 / 73.2, data
+  sigma 20: 72.0, stage 1 pose prior 10 / 20 / 30: 70.3 / 69.8 / 71.4. Stage 1 at 20 over all ten
+  seeds: 74.1 against 76.6 (67.1 / 66.4 / 72.0 / 74.4 / 68.9 / 82.0 / 79.5 / 78.2 / 76.7 / 75.9: 8
+  of the 10 seeds better, but the two best, 0 and 1, worse by 3.5 and 4.5 mm; synthetic 2 px 37.8
+  against 37.9 mm). Not taken: the shipped GMM (seed 0) scores 63.6 with 40 and 67.1 with 20, and
+  8 of 10 is weak evidence (a sign test's p is 0.11); the lead to try with the next change of the
+  corpus. The components of 5 seeds' GMMs pooled (80 components, weights / 5): seeds 0-4 61.8,
+  seeds 5-9 82.8; their 5 energies averaged: seeds 0-4 75.6. The GMM energy as the mixture's
+  negative log-likelihood (a soft minimum over components at temperature 1 / 3, instead of the
+  best component's): 64.1 / 75.1 against 63.6. Gravity sharpness 5 / 6: 63.6 / 67.2. Stage 1 pose
+  prior 10 / 20: 67.9 / 67.1, though from the body fitted to the ground truth the default stage 1
+  (40) takes S7 from 27 to 81 mm and S8 from 28 to 120 (10 / 3: S7 28 / 28, S8 46 / 37 at the
+  end).
 - how far the truth lies from the corpus (``bench_fit_h36m.py --corpus-nearest``: the closest of
   all 41,508 corpus poses, every split and its mirror, in anny's rest shape): S1 45.5, S5
   114.8, S7 86.9, S8 74.1 mm (mean 80.3; the fits: 46.3, 30.2, 85.6, 92.2). S7's left upper arm
