@@ -216,7 +216,13 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   of the 10 seeds better, but the two best, 0 and 1, worse by 3.5 and 4.5 mm; synthetic 2 px 37.8
   against 37.9 mm). Not taken: the shipped GMM (seed 0) scores 63.6 with 40 and 67.1 with 20, and
   8 of 10 is weak evidence (a sign test's p is 0.11); the lead to try with the next change of the
-  corpus. The components of 5 seeds' GMMs pooled (80 components, weights / 5): seeds 0-4 61.8,
+  corpus. Seeds 10-19 (decided beforehand: take it if 7 of these 10 improve and the mean over all
+  20 by 2 mm): 85.9 / 67.7 / 70.3 / 82.2 / 73.5 / 81.2 / 78.8 / 51.0 / 80.6 / 82.9 (mean 75.4)
+  with 40, 88.8 / 71.1 / 68.4 / 77.2 / 83.9 / 72.1 / 75.8 / 53.4 / 72.5 / 77.1 (74.0) with 20: 6 of
+  10 better, over all 20 seeds 76.0 (sd 9.2) against 74.1 (sd 7.5), 14 better: not taken. The
+  shipped seed 0 is the third best of the 20. Stage 1 at 20 also puts the shared COCO and MPII
+  photos' median / mean 2D error at 2.68 / 3.06 px against 2.61 / 3.01, the skier at 2.42
+  against 2.52 px. The components of 5 seeds' GMMs pooled (80 components, weights / 5): seeds 0-4 61.8,
   seeds 5-9 82.8; their 5 energies averaged: seeds 0-4 75.6. The GMM energy as the mixture's
   negative log-likelihood (a soft minimum over components at temperature 1 / 3, instead of the
   best component's): 64.1 / 75.1 against 63.6. Gravity sharpness 5 / 6: 63.6 / 67.2. Stage 1 pose
