@@ -99,6 +99,7 @@ class GMMPosePrior(torch.nn.Module):
         self.register_buffer("means", torch.tensor(means, dtype=torch.float32))
         self.register_buffer("whiten", torch.tensor(A, dtype=torch.float32))
         self.register_buffer("const", torch.tensor(const - const.min(), dtype=torch.float32))
+        self._const_min = float(const.min())  # what the energies are shifted by
         self.register_buffer("weights", torch.tensor(weights, dtype=torch.float32))
         self.register_buffer("sample_chol", torch.tensor(chol, dtype=torch.float32))
         names = self.pose_joint_names or self.prior_joints
@@ -120,6 +121,12 @@ class GMMPosePrior(torch.nn.Module):
         x = self.select(pose)
         y = _whitened(x, self.means.to(x.dtype), self.whiten.to(x.dtype))
         return 0.5 * (y * y).sum(-1) + self.const.to(x.dtype)
+
+    def log_likelihood(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` the mixture's log density ``log sum_k w_k N(x; mu_k, Sigma_k)`` (nats) of the
+        prior's joints of ``pose (B, J-1, 3)``: comparable across GMMs of the same joints, which
+        :meth:`energy` (shifted to be >= 0, and the best component only) is not."""
+        return torch.logsumexp(-(self.component_energies(pose) + self._const_min), dim=-1)
 
     def energy(self, pose: torch.Tensor) -> torch.Tensor:
         """``(B,)`` SMPLify's GMM energy (>= 0) of ``pose (B, J-1, 3)`` axis-angle, radians."""

@@ -47,20 +47,16 @@ def heldout_loglik(gmm_file: Path) -> dict[str, float]:
     import torch
 
     from smplify.priors.corpus import load_corpus
-    from smplify.priors.gmm import _log_gauss
+    from smplify.priors.gmm import GMMPosePrior
     from smplify.priors.mocap import CMU_MB_BONES
-    from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, joint_indices, mirror_pose
+    from smplify.priors.pose_prior import mirror_pose
 
-    idx = joint_indices(PRIOR_JOINTS_CMU_MB, CMU_MB_BONES[1:])
-    with np.load(gmm_file) as z:
-        means, covars, weights = (torch.tensor(z[k], dtype=torch.float64) for k in ("means", "covars", "weights"))
+    gmm = GMMPosePrior.load(gmm_file, CMU_MB_BONES[1:]).double()
     out = {}
     for split in ("val", "test"):
         pose = load_corpus(split)
-        pose = np.concatenate([pose, mirror_pose(pose, CMU_MB_BONES[1:])])
-        x = torch.tensor(pose[:, idx].reshape(len(pose), -1), dtype=torch.float64)
-        lg = _log_gauss(x, means, covars) + torch.log(weights / weights.sum())
-        out[split] = float(torch.logsumexp(lg, -1).mean())
+        pose = torch.as_tensor(np.concatenate([pose, mirror_pose(pose, CMU_MB_BONES[1:])]), dtype=torch.float64)
+        out[split] = float(gmm.log_likelihood(pose).mean())
     return out
 
 

@@ -55,6 +55,22 @@ def test_energy_is_smplify_min_component_and_nonnegative():
     torch.testing.assert_close(g.energy(moved), e)
 
 
+def test_log_likelihood_is_the_mixture_density():
+    from scipy.stats import multivariate_normal
+
+    _, means = _small_gmm(torch.float64)
+    rng = np.random.default_rng(2)
+    A = rng.normal(size=(3, 6, 6)) * 0.2
+    covars = A @ A.transpose(0, 2, 1) + 0.05 * np.eye(6)
+    g = GMMPosePrior(means, covars, [0.5, 0.3, 0.2], ("a", "b"), ("x", "a", "b")).double()
+    pose = 0.3 * torch.randn(16, 3, 3, dtype=torch.float64)
+    x = pose[:, 1:].reshape(16, 6).numpy()
+    want = np.log(sum(w * multivariate_normal(m, c).pdf(x) for w, m, c in zip([0.5, 0.3, 0.2], means, covars)))
+    np.testing.assert_allclose(g.log_likelihood(pose).numpy(), want, rtol=1e-6)
+    # the energy is the best component's, shifted: log p <= -(energy + shift) + log K
+    assert (g.log_likelihood(pose) <= -(g.energy(pose) + g._const_min) + np.log(3) + 1e-9).all()
+
+
 def test_gradcheck_and_extreme_angles():
     g, _ = _small_gmm(torch.float64)
     pose = (0.3 * torch.randn(2, 3, 3, dtype=torch.float64)).requires_grad_()
