@@ -5,7 +5,9 @@
 
 - ``corpus``: read, resample, de-duplicate, split -> ``corpus_cmu_v1.npz`` (skeleton-agnostic)
   and ``corpus_anny_v1.npz`` (retargeted to anny cmu_mb), float16;
-- ``gmm``: EM fit of the 16-component GMM -> ``gmm_cmu_mb_v1.npz``, with held-out figures;
+- ``gmm``: EM fit of the 16-component GMM -> ``gmm_cmu_mb_v1.npz``, with held-out figures
+  (``--seed N`` starts its EM elsewhere, ``--gmm-components K`` changes its size; the shipped
+  file is seed 0, 16 components: see ``tests/benchmarks/bench_prior_seeds.py``);
 - ``vae``: VAE training on the CPU -> ``vae_cmu_mb_v1.pt``, with held-out figures.
 
 Other modules add steps without editing this file: a module of :data:`PLUGIN_MODULES` that
