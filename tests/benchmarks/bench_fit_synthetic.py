@@ -17,17 +17,22 @@ per fit (each image fitted alone, all hypotheses in one batch).
     python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,no_gravity --roll 90 --n 20
 
 ``--roll DEG`` turns every body by DEG in the image plane on top of its tilt (people lying across
-the image: what the gravity prior must leave alone).
+the image: what the gravity prior must leave alone). ``--split val`` draws the poses from the
+corpus' validation split instead (a figure to choose priors by without the test poses);
+``--priors-dir DIR`` fits with the prior files in DIR on top of the shipped ones (as
+``bench_fit_h36m.py --priors-dir``); ``--json PATH`` writes each setting's figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import math
 import sys
 import re
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -86,9 +91,10 @@ def sample_shapes(rng: np.random.Generator, n: int, num_shape: int = 15,
     return s
 
 
-def make_scenes(body, n: int, seed: int, prop_sd: float = 0.0, roll_deg: float = 0.0):
-    """``n`` synthetic scenes: GT params, cameras, noise-free 2D and GT 3D coco17_feet; every
-    body turned by ``roll_deg`` about the camera's axis (the other draws are unchanged)."""
+def make_scenes(body, n: int, seed: int, prop_sd: float = 0.0, roll_deg: float = 0.0, split: str = "test"):
+    """``n`` synthetic scenes: GT params, cameras, noise-free 2D and GT 3D coco17_feet; poses from
+    the corpus' ``split``; every body turned by ``roll_deg`` about the camera's axis (the other
+    draws are unchanged)."""
     import roma
 
     from smplify.camera import Camera, project_points
@@ -96,7 +102,7 @@ def make_scenes(body, n: int, seed: int, prop_sd: float = 0.0, roll_deg: float =
     from smplify.priors.corpus import load_corpus
 
     rng = np.random.default_rng(seed)
-    poses = load_corpus("test")
+    poses = load_corpus(split)
     pose = torch.as_tensor(poses[rng.choice(len(poses), n, replace=False)])
     # local changes from their own stream: the other draws (poses, cameras) stay those of earlier runs
     shape = torch.as_tensor(sample_shapes(rng, n, body.num_shape, np.random.default_rng(seed + 10_000), prop_sd))
@@ -187,17 +193,29 @@ def main(argv=None) -> int:
                          "(setting local_changes)")
     ap.add_argument("--roll", type=float, default=0.0, metavar="DEG",
                     help="turn every body by DEG in the image plane (90: lying across the image)")
+    ap.add_argument("--split", choices=("test", "val"), default="test",
+                    help="corpus split the poses come from (default test; val to choose priors by)")
+    ap.add_argument("--priors-dir", type=Path, default=None, metavar="DIR",
+                    help="fit with the prior files in DIR on top of the shipped ones")
+    ap.add_argument("--json", type=Path, default=None, metavar="PATH", help="write the figures here")
     args = ap.parse_args(argv)
+    if args.priors_dir is not None:
+        from bench_fit_h36m import use_priors_dir
+
+        use_priors_dir(args.priors_dir)
+        print(f"priors: the files of {args.priors_dir}, the rest shipped")
     torch.set_num_threads(args.threads)
     from smplify.body.registry import load_body_model
     from smplify.fitting.terms import build_priors
 
     body = load_body_model("anny")
-    scenes = make_scenes(body, args.n, args.seed, args.local_changes_sd, args.roll)
+    scenes = make_scenes(body, args.n, args.seed, args.local_changes_sd, args.roll, args.split)
     noises = [float(x) for x in args.noise.split(",") if x]
     # commas inside a "set:" value (tuples such as stage_keep=0,0,0,1) are followed by a digit
     settings = [s for s in re.split(r",(?![\d.-])", args.settings) if s]
-    print(f"synthetic benchmark: {args.n} fits per setting, seed {args.seed}, {args.threads} threads")
+    print(f"synthetic benchmark: {args.n} fits per setting ({args.split} poses), seed {args.seed}, "
+          f"{args.threads} threads")
+    figures = []
     print(f"{'setting':<16}{'noise':>6}{'n':>5}{'MPJPE':>8}{'med':>7}{'PA-MPJPE':>10}{'med':>7}{'p90':>7}"
           f"{'2D px':>7}{'facing>90':>10}{'oracle':>8}{'s/fit':>7}  priors")
     runs = [("default", nz) for nz in noises] if "default" in settings else []
@@ -214,6 +232,10 @@ def main(argv=None) -> int:
         print(f"{name:<16}{nz:>6.0f}{r['n']:>5}{r['mpjpe']:>8.1f}{r['mpjpe_med']:>7.1f}{r['pa']:>10.1f}"
               f"{r['pa_med']:>7.1f}{r['pa_p90']:>7.1f}{r['px']:>7.2f}{r['facing'] * 100:>9.1f}%"
               f"{r['oracle'] * 100:>7.1f}%{r['s']:>7.2f}  {st}", flush=True)
+        figures.append({"setting": name, "noise_px": nz, **{k: float(v) for k, v in r.items() if k != "status"}})
+    if args.json is not None:
+        args.json.write_text(json.dumps({"split": args.split, "n": args.n, "seed": args.seed,
+                                         "settings": figures}, indent=1))
     return 0
 
 

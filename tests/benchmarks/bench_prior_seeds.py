@@ -14,6 +14,10 @@ for every seed, so comparable across seeds) and the H36M mean and per-frame PA-M
 the mean, spread and range over the seeds. ``--set`` overrides go to every H36M run. ``--keep
 DIR`` keeps the trained files (``DIR/seedN/gmm_cmu_mb_v1.npz``), and ``--keep DIR --reuse`` fits
 with those instead of retraining, to compare fitter settings over the same seeds' GMMs.
+``--synthetic N`` also fits N synthetic scenes made from the corpus' *validation* poses with each
+seed's GMM (``bench_fit_synthetic.py --split val --noise 2 --settings default``, about 1 s a fit)
+and prints their PA-MPJPE and its rank correlation with the H36M error: whether a figure that never
+sees Human3.6M could choose among seeds.
 """
 
 from __future__ import annotations
@@ -61,9 +65,9 @@ def heldout_loglik(gmm_file: Path) -> dict[str, float]:
 
 
 def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16,
-             reuse: bool = False) -> dict:
+             reuse: bool = False, synthetic: int = 0) -> dict:
     """Train seed ``seed``'s GMM (``components`` Gaussians) into ``root/seed<N>`` (``reuse``: keep
-    one already there) and run the H36M benchmark on it."""
+    one already there) and run the H36M benchmark on it (and ``synthetic`` validation-pose fits)."""
     out = root / f"seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
     log = out / "log.txt"
@@ -85,9 +89,20 @@ def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16,
             bench += ["--set", o]
         if subprocess.run(bench, stdout=f, stderr=subprocess.STDOUT).returncode:
             raise RuntimeError(f"seed {seed}: the H36M benchmark failed, see {log}")
+        if synthetic:
+            syn = [sys.executable, str(HERE / "bench_fit_synthetic.py"), "--n", str(synthetic), "--noise", "2",
+                   "--settings", "default", "--split", "val", "--priors-dir", str(out),
+                   "--json", str(out / "synthetic_val.json")]
+            if overrides:  # the synthetic benchmark takes them as one "set:" setting
+                syn[syn.index("default")] = "set:" + "+".join(overrides)
+            if subprocess.run(syn, stdout=f, stderr=subprocess.STDOUT).returncode:
+                raise RuntimeError(f"seed {seed}: the synthetic benchmark failed, see {log}")
     report = json.loads((out / "h36m.json").read_text())
-    return {"seed": seed, "mean": report["gt2d_mean_mm"], "per_frame": report["gt2d_per_frame_mm"],
-            "frames": [name.split("/")[0] for name in report["frames"]], **heldout_loglik(gmm)}
+    row = {"seed": seed, "mean": report["gt2d_mean_mm"], "per_frame": report["gt2d_per_frame_mm"],
+           "frames": [name.split("/")[0] for name in report["frames"]], **heldout_loglik(gmm)}
+    if synthetic:
+        row["synthetic_pa"] = json.loads((out / "synthetic_val.json").read_text())["settings"][0]["pa"]
+    return row
 
 
 def main(argv=None) -> int:
@@ -98,6 +113,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override for every H36M run (repeatable)")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the trained GMMs here")
+    ap.add_argument("--synthetic", type=int, default=0, metavar="N",
+                    help="also fit N synthetic scenes of validation-split poses with each seed's GMM")
     ap.add_argument("--reuse", action="store_true", help="with --keep: fit with the GMMs already in DIR "
                     "instead of retraining them (to compare --set values over the same GMMs)")
     args = ap.parse_args(argv)
@@ -112,10 +129,13 @@ def main(argv=None) -> int:
         print(f"GMM ({args.components} components) EM seeds {seeds}: train, then H36M --jitter 5 "
               f"(24 fits) on each; {args.jobs} at a time", flush=True)
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
-            rows = list(pool.map(lambda s: run_seed(s, root, args.set, args.components, args.reuse), seeds))
-    print(f"{'seed':>4}  {'val LL':>7}  {'test LL':>7}  {'H36M mm':>7}  per frame ({', '.join(rows[0]['frames'])})")
+            rows = list(pool.map(lambda s: run_seed(s, root, args.set, args.components, args.reuse,
+                                                      args.synthetic), seeds))
+    syn = "  synth. val" if args.synthetic else ""
+    print(f"{'seed':>4}  {'val LL':>7}  {'test LL':>7}{syn}  {'H36M mm':>7}  per frame ({', '.join(rows[0]['frames'])})")
     for r in rows:
-        print(f"{r['seed']:>4}  {r['val']:7.2f}  {r['test']:7.2f}  {r['mean']:7.1f}  "
+        cell = f"  {r['synthetic_pa']:10.1f}" if args.synthetic else ""
+        print(f"{r['seed']:>4}  {r['val']:7.2f}  {r['test']:7.2f}{cell}  {r['mean']:7.1f}  "
               + ", ".join(f"{e:.1f}" for e in r["per_frame"]))
     m = np.array([r["mean"] for r in rows])
     pf = np.array([r["per_frame"] for r in rows])
@@ -127,6 +147,10 @@ def main(argv=None) -> int:
         rank = spearmanr([r["val"] for r in rows], m).statistic
         print(f"rank correlation of the validation log-likelihood with the H36M error: {rank:+.2f} "
               "(negative: a likelier GMM fits H36M better)")
+        if args.synthetic:
+            rank = spearmanr([r["synthetic_pa"] for r in rows], m).statistic
+            print(f"rank correlation of the synthetic validation fits' PA-MPJPE with the H36M error: "
+                  f"{rank:+.2f} (positive: the seeds that fit validation poses better fit H36M better)")
     return 0
 
 
