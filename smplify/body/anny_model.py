@@ -111,9 +111,11 @@ class AnnyBody(BodyModel):
         self.parents = data["parents"].numpy().astype(np.int64)
         self.parents.setflags(write=False)
         self.shape_names = SHAPE_NAMES
-        # the local changes are fitted only on request: from one image they are weakly determined
-        # (no gain on the benchmarks) and in video windows they cost 2D accuracy; see the README
-        self.default_fixed_shape = LOCAL_NAMES
+        # single images fit the local changes (Human3.6M over 20 GMM seeds 76.0 -> 72.0 mm,
+        # synthetic and real-photo 2D a little better); video windows hold them, where fitting
+        # them cost 2D accuracy (two people x1.03 -> x1.23 the per-frame error). See the README.
+        self.default_fixed_shape = ()
+        self.sequence_fixed_shape = LOCAL_NAMES
         self.part_names = tuple(data["part_names"])
         self.bank_names = list(data["bank_names"])
         self._vreg_names = list(data["bank_vreg"])

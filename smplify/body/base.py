@@ -55,6 +55,8 @@ class BodyModel(torch.nn.Module, abc.ABC):
         shape_default: ``(S,)`` the population mean / neutral shape.
         default_fixed_shape: shape parameters a fit holds at their start unless told otherwise
             (:attr:`smplify.fitting.config.FitConfig.fixed_shape`); ``()`` by default.
+        sequence_fixed_shape: the same for the windows of a video or frame sequence
+            (:func:`smplify.video.sequence_fit.fit_track_window`); ``()`` by default.
         faces: ``(F, 3)`` int64 triangle vertex indices.
         layouts: the keypoint layout names :meth:`forward` can regress.
         part_names: names of the body parts of the part segmentation.
@@ -72,6 +74,7 @@ class BodyModel(torch.nn.Module, abc.ABC):
     shape_high: torch.Tensor
     shape_default: torch.Tensor
     default_fixed_shape: tuple[str, ...] = ()
+    sequence_fixed_shape: tuple[str, ...] = ()
     faces: torch.Tensor
     layouts: tuple[str, ...]
     part_names: tuple[str, ...]

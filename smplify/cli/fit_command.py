@@ -63,9 +63,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--converge", action="store_true",
                    help="run each person's winning fit on until it converges (up to 100 more iterations of the "
                         "last stage) instead of stopping at the stage's cap: a lower 2D error, 1.0-1.1x the time")
-    g.add_argument("--fit-local-changes", action="store_true",
-                   help="anny: also fit the 9 skeleton lengths and widths (torso_length ... neck_length), "
-                        "held at 0 by default")
+    lc = g.add_mutually_exclusive_group()
+    lc.add_argument("--fit-local-changes", action="store_true",
+                    help="anny: fit the 9 skeleton lengths and widths (torso_length ... neck_length) in videos "
+                         "too (images fit them by default; video windows hold them at 0)")
+    lc.add_argument("--hold-local-changes", action="store_true",
+                    help="anny: hold the 9 skeleton lengths and widths at 0 in images too")
     g.add_argument("--fix-shape", default=None, metavar="NAMES",
                    help="comma-separated shape parameters held at the model's default instead of fitted "
                         "(replaces the model's default list), "
@@ -108,6 +111,10 @@ def config_from_args(args: argparse.Namespace):
     top = {"priors": pri, "threads": int(getattr(args, "threads", 0) or 0)}
     if getattr(args, "fit_local_changes", False):
         top["fixed_shape"] = ()
+    if getattr(args, "hold_local_changes", False):
+        from smplify.body.anny_model import LOCAL_NAMES
+
+        top["fixed_shape"] = LOCAL_NAMES
     if getattr(args, "fix_shape", None):
         top["fixed_shape"] = tuple(n.strip() for n in args.fix_shape.split(",") if n.strip())
     if getattr(args, "no_hands", False):

@@ -48,7 +48,8 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   Video (``bench_video.py --clips two``): the sequence's 2D error over the first 60 frames 3.76 px
   fitted vs 3.26 held (x1.23 / x1.03 the per-frame fits'); fitted only in the windows (the
   single-frame reference fit holding them) 3.53 px (x1.11), and the single person 4.81 vs 4.65 px.
-  Held by default (anny's ``default_fixed_shape``).
+  Held by default then (anny's ``default_fixed_shape``); fitted in single images since the
+  20-seed comparison below.
 - a flat-bottomed pose prior, ``0.1 E + 0.9 softplus(E - tau)`` (the fits' GMM energies are 14-22
   where the corpus' median pose costs 47): H36M (24 fits) tau 20 / 35: 96.3 / 86.7 against 69.6.
 - the GMM refitted with each motion file's frames weighted by ``1/sqrt(n)`` / ``1/n`` (fewer
@@ -236,6 +237,34 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   pose; no other joint of S7 or S8 is more than 9 degrees from the corpus. S8 from the truth's
   body through all four stages ends at 95 mm with energy 59.8, below its truth's basin (62.5)
   and the fit's winner (62.6): the same data term (13.7 against 13.8), a GMM term 4.4 lower.
+- more prior and keypoint variants judged over EM seeds (``bench_prior_seeds.py``; against the
+  shipped recipe's 76.6 over seeds 0-9 and 76.0 over 0-19), none kept: the GMM trained on a
+  pose-space thinning of its training set (a frame kept only when some joint is more than 15
+  degrees from every kept frame's: 28,846 -> 9,465 frames, so fewer near-identical walking
+  poses), seeds 0-9: 77.7 (S7 133 on average, as before); one broad component added to each
+  seed's GMM (the training poses' mean and 4x / 16x their covariance, weight 0.05: an outlier
+  density for poses the corpus lacks), seeds 0-9: 74.3 / 76.4, 7 of 10 better at 4x but S7 and
+  S8 unchanged (the gain is S5 changing basin); H36M's shoulders 25 % of the way from the arm-bone
+  heads to the clavicle heads (H36M's 0.26 m shoulder width), seeds 0-19: 81.7 (S1 46 -> 58, S7
+  120 in every seed); the VAE prior on the shipped corpus: 87.3 (seed 0 only).
+  A seed chosen by a figure that never sees Human3.6M: synthetic fits of 40 validation-split
+  poses per seed (``bench_prior_seeds.py --synthetic 40``; PA-MPJPE 37.4-46.4 mm over seeds
+  0-19) rank the seeds no better than chance (rank correlation with the H36M error -0.19; the
+  best of them, seed 4, scores 71.2).
+- single images fit anny's 9 local changes (``default_fixed_shape = ()``; video windows still hold
+  them, ``sequence_fixed_shape``), judged over the same 20 seeds' GMMs (``bench_prior_seeds.py
+  --seeds 0-19 --keep DIR --reuse --set fixed_shape=``; decided beforehand: at least 3 mm lower
+  over the 20 seeds and 14 of them better): 72.0 mm (sd 8.4) against 76.0, 18 of 20 seeds better
+  (a sign test's p 0.0004; S1 43 against 48 in every seed, S8 70 against 79), but the shipped
+  seed 0 at 65.1 against 63.6 (S1 41.4, S5 36.1, S7 92.5, S8 90.3). The torso length alone
+  (the other 8 held): 75.7. Synthetic 2 px 37.9 -> 37.2 mm, 2.62 -> 2.50 px (0 px 35.3, 5 px
+  52.4); with true local changes of sd 0.3 42.9 -> 41.0 mm. The shared COCO and MPII photos'
+  median / mean 2D error 2.61 / 3.01 -> 2.44 / 3.00 px, their fitted local changes within
+  +-0.18. BlazePose 2D on H36M 105.9 -> 102.0. Speed x0.97 (skier) / x1.06 (synthetic)
+  (``bench_fit_speed.py --against fixed_shape=``). Video: the sequences are unchanged (they hold
+  them), the per-frame fits they are compared with improve (two people 3.12 -> 3.01 px), so two
+  people x1.03 -> x1.07 (target <= x1.10), single person x0.91 -> x0.92. Kept. (Earlier, on the
+  previous priors and one GMM, fitting them scored 75.0 against 69.6-71.0 and was not kept.)
 """
 
 from __future__ import annotations
@@ -504,8 +533,9 @@ class FitConfig:
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;
-            ``None`` (default): the model's ``default_fixed_shape`` (anny: its 9 local changes,
-            :data:`smplify.body.anny_model.LOCAL_NAMES`; SMPL: none); ``()`` fits every one.
+            ``None`` (default): the model's ``default_fixed_shape`` for single images (anny and
+            SMPL: none) and its ``sequence_fixed_shape`` in video windows (anny: its 9 local
+            changes, :data:`smplify.body.anny_model.LOCAL_NAMES`); ``()`` fits every one.
         threads: ``torch.set_num_threads`` during a fit (0 = leave torch's setting). 1 by default:
             a single image's batch (people x hypotheses) is small, and several threads on a busy
             2-core laptop were measured up to 20x slower than one.
@@ -536,9 +566,15 @@ class FitConfig:
         return dataclasses.replace(self, **changes)
 
 
-def _parse(cur, text: str, full: str):
-    """``text`` parsed like the current value ``cur`` (a bool, number, string or numeric tuple)."""
+def _parse(cur, text: str, full: str, key: str = ""):
+    """``text`` parsed like the current value ``cur`` (a bool, number, string or numeric tuple);
+    ``fixed_shape`` takes comma-separated shape names, empty for none held, ``default`` for the
+    body model's own."""
     try:
+        if key == "fixed_shape":
+            if text.lower() == "default":
+                return None
+            return tuple(v.strip() for v in text.split(",") if v.strip())
         if isinstance(cur, bool):
             if text.lower() not in ("true", "false", "1", "0"):
                 raise ValueError("expected true or false")
@@ -569,7 +605,7 @@ def _override(obj, path: list[str], text: str, full: str):
     cur = getattr(obj, key)
     if rest:
         return dataclasses.replace(obj, **{key: _override(cur, rest, text, full)})
-    return dataclasses.replace(obj, **{key: _parse(cur, text, full)})
+    return dataclasses.replace(obj, **{key: _parse(cur, text, full, key)})
 
 
 def apply_overrides(cfg: FitConfig, items) -> FitConfig:
@@ -577,7 +613,8 @@ def apply_overrides(cfg: FitConfig, items) -> FitConfig:
 
     Paths name dataclass fields, tuple entries by index (``stages.3.max_iters=20``); values are
     parsed like the field's current value (numbers, ``true``/``false``, comma-separated
-    numbers for tuples such as ``yaws_deg`` or ``stage_keep``).
+    numbers for tuples such as ``yaws_deg`` or ``stage_keep``, comma-separated names for
+    ``fixed_shape``).
 
     >>> apply_overrides(FitConfig(), ["hypotheses.depth_search=4", "stages.0.max_iters=9"]).stages[0].max_iters
     9

@@ -226,7 +226,9 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
             least one must be given. All given ones share a layout.
         steps: ``(M,)`` processed-frame numbers of those frames (consecutive).
         camera: the video's intrinsics.
-        config: the fitter settings (priors, data term, optimiser, hypotheses of the first fit).
+        config: the fitter settings (priors, data term, optimiser, hypotheses of the first fit);
+            ``fixed_shape=None`` holds the body's ``sequence_fixed_shape`` (anny: its 9 local
+            changes), not the single-image default.
         seq: :class:`SequenceConfig`.
         state: the track's state after its previous window, or ``None`` for a new track.
         priors: a built :class:`~smplify.fitting.terms.PriorSet` to reuse.
@@ -238,6 +240,8 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     if not det.any():
         raise ValueError("fit_track_window needs at least one detection in the window")
     priors = priors if priors is not None else build_priors(body, config.priors)
+    if config.fixed_shape is None:  # the body's sequence default (anny: its local changes held)
+        config = config.replace(fixed_shape=tuple(getattr(body, "sequence_fixed_shape", ())))
     layout = next(p.layout for p in people if p is not None)
     fl = state.layout if state is not None else choose_fit_layout(body, layout)
     near = _nearest(det)

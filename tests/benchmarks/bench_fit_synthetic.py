@@ -13,7 +13,7 @@ per fit (each image fitted alone, all hypotheses in one batch).
 
     python tests/benchmarks/bench_fit_synthetic.py            # default: 50 fits per setting
     python tests/benchmarks/bench_fit_synthetic.py --n 200 --settings default,l2 --noise 2
-    python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,local_changes --local-changes-sd 0.3
+    python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,held_local_changes --local-changes-sd 0.3
     python tests/benchmarks/bench_fit_synthetic.py --noise 2 --settings default,no_gravity --roll 90 --n 20
 
 ``--roll DEG`` turns every body by DEG in the image plane on top of its tilt (people lying across
@@ -38,7 +38,8 @@ import numpy as np
 import torch
 
 SETTINGS = ("default", "no_pose_prior", "l2", "gmm", "vae", "vae_latent", "no_capsules", "no_gravity",
-            "one_hypothesis", "no_retrieval", "limb_flips", "depth_search", "no_depth_search", "local_changes")
+            "one_hypothesis", "no_retrieval", "limb_flips", "depth_search", "no_depth_search",
+            "held_local_changes")
 
 
 def make_config(name: str):
@@ -72,8 +73,10 @@ def make_config(name: str):
         from smplify.fitting.config import apply_overrides
 
         return apply_overrides(cfg, name[4:].split("+"))
-    if name == "local_changes":  # also fit anny's 9 skeleton lengths and widths
-        return cfg.replace(fixed_shape=())
+    if name == "held_local_changes":  # anny's 9 skeleton lengths and widths held at 0 (fitted by default)
+        from smplify.body.anny_model import LOCAL_NAMES
+
+        return cfg.replace(fixed_shape=LOCAL_NAMES)
     raise SystemExit(f"unknown setting {name!r}; choose from {', '.join(SETTINGS)}")
 
 
@@ -189,8 +192,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--local-changes-sd", type=float, default=0.0,
                     help="sd of the true bodies' 9 local changes (skeleton lengths and widths, in [-1, 1]); "
-                         "default 0: anny's default skeleton, as the fit assumes unless asked to fit them "
-                         "(setting local_changes)")
+                         "default 0: anny's default skeleton, where the fit starts them (and holds them "
+                         "with the setting held_local_changes)")
     ap.add_argument("--roll", type=float, default=0.0, metavar="DEG",
                     help="turn every body by DEG in the image plane (90: lying across the image)")
     ap.add_argument("--split", choices=("test", "val"), default="test",

@@ -93,3 +93,18 @@ def test_prior_switches_reach_the_config():
     assert off.pose_prior == default.pose_prior
     assert config_from_args(ap.parse_args(["x.jpg"])).optimizer.polish_iters == 0
     assert config_from_args(ap.parse_args(["x.jpg", "--converge"])).optimizer.polish_iters == 100
+
+
+def test_local_change_flags_reach_the_config():
+    import argparse
+
+    from smplify.body.anny_model import LOCAL_NAMES
+    from smplify.cli.fit_command import add_arguments, config_from_args
+
+    ap = argparse.ArgumentParser()
+    add_arguments(ap)
+    assert config_from_args(ap.parse_args(["x.jpg"])).fixed_shape is None  # the body's defaults
+    assert config_from_args(ap.parse_args(["x.jpg", "--fit-local-changes"])).fixed_shape == ()
+    assert config_from_args(ap.parse_args(["x.jpg", "--hold-local-changes"])).fixed_shape == LOCAL_NAMES
+    with pytest.raises(SystemExit):  # one or the other
+        ap.parse_args(["x.jpg", "--fit-local-changes", "--hold-local-changes"])

@@ -17,6 +17,13 @@ def test_overrides_set_nested_fields_with_their_types():
     assert FitConfig().hypotheses.depth_search == 8  # the default is untouched
 
 
+def test_fixed_shape_override_takes_names():
+    held = apply_overrides(FitConfig(), ["fixed_shape=waist_to_hip, neck_length"]).fixed_shape
+    assert held == ("waist_to_hip", "neck_length")
+    assert apply_overrides(FitConfig(), ["fixed_shape="]).fixed_shape == ()
+    assert apply_overrides(FitConfig(fixed_shape=()), ["fixed_shape=default"]).fixed_shape is None
+
+
 def test_overrides_reach_entries_of_plain_tuples():
     # one yaw of the hypotheses, one joint's data weight (a (name, weight) pair in a tuple)
     c = apply_overrides(FitConfig(), ["hypotheses.yaws_deg.1=45", "data.joint_weights.1.1=1"])

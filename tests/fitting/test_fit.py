@@ -171,15 +171,18 @@ def test_fixed_shape_holds_named_parameters(body):
         FAST.replace(fixed_shape="height")
 
 
-def test_anny_local_changes_are_held_unless_asked(body):
-    """By default the fit keeps anny's 9 local changes at 0 (``default_fixed_shape``);
-    ``fixed_shape=()`` fits them too."""
+def test_anny_images_fit_the_local_changes_unless_held(body):
+    """A single image fits anny's 9 local changes by default (``default_fixed_shape == ()``);
+    ``fixed_shape=LOCAL_NAMES`` holds them at 0, as video windows do (``sequence_fixed_shape``)."""
+    from smplify.body.anny_model import LOCAL_NAMES
+
+    assert body.default_fixed_shape == () and body.sequence_fixed_shape == LOCAL_NAMES
     cam, xy, _, _ = _scene(body, yaw=0.4, z=4.0)
     kp = [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))]
     p = fit_people(body, kp, cam, FAST).people[0]
-    assert p.ok and np.array_equal(p.shape[6:], np.zeros(9, np.float32))
-    q = fit_people(body, kp, cam, FAST.replace(fixed_shape=())).people[0]
-    assert q.ok and np.abs(q.shape[6:]).max() > 1e-4
+    assert p.ok and np.abs(p.shape[6:]).max() > 1e-4
+    q = fit_people(body, kp, cam, FAST.replace(fixed_shape=LOCAL_NAMES)).people[0]
+    assert q.ok and np.array_equal(q.shape[6:], np.zeros(9, np.float32))
 
 
 def test_smpl_family_fit_frees_every_shape_parameter(tmp_path):

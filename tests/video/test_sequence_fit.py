@@ -81,6 +81,7 @@ def test_windows_share_one_shape_and_chain(walk):
     w1 = fit_track_window(body, people[:4], [0, 1, 2, 3], cam, cfg, seq, None)
     assert w1.params["pose"].shape[0] == 4
     assert np.ptp(w1.params["shape"], axis=0).max() == 0  # one shape for the window
+    assert cfg.fixed_shape is None and not w1.params["shape"][:, 6:].any()  # anny's local changes held
     assert w1.state.last_step == 3 and w1.state.transl.shape == (2, 3)
     # 4 detected frames: the shape froze; a missed frame in the next window is in-filled
     w2 = fit_track_window(body, [people[4], None, people[6], people[7]], [4, 5, 6, 7], cam, cfg, seq, w1.state)
