@@ -23,7 +23,10 @@ from smplify.fitting.result import FitResult  # noqa: E402
 N = 8
 
 SCRIPT = """
-import sys, time
+import signal, sys, time
+# Ctrl-C as in a terminal, even when this test runs in a background job, whose children start
+# with SIGINT ignored (and then never raise KeyboardInterrupt)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.path.insert(0, {here!r})
 import synth
 from smplify.video.run import fit_video
