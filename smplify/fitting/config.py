@@ -255,7 +255,7 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   them, ``sequence_fixed_shape``), judged over the same 20 seeds' GMMs (``bench_prior_seeds.py
   --seeds 0-19 --keep DIR --reuse --set fixed_shape=``; decided beforehand: at least 3 mm lower
   over the 20 seeds and 14 of them better): 72.0 mm (sd 8.4) against 76.0, 18 of 20 seeds better
-  (a sign test's p 0.0004; S1 43 against 48 in every seed, S8 70 against 79), but the shipped
+  (a sign test's p 0.0004; S1 43 against 48 in every seed, S8 70 against 77), but the shipped
   seed 0 at 65.1 against 63.6 (S1 41.4, S5 36.1, S7 92.5, S8 90.3). The torso length alone
   (the other 8 held): 75.7. Synthetic 2 px 37.9 -> 37.2 mm, 2.62 -> 2.50 px (0 px 35.3, 5 px
   52.4); with true local changes of sd 0.3 42.9 -> 41.0 mm. The shared COCO and MPII photos'
