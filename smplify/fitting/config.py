@@ -265,6 +265,9 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   them), the per-frame fits they are compared with improve (two people 3.12 -> 3.01 px), so two
   people x1.03 -> x1.07 (target <= x1.10), single person x0.91 -> x0.92. Kept. (Earlier, on the
   previous priors and one GMM, fitting them scored 75.0 against 69.6-71.0 and was not kept.)
+  On this default, stage 1 pose prior 20 over the same 20 seeds (decided beforehand: at least 2
+  mm lower and 14 seeds better): 70.5 against 72.0, 14 better, the shipped seed 69.3 against
+  65.1: not taken.
 """
 
 from __future__ import annotations
