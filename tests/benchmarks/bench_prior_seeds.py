@@ -90,11 +90,11 @@ def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16,
         if subprocess.run(bench, stdout=f, stderr=subprocess.STDOUT).returncode:
             raise RuntimeError(f"seed {seed}: the H36M benchmark failed, see {log}")
         if synthetic:
+            # the synthetic benchmark takes the overrides as one "set:" setting
+            setting = "set:" + "+".join(overrides) if overrides else "default"
             syn = [sys.executable, str(HERE / "bench_fit_synthetic.py"), "--n", str(synthetic), "--noise", "2",
-                   "--settings", "default", "--split", "val", "--priors-dir", str(out),
+                   "--settings", setting, "--split", "val", "--priors-dir", str(out),
                    "--json", str(out / "synthetic_val.json")]
-            if overrides:  # the synthetic benchmark takes them as one "set:" setting
-                syn[syn.index("default")] = "set:" + "+".join(overrides)
             if subprocess.run(syn, stdout=f, stderr=subprocess.STDOUT).returncode:
                 raise RuntimeError(f"seed {seed}: the synthetic benchmark failed, see {log}")
     report = json.loads((out / "h36m.json").read_text())
