@@ -1,8 +1,8 @@
 """SMPLify-style Gaussian-mixture pose prior: the module, our EM fit, and a gmm_08.pkl loader.
 
-The mixture (Bogo et al. 2016, Sec. 3) has ``K = 8`` full-covariance Gaussians over the body
-joints' axis-angle rotations (global orientation excluded). SMPLify replaces the sum over
-components by the best single one, so the energy is
+The mixture (Bogo et al. 2016, Sec. 3) has ``K`` full-covariance Gaussians (SMPLify's 8; ours
+ships 16) over the body joints' axis-angle rotations (global orientation excluded). SMPLify
+replaces the sum over components by the best single one, so the energy is
 
     E(x) = min_k [ 0.5 (x - mu_k)^T Sigma_k^-1 (x - mu_k) + c_k ] - min_k c_k,
     c_k = -log w_k + 0.5 log det Sigma_k + 0.5 D log(2 pi),
@@ -10,6 +10,14 @@ components by the best single one, so the energy is
 the negative log-likelihood of the best component, shifted by the constant ``min_k c_k`` so that
 ``E >= 0`` (0 at the mean of the most likely component). ``x`` is the ``D = 3 n`` vector of the
 prior's joints' axis-angles, picked from the body's pose tensor by joint name.
+
+Optionally (``untwisted`` joints, ``python -m smplify.priors train gmm --gmm-untwisted ...``) the
+mixture models only the *swing* of some joints, where their bone points, and their twist about
+the bone gets a Gaussian of its own, ``0.5 ((twist - mean) / sd)^2`` (:func:`swing_twist
+<smplify.priors.pose_prior.swing_twist>`): the motion capture's upper-arm twists are narrow
+(Human3.6M's S7 holds its arm at a twist beyond CMU's 99th percentile). The shipped file has no
+untwisted joints: over 20 EM seeds it did not beat the plain mixture on Human3.6M by the margin
+set beforehand (see ``smplify.fitting.config``'s tuning record).
 
 The EM (:func:`fit_gmm`) is ours, in torch float64: k-means++ initialisation, a few Lloyd
 steps, then EM with ``reg * I`` added to every covariance. :func:`load_smplify_gmm` reads
@@ -29,7 +37,7 @@ import torch
 from scipy.linalg import solve_triangular
 
 from smplify.errors import ModelFileError, check_shape
-from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, joint_indices
+from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, compose_twist, joint_indices, swing_twist
 
 __all__ = ["GMMPosePrior", "fit_gmm", "load_smplify_gmm", "train_gmm", "gmm_figures"]
 
@@ -76,9 +84,16 @@ class GMMPosePrior(torch.nn.Module):
         weights: ``(K,)`` mixture weights (normalised here).
         prior_joints: the joints of the ``D`` dimensions, in order.
         pose_joint_names: the joints of the pose tensor's columns (e.g. ``body.joint_names[1:]``).
+        untwisted: prior joints whose twist about their bone is left out of the mixture: it models
+            their swing (:func:`~smplify.priors.pose_prior.swing_twist`), and the twist gets its
+            own Gaussian, ``0.5 ((twist - twist_mean) / twist_sd)^2`` (none where ``twist_sd`` is
+            0). Empty (the default, and SMPLify's) models the whole rotations.
+        twist_axes: ``(n, 3)`` those joints' unit rest bone axes (the pose's axes).
+        twist_mean, twist_sd: ``(n,)`` radians.
     """
 
-    def __init__(self, means, covars, weights, prior_joints, pose_joint_names=None) -> None:
+    def __init__(self, means, covars, weights, prior_joints, pose_joint_names=None, *,
+                 untwisted=(), twist_axes=None, twist_mean=None, twist_sd=None) -> None:
         super().__init__()
         means = np.asarray(means, dtype=np.float64)
         covars = np.asarray(covars, dtype=np.float64)
@@ -106,6 +121,33 @@ class GMMPosePrior(torch.nn.Module):
         self._index = joint_indices(self.prior_joints, names)
         self._num_pose = len(names)
         self._index_t = None
+        self.untwisted = tuple(untwisted)
+        n = len(self.untwisted)
+        if n:
+            arrs = [np.asarray(a, dtype=np.float64) for a in (twist_axes, twist_mean, twist_sd)]
+            if arrs[0].shape != (n, 3) or arrs[1].shape != (n,) or arrs[2].shape != (n,):
+                raise ModelFileError(f"GMM twist arrays disagree with its {n} untwisted joints")
+            self._twist_cols = joint_indices(self.untwisted, names)
+        else:
+            arrs = [np.zeros((0, 3)), np.zeros(0), np.zeros(0)]
+            self._twist_cols = []
+        self.register_buffer("twist_axes", torch.tensor(arrs[0], dtype=torch.float32))
+        self.register_buffer("twist_mean", torch.tensor(arrs[1], dtype=torch.float32))
+        self.register_buffer("twist_sd", torch.tensor(arrs[2], dtype=torch.float32))
+
+    def _untwist(self, pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(B, J-1, 3)`` pose with the untwisted joints replaced by their swing, and ``(B,)``
+        their twists' energy (zeros when no joint is untwisted)."""
+        if not self._twist_cols:
+            return pose, pose.new_zeros(pose.shape[0])
+        cols = self._twist_cols
+        swing, twist = swing_twist(pose[:, cols], self.twist_axes.to(pose.dtype))
+        pose = pose.clone()
+        pose[:, cols] = swing
+        d = torch.remainder(twist - self.twist_mean.to(pose.dtype) + np.pi, 2 * np.pi) - np.pi
+        sd = self.twist_sd.to(pose.dtype)
+        e = torch.where(sd > 0, 0.5 * (d / sd.clamp_min(1e-6)) ** 2, torch.zeros_like(d))
+        return pose, e.sum(-1)
 
     @property
     def dim(self) -> int:
@@ -117,10 +159,11 @@ class GMMPosePrior(torch.nn.Module):
         return pose[:, self._index].reshape(pose.shape[0], -1)
 
     def component_energies(self, pose: torch.Tensor) -> torch.Tensor:
-        """``(B, K)`` each component's ``0.5 maha + c_k - min c``."""
+        """``(B, K)`` each component's ``0.5 maha + c_k - min c`` (plus the twists' energy)."""
+        pose, e_twist = self._untwist(pose)
         x = self.select(pose)
         y = _whitened(x, self.means.to(x.dtype), self.whiten.to(x.dtype))
-        return 0.5 * (y * y).sum(-1) + self.const.to(x.dtype)
+        return 0.5 * (y * y).sum(-1) + self.const.to(x.dtype) + e_twist[:, None]
 
     def log_likelihood(self, pose: torch.Tensor) -> torch.Tensor:
         """``(B,)`` the mixture's log density ``log sum_k w_k N(x; mu_k, Sigma_k)`` (nats) of the
@@ -133,19 +176,28 @@ class GMMPosePrior(torch.nn.Module):
         check_shape("pose", tuple(pose.shape), (None, self._num_pose, 3))
         if self._index_t is None or self._index_t.device != pose.device:
             self._index_t = torch.tensor(self._index, dtype=torch.long, device=pose.device)
-        return _MinComponentEnergy.apply(pose, self._index_t, self.means.to(pose.dtype),
-                                         self.whiten.to(pose.dtype), self.const.to(pose.dtype))
+        pose, e_twist = self._untwist(pose)
+        e = _MinComponentEnergy.apply(pose, self._index_t, self.means.to(pose.dtype),
+                                      self.whiten.to(pose.dtype), self.const.to(pose.dtype))
+        return e + e_twist if self._twist_cols else e
 
     forward = energy
 
     def sample(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
-        """``(n, J-1, 3)`` poses drawn from the mixture (other joints zero)."""
+        """``(n, J-1, 3)`` poses drawn from the mixture (other joints zero; untwisted joints: the
+        mixture's swing turned by a twist drawn from their Gaussian, its mean where it has none)."""
         comp = torch.multinomial(self.weights.cpu(), n, replacement=True, generator=generator)
         eps = torch.randn(n, self.dim, generator=generator).to(self.means)
         comp = comp.to(self.means.device)
         x = self.means[comp] + torch.einsum("nij,nj->ni", self.sample_chol[comp], eps)
         pose = torch.zeros(n, self._num_pose, 3, dtype=x.dtype, device=x.device)
         pose[:, self._index] = x.reshape(n, -1, 3)
+        if self._twist_cols:  # the mixture drew the swing; draw the twist from its Gaussian
+            eps = torch.randn(n, len(self._twist_cols), generator=generator).to(x)
+            twist = self.twist_mean + eps * self.twist_sd
+            cols = self._twist_cols
+            swing = swing_twist(pose[:, cols], self.twist_axes)[0]
+            pose[:, cols] = compose_twist(swing, twist, self.twist_axes)
         return pose
 
     def save(self, path: str | Path, **meta) -> Path:
@@ -154,6 +206,11 @@ class GMMPosePrior(torch.nn.Module):
         arrays = {"means": self.means.double().numpy(), "covars": chol @ chol.transpose(0, 2, 1),
                   "weights": self.weights.double().numpy(),
                   "joint_names": np.asarray(self.prior_joints)}
+        if self.untwisted:
+            arrays.update({"untwisted_joints": np.asarray(self.untwisted),
+                           "twist_axes": self.twist_axes.double().numpy(),
+                           "twist_mean": self.twist_mean.double().numpy(),
+                           "twist_sd": self.twist_sd.double().numpy()})
         arrays.update({k: np.asarray(v) for k, v in meta.items()})
         # keep float32 (not float16): covariances are ill-conditioned
         return _save_npz32(path, arrays)
@@ -168,11 +225,16 @@ class GMMPosePrior(torch.nn.Module):
             with np.load(path) as z:
                 means, covars, weights = z["means"], z["covars"], z["weights"]
                 joints = tuple(str(s) for s in z["joint_names"])
+                twist = {}
+                if "untwisted_joints" in z.files:
+                    twist = {"untwisted": tuple(str(s) for s in z["untwisted_joints"]),
+                             "twist_axes": z["twist_axes"], "twist_mean": z["twist_mean"],
+                             "twist_sd": z["twist_sd"]}
         except (OSError, KeyError, ValueError) as exc:
             raise ModelFileError(f"{path}: not a GMM prior file ({exc}); rebuild it with "
                                  "`python -m smplify.priors train gmm`") from exc
         names = pose_joint_names if pose_joint_names is not None else CMU_MB_BONES[1:]
-        return cls(means, covars, weights, joints, names)
+        return cls(means, covars, weights, joints, names, **twist)
 
 
 def _save_npz32(path, arrays) -> Path:
@@ -305,8 +367,19 @@ def gmm_figures(prior: GMMPosePrior, pose: np.ndarray, seed: int = 0, deg: float
             "noisy_above_test_p95": round(float((e1 > thr).mean()), 4)}
 
 
-def train_gmm(ctx, *, k: int = 16, reg: float = 1e-3) -> dict:
-    """Fit on the train split (plus its left/right mirror) and write ``gmm_cmu_mb_v1.npz``."""
+def bone_axes(body, joints) -> np.ndarray:
+    """``(n, 3)`` unit rest directions (head to tail, model frame, default shape) of ``joints``."""
+    shape = body.zero_params(1)["shape"]
+    d = (body.rest_bone_tails(shape) - body.rest_joints(shape))[0].double()
+    names = list(body.joint_names)
+    return torch.nn.functional.normalize(d[[names.index(j) for j in joints]], dim=-1).numpy()
+
+
+def train_gmm(ctx, *, k: int = 16, reg: float = 1e-3, untwisted=(), twist_sd_scale: float = 1.0) -> dict:
+    """Fit on the train split (plus its left/right mirror) and write ``gmm_cmu_mb_v1.npz``.
+
+    ``untwisted`` joints are modelled by their swing; their twist gets a Gaussian of the training
+    twists' circular mean and ``twist_sd_scale`` times their sd (0: no twist term)."""
     from smplify.priors.corpus import load_corpus
     from smplify.priors.mocap import CMU_MB_BONES
     from smplify.priors.pose_prior import mirror_pose
@@ -315,10 +388,24 @@ def train_gmm(ctx, *, k: int = 16, reg: float = 1e-3) -> dict:
     train = load_corpus("train", path=corpus)
     train = np.concatenate([train, mirror_pose(train, CMU_MB_BONES[1:])])
     idx = joint_indices(PRIOR_JOINTS_CMU_MB, CMU_MB_BONES[1:])
+    twist = {}
+    if untwisted:
+        from smplify.body.registry import load_body_model
+
+        axes = bone_axes(load_body_model("anny"), untwisted)
+        cols = joint_indices(untwisted, CMU_MB_BONES[1:])
+        sw, tw = swing_twist(torch.from_numpy(train[:, cols]).double(), torch.from_numpy(axes))
+        train = train.copy()
+        train[:, cols] = sw.numpy()
+        tw = tw.numpy()
+        mean = np.angle(np.exp(1j * tw).mean(0))
+        sd = np.sqrt((np.angle(np.exp(1j * (tw - mean))) ** 2).mean(0))
+        twist = {"untwisted": tuple(untwisted), "twist_axes": axes, "twist_mean": mean,
+                 "twist_sd": sd * twist_sd_scale}
     X = train[:, idx].reshape(len(train), -1)
     t0 = time.perf_counter()
     means, covars, weights, ll = fit_gmm(X, k, reg=reg, seed=ctx.seed, verbose=ctx.verbose)
-    prior = GMMPosePrior(means, covars, weights, PRIOR_JOINTS_CMU_MB, CMU_MB_BONES[1:])
+    prior = GMMPosePrior(means, covars, weights, PRIOR_JOINTS_CMU_MB, CMU_MB_BONES[1:], **twist)
     prior.save(ctx.out_dir / GMM_FILE, reg=reg, train_frames=len(X), version=1)
     prior = GMMPosePrior.load(ctx.out_dir / GMM_FILE)
     figs = {"train_frames": len(X), "fit_seconds": round(time.perf_counter() - t0, 1),

@@ -20,7 +20,7 @@ from smplify.errors import ConfigError, ModelFileError
 
 __all__ = [
     "PRIOR_JOINTS_CMU_MB", "load_pose_prior", "joint_indices", "mirror_names", "mirror_pose",
-    "add_rotation_noise", "geodesic_deg",
+    "add_rotation_noise", "geodesic_deg", "swing_twist", "compose_twist",
 ]
 
 #: The joints the shipped cmu_mb priors model (22 x 3 = 66 numbers): every bone that moves in
@@ -88,6 +88,39 @@ def add_rotation_noise(pose: torch.Tensor, deg: float, columns, generator=None) 
     R = roma.rotvec_to_rotmat(out[:, cols])
     out[:, cols] = roma.rotmat_to_rotvec(noise @ R)
     return out.to(pose.dtype)
+
+
+def swing_twist(rotvec: torch.Tensor, axes: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Split rotations into a twist about each joint's rest bone axis and the swing that follows.
+
+    ``R = R_swing R_twist`` with ``R_twist`` a rotation about ``axes`` (the bone's rest direction,
+    head to tail, in the same axes as the rotation vectors) and ``R_swing`` about an axis
+    perpendicular to it: the swing says where the bone points, the twist how it is turned about
+    itself (for an upper arm, its internal / external rotation). Differentiable everywhere except
+    at a swing of exactly 180 degrees, where the split is undefined.
+
+    Args:
+        rotvec: ``(..., n, 3)`` axis-angle rotations, radians.
+        axes: ``(n, 3)`` unit bone axes.
+
+    Returns:
+        ``swing (..., n, 3)`` axis-angle, radians, and ``twist (..., n)`` radians in ``(-pi, pi]``.
+    """
+    q = roma.rotvec_to_unitquat(rotvec)  # (..., n, 4) xyzw
+    q = q * torch.where(q[..., 3:] < 0, -1.0, 1.0).to(q.dtype)  # w >= 0: twist in (-pi, pi]
+    axes = axes.to(q.dtype)
+    p = (q[..., :3] * axes).sum(-1, keepdim=True)
+    qt = torch.cat([p * axes, q[..., 3:]], -1)
+    qt = qt / qt.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    swing = roma.quat_product(q, roma.quat_conjugation(qt))
+    return roma.unitquat_to_rotvec(swing), 2.0 * torch.atan2(qt[..., :3].mul(axes).sum(-1), qt[..., 3])
+
+
+def compose_twist(swing: torch.Tensor, twist: torch.Tensor, axes: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`swing_twist`: ``(..., n, 3)`` swing, ``(..., n)`` twist (radians) and
+    ``(n, 3)`` unit axes -> ``(..., n, 3)`` axis-angle of ``R_swing R_twist``."""
+    Rt = roma.rotvec_to_rotmat(twist[..., None] * axes.to(swing.dtype))
+    return roma.rotmat_to_rotvec(roma.rotvec_to_rotmat(swing) @ Rt)
 
 
 def geodesic_deg(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:

@@ -6,8 +6,10 @@
 - ``corpus``: read, resample, de-duplicate, split -> ``corpus_cmu_v1.npz`` (skeleton-agnostic)
   and ``corpus_anny_v1.npz`` (retargeted to anny cmu_mb), float16;
 - ``gmm``: EM fit of the 16-component GMM -> ``gmm_cmu_mb_v1.npz``, with held-out figures
-  (``--seed N`` starts its EM elsewhere, ``--gmm-components K`` changes its size; the shipped
-  file is seed 0, 16 components: see ``tests/benchmarks/bench_prior_seeds.py``);
+  (``--seed N`` starts its EM elsewhere, ``--gmm-components K`` changes its size,
+  ``--gmm-untwisted LeftArm,RightArm [--gmm-twist-sd-scale S]`` models those joints' swing and
+  gives their twist about the bone a Gaussian of its own; the shipped file is seed 0, 16
+  components, nothing untwisted: see ``tests/benchmarks/bench_prior_seeds.py``);
 - ``vae``: VAE training on the CPU -> ``vae_cmu_mb_v1.pt``, with held-out figures.
 
 Other modules add steps without editing this file: a module of :data:`PLUGIN_MODULES` that
@@ -34,7 +36,9 @@ __all__ = ["TrainContext", "STEPS", "PLUGIN_MODULES", "register_step", "all_step
 class TrainContext:
     """What every step gets: ``mocap_dir`` (the CMU folder), ``out_dir`` (where weight files go,
     default ``priors/data``), ``seed``, ``verbose``, ``threads`` (torch CPU threads),
-    ``gmm_components`` (the GMM step's mixture size; 16 ships)."""
+    ``gmm_components`` (the GMM step's mixture size; 16 ships), ``gmm_untwisted`` and
+    ``gmm_twist_sd_scale`` (joints whose twist the GMM leaves to a Gaussian of its own, and that
+    Gaussian's sd over the data's: :func:`smplify.priors.gmm.train_gmm`; none ship)."""
 
     mocap_dir: Path
     out_dir: Path
@@ -42,6 +46,8 @@ class TrainContext:
     verbose: bool = True
     threads: int = 2
     gmm_components: int = 16
+    gmm_untwisted: tuple[str, ...] = ()
+    gmm_twist_sd_scale: float = 1.0
 
     def data_file(self, name: str) -> Path:
         """``out_dir / name`` if a step wrote it, else the shipped ``priors/data/name``."""
@@ -77,7 +83,8 @@ def step_gmm(ctx: TrainContext) -> dict:
     """Fit the GMM on the train split; write ``gmm_cmu_mb_v1.npz``; held-out figures."""
     from smplify.priors.gmm import train_gmm
 
-    return train_gmm(ctx, k=ctx.gmm_components)
+    return train_gmm(ctx, k=ctx.gmm_components, untwisted=ctx.gmm_untwisted,
+                     twist_sd_scale=ctx.gmm_twist_sd_scale)
 
 
 def step_vae(ctx: TrainContext) -> dict:
@@ -152,6 +159,10 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     ap.add_argument("--gmm-components", type=int, default=16, metavar="K",
                     help="the gmm step's number of components (16 ships)")
+    ap.add_argument("--gmm-untwisted", default="", metavar="JOINTS",
+                    help="comma-separated joints whose twist the GMM leaves out (its own Gaussian)")
+    ap.add_argument("--gmm-twist-sd-scale", type=float, default=1.0, metavar="S",
+                    help="the twist Gaussian's sd, times the data's (0: no twist term)")
     ap.add_argument("--list", action="store_true", help="list the steps and exit")
 
 
@@ -166,7 +177,18 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.gmm_components < 1:
         ap.error(f"--gmm-components {args.gmm_components}: need at least 1")
+    from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB
+
+    untwisted = tuple(j for j in args.gmm_untwisted.split(",") if j)
+    unknown = [j for j in untwisted if j not in PRIOR_JOINTS_CMU_MB]
+    if unknown:
+        ap.error(f"--gmm-untwisted: {unknown} are not the GMM's joints; use some of "
+                 f"{', '.join(PRIOR_JOINTS_CMU_MB)}")
+    if args.gmm_twist_sd_scale < 0:
+        ap.error(f"--gmm-twist-sd-scale {args.gmm_twist_sd_scale}: must be >= 0")
     ctx = TrainContext(mocap_dir=args.mocap_dir, out_dir=args.out_dir, seed=args.seed,
-                       threads=args.threads, gmm_components=args.gmm_components)
+                       threads=args.threads, gmm_components=args.gmm_components,
+                       gmm_untwisted=untwisted,
+                       gmm_twist_sd_scale=args.gmm_twist_sd_scale)
     run_steps(args.steps, ctx)
     return 0

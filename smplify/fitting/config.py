@@ -268,6 +268,22 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   On this default, stage 1 pose prior 20 over the same 20 seeds (decided beforehand: at least 2
   mm lower and 14 seeds better): 70.5 against 72.0, 14 better, the shipped seed 69.3 against
   65.1: not taken.
+- the upper arms' twist left out of the GMM (``python -m smplify.priors train gmm
+  --gmm-untwisted LeftArm,RightArm``: the mixture models their swing, the twist about the bone
+  gets its own Gaussian of the data's circular mean and sd times ``--gmm-twist-sd-scale``).
+  Why: S7's truth holds its left upper arm at a twist of 117 degrees, where the corpus' 99th
+  percentile is 74; its swing (where the bone points) is 0.3 degrees from corpus poses (the body
+  fitted to the truth's 3D, as ``bench_fit_h36m.py --truth-start`` fits it). On the shipped seed (H36M ``--jitter 5``, 65.1) twist
+  sd x0 / x1 / x2: 64.9 / 68.0 / 63.9 mm (S7 81 / 83 / 73, S8 69 / 76 / 70, but S5 70 / 73 /
+  73 against 36). Over EM seeds 0-19 at x2 (``bench_prior_seeds.py --seeds 0-19 --train-arg=
+  --gmm-untwisted=LeftArm,RightArm --train-arg=--gmm-twist-sd-scale=2``; decided beforehand: at
+  least 3 mm below 72.0 and 14 of 20 seeds better): 69.9 (sd 4.6 against 8.4), 13 of 20 better;
+  per frame S1 42.9, S5 65.9, S7 109.6, S8 61.3 against 43.1, 55.8, 119.4, 69.6: not taken. With
+  it S7's truth basin costs 44.0 against the winner's 40.6 (GMM 34.1 against 14.6; it was 65.3
+  against 26.3), so S7 stays an objective problem, closer. A prototype using the plain GMM in
+  stage 1 and the untwisted one in stages 2-4 (to keep the twist's correlations for the search):
+  71.0 over the same 20 seeds, 11 better; stages 3-4 only, seed 0: 64.5. The untwisted GMM with
+  stage 4's pose prior 0.5, seed 0: 67.9.
 """
 
 from __future__ import annotations

@@ -65,9 +65,9 @@ def heldout_loglik(gmm_file: Path) -> dict[str, float]:
 
 
 def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16,
-             reuse: bool = False, synthetic: int = 0) -> dict:
-    """Train seed ``seed``'s GMM (``components`` Gaussians) into ``root/seed<N>`` (``reuse``: keep
-    one already there) and run the H36M benchmark on it (and ``synthetic`` validation-pose fits)."""
+             reuse: bool = False, synthetic: int = 0, train_args: tuple[str, ...] = ()) -> dict:
+    """Train seed ``seed``'s GMM (``components`` Gaussians, ``train_args`` passed on to the
+    training) into ``root/seed<N>`` (``reuse``: keep one already there) and run the H36M benchmark on it (and ``synthetic`` validation-pose fits)."""
     out = root / f"seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
     log = out / "log.txt"
@@ -80,7 +80,8 @@ def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16,
                                        f"not {components}; drop --reuse or pass its --components")
         else:
             train = [sys.executable, "-m", "smplify.priors", "train", "gmm", "--seed", str(seed),
-                     "--out-dir", str(out), "--threads", "1", "--gmm-components", str(components)]
+                     "--out-dir", str(out), "--threads", "1", "--gmm-components", str(components),
+                     *train_args]
             if subprocess.run(train, stdout=f, stderr=subprocess.STDOUT).returncode:
                 raise RuntimeError(f"seed {seed}: training failed, see {log}")
         bench = [sys.executable, str(HERE / "bench_fit_h36m.py"), "--detector", "none", "--jitter", "5",
@@ -112,6 +113,8 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="seeds run at once (one CPU thread each)")
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override for every H36M run (repeatable)")
+    ap.add_argument("--train-arg", action="append", default=[], metavar="ARG",
+                    help="passed on to the GMM training, e.g. --train-arg=--gmm-untwisted=LeftArm,RightArm")
     ap.add_argument("--keep", type=Path, default=None, metavar="DIR", help="keep the trained GMMs here")
     ap.add_argument("--synthetic", type=int, default=0, metavar="N",
                     help="also fit N synthetic scenes of validation-split poses with each seed's GMM")
@@ -130,7 +133,7 @@ def main(argv=None) -> int:
               f"(24 fits) on each; {args.jobs} at a time", flush=True)
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
             rows = list(pool.map(lambda s: run_seed(s, root, args.set, args.components, args.reuse,
-                                                      args.synthetic), seeds))
+                                                      args.synthetic, args.train_arg), seeds))
     syn = "  synth. val" if args.synthetic else ""
     print(f"{'seed':>4}  {'val LL':>7}  {'test LL':>7}{syn}  {'H36M mm':>7}  per frame ({', '.join(rows[0]['frames'])})")
     for r in rows:

@@ -145,3 +145,64 @@ def test_save_load_round_trip(tmp_path):
     g2 = GMMPosePrior.load(p, pose_joint_names=("x", "a", "b"))
     pose = torch.randn(4, 3, 3) * 0.3  # joints x, a, b
     torch.testing.assert_close(g2.energy(pose), g.energy(pose), rtol=1e-4, atol=1e-4)
+
+
+def test_swing_twist_splits_and_recomposes():
+    import roma
+
+    from smplify.priors.pose_prior import compose_twist, swing_twist
+
+    g = torch.Generator().manual_seed(0)
+    axes = torch.nn.functional.normalize(torch.randn(3, 3, generator=g, dtype=torch.float64), dim=-1)
+    rot = roma.random_rotvec((8, 3)).double()
+    swing, twist = swing_twist(rot, axes)
+    assert (swing * axes).sum(-1).abs().max() < 1e-12          # the swing turns about a perpendicular axis
+    assert (twist.abs() <= np.pi + 1e-12).all()
+    torch.testing.assert_close(compose_twist(swing, twist, axes), rot)
+    # a pure twist of 1.2 rad about the axis: no swing, twist 1.2
+    s2, t2 = swing_twist(1.2 * axes[None], axes)
+    torch.testing.assert_close(t2, torch.full((1, 3), 1.2, dtype=torch.float64))
+    assert s2.abs().max() < 1e-12
+
+
+def _untwisted_gmm(sd: float):
+    rng = np.random.default_rng(0)
+    means = rng.normal(size=(3, 6)) * 0.3
+    A = rng.normal(size=(3, 6, 6)) * 0.2
+    covars = A @ A.transpose(0, 2, 1) + 0.05 * np.eye(6)
+    axis = np.array([[0.0, 1.0, 0.0]])
+    return GMMPosePrior(means, covars, [0.5, 0.3, 0.2], ("a", "b"), ("x", "a", "b"), untwisted=("a",),
+                        twist_axes=axis, twist_mean=[0.2], twist_sd=[sd]).double()
+
+
+def test_untwisted_joint_leaves_its_twist_to_its_own_gaussian(tmp_path):
+    import roma
+
+    from smplify.priors.pose_prior import swing_twist
+
+    pose = 0.4 * torch.randn(16, 3, 3, dtype=torch.float64)
+    axis = torch.tensor([[0.0, 1.0, 0.0]], dtype=torch.float64)
+
+    def turned(p, angle):  # joint "a" turned about its bone axis by angle (after its swing)
+        out = p.clone()
+        R = roma.rotvec_to_rotmat(p[:, 1]) @ roma.rotvec_to_rotmat(angle * axis)
+        out[:, 1] = roma.rotmat_to_rotvec(R)
+        return out
+
+    free = _untwisted_gmm(0.0)
+    torch.testing.assert_close(free.energy(turned(pose, 0.7)), free.energy(pose))
+    held = _untwisted_gmm(0.5)
+    twist = swing_twist(pose[:, 1:2], axis)[1][:, 0]
+    d = torch.remainder(twist - 0.2 + np.pi, 2 * np.pi) - np.pi
+    torch.testing.assert_close(held.energy(pose) - free.energy(pose), 0.5 * (d / 0.5) ** 2)
+    # differentiable and finite, and the file keeps the split
+    p = (0.3 * torch.randn(2, 3, 3, dtype=torch.float64)).requires_grad_()
+    assert torch.autograd.gradcheck(held.energy, (p,))
+    held.float().save(tmp_path / "g.npz")
+    back = GMMPosePrior.load(tmp_path / "g.npz", pose_joint_names=("x", "a", "b")).double()
+    assert back.untwisted == ("a",)
+    torch.testing.assert_close(back.energy(pose), held.double().energy(pose), rtol=1e-4, atol=1e-4)
+    # samples: the twist follows its Gaussian
+    s = back.sample(4000, generator=torch.Generator().manual_seed(1)).double()
+    tw = swing_twist(s[:, 1:2], axis)[1][:, 0]
+    assert abs(float(tw.mean()) - 0.2) < 0.05 and abs(float(tw.std()) - 0.5) < 0.05

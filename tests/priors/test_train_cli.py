@@ -42,9 +42,15 @@ def test_gmm_step_takes_its_component_count_from_the_context(tmp_path, monkeypat
     import smplify.priors.gmm as gmm
 
     seen = []
-    monkeypatch.setattr(gmm, "train_gmm", lambda ctx, *, k=16: seen.append(k) or {})
+    monkeypatch.setattr(gmm, "train_gmm", lambda ctx, *, k=16, untwisted=(), twist_sd_scale=1.0:
+                        seen.append((k, untwisted, twist_sd_scale)) or {})
     train.step_gmm(train.TrainContext(mocap_dir=tmp_path, out_dir=tmp_path, gmm_components=12))
-    train.step_gmm(train.TrainContext(mocap_dir=tmp_path, out_dir=tmp_path))
-    assert seen == [12, 16]
+    train.step_gmm(train.TrainContext(mocap_dir=tmp_path, out_dir=tmp_path,
+                                      gmm_untwisted=("LeftArm",), gmm_twist_sd_scale=2.0))
+    assert seen == [(12, (), 1.0), (16, ("LeftArm",), 2.0)]
     r = _run("train", "gmm", "--gmm-components", "0", "--out-dir", str(tmp_path / "never"))
     assert r.returncode == 2 and "--gmm-components 0" in r.stderr and not (tmp_path / "never").exists()
+    r = _run("train", "gmm", "--gmm-untwisted", "LeftArm,LeftElbo", "--out-dir", str(tmp_path / "never"))
+    assert r.returncode == 2 and "LeftElbo" in r.stderr and not (tmp_path / "never").exists()
+    r = _run("train", "gmm", "--gmm-twist-sd-scale", "-1", "--out-dir", str(tmp_path / "never"))
+    assert r.returncode == 2 and "--gmm-twist-sd-scale" in r.stderr and not (tmp_path / "never").exists()
