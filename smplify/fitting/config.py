@@ -283,7 +283,13 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   against 26.3), so S7 stays an objective problem, closer. A prototype using the plain GMM in
   stage 1 and the untwisted one in stages 2-4 (to keep the twist's correlations for the search):
   71.0 over the same 20 seeds, 11 better; stages 3-4 only, seed 0: 64.5. The untwisted GMM with
-  stage 4's pose prior 0.5, seed 0: 67.9.
+  stage 4's pose prior 0.5, seed 0: 67.9. Under it S1's truth basin costs less than its winner
+  (24.8 against 29.7; 58.3 against 29.2 with the plain GMM), so S1 too becomes a search problem:
+  the untwisted GMM with 4 hypotheses through stage 4 (``--set hypotheses.stage_keep=0,0,0,4``;
+  seed 0 at 2 px: 62.0, depth_search 16: 62.8, 8 retrieved: 64.3) over the 20 seeds (the same
+  rule): 68.9 (sd 6.1), 13 of 20 better (per frame 42.7, 66.3, 104.1, 62.6; the paired
+  differences' mean -3.1 mm with a standard error of 2.4): not taken. 4 through stage 4 with the
+  plain GMM: 72.0 over the 20 seeds, as without.
 """
 
 from __future__ import annotations
