@@ -233,8 +233,8 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 - how far the truth lies from the corpus (``bench_fit_h36m.py --corpus-nearest``: the closest of
   all 41,508 corpus poses, every split and its mirror, in anny's rest shape): S1 45.5, S5
   114.8, S7 86.9, S8 74.1 mm (mean 80.3; the fits: 46.3, 30.2, 85.6, 92.2). S7's left upper arm
-  (held back, the hand on the belly) is 44 degrees from that joint's rotation in every corpus
-  pose; no other joint of S7 or S8 is more than 9 degrees from the corpus. S8 from the truth's
+  (held back, the hand on the belly) is 44 degrees from that joint's rotation in every pose of
+  the corpus' train split and its mirror (33 over every split); no other joint of S7 or S8 is more than 9 degrees from the corpus. S8 from the truth's
   body through all four stages ends at 95 mm with energy 59.8, below its truth's basin (62.5)
   and the fit's winner (62.6): the same data term (13.7 against 13.8), a GMM term 4.4 lower.
 - more prior and keypoint variants judged over EM seeds (``bench_prior_seeds.py``; against the
@@ -271,9 +271,11 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 - the upper arms' twist left out of the GMM (``python -m smplify.priors train gmm
   --gmm-untwisted LeftArm,RightArm``: the mixture models their swing, the twist about the bone
   gets its own Gaussian of the data's circular mean and sd times ``--gmm-twist-sd-scale``).
-  Why: S7's truth holds its left upper arm at a twist of 117 degrees, where the corpus' 99th
-  percentile is 74; its swing (where the bone points) is 0.3 degrees from corpus poses (the body
-  fitted to the truth's 3D, as ``bench_fit_h36m.py --truth-start`` fits it). On the shipped seed (H36M ``--jitter 5``, 65.1) twist
+  Why: S7's truth holds its left upper arm at a twist of +117 degrees, where the corpus' 1st-99th
+  percentiles are -77..+74; its swing (where the bone points) is within half a degree of corpus
+  poses' (``bench_fit_h36m.py --corpus-nearest``, on the body fitted to the truth's 3D; the
+  whole rotation is 33 degrees from every corpus pose's). On the shipped seed (H36M ``--jitter
+  5``, 65.1) twist
   sd x0 / x1 / x2: 64.9 / 68.0 / 63.9 mm (S7 81 / 83 / 73, S8 69 / 76 / 70, but S5 70 / 73 /
   73 against 36). Over EM seeds 0-19 at x2 (``bench_prior_seeds.py --seeds 0-19 --train-arg=
   --gmm-untwisted=LeftArm,RightArm --train-arg=--gmm-twist-sd-scale=2``; decided beforehand: at

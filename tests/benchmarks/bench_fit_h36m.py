@@ -27,7 +27,9 @@ prints its energy next to the winner's: when the truth's basin has the higher en
 objective (the prior) is at fault, when it has the lower one the search is.
 ``--corpus-nearest`` prints, per frame, the PA-MPJPE of the pose corpus' closest pose to the
 truth (every split and its left/right mirror, anny's rest shape): how far the truth lies from
-what the priors were trained on.
+what the priors were trained on; and, for the arms' and legs' joints of the body fitted to the
+truth, how far each joint's rotation is from every corpus pose's, split into where the bone
+points (swing) and its turn about itself (twist, against the corpus' 1st-99th percentiles).
 ``--priors-dir DIR`` fits with the prior files in DIR (e.g. a GMM retrained with another EM seed
 by ``python -m smplify.priors train gmm --seed 3 --out-dir DIR``; the files DIR lacks are the
 shipped ones), as ``bench_prior_seeds.py`` does for each seed; ``--json`` writes the figures.
@@ -178,6 +180,7 @@ def main(argv=None) -> int:
     all_gt, report = [], {"frames": [str(n) for n in d["imgname"]], "runs": {}}
     if args.corpus_nearest:
         report["corpus_nearest_mm"] = _corpus_nearest(body, d)
+        _joint_coverage(body, d, cfg)
     for label, detector, off, seed in runs:
         cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, yaws_deg=tuple(y + off for y in base_yaws)))
         errs = []
@@ -294,16 +297,50 @@ def _corpus_nearest(body, d) -> list[float]:
     return out
 
 
-def _truth_start(body, kp, cam, cfg, gt: np.ndarray) -> tuple[float, float]:
-    """Fit the body to the ground-truth 3D limb joints (Adam on pose, orientation and
-    translation; mean shape; weak GMM), refit only the last stage on the 2D from there (no
-    camera stage, up to 200 iterations), return that fit's energy and PA-MPJPE (mm). The winner
-    is refined by the same :func:`_refit_last` before the two are compared: the default last
-    stage stops at 30 iterations, where a winner's energy can still fall by a fifth."""
-    from smplify.fitting.init import yaw_rotvec
-    from smplify.fitting.terms import build_priors, mean_pose
+def _joint_coverage(body, d, cfg) -> None:
+    """Per frame and limb joint of the body fitted to the truth (:func:`_body_on_truth`): the
+    rotation's distance to the nearest corpus pose's (every split and its mirror, degrees), the
+    same for the swing alone (where the bone points), and the twist about the bone against the
+    corpus' 1st-99th percentiles (:func:`smplify.priors.pose_prior.swing_twist`)."""
+    import roma
 
+    from smplify.fitting.terms import build_priors
+    from smplify.priors.corpus import load_corpus
+    from smplify.priors.gmm import bone_axes
+    from smplify.priors.mocap import CMU_MB_BONES
+    from smplify.priors.pose_prior import mirror_pose, swing_twist
+
+    joints = ("LeftArm", "LeftForeArm", "RightArm", "RightForeArm", "LeftUpLeg", "LeftLeg",
+              "RightUpLeg", "RightLeg")
+    names = list(body.joint_names[1:])
+    cols = [names.index(j) for j in joints]
+    axes = torch.as_tensor(bone_axes(body, joints))
+    pose = load_corpus("all")
+    pose = torch.as_tensor(np.concatenate([pose, mirror_pose(pose, CMU_MB_BONES[1:])])[:, cols]).double()
+    R = roma.rotvec_to_rotmat(pose)
+    swing, twist = swing_twist(pose, axes)
+    bone = (roma.rotvec_to_rotmat(swing) @ axes[:, :, None])[..., 0]
+    lo, hi = np.rad2deg(np.percentile(twist.numpy(), [1, 99], axis=0))
     priors = build_priors(body, cfg.priors)
+    for i, name in enumerate(d["imgname"]):
+        p = _body_on_truth(body, priors, d["S"][i][:, :3])["pose"][0, cols].double()
+        sw, tw = swing_twist(p, axes)
+        b = (roma.rotvec_to_rotmat(sw) @ axes[:, :, None])[..., 0]
+        full = torch.rad2deg(roma.rotmat_geodesic_distance(R, roma.rotvec_to_rotmat(p))).min(0).values
+        near = torch.rad2deg(torch.acos((bone * b).sum(-1).clamp(-1, 1))).min(0).values
+        cells = [f"{j} {f:.0f}/{n:.0f}/{t:+.0f} ({a:+.0f}..{z:+.0f})" for j, f, n, t, a, z in
+                 zip(joints, full, near, np.rad2deg(tw.numpy()), lo, hi)]
+        print(f"  joint coverage  {name.split('/')[0]}: rotation / swing to the nearest corpus pose, "
+              f"degrees / twist (corpus 1-99 %): " + ", ".join(cells))
+
+
+def _body_on_truth(body, priors, gt: np.ndarray) -> dict:
+    """The body fitted to the ground-truth 3D limb joints ``gt (17, 3)`` (camera metres): Adam on
+    pose, orientation and translation, mean shape, a weak GMM pull; ``{pose, shape,
+    global_orient, transl}`` with a batch of 1."""
+    from smplify.fitting.init import yaw_rotvec
+    from smplify.fitting.terms import mean_pose
+
     g = torch.tensor(gt, dtype=torch.float32)
     pose = mean_pose(body)[None].clone().requires_grad_(True)
     go = yaw_rotvec(0.0)[None].clone().requires_grad_(True)
@@ -316,8 +353,19 @@ def _truth_start(body, kp, cam, cfg, gt: np.ndarray) -> tuple[float, float]:
         e = ((k[LIMBS] - g[LIMBS]) ** 2).sum() + 1e-3 * priors.pose(pose).sum()
         e.backward()
         opt.step()
-    init = {"pose": pose.detach(), "shape": shape, "global_orient": go.detach(), "transl": tr.detach()}
-    return _refit_last(body, kp, cam, cfg, priors, init, gt)
+    return {"pose": pose.detach(), "shape": shape, "global_orient": go.detach(), "transl": tr.detach()}
+
+
+def _truth_start(body, kp, cam, cfg, gt: np.ndarray) -> tuple[float, float]:
+    """Refit only the last stage on the 2D from the body fitted to the ground-truth 3D
+    (:func:`_body_on_truth`; no camera stage, up to 200 iterations), return that fit's energy and
+    PA-MPJPE (mm). The winner is refined by the same :func:`_refit_last` before the two are
+    compared: the default last stage stops at 30 iterations, where a winner's energy can still
+    fall by a fifth."""
+    from smplify.fitting.terms import build_priors
+
+    priors = build_priors(body, cfg.priors)
+    return _refit_last(body, kp, cam, cfg, priors, _body_on_truth(body, priors, gt), gt)
 
 
 def _refit_last(body, kp, cam, cfg, priors, init: dict, gt: np.ndarray) -> tuple[float, float]:
