@@ -292,6 +292,31 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
   rule): 68.9 (sd 6.1), 13 of 20 better (per frame 42.7, 66.3, 104.1, 62.6; the paired
   differences' mean -3.1 mm with a standard error of 2.4): not taken. 4 through stage 4 with the
   plain GMM: 72.0 over the 20 seeds, as without.
+- the limb depth search moved from after stage 2 to after the last stage (``final_flips=4``,
+  ``final_flip_iters=20``, ``depth_search=0``): every flip combination of the winner, scored at
+  stage 4's weights, the 4 lowest distinct ones refitted by stage 4 for 20 iterations in one
+  batch with the winner continuing as long. Why: from the winner's flips refitted, S5 reached
+  24 mm at an energy below the winner's (220.0 against 227.3), S8 48 mm at the same energy
+  (one run's winners, each flip combination closest to the truth refitted by stage 4 for 200
+  iterations), where the stage-2 search had not found them. On the
+  shipped seed (H36M ``--jitter 5``, 65.1): with the stage-2 search kept, 4 refitted at 30
+  iterations 60.2; without it 52.7 at 30 / 54.0 at 20 iterations; 15 iterations after stage 4
+  cut to 15, 60.9; stage 4 at 20 then 20, 57.4; stage 4 keeping 1, 68.6. Over EM seeds 0-19
+  (``bench_prior_seeds.py --seeds 0-19 --keep DIR --reuse --set hypotheses.final_flips=4 --set
+  hypotheses.depth_search=0 --set hypotheses.final_flip_iters=20``; decided beforehand: at least
+  3 mm below 72.0 and 14 of 20 seeds better; and, decided before its run, stage 4 at 20
+  iterations preferred if it passes too, for the time): stage 4 at 30, 66.9 mm (sd 7.3,
+  51.2-80.9), 16 of 20 better, per frame S1 39.7, S5 39.3, S7 118.4, S8 70.1 against 43.1,
+  55.8, 119.4, 69.6, 1.15x the time (skier); stage 4 at 20 (``--set stages.3.max_iters=20``),
+  68.3 mm (sd 6.7, 57.1-81.3), 17 of 20 better, per frame 41.5, 40.6, 119.2, 71.7, 1.07x the
+  time, but its image fits lose 2D accuracy (the single-person video's per-frame fits 5.57 ->
+  5.97 px, synthetic 2 px 2.67 px; shipped seed 57.4 mm, BlazePose 100.3), so against the rule
+  set beforehand stage 4 stays at 30: kept, ``final_flips=4``, ``final_flip_iters=20``,
+  ``depth_search=0``. On the shipped seed: 54.0 (S1 38.4, S5 22.7, S7 90.4, S8 64.3; runs 51.8-55.6), BlazePose 2D
+  102.0 -> 98.2, synthetic 2 px 37.2 -> 37.9 mm (noise), 2.50 -> 2.54 px, 0 % facing errors,
+  the shared COCO and MPII photos' median / mean 2D error 2.44 / 3.00 -> 2.40 / 2.86 px (the
+  skier 2.54 -> 2.40), the video per-frame fits 3.01 -> 2.92 px (two people) and 5.57 -> 5.43
+  (single person; the sequences' reference fits skip both searches).
 """
 
 from __future__ import annotations
@@ -433,7 +458,8 @@ class HypothesesConfig:
             :func:`smplify.fitting.flips.flip_combinations`) of each person's
             ``depth_search_hyps`` best hypotheses, score them at the next stage's weights without
             refitting (one batched evaluation), and refit only this many lowest-energy ones that
-            differ by more than 5 cm at some joint (0 = off). Takes precedence over ``limb_flips``.
+            differ by more than 5 cm at some joint (0 = off, the default since the final flips
+            below). Takes precedence over ``limb_flips``.
         depth_search_hyps: the combinations of only this many lowest-energy hypotheses per
             person are enumerated (0 = all).
         retrieved: also start from this many corpus poses whose orthographic projection best
@@ -444,6 +470,14 @@ class HypothesesConfig:
             missing = all): the ones of lowest energy at that stage's weights, scored once at
             the end of the previous stage without refitting. The depth search's refitted
             candidates count as the hypotheses of the stages after it.
+        final_flips: after the last stage, every limb flip combination of each person's winner
+            (256, :func:`smplify.fitting.flips.flip_combinations`) is scored at that stage's
+            weights without refitting, and this many lowest ones that differ by more than 5 cm
+            at some joint are refitted by the last stage again, in one batch with the winner
+            continuing for as long; the lowest energy wins (0 = off). Flipping the winner, which
+            has settled its torso and its other limbs, finds the depth basins that flipping an
+            unfinished fit after stage 2 (``depth_search``) misses.
+        final_flip_iters: that refit's iteration cap (0 = the last stage's).
     """
 
     yaws_deg: tuple[float, ...] = (0.0, 90.0, 180.0, 270.0)
@@ -452,9 +486,11 @@ class HypothesesConfig:
     limb_flips: bool = False
     flip_after: int = 2
     retrieved: int = 4
-    depth_search: int = 8
+    depth_search: int = 0
     depth_search_hyps: int = 4
     stage_keep: tuple[int, ...] = (0, 0, 0, 2)
+    final_flips: int = 4
+    final_flip_iters: int = 20
 
     def __post_init__(self) -> None:
         if len(self.yaws_deg) < 1:
@@ -463,6 +499,9 @@ class HypothesesConfig:
             raise ConfigError(f"stage_keep={self.stage_keep}: every entry must be >= 0 (0 = all)")
         if self.depth_search < 0:
             raise ConfigError(f"depth_search={self.depth_search} must be >= 0")
+        if self.final_flips < 0 or self.final_flip_iters < 0:
+            raise ConfigError(f"final_flips={self.final_flips} and final_flip_iters="
+                              f"{self.final_flip_iters} must be >= 0")
         if self.keep_yaws < 0 or self.pose_inits < 1:
             raise ConfigError(f"keep_yaws={self.keep_yaws} must be >= 0 and pose_inits={self.pose_inits} >= 1")
 

@@ -243,6 +243,13 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     E = bf.unit_energy.view(P, H)
     best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
     sel = torch.arange(P) * H + best
+    if hc.final_flips > 0 and prob.group_size == 1 and limb_chains(body):
+        last = stages[-1] if hc.final_flip_iters <= 0 else dataclasses.replace(stages[-1], max_iters=hc.final_flip_iters)
+        bf, prob, H = _final_flips(body, prob, bf, sel, last, no_cam, priors, extra_terms,
+                                   hc.final_flips, P, timings)
+        E = bf.unit_energy.view(P, H)
+        best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
+        sel = torch.arange(P) * H + best
     params = {k: v[sel] for k, v in bf.params.items()}
     polished = _polish(body, prob, bf, sel, stages[-1], cfg, priors, extra_terms, timings)
     if polished is not None:
@@ -258,6 +265,29 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     if E1 is None:
         E1, yaw_facing = E, facing
     return Selection(params, best, E, bf.params, yaw_facing, E1, prob, timings)
+
+
+def _final_flips(body, prob: FitProblem, bf, sel: torch.Tensor, last, no_cam: FitConfig, priors,
+                 extra_terms, k: int, P: int, timings: dict):
+    """Each winner ``sel`` and its ``k`` lowest distinct limb flip combinations (scored at the
+    last stage's weights without refitting) refitted by the last stage: ``(BatchFit, FitProblem,
+    k + 1)``, the winner's own continuation first."""
+    t0 = time.perf_counter()
+    win = {key: v[sel] for key, v in bf.params.items()}
+    var = flip_combinations(body, win, limb_chains(body))
+    C = var["pose"].shape[0] // P
+    cand = _take(prob, sel.repeat_interleave(C), var)
+    Ec, joints = stage_energy(body, cand, no_cam, priors, last, extra_terms=extra_terms, return_joints=True)
+    Ec = torch.where(torch.isfinite(Ec), Ec, torch.full_like(Ec, float("inf"))).view(P, C)
+    Ec[:, 0] = float("inf")  # the winner itself goes on anyway
+    joints = joints.view(P, C, -1, 3)
+    pick = torch.cat([torch.cat([torch.zeros(1, dtype=torch.long), _distinct_lowest(Ec[i], joints[i], k)]) + i * C
+                      for i in range(P)])
+    sub = _take(cand, pick, {key: v[pick] for key, v in var.items()})
+    timings["final_flips_scoring"] = time.perf_counter() - t0
+    out = fit_batch(body, sub, no_cam, priors, extra_terms=extra_terms, stages=(last,))
+    timings["final_flips"] = time.perf_counter() - t0
+    return out, sub, k + 1
 
 
 def _polish(body, prob: FitProblem, bf, sel: torch.Tensor, last, cfg: FitConfig, priors, extra_terms,

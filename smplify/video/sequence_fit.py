@@ -65,11 +65,15 @@ class SequenceConfig:
 
     # Smoothness weights retuned on bench_video.py for the fitter as submitted (keypoint/pose/orient
     # halved from 0.0015/0.0015/0.005; translation kept): two_people 2D x1.28 -> x1.07 against
-    # per-frame fitting, jitter /4.4 -> /3.8; single person 2D x0.87, jitter /7.4.
+    # per-frame fitting, jitter /4.4 -> /3.8; single person 2D x0.87, jitter /7.4. Halved again
+    # (2026-12-18) when the image fits' final limb flips lowered the per-frame 2D error (two people
+    # 3.01 -> 2.92 px, the sequence's 3.22 then x1.103): over the first 60 frames two people 3.22
+    # -> 3.11 px, jitter 104 -> 112 (x0.75: 3.26 px, 101), single person 5.11 -> 4.93 px, jitter
+    # 15.8 -> 18.1.
     window: int = 20
-    keypoints: float = 0.00075
-    pose: float = 0.00075
-    orient: float = 0.0025
+    keypoints: float = 0.000375
+    pose: float = 0.000375
+    orient: float = 0.00125
     transl: float = 0.015
     max_gap: int = 10
     shape_frames: int = 20
@@ -324,10 +328,12 @@ def _reference_fit(body, people, det, prob, config: FitConfig, camera: Camera):
     keypoints, best first; ``(frame index, params)`` of the first that fits, or ``None``."""
     n_vis = (prob.conf.numpy() > 0).sum(1)
     order = [int(i) for i in np.argsort(-n_vis, kind="stable") if det[i] and n_vis[i] >= config.data.min_keypoints]
-    # without the single-image limb depth search: from its starts the window fits of the
-    # two-person benchmark clip ended at 1.18x the per-frame 2D error instead of 1.00x
-    # (bench_video.py --clips two); the temporal terms settle the limbs' depth instead
-    config = config.replace(hypotheses=dataclasses.replace(config.hypotheses, depth_search=0))
+    # without the single-image limb depth searches (after stage 2 or after the last stage): from
+    # the stage-2 search's starts the window fits of the two-person benchmark clip ended at 1.18x
+    # the per-frame 2D error instead of 1.00x (bench_video.py --clips two), and the last-stage
+    # one leaves the clip's 2D error as it is (3.52 against 3.51 px over its 230 frames); the
+    # temporal terms settle the limbs' depth instead
+    config = config.replace(hypotheses=dataclasses.replace(config.hypotheses, depth_search=0, final_flips=0))
     for i in order[:3]:
         res = fit_people(body, [people[i]], camera, config)
         p = res.people[0]

@@ -81,7 +81,8 @@ def main(argv=None) -> int:
 
     other, other_label = None, ""
     if args.compare_depth_search:
-        other, other_label = cfg.replace(hypotheses=dataclasses.replace(hc, depth_search=0)), "without depth search"
+        other = cfg.replace(hypotheses=dataclasses.replace(hc, depth_search=0, final_flips=0))
+        other_label = "without the limb depth search"
     if args.against:
         other, other_label = apply_overrides(cfg, args.against), "with " + " ".join(args.against)
     for label, people, cam in inputs:

@@ -64,11 +64,11 @@ def make_config(name: str):
     if name == "no_retrieval":
         return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, retrieved=0))
     if name == "limb_flips":
-        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, limb_flips=True))
-    if name == "depth_search":
-        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=8))
-    if name == "no_depth_search":
-        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0))
+        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, limb_flips=True, final_flips=0))
+    if name == "depth_search":  # the previous default: the limb depth search after stage 2
+        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=8, final_flips=0))
+    if name == "no_depth_search":  # neither limb depth search
+        return cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0, final_flips=0))
     if name.startswith("set:"):  # the default with FitConfig overrides, "+"-separated
         from smplify.fitting.config import apply_overrides
 

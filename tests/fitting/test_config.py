@@ -14,7 +14,7 @@ def test_overrides_set_nested_fields_with_their_types():
     assert c.stages[:3] == FitConfig().stages[:3] and c.stages[3].name == "stage4"
     assert c.hypotheses.yaws_deg == (0.0, 180.0) and c.priors.capsules is False
     assert c.optimizer.ftol == pytest.approx(3e-3) and c.hypotheses.stage_keep == (0, 4, 0, 1)
-    assert FitConfig().hypotheses.depth_search == 8  # the default is untouched
+    assert FitConfig().hypotheses.depth_search == 0  # the default is untouched
 
 
 def test_fixed_shape_override_takes_names():

@@ -236,12 +236,36 @@ def test_fit_with_depth_search_keeps_that_many_hypotheses(body):
 
     cfg = FitConfig()
     cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=3, depth_search_hyps=2,
-                                                     stage_keep=()))
+                                                     stage_keep=(), final_flips=0))
     cam, kp = _coco_person(body)
     sel = fit_selected(body, [kp, kp], [cam, cam], cfg, "coco17")
     assert sel.hyp_energy.shape == (2, 3) and "depth_search" in sel.timings
     assert sel.hyp_facing.shape[1] == len(cfg.hypotheses.yaws_deg) + cfg.hypotheses.retrieved
     assert torch.isfinite(sel.hyp_energy).all()
+
+
+def test_final_flips_refit_the_winner_and_its_flips_and_keep_the_lowest(body):
+    import dataclasses
+
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.fitter import fit_selected
+
+    cfg = FitConfig()
+    hc = cfg.hypotheses
+    assert hc.final_flips > 0 and hc.depth_search == 0  # the default search
+    cam, kp = _coco_person(body)
+    sel = fit_selected(body, [kp, kp], [cam, cam], cfg, "coco17")
+    # each person: the winner continuing, then its final_flips distinct flip combinations
+    assert sel.hyp_energy.shape == (2, 1 + hc.final_flips) and "final_flips" in sel.timings
+    assert torch.isfinite(sel.hyp_energy).all()
+    assert torch.equal(sel.hyp_energy.argmin(1), sel.best)
+    flips = sel.hyp_params["pose"].view(2, 1 + hc.final_flips, -1)
+    assert (flips[:, 1:] - flips[:, :1]).abs().amax(-1).min() > 1e-3  # the flips are other poses
+    off = cfg.replace(hypotheses=dataclasses.replace(hc, final_flips=0))
+    sel0 = fit_selected(body, [kp], [cam], off, "coco17")
+    assert "final_flips" not in sel0.timings and sel0.hyp_energy.shape == (1, hc.stage_keep[-1])
+    # the winner goes on for final_flip_iters more iterations, so the end is no higher
+    assert float(sel.hyp_energy[0].min()) <= float(sel0.hyp_energy[0].min()) + 1e-4
 
 
 def test_torso_roll_and_oriented_rotvec_agree_on_screen(body):
@@ -282,7 +306,7 @@ def test_fit_with_limb_flips_refits_one_copy_per_bone(body):
 
     cfg = FitConfig()
     cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=0, limb_flips=True,
-                                                     stage_keep=()))
+                                                     stage_keep=(), final_flips=0))
     cam, kp = _coco_person(body)
     sel = fit_selected(body, [kp], [cam], cfg, "coco17")
     assert sel.hyp_energy.shape == (1, 1 + len(limb_flip_pairs(body))) and "flips" in sel.timings
@@ -308,7 +332,8 @@ def test_stage_keep_prunes_hypotheses_between_stages(body):
     from smplify.fitting.fitter import fit_selected
 
     cfg = FitConfig()
-    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, stage_keep=(0, 3, 0, 1)))
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, stage_keep=(0, 3, 0, 1), depth_search=8,
+                                                     final_flips=0))
     cam, kp = _coco_person(body)
     sel = fit_selected(body, [kp, kp], [cam, cam], cfg, "coco17")
     assert sel.hyp_energy.shape == (2, 1) and sel.yaw_energy.shape == (2, 3)
