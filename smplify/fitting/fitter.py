@@ -243,15 +243,17 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     E = bf.unit_energy.view(P, H)
     best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
     sel = torch.arange(P) * H + best
+    last = stages[-1]
     if hc.final_flips > 0 and prob.group_size == 1 and limb_chains(body):
-        last = stages[-1] if hc.final_flip_iters <= 0 else dataclasses.replace(stages[-1], max_iters=hc.final_flip_iters)
+        if hc.final_flip_iters > 0:
+            last = dataclasses.replace(last, max_iters=hc.final_flip_iters)
         bf, prob, H = _final_flips(body, prob, bf, sel, last, no_cam, priors, extra_terms,
                                    hc.final_flips, P, timings)
         E = bf.unit_energy.view(P, H)
         best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
         sel = torch.arange(P) * H + best
     params = {k: v[sel] for k, v in bf.params.items()}
-    polished = _polish(body, prob, bf, sel, stages[-1], cfg, priors, extra_terms, timings)
+    polished = _polish(body, prob, bf, sel, last, cfg, priors, extra_terms, timings)
     if polished is not None:
         rows, pf = polished
         hyp = {k: v.clone() for k, v in bf.params.items()}

@@ -67,7 +67,8 @@ def heldout_loglik(gmm_file: Path) -> dict[str, float]:
 def run_seed(seed: int, root: Path, overrides: list[str], components: int = 16,
              reuse: bool = False, synthetic: int = 0, train_args: tuple[str, ...] = ()) -> dict:
     """Train seed ``seed``'s GMM (``components`` Gaussians, ``train_args`` passed on to the
-    training) into ``root/seed<N>`` (``reuse``: keep one already there) and run the H36M benchmark on it (and ``synthetic`` validation-pose fits)."""
+    training) into ``root/seed<N>`` (``reuse``: keep one already there) and run the H36M
+    benchmark on it (and ``synthetic`` validation-pose fits)."""
     out = root / f"seed{seed}"
     out.mkdir(parents=True, exist_ok=True)
     log = out / "log.txt"
