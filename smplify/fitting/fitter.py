@@ -286,9 +286,10 @@ def _final_flips(body, prob: FitProblem, bf, sel: torch.Tensor, last, no_cam: Fi
     pick = torch.cat([torch.cat([torch.zeros(1, dtype=torch.long), _distinct_lowest(Ec[i], joints[i], k)]) + i * C
                       for i in range(P)])
     sub = _take(cand, pick, {key: v[pick] for key, v in var.items()})
-    timings["final_flips_scoring"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    timings["final_flips_scoring"] = t1 - t0
     out = fit_batch(body, sub, no_cam, priors, extra_terms=extra_terms, stages=(last,))
-    timings["final_flips"] = time.perf_counter() - t0
+    timings["final_flips"] = time.perf_counter() - t1  # the refit (the timings do not overlap)
     return out, sub, k + 1
 
 
