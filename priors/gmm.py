@@ -368,11 +368,11 @@ def gmm_figures(prior: GMMPosePrior, pose: np.ndarray, seed: int = 0, deg: float
 
 
 def bone_axes(body, joints) -> np.ndarray:
-    """``(n, 3)`` unit rest directions (head to tail, model frame, default shape) of ``joints``."""
-    shape = body.zero_params(1)["shape"]
-    d = (body.rest_bone_tails(shape) - body.rest_joints(shape))[0].double()
+    """``(n, 3)`` unit rest directions (head to tail, model frame, default shape) of ``joints``:
+    the ``y`` axes of :meth:`smplify.body.anny_model.AnnyBody.rest_bone_frames`."""
+    frames = body.rest_bone_frames(body.zero_params(1)["shape"])[0]
     names = list(body.joint_names)
-    return torch.nn.functional.normalize(d[[names.index(j) for j in joints]], dim=-1).numpy()
+    return frames[[names.index(j) for j in joints], :, 1].double().numpy()
 
 
 def train_gmm(ctx, *, k: int = 16, reg: float = 1e-3, untwisted=(), twist_sd_scale: float = 1.0) -> dict:
