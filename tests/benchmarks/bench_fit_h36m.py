@@ -318,15 +318,16 @@ def _joint_coverage(body, d, cfg) -> None:
     pose = load_corpus("all")
     pose = torch.as_tensor(np.concatenate([pose, mirror_pose(pose, CMU_MB_BONES[1:])])[:, cols]).double()
     R = roma.rotvec_to_rotmat(pose)
-    swing, twist = swing_twist(pose, axes)
-    bone = (roma.rotvec_to_rotmat(swing) @ axes[:, :, None])[..., 0]
+    twist = swing_twist(pose, axes)[1]
+    bone = (R @ axes[:, :, None])[..., 0]  # where the bone points (the twist leaves its axis)
     lo, hi = np.rad2deg(np.percentile(twist.numpy(), [1, 99], axis=0))
     priors = build_priors(body, cfg.priors)
     for i, name in enumerate(d["imgname"]):
         p = _body_on_truth(body, priors, d["S"][i][:, :3])["pose"][0, cols].double()
-        sw, tw = swing_twist(p, axes)
-        b = (roma.rotvec_to_rotmat(sw) @ axes[:, :, None])[..., 0]
-        full = torch.rad2deg(roma.rotmat_geodesic_distance(R, roma.rotvec_to_rotmat(p))).min(0).values
+        tw = swing_twist(p, axes)[1]
+        Rp = roma.rotvec_to_rotmat(p)
+        b = (Rp @ axes[:, :, None])[..., 0]
+        full = torch.rad2deg(roma.rotmat_geodesic_distance(R, Rp)).min(0).values
         near = torch.rad2deg(torch.acos((bone * b).sum(-1).clamp(-1, 1))).min(0).values
         cells = [f"{j} {f:.0f}/{n:.0f}/{t:+.0f} ({a:+.0f}..{z:+.0f})" for j, f, n, t, a, z in
                  zip(joints, full, near, np.rad2deg(tw.numpy()), lo, hi)]
