@@ -39,6 +39,37 @@ def _huber(x: torch.Tensor, delta: float) -> torch.Tensor:
     return torch.where(ax <= delta, x * x, delta * (2 * ax - delta))
 
 
+class _ShapePriorEnergy(torch.autograd.Function):
+    """:meth:`ShapePrior.forward` as one autograd node: the fit evaluates it about a hundred times,
+    and its gradient is elementwise, so the forward computes it too (tested against autograd
+    through :meth:`ShapePrior.reference`) and the backward is one product."""
+
+    @staticmethod
+    def forward(ctx, shape, prior):
+        c = prior._constants(shape.dtype)
+        u = (shape - c["low"]) * c["inv_span"]
+        below, above = c["m"] - u, u - c["one_m"]
+        x = (torch.relu(below) + torch.relu(above)) * c["inv_width"]      # barrier excess, widths
+        lin = x > prior.huber_at
+        fin, ranged = c["finite"], c["ranged"]
+        zero = torch.zeros_like(x)
+        barrier = torch.where(fin, torch.where(lin, prior.huber_at * (2 * x - prior.huber_at), x * x), zero)
+        dev = (u.clamp(0.0, 1.0) - c["u_default"]) * 2.0                   # (u - u0) / 0.5
+        per = barrier + torch.where(ranged, prior.pull * dev * dev, shape * shape)
+        # d/du of the barrier: huber'(x) / width * (+1 above the band, -1 below)
+        db = torch.where(fin, torch.where(lin, 2 * prior.huber_at, 2 * x) * c["inv_width"], zero) \
+            * ((above > 0).to(u.dtype) - (below > 0).to(u.dtype))
+        dpull = 4.0 * prior.pull * dev * ((u >= 0) & (u <= 1)).to(u.dtype)   # clamp passes [0, 1]
+        ctx.save_for_backward(torch.where(ranged, db + dpull, db) * c["inv_span"] + torch.where(ranged, zero, 2.0 * shape))
+        return per.sum(-1)
+
+    @staticmethod
+    @torch.autograd.function.once_differentiable
+    def backward(ctx, gE):
+        (d,) = ctx.saved_tensors
+        return gE[:, None] * d, None
+
+
 class ShapePrior(torch.nn.Module):
     """Shape prior for a :class:`~smplify.body.base.BodyModel`.
 
@@ -76,8 +107,30 @@ class ShapePrior(torch.nn.Module):
         n = int(self.ranged.sum())
         return "range" if n == self.num_shape else ("l2" if n == 0 else "mixed")
 
+    def _constants(self, dtype) -> dict:
+        """The per-parameter constants of :class:`_ShapePriorEnergy` in ``dtype`` (cached)."""
+        key = (dtype, self.low.device)
+        cache = self.__dict__.setdefault("_const_cache", {})
+        if key not in cache:
+            ranged, f64 = self.ranged, torch.float64   # in float64, then rounded once
+            m = torch.where(ranged, self.margin, 0.0).to(f64)
+            cache[key] = {k: v.to(dtype) if v.dtype != torch.bool else v for k, v in {
+                "low": self.low, "inv_span": 1.0 / self.span.to(f64), "m": m, "one_m": 1.0 - m,
+                "inv_width": torch.full_like(self.low, 1.0 / self.width, dtype=f64),
+                "finite": self.finite, "u_default": self.u_default, "ranged": ranged}.items()}
+        return cache[key]
+
+    def _apply(self, fn, recurse=True):
+        self.__dict__.pop("_const_cache", None)  # .double(), .to(): rebuild the constants
+        return super()._apply(fn, recurse)
+
     def forward(self, shape: torch.Tensor) -> torch.Tensor:
         """Energy ``(B,)`` of shape parameters ``(B, S)``."""
+        check_shape("shape", tuple(shape.shape), (None, self.num_shape))
+        return _ShapePriorEnergy.apply(shape, self)
+
+    def reference(self, shape: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` written for autograd (the test oracle of its hand-written gradient)."""
         check_shape("shape", tuple(shape.shape), (None, self.num_shape))
         dt = shape.dtype
         ranged = self.ranged

@@ -104,12 +104,9 @@ def project_points(points: torch.Tensor, K: torch.Tensor, min_depth: float = 1e-
     tensor([[[55., 30.]]])
     """
     z = points[..., 2:3].clamp(min=min_depth)
-    uv = points[..., :2] / z
-    fx = K[..., 0, 0, None, None]
-    fy = K[..., 1, 1, None, None]
-    cx = K[..., 0, 2, None, None]
-    cy = K[..., 1, 2, None, None]
-    return torch.cat([uv[..., :1] * fx + cx, uv[..., 1:] * fy + cy], dim=-1)
+    f = K.diagonal(dim1=-2, dim2=-1)[..., None, :2]    # (..., 1, 2): fx, fy
+    c = K[..., None, :2, 2]                             # (..., 1, 2): cx, cy
+    return points[..., :2] / z * f + c
 
 
 def exif_focal_px(image, width: int | None = None, height: int | None = None) -> float | None:

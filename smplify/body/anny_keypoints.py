@@ -16,7 +16,8 @@ skinning transform and ``x_v`` the rest vertex. ``x_v`` is linear in the shape b
 coefficients, so ``p_j = p0_j + sum_s c_s pb_sj``. A bone point has ``a = e_j`` and ``p_j`` its rest
 head or tail. The cache stores ``a, p0, pb`` per bank point (``(P, J)``, ``(P, J, 3)``,
 ``(S, P, J, 3)``); a layout keeps only its non-zero ``(keypoint, bone)`` pairs, so a forward pass
-costs the forward kinematics plus one small product (:func:`fast_keypoints`).
+costs the forward kinematics plus a few small products (:func:`posed_keypoints`, about the
+posed bone heads: :func:`head_relative`).
 """
 
 from __future__ import annotations
@@ -30,7 +31,8 @@ __all__ = [
     "layout_spec",
     "all_layout_specs",
     "compile_layout",
-    "fast_keypoints",
+    "head_relative",
+    "posed_keypoints",
     "bank_from_arrays",
     "extra_vertex_points",
 ]
@@ -227,23 +229,45 @@ def compile_layout(spec: list, bank_names: list[str], a: torch.Tensor, p0: torch
     }
 
 
-def fast_keypoints(G: torch.Tensor, t: torch.Tensor, coeffs: torch.Tensor,
-                   table: dict[str, torch.Tensor]) -> torch.Tensor:
-    """Keypoints straight from the bone transforms (no mesh).
+def head_relative(table: dict[str, torch.Tensor], heads0: torch.Tensor, heads_bs: torch.Tensor
+                  ) -> dict[str, torch.Tensor]:
+    """A :func:`compile_layout` table's pairs about their bones' posed heads instead of their
+    skinning translations (the same keypoints, see :func:`posed_keypoints`).
+
+    A pair ``G_j p + a t_j`` with ``t_j = w_j - G_j h_j`` (``w_j`` the posed head, ``h_j`` the rest
+    one) is ``G_j r + a w_j`` with ``r = p - a h_j``, linear in the shape coefficients like ``p``:
+    ``r = r0 + c @ rb``.
 
     Args:
-        G: ``(B, J, 3, 3)`` skinning rotations; t: ``(B, J, 3)`` skinning translations (metres),
-            i.e. a rest point ``x`` of bone ``j`` goes to ``G_j x + t_j``.
-        coeffs: ``(B, S)`` shape blendshape coefficients.
         table: a :func:`compile_layout` result.
+        heads0: ``(J, 3)`` rest heads at the template; heads_bs: ``(S, J * 3)`` their blendshapes.
     Returns:
-        ``(B, K, 3)`` keypoints, metres, in the frame of ``G, t``.
+        ``table`` plus ``r0 (N, 3)`` and ``rb (S, N * 3)``.
     """
-    B = G.shape[0]
-    p = table["p0"] + (coeffs @ table["pb"]).view(B, -1, 3)          # (B, N, 3)
+    bone, a = table["bone"], table["a"].double()
+    S, N = heads_bs.shape[0], bone.numel()
+    hb = heads_bs.double().view(S, -1, 3)[:, bone]                            # (S, N, 3)
+    r0 = table["p0"].double() - a[:, None] * heads0.double()[bone]
+    rb = table["pb"].double().view(S, N, 3) - a[None, :, None] * hb
+    dt = table["a"].dtype
+    return {**table, "r0": r0.to(dt), "rb": rb.reshape(S, N * 3).to(dt)}
+
+
+def posed_keypoints(G: torch.Tensor, w: torch.Tensor, r: torch.Tensor,
+                    table: dict[str, torch.Tensor]) -> torch.Tensor:
+    """Keypoints straight from the posed bones (no mesh).
+
+    Args:
+        G: ``(B, J, 3, 3)`` bone rotations; w: ``(B, J, 3)`` posed bone heads (metres).
+        r: ``(B, N, 3)`` the pairs' rest points about their bone heads at this shape
+            (``r0 + c @ rb`` of a :func:`head_relative` table).
+        table: a :func:`head_relative` table.
+    Returns:
+        ``(B, K, 3)`` keypoints, metres, in the frame of ``G, w`` (zeros where not valid).
+    """
     bone = table["bone"]
-    q = (G[:, bone] @ p.unsqueeze(-1)).squeeze(-1) + table["a"][:, None] * t[:, bone]
-    return table["scatter"] @ q
+    q = (G[:, bone] * r.unsqueeze(-2)).sum(-1) + table["a"][:, None] * w[:, bone]   # (B, N, 3)
+    return q.new_zeros(q.shape[0], table["valid"].numel(), 3).index_add(1, table["kp"], q)
 
 
 def bank_from_arrays(

@@ -155,7 +155,13 @@ class AnnyBody(BodyModel):
         if not (torch.equal(lp, n_compact + 2 * torch.arange(L)) and torch.equal(ln, lp + 1)) or S != n_compact + 2 * L:
             raise ModelFileError("anny cache: unexpected local-change blendshape rows; run `smplify cache build`")
         self._tree = TreePlan.from_parents(self.parents)
-        buf("_parent_or_self", torch.from_numpy(np.where(self.parents < 0, 0, self.parents)))
+        # the forward kinematics' rest offsets o_c = h_c - h_p (the root's: its head), linear in
+        # the shape coefficients like the heads: offsets0 + c @ offsets_bs
+        h0, hb = data["heads"].double(), data["heads_bs"].double().reshape(S, J, 3)
+        up = torch.tensor(self.parents[1:])
+        buf("offsets0", torch.cat([h0[:1], h0[1:] - h0[up]]).float())
+        buf("offsets_bs", torch.cat([hb[:, :1], hb[:, 1:] - hb[:, up]], 1).reshape(S, J * 3).float())
+        buf("_root_row", (torch.arange(J) == 0).float()[:, None])  # (J, 1): the root takes transl
         specs = ak.all_layout_specs()
         self._specs = specs
         self.layouts = tuple(specs)
@@ -233,22 +239,6 @@ class AnnyBody(BodyModel):
         check_shape("shape", tuple(shape.shape), (None, self.num_shape))
         return shape
 
-    def skinning_transforms(self, pose, global_orient, transl, heads):
-        """Forward kinematics (:func:`~smplify.body.tree_kinematics.tree_kinematics`: one autograd
-        node with a hand-written backward).
-
-        Args:
-            pose: ``(B, J-1, 3)``; global_orient, transl: ``(B, 3)``; heads: ``(B, J, 3)`` rest heads.
-        Returns:
-            ``(G, t, joints)``: ``(B, J, 3, 3)`` rotations and ``(B, J, 3)`` translations with which
-            bone ``j`` moves a rest point ``x`` to ``G_j x + t_j``, and the posed heads ``(B, J, 3)``.
-        """
-        rv = torch.cat([global_orient.unsqueeze(1), pose], 1)             # (B, J, 3)
-        off = heads - heads[:, self._parent_or_self]                       # h_c - h_p
-        off = torch.cat([(heads[:, 0] + transl).unsqueeze(1), off[:, 1:]], 1)  # root: its place
-        G, w = tree_kinematics(rv, off, self._tree)
-        return G, w - (G @ heads.unsqueeze(-1)).squeeze(-1), w
-
     def forward(self, pose: torch.Tensor, shape: torch.Tensor, global_orient: torch.Tensor,
                 transl: torch.Tensor, *, layout: str | None = None, vertices: bool = False) -> BodyOutput:
         """Pose the bodies (see :meth:`BodyModel.forward` and the module doc for the conventions).
@@ -277,20 +267,29 @@ class AnnyBody(BodyModel):
         c = self.shape_to_coeffs(shape)
         if c.shape[0] != B:
             c = c.expand(B, -1)
-        heads = self._rest_heads(c)
-        G, t, joints = self.skinning_transforms(pose, global_orient, transl, heads)
+        J3 = self.offsets0.numel()
         kp = valid = name = None
         if layout is not None:
+            # the kinematics' offsets and the keypoints' rest points in one product
             name, table = self._table(layout)
-            kp = ak.fast_keypoints(G, t, c, table)
+            lin = torch.addmm(table["lin0"], c, table["lin_bs"])
+        else:
+            lin = torch.addmm(self.offsets0.view(1, -1), c, self.offsets_bs)
+        off = lin[:, :J3].view(B, -1, 3) + self._root_row * transl.unsqueeze(1)
+        rv = torch.cat([global_orient.unsqueeze(1), pose], 1)             # (B, J, 3)
+        G, joints = tree_kinematics(rv, off, self._tree)
+        if layout is not None:
+            kp = ak.posed_keypoints(G, joints, lin[:, J3:].view(B, -1, 3), table)
             valid = table["valid"]
         verts = None
         if vertices:
-            verts = self.skin(G, t, c)
+            heads = self._rest_heads(c)
+            verts = self.skin(G, joints - (G @ heads.unsqueeze(-1)).squeeze(-1), c)
         return BodyOutput(joints=joints, keypoints=kp, vertices=verts, layout=name, keypoint_valid=valid)
 
     def skin(self, G: torch.Tensor, t: torch.Tensor, coeffs: torch.Tensor) -> torch.Tensor:
-        """Linear blend skinning of the whole mesh: ``(B, V, 3)`` from :meth:`skinning_transforms`."""
+        """Linear blend skinning of the whole mesh ``(B, V, 3)``: bone ``j`` moves a rest point ``x``
+        to ``G_j x + t_j`` (``G (B, J, 3, 3)``, ``t (B, J, 3)``); ``coeffs (B, S)`` shape the rest mesh."""
         B = G.shape[0]
         rest = self.template + (coeffs @ self.blendshapes).view(B, -1, 3)
         T = torch.cat([G, t.unsqueeze(-1)], -1).reshape(B, -1, 12)          # (B, J, 12)
@@ -308,8 +307,13 @@ class AnnyBody(BodyModel):
         if tk not in self._tables:
             # normal tensors even when first asked under inference_mode, so later autograd works
             with torch.inference_mode(False), torch.no_grad():
-                self._tables[tk] = ak.compile_layout(self._specs[key], self.bank_names, self.bank_a,
-                                                 self.bank_p0, self.bank_pb, self._available)
+                t = ak.compile_layout(self._specs[key], self.bank_names, self.bank_a, self.bank_p0,
+                                      self.bank_pb, self._available)
+                t = ak.head_relative(t, self.heads, self.heads_bs)
+                # [kinematic offsets | keypoint rest points] = lin0 + c @ lin_bs
+                t["lin0"] = torch.cat([self.offsets0.reshape(-1), t["r0"].reshape(-1)])[None]
+                t["lin_bs"] = torch.cat([self.offsets_bs, t["rb"]], 1)
+                self._tables[tk] = t
         return key, self._tables[tk]
 
     def keypoint_valid(self, layout: str) -> torch.Tensor:

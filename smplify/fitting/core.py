@@ -101,6 +101,7 @@ class _Params:
         self.body, self.prob, self.priors, self.latent = body, prob, priors, latent
         self.M = prob.group_size
         self.U = prob.batch // self.M
+        self.all_members = torch.arange(prob.batch)
         lo, hi = body.shape_low.float(), body.shape_high.float()
         self.bounded = torch.isfinite(lo) & torch.isfinite(hi)
         self.lo = torch.where(self.bounded, lo, torch.zeros_like(lo))
@@ -117,6 +118,7 @@ class _Params:
                               f"parameters ({', '.join(body.shape_names)})")
         # shape parameters held at their starting value (rows as raw["shape"])
         self.fixed = torch.tensor([n in fixed_shape for n in body.shape_names])
+        self.any_fixed = bool(self.fixed.any())
         self.shape0 = shape.clone()
         frac = ((shape - self.lo) / self.rng).clamp(1e-4, 1 - 1e-4)
         u = torch.where(self.bounded, torch.log(frac) - torch.log1p(-frac), shape)
@@ -153,7 +155,7 @@ class _Params:
     def model(self, x, free, idx):
         """Model parameters of units ``idx`` (``(A,)``) with free blocks from ``x`` ``(A, n)``."""
         M = self.M
-        members = (idx[:, None] * M + torch.arange(M, device=idx.device)).reshape(-1)
+        members = idx if M == 1 else (idx[:, None] * M + torch.arange(M, device=idx.device)).reshape(-1)
         vals, off = {}, 0
         for n in BLOCKS:
             base = self.raw[n]
@@ -166,7 +168,7 @@ class _Params:
                 v = base[rows]
             vals[n] = v
         shape = self.shape_of(vals["shape"])
-        if bool(self.fixed.any()):
+        if self.any_fixed:
             shape = torch.where(self.fixed, self.shape0[self._rows("shape", idx, members)], shape)
         if self.prob.share_shape:
             shape = shape.repeat_interleave(M, 0)
@@ -221,6 +223,16 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
     sigma = cfg.data.sigma
     rigid = _rigid_rest(body, P, prob.layout) if camera_stage and RIGID_CAMERA_STAGE and \
         set(free) <= {"global_orient", "transl"} else None
+    depth_w = cfg.camera.depth_weight if camera_stage else stage.depth
+    data = {"K": prob.K, "target": prob.target, "conf": conf_all, "scale": prob.scale,
+            "depth0": prob.depth0, "gravity": prob.gravity}
+
+    def rows(members):
+        """The problems' data for ``members``: as they are for the whole batch in order (most
+        evaluations), gathered otherwise."""
+        if len(members) == prob.batch and bool((members == P.all_members).all()):
+            return data
+        return {k: (v[members] if v is not None else None) for k, v in data.items()}
 
     def energy(x, idx, joints_sink=None):
         members, p, z = P.model(x, free, idx)
@@ -230,11 +242,10 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
             out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout)
         if joints_sink is not None:
             joints_sink.append(out.joints)
-        e = reprojection_energy(out.keypoints, prob.K[members], prob.target[members], conf_all[members],
-                                prob.scale[members], sigma)
-        depth_w = cfg.camera.depth_weight if camera_stage else stage.depth
+        d = rows(members)
+        e = reprojection_energy(out.keypoints, d["K"], d["target"], d["conf"], d["scale"], sigma)
         if depth_w > 0:  # the depth's pull towards its similar-triangles estimate
-            dz = (p["transl"][:, 2] - prob.depth0[members]) / prob.depth0[members]
+            dz = (p["transl"][:, 2] - d["depth0"]) / d["depth0"]
             e = e + depth_w * dz * dz
         if not camera_stage:
             if stage.pose_prior > 0:
@@ -250,7 +261,7 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, ca
                 e = e + stage.capsules * priors.capsules(p, out)
             if stage.gravity > 0 and priors.gravity is not None:
                 g = priors.gravity(out.joints)
-                e = e + stage.gravity * (g if prob.gravity is None else prob.gravity[members] * g)
+                e = e + stage.gravity * (g if d["gravity"] is None else d["gravity"] * g)
         for term in extra_terms:
             e = e + term(p, out)
         return e.view(len(idx), P.M).sum(1)

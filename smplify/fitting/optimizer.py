@@ -5,7 +5,8 @@ one curvature history (its inner products mix problems) and one stopping test, s
 converges worse than the same problems one by one. Here every problem ``u`` of a ``(U, n)``
 variable has its own history, its own backtracking (Armijo) step and its own stopping test;
 a problem that has converged is frozen and, once enough have, the batch is compacted so that
-the remaining evaluations only compute the active problems.
+the remaining evaluations only compute the active problems. The line searches are not in step:
+each call evaluates every active problem's current trial, a first step or a backtracking one.
 
 The energy function is called as ``fn(x, idx) -> (f, g)`` with ``x`` ``(A, n)`` the variables of
 the problems ``idx`` (``(A,)`` long indices into the full batch), and returns their energies
@@ -76,6 +77,12 @@ def _compact_direction(g, S, Y, rho, gamma):
     return -Hg
 
 
+def _steepest(g: torch.Tensor, max_step: float) -> torch.Tensor:
+    """Steepest descent ``-g`` ``(A, n)`` scaled so that no entry exceeds ``max_step``."""
+    scale = (max_step / g.abs().amax(-1).clamp_min(1e-12)).clamp(max=1.0)
+    return -g * scale[:, None]
+
+
 def lbfgs_batched(
     fn: Callable[[torch.Tensor, torch.Tensor], tuple[torch.Tensor, torch.Tensor]],
     x0: torch.Tensor,
@@ -93,10 +100,18 @@ def lbfgs_batched(
 ) -> tuple[torch.Tensor, torch.Tensor, LbfgsStats]:
     """Minimise ``U`` independent problems at once.
 
+    Each call of ``fn`` evaluates one trial point of every active problem, whatever stage of its
+    own line search it is at: a problem whose trial fails the Armijo test retries a shorter step
+    in the next call while the others go on with their next iterations. So a backtracking problem
+    costs the batch no call of its own, and a stage takes about as many calls as its slowest
+    problem takes trials (not the sum over iterations of the most trials any problem needed).
+    Every problem follows exactly the trajectory it would follow alone.
+
     Args:
         fn: ``fn(x (A, n), idx (A,)) -> (f (A,), g (A, n))``, see the module docstring.
         x0: ``(U, n)`` starting points.
-        max_iters: iterations per problem at most.
+        max_iters: line searches per problem at most (an iteration is one line search, accepted
+            or failed).
         history: L-BFGS memory.
         ftol: relative energy decrease below which a problem has converged.
         gtol: largest absolute gradient entry below which a problem has converged.
@@ -122,125 +137,114 @@ def lbfgs_batched(
     gamma = torch.ones(U, dtype=dt, device=dev)
     active = torch.isfinite(f) & (g.abs().amax(-1) > gtol)
     converged = ~active.clone()
+    if max_iters <= 0:
+        active[:] = False
     fails = torch.zeros(U, dtype=torch.long, device=dev)
     n_small = torch.zeros(U, dtype=torch.long, device=dev)  # consecutive small decreases
     first = torch.ones(U, dtype=torch.bool, device=dev)
+    searches = torch.zeros(U, dtype=torch.long, device=dev)  # line searches ended (accepted or failed)
+    d = torch.zeros(U, n, dtype=dt, device=dev)              # each problem's search direction,
+    gd = torch.zeros(U, dtype=dt, device=dev)                # its slope g . d,
+    t = torch.zeros(U, dtype=dt, device=dev)                 # its trial step (0 once inactive)
+    trials = torch.zeros(U, dtype=torch.long, device=dev)    # and the trials of its line search
 
-    for _ in range(max_iters):
-        if not bool(active.any()):
-            break
-        # choose which problems to evaluate: all (no copies: views of the state) or only the
-        # active ones (gathered); the fast paths below skip indexing that would select everything
-        full = float(active.float().mean()) >= compact_below
-        idx = all_idx if full else all_idx[active]
-        take = (lambda T: T) if full else (lambda T: T[idx])  # noqa: E731
-        act = take(active)
-        xi, fi, gi = take(x), take(f), take(g)
-        d = _compact_direction(gi, take(S), take(Y), take(rho), take(gamma))
-        fst = take(first)
+    def start_search(ids: torch.Tensor) -> None:
+        """New line searches of problems ``ids``: L-BFGS directions, steepest descent (scaled to
+        ``max_step``) for a first iteration or wherever the direction is not a descent one."""
+        gi = g[ids]
+        di = _compact_direction(gi, S[ids], Y[ids], rho[ids], gamma[ids])
+        fst = first[ids]
         if bool(fst.any()):
-            sd = -gi[fst]
-            scale = (max_step / sd.abs().amax(-1).clamp_min(1e-12)).clamp(max=1.0)
-            d[fst] = sd * scale[:, None]
-        gd = (gi * d).sum(-1)
-        bad = ~(gd < 0) | ~torch.isfinite(gd)
+            di[fst] = _steepest(gi[fst], max_step)
+        gdi = (gi * di).sum(-1)
+        bad = ~(gdi < 0) | ~torch.isfinite(gdi)
         if bool(bad.any()):  # not a descent direction: restart from steepest descent
-            sd = -gi[bad]
-            scale = (max_step / sd.abs().amax(-1).clamp_min(1e-12)).clamp(max=1.0)
-            d[bad] = sd * scale[:, None]
-            gd[bad] = (gi[bad] * d[bad]).sum(-1)
-            rho[idx[bad]] = 0.0
-        t = torch.ones(len(idx), dtype=dt, device=dev)
-        pending = act.clone()
-        f_new, g_new = fi.clone(), gi.clone()
-        for _ls in range(max_linesearch):
-            if not bool(pending.any()):
-                break
-            if bool(pending.all()):  # every problem still searching (the first trial, mostly)
-                ft, gt = fn(xi + t[:, None] * d, idx)
-                stats.evaluations += 1
-                stats.problem_evaluations += len(idx)
-                ok = torch.isfinite(ft) & (ft <= fi + c1 * t * gd)
-                f_new, g_new = torch.where(ok, ft, f_new), torch.where(ok[:, None], gt, g_new)
-                pending = ~ok
-                if bool(ok.all()):
-                    break
-                sub = pending.nonzero().squeeze(1)
-                ftr = ft[sub]
-            else:
-                sub = pending.nonzero().squeeze(1)
-                xt = xi[sub] + t[sub, None] * d[sub]
-                ft, gt = fn(xt, idx[sub])
-                stats.evaluations += 1
-                stats.problem_evaluations += len(sub)
-                ok = torch.isfinite(ft) & (ft <= fi[sub] + c1 * t[sub] * gd[sub])
-                acc = sub[ok]
-                f_new[acc], g_new[acc] = ft[ok], gt[ok]
-                pending[acc] = False
-                sub, ftr = sub[~ok], ft[~ok]
-            # quadratic interpolation of the step, kept within [0.1, 0.5] of the last one
-            if len(sub):
-                tt = t[sub]
-                denom = 2.0 * (ftr - fi[sub] - gd[sub] * tt)
-                tq = torch.where(torch.isfinite(ftr) & (denom > 0), -gd[sub] * tt * tt / denom, 0.5 * tt)
-                t[sub] = torch.minimum(torch.maximum(tq, 0.1 * tt), 0.5 * tt)
-        moved = act & ~pending
-        failed = act & pending
-        allm = full and bool(moved.all())  # every problem took a step: whole-tensor updates
-        gidx = all_idx if allm else idx[moved]
-        if len(gidx):
-            mv = (lambda T: T) if allm else (lambda T: T[moved])  # noqa: E731
-            s = mv(t)[:, None] * mv(d)
-            y = mv(g_new) - mv(gi)
+            di[bad] = _steepest(gi[bad], max_step)
+            gdi[bad] = (gi[bad] * di[bad]).sum(-1)
+            rho[ids[bad]] = 0.0
+        d[ids], gd[ids] = di, gdi
+        t[ids] = 1.0
+        trials[ids] = 0
+
+    def stop(ids: torch.Tensor, conv: torch.Tensor | None) -> None:
+        if conv is not None:
+            converged[ids[conv]] = True
+            ids = ids[conv]
+        active[ids] = False
+        t[ids] = 0.0  # an inactive problem evaluated along with the rest stays where it is
+
+    start_search(all_idx[active])
+    while bool(active.any()):
+        # evaluate every problem (no gather) while most are active, else only the active ones
+        idx = all_idx if float(active.float().mean()) >= compact_below else all_idx[active]
+        ti = t[idx]
+        ft, gt = fn(x[idx] + ti[:, None] * d[idx], idx)
+        stats.evaluations += 1
+        stats.problem_evaluations += len(idx)
+        act = active[idx]
+        ok = act & torch.isfinite(ft) & (ft <= f[idx] + c1 * ti * gd[idx])
+        ended = []
+        if bool(ok.any()):
+            acc = idx[ok]
+            f_new, g_new = ft[ok], gt[ok]
+            s = t[acc, None] * d[acc]
+            y = g_new - g[acc]
             sy = (s * y).sum(-1)
             yy = (y * y).sum(-1).clamp_min(1e-30)
             good = sy > 1e-10 * yy
-            new_rho = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
-            # shift the history of every moved problem; problems whose pair fails the curvature
-            # condition get an empty slot (rho = 0), which the search direction skips.
-            df = f[gidx] - mv(f_new)
-            if allm:
-                S, Y, rho = (torch.roll(T, -1, dims=1) for T in (S, Y, rho))
-                S[:, -1], Y[:, -1], rho[:, -1] = s, y, new_rho
-                gamma = torch.where(good, sy / yy, gamma)
-                first.fill_(False)
-                x = xi + s
-                f, g = f_new, g_new
-                fails.zero_()
-                stats.iterations += 1
-            else:
-                S[gidx] = torch.roll(S[gidx], -1, dims=1)
-                Y[gidx] = torch.roll(Y[gidx], -1, dims=1)
-                rho[gidx] = torch.roll(rho[gidx], -1, dims=1)
-                S[gidx, -1] = s
-                Y[gidx, -1] = y
-                rho[gidx, -1] = new_rho
-                gamma[gidx] = torch.where(good, sy / yy, gamma[gidx])
-                first[gidx] = False
-                x[gidx] = xi[moved] + s
-                f[gidx] = f_new[moved]
-                g[gidx] = g_new[moved]
-                stats.iterations[gidx.cpu()] += 1
-                fails[gidx] = 0
+            # shift the history; pairs that fail the curvature condition get an empty slot
+            # (rho = 0), which the search direction skips
+            S[acc] = torch.roll(S[acc], -1, dims=1)
+            Y[acc] = torch.roll(Y[acc], -1, dims=1)
+            rho[acc] = torch.roll(rho[acc], -1, dims=1)
+            S[acc, -1] = s
+            Y[acc, -1] = y
+            rho[acc, -1] = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
+            gamma[acc] = torch.where(good, sy / yy, gamma[acc])
+            df = f[acc] - f_new
+            x[acc] += s
+            f[acc], g[acc] = f_new, g_new
+            first[acc] = False
+            fails[acc] = 0
+            searches[acc] += 1
+            stats.iterations[acc.cpu()] += 1
             # small decreases stop a problem only after min_iters steps (the first ones, steepest
             # descent and then a quasi-Newton step from one curvature pair, are often tiny, badly
             # scaled steps far from a minimum) and ftol_iters in a row (one badly scaled step far
             # from the minimum is not convergence)
-            small = df < ftol * f[gidx].abs().clamp_min(1.0)
-            run = torch.where(small, n_small[gidx] + 1, torch.zeros_like(n_small[gidx]))
-            n_small[gidx] = run
-            stop = (run >= ftol_iters) & (stats.iterations[gidx.cpu()].to(dev) >= min_iters)
-            done = stop | (g[gidx].abs().amax(-1) < gtol)
-            converged[gidx[done]] = True
-            active[gidx[done]] = False
-        fidx = idx[failed]
-        if len(fidx):
-            # a failed line search: reset to steepest descent once, then give up
-            fails[fidx] += 1
-            rho[fidx] = 0.0
-            first[fidx] = True
-            stop = fidx[fails[fidx] >= 2]
-            converged[stop] = True
-            active[stop] = False
+            small = df < ftol * f_new.abs().clamp_min(1.0)
+            run = torch.where(small, n_small[acc] + 1, torch.zeros_like(n_small[acc]))
+            n_small[acc] = run
+            done = ((run >= ftol_iters) & (stats.iterations[acc.cpu()].to(dev) >= min_iters)) \
+                | (g_new.abs().amax(-1) < gtol)
+            stop(acc, done)
+            ended.append(acc)
+        rej = act & ~ok
+        if bool(rej.any()):
+            rj = idx[rej]
+            trials[rj] += 1
+            out = trials[rj] >= max_linesearch
+            more = rj[~out]
+            if len(more):
+                # quadratic interpolation of the step, kept within [0.1, 0.5] of the last one
+                ftr, tt = ft[rej][~out], t[more]
+                denom = 2.0 * (ftr - f[more] - gd[more] * tt)
+                tq = torch.where(torch.isfinite(ftr) & (denom > 0), -gd[more] * tt * tt / denom, 0.5 * tt)
+                t[more] = torch.minimum(torch.maximum(tq, 0.1 * tt), 0.5 * tt)
+            failed = rj[out]
+            if len(failed):
+                # a failed line search: reset to steepest descent once, then give up
+                fails[failed] += 1
+                rho[failed] = 0.0
+                first[failed] = True
+                searches[failed] += 1
+                stop(failed, fails[failed] >= 2)
+                ended.append(failed)
+        if ended:
+            e = torch.cat(ended)
+            stop(e[searches[e] >= max_iters], None)  # out of iterations: not converged
+            e = e[active[e]]
+            if len(e):
+                start_search(e)
     stats.converged = converged
     return x, f, stats

@@ -14,7 +14,7 @@ import torch
 from smplify.body import load_body_model
 from smplify.body.anny_shape import _coefficients, shape_coefficients
 from smplify.body.lbs import forward_kinematics, kinematic_levels
-from smplify.body.tree_kinematics import TreePlan, rotvec_grad, tree_kinematics
+from smplify.body.tree_kinematics import TreePlan, exp_so3, rotvec_grad, tree_kinematics
 
 
 @pytest.fixture(scope="module")
@@ -34,10 +34,34 @@ def test_rotvec_grad_is_the_chain_rule_through_roma(scale):
 
 def test_tree_plan_of_a_small_tree():
     plan = TreePlan.from_parents([-1, 0, 1, 0, 3, 3])
-    assert plan.levels.order.tolist() == [0, 1, 3, 2, 4, 5] and plan.levels.bounds == ((0, 1), (1, 3), (3, 6))
-    assert plan.parent.tolist() == [0, 0, 1, 2, 2]         # depth positions of the parents
+    assert plan.parent.tolist() == [6, 0, 1, 0, 3, 3]      # 6: the identity past the root
+    assert [a.tolist() for a in plan.ancestors] == [[6, 0, 1, 0, 3, 3], [6, 6, 0, 6, 0, 0]]
     assert plan.subtree[0].tolist() == [1.0] * 6            # the root holds everything
-    assert plan.subtree[2].tolist() == [0, 0, 1, 0, 1, 1]   # bone 3 holds bones 4 and 5
+    assert plan.subtree[3].tolist() == [0, 0, 0, 1, 1, 1]   # bone 3 holds bones 4 and 5
+
+
+@pytest.mark.parametrize("scale", [0.0, 1e-4, 0.02, 0.5, 3.0])
+def test_exp_so3_is_roma(scale):
+    g = torch.Generator().manual_seed(5)
+    v = torch.randn(64, 3, generator=g, dtype=torch.float64) * scale
+    assert torch.allclose(exp_so3(v), roma.rotvec_to_rotmat(v), atol=1e-14)
+
+
+def test_a_deep_chain_is_posed_like_its_running_product():
+    """Pointer doubling on a 13-bone chain (4 steps, the last one partial) and a branch off it."""
+    parents = [-1] + list(range(12)) + [5]
+    g = torch.Generator().manual_seed(6)
+    rv = torch.randn(2, 14, 3, generator=g, dtype=torch.float64)
+    off = torch.randn(2, 14, 3, generator=g, dtype=torch.float64)
+    G, w = tree_kinematics(rv, off, TreePlan.from_parents(parents))
+    R = roma.rotvec_to_rotmat(rv)
+    for b in range(2):
+        Gs, ws = [R[b, 0]], [off[b, 0]]
+        for c in range(1, 14):
+            p = parents[c]
+            Gs.append(Gs[p] @ R[b, c])
+            ws.append(Gs[p] @ off[b, c] + ws[p])
+        assert torch.allclose(G[b], torch.stack(Gs), atol=1e-12) and torch.allclose(w[b], torch.stack(ws), atol=1e-12)
 
 
 def test_tree_kinematics_gradcheck():

@@ -262,10 +262,10 @@ def test_final_flips_refit_the_winner_and_its_flips_and_keep_the_lowest(body):
     flips = sel.hyp_params["pose"].view(2, 1 + hc.final_flips, -1)
     assert (flips[:, 1:] - flips[:, :1]).abs().amax(-1).min() > 1e-3  # the flips are other poses
     off = cfg.replace(hypotheses=dataclasses.replace(hc, final_flips=0))
-    sel0 = fit_selected(body, [kp], [cam], off, "coco17")
-    assert "final_flips" not in sel0.timings and sel0.hyp_energy.shape == (1, hc.stage_keep[-1])
+    sel0 = fit_selected(body, [kp, kp], [cam, cam], off, "coco17")   # the same batch: the same fits up to there
+    assert "final_flips" not in sel0.timings and sel0.hyp_energy.shape == (2, hc.stage_keep[-1])
     # the winner goes on for final_flip_iters more iterations, so the end is no higher
-    assert float(sel.hyp_energy[0].min()) <= float(sel0.hyp_energy[0].min()) + 1e-4
+    assert bool((sel.hyp_energy.amin(1) <= sel0.hyp_energy.amin(1) + 1e-4).all())
 
 
 def test_torso_roll_and_oriented_rotvec_agree_on_screen(body):

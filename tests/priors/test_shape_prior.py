@@ -75,3 +75,25 @@ def test_finite_batched_and_gradcheck():
             assert torch.isfinite(prior(torch.tensor([[1e30, -1e30]]).float())).all()
         s = torch.tensor([[0.3, 1.2], [-0.2, 0.6]], dtype=torch.float64, requires_grad=True)
         assert torch.autograd.gradcheck(prior, (s,), eps=1e-6, atol=1e-5)
+
+
+def test_hand_written_gradient_equals_autograd_through_the_reference(anny):
+    """Inside, at and beyond the barrier band, beyond the Huber knee and outside the range, for
+    anny (mixed), a bounded and an unbounded (SMPL-like) body."""
+    for body in (anny, ChainBody(bounded_shape=True), ChainBody(bounded_shape=False)):
+        prior = ShapePrior(body).double()
+        n = prior.num_shape
+        g = torch.Generator().manual_seed(0)
+        x = torch.rand(6, n, generator=g, dtype=torch.float64) * 1.4 - 0.2
+        x[0] = 0.01                      # inside the margin band
+        x[1] = 0.5
+        x[2] = 20.0                      # far beyond the Huber knee
+        x[3] = -3.0
+        a = x.clone().requires_grad_(True)
+        b = x.clone().requires_grad_(True)
+        e, e_ref = prior(a), prior.reference(b)
+        w = torch.rand(6, generator=g, dtype=torch.float64)
+        (ga,) = torch.autograd.grad((e * w).sum(), a)
+        (gb,) = torch.autograd.grad((e_ref * w).sum(), b)
+        assert torch.allclose(e, e_ref, rtol=1e-10, atol=1e-12)
+        assert torch.allclose(ga, gb, rtol=1e-10, atol=1e-10)
