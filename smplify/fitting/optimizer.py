@@ -10,7 +10,9 @@ each call evaluates every active problem's current trial, a first step or a back
 
 The energy function is called as ``fn(x, idx) -> (f, g)`` with ``x`` ``(A, n)`` the variables of
 the problems ``idx`` (``(A,)`` long indices into the full batch), and returns their energies
-``(A,)`` and gradients ``(A, n)``.
+``(A,)`` and gradients ``(A, n)``, or a callable that computes those gradients when asked
+(:func:`energy_and_grad`'s backward pass): a call whose trial points all fail the line search
+never runs it.
 """
 
 from __future__ import annotations
@@ -41,16 +43,26 @@ class LbfgsStats:
 
 
 def energy_and_grad(energy: Callable[[torch.Tensor, torch.Tensor], torch.Tensor]):
-    """Wrap ``energy(x, idx) -> (A,)`` into ``fn(x, idx) -> (f, g)`` by autograd."""
+    """Wrap ``energy(x, idx) -> (A,)`` into ``fn(x, idx) -> (f, g)`` by autograd, ``g`` lazily: a
+    callable that runs the backward pass (once) and returns the ``(A, n)`` gradients."""
 
     def fn(x: torch.Tensor, idx: torch.Tensor):
         with torch.enable_grad():
             x = x.detach().requires_grad_(True)
             f = energy(x, idx)
+
+        def grad() -> torch.Tensor:
             (g,) = torch.autograd.grad(f.sum(), x)
-        return f.detach(), g.detach()
+            return g.detach()
+
+        return f.detach(), grad
 
     return fn
+
+
+def _grad(g) -> torch.Tensor:
+    """``fn``'s gradients, computing them if ``fn`` returned them lazily."""
+    return g() if callable(g) else g
 
 
 def _compact_direction(g, S, Y, rho, gamma):
@@ -130,6 +142,7 @@ def lbfgs_batched(
     x = x0.detach().clone()
     all_idx = torch.arange(U, device=dev)
     f, g = fn(x, all_idx)
+    g = _grad(g)
     stats = LbfgsStats(iterations=torch.zeros(U, dtype=torch.long), evaluations=1, problem_evaluations=U)
     S = torch.zeros(U, history, n, dtype=dt, device=dev)
     Y = torch.zeros_like(S)
@@ -186,7 +199,7 @@ def lbfgs_batched(
         ended = []
         if bool(ok.any()):
             acc = idx[ok]
-            f_new, g_new = ft[ok], gt[ok]
+            f_new, g_new = ft[ok], _grad(gt)[ok]   # gradients only of calls that move a problem
             s = t[acc, None] * d[acc]
             y = g_new - g[acc]
             sy = (s * y).sum(-1)

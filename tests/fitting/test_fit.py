@@ -257,4 +257,5 @@ def test_rigid_camera_stage_matches_the_body_model(body, kind, tmp_path, monkeyp
         x = x + noise
         res[rigid] = fn(x, torch.arange(P.U)), fn(x[1:], torch.arange(1, P.U))
     for (f1, g1), (f2, g2) in zip(res[True], res[False]):
+        g1, g2 = g1(), g2()  # energy_and_grad's gradients come lazily
         assert torch.allclose(f1, f2, rtol=1e-4, atol=1e-4) and torch.allclose(g1, g2, rtol=1e-3, atol=1e-3)
