@@ -161,9 +161,12 @@ def lbfgs_batched(
     t = torch.zeros(U, dtype=dt, device=dev)                 # its trial step (0 once inactive)
     trials = torch.zeros(U, dtype=torch.long, device=dev)    # and the trials of its line search
 
-    def start_search(ids: torch.Tensor) -> None:
-        """New line searches of problems ``ids``: L-BFGS directions, steepest descent (scaled to
-        ``max_step``) for a first iteration or wherever the direction is not a descent one."""
+    ALL = slice(None)  # as an index: every problem, as views (no gather, no scatter)
+
+    def start_search(ids) -> None:
+        """New line searches of problems ``ids`` (a long tensor, or ``ALL``): L-BFGS directions,
+        steepest descent (scaled to ``max_step``) for a first iteration or wherever the direction
+        is not a descent one."""
         gi = g[ids]
         di = _compact_direction(gi, S[ids], Y[ids], rho[ids], gamma[ids])
         fst = first[ids]
@@ -174,8 +177,12 @@ def lbfgs_batched(
         if bool(bad.any()):  # not a descent direction: restart from steepest descent
             di[bad] = _steepest(gi[bad], max_step)
             gdi[bad] = (gi[bad] * di[bad]).sum(-1)
-            rho[ids[bad]] = 0.0
-        d[ids], gd[ids] = di, gdi
+            rho[(all_idx if ids is ALL else ids)[bad]] = 0.0
+        nonlocal d, gd
+        if ids is ALL:
+            d, gd = di, gdi
+        else:
+            d[ids], gd[ids] = di, gdi
         t[ids] = 1.0
         trials[ids] = 0
 
@@ -186,51 +193,62 @@ def lbfgs_batched(
         active[ids] = False
         t[ids] = 0.0  # an inactive problem evaluated along with the rest stays where it is
 
-    start_search(all_idx[active])
+    start_search(ALL if bool(active.all()) else all_idx[active])
     while bool(active.any()):
         # evaluate every problem (no gather) while most are active, else only the active ones
-        idx = all_idx if float(active.float().mean()) >= compact_below else all_idx[active]
-        ti = t[idx]
-        ft, gt = fn(x[idx] + ti[:, None] * d[idx], idx)
+        whole = float(active.float().mean()) >= compact_below
+        idx = all_idx if whole else all_idx[active]
+        ri = ALL if whole else idx
+        ti = t[ri]
+        ft, gt = fn(x[ri] + ti[:, None] * d[ri], idx)
         stats.evaluations += 1
         stats.problem_evaluations += len(idx)
-        act = active[idx]
-        ok = act & torch.isfinite(ft) & (ft <= f[idx] + c1 * ti * gd[idx])
+        act = active[ri]
+        ok = act & torch.isfinite(ft) & (ft <= f[ri] + c1 * ti * gd[ri])
         ended = []
         if bool(ok.any()):
-            acc = idx[ok]
-            f_new, g_new = ft[ok], _grad(gt)[ok]   # gradients only of calls that move a problem
-            s = t[acc, None] * d[acc]
-            y = g_new - g[acc]
+            every = whole and bool(ok.all())   # every problem moved: whole-tensor updates
+            acc, ra = (all_idx, ALL) if every else (idx[ok], idx[ok])
+            gt = _grad(gt)                     # gradients only of calls that move a problem
+            f_new, g_new = (ft, gt) if every else (ft[ok], gt[ok])
+            s = t[ra, None] * d[ra]
+            y = g_new - g[ra]
             sy = (s * y).sum(-1)
             yy = (y * y).sum(-1).clamp_min(1e-30)
             good = sy > 1e-10 * yy
             # shift the history; pairs that fail the curvature condition get an empty slot
             # (rho = 0), which the search direction skips
-            S[acc] = torch.roll(S[acc], -1, dims=1)
-            Y[acc] = torch.roll(Y[acc], -1, dims=1)
-            rho[acc] = torch.roll(rho[acc], -1, dims=1)
-            S[acc, -1] = s
-            Y[acc, -1] = y
-            rho[acc, -1] = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
-            gamma[acc] = torch.where(good, sy / yy, gamma[acc])
-            df = f[acc] - f_new
-            x[acc] += s
-            f[acc], g[acc] = f_new, g_new
-            first[acc] = False
-            fails[acc] = 0
-            searches[acc] += 1
-            stats.iterations[acc.cpu()] += 1
+            new_rho = torch.where(good, 1.0 / sy.clamp_min(1e-30), torch.zeros_like(sy))
+            df = f[ra] - f_new
+            if every:
+                S = torch.cat([S[:, 1:], s.unsqueeze(1)], 1)
+                Y = torch.cat([Y[:, 1:], y.unsqueeze(1)], 1)
+                rho = torch.cat([rho[:, 1:], new_rho.unsqueeze(1)], 1)
+                gamma = torch.where(good, sy / yy, gamma)
+                x, f, g = x + s, f_new, g_new
+            else:
+                S[ra] = torch.cat([S[ra, 1:], s.unsqueeze(1)], 1)
+                Y[ra] = torch.cat([Y[ra, 1:], y.unsqueeze(1)], 1)
+                rho[ra] = torch.cat([rho[ra, 1:], new_rho.unsqueeze(1)], 1)
+                gamma[ra] = torch.where(good, sy / yy, gamma[ra])
+                x[ra] += s
+                f[ra], g[ra] = f_new, g_new
+            first[ra] = False
+            fails[ra] = 0
+            searches[ra] += 1
+            its = stats.iterations
+            its[ra if every else acc.cpu()] += 1
             # small decreases stop a problem only after min_iters steps (the first ones, steepest
             # descent and then a quasi-Newton step from one curvature pair, are often tiny, badly
             # scaled steps far from a minimum) and ftol_iters in a row (one badly scaled step far
             # from the minimum is not convergence)
             small = df < ftol * f_new.abs().clamp_min(1.0)
-            run = torch.where(small, n_small[acc] + 1, torch.zeros_like(n_small[acc]))
-            n_small[acc] = run
-            done = ((run >= ftol_iters) & (stats.iterations[acc.cpu()].to(dev) >= min_iters)) \
+            run = torch.where(small, n_small[ra] + 1, torch.zeros_like(n_small[ra]))
+            n_small[ra] = run
+            done = ((run >= ftol_iters) & (its[ra if every else acc.cpu()].to(dev) >= min_iters)) \
                 | (g_new.abs().amax(-1) < gtol)
-            stop(acc, done)
+            if bool(done.any()):
+                stop(acc, done)
             ended.append(acc)
         rej = act & ~ok
         if bool(rej.any()):
@@ -254,10 +272,15 @@ def lbfgs_batched(
                 stop(failed, fails[failed] >= 2)
                 ended.append(failed)
         if ended:
-            e = torch.cat(ended)
-            stop(e[searches[e] >= max_iters], None)  # out of iterations: not converged
-            e = e[active[e]]
-            if len(e):
-                start_search(e)
+            e = ended[0] if len(ended) == 1 else torch.cat(ended)
+            out_of_iters = searches[e] >= max_iters
+            if bool(out_of_iters.any()):
+                stop(e[out_of_iters], None)  # out of iterations: not converged
+            if len(e) == U and bool(active.all()):
+                start_search(ALL)
+            else:
+                e = e[active[e]]
+                if len(e):
+                    start_search(e)
     stats.converged = converged
     return x, f, stats
