@@ -201,7 +201,7 @@ def compile_layout(spec: list, bank_names: list[str], a: torch.Tensor, p0: torch
         available: bank points that really exist (hand points may be missing).
     Returns:
         dict with ``bone (N,)`` int64, ``kp (N,)`` int64 keypoint index of each pair,
-        ``a (N,)``, ``p0 (N, 3)``, ``pb (S, N*3)``, ``scatter (K, N)`` and ``valid (K,)`` bool.
+        ``a (N,)``, ``p0 (N, 3)``, ``pb (S, N*3)`` and ``valid (K,)`` bool.
     """
     idx = {n: i for i, n in enumerate(bank_names)}
     K, J = len(spec), a.shape[1]
@@ -219,13 +219,11 @@ def compile_layout(spec: list, bank_names: list[str], a: torch.Tensor, p0: torch
     used = (A.abs() > 0) | (P0.abs().sum(-1) > 0) | (PB.abs().sum((0, 3)) > 0)
     kp, bone = used.nonzero(as_tuple=True)
     n = kp.numel()
-    scatter = torch.zeros(K, n, dtype=torch.float64, device=a.device)
-    scatter[kp, torch.arange(n)] = 1.0
     dt, dev = a.dtype, a.device
     return {
         "bone": bone.to(dev), "kp": kp.to(dev), "a": A[kp, bone].to(dev, dt),
         "p0": P0[kp, bone].to(dev, dt), "pb": PB[:, kp, bone].reshape(PB.shape[0], n * 3).to(dev, dt),
-        "scatter": scatter.to(dev, dt), "valid": valid.to(dev),
+        "valid": valid.to(dev),
     }
 
 
