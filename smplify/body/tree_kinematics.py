@@ -3,7 +3,7 @@
 A fit evaluates the body about a hundred times, and on a CPU each evaluation's cost is the number
 of tensor operations, not their size: autograd's backward of a per-depth loop and of the rotation
 conversion is about 900 small operations for a 31-bone tree. :func:`tree_kinematics` computes
-the same values with one autograd node of about 50 operations forward and 50 backward, whatever
+the same values with one autograd node of about 80 operations forward and 50 backward, whatever
 the tree's depth:
 
 - forward, the chain products ``X_c = K_root ... K_p K_c`` by pointer doubling: each step
@@ -12,13 +12,11 @@ the tree's depth:
   ``d - 1``;
 - backward, a subtree sum (one matmul, see ``_TreeFK``).
 
-The rotations are the exponential map ``R = exp([v]x) = I + a [v]x + b [v]x^2``, ``a = sin t / t``,
-``b = (1 - cos t) / t^2``, ``t = |v|`` (Rodrigues' formula, :func:`exp_so3`; roma's
-:func:`roma.rotvec_to_rotmat` is its test oracle and takes about 50 operations to its 20). Their
-gradient uses the exponential map's right Jacobian (e.g. Sola et al., "A micro Lie theory for
-state estimation in robotics", 2018, eq. 143): ``exp([v + d]x) ~ exp([v]x) exp([J_r(v) d]x)``
-with ``J_r(v) = I - (1 - cos t) / t^2 [v]x + (t - sin t) / t^3 [v]x^2``, so a gradient ``A`` on
-``R`` becomes ``J_r(v)^T vee(R^T A - A^T R)`` on ``v``.
+The rotations are roma's (:func:`roma.rotvec_to_rotmat`, the exponential map ``R = exp([v]x)``);
+their gradient uses the exponential map's right Jacobian (e.g. Sola et al., "A micro Lie theory
+for state estimation in robotics", 2018, eq. 143): ``exp([v + d]x) ~ exp([v]x) exp([J_r(v) d]x)``
+with ``J_r(v) = I - (1 - cos t) / t^2 [v]x + (t - sin t) / t^3 [v]x^2``, ``t = |v|``, so a
+gradient ``A`` on ``R`` becomes ``J_r(v)^T vee(R^T A - A^T R)`` on ``v``.
 
 The values equal :func:`smplify.body.lbs.forward_kinematics`'s (tested, with its gradients by
 autograd).
@@ -35,27 +33,12 @@ import dataclasses
 import numpy as np
 import torch
 
-__all__ = ["TreePlan", "tree_kinematics", "rotvec_grad", "exp_so3"]
+__all__ = ["TreePlan", "tree_kinematics", "rotvec_grad"]
 
-#: ``[v]x`` as a linear map of ``v``: ``(v @ _SKEW).view(3, 3)`` (row-major).
-_SKEW = torch.zeros(3, 9, dtype=torch.float64)
-_SKEW[0, 5], _SKEW[0, 7] = -1.0, 1.0    # -x at (1, 2), x at (2, 1)
-_SKEW[1, 2], _SKEW[1, 6] = 1.0, -1.0    # y at (0, 2), -y at (2, 0)
-_SKEW[2, 1], _SKEW[2, 3] = -1.0, 1.0    # -z at (0, 1), z at (1, 0)
+def _rotmat(v: torch.Tensor) -> torch.Tensor:
+    import roma  # imported on first use: roma's import pulls in torch._dynamo (~0.9 s)
 
-
-def exp_so3(v: torch.Tensor) -> torch.Tensor:
-    """Rotation matrices ``(N, 3, 3)`` of rotation vectors ``v`` ``(N, 3)`` (radians) by Rodrigues'
-    formula (see the module doc), with its Taylor series below ``|v| = 1e-3`` rad (error below
-    ``|v|^4 / 120``). Equal to :func:`roma.rotvec_to_rotmat` to rounding (tested)."""
-    t2 = (v * v).sum(-1)
-    small = t2 < 1e-6
-    t2s = torch.where(small, torch.ones_like(t2), t2)
-    t = t2s.sqrt()
-    a = torch.where(small, 1.0 - t2 / 6.0, torch.sin(t) / t)
-    b = torch.where(small, 0.5 - t2 / 24.0, (1.0 - torch.cos(t)) / t2s)
-    K = (v @ _SKEW.to(v)).view(-1, 3, 3)
-    return torch.eye(3, dtype=v.dtype, device=v.device) + a[:, None, None] * K + b[:, None, None] * (K @ K)
+    return roma.rotvec_to_rotmat(v)
 
 
 def _rotvec_grad_of(v: torch.Tensor, A: torch.Tensor) -> torch.Tensor:
@@ -136,7 +119,7 @@ class _TreeFK(torch.autograd.Function):
     def forward(ctx, rotvec, offsets, plan):
         B, J = rotvec.shape[:2]
         v = rotvec.reshape(B * J, 3)
-        D = exp_so3(v).view(B, J, 3, 3)
+        D = _rotmat(v).view(B, J, 3, 3)
         bottom = torch.tensor([0.0, 0.0, 0.0, 1.0], dtype=D.dtype, device=D.device).expand(B, J, 1, 4)
         X = torch.cat([torch.cat([D, offsets.unsqueeze(-1)], -1), bottom], -2)   # (B, J, 4, 4)
         if plan.ancestors:

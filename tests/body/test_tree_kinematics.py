@@ -14,7 +14,7 @@ import torch
 from smplify.body import load_body_model
 from smplify.body.anny_shape import _coefficients, shape_coefficients
 from smplify.body.lbs import forward_kinematics, kinematic_levels
-from smplify.body.tree_kinematics import TreePlan, exp_so3, rotvec_grad, tree_kinematics
+from smplify.body.tree_kinematics import TreePlan, rotvec_grad, tree_kinematics
 
 
 @pytest.fixture(scope="module")
@@ -38,13 +38,6 @@ def test_tree_plan_of_a_small_tree():
     assert [a.tolist() for a in plan.ancestors] == [[6, 0, 1, 0, 3, 3], [6, 6, 0, 6, 0, 0]]
     assert plan.subtree[0].tolist() == [1.0] * 6            # the root holds everything
     assert plan.subtree[3].tolist() == [0, 0, 0, 1, 1, 1]   # bone 3 holds bones 4 and 5
-
-
-@pytest.mark.parametrize("scale", [0.0, 1e-4, 0.02, 0.5, 3.0])
-def test_exp_so3_is_roma(scale):
-    g = torch.Generator().manual_seed(5)
-    v = torch.randn(64, 3, generator=g, dtype=torch.float64) * scale
-    assert torch.allclose(exp_so3(v), roma.rotvec_to_rotmat(v), atol=1e-14)
 
 
 def test_a_deep_chain_is_posed_like_its_running_product():
