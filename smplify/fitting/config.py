@@ -320,7 +320,7 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 - speed work with the fits equal to rounding (fourth session; the schedule unchanged): the
   optimizer's line searches out of step, lazy gradients, pointer-doubling kinematics, anny's
   keypoints about the posed heads, the shape prior as one node; ``bench_fit_ab.py --base
-  7c9878d``: x0.83-0.84 the time. Rounding still moves winners: H36M ``--jitter 5`` 54.0 -> 54.7
+  7c9878d``: x0.85 the time. Rounding still moves winners: H36M ``--jitter 5`` 54.0 -> 54.7
   (runs 54.3-55.5), over EM seeds 0-19 66.9 -> 66.3 (12 of 20 lower), BlazePose 98.2 -> 97.6,
   synthetic 2 px 37.9 -> 37.2 mm (2.54 px), COCO/MPII median / mean 2D 2.40 / 2.86 -> 2.54 /
   2.77 px, video two people x1.06 -> x1.09, single person x0.91 -> x0.94. Tried for speed and
