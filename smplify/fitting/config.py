@@ -320,14 +320,16 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 - speed work with the fits equal to rounding (fourth session; the schedule unchanged): the
   optimizer's line searches out of step, lazy gradients, pointer-doubling kinematics, anny's
   keypoints about the posed heads, the shape prior as one node; ``bench_fit_ab.py --base
-  7c9878d``: x0.85 the time. Rounding still moves winners: H36M ``--jitter 5`` 54.0 -> 54.7
-  (runs 54.3-55.5), over EM seeds 0-19 66.9 -> 66.3 (12 of 20 lower), BlazePose 98.2 -> 97.6,
-  synthetic 2 px 37.9 -> 37.2 mm (2.54 px), COCO/MPII median / mean 2D 2.40 / 2.86 -> 2.54 /
-  2.77 px, video two people x1.06 -> x1.09, single person x0.91 -> x0.94. Tried for speed and
+  7c9878d``: x0.85 the time. Rounding still moves winners: H36M ``--jitter 5`` 54.0 -> 54.6
+  (runs 52.3-57.4), BlazePose 98.2 -> 99.3, synthetic 2 px 37.9 -> 37.5 mm (2.53 px), COCO/MPII
+  median / mean 2D 2.40 / 2.86 -> 2.38 / 2.90 px, video two people x1.06 -> x1.06, single person
+  x0.91 -> x0.90; over EM seeds 0-19 66.9 -> 66.7 (sd 6.4; 10 of 20 lower; 66.3 with an
+  intermediate version of the code). Tried for speed and
   not kept: every stage after the first (and the pruned hypotheses' and the final flips'
   stages) starting L-BFGS from the history its problems ended the previous stage with, instead
   of a steepest-descent step that took 3-3.6 line-search trials (136 -> 128 energy calls per
-  fit; decided beforehand: keep if the 20-seed mean stays within 1 mm of 66.3): 67.8 (sd 8.7),
+  fit; decided beforehand: keep if the 20-seed mean stays within 1 mm of 66.3, the same code
+  without it): 67.8 (sd 8.7),
   8 of 20 seeds lower, seed 0 58.3; and a first step of at most 0.05 instead of 0.2 in stages
   2-4: 136 -> 132 calls, not worth a schedule change.
 """
