@@ -60,15 +60,16 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="smplify_ab_") as d:
         tmp = Path(d)
         try:
-            sys.path.insert(0, str(_base_package(args.base, tmp)))
-        except subprocess.CalledProcessError as e:
-            print(f"cannot check out {args.base!r}: {e.stderr.decode().strip()}", file=sys.stderr)
-            return 2
-        try:
+            try:
+                sys.path.insert(0, str(_base_package(args.base, tmp)))
+            except subprocess.CalledProcessError as e:
+                print(f"cannot check out {args.base!r}: {e.stderr.decode().strip()}", file=sys.stderr)
+                return 2
             return _compare(args)
         finally:
             subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tmp / "tree")],
                            capture_output=True)
+            subprocess.run(["git", "-C", str(ROOT), "worktree", "prune"], capture_output=True)
 
 
 def _compare(args) -> int:
