@@ -60,7 +60,8 @@ class _ShapePriorEnergy(torch.autograd.Function):
         db = torch.where(fin, torch.where(lin, 2 * prior.huber_at, 2 * x) * c["inv_width"], zero) \
             * ((above > 0).to(u.dtype) - (below > 0).to(u.dtype))
         dpull = 4.0 * prior.pull * dev * ((u >= 0) & (u <= 1)).to(u.dtype)   # clamp passes [0, 1]
-        ctx.save_for_backward(torch.where(ranged, db + dpull, db) * c["inv_span"] + torch.where(ranged, zero, 2.0 * shape))
+        d = torch.where(ranged, db + dpull, db) * c["inv_span"] + torch.where(ranged, zero, 2.0 * shape)
+        ctx.save_for_backward(d)   # dE/dshape per parameter
         return per.sum(-1)
 
     @staticmethod

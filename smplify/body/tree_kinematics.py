@@ -35,6 +35,7 @@ import torch
 
 __all__ = ["TreePlan", "tree_kinematics", "rotvec_grad"]
 
+
 def _rotmat(v: torch.Tensor) -> torch.Tensor:
     import roma  # imported on first use: roma's import pulls in torch._dynamo (~0.9 s)
 
