@@ -14,12 +14,13 @@ Torch-heavy modules load on first use, so ``import smplify.fitting`` stays cheap
 
 from smplify.fitting.result import SCHEMA_VERSION, FitQuality, FitResult, PersonFit
 
-__all__ = ["FitResult", "PersonFit", "FitQuality", "SCHEMA_VERSION", "FitConfig", "fit_people",
+__all__ = ["FitResult", "PersonFit", "FitQuality", "SCHEMA_VERSION", "FitConfig", "fit_people", "fit_images",
            "fit_selected", "fit_batch", "FitProblem", "lbfgs_batched"]
 
 _LAZY = {
     "FitConfig": "smplify.fitting.config",
     "fit_people": "smplify.fitting.fitter",
+    "fit_images": "smplify.fitting.fitter",
     "fit_selected": "smplify.fitting.fitter",
     "fit_batch": "smplify.fitting.core",
     "FitProblem": "smplify.fitting.core",

@@ -29,7 +29,7 @@ from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.terms import build_priors, mean_pose, pose_inits
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
 
-__all__ = ["fit_people", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem", "facing_direction"]
+__all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem", "facing_direction"]
 
 
 def choose_fit_layout(body, layout: str) -> str:
@@ -424,87 +424,117 @@ def fit_people(body, people: Sequence[Keypoints2D], camera: Camera, config: FitC
     Returns:
         :class:`FitResult` with one :class:`PersonFit` per input person, in input order.
     """
+    return fit_images(body, [(people, camera, image_path)], config, model_spec=model_spec,
+                      extra_terms=extra_terms, diagnostics=[diagnostics])[0]
+
+
+def fit_images(body, items: Sequence[tuple[Sequence[Keypoints2D], Camera, str | None]],
+               config: FitConfig | None = None, *, model_spec: str | None = None,
+               extra_terms: Sequence[Callable] = (), diagnostics: Sequence[dict | None] | None = None
+               ) -> list[FitResult]:
+    """Fit the people of several images as one batch (each person with its image's camera).
+
+    Every problem has its own line search and stopping test, so the fits equal
+    :func:`fit_people` image by image to rounding, at a fraction of the time per image (the cost
+    of an evaluation is its number of tensor operations, nearly independent of the batch size).
+
+    Args:
+        items: ``(people, camera, image_path)`` per image.
+        config, model_spec, extra_terms: as for :func:`fit_people`.
+        diagnostics: per image, a dict or ``None`` (see :func:`fit_people`).
+    Returns:
+        one :class:`FitResult` per item, in order; ``timings`` of the batch are shared by all.
+    """
     cfg = config or FitConfig()
     t_start = time.perf_counter()
     old_threads = torch.get_num_threads()
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
     try:
-        return _fit(body, list(people), camera, cfg, model_spec or body.name, image_path, extra_terms, t_start,
-                    diagnostics)
+        return _fit(body, [(list(p), c, ip) for p, c, ip in items], cfg, model_spec or body.name, extra_terms,
+                    t_start, list(diagnostics) if diagnostics is not None else [None] * len(items))
     finally:
         if cfg.threads > 0:
             torch.set_num_threads(old_threads)
 
 
-def _fit(body, people, camera, cfg, model_spec, image_path, extra_terms, t_start, diagnostics) -> FitResult:
-    in_layout = people[0].layout if people else "coco17"
+def _fit(body, items, cfg, model_spec, extra_terms, t_start, diagnostics) -> list[FitResult]:
     priors = build_priors(body, cfg.priors)
-    results: list[PersonFit | None] = [None] * len(people)
-    groups: dict[str, list[int]] = {}
-    for i, kp in enumerate(people):
-        fl = choose_fit_layout(body, kp.layout)
-        valid, _ = _rest(body, fl)
-        _, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
-        n = int(((conf >= cfg.data.min_conf) & valid.numpy()).sum())
-        if n < cfg.data.min_keypoints:
-            results[i] = _not_enough(kp, n, cfg.data.min_keypoints)
-        else:
-            groups.setdefault(fl, []).append(i)
+    results: list[list[PersonFit | None]] = [[None] * len(people) for people, _, _ in items]
+    groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
+    for m, (people, _, _) in enumerate(items):
+        in_layout = people[0].layout if people else "coco17"
+        for i, kp in enumerate(people):
+            fl = choose_fit_layout(body, kp.layout)
+            valid, _ = _rest(body, fl)
+            _, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
+            n = int(((conf >= cfg.data.min_conf) & valid.numpy()).sum())
+            if n < cfg.data.min_keypoints:
+                results[m][i] = _not_enough(kp, n, cfg.data.min_keypoints)
+            else:
+                groups.setdefault((fl, in_layout), []).append((m, i))
     timings: dict = {}
-    for fl, idxs in groups.items():
-        sel_fit = fit_selected(body, [people[i] for i in idxs], [camera] * len(idxs), cfg, fl,
-                               priors=priors, extra_terms=extra_terms)
+    for (fl, in_layout), idxs in groups.items():
+        people = [items[m][0][i] for m, i in idxs]
+        cams = [items[m][1] for m, _ in idxs]
+        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, extra_terms=extra_terms)
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
-        prob, E, best, params = sel_fit.problem, sel_fit.hyp_energy, sel_fit.best, sel_fit.params
-        facing, Ey = sel_fit.hyp_facing, sel_fit.yaw_energy
-        H = E.shape[1]
-        sel = torch.arange(len(idxs)) * H + best
         t0 = time.perf_counter()
-        with torch.no_grad():
-            out_fit = body(**params, layout=fl)
-            kp_in = _keypoints_in_layout(body, params, out_fit, fl, in_layout)
-            kp_coco = _keypoints_in_layout(body, params, out_fit, fl, "coco17")
-        K = prob.K[sel]
-        from smplify.camera import project_points
-        fit2d_fl = project_points(out_fit.keypoints, K).numpy()
-        for j, i in enumerate(idxs):
-            kp = people[i]
-            if diagnostics is not None:
-                diagnostics[i] = {"hyp_energy": E[j].numpy(), "hyp_facing": facing[j].numpy(),
-                                  "best": int(best[j])}
-            ok_par = all(torch.isfinite(v[j]).all() for v in params.values())
-            if not ok_par:
-                results[i] = PersonFit(False, kp, FitQuality(float("nan"), float("nan"), float("nan"), 0, (),
-                                                             ("fit diverged (non-finite parameters)",)),
-                                       track_id=kp.track_id)
-                continue
-            extra = []
-            # a runner-up hypothesis facing the other way with nearly the same energy
-            e = Ey[j]
-            order = torch.argsort(e)
-            if len(e) > 1:
-                b0, r = order[0], order[1]
-                cosang = float((facing[j, b0] * facing[j, r]).sum())
-                if cosang < 0 and float(e[r] - e[b0]) < 0.05 * max(float(e[b0]), 1.0):
-                    extra.append("facing direction ambiguous")
-            conf_used = prob.conf[j * H].numpy() > 0
-            q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], prob.target[j * H].numpy(), conf_used,
-                           get_layout(fl).joints, float(prob.scale[j * H]), (camera.width, camera.height),
-                           float(params["transl"][j, 2]), extra)
-            xyz_in, valid_in = kp_in
-            xyz_c, _ = kp_coco
-            fit2d_in = project_points(torch.as_tensor(xyz_in[j])[None], K[j:j + 1])[0].numpy()
-            results[i] = PersonFit(
-                True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),
-                global_orient=params["global_orient"][j].numpy(), transl=params["transl"][j].numpy(),
-                keypoints3d=xyz_in[j], keypoints3d_valid=valid_in, keypoints3d_coco17=xyz_c[j],
-                keypoints2d_fit=fit2d_in, track_id=kp.track_id)
+        fits = _person_fits(body, sel_fit, people, cams, fl, in_layout)
+        for j, (m, i) in enumerate(idxs):
+            results[m][i] = fits[j]
+            if diagnostics[m] is not None:
+                diagnostics[m][i] = {"hyp_energy": sel_fit.hyp_energy[j].numpy(),
+                                     "hyp_facing": sel_fit.hyp_facing[j].numpy(), "best": int(sel_fit.best[j])}
         timings["outputs"] = timings.get("outputs", 0.0) + time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
-    return FitResult(camera, model_spec, tuple(body.joint_names), tuple(body.shape_names), in_layout,
-                     tuple(results), image_path, None, timings)
+    return [FitResult(cam, model_spec, tuple(body.joint_names), tuple(body.shape_names),
+                      people[0].layout if people else "coco17", tuple(res), image_path, None, dict(timings))
+            for (people, cam, image_path), res in zip(items, results)]
+
+
+def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str) -> list[PersonFit]:
+    """One :class:`PersonFit` per fitted person of ``sel_fit`` (outputs, quality flags)."""
+    from smplify.camera import project_points
+
+    prob, E, best, params = sel_fit.problem, sel_fit.hyp_energy, sel_fit.best, sel_fit.params
+    facing, Ey = sel_fit.hyp_facing, sel_fit.yaw_energy
+    H = E.shape[1]
+    sel = torch.arange(len(people)) * H + best
+    with torch.no_grad():
+        out_fit = body(**params, layout=fl)
+        xyz_in, valid_in = _keypoints_in_layout(body, params, out_fit, fl, in_layout)
+        xyz_c, _ = _keypoints_in_layout(body, params, out_fit, fl, "coco17")
+    K = prob.K[sel]
+    fit2d_fl = project_points(out_fit.keypoints, K).numpy()
+    fit2d_in = project_points(torch.as_tensor(xyz_in), K).numpy()
+    fits = []
+    for j, (kp, camera) in enumerate(zip(people, cams)):
+        if not all(torch.isfinite(v[j]).all() for v in params.values()):
+            fits.append(PersonFit(False, kp, FitQuality(float("nan"), float("nan"), float("nan"), 0, (),
+                                                        ("fit diverged (non-finite parameters)",)),
+                                  track_id=kp.track_id))
+            continue
+        extra = []
+        # a runner-up hypothesis facing the other way with nearly the same energy
+        e = Ey[j]
+        order = torch.argsort(e)
+        if len(e) > 1:
+            b0, r = order[0], order[1]
+            cosang = float((facing[j, b0] * facing[j, r]).sum())
+            if cosang < 0 and float(e[r] - e[b0]) < 0.05 * max(float(e[b0]), 1.0):
+                extra.append("facing direction ambiguous")
+        conf_used = prob.conf[j * H].numpy() > 0
+        q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], prob.target[j * H].numpy(), conf_used,
+                       get_layout(fl).joints, float(prob.scale[j * H]), (camera.width, camera.height),
+                       float(params["transl"][j, 2]), extra)
+        fits.append(PersonFit(
+            True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),
+            global_orient=params["global_orient"][j].numpy(), transl=params["transl"][j].numpy(),
+            keypoints3d=xyz_in[j], keypoints3d_valid=valid_in, keypoints3d_coco17=xyz_c[j],
+            keypoints2d_fit=fit2d_in[j], track_id=kp.track_id))
+    return fits
 
 
 def _keypoints_in_layout(body, params, out_fit, fit_layout: str, layout: str):
