@@ -26,7 +26,7 @@ import roma
 import torch
 
 from smplify.errors import ConfigError, InputFileError
-from smplify.io.atomic import atomic_save_npz
+from smplify.util.atomic import atomic_save_npz
 from smplify.priors.asf_amc import read_amc, read_asf
 from smplify.priors.bvh import bvh_to_clip, read_bvh
 from smplify.priors.mocap import (CMU_MB_BONES, CMU_MB_PARENTS, REST_RELATIVE_BONES, T_POSE_DIRECTIONS,

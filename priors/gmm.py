@@ -239,7 +239,7 @@ class GMMPosePrior(torch.nn.Module):
 
 def _save_npz32(path, arrays) -> Path:
     """Write ``arrays`` to ``path`` atomically, float arrays as float32 (compressed npz)."""
-    from smplify.io.atomic import atomic_save_npz
+    from smplify.util.atomic import atomic_save_npz
 
     return atomic_save_npz(path, {k: (v.astype(np.float32) if v.dtype.kind == "f" else v)
                                   for k, v in arrays.items()})

@@ -250,7 +250,7 @@ def train_gravity(ctx) -> dict:
     ll = np.log(kappa / (2 * np.pi * (1 - np.exp(-2 * kappa)))) + kappa * (test - 1)
     figs["test_mean_loglik"] = round(float(ll.sum(1).mean()), 3)
     figs["test_frames"] = int(len(test))
-    from smplify.io.atomic import atomic_save_npz
+    from smplify.util.atomic import atomic_save_npz
 
     atomic_save_npz(ctx.out_dir / GRAVITY_FILE, {
         "kappa": kappa.astype(np.float32), "segments": np.asarray(SEGMENTS),

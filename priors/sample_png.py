@@ -46,7 +46,7 @@ def render_grid(vertices: np.ndarray, faces: np.ndarray, path: str | Path, *, nc
         RenderError: no offscreen OpenGL platform works here.
     """
     from smplify.errors import RenderError
-    from smplify.io.atomic import atomic_path
+    from smplify.util.atomic import atomic_path
     from smplify.render.gl_backend import choose_gl_platform, last_failure
 
     if choose_gl_platform() is None:  # sets PYOPENGL_PLATFORM before pyrender imports OpenGL

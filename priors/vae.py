@@ -124,7 +124,7 @@ class VAEPosePrior(nn.Module):
 
     def save(self, path: str | Path, **meta) -> Path:
         """Write ``{"config", "prior_joints", "state_dict", "meta"}`` with ``torch.save``, atomically."""
-        from smplify.io.atomic import atomic_torch_save
+        from smplify.util.atomic import atomic_torch_save
 
         blob = {"config": dict(self.config), "prior_joints": list(self.prior_joints),
                 "state_dict": {k: v.detach().cpu().float() for k, v in self.state_dict().items()},

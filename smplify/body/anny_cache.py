@@ -32,7 +32,7 @@ import numpy as np
 import torch
 
 from smplify.errors import ModelFileError
-from smplify.io.atomic import atomic_torch_save
+from smplify.util.atomic import atomic_torch_save
 
 __all__ = [
     "CACHE_VERSION",

@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     images = collect_images(args.inputs)
     detector = detector_from_args(args)
     out_dir = Path(args.out)
-    from smplify.io.atomic import ensure_output_dir
+    from smplify.util.atomic import ensure_output_dir
 
     ensure_output_dir(out_dir)  # an unwritable --out fails once, before the first image
     failed = 0

@@ -247,7 +247,7 @@ def _check_run_settings(args: argparse.Namespace, images: list[Path]):
     """Fail before the first image on settings that would fail every image the same way; returns
     the --keypoints reader (``None`` without --keypoints), built once for all images."""
     from smplify.camera import resolve_camera
-    from smplify.io.atomic import ensure_output_dir
+    from smplify.util.atomic import ensure_output_dir
 
     if args.focal is not None or args.fov is not None or args.intrinsics is not None:
         # Validates the values; the image size only matters to where the principal point may lie.

@@ -2,16 +2,16 @@
 
 Everything is in OpenCV camera coordinates (x right, y down, z forward, metres) unless a
 function says otherwise (``--world`` meshes are y-up). Heavy parts load on first use, so
-``import smplify.io.atomic`` (and ``smplify.io.options``) stay free of torch and OpenCV.
+``import smplify.io`` (and ``smplify.io.options``) stay free of torch and OpenCV.
 """
 
 from __future__ import annotations
 
 from smplify._lazy import lazy_exports
 
-from smplify.io.atomic import (atomic_path, atomic_save_npz, atomic_torch_save, atomic_write_bytes,
-                               atomic_write_text, ensure_output_dir)
 from smplify.io.options import OutputOptions, add_output_arguments
+from smplify.util.atomic import (atomic_path, atomic_save_npz, atomic_torch_save, atomic_write_bytes,
+                                 atomic_write_text, ensure_output_dir)
 
 __all__ = ["OutputOptions", "add_output_arguments", "load_result", "result_vertices", "write_result_json",
            "write_result_npz", "write_fit_outputs", "write_mesh", "VideoWriter", "atomic_path",

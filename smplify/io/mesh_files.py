@@ -21,7 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from smplify.errors import ConfigError, OutputError
-from smplify.io.atomic import atomic_write_bytes
+from smplify.util.atomic import atomic_write_bytes
 
 __all__ = ["write_mesh", "write_person_meshes", "camera_to_world", "MESH_SUFFIXES"]
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from smplify.errors import OutputError, RenderError
 from smplify.fitting.result import FitResult
-from smplify.io.atomic import atomic_write_bytes, ensure_output_dir
+from smplify.util.atomic import atomic_write_bytes, ensure_output_dir
 from smplify.io.mesh_files import write_person_meshes
 from smplify.io.options import OutputOptions
 from smplify.io.result_files import RESULT_JSON, RESULT_NPZ, result_vertices, write_result_json, write_result_npz

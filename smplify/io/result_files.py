@@ -39,7 +39,7 @@ import numpy as np
 
 from smplify.errors import InputFileError, OutputError
 from smplify.fitting.result import SCHEMA_VERSION, FitResult
-from smplify.io.atomic import atomic_save_npz, atomic_write_text
+from smplify.util.atomic import atomic_save_npz, atomic_write_text
 from smplify.keypoints import get_layout
 
 __all__ = ["write_result_json", "write_result_npz", "result_arrays", "load_result", "result_vertices",

@@ -1,2 +1,2 @@
-"""Small helpers below every other layer (no torch, no smplify imports): atomic file writes,
-image reading. Anything here may be imported from any layer."""
+"""Small helpers below every other layer (no torch at import; only :mod:`smplify.errors` from
+smplify): atomic file writes, image reading. Any layer may import them."""

@@ -26,7 +26,7 @@ import torch
 from smplify.camera import Camera, project_points
 from smplify.fitting.quality import assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
-from smplify.io.atomic import atomic_save_npz, atomic_write_text
+from smplify.util.atomic import atomic_save_npz, atomic_write_text
 from smplify.keypoints import Keypoints2D, get_layout
 
 __all__ = ["frame_people", "frame_result", "write_json", "write_frame_result", "track_arrays",

@@ -30,7 +30,7 @@ import torch
 from smplify.camera import Camera, project_points, resolve_camera
 from smplify.errors import ConfigError
 from smplify.fitting.config import FitConfig
-from smplify.io.atomic import atomic_save_npz, ensure_output_dir
+from smplify.util.atomic import atomic_save_npz, ensure_output_dir
 from smplify.keypoints import Keypoints2D
 from smplify.video import outputs as vout
 from smplify.video.inputs import FrameSource, Prefetcher

@@ -252,7 +252,7 @@ def test_bad_overlay_scale_fails_before_fitting(files, tmp_path, capsys):
 
 
 def test_unwritable_out_folder_names_it(files, tmp_path, capsys, monkeypatch):
-    import smplify.io.atomic as atomic
+    import smplify.util.atomic as atomic
 
     def denied(*a, **k):
         raise PermissionError(13, "Permission denied")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from smplify.errors import ConfigError, OutputError
-from smplify.io.atomic import atomic_path, atomic_save_npz, atomic_write_text, ensure_output_dir
+from smplify.util.atomic import atomic_path, atomic_save_npz, atomic_write_text, ensure_output_dir
 from smplify.io.options import VIEW_NAMES, OutputOptions, add_output_arguments
 
 
@@ -74,7 +74,7 @@ def test_ensure_output_dir(tmp_path):
 
 def test_atomic_parents_and_torch_save(tmp_path):
     torch = pytest.importorskip("torch")
-    from smplify.io.atomic import atomic_torch_save, atomic_write_bytes
+    from smplify.util.atomic import atomic_torch_save, atomic_write_bytes
 
     with pytest.raises(OutputError, match="missing"):  # no folder made unless asked
         atomic_write_bytes(tmp_path / "missing" / "a.bin", b"x")
@@ -91,7 +91,7 @@ def test_atomic_imports_no_heavy_modules():
     import subprocess
     import sys
 
-    code = ("import sys, smplify.io, smplify.io.atomic, smplify.io.options; "
+    code = ("import sys, smplify.io, smplify.util.atomic, smplify.io.options; "
             "print(sorted(m for m in ('torch', 'cv2', 'trimesh', 'numpy') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
