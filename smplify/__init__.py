@@ -8,6 +8,9 @@ in :mod:`smplify.detectors`, priors in :mod:`smplify.priors`, files in :mod:`smp
 """
 
 from smplify.errors import SmplifyError
+from smplify.util import roma_import
+
+roma_import.install()  # roma without torch._dynamo: about 0.9 s off every process's start
 
 
 def __getattr__(name):
