@@ -1,4 +1,5 @@
-"""The Python API: :func:`fit_image` (image -> FitResult) and :func:`fit_keypoints`.
+"""The Python API: :func:`fit_image` (image -> FitResult), :func:`fit_images` (many photos,
+batched) and :func:`fit_keypoints` (people you already have).
 
 >>> import smplify                                          # doctest: +SKIP
 >>> result = smplify.fit_image("photo.jpg")                 # doctest: +SKIP
@@ -7,7 +8,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -19,8 +19,9 @@ from smplify.errors import ConfigError, InputFileError, KeypointFormatError
 from smplify.fitting.config import FitConfig
 from smplify.fitting.result import FitResult
 from smplify.keypoints import Keypoints2D, get_layout
+from smplify.keypoints.ranking import RankingConfig
 
-__all__ = ["fit_image", "fit_keypoints", "load_keypoints_file", "keypoint_reader"]
+__all__ = ["fit_image", "fit_images", "fit_keypoints", "load_keypoints_file", "keypoint_reader", "people_source"]
 
 _KEYPOINT_SUFFIXES = frozenset({".json", ".csv", ".npy"})
 
@@ -82,8 +83,9 @@ def keypoint_reader(path: str | os.PathLike, layout: str | None = None):
     if lay is None and kinds & {".csv", ".npy"} and ".json" not in kinds:
         raise ConfigError(f"{str(p)!r} holds plain x,y,conf rows; say which joints they are with --layout NAME "
                           "(coco17, body25, blazepose33, wholebody133, h36m17, ...)")
+    # JSON files name their own layout; load_keypoints_file checks a given one against it.
     try:
-        return create_detector(str(p), layout=lay)
+        return create_detector(str(p), layout=lay if kinds & {".csv", ".npy"} else None)
     except ConfigError:
         if not p.is_dir():
             raise
@@ -98,20 +100,77 @@ def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path:
 
     ``.json`` files are OpenPose or COCO (recognised by content), ``.csv`` / ``.npy`` are plain
     ``x, y, conf`` rows and need ``layout``; see :func:`keypoint_reader` (``reader``: one built
-    before, reused across images).
+    before, reused across images). A ``layout`` given with a file that names its own layout
+    (JSON) only has to agree with it: its joints must all be in the file's layout.
+
+    Raises:
+        ConfigError: ``layout`` contradicts the file's layout.
     """
     det = reader if reader is not None else keypoint_reader(path, layout)
-    people = det.detect(None, image_path=image_path)
+    people = list(det.detect(None, image_path=image_path))
     if layout is not None:
-        lay = get_layout(layout).name
-        people = [k if k.layout == lay else k.to_layout(lay) for k in people]
+        want = get_layout(layout)
+        for k in people:
+            have = get_layout(k.layout)
+            if have.name != want.name and not set(want.joints) <= set(have.joints):
+                raise ConfigError(f"--layout {want.name} contradicts {str(path)!r}, which holds {have.name} "
+                                  "keypoints; drop --layout (the file names its layout) or give the right one")
     return people
+
+
+def people_source(*, keypoints=None, layout: str | None = None, detector: str = "blazepose",
+                  detector_options: dict | None = None) -> Callable[[], Callable]:
+    """A factory of ``source(image_bgr, image_path) -> people`` for :func:`smplify.photos.batch.fit_photos`.
+
+    ``keypoints``: a keypoint file / folder (read, no detector), a list of :class:`Keypoints2D`
+    (the same people for every image), or ``None`` (the ``detector`` spec with its options runs).
+    The file's reader is built, and so checked, here; the detector is built when the factory is
+    called (in the reading thread).
+    """
+    if keypoints is None:
+        def make_detector():
+            from smplify.detectors.registry import create_detector
+
+            det = create_detector(detector, **(detector_options or {}))
+            return lambda image, path: det.detect(image, image_path=path)
+
+        return make_detector
+    if isinstance(keypoints, (str, os.PathLike)):
+        reader = keypoint_reader(keypoints, layout)
+        return lambda: (lambda image, path: load_keypoints_file(keypoints, layout, path, reader=reader))
+    given = list(keypoints)
+    return lambda: (lambda image, path: given)
+
+
+def fit_images(images, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
+               detector_options: dict | None = None, source=None, model="anny", camera: Camera | None = None,
+               focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
+               config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 16):
+    """Fit bodies to the people of many photos, several images per batch; yields
+    :class:`~smplify.photos.batch.ImageFit` per image, in order (a bad image carries its ``error``).
+
+    Reading and detection run ahead in a thread; the people of several images are fitted as one
+    tensor problem, each equal to its image's own fit to rounding. The arguments are those of
+    :func:`fit_image`; ``ranking`` (default :class:`~smplify.keypoints.ranking.RankingConfig`)
+    orders and filters detected people (given keypoints keep their order unless ``ranking`` is
+    given), ``source`` is a :func:`people_source` built before (it replaces ``keypoints``,
+    ``layout``, ``detector`` and its options), ``batch_people`` sizes the batches.
+    """
+    from smplify.photos.batch import fit_photos
+
+    given = keypoints is not None or source is not None
+    source = source or people_source(keypoints=keypoints, layout=layout, detector=detector,
+                                     detector_options=detector_options)
+    rank = ranking if ranking is not None or given else RankingConfig()
+    cam_kw = {"camera": camera, "focal": focal, "fov": fov, "intrinsics": intrinsics}
+    yield from fit_photos(images, source, model=model, config=config, camera_kw=cam_kw, ranking=rank,
+                          batch_people=batch_people)
 
 
 def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
               model="anny", camera: Camera | None = None, focal: float | None = None,
               fov: float | None = None, intrinsics: str | None = None,
-              config: FitConfig | None = None) -> FitResult:
+              config: FitConfig | None = None, ranking: RankingConfig | None = None) -> FitResult:
     """Fit bodies to the people in a photo.
 
     Args:
@@ -119,43 +178,24 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
         keypoints: people given instead of detecting them: a list of :class:`Keypoints2D`, or the
             path of a keypoint file (OpenPose / COCO JSON, CSV, NPY; see ``layout``).
         layout: the layout of a CSV/NPY keypoint file (``coco17``, ``body25``, ``blazepose33``,
-            ``wholebody133``, ``h36m17``, ...).
+            ``wholebody133``, ``h36m17``, ...); with a JSON file it must agree with the file's.
         detector: detector spec when ``keypoints`` is ``None`` (see ``smplify detectors``).
         model: body spec or model.
         camera, focal, fov, intrinsics: intrinsics, in order of trust user > EXIF > default FOV
             (see :func:`smplify.camera.resolve_camera`); at most one of them.
         config: fitter settings.
+        ranking: order and filtering of detected people (:mod:`smplify.keypoints.ranking`):
+            ``people[0]`` is the photo's subject; duplicates and people mostly outside the image
+            are left out.
     Returns:
-        :class:`FitResult` (``timings`` includes ``"detect"`` when a detector ran).
+        :class:`FitResult` (``timings`` includes ``"detect"``).
+    Raises:
+        SmplifyError: the image cannot be read, or the settings are wrong.
     """
-    import time
-
-    image_path = None
-    img = None
-    if isinstance(image_or_path, (str, os.PathLike)):
-        image_path = str(image_or_path)
-        from smplify.detectors.base import read_image
-
-        img = read_image(image_path)
-    elif isinstance(image_or_path, np.ndarray):
-        img = image_or_path
-        if img.ndim != 3 or img.shape[2] != 3:
-            raise InputFileError(f"image array has shape {img.shape}, expected (H, W, 3) uint8 BGR")
-    else:
+    if not isinstance(image_or_path, (str, os.PathLike, np.ndarray)):
         raise ConfigError(f"fit_image needs a path or an (H, W, 3) array, got {type(image_or_path).__name__}")
-    H, W = img.shape[:2]
-    cam, _source = resolve_camera(W, H, camera=camera, focal=focal, fov=fov, intrinsics=intrinsics,
-                                  image=image_path)
-    t0 = time.perf_counter()
-    if keypoints is None:
-        from smplify.detectors.registry import create_detector
-
-        people = create_detector(detector).detect(img, image_path=image_path)
-    elif isinstance(keypoints, (str, os.PathLike)):
-        people = load_keypoints_file(keypoints, layout, image_path)
-    else:
-        people = list(keypoints)
-    t_detect = time.perf_counter() - t0
-    res = fit_keypoints(people, cam, model=model, config=config, image_path=image_path)
-    res.timings["detect"] = t_detect
-    return dataclasses.replace(res, camera_source=_source)
+    (fit,) = fit_images([image_or_path], keypoints=keypoints, layout=layout, detector=detector, model=model,
+                        camera=camera, focal=focal, fov=fov, intrinsics=intrinsics, config=config, ranking=ranking)
+    if fit.error is not None:
+        raise fit.error
+    return fit.result

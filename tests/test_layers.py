@@ -3,7 +3,7 @@
 Imports are read with :mod:`ast` from the source files, including the ones inside functions
 (a circle hidden behind a function-level import is still a circle). The layers, top to bottom::
 
-    cli -> api -> (video, register) -> io -> (fitting, detectors) -> (body, priors, render)
+    cli -> api -> (video, register, photos) -> io -> (fitting, detectors) -> (body, priors, render)
         -> (keypoints, camera) -> (errors, util)
 
 ``io`` writes a fit's files, so it sits above ``fitting`` (it reads ``FitResult``) and below the
@@ -28,7 +28,7 @@ SOURCES = {"smplify": ROOT / "smplify", "smplify.detectors": ROOT / "detectors",
 TIERS = (
     ("cli",),
     ("api",),
-    ("video", "register"),
+    ("video", "register", "photos"),
     ("io",),
     ("fitting", "detectors"),
     ("body", "priors", "render"),

@@ -20,7 +20,8 @@ from pathlib import Path
 
 from smplify.errors import ConfigError, InputFileError, OutputError, SmplifyError
 
-__all__ = ["add_arguments", "run", "add_detector_arguments", "detector_from_args", "collect_images"]
+__all__ = ["add_arguments", "run", "add_detector_arguments", "detector_from_args", "detector_options",
+           "collect_images", "output_stems"]
 
 
 def _pair(text: str) -> tuple[int, int]:
@@ -61,17 +62,14 @@ def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
                    help="ONNX models: per-channel std in 0-255 pixel units")
     g.add_argument("--hands", action="store_true", default=None,
                    help="BlazePose: also find 21 keypoints per hand (layout blazepose33_hands)")
-    g.add_argument("--max-people", type=int, default=None, metavar="N",
-                   help="BlazePose: keep at most N people per image (largest first)")
     g.add_argument("--detector-format", choices=("simcc", "heatmap", "heatmap_udp", "yolo_pose"),
                    default=None, help="ONNX models: output decoding (default: from metadata or the output shapes; "
                                       "heatmap_udp for ViTPose)")
 
 
-def detector_from_args(args: argparse.Namespace):
-    """Build the detector the ``--detector*`` flags describe."""
-    from smplify.detectors.registry import create_detector
-
+def detector_options(args: argparse.Namespace) -> dict:
+    """The ``create_detector`` options the ``--detector*`` flags describe (``--detector-layout``
+    as ``layout``); raises :class:`ConfigError` for ONNX-only flags with another detector."""
     options = {}
     for flag, key in (("detector_input_size", "input_size"), ("detector_mean", "mean"),
                       ("detector_std", "std"), ("detector_format", "format")):
@@ -79,15 +77,21 @@ def detector_from_args(args: argparse.Namespace):
         if value is not None:
             options[key] = value
     spec = getattr(args, "detector", None) or "blazepose"
-    onnx_options = dict(options)
-    for flag in ("hands", "max_people"):
-        value = getattr(args, flag, None)
-        if value is not None:
-            options[flag] = value
-    if onnx_options and not (spec.lower().startswith("onnx:") or spec.lower().endswith(".onnx")):
-        raise ConfigError(f"--detector-{next(iter(onnx_options)).replace('_', '-')} applies to onnx: detectors only, "
+    if options and not (spec.lower().startswith("onnx:") or spec.lower().endswith(".onnx")):
+        raise ConfigError(f"--detector-{next(iter(options)).replace('_', '-')} applies to onnx: detectors only, "
                           f"not {spec!r}")
-    return create_detector(spec, layout=getattr(args, "detector_layout", None), **options)
+    if getattr(args, "hands", None) is not None:
+        options["hands"] = args.hands
+    if getattr(args, "detector_layout", None) is not None:
+        options["layout"] = args.detector_layout
+    return options
+
+
+def detector_from_args(args: argparse.Namespace):
+    """Build the detector the ``--detector*`` flags describe."""
+    from smplify.detectors.registry import create_detector
+
+    return create_detector(getattr(args, "detector", None) or "blazepose", **detector_options(args))
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -98,6 +102,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--min-conf", type=float, default=0.0, metavar="C",
                         help="draw only points with confidence above C (the JSON keeps all)")
     add_detector_arguments(parser)
+    from smplify.cli.fit_flags import add_people_arguments
+
+    add_people_arguments(parser)
 
 
 def collect_images(inputs: list[str]) -> list[Path]:
@@ -117,7 +124,7 @@ def collect_images(inputs: list[str]) -> list[Path]:
     return out
 
 
-def _output_stems(images: list[Path]) -> list[str]:
+def output_stems(images: list[Path]) -> list[str]:
     """``<stem>`` per image; images sharing a stem (a.jpg, a.png) get ``<stem>_<ext>``."""
     count: dict[str, int] = {}
     for p in images:
@@ -125,7 +132,7 @@ def _output_stems(images: list[Path]) -> list[str]:
     return [p.stem if count[p.stem] == 1 else f"{p.stem}_{p.suffix.lstrip('.').lower()}" for p in images]
 
 
-def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float) -> str:
+def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float, ranking) -> str:
     import cv2
 
     from smplify.detectors.base import read_image
@@ -136,6 +143,9 @@ def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float)
     t0 = time.perf_counter()
     people = detector.detect(image, image_path=str(path))
     ms = (time.perf_counter() - t0) * 1000
+    from smplify.keypoints.ranking import rank_people
+
+    people = rank_people(people, image.shape[1], image.shape[0], ranking).people
     json_path = out_dir / f"{stem}_keypoints.json"
     png_path = out_dir / f"{stem}_keypoints.png"
     h, w = image.shape[:2]
@@ -155,14 +165,17 @@ def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float)
 def run(args: argparse.Namespace) -> int:
     images = collect_images(args.inputs)
     detector = detector_from_args(args)
+    from smplify.cli.fit_flags import ranking_from_args
+
+    ranking = ranking_from_args(args)
     out_dir = Path(args.out)
     from smplify.util.atomic import ensure_output_dir
 
     ensure_output_dir(out_dir)  # an unwritable --out fails once, before the first image
     failed = 0
-    for path, stem in zip(images, _output_stems(images)):
+    for path, stem in zip(images, output_stems(images)):
         try:
-            print(_detect_one(detector, path, stem, out_dir, args.min_conf), flush=True)
+            print(_detect_one(detector, path, stem, out_dir, args.min_conf, ranking), flush=True)
         except OutputError:
             raise  # the output folder will not get better for the next image
         except SmplifyError as e:

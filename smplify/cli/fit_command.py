@@ -1,24 +1,25 @@
 """``smplify IMAGE... [--keypoints FILE --layout NAME] [--focal PX | --fov DEG | --intrinsics fx,fy,cx,cy]
 [--model anny | smpl:PATH | smplx:PATH] [--out DIR] [--detector SPEC]``: fit bodies to photos.
 
-For every image it writes ``DIR/<image stem>/result.json`` (schema: :mod:`smplify.fitting.result`),
-atomically, plus the meshes and pictures of :mod:`smplify.io` when that part is installed, and
-prints one line per image. With ``--keypoints`` no detector runs. The config flags map onto
-:class:`smplify.fitting.config.FitConfig`.
+Photos go through :func:`smplify.api.fit_images`: reading and detection run ahead in a thread,
+the people of several images are fitted as one batch. For every image it writes
+``DIR/<image stem>/result.json`` (schema: ``smplify/io/result.schema.json``) atomically, then the
+meshes and pictures of :mod:`smplify.io`, and prints one line per image (with a progress bar for
+several). With ``--keypoints`` no detector runs. Videos, globs, ``.txt`` lists and ``--sequence``
+folders go to :mod:`smplify.cli.video_args`. The fitting flags are :mod:`smplify.cli.fit_flags`.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
-import math
 import sys
 import time
 from pathlib import Path
 
 from smplify.errors import ConfigError, OutputError, SmplifyError
 
-__all__ = ["add_arguments", "run", "config_from_args"]
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="use these 2D keypoints instead of a detector: OpenPose/COCO JSON, "
                              "or CSV/NPY rows x,y,conf (then give --layout)")
     parser.add_argument("--layout", metavar="NAME", default=None,
-                        help="layout of --keypoints: coco17, body25, blazepose33, wholebody133, h36m17, ...")
+                        help="layout of --keypoints: coco17, body25, blazepose33, wholebody133, h36m17, ... "
+                             "(needed for CSV/NPY; with JSON it must agree with the file)")
     cam = parser.add_argument_group("camera (default: EXIF focal length, else a 55 degree field of view)")
     ex = cam.add_mutually_exclusive_group()
     ex.add_argument("--focal", type=float, metavar="PX", help="focal length in pixels")
@@ -39,129 +41,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ex.add_argument("--intrinsics", metavar="FX,FY,CX,CY", help="full pinhole intrinsics in pixels")
     parser.add_argument("--model", default="anny", metavar="SPEC",
                         help="body model: anny (default), smpl:PATH, smplh:PATH, smplx:PATH")
-    g = parser.add_argument_group("fitting")
-    g.add_argument("--pose-prior", choices=("gmm", "vae", "l2", "none"), default=None,
-                   help="pose prior (default: gmm for anny; l2 for SMPL-family models)")
-    g.add_argument("--pose-space", choices=("axis_angle", "vae_latent"), default=None,
-                   help="optimise joint rotations (default) or the VAE latent code (needs --pose-prior vae)")
-    g.add_argument("--no-capsules", action="store_true", help="switch off the interpenetration penalty")
-    g.add_argument("--no-bending", action="store_true", help="switch off the elbow/knee bending prior")
-    g.add_argument("--no-gravity", action="store_true",
-                   help="switch off the gravity prior (upright torso and legs, camera roughly level); "
-                        "for people upside down or lying, or a camera looking straight down")
-    g.add_argument("--no-hands", action="store_true", help="ignore hand keypoints (no SMPLify-X hand fitting)")
-    g.add_argument("--face", action="store_true", help="also fit face keypoints (when the body has them)")
-    g.add_argument("--hypotheses", type=int, default=None, metavar="N",
-                   help="orientation hypotheses: N yaws evenly spaced (default 4; 1 = facing the camera only)")
-    g.add_argument("--retrieved", type=int, default=None, metavar="N",
-                   help="also start from the N corpus poses whose projection matches the keypoints best "
-                        "(default 4; 0 = off)")
-    g.add_argument("--sigma", type=float, default=None, metavar="PCT",
-                   help="robust reprojection scale, percent of the person's height (default 15)")
-    g.add_argument("--max-iters", type=int, default=None, metavar="N",
-                   help="iterations per annealing stage at most (default per stage: 30-40)")
-    g.add_argument("--converge", action="store_true",
-                   help="run each person's winning fit on until it converges (up to 100 more iterations of the "
-                        "last stage) instead of stopping at the stage's cap: a lower 2D error, 1.0-1.1x the time")
-    lc = g.add_mutually_exclusive_group()
-    lc.add_argument("--fit-local-changes", action="store_true",
-                    help="anny: fit the 9 skeleton lengths and widths (torso_length ... neck_length) in videos "
-                         "too (images fit them by default; video windows hold them at 0)")
-    lc.add_argument("--hold-local-changes", action="store_true",
-                    help="anny: hold the 9 skeleton lengths and widths at 0 in images too")
-    g.add_argument("--fix-shape", default=None, metavar="NAMES",
-                   help="comma-separated shape parameters held at the model's default instead of fitted "
-                        "(replaces the model's default list), "
-                        "e.g. torso_length,thigh_length (result.json lists a model's names as shape_names; "
-                        "anny: gender, age, muscle, weight, height, proportions, torso_length, waist_to_hip, "
-                        "thigh_length, shin_length, upper_arm_length, forearm_length, shoulder_width, "
-                        "hip_width, neck_length)")
-    g.add_argument("--threads", type=int, default=0, metavar="N", help="torch CPU threads (default: torch's)")
+    parser.add_argument("--timings", action="store_true",
+                        help="print where the run's time went (start-up, detect, fit, write, render) on stderr")
     from smplify.cli.detect_command import add_detector_arguments
-
-    add_detector_arguments(parser)
+    from smplify.cli.fit_flags import add_fit_arguments
+    from smplify.cli.video_args import add_video_arguments
     from smplify.io.options import add_output_arguments
 
+    add_fit_arguments(parser)
+    add_detector_arguments(parser)
     add_output_arguments(parser)
-    from smplify.cli.video_args import add_video_arguments
-
     add_video_arguments(parser)
-
-
-def config_from_args(args: argparse.Namespace):
-    """The :class:`FitConfig` the fitting flags describe (unset flags keep the defaults)."""
-    from smplify.fitting.config import FitConfig
-
-    cfg = FitConfig()
-    pri = cfg.priors
-    changes = {}
-    if getattr(args, "pose_prior", None):
-        changes["pose_prior"] = args.pose_prior
-    if getattr(args, "pose_space", None):
-        changes["pose_space"] = args.pose_space
-        if args.pose_space == "vae_latent" and not getattr(args, "pose_prior", None):
-            changes["pose_prior"] = "vae"
-    if getattr(args, "no_capsules", False):
-        changes["capsules"] = False
-    if getattr(args, "no_bending", False):
-        changes["bending"] = False
-    if getattr(args, "no_gravity", False):
-        changes["gravity"] = False
-    pri = dataclasses.replace(pri, **changes)
-    top = {"priors": pri, "threads": int(getattr(args, "threads", 0) or 0)}
-    if getattr(args, "fit_local_changes", False):
-        top["fixed_shape"] = ()
-    if getattr(args, "hold_local_changes", False):
-        from smplify.body.anny_model import LOCAL_NAMES
-
-        top["fixed_shape"] = LOCAL_NAMES
-    if getattr(args, "fix_shape", None):
-        top["fixed_shape"] = tuple(n.strip() for n in args.fix_shape.split(",") if n.strip())
-    if getattr(args, "no_hands", False):
-        top["hands"] = False
-    if getattr(args, "face", False):
-        top["face"] = True
-    n = getattr(args, "hypotheses", None)
-    if n is not None:
-        if n < 1:
-            raise ConfigError(f"--hypotheses {n} must be >= 1")
-        top["hypotheses"] = dataclasses.replace(cfg.hypotheses, yaws_deg=tuple(360.0 * i / n for i in range(n)),
-                                                keep_yaws=min(cfg.hypotheses.keep_yaws, n))
-    r = getattr(args, "retrieved", None)
-    if r is not None:
-        if r < 0:
-            raise ConfigError(f"--retrieved {r} must be >= 0")
-        top["hypotheses"] = dataclasses.replace(top.get("hypotheses", cfg.hypotheses), retrieved=int(r))
-    if getattr(args, "threads", 0) and args.threads < 0:
-        raise ConfigError(f"--threads {args.threads} must be >= 0 (0 = torch's default)")
-    if getattr(args, "sigma", None) is not None:
-        if not (math.isfinite(args.sigma) and args.sigma > 0):
-            raise ConfigError(f"--sigma {args.sigma} must be a positive percentage of the person's height, e.g. 15")
-        top["data"] = dataclasses.replace(cfg.data, sigma=float(args.sigma))
-    if getattr(args, "max_iters", None) is not None:
-        if args.max_iters < 1:
-            raise ConfigError(f"--max-iters {args.max_iters} must be >= 1")
-        top["stages"] = tuple(dataclasses.replace(s, max_iters=int(args.max_iters)) for s in cfg.stages)
-    if getattr(args, "converge", False):
-        top["optimizer"] = dataclasses.replace(cfg.optimizer, polish_iters=100)
-    return cfg.replace(**top)
-
-
-def _images(inputs: list[str]) -> list[Path]:
-    try:
-        from smplify.cli.detect_command import collect_images
-
-        return collect_images(inputs)
-    except ImportError:  # pragma: no cover
-        return [Path(s) for s in inputs]
-
-
-def _write_outputs(result, image, out_dir: Path, body, args) -> dict:
-    """result.json first, then npz, meshes and pictures (see :func:`smplify.io.write_fit_outputs`)."""
-    from smplify.io.options import OutputOptions
-    from smplify.io.outputs import write_fit_outputs
-
-    return dict(write_fit_outputs(result, image, out_dir, body=body, options=OutputOptions.from_args(args)))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -169,83 +59,125 @@ def run(args: argparse.Namespace) -> int:
 
     if wants_video(args):  # video files, quoted globs, .txt frame lists, folders with --sequence
         return run_video_inputs(args)
+    return run_photos(args)
 
-    from smplify.api import fit_keypoints, load_keypoints_file
-    from smplify.body.registry import load_body_model
-    from smplify.camera import resolve_camera
+
+def _pose_prior_for(model: str, cfg, args: argparse.Namespace):
+    """The shipped GMM/VAE are trained on anny's rig; SMPL-family fits default to the L2 prior."""
+    family = model.split(":", 1)[0].lower()
+    if getattr(args, "pose_prior", None) is None and family != "anny" and cfg.priors.pose_prior in ("gmm", "vae"):
+        print(f"smplify: note: no shipped pose prior for the {family} rig; using the L2 pose prior "
+              f"(choose with --pose-prior l2|none)", file=sys.stderr)
+        return cfg.replace(priors=dataclasses.replace(cfg.priors, pose_prior="l2"))
+    return cfg
+
+
+def run_photos(args: argparse.Namespace) -> int:
+    """Fit every photo of ``args.inputs``; returns the exit code (1 when an image failed)."""
+    from smplify import api
+    from smplify.cli.detect_command import collect_images, detector_options, output_stems
+    from smplify.cli.fit_flags import config_from_args, ranking_from_args
     from smplify.io.options import OutputOptions
 
     if args.layout and not args.keypoints:
         raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
-    OutputOptions.from_args(args)  # a bad output flag fails before any fitting
-    cfg = config_from_args(args)
-    images = _images(args.inputs)
-    kp_reader = _check_run_settings(args, images)  # camera flags, --keypoints path, --out: once, not once per image
-    if args.keypoints and len(images) > 1 and not Path(args.keypoints).is_dir():
-        print("smplify: note: one --keypoints file for several images: each image takes its own "
-              "entries from it", file=sys.stderr)
-    body = load_body_model(args.model)
-    if getattr(args, "pose_prior", None) is None and body.name != "anny" and cfg.priors.pose_prior in ("gmm", "vae"):
-        # The shipped GMM/VAE are trained on anny's rig; SMPL-family fits default to the L2 prior.
-        cfg = cfg.replace(priors=dataclasses.replace(cfg.priors, pose_prior="l2"))
-        print(f"smplify: note: no shipped pose prior for the {body.name} rig; using the L2 pose prior "
-              f"(choose with --pose-prior l2|none)", file=sys.stderr)
-    detector = None
-    if not args.keypoints:
-        from smplify.cli.detect_command import detector_from_args
+    t_main = time.perf_counter()
+    opts = OutputOptions.from_args(args)  # a bad output flag fails before any fitting
+    cfg = _pose_prior_for(args.model, config_from_args(args), args)
+    ranking = ranking_from_args(args) if not args.keypoints or args.max_people else None
+    images = collect_images(args.inputs)
+    source = _check_run_settings(args, images)
+    fits = api.fit_images(images, source=source, model=args.model, focal=args.focal, fov=args.fov,
+                          intrinsics=args.intrinsics, config=cfg, ranking=ranking,
+                          detector=args.detector or "blazepose", detector_options=detector_options(args))
+    report = _Report(args, len(images), t_main)
+    for fit, stem in zip(fits, output_stems(images)):
+        if fit.error is not None:
+            if isinstance(fit.error, OutputError) or len(images) == 1:
+                raise fit.error
+            report.failed(fit)
+            continue
+        report.written(fit, _write(fit, Path(args.out) / stem, args, opts, report))
+    return report.close()
 
-        detector = detector_from_args(args)
-    out_root = Path(args.out)
-    failures = 0
-    for path in images:
-        try:
-            t0 = time.perf_counter()
-            from smplify.detectors.base import read_image
 
-            image = read_image(path)
-            H, W = image.shape[:2]
-            cam, source = resolve_camera(W, H, focal=args.focal, fov=args.fov, intrinsics=args.intrinsics,
-                                         image=str(path))
-            if detector is not None:
-                people = detector.detect(image, image_path=str(path))
-            else:
-                people = load_keypoints_file(args.keypoints, args.layout, str(path), reader=kp_reader)
-            t_det = time.perf_counter() - t0
-            result = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
-            result.timings["detect"] = t_det
-            result = dataclasses.replace(result, body_model=args.model, camera_source=source)
-            out_dir = out_root / path.stem
-            paths = _write_outputs(result, image, out_dir, body, args)
-            n_ok = sum(p.ok for p in result.people)
-            n = len(result.people)
-            dt = time.perf_counter() - t0
-            if n == 0 and args.keypoints:
-                print(f"no person in {args.keypoints} for {path} (no keypoint with confidence > 0) "
-                      f"-> {paths.get('result.json')} (empty)")
-            elif n == 0:
-                print(f"no person found in {path} -> {paths.get('result.json')} (empty)")
-            else:
-                notes = [w for p in result.people for w in p.quality.warnings]
-                extra = f"; warnings: {'; '.join(sorted(set(notes)))}" if notes else ""
-                print(f"{path}: {n_ok}/{n} people fitted in {dt:.2f} s "
-                      f"(camera: {result.camera_source}, f={result.camera.fx:.0f} px) -> {out_dir}{extra}")
-        except OutputError:
-            raise  # the output folder will not get better for the next image
-        except SmplifyError as e:
-            if len(images) == 1:
-                raise
-            msg = str(e)
-            print(f"smplify: error: {msg if str(path) in msg else f'{path}: {msg}'}", file=sys.stderr)
-            failures += 1
-    if failures:
-        print(f"smplify: {failures} of {len(images)} images failed; the others were written to {out_root}",
-              file=sys.stderr)
-    return 1 if failures else 0
+def _write(fit, out_dir: Path, args: argparse.Namespace, opts, report) -> dict:
+    from smplify.body.registry import load_body_model
+    from smplify.io.outputs import write_fit_outputs
+
+    result = dataclasses.replace(fit.result, body_model=args.model)
+    return dict(write_fit_outputs(result, fit.image, out_dir, body=load_body_model(args.model), options=opts,
+                                  timings=report.io))
+
+
+class _Report:
+    """The per-image lines, the progress bar of a batch, the failures and ``--timings``."""
+
+    def __init__(self, args: argparse.Namespace, n: int, t_main: float) -> None:
+        self.args, self.n, self.t_main, self.fails = args, n, t_main, 0
+        self.io: dict[str, float] = {}
+        self.fit = self.detect = 0.0
+        self.t_first_fit: float | None = None
+        self.bar = None
+        if n > 1:
+            from tqdm import tqdm
+
+            # images/s and the time left; off when stderr is not a terminal (logs, pipes)
+            self.bar = tqdm(total=n, unit="image", desc="fit", dynamic_ncols=True, file=sys.stderr, disable=None)
+
+    def _print(self, line: str, err: bool = False) -> None:
+        if self.bar is not None:
+            self.bar.write(line, file=sys.stderr if err else sys.stdout)
+        else:
+            print(line, file=sys.stderr if err else sys.stdout)
+
+    def failed(self, fit) -> None:
+        msg = str(fit.error)
+        self._print(f"smplify: error: {msg if str(fit.path) in msg else f'{fit.path}: {msg}'}", err=True)
+        self.fails += 1
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def written(self, fit, paths: dict) -> None:
+        res, t = fit.result, fit.result.timings
+        if self.t_first_fit is None:  # the first batch's fit began this long before its results came
+            self.t_first_fit = time.perf_counter() - self.t_main - sum(self.io.values()) - t.get("total", 0.0)
+        self.fit += t.get("total", 0.0) / max(t.get("images_in_batch", 1.0), 1.0)
+        self.detect += t.get("detect", 0.0)
+        n, n_ok = len(res.people), sum(p.ok for p in res.people)
+        left = f"; left out {len(fit.dropped)} detection(s): {fit.dropped[0][1]}" if fit.dropped else ""
+        if n == 0 and self.args.keypoints:
+            line = (f"no person in {self.args.keypoints} for {fit.path} (no keypoint with confidence > 0) "
+                    f"-> {paths.get('result.json')} (empty)")
+        elif n == 0:
+            line = f"no person found in {fit.path} -> {paths.get('result.json')} (empty){left}"
+        else:
+            notes = sorted({w for p in res.people for w in p.quality.warnings})
+            line = (f"{fit.path}: {n_ok}/{n} people fitted in {fit.seconds:.2f} s (camera: {res.camera_source}, "
+                    f"f={res.camera.fx:.0f} px) -> {Path(paths['result.json']).parent}"
+                    f"{'; warnings: ' + '; '.join(notes) if notes else ''}{left}")
+        self._print(line)
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def close(self) -> int:
+        if self.bar is not None:
+            self.bar.close()
+        if self.args.timings:
+            total = time.perf_counter() - self.t_main
+            print(f"smplify: timings: start-up {self.t_first_fit or 0.0:.3f} s (main() to the first fit), "
+                  f"detect {self.detect:.3f} s, fit {self.fit:.3f} s, write {self.io.get('write', 0.0):.3f} s, "
+                  f"render {self.io.get('render', 0.0):.3f} s, total {total:.3f} s (from main())", file=sys.stderr)
+        if self.fails:
+            print(f"smplify: {self.fails} of {self.n} images failed; the others were written to {self.args.out}",
+                  file=sys.stderr)
+        return 1 if self.fails else 0
 
 
 def _check_run_settings(args: argparse.Namespace, images: list[Path]):
     """Fail before the first image on settings that would fail every image the same way; returns
-    the --keypoints reader (``None`` without --keypoints), built once for all images."""
+    the people source of :func:`smplify.api.people_source` for ``--keypoints`` (its file read
+    once for all images), else ``None`` (the detector runs)."""
     from smplify.camera import resolve_camera
     from smplify.util.atomic import ensure_output_dir
 
@@ -256,12 +188,15 @@ def _check_run_settings(args: argparse.Namespace, images: list[Path]):
         from smplify.keypoints import get_layout
 
         get_layout(args.layout)  # LayoutError naming the known layouts
-    reader = None
+    source = None
     if args.keypoints:
-        from smplify.api import keypoint_reader, load_keypoints_file
+        from smplify import api
 
-        reader = keypoint_reader(args.keypoints, args.layout)
+        source = api.people_source(keypoints=args.keypoints, layout=args.layout)
         if images and Path(args.keypoints).is_file():  # one file for all images: a malformed file fails once
-            load_keypoints_file(args.keypoints, args.layout, str(images[0]), reader=reader)
+            source()(None, str(images[0]))
+        if len(images) > 1 and not Path(args.keypoints).is_dir():
+            print("smplify: note: one --keypoints file for several images: each image takes its own "
+                  "entries from it", file=sys.stderr)
     ensure_output_dir(args.out)
-    return reader
+    return source

@@ -56,21 +56,17 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _kwargs(args: argparse.Namespace) -> dict:
-    from smplify.cli.fit_command import config_from_args
+    from smplify.cli.detect_command import detector_options
+    from smplify.cli.fit_flags import config_from_args, ranking_from_args
+    from smplify.io.options import OutputOptions
 
-    options = {}
-    for flag, key in (("hands", "hands"), ("max_people", "max_people"), ("detector_layout", "layout"),
-                      ("detector_input_size", "input_size"), ("detector_mean", "mean"),
-                      ("detector_std", "std"), ("detector_format", "format")):
-        v = getattr(args, flag, None)
-        if v is not None:  # the same create_detector options as smplify detect's --detector* flags
-            options[key] = v
-    return {"detector": getattr(args, "detector", None) or "blazepose", "detector_options": options,
+    return {"detector": getattr(args, "detector", None) or "blazepose", "detector_options": detector_options(args),
             "model": getattr(args, "model", "anny"), "every": args.every, "start": args.start, "end": args.end,
             "window": args.window, "focal": getattr(args, "focal", None), "fov": getattr(args, "fov", None),
             "intrinsics": getattr(args, "intrinsics", None), "config": config_from_args(args),
+            "ranking": ranking_from_args(args),
             "overlay": not args.no_overlay, "overlay_scale": args.overlay_scale,
-            "renderer": getattr(args, "renderer", None) or "auto",
+            "renderer": getattr(args, "renderer", None) or OutputOptions.renderer,
             "video_codec": getattr(args, "video_codec", None) or "auto"}
 
 

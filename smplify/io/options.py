@@ -45,8 +45,10 @@ class OutputOptions:
         world: write meshes y-up (camera coordinates rotated 180 degrees about x: x right, y up,
             z towards the viewer), which Blender's glTF/OBJ importers expect; default is OpenCV
             camera coordinates (x right, y down, z forward, metres).
-        renderer: ``auto`` (OpenGL through pyrender when EGL or OSMesa works, else the software
-            renderer), ``pyrender`` or ``software``.
+        renderer: ``software`` (the default: numpy, no start-up; the same pictures as OpenGL and
+            as fast up to 1920 px wide, where pyrender's first picture in a process costs about a
+            second of GL probing and set-up), ``pyrender`` (OpenGL through EGL or OSMesa) or
+            ``auto`` (pyrender when EGL or OSMesa works, else software).
         video_codec: one of :data:`VIDEO_CODECS` for overlay videos.
     """
 
@@ -58,7 +60,7 @@ class OutputOptions:
     scale: float = 1.0
     max_side: int = 2048
     world: bool = False
-    renderer: str = "auto"
+    renderer: str = "software"
     video_codec: str = "auto"
 
     def __post_init__(self) -> None:
@@ -161,6 +163,7 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-side", type=int, metavar="PX",
                    help="largest picture side in pixels after --render-scale, 0 = no limit (default: 2048)")
     g.add_argument("--renderer", choices=RENDERERS,
-                   help="auto (OpenGL via EGL/OSMesa, else software; default), pyrender or software")
+                   help="software (default: no start-up, the same pictures), pyrender (OpenGL via EGL/OSMesa) "
+                        "or auto (pyrender when OpenGL works, else software)")
     g.add_argument("--video-codec", choices=VIDEO_CODECS,
                    help="overlay video codec: auto (avc1, then vp09, then mp4v; default) or one of them")

@@ -9,6 +9,7 @@ written, then a :class:`~smplify.errors.RenderError` says what failed and what w
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -102,7 +103,8 @@ def render_result_views(result: FitResult, image_bgr: np.ndarray | None, vertice
 
 
 def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: str | os.PathLike, *,
-                      body=None, options: OutputOptions | None = None, renderer=None) -> dict[str, Path]:
+                      body=None, options: OutputOptions | None = None, renderer=None,
+                      timings: dict | None = None) -> dict[str, Path]:
     """Write all files of one fitted image into ``out_dir``; ``result.json`` first.
 
     Args:
@@ -114,6 +116,8 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
             ``load_body_model(result.body_model)``), used to rebuild the meshes.
         options: :class:`OutputOptions` (defaults when ``None``).
         renderer: a renderer to reuse across calls (default: ``get_renderer(options.renderer)``).
+        timings: a dict to which the seconds spent are added, under ``"write"`` (result files
+            and meshes) and ``"render"`` (drawing and encoding the pictures).
     Returns:
         ``{file name: path}`` of the files written (``"result.json"``, ``"result.npz"``,
         ``"person_0.obj"``, ``"overlay.png"``, ...).
@@ -124,6 +128,8 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
             attribute holds them) and the message says which.
     """
     opts = options or OutputOptions()
+    clock = timings if timings is not None else {}
+    t0 = time.perf_counter()
     out = ensure_output_dir(out_dir)
     paths: dict[str, Path] = {RESULT_JSON: write_result_json(result, out / RESULT_JSON)}
     ok_idx = [i for i, p in enumerate(result.people) if p.ok]
@@ -145,6 +151,8 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
                 for i in ok_idx]
         paths.update(write_person_meshes(out, vertices, faces, ok_idx, opts.mesh_formats, world=opts.world,
                                          colors=cols))
+    t1 = time.perf_counter()
+    clock["write"] = clock.get("write", 0.0) + t1 - t0
     if not opts.views:
         return paths
     pics, errors = render_result_views(result, image_bgr, vertices, faces, opts, renderer)
@@ -153,6 +161,7 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
         futs = {name: ex.submit(write_png, out / f"{name}.png", pic) for name, pic in pics.items()}
     for name, fut in futs.items():
         paths[f"{name}.png"] = fut.result()
+    clock["render"] = clock.get("render", 0.0) + time.perf_counter() - t1
     if errors:
         failed = [v for v in opts.views if v in errors]
         why = "; ".join(f"{v}: {errors[v]}" for v in failed) or "; ".join(errors.values())

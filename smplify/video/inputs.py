@@ -15,15 +15,14 @@ from __future__ import annotations
 import dataclasses
 import glob as _glob
 import os
-import queue
 import re
-import threading
 from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 
 from smplify.errors import ConfigError, InputFileError
+from smplify.util.ahead import Ahead
 
 __all__ = ["Frame", "FrameSource", "Prefetcher", "VIDEO_EXTENSIONS", "is_video_input"]
 
@@ -245,10 +244,7 @@ class FrameSource:
             cap.release()
 
 
-_END = object()
-
-
-class Prefetcher:
+class Prefetcher(Ahead):
     """Iterate frames decoded and detected in a background thread, ``depth`` frames ahead.
 
     Args:
@@ -264,57 +260,21 @@ class Prefetcher:
     def __init__(self, frames: Iterator[Frame], detector=None, depth: int = 8) -> None:
         self._frames = frames
         self._detector = detector
-        self._q: queue.Queue = queue.Queue(maxsize=max(1, depth))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._work, name="smplify-prefetch", daemon=True)
-        self._thread.start()
+        super().__init__(self._detected, depth=depth, name="smplify-prefetch")
 
-    def _put(self, item) -> bool:
-        while not self._stop.is_set():
-            try:
-                self._q.put(item, timeout=0.1)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def _work(self) -> None:
-        try:
-            for fr in self._frames:
-                if self._stop.is_set():
-                    return
-                if fr.image is not None and self._detector is not None:
-                    try:
-                        fr.people = list(self._detector.detect(fr.image, image_path=fr.path))
-                    except Exception as e:  # noqa: BLE001 - a bad frame must not stop the run
-                        fr.error = f"detection failed on frame {fr.index}: {type(e).__name__}: {e}"
-                        fr.people = None
-                if not self._put(fr):
-                    return
-        except BaseException as e:  # noqa: BLE001 - handed to the consumer
-            self._put(e)
-            return
-        self._put(_END)
-
-    def __iter__(self) -> Iterator[Frame]:
-        while True:
-            item = self._q.get()
-            if item is _END:
-                return
-            if isinstance(item, BaseException):
-                raise item
-            yield item
+    def _detected(self) -> Iterator[Frame]:
+        for fr in self._frames:
+            if fr.image is not None and self._detector is not None:
+                try:
+                    fr.people = list(self._detector.detect(fr.image, image_path=fr.path))
+                except Exception as e:  # noqa: BLE001 - a bad frame must not stop the run
+                    fr.error = f"detection failed on frame {fr.index}: {type(e).__name__}: {e}"
+                    fr.people = None
+            yield fr
 
     def close(self) -> None:
         """Stop the background thread (frames not yet consumed are dropped)."""
-        self._stop.set()
-        self._thread.join(timeout=5.0)
+        super().close()
         close = getattr(self._frames, "close", None)
         if close is not None and not self._thread.is_alive():
             close()
-
-    def __enter__(self) -> "Prefetcher":
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -32,6 +32,7 @@ from smplify.errors import ConfigError
 from smplify.fitting.config import FitConfig
 from smplify.util.atomic import atomic_save_npz, ensure_output_dir
 from smplify.keypoints import Keypoints2D
+from smplify.keypoints.ranking import RankingConfig, rank_people
 from smplify.video import outputs as vout
 from smplify.video.inputs import FrameSource, Prefetcher
 from smplify.video.sequence_fit import SequenceConfig, TrackState, WindowFit, fit_track_window, keypoints_in_layout
@@ -85,7 +86,8 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
               config: FitConfig | None = None, sequence: SequenceConfig | None = None,
               tracker: TrackerConfig | None = None, overlay: bool = True, overlay_scale: float = 0.5,
               renderer: str = "auto", video_codec: str = "auto", progress: bool = True,
-              fps: float = 30.0, threads: int = 1, detector_options: dict | None = None) -> dict:
+              fps: float = 30.0, threads: int = 1, detector_options: dict | None = None,
+              ranking=None) -> dict:
     """Detect, track and fit every person of a video; write the outputs under ``out_dir``.
 
     Args:
@@ -125,6 +127,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
     cfg = config or FitConfig()
     seq = dataclasses.replace(sequence or SequenceConfig(), window=int(window))
     tcfg = tracker or TrackerConfig()
+    rank_cfg = ranking or RankingConfig()
     det, det_name = _detector(detector, detector_options)
     from smplify.body.registry import load_body_model
 
@@ -183,7 +186,8 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
                         win_errors.append({"frame": fr.index, "stage": stage, "message": fr.error})
                         people_by_frame.append(None)
                     else:
-                        people_by_frame.append(tracker_obj.update(list(fr.people or []), s))
+                        ranked = rank_people(list(fr.people or []), src.width, src.height, rank_cfg).people
+                        people_by_frame.append(tracker_obj.update(ranked, s))
                 fits, new_states, fit_errors, skipped = _fit_window(body, people_by_frame, w_steps, frames, cam,
                                                                     cfg, seq, states, priors)
                 win_errors += fit_errors

@@ -82,7 +82,8 @@ def test_fit_cli_not_enough_keypoints(scene, tmp_path):
 def test_prior_switches_reach_the_config():
     import argparse
 
-    from smplify.cli.fit_command import add_arguments, config_from_args
+    from smplify.cli.fit_command import add_arguments
+    from smplify.cli.fit_flags import config_from_args
 
     ap = argparse.ArgumentParser()
     add_arguments(ap)
@@ -99,7 +100,8 @@ def test_local_change_flags_reach_the_config():
     import argparse
 
     from smplify.body.anny_model import LOCAL_NAMES
-    from smplify.cli.fit_command import add_arguments, config_from_args
+    from smplify.cli.fit_command import add_arguments
+    from smplify.cli.fit_flags import config_from_args
 
     ap = argparse.ArgumentParser()
     add_arguments(ap)

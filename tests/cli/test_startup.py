@@ -24,5 +24,5 @@ def test_torch_compile_still_gets_the_real_dynamo():
 
 
 def test_the_cli_parser_imports_no_heavy_module():
-    code = "from smplify.cli.main import build_parser; build_parser().parse_args(['fit', 'x.jpg'])"
+    code = "from smplify.cli.main import parse; parse(['x.jpg', '--out', 'o'])"
     assert _modules_after(code, ("torch", "cv2", "trimesh", "onnxruntime", "pyrender")) == []

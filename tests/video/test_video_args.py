@@ -17,7 +17,8 @@ def test_flags_map_onto_fit_video():
                          "--workers", "3", "--no-overlay", "--fov", "60", "--max-people", "2"])
     kw = _kwargs(args)
     assert (kw["every"], kw["start"], kw["end"], kw["window"]) == (2, 10, 50, 8)
-    assert kw["overlay"] is False and kw["fov"] == 60 and kw["detector_options"] == {"max_people": 2}
+    assert kw["overlay"] is False and kw["fov"] == 60 and kw["detector_options"] == {}
+    assert kw["ranking"].max_people == 2  # the best 2 after ranking, not the detector's largest 2
     assert args.workers == 3 and is_video_input("clip.mp4") and not is_video_input("photo.jpg")
 
 
