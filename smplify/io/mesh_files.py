@@ -1,15 +1,17 @@
-"""Mesh files (OBJ, PLY, GLB) through trimesh, placed where the person is.
+"""Mesh files (OBJ, PLY, GLB), placed where the person is.
 
-Coordinates: by default the vertices are exactly the fit's camera-space vertices, translation
+OBJ and PLY: by default the vertices are exactly the fit's camera-space vertices, translation
 included, in OpenCV camera axes (x right, y down, z forward into the scene, metres; the camera is
-at the origin). Several people written this way stand in the same places as in the photo.
+at the origin), as in ``result.npz``. Several people written this way stand in the same places
+as in the photo. With ``world=True`` they are turned 180 degrees about x: x right, y up, z
+towards the viewer (camera still at the origin looking down -z), which Blender's importers expect.
 
-With ``world=True`` they are turned 180 degrees about x: x right, y up, z towards the viewer (the
-OpenGL / glTF convention, camera still at the origin looking down -z). Blender's glTF and OBJ
-importers expect y-up files and turn them into its z-up world, so the people stand upright there.
+GLB follows glTF, whose axes are always +Y up (:mod:`smplify.io.gltf`): the same 180 degree turn,
+so the people open head-up in every glTF viewer, with unit vertex normals and a material of the
+person's colour.
 
-OBJ files carry positions, normals and faces (no colours, for the widest compatibility); PLY and
-GLB also carry the person's colour as vertex colours.
+OBJ files carry positions, normals and faces (no colours, for the widest compatibility); PLY also
+carries the person's colour as vertex colours (through trimesh).
 """
 
 from __future__ import annotations
@@ -26,13 +28,14 @@ from smplify.util.atomic import atomic_write_bytes
 __all__ = ["write_mesh", "write_person_meshes", "camera_to_world", "MESH_SUFFIXES"]
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb")
-#: Camera (OpenCV) -> y-up "world" axes: a 180 degree rotation about x.
-CV_TO_YUP = np.diag([1.0, -1.0, -1.0])
 
 
 def camera_to_world(vertices: np.ndarray) -> np.ndarray:
-    """``(V, 3)`` OpenCV camera coordinates -> y-up (x right, y up, z towards the viewer)."""
-    return (np.asarray(vertices, np.float64) @ CV_TO_YUP.T).astype(np.float32)
+    """``(V, 3)`` OpenCV camera coordinates -> y-up (x right, y up, z towards the viewer), the
+    axes of glTF (:func:`smplify.io.gltf.camera_to_gltf`)."""
+    from smplify.io.gltf import camera_to_gltf
+
+    return camera_to_gltf(vertices)
 
 
 def _obj_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
@@ -52,11 +55,11 @@ def _obj_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
 
 def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, suffix: str,
                 color: tuple[float, float, float] | None) -> bytes:
+    if suffix == ".obj":
+        return _obj_bytes(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
     import trimesh
     from trimesh.exchange.ply import export_ply
 
-    if suffix == ".obj":
-        return _obj_bytes(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
     m = trimesh.Trimesh(vertices=np.asarray(vertices, np.float64), faces=np.asarray(faces, np.int64),
                         process=False, validate=False)
     if color is not None:
@@ -64,9 +67,15 @@ def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, suffix: str,
         m.visual.vertex_colors = np.tile(rgba, (len(m.vertices), 1))
     if suffix == ".ply":
         return export_ply(m, encoding="binary", vertex_normal=True)
-    if suffix == ".glb":
-        return m.export(file_type="glb")
     raise ConfigError(f"unknown mesh format {suffix!r}: use one of {', '.join(MESH_SUFFIXES)}")
+
+
+def _glb(vertices: np.ndarray, faces: np.ndarray, color, name: str) -> bytes:
+    from smplify.io.gltf import camera_to_gltf, glb_bytes
+    from smplify.render.scene import vertex_normals
+
+    normals = vertex_normals(vertices, faces)  # a rotation turns normals as it turns positions
+    return glb_bytes(camera_to_gltf(vertices), faces, camera_to_gltf(normals), color, name)
 
 
 def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, *, world: bool = False,
@@ -77,8 +86,8 @@ def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray,
         path: output file.
         vertices: ``(V, 3)`` camera-space vertices, metres, OpenCV axes (translation included).
         faces: ``(F, 3)`` triangle indices.
-        world: write y-up axes (see the module docstring).
-        color: RGB in [0, 1] for PLY/GLB vertex colours, or ``None``.
+        world: OBJ/PLY in y-up axes (see the module docstring); GLB is always glTF's y-up.
+        color: RGB in [0, 1]: PLY vertex colours, GLB material; or ``None``.
     Returns:
         ``Path(path)``.
 
@@ -89,9 +98,12 @@ def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray,
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise ConfigError(f"unknown mesh format {suffix!r} for {str(path)!r}: use one of {', '.join(MESH_SUFFIXES)}")
-    v = camera_to_world(vertices) if world else np.asarray(vertices, np.float32)
     try:
-        data = _mesh_bytes(v, faces, suffix, color)
+        if suffix == ".glb":
+            data = _glb(vertices, faces, color, path.stem)
+        else:
+            data = _mesh_bytes(camera_to_world(vertices) if world else np.asarray(vertices, np.float32), faces,
+                               suffix, color)
     except (ValueError, TypeError) as e:
         raise OutputError(f"cannot export mesh {str(path)!r}: {e}") from e
     return atomic_write_bytes(path, data)
