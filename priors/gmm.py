@@ -34,7 +34,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from scipy.linalg import solve_triangular
 
 from smplify.errors import ModelFileError, check_shape
 from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, compose_twist, joint_indices, swing_twist
@@ -105,8 +104,10 @@ class GMMPosePrior(torch.nn.Module):
         weights = weights / weights.sum()
         chol = np.linalg.cholesky(covars)
         # precision P = Sigma^-1 = A^T A with A = chol^-1, so maha = ||A (x - mu)||^2
-        eye = np.eye(d)
-        A = np.stack([solve_triangular(c, eye, lower=True) for c in chol])
+        # torch's triangular solve, not scipy's: scipy.linalg's import costs every fit process ~0.1 s
+        # (the float32 whitening matrices come out bit for bit the same)
+        L = torch.from_numpy(chol)
+        A = torch.linalg.solve_triangular(L, torch.eye(d, dtype=L.dtype).expand_as(L), upper=False).numpy()
         logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(1)
         const = -np.log(weights) + 0.5 * logdet + 0.5 * d * np.log(2 * np.pi)
         self.prior_joints = tuple(prior_joints)

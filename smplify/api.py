@@ -145,7 +145,8 @@ def people_source(*, keypoints=None, layout: str | None = None, detector: str = 
 def fit_images(images, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
                detector_options: dict | None = None, source=None, model="anny", camera: Camera | None = None,
                focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
-               config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 16):
+               config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 16,
+               batch_images: int = 16):
     """Fit bodies to the people of many photos, several images per batch; yields
     :class:`~smplify.photos.batch.ImageFit` per image, in order (a bad image carries its ``error``).
 
@@ -154,7 +155,8 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
     :func:`fit_image`; ``ranking`` (default :class:`~smplify.keypoints.ranking.RankingConfig`)
     orders and filters detected people (given keypoints keep their order unless ``ranking`` is
     given), ``source`` is a :func:`people_source` built before (it replaces ``keypoints``,
-    ``layout``, ``detector`` and its options), ``batch_people`` sizes the batches.
+    ``layout``, ``detector`` and its options); a batch is fitted once it holds ``batch_people``
+    people or ``batch_images`` images (1: image by image).
     """
     from smplify.photos.batch import fit_photos
 
@@ -164,7 +166,7 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
     rank = ranking if ranking is not None or given else RankingConfig()
     cam_kw = {"camera": camera, "focal": focal, "fov": fov, "intrinsics": intrinsics}
     yield from fit_photos(images, source, model=model, config=config, camera_kw=cam_kw, ranking=rank,
-                          batch_people=batch_people)
+                          batch_people=batch_people, batch_images=batch_images)
 
 
 def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",

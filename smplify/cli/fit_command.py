@@ -41,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ex.add_argument("--intrinsics", metavar="FX,FY,CX,CY", help="full pinhole intrinsics in pixels")
     parser.add_argument("--model", default="anny", metavar="SPEC",
                         help="body model: anny (default), smpl:PATH, smplh:PATH, smplx:PATH")
+    parser.add_argument("--batch", type=int, default=16, metavar="N",
+                        help="photos fitted together as one batch, at most (default 16; 1 = one by one; "
+                             "the fits are the same either way)")
     parser.add_argument("--timings", action="store_true",
                         help="print where the run's time went (start-up, detect, fit, write, render) on stderr")
     from smplify.cli.detect_command import add_detector_arguments
@@ -85,11 +88,14 @@ def run_photos(args: argparse.Namespace) -> int:
     opts = OutputOptions.from_args(args)  # a bad output flag fails before any fitting
     cfg = _pose_prior_for(args.model, config_from_args(args), args)
     ranking = ranking_from_args(args) if not args.keypoints or args.max_people else None
+    if args.batch < 1:
+        raise ConfigError(f"--batch {args.batch} must be >= 1 (photos fitted together)")
     images = collect_images(args.inputs)
     source = _check_run_settings(args, images)
     fits = api.fit_images(images, source=source, model=args.model, focal=args.focal, fov=args.fov,
                           intrinsics=args.intrinsics, config=cfg, ranking=ranking,
-                          detector=args.detector or "blazepose", detector_options=detector_options(args))
+                          detector=args.detector or "blazepose", detector_options=detector_options(args),
+                          batch_images=args.batch, batch_people=max(args.batch, 1))
     report = _Report(args, len(images), t_main)
     for fit, stem in zip(fits, output_stems(images)):
         if fit.error is not None:

@@ -52,14 +52,14 @@ def person_meshes(people, vertices: Sequence[np.ndarray], faces: np.ndarray,
 
 def body_up_vectors(people) -> list[np.ndarray]:
     """Each fitted person's up direction (model-frame ``+y`` rotated by ``global_orient``), camera frame."""
+    import roma  # the fit's rotation library, already loaded (kornia's import costs ~0.3 s more)
     import torch
-    from kornia.geometry.conversions import axis_angle_to_rotation_matrix
 
     aa = [np.asarray(p.global_orient, np.float32) for p in people
           if getattr(p, "ok", False) and p.global_orient is not None]
     if not aa:
         return []
-    R = axis_angle_to_rotation_matrix(torch.as_tensor(np.stack(aa))).numpy()
+    R = roma.rotvec_to_rotmat(torch.as_tensor(np.stack(aa))).numpy()
     return [r[:, 1].astype(np.float64) for r in R]
 
 
