@@ -11,15 +11,18 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from smplify.camera import Camera, resolve_camera
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError
-from smplify.fitting.config import FitConfig
-from smplify.fitting.result import FitResult
 from smplify.keypoints import Keypoints2D, get_layout
 from smplify.keypoints.ranking import RankingConfig
+
+if TYPE_CHECKING:  # torch-backed: loaded on use, so a photo's detection starts before torch's import
+    from smplify.camera import Camera
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.result import FitResult
 
 __all__ = ["fit_image", "fit_images", "fit_keypoints", "load_keypoints_file", "keypoint_reader", "people_source"]
 

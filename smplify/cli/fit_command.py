@@ -84,7 +84,7 @@ def run_photos(args: argparse.Namespace) -> int:
 
     if args.layout and not args.keypoints:
         raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
-    t_main = time.perf_counter()
+    t_main = getattr(args, "started", None) or time.perf_counter()
     opts = OutputOptions.from_args(args)  # a bad output flag fails before any fitting
     cfg = _pose_prior_for(args.model, config_from_args(args), args)
     ranking = ranking_from_args(args) if not args.keypoints or args.max_people else None

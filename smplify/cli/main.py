@@ -14,6 +14,7 @@ import importlib
 import os
 import re
 import sys
+import time
 
 from smplify.errors import SmplifyError
 
@@ -116,10 +117,12 @@ def parse(argv: list[str]) -> argparse.Namespace | None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    t0 = time.perf_counter()
     argv = list(sys.argv[1:] if argv is None else argv)
     args = parse(argv)
     if args is None:
         return 0 if argv else 2
+    args.started = t0  # --timings counts from here
     debug = args.debug or os.environ.get("SMPLIFY_DEBUG") == "1"
     if getattr(args, "_missing", None):
         print(f"smplify: error: the '{args.command}' command is not available in this build", file=sys.stderr)

@@ -17,7 +17,6 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 
 import numpy as np
 
-from smplify.camera import Camera, resolve_camera
 from smplify.errors import SmplifyError
 from smplify.keypoints import Keypoints2D
 from smplify.keypoints.ranking import RankingConfig, rank_people
@@ -54,7 +53,7 @@ class ImageFit:
 @dataclasses.dataclass
 class _Ready:
     fit: ImageFit
-    camera: Camera | None = None
+    camera: object | None = None
     camera_source: str | None = None
     people: list = dataclasses.field(default_factory=list)
     detect_s: float = 0.0
@@ -78,12 +77,14 @@ def _prepare(item, source: PeopleSource, camera_kw: dict, ranking: RankingConfig
     try:
         path, image = _read(item)
         H, W = image.shape[:2]
-        cam, cam_source = resolve_camera(W, H, image=path, **camera_kw)
         people = list(source(image, path))
         dropped = []
         if ranking is not None:
             ranked = rank_people(people, W, H, ranking)
             people, dropped = ranked.people, ranked.dropped
+        from smplify.camera import resolve_camera  # torch: by now imported by the fitting side
+
+        cam, cam_source = resolve_camera(W, H, image=path, **camera_kw)
     except SmplifyError as e:
         return _Ready(ImageFit(path, error=e, seconds=time.perf_counter() - t0))
     dt = time.perf_counter() - t0
