@@ -131,10 +131,16 @@ def people_source(*, keypoints=None, layout: str | None = None, detector: str = 
     called (in the reading thread).
     """
     if keypoints is None:
+        options = dict(detector_options or {})
+        if detector.strip().lower() == "blazepose":
+            # Detection runs beside the fitting: one onnxruntime thread (its default two spin on the
+            # fitting's core; 30 photos took 41.5 CPU-s with two, 34.8 with one).
+            options.setdefault("num_threads", 1)
+
         def make_detector():
             from smplify.detectors.registry import create_detector
 
-            det = create_detector(detector, **(detector_options or {}))
+            det = create_detector(detector, **options)
             return lambda image, path: det.detect(image, image_path=path)
 
         return make_detector
@@ -148,7 +154,7 @@ def people_source(*, keypoints=None, layout: str | None = None, detector: str = 
 def fit_images(images, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
                detector_options: dict | None = None, source=None, model="anny", camera: Camera | None = None,
                focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
-               config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 16,
+               config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 32,
                batch_images: int = 16):
     """Fit bodies to the people of many photos, several images per batch; yields
     :class:`~smplify.photos.batch.ImageFit` per image, in order (a bad image carries its ``error``).

@@ -15,6 +15,8 @@ import argparse
 import dataclasses
 import sys
 import time
+from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from smplify.errors import ConfigError, OutputError, SmplifyError
@@ -95,15 +97,22 @@ def run_photos(args: argparse.Namespace) -> int:
     fits = api.fit_images(images, source=source, model=args.model, focal=args.focal, fov=args.fov,
                           intrinsics=args.intrinsics, config=cfg, ranking=ranking,
                           detector=args.detector or "blazepose", detector_options=detector_options(args),
-                          batch_images=args.batch, batch_people=max(args.batch, 1))
+                          batch_images=args.batch, batch_people=2 * args.batch)
     report = _Report(args, len(images), t_main)
-    for fit, stem in zip(fits, output_stems(images)):
-        if fit.error is not None:
-            if isinstance(fit.error, OutputError) or len(images) == 1:
+    # One writer thread: a batch's files are written while the next batch fits (zlib, PNG and the
+    # software renderer release the GIL). Lines and errors come out in input order.
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="smplify-write") as pool:
+        pending: deque = deque()
+        for fit, stem in zip(fits, output_stems(images)):
+            report.arrived()
+            if fit.error is not None and (isinstance(fit.error, OutputError) or len(images) == 1):
                 raise fit.error
-            report.failed(fit)
-            continue
-        report.written(fit, _write(fit, Path(args.out) / stem, args, opts, report))
+            job = None if fit.error is not None else pool.submit(_write, fit, Path(args.out) / stem, args, opts, report)
+            pending.append((fit, job))
+            while pending and (pending[0][1] is None or pending[0][1].done()):
+                report.done(*pending.popleft())
+        while pending:
+            report.done(*pending.popleft())
     return report.close()
 
 
@@ -124,6 +133,7 @@ class _Report:
         self.io: dict[str, float] = {}
         self.fit = self.detect = 0.0
         self.t_first_fit: float | None = None
+        self.t_results: float | None = None
         self.bar = None
         if n > 1:
             from tqdm import tqdm
@@ -137,6 +147,17 @@ class _Report:
         else:
             print(line, file=sys.stderr if err else sys.stdout)
 
+    def arrived(self) -> None:
+        if self.t_results is None:
+            self.t_results = time.perf_counter()
+
+    def done(self, fit, job) -> None:
+        """Report one image: its error, or its files once ``job`` (the write) has finished."""
+        if job is None:
+            self.failed(fit)
+        else:
+            self.written(fit, job.result())  # an OutputError of the write is raised here
+
     def failed(self, fit) -> None:
         msg = str(fit.error)
         self._print(f"smplify: error: {msg if str(fit.path) in msg else f'{fit.path}: {msg}'}", err=True)
@@ -147,7 +168,7 @@ class _Report:
     def written(self, fit, paths: dict) -> None:
         res, t = fit.result, fit.result.timings
         if self.t_first_fit is None:  # the first batch's fit began this long before its results came
-            self.t_first_fit = time.perf_counter() - self.t_main - sum(self.io.values()) - t.get("total", 0.0)
+            self.t_first_fit = self.t_results - self.t_main - t.get("total", 0.0)
         self.fit += t.get("total", 0.0) / max(t.get("images_in_batch", 1.0), 1.0)
         self.detect += t.get("detect", 0.0)
         n, n_ok = len(res.people), sum(p.ok for p in res.people)

@@ -38,25 +38,35 @@ def camera_to_world(vertices: np.ndarray) -> np.ndarray:
     return camera_to_gltf(vertices)
 
 
-def _obj_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
-    """Wavefront OBJ with positions (1e-8 m), vertex normals and faces (5x faster than trimesh's)."""
-    from smplify.render.scene import vertex_normals
+_FACE_LINES: dict[tuple[int, int], str] = {}
 
-    n = vertex_normals(v, f).astype(np.float64)
-    ff = np.repeat(f + 1, 2, axis=1)
+
+def _face_lines(f: np.ndarray) -> str:
+    """The OBJ ``f`` lines of ``faces``: the same for every person of a body model, so formatted once."""
+    key = (len(f), hash(f.tobytes()))
+    if key not in _FACE_LINES:
+        ff = np.repeat(f + 1, 2, axis=1)
+        _FACE_LINES.clear()
+        _FACE_LINES[key] = ("f %d//%d %d//%d %d//%d\n" * len(f)) % tuple(ff.ravel().tolist())
+    return _FACE_LINES[key]
+
+
+def _obj_bytes(v: np.ndarray, f: np.ndarray, n: np.ndarray) -> bytes:
+    """Wavefront OBJ with positions (1e-8 m), vertex normals and faces (5x faster than trimesh's)."""
+    n = np.asarray(n, np.float64)
     return "".join([
         "# smplify mesh: metres, OpenCV camera axes (x right, y down, z forward) unless written with\n"
         "# --world (x right, y up, z towards the viewer)\n",
         ("v %.8f %.8f %.8f\n" * len(v)) % tuple(v.ravel().tolist()),
         ("vn %.6f %.6f %.6f\n" * len(n)) % tuple(n.ravel().tolist()),
-        ("f %d//%d %d//%d %d//%d\n" * len(f)) % tuple(ff.ravel().tolist()),
+        _face_lines(np.asarray(f, np.int64)),
     ]).encode()
 
 
-def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, suffix: str,
+def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, suffix: str,
                 color: tuple[float, float, float] | None) -> bytes:
     if suffix == ".obj":
-        return _obj_bytes(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
+        return _obj_bytes(np.asarray(vertices, np.float64), np.asarray(faces, np.int64), normals)
     import trimesh
     from trimesh.exchange.ply import export_ply
 
@@ -70,16 +80,8 @@ def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, suffix: str,
     raise ConfigError(f"unknown mesh format {suffix!r}: use one of {', '.join(MESH_SUFFIXES)}")
 
 
-def _glb(vertices: np.ndarray, faces: np.ndarray, color, name: str) -> bytes:
-    from smplify.io.gltf import camera_to_gltf, glb_bytes
-    from smplify.render.scene import vertex_normals
-
-    normals = vertex_normals(vertices, faces)  # a rotation turns normals as it turns positions
-    return glb_bytes(camera_to_gltf(vertices), faces, camera_to_gltf(normals), color, name)
-
-
 def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, *, world: bool = False,
-               color: tuple[float, float, float] | None = None) -> Path:
+               color: tuple[float, float, float] | None = None, normals: np.ndarray | None = None) -> Path:
     """Write one mesh; the format comes from the suffix (``.obj``, ``.ply``, ``.glb``).
 
     Args:
@@ -88,6 +90,7 @@ def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray,
         faces: ``(F, 3)`` triangle indices.
         world: OBJ/PLY in y-up axes (see the module docstring); GLB is always glTF's y-up.
         color: RGB in [0, 1]: PLY vertex colours, GLB material; or ``None``.
+        normals: ``(V, 3)`` camera-space unit vertex normals, or ``None`` (computed from the faces).
     Returns:
         ``Path(path)``.
 
@@ -98,12 +101,19 @@ def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray,
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise ConfigError(f"unknown mesh format {suffix!r} for {str(path)!r}: use one of {', '.join(MESH_SUFFIXES)}")
+    if normals is None:
+        from smplify.render.scene import vertex_normals
+
+        normals = vertex_normals(vertices, faces)
     try:
         if suffix == ".glb":
-            data = _glb(vertices, faces, color, path.stem)
+            from smplify.io.gltf import camera_to_gltf, glb_bytes
+
+            # a rotation turns the normals as it turns the positions
+            data = glb_bytes(camera_to_gltf(vertices), faces, camera_to_gltf(normals), color, path.stem)
         else:
-            data = _mesh_bytes(camera_to_world(vertices) if world else np.asarray(vertices, np.float32), faces,
-                               suffix, color)
+            v, n = (camera_to_world(vertices), camera_to_world(normals)) if world else (vertices, normals)
+            data = _mesh_bytes(np.asarray(v, np.float32), faces, n, suffix, color)
     except (ValueError, TypeError) as e:
         raise OutputError(f"cannot export mesh {str(path)!r}: {e}") from e
     return atomic_write_bytes(path, data)
@@ -125,10 +135,13 @@ def write_person_meshes(out_dir: str | os.PathLike, vertices: Sequence[np.ndarra
     Returns:
         ``{file name: path}``.
     """
+    from smplify.render.scene import vertex_normals
+
     out: dict[str, Path] = {}
     for k, (i, v) in enumerate(zip(person_index, vertices)):
+        normals = vertex_normals(v, faces)  # once per person for all its formats
         for fmt in formats:
             name = f"person_{i}.{fmt}"
             out[name] = write_mesh(Path(out_dir) / name, v, faces, world=world,
-                                   color=None if colors is None else colors[k])
+                                   color=None if colors is None else colors[k], normals=normals)
     return out

@@ -126,7 +126,7 @@ def _fit_group(body, group: list[_Ready], cfg, model_spec: str) -> None:
 
 def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, model="anny", config=None,
                camera_kw: dict | None = None, ranking: RankingConfig | None = RankingConfig(),
-               batch_people: int = 16, batch_images: int = 16, depth: int = 32) -> Iterator[ImageFit]:
+               batch_people: int = 32, batch_images: int = 16, depth: int = 32) -> Iterator[ImageFit]:
     """Fit every photo of ``items``; yields one :class:`ImageFit` per item, in order.
 
     Args:
@@ -138,7 +138,8 @@ def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, mode
         camera_kw: ``camera`` / ``focal`` / ``fov`` / ``intrinsics`` for
             :func:`~smplify.camera.resolve_camera` (at most one), shared by every image.
         ranking: how people are ordered and filtered; ``None`` keeps the source's people as given.
-        batch_people, batch_images: a batch is fitted once it holds this many people or images.
+        batch_people, batch_images: a batch takes the images read and detected by the time the
+            fitting is free, until it holds this many people or images.
         depth: images read and detected ahead of the fitting at most.
     """
     from smplify.body.registry import load_body_model
@@ -150,12 +151,9 @@ def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, mode
                name="smplify-photos") as ahead:
         body = load_body_model(model) if isinstance(model, str) else model  # while the thread detects
         spec = model if isinstance(model, str) else getattr(model, "name", "custom")
-        group: list[_Ready] = []
-        for ready in ahead:
-            group.append(ready)
-            if sum(len(r.people) for r in group) >= batch_people or len(group) >= batch_images:
-                _fit_group(body, group, cfg, spec)
-                yield from (r.fit for r in group)
-                group = []
-        _fit_group(body, group, cfg, spec)
-        yield from (r.fit for r in group)
+        while True:  # what is ready when the fitting is free: small batches while detection leads
+            group = ahead.take(batch_images, fits=lambda g: sum(len(r.people) for r in g) < batch_people)
+            if not group:
+                return
+            _fit_group(body, group, cfg, spec)
+            yield from (r.fit for r in group)

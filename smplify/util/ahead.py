@@ -63,6 +63,26 @@ class Ahead(Generic[T]):
                 raise item
             yield item
 
+    def take(self, limit: int, fits=None) -> list[T]:
+        """Wait for one item, then add the items already waiting, ``limit`` in all at most (or until
+        ``fits(items)`` says no more). Returns ``[]`` at the end; raises the iterator's exception.
+
+        A consumer that takes what is ready works in batches that grow when it is the slower side
+        and shrink to one item when the producer is."""
+        out: list[T] = []
+        while len(out) < limit and (fits is None or not out or fits(out)):
+            try:
+                item = self._q.get() if not out else self._q.get_nowait()
+            except queue.Empty:
+                break
+            if item is _END:
+                self._q.put(_END)  # later takes see the end too
+                break
+            if isinstance(item, BaseException):
+                raise item
+            out.append(item)
+        return out
+
     def close(self) -> None:
         """Stop the thread (items not yet consumed are dropped)."""
         self._stop.set()
