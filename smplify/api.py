@@ -131,16 +131,10 @@ def people_source(*, keypoints=None, layout: str | None = None, detector: str = 
     called (in the reading thread).
     """
     if keypoints is None:
-        options = dict(detector_options or {})
-        if detector.strip().lower() == "blazepose":
-            # Detection runs beside the fitting: one onnxruntime thread (its default two spin on the
-            # fitting's core; 30 photos took 41.5 CPU-s with two, 34.8 with one).
-            options.setdefault("num_threads", 1)
-
         def make_detector():
-            from smplify.detectors.registry import create_detector
+            from smplify.photos.detect import detector_beside_fitting
 
-            det = create_detector(detector, **options)
+            det = detector_beside_fitting(detector, detector_options)
             return lambda image, path: det.detect(image, image_path=path)
 
         return make_detector

@@ -11,8 +11,11 @@ photo is about first and leaves out what is not a person to fit:
   confident ghost beside the subject, such as a false detection along a raised leg, ranks first).
 - **left out**: people with less than ``min_inside`` of the body inside the image, with fewer
   than ``min_landmarks`` keypoints of confidence >= 0.5, and duplicates of a better-scored
-  person: one box mostly inside the other and the keypoints on each other's (the same person
-  found twice, e.g. by two tiles of the detector).
+  person: confident keypoints inside that person's box and on that person's keypoints (the same
+  person found twice, whole or in part, e.g. by two tiles of the detector). The thresholds were
+  set on the ghosts of ``samples/pose2sim_single_person.mp4``: their keypoints lie 73-100 %
+  inside the subject's box at a median 0.04-0.13 box diagonals from the subject's keypoints; the
+  bystander beside the subject, 0 % and 0.39.
 
 All coordinates are pixels (x right, y down); nothing here knows of bodies or cameras.
 """
@@ -36,17 +39,17 @@ class RankingConfig:
     Attributes:
         min_inside: least fraction of a person's keypoints inside the image, in [0, 1].
         min_landmarks: least number of keypoints with confidence >= 0.5.
-        duplicate_overlap: two people whose smaller box lies at least this much inside the
-            larger are duplicate candidates, in (0, 1].
-        duplicate_distance: ... and duplicates when their shared confident keypoints lie, at the
-            median, within this fraction of the larger box's diagonal of each other.
+        duplicate_overlap: a person whose confident keypoints lie this much (a fraction) inside
+            a better-scored person's box is a duplicate candidate, in (0, 1].
+        duplicate_distance: ... and a duplicate when those keypoints lie, at the median, within
+            this fraction of the other's box diagonal of one of the other's confident keypoints.
         max_people: keep at most this many (best first); ``None`` keeps all.
     """
 
     min_inside: float = 0.5
     min_landmarks: int = 6
-    duplicate_overlap: float = 0.8
-    duplicate_distance: float = 0.1
+    duplicate_overlap: float = 0.7
+    duplicate_distance: float = 0.15
     max_people: int | None = None
 
 
@@ -89,26 +92,26 @@ def _area(box: np.ndarray) -> float:
 
 
 def is_duplicate(a: Keypoints2D, b: Keypoints2D, cfg: RankingConfig = RankingConfig()) -> bool:
-    """True when ``a`` and ``b`` are one person found twice: the smaller box lies mostly inside the
-    larger and the confident keypoints they share lie on each other (same layout), or, across
-    layouts, the two boxes nearly coincide."""
+    """True when ``a`` repeats (part of) ``b``: most of ``a``'s confident keypoints lie inside
+    ``b``'s box, each near one of ``b``'s confident keypoints (any joint: a partial detection
+    often swaps left and right). Across layouts: the two boxes nearly coincide."""
     if a.bbox is None or b.bbox is None:
         return False
-    ba, bb = np.asarray(a.bbox, np.float64), np.asarray(b.bbox, np.float64)
-    iw = max(0.0, min(ba[2], bb[2]) - max(ba[0], bb[0]))
-    ih = max(0.0, min(ba[3], bb[3]) - max(ba[1], bb[1]))
-    small, large = sorted((_area(ba), _area(bb)))
-    if iw * ih / small < cfg.duplicate_overlap:
-        return False
+    bb = np.asarray(b.bbox, np.float64)
     if a.layout != b.layout:
-        return iw * ih / large >= cfg.duplicate_overlap
-    both = (a.conf >= 0.3) & (b.conf >= 0.3)
-    if both.sum() < 3:
+        ba = np.asarray(a.bbox, np.float64)
+        iw = max(0.0, min(ba[2], bb[2]) - max(ba[0], bb[0]))
+        ih = max(0.0, min(ba[3], bb[3]) - max(ba[1], bb[1]))
+        return iw * ih / max(_area(ba), _area(bb)) >= cfg.duplicate_overlap
+    pa, pb = a.xy[a.conf >= 0.5], b.xy[b.conf >= 0.5]
+    if len(pa) < 3 or len(pb) < 3:
         return False
-    big = ba if _area(ba) >= _area(bb) else bb
-    diag = float(np.hypot(big[2] - big[0], big[3] - big[1]))
-    d = np.linalg.norm(a.xy[both] - b.xy[both], axis=1)
-    return float(np.median(d)) <= cfg.duplicate_distance * max(diag, 1.0)
+    inside = (pa[:, 0] >= bb[0]) & (pa[:, 0] <= bb[2]) & (pa[:, 1] >= bb[1]) & (pa[:, 1] <= bb[3])
+    if inside.mean() < cfg.duplicate_overlap:
+        return False
+    diag = max(float(np.hypot(bb[2] - bb[0], bb[3] - bb[1])), 1.0)
+    nearest = np.linalg.norm(pa[:, None] - pb[None], axis=-1).min(1)
+    return float(np.median(nearest)) <= cfg.duplicate_distance * diag
 
 
 def rank_people(people: Sequence[Keypoints2D], width: int, height: int,

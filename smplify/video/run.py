@@ -1,16 +1,17 @@
 """``fit_video``: a video (or frame folder / glob / list) -> tracked, sequence-fitted bodies on disk.
 
-Pipeline: :class:`~smplify.video.inputs.FrameSource` decodes, a
-:class:`~smplify.video.inputs.Prefetcher` thread detects ahead of the fitting,
-:class:`~smplify.video.tracking.Tracker` links people, and every window of ``window`` processed
-frames is fitted per track (:func:`~smplify.video.sequence_fit.fit_track_window`). After each
-window the per-frame ``result.json`` files and then the window's checkpoint
-(``windows/window_<w>.npz``) are written atomically: a run that is stopped (Ctrl-C, a crash, a
-kill) keeps every finished window, and a second run with the same output folder skips them and
-continues with the same tracker and track states, so its output equals an uninterrupted run.
-A frame that fails to decode, detect or fit is listed in ``errors.json`` and the run goes on.
-At the end it writes ``track_<id>.npz``, ``overlay.mp4`` and ``summary.json``
-(see :mod:`smplify.video.outputs`).
+Pipeline, three threads on a multi-core CPU: a :class:`~smplify.video.inputs.Prefetcher` decodes
+and detects ahead; the run's thread ranks and tracks the people of each window of ``window``
+processed frames and fits every track (:mod:`smplify.video.window`); an
+:class:`~smplify.video.overlay.OverlayWriter` draws and encodes ``overlay.mp4`` from the finished
+windows meanwhile. After each window the per-frame ``result.json`` files and then its
+:class:`~smplify.video.checkpoint.WindowCheckpoint` are written atomically: a run that is stopped
+(Ctrl-C, a crash, a kill) keeps every finished window, and a second run with the same output
+folder continues from them with the same tracker and track states, so its output equals an
+uninterrupted run's (an overlay already complete is kept, not drawn again). A frame that fails to
+decode, detect or fit is listed in ``errors.json`` and the run goes on. At the end it writes
+``track_<id>.npz``, ``summary.json`` and ``summary.png`` (see :mod:`smplify.video.outputs` and
+:mod:`smplify.video.finish`).
 """
 
 from __future__ import annotations
@@ -24,117 +25,137 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-import torch
-
-from smplify.camera import Camera, project_points, resolve_camera
 from smplify.errors import ConfigError
-from smplify.fitting.config import FitConfig
-from smplify.util.atomic import atomic_save_npz, ensure_output_dir
-from smplify.keypoints import Keypoints2D
-from smplify.keypoints.ranking import RankingConfig, rank_people
+from smplify.util.atomic import ensure_output_dir
 from smplify.video import outputs as vout
+from smplify.video.checkpoint import WindowCheckpoint, checkpoint_path
 from smplify.video.inputs import FrameSource, Prefetcher
-from smplify.video.sequence_fit import SequenceConfig, TrackState, WindowFit, fit_track_window, keypoints_in_layout
-from smplify.video.tracking import Tracker, TrackerConfig
 
 __all__ = ["fit_video", "RUN_VERSION"]
 
-RUN_VERSION = 1
+RUN_VERSION = 2
 
 
-def _people_to_json(people: list[Keypoints2D]) -> list[dict]:
-    return [p.to_dict() | {"xy_exact": np.asarray(p.xy, np.float32).tolist(),
-                           "conf_exact": np.asarray(p.conf, np.float32).tolist()} for p in people]
+@dataclasses.dataclass
+class _Clock:
+    """This run's own work: frames fitted, seconds and CPU seconds of the fitting."""
 
-
-def _people_from_json(rows: list[dict]) -> list[Keypoints2D]:
-    return [Keypoints2D(r["layout"], np.array(r["xy_exact"], np.float32), np.array(r["conf_exact"], np.float32),
-                        None if r.get("bbox") is None else np.array(r["bbox"], np.float32), r.get("track_id"),
-                        r.get("score")) for r in rows]
-
-
-def _fingerprint(src: FrameSource, camera: Camera, model: str, cfg: FitConfig, seq: SequenceConfig,
-                 tcfg: TrackerConfig, detector_name: str) -> dict:
-    d = {"version": RUN_VERSION, "source": os.path.abspath(src.source), "every": src.every, "start": src.start,
-         "end": src.end, "frames": len(src), "camera": camera.to_dict(), "model": model, "detector": detector_name,
-         "window": seq.window}
-    h = hashlib.sha1(repr((cfg, seq, tcfg)).encode()).hexdigest()[:16]
-    return d | {"settings_hash": h}
-
-
-def _detector(detector, options: dict | None):
-    if detector is None or isinstance(detector, str):
-        from smplify.detectors.registry import create_detector
-
-        det = create_detector(detector or "blazepose", **(options or {}))
-        return det, str(detector or "blazepose")
-    return detector, getattr(detector, "name", type(detector).__name__)
-
-
-def _load_window(path: Path) -> dict | None:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-    except Exception:  # noqa: BLE001 - a damaged checkpoint is redone
-        return None
+    frames: int = 0
+    seconds: float = 0.0
+    cpu: float = 0.0
+    start: float = dataclasses.field(default_factory=time.perf_counter)
 
 
 def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, start: int = 0,
-              end: int | None = None, window: int = 20, camera: Camera | None = None,
-              focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
-              config: FitConfig | None = None, sequence: SequenceConfig | None = None,
-              tracker: TrackerConfig | None = None, overlay: bool = True, overlay_scale: float = 0.5,
-              renderer: str = "auto", video_codec: str = "auto", progress: bool = True,
-              fps: float = 30.0, threads: int = 1, detector_options: dict | None = None,
-              ranking=None) -> dict:
-    """Detect, track and fit every person of a video; write the outputs under ``out_dir``.
+              end: int | None = None, window: int = 20, camera=None, focal: float | None = None,
+              fov: float | None = None, intrinsics: str | None = None, config=None, sequence=None,
+              tracker=None, ranking=None, overlay: bool = True, overlay_scale: float = 0.5,
+              renderer: str = "software", video_codec: str = "auto", progress: bool = True,
+              fps: float = 30.0, detector_options: dict | None = None) -> dict:
+    """Detect, rank, track and fit every person of a video; write the outputs under ``out_dir``.
 
     Args:
         source: a video file, a folder of frames, a glob pattern or a ``.txt`` list of images.
         out_dir: output folder (created; a folder holding a finished or stopped run of the same
             settings is resumed: finished windows are skipped).
         detector: a detector spec (``"blazepose"``, see ``smplify detectors``) or an object with
-            ``detect(image_bgr, image_path=None) -> list[Keypoints2D]``.
-        model: body spec (``"anny"``, ``"smpl:PATH"``, ...).
+            ``detect(image_bgr, image_path=None) -> list[Keypoints2D]``; ``detector_options``:
+            keyword options of ``create_detector`` for a spec.
+        model: body spec (``"anny"``, ``"smpl:PATH"``, ...) or a body model.
         every, start, end: frame selection (see :class:`~smplify.video.inputs.FrameSource`).
         window: frames per fitting window.
         camera, focal, fov, intrinsics: the video's intrinsics, one of them at most (default: a
             55 degree field of view), shared by every frame.
-        config: fitter settings (priors, data term; the first window's single-image fit).
-        sequence: sequence settings (its ``window`` is replaced by ``window``).
-        tracker: tracker settings.
-        overlay: write ``overlay.mp4`` (``overlay_scale`` x the video's size).
-        renderer, video_codec: see :class:`smplify.io.options.OutputOptions`.
+        config: :class:`~smplify.fitting.config.FitConfig` (priors, data term, the first window's
+            single-image fit; its ``threads`` are the fitting's torch threads).
+        sequence, tracker, ranking: :class:`~smplify.video.sequence_fit.SequenceConfig` (its
+            ``window`` is replaced by ``window``), :class:`~smplify.video.tracking.TrackerConfig`,
+            :class:`~smplify.keypoints.ranking.RankingConfig` (people per frame, before tracking).
+        overlay, overlay_scale, renderer, video_codec: ``overlay.mp4`` at ``overlay_scale`` x the
+            video's size (see :class:`smplify.io.options.OutputOptions`).
         progress: tqdm progress bars on stderr.
         fps: frame rate of image sequences.
-        threads: torch CPU threads for the fitting (decoding and detection run beside it).
-        detector_options: keyword options of ``create_detector`` for a detector spec
-            (e.g. ``{"max_people": 2}``).
     Returns:
-        the summary dict (also written to ``summary.json``): frames, tracks, errors, timings,
-        ``fit_fps`` (fitted frames per second of fitting) and ``fps`` (end to end).
+        the summary (also ``summary.json``): frames, tracks, errors, ``fit_fps`` (frames fitted
+        this run per second of fitting, ``None`` when none were) and ``fps`` (frames processed
+        this run per second of the whole run, decoding to the overlay's last frame).
     Raises:
         KeyboardInterrupt: after writing what was finished, when the run is interrupted.
     """
-    t_start = time.perf_counter()
-    if overlay and not (math.isfinite(float(overlay_scale)) and 0 < float(overlay_scale) <= 4):
-        raise ConfigError(f"--overlay-scale {overlay_scale} must be in (0, 4] (size of overlay.mp4 relative to "
-                          "the video), e.g. 0.5")
+    clock = _Clock()
+    _check_overlay_scale(overlay, overlay_scale)
     src = FrameSource(source, every=every, start=start, end=end, fps=fps)
+    job, det_name = _job(src, detector, detector_options, model, camera, focal, fov, intrinsics, config, sequence,
+                         tracker, ranking, window)
+    out = ensure_output_dir(out_dir)  # after the inputs and settings are checked: no empty folder for a bad video
+    _check_settings(out, _fingerprint(src, job, det_name, tracker))
+    n_win = (len(src) + job.sequence.window - 1) // job.sequence.window
+    done, states, errors = _resume(out, n_win, job)
+    keep_overlay = overlay and done == n_win and _overlay_complete(out, len(src))
+    ovl = _overlay(out, src, job, overlay_scale, renderer, video_codec) if overlay and not keep_overlay else None
+    try:
+        _feed_finished(ovl, out, src, done, job)
+        errors = _fit_windows(out, src, job, det_name, done, n_win, states, errors, ovl, clock, progress)
+        if ovl is not None:
+            _close_overlay(ovl, src, progress)
+    except KeyboardInterrupt:
+        if ovl is not None:
+            ovl.abort()
+        vout.write_json(out / "errors.json", errors)
+        print(f"smplify: interrupted after {clock.frames} frames of this run; rerun the same command to continue",
+              file=sys.stderr)
+        raise
+    return _summarise(out, src, job, n_win, errors, clock, done, "kept" if keep_overlay else
+                      ("written" if overlay else "off"), progress)
+
+
+def _check_overlay_scale(overlay: bool, scale: float) -> None:
+    if overlay and not (math.isfinite(float(scale)) and 0 < float(scale) <= 4):
+        raise ConfigError(f"--overlay-scale {scale} must be in (0, 4] (size of overlay.mp4 relative to "
+                          "the video), e.g. 0.5")
+
+
+def _job(src, detector, detector_options, model, camera, focal, fov, intrinsics, config, sequence, tracker,
+         ranking, window):
+    """The run's :class:`~smplify.video.window.WindowJob` and the detector (name) it reads frames with."""
+    from smplify.body.registry import load_body_model
+    from smplify.camera import resolve_camera
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.terms import build_priors
+    from smplify.keypoints.ranking import RankingConfig
+    from smplify.video.sequence_fit import SequenceConfig
+    from smplify.video.tracking import Tracker, TrackerConfig
+    from smplify.video.window import WindowJob
+
     cam, cam_source = resolve_camera(src.width, src.height, camera=camera, focal=focal, fov=fov,
                                      intrinsics=intrinsics, image=None)
     cfg = config or FitConfig()
     seq = dataclasses.replace(sequence or SequenceConfig(), window=int(window))
-    tcfg = tracker or TrackerConfig()
-    rank_cfg = ranking or RankingConfig()
     det, det_name = _detector(detector, detector_options)
-    from smplify.body.registry import load_body_model
-
     body = load_body_model(model) if isinstance(model, str) else model
-    model_spec = model if isinstance(model, str) else getattr(model, "name", "custom")
-    out = ensure_output_dir(out_dir)  # after the inputs and settings are checked: no empty folder for a bad video
-    fp = _fingerprint(src, cam, model_spec, cfg, seq, tcfg, det_name)
+    spec = model if isinstance(model, str) else getattr(model, "name", "custom")
+    job = WindowJob(body, spec, cam, cam_source, cfg, seq, build_priors(body, cfg.priors), ranking or RankingConfig(),
+                    Tracker(tracker or TrackerConfig()), det)
+    return job, det_name
+
+
+def _detector(detector, options: dict | None):
+    if detector is None or isinstance(detector, str):
+        from smplify.photos.detect import detector_beside_fitting
+
+        return detector_beside_fitting(detector or "blazepose", options), str(detector or "blazepose")
+    return detector, getattr(detector, "name", type(detector).__name__)
+
+
+def _fingerprint(src: FrameSource, job, detector_name: str, tracker) -> dict:
+    d = {"version": RUN_VERSION, "source": os.path.abspath(src.source), "every": src.every, "start": src.start,
+         "end": src.end, "frames": len(src), "camera": job.camera.to_dict(), "model": job.model_spec,
+         "detector": detector_name, "window": job.sequence.window}
+    h = hashlib.sha1(repr((job.config, job.sequence, job.tracker.config, job.ranking)).encode()).hexdigest()[:16]
+    return d | {"settings_hash": h}
+
+
+def _check_settings(out: Path, fp: dict) -> None:
     run_json = out / "run.json"
     if run_json.exists():
         old = json.loads(run_json.read_text())
@@ -145,112 +166,135 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
     else:
         vout.write_json(run_json, fp)
     (out / "windows").mkdir(exist_ok=True)
-    steps = src.indices
-    n_win = (len(steps) + seq.window - 1) // seq.window
-    old_threads = torch.get_num_threads()
-    if threads > 0:
-        torch.set_num_threads(threads)
-    from smplify.fitting.terms import build_priors
 
-    priors = build_priors(body, cfg.priors)
-    tracker_obj = Tracker(tcfg)
-    states: dict[int, TrackState] = {}
-    errors: list[dict] = []
-    done = 0
-    # resume: every finished window in order
-    while done < n_win:
-        z = _load_window(out / "windows" / f"window_{done:05d}.npz")
-        if z is None:
-            break
-        errors = json.loads(str(z["errors"]))
-        tracker_obj.load_state_dict(json.loads(str(z["tracker"])))
-        states = {int(t): TrackState.from_arrays(z, f"s{t}_") for t in json.loads(str(z["state_ids"]))}
+
+def _resume(out: Path, n_win: int, job) -> tuple[int, dict, list]:
+    """How many windows are done, and the track states, errors and tracker state after them."""
+    done, states, errors = 0, {}, []
+    while done < n_win and (ck := WindowCheckpoint.load(checkpoint_path(out, done))) is not None:
+        states, errors = ck.states, ck.errors
+        job.tracker.load_state_dict(ck.tracker)
         done += 1
-    bar = _bar(len(steps), done * seq.window, src.name, progress)
-    t_fit = cpu_fit = 0.0
-    n_fit_frames = 0
-    interrupted = False
-    prefetch = None
+    return done, states, errors
+
+
+def _overlay_complete(out: Path, n_frames: int) -> bool:
+    """An earlier run of these settings finished ``overlay.mp4`` with all its frames."""
     try:
-        if done < n_win:
-            prefetch = Prefetcher(src.frames(skip_before=steps[done * seq.window]), det, depth=2 * seq.window)
-            it = iter(prefetch)
+        s = json.loads((out / "summary.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (out / "overlay.mp4").is_file() and s.get("overlay_frames") == n_frames
+
+
+def _overlay(out: Path, src: FrameSource, job, scale: float, renderer: str, codec: str):
+    from smplify.video.overlay import OverlayWriter
+
+    return OverlayWriter(out / "overlay.mp4", src.fps / src.every, job.body, job.camera, scale=scale,
+                         renderer=renderer, codec=codec)
+
+
+def _feed_finished(ovl, out: Path, src: FrameSource, done: int, job) -> None:
+    """The overlay frames of the windows an earlier run finished (decoded again)."""
+    if ovl is None or done == 0:
+        return
+    from smplify.video.finish import frame_params
+
+    drawn: dict = {}
+    for w in range(done):
+        drawn |= frame_params(WindowCheckpoint.load(checkpoint_path(out, w)), src.indices)
+    limit = src.indices[min(done * job.sequence.window, len(src)) - 1]
+    for fr in src.frames():
+        if fr.index > limit:
+            break
+        ovl.add(fr.index, fr.image, drawn.get(fr.index, []))
+
+
+def _fit_windows(out, src, job, det_name, done, n_win, states, errors, ovl, clock, progress) -> list:
+    """Fit the windows from ``done`` on; returns the run's errors."""
+    from smplify.util.threads import torch_threads
+    from smplify.video.finish import frame_params
+    from smplify.video.window import fit_window, write_window_frames
+
+    if done >= n_win:
+        return errors
+    W = job.sequence.window
+    steps = src.indices
+    bar = _bar(len(steps), done * W, src.name, progress)
+    prefetch = Prefetcher(src.frames(skip_before=steps[done * W]), job.detector, depth=2 * W)
+    try:
+        it = iter(prefetch)
+        with torch_threads(job.config.threads):
             for w in range(done, n_win):
-                w_steps = list(range(w * seq.window, min((w + 1) * seq.window, len(steps))))
+                w_steps = list(range(w * W, min((w + 1) * W, len(steps))))
                 frames = [next(it) for _ in w_steps]
                 t0, c0 = time.perf_counter(), time.thread_time()
-                win_errors, people_by_frame = [], []
-                for s, fr in zip(w_steps, frames):
-                    if fr.error is not None:
-                        stage = "detect" if fr.image is not None else "decode"
-                        win_errors.append({"frame": fr.index, "stage": stage, "message": fr.error})
-                        people_by_frame.append(None)
-                    else:
-                        ranked = rank_people(list(fr.people or []), src.width, src.height, rank_cfg).people
-                        people_by_frame.append(tracker_obj.update(ranked, s))
-                fits, new_states, fit_errors, skipped = _fit_window(body, people_by_frame, w_steps, frames, cam,
-                                                                    cfg, seq, states, priors)
-                win_errors += fit_errors
-                states.update(new_states)
-                _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps, people_by_frame, fits,
-                                     skipped)
-                errors = errors + win_errors
-                arrays = {"errors": np.asarray(json.dumps(errors)),
-                          "tracker": np.asarray(json.dumps(tracker_obj.state_dict())),
-                          "state_ids": np.asarray(json.dumps(sorted(states))),
-                          "frames": np.array([fr.index for fr in frames], np.int64),
-                          "people": np.asarray(json.dumps([None if p is None else _people_to_json(p)
-                                                           for p in people_by_frame]))}
-                for tid, st in states.items():
-                    arrays |= st.to_arrays(f"s{tid}_")
-                for tid, (win, _) in fits.items():
-                    arrays |= {f"w{tid}_{k}": v for k, v in win.params.items()}
-                    arrays |= {f"w{tid}_steps": win.steps, f"w{tid}_detected": win.detected,
-                               f"w{tid}_target": win.target, f"w{tid}_conf": win.conf,
-                               f"w{tid}_layout": np.asarray(win.layout), f"w{tid}_energy": np.asarray(win.energy),
-                               f"w{tid}_in_layout": np.asarray(_in_layout(people_by_frame, tid))}
-                arrays["fitted_ids"] = np.asarray(json.dumps(sorted(fits)))
-                atomic_save_npz(out / "windows" / f"window_{w:05d}.npz", arrays)
-                vout.write_json(out / "errors.json", errors)
-                t_fit += time.perf_counter() - t0
-                cpu_fit += time.thread_time() - c0
-                n_fit_frames += len(w_steps)
-                done = w + 1
+                ckpt, skipped = fit_window(job, frames, w_steps, states, errors)
+                write_window_frames(out, job, frames, w_steps, ckpt, skipped)
+                ckpt.save(checkpoint_path(out, w))
+                vout.write_json(out / "errors.json", ckpt.errors)
+                states, errors = ckpt.states, ckpt.errors
+                clock.seconds += time.perf_counter() - t0
+                clock.cpu += time.thread_time() - c0
+                clock.frames += len(w_steps)
                 bar.update(len(w_steps))
-    except KeyboardInterrupt:
-        interrupted = True
+                if ovl is not None:
+                    drawn = frame_params(ckpt, steps)
+                    for fr in frames:
+                        ovl.add(fr.index, fr.image, drawn.get(fr.index, []))
     finally:
-        if prefetch is not None:
-            prefetch.close()
+        prefetch.close()
         bar.close()
-        if threads > 0:
-            torch.set_num_threads(old_threads)
-    if interrupted:
-        vout.write_json(out / "errors.json", errors)
-        print(f"smplify: interrupted after {done}/{n_win} windows; rerun the same command to continue",
-              file=sys.stderr)
-        raise KeyboardInterrupt
-    summary = _finish(out, src, body, cam, seq, overlay, overlay_scale, renderer, video_codec, progress, errors)
-    summary |= {"windows": n_win, "fitted_frames_this_run": n_fit_frames, "fit_seconds": round(t_fit, 3),
-                "fit_fps": round(n_fit_frames / t_fit, 3) if t_fit > 0 else None,
-                "fit_cpu_seconds": round(cpu_fit, 3),
-                "fit_fps_cpu": round(n_fit_frames / cpu_fit, 3) if cpu_fit > 0 else None,
-                "seconds": round(time.perf_counter() - t_start, 3)}
-    summary["fps"] = round(len(steps) / summary["seconds"], 3)
+    return errors
+
+
+def _close_overlay(ovl, src: FrameSource, progress: bool) -> None:
+    """Wait for the overlay's last frames (a progress bar for the ones still to draw)."""
+    bar = _bar(len(src), ovl.frames, f"{src.name} overlay", progress)
+    ovl.progress = bar.update
+    try:
+        ovl.close()
+    finally:
+        bar.close()
+
+
+def _summarise(out: Path, src: FrameSource, job, n_win: int, errors: list, clock: _Clock, done_before: int,
+               overlay_state: str, progress: bool) -> dict:
+    from smplify.video.finish import load_windows, write_summary_png, write_tracks
+
+    wins = load_windows(out, n_win)
+    tracks = write_tracks(out, wins, job.body, job.camera, src.indices, src.fps / src.every)
+    indices = list(src.indices)
+    if tracks:
+        write_summary_png(out / "summary.png", tracks, len(src), indices[0], indices[-1])
+    seconds = time.perf_counter() - clock.start
+    summary = {
+        "source": src.source, "frames": len(src),
+        "people_detections": sum(len(p) for ck in wins for p in ck.people if p),
+        "tracks": {str(t): {"frames": int(a["detected"].sum()), "first_frame": int(a["frame_index"][0]),
+                            "last_frame": int(a["frame_index"][-1])} for t, a in tracks.items()},
+        "errors": len(errors), "error_frames": sorted({e["frame"] for e in errors}), "windows": n_win,
+        "windows_resumed": done_before, "fitted_frames_this_run": clock.frames,
+        "fit_seconds": round(clock.seconds, 3), "fit_cpu_seconds": round(clock.cpu, 3),
+        "fit_fps": round(clock.frames / clock.seconds, 3) if clock.frames else None,
+        "fit_fps_cpu": round(clock.frames / clock.cpu, 3) if clock.frames and clock.cpu > 0 else None,
+        "overlay": overlay_state, "overlay_frames": len(src) if overlay_state in ("kept", "written") else 0,
+        "seconds": round(seconds, 3), "fps": round(clock.frames / seconds, 3) if clock.frames else None,
+    }
     vout.write_json(out / "summary.json", summary)
     if progress:
-        print(f"{src.source}: {summary['frames']} frames, {len(summary['tracks'])} tracks, "
-              f"{len(errors)} errors; fitting {summary['fit_fps']} frames/s, end to end {summary['fps']} frames/s "
-              f"-> {out}", file=sys.stderr)
+        print(_summary_line(summary, out), file=sys.stderr)
     return summary
 
 
-def _in_layout(people_by_frame, tid) -> str:
-    for ps in people_by_frame:
-        for p in ps or []:
-            if p.track_id == tid:
-                return p.layout
-    return ""
+def _summary_line(s: dict, out: Path) -> str:
+    head = f"{s['source']}: {s['frames']} frames, {len(s['tracks'])} tracks, {s['errors']} errors"
+    if not s["fitted_frames_this_run"]:
+        kept = "; the overlay was complete and kept" if s["overlay"] == "kept" else ""
+        return f"{head}; all {s['windows']} windows were finished by an earlier run{kept} -> {out}"
+    resumed = f" ({s['windows_resumed']} windows resumed)" if s["windows_resumed"] else ""
+    return (f"{head}; this run fitted {s['fitted_frames_this_run']} frames{resumed} at {s['fit_fps']} frames/s, "
+            f"{s['fps']} frames/s end to end -> {out}")
 
 
 def _bar(total: int, initial: int, name: str, enabled: bool):
@@ -265,110 +309,3 @@ def _bar(total: int, initial: int, name: str, enabled: bool):
         return _No()
     return tqdm(total=total, initial=initial, desc=f"fit {name}", unit="frame", dynamic_ncols=True,
                 file=sys.stderr)
-
-
-def _fit_window(body, people_by_frame, w_steps, frames, cam, cfg, seq, states, priors):
-    """Fit every track present in the window; returns ``{tid: (WindowFit, in_layout)}``, new
-    states and fit errors."""
-    tids = sorted({p.track_id for ps in people_by_frame if ps for p in ps})
-    fits, new_states, errs, skipped = {}, {}, [], {}
-    for tid in tids:
-        per = []
-        for ps in people_by_frame:
-            match = [p for p in (ps or []) if p.track_id == tid]
-            per.append(match[0] if match else None)
-        det = [i for i, p in enumerate(per) if p is not None]
-        if tid not in states and len(det) < seq.min_track_frames:
-            skipped[tid] = f"not fitted: track too short ({len(det)} frames, need {seq.min_track_frames})"
-            continue
-        lo, hi = det[0], det[-1] + 1
-        t_people, t_steps = per[lo:hi], w_steps[lo:hi]
-        st = states.get(tid)
-        gap = t_steps[0] - st.last_step - 1 if st is not None else 0
-        if 0 < gap <= seq.max_gap:  # in-fill the frames the track was missed in since its last fit
-            t_people = [None] * gap + t_people
-            t_steps = list(range(st.last_step + 1, t_steps[0])) + t_steps
-        try:
-            win = fit_track_window(body, t_people, t_steps, cam, cfg, seq, st, priors=priors)
-        except Exception as e:  # noqa: BLE001 - one track's failure must not stop the run
-            for i in det:
-                errs.append({"frame": frames[i].index, "stage": "fit", "track_id": tid,
-                             "message": f"{type(e).__name__}: {e}"})
-            continue
-        if win is None:
-            for i in det:
-                errs.append({"frame": frames[i].index, "stage": "fit", "track_id": tid,
-                             "message": "not enough keypoints to start the track"})
-            continue
-        fits[tid] = (win, per[det[0]].layout)
-        new_states[tid] = win.state
-    return fits, new_states, errs, skipped
-
-
-def _write_window_frames(out, body, model_spec, cam, cam_source, frames, w_steps, people_by_frame, fits,
-                                     skipped):
-    """Per-frame ``result.json`` of the window's readable frames."""
-    per_t = {tid: vout.frame_people(body, win, lay, cam) for tid, (win, lay) in fits.items()}
-    for fr, s, ps in zip(frames, w_steps, people_by_frame):
-        if ps is None:
-            continue
-        fmap: dict = {}
-        for tid in {p.track_id for p in ps}:
-            if tid not in fits:
-                fmap[tid] = skipped.get(tid, "not fitted (see errors.json)")
-                continue
-            t = s - int(fits[tid][0].steps[0])
-            fmap[tid] = per_t[tid].get(t, "not fitted")
-        layout = ps[0].layout if ps else "coco17"
-        res = vout.frame_result(body, model_spec, cam, fr.index, fr.path, ps, fmap, layout, cam_source)
-        vout.write_frame_result(out, res)
-
-
-def _finish(out: Path, src: FrameSource, body, cam: Camera, seq: SequenceConfig, overlay: bool, overlay_scale: float,
-            renderer: str, video_codec: str, progress: bool, errors: list) -> dict:
-    """``track_<id>.npz`` from every window checkpoint, then ``overlay.mp4``; the summary."""
-    n_win = (len(src) + seq.window - 1) // seq.window
-    rows: dict[int, list[dict]] = {}
-    per_frame: dict[int, list] = {}
-    layouts: dict[int, str] = {}
-    n_people = 0
-    for w in range(n_win):
-        z = _load_window(out / "windows" / f"window_{w:05d}.npz")
-        if z is None:
-            raise ConfigError(f"window checkpoint {w} in {str(out)!r} is missing or damaged; rerun to redo it")
-        people = json.loads(str(z["people"]))
-        n_people += sum(len(p) for p in people if p)
-        for tid in json.loads(str(z["fitted_ids"])):
-            pre = f"w{tid}_"
-            params = {k: z[pre + k] for k in ("pose", "shape", "global_orient", "transl")}
-            win = WindowFit(z[pre + "steps"], z[pre + "detected"], params, str(z[pre + "layout"]), z[pre + "target"],
-                            z[pre + "conf"], float(z[pre + "energy"]), None)
-            layouts[tid] = win.layout
-            xyz_fl, _ = keypoints_in_layout(body, params, win.layout, win.layout)
-            xyz_c, _ = keypoints_in_layout(body, params, win.layout, "coco17")
-            with torch.no_grad():
-                uv = project_points(torch.as_tensor(xyz_fl), cam.K_tensor().expand(len(xyz_fl), 3, 3)).numpy()
-            for t, s in enumerate(win.steps):
-                fi = int(src.indices[int(s)])
-                p_t = {k: params[k][t] for k in params}
-                rows.setdefault(tid, []).append(p_t | {"frame_index": fi, "detected": bool(win.detected[t]),
-                                                       "keypoints3d": xyz_fl[t], "keypoints2d_fit": uv[t],
-                                                       "keypoints3d_coco17": xyz_c[t], "target": win.target[t],
-                                                       "conf": win.conf[t]})
-                if win.detected[t]:
-                    per_frame.setdefault(fi, []).append((tid, p_t))
-    tracks = {}
-    for tid, r in sorted(rows.items()):
-        arr = vout.track_arrays(tid, r, body.joint_names, body.shape_names, layouts[tid], src.fps / src.every, cam)
-        vout.write_track(out, arr)
-        tracks[str(tid)] = {"frames": int(arr["detected"].sum()), "first_frame": int(arr["frame_index"][0]),
-                            "last_frame": int(arr["frame_index"][-1])}
-    if overlay:
-        bar = _bar(len(src), 0, f"{src.name} overlay", progress)
-        try:
-            vout.write_overlay(out / "overlay.mp4", src.frames(), src.fps / src.every, body, per_frame, cam,
-                               scale=overlay_scale, renderer=renderer, codec=video_codec, progress=bar.update)
-        finally:
-            bar.close()
-    return {"source": src.source, "frames": len(src), "people_detections": n_people, "tracks": tracks,
-            "errors": len(errors), "error_frames": sorted({e["frame"] for e in errors})}

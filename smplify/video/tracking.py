@@ -11,6 +11,14 @@ area is far from the track's (a partial or merged detection) is not linked to it
 ``min_similarity`` are not matched; unmatched people start new tracks; a track not seen for more
 than ``max_age`` processed frames ends (its ID is never reused).
 
+Ghosts: the frames' people come in de-duplicated (:func:`smplify.keypoints.ranking.rank_people`),
+and a track that has lain inside a longer track's person in every frame of its life so far (most
+of its confident keypoints within that person's box, ``cover_overlap``) is a duplicate of it: its
+detections are dropped, and it gets an ID only once it is seen on its own. A real person who
+walks in behind another is kept from the first frame they are seen apart. A window's new track
+also needs ``min_frames`` detections (:meth:`Tracker.track_window`), so a false detection that
+flickers for a few frames gets no track.
+
 The tracker's state is a JSON-ready dict (:meth:`Tracker.state_dict`) so a resumed run continues
 with exactly the IDs an uninterrupted run would give.
 """
@@ -47,6 +55,12 @@ class TrackerConfig:
             extrapolations of a jumpy box drift away from where the person reappears).
         max_area_ratio: a detection whose box area differs from the track's by more than this
             factor (a partial or merged detection) is not linked to it.
+        cover_overlap: a person is covered by another when this fraction of its confident
+            keypoints lies inside the other's box (see the module docstring on ghosts).
+        min_frames: a new track of a window (:meth:`Tracker.track_window`) counts once it has
+            been seen in this many frames; sparser ones are false detections that flicker, such
+            as the "person" lying on the table edge in 4 of the 100 frames of
+            ``samples/pose2sim_single_person.mp4``.
     """
 
     iou_weight: float = 0.4
@@ -59,6 +73,8 @@ class TrackerConfig:
     min_hits: int = 3
     max_predict: int = 1
     max_area_ratio: float = 4.0
+    cover_overlap: float = 0.7
+    min_frames: int = 5
 
 
 def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -93,49 +109,80 @@ def _box_of(kp: Keypoints2D) -> np.ndarray:
     return np.zeros(4)
 
 
+def _covered(p: Keypoints2D, by: Keypoints2D, overlap: float) -> bool:
+    """Whether most of ``p``'s confident keypoints lie inside ``by``'s box."""
+    pts = p.xy[p.conf >= 0.5]
+    if len(pts) < 3 or by.bbox is None:
+        return False
+    b = np.asarray(by.bbox)
+    inside = (pts[:, 0] >= b[0]) & (pts[:, 0] <= b[2]) & (pts[:, 1] >= b[1]) & (pts[:, 1] <= b[3])
+    return float(inside.mean()) >= overlap
+
+
 class Tracker:
     """Assigns ``track_id`` to the people of successive frames (see the module docstring)."""
 
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config or TrackerConfig()
-        self.next_id = 0
-        self.tracks: list[dict] = []  # id, box, xy, conf, layout, step, vel (px/step), hits
+        self.next_id = 0  # public IDs, given to tracks seen on their own
+        self.next_key = 0  # every track's own key
+        # key, id (None while a ghost), box, xy, conf, layout, step, vel (px/step), hits, covered
+        self.tracks: list[dict] = []
 
     def update(self, people: list[Keypoints2D], step: int) -> list[Keypoints2D]:
         """Match ``people`` of processed frame number ``step`` (0, 1, 2, ... after ``--every``).
 
+        One frame cannot look ahead: a new track gets its ID at once unless it is a ghost (see
+        :meth:`track_window`, which also leaves out sparse tracks).
+
         Returns:
-            the same people (same order) with ``track_id`` set.
+            the people of real tracks (input order) with ``track_id`` set.
         """
+        return self.track_window([people], [step], min_frames=1)[0]
+
+    def track_window(self, frames: list[list[Keypoints2D] | None], steps: list[int],
+                     min_frames: int | None = None) -> list[list[Keypoints2D] | None]:
+        """Link the people of a window of frames (``None``: an unreadable frame, kept as ``None``).
+
+        A track without an ID gets one at the end of the window (in order of first appearance)
+        when it has been seen in at least ``min_frames`` frames (default
+        :attr:`TrackerConfig.min_frames`, at most the window's readable frames) and not always as a ghost;
+        until then its people are left out. Returns each frame's people of real tracks, input order, ``track_id`` set.
+        """
+        readable = sum(fr is not None for fr in frames)
+        need = min(self.config.min_frames if min_frames is None else int(min_frames), max(readable, 1))
+        linked = [None if ps is None else list(zip(ps, self._frame(ps, s))) for ps, s in zip(frames, steps)]
+        for fr in linked:
+            for _, t in fr or []:
+                if t["id"] is None and t["hits"] >= need and t["covered"] < t["hits"]:
+                    t["id"], self.next_id = self.next_id, self.next_id + 1
+        return [None if fr is None else [p.with_track_id(int(t["id"])) for p, t in fr if t["id"] is not None]
+                for fr in linked]
+
+    def _frame(self, people: list[Keypoints2D], step: int) -> list[dict]:
+        """Match one frame's people; their tracks. Counts the frames each young track spends
+        covered by a longer track's person."""
         cfg = self.config
         self.tracks = [t for t in self.tracks if step - t["step"] <= cfg.max_age]
+        keys = self._match(people, step)
+        by_key = {t["key"]: t for t in self.tracks}
+        for j, (p, k) in enumerate(zip(people, keys)):
+            t = by_key[k]
+            if t["id"] is not None:
+                continue
+            covered = any(_covered(p, q, cfg.cover_overlap) for i, q in enumerate(people)
+                          if i != j and by_key[keys[i]]["hits"] > t["hits"])
+            if covered and t["covered"] == t["hits"] - 1:
+                t["covered"] += 1  # a ghost so far: inside a longer track's person in every frame
+        return [by_key[k] for k in keys]
+
+    def _match(self, people: list[Keypoints2D], step: int) -> list[int]:
+        """Each person's track key: matched to a live track, else a new one."""
+        cfg = self.config
         n, m = len(self.tracks), len(people)
-        ids: list[int | None] = [None] * m
+        keys: list[int | None] = [None] * m
         if n and m:
-            sim = np.zeros((n, m))
-            pred = []
-            for t in self.tracks:
-                shift = np.asarray(t["vel"]) * min(step - t["step"], cfg.max_predict)
-                pred.append((np.asarray(t["box"]) + np.r_[shift, shift], np.asarray(t["xy"]) + shift))
-            iou = box_iou(np.stack([p[0] for p in pred]), np.stack([_box_of(p) for p in people]))
-            for i, t in enumerate(self.tracks):
-                box = pred[i][0]
-                diag = float(np.hypot(box[2] - box[0], box[3] - box[1]))
-                for j, p in enumerate(people):
-                    oks = 0.0
-                    if p.layout == t["layout"]:
-                        oks = keypoint_similarity(pred[i][1], t["conf"], p.xy, p.conf, diag, cfg.kappa, cfg.min_conf)
-                    pb = _box_of(p)
-                    d = 0.5 * (pb[:2] + pb[2:]) - 0.5 * (box[:2] + box[2:])
-                    near = float(np.exp(-(d @ d) / (2 * (cfg.center_sigma * max(diag, 1.0)) ** 2)))
-                    sim[i, j] = (cfg.iou_weight * iou[i, j] + cfg.center_weight * near
-                                 + (1 - cfg.iou_weight - cfg.center_weight) * oks)
-            area = lambda b: max(float(b[2] - b[0]) * float(b[3] - b[1]), 1.0)  # noqa: E731
-            for i in range(n):
-                for j, p in enumerate(people):
-                    ratio = area(pred[i][0]) / area(_box_of(p))
-                    if not (1.0 / cfg.max_area_ratio <= ratio <= cfg.max_area_ratio):
-                        sim[i, j] = 0.0
+            sim = self._similarity(people, step)
             confirmed = np.array([t["hits"] >= cfg.min_hits for t in self.tracks])
             free = np.ones(m, bool)
             for group in (np.flatnonzero(confirmed), np.flatnonzero(~confirmed)):
@@ -147,17 +194,42 @@ class Tracker:
                 for r, c in zip(rows, cols):
                     if sub[r, c] >= cfg.min_similarity:
                         ti, pj = int(group[r]), int(cols_free[c])
-                        ids[pj] = self.tracks[ti]["id"]
+                        keys[pj] = self.tracks[ti]["key"]
                         free[pj] = False
                         self._observe(self.tracks[ti], people[pj], step)
         for j, p in enumerate(people):
-            if ids[j] is None:
-                ids[j] = self.next_id
-                self.next_id += 1
-                self.tracks.append({"id": ids[j], "box": _box_of(p).tolist(), "xy": np.asarray(p.xy).tolist(),
-                                    "conf": np.asarray(p.conf).tolist(), "layout": p.layout, "step": step,
-                                    "vel": [0.0, 0.0], "hits": 1})
-        return [p.with_track_id(int(i)) for p, i in zip(people, ids)]
+            if keys[j] is None:
+                keys[j], self.next_key = self.next_key, self.next_key + 1
+                self.tracks.append({"key": keys[j], "id": None, "box": _box_of(p).tolist(),
+                                    "xy": np.asarray(p.xy).tolist(), "conf": np.asarray(p.conf).tolist(),
+                                    "layout": p.layout, "step": step, "vel": [0.0, 0.0], "hits": 1, "covered": 0})
+        return keys
+
+    def _similarity(self, people: list[Keypoints2D], step: int) -> np.ndarray:
+        """``(tracks, people)`` similarity of each live track (moved by its velocity) to each person."""
+        cfg = self.config
+        sim = np.zeros((len(self.tracks), len(people)))
+        pred = []
+        for t in self.tracks:
+            shift = np.asarray(t["vel"]) * min(step - t["step"], cfg.max_predict)
+            pred.append((np.asarray(t["box"]) + np.r_[shift, shift], np.asarray(t["xy"]) + shift))
+        iou = box_iou(np.stack([p[0] for p in pred]), np.stack([_box_of(p) for p in people]))
+        area = lambda b: max(float(b[2] - b[0]) * float(b[3] - b[1]), 1.0)  # noqa: E731
+        for i, t in enumerate(self.tracks):
+            box = pred[i][0]
+            diag = float(np.hypot(box[2] - box[0], box[3] - box[1]))
+            for j, p in enumerate(people):
+                pb = _box_of(p)
+                if not (1.0 / cfg.max_area_ratio <= area(box) / area(pb) <= cfg.max_area_ratio):
+                    continue  # a partial or merged detection: never this track
+                oks = 0.0
+                if p.layout == t["layout"]:
+                    oks = keypoint_similarity(pred[i][1], t["conf"], p.xy, p.conf, diag, cfg.kappa, cfg.min_conf)
+                d = 0.5 * (pb[:2] + pb[2:]) - 0.5 * (box[:2] + box[2:])
+                near = float(np.exp(-(d @ d) / (2 * (cfg.center_sigma * max(diag, 1.0)) ** 2)))
+                sim[i, j] = (cfg.iou_weight * iou[i, j] + cfg.center_weight * near
+                             + (1 - cfg.iou_weight - cfg.center_weight) * oks)
+        return sim
 
     @staticmethod
     def _observe(t: dict, p: Keypoints2D, step: int) -> None:
@@ -173,8 +245,9 @@ class Tracker:
 
     def state_dict(self) -> dict:
         """JSON-ready state (for resuming)."""
-        return {"next_id": self.next_id, "tracks": [dict(t) for t in self.tracks]}
+        return {"next_id": self.next_id, "next_key": self.next_key, "tracks": [dict(t) for t in self.tracks]}
 
     def load_state_dict(self, state: dict) -> None:
         self.next_id = int(state["next_id"])
+        self.next_key = int(state["next_key"])
         self.tracks = [dict(t) for t in state["tracks"]]

@@ -60,3 +60,44 @@ def test_lost_for_too_long_gets_a_new_id_and_state_round_trips():
     tr2.load_state_dict(state)
     assert tr2.update([person(102)], 1)[0].track_id == 0
     assert tr2.update([person(104)], 10)[0].track_id == 1
+
+
+def _inside(p: Keypoints2D) -> Keypoints2D:
+    """A partial duplicate of ``p``: its lower body found again, a little off, inside ``p``'s box."""
+    conf = np.where(np.arange(17) >= 11, 0.8, 0.0).astype(np.float32)
+    return Keypoints2D("coco17", 0.9 * p.xy + 0.1 * p.xy.mean(0), conf)
+
+
+def test_a_duplicated_detection_makes_no_track():
+    tr = Tracker()
+    ids = set()
+    for step in range(12):
+        subject = person(100 + 4 * step)
+        people = [subject, _inside(subject)] if step >= 2 else [subject]
+        ids |= {p.track_id for p in tr.update(people, step)}
+    assert ids == {0}
+
+
+def test_a_window_leaves_out_a_flickering_detection_and_numbers_real_tracks_in_order():
+    tr = Tracker()
+    frames = []
+    for step in range(20):
+        people = [person(100 + 2 * step)]
+        if step in (2, 3, 4, 15):
+            people.append(person(600, cy=400, h=60))  # a false detection in 4 frames
+        if step >= 8:
+            people.append(person(350))  # a real person from frame 8 on
+        frames.append(people)
+    out = tr.track_window(frames, list(range(20)))
+    assert {p.track_id for fr in out for p in fr} == {0, 1}
+    assert [p.track_id for p in out[10]] == [0, 1] and len(out[3]) == 1
+
+
+def test_someone_walking_in_behind_gets_an_id_once_apart():
+    tr = Tracker()
+    seen = []
+    for step in range(12):
+        front = person(300)
+        behind = [] if step < 3 else [_inside(front)] if step < 6 else [person(300 + 40 * (step - 5))]
+        seen.append([p.track_id for p in tr.update([front, *behind], step)])
+    assert seen[:6] == [[0]] * 6 and all(s == [0, 1] for s in seen[7:]), seen
