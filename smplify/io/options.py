@@ -22,8 +22,8 @@ __all__ = ["OutputOptions", "add_output_arguments", "VIEW_NAMES", "MESH_FORMATS"
 VIEW_NAMES = ("overlay", "side", "keypoints", "report")
 MESH_FORMATS = ("obj", "ply", "glb")
 RENDERERS = ("auto", "pyrender", "software")
-#: ``auto`` tries H.264 ('avc1'), then VP9 ('vp09', plays in browsers but encodes ~0.3 s per
-#: 1080p frame on a laptop core), then MPEG-4 Part 2 ('mp4v', fast, not playable in browsers).
+#: ``auto`` tries H.264 ('avc1'), then MPEG-4 Part 2 ('mp4v', fast, not playable in browsers);
+#: VP9 ('vp09') plays in browsers but encodes 0.26 CPU-s per 540x960 frame (see smplify.io.video_writer).
 VIDEO_CODECS = ("auto", "avc1", "vp09", "mp4v")
 
 RGB = tuple[float, float, float]
@@ -166,4 +166,5 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
                    help="software (default: no start-up, the same pictures), pyrender (OpenGL via EGL/OSMesa) "
                         "or auto (pyrender when OpenGL works, else software)")
     g.add_argument("--video-codec", choices=VIDEO_CODECS,
-                   help="overlay video codec: auto (avc1, then vp09, then mp4v; default) or one of them")
+                   help="overlay video codec: auto (avc1, else mp4v; default), or one of them (vp09 plays in "
+                        "browsers but encodes 0.26 CPU-s per frame)")

@@ -1,9 +1,10 @@
 """Overlay videos: an OpenCV ``VideoWriter`` that picks a browser-playable codec when it can.
 
-``codec="auto"`` tries, in order: H.264 (``avc1``; plays everywhere, but the pip OpenCV wheels
-usually ship without an H.264 encoder), VP9 (``vp09``; plays in Chrome, Firefox, Edge and
-Safari 14+, encodes about 0.3 s per 1080p frame on one laptop core), then MPEG-4 Part 2
-(``mp4v``; fast, plays in VLC/QuickTime/ffmpeg but not in browsers). :attr:`VideoWriter.codec`
+``codec="auto"`` tries, in order: H.264 (``avc1``; plays everywhere and encodes fast, but the pip
+OpenCV wheels usually ship without an H.264 encoder), then MPEG-4 Part 2 (``mp4v``; fast, plays in
+VLC/QuickTime/ffmpeg but not in browsers). VP9 (``vp09``; plays in Chrome, Firefox, Edge and
+Safari 14+) is there on request only: OpenCV's VP9 encoder cannot be told to hurry and takes
+0.26 CPU-s per 540x960 frame, as long as a video's detection and fitting together (mp4v: 0.003 s). :attr:`VideoWriter.codec`
 says which one was used. The file appears under its name only when :meth:`VideoWriter.close`
 succeeds (written to a temporary file beside it, then ``os.replace``).
 
@@ -11,7 +12,7 @@ succeeds (written to a temporary file beside it, then ``os.replace``).
 ...     for frame in frames:
 ...         w.write(frame)                                  # (H, W, 3) uint8 BGR
 >>> w.codec                                                 # doctest: +SKIP
-'vp09'
+'mp4v'
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from smplify.errors import ConfigError, OutputError, ShapeError
 
 __all__ = ["VideoWriter", "BROWSER_CODECS", "AUTO_CODECS"]
 
-AUTO_CODECS = ("avc1", "vp09", "mp4v")
+AUTO_CODECS = ("avc1", "mp4v")
 BROWSER_CODECS = frozenset({"avc1", "vp09"})
 
 
@@ -119,9 +120,9 @@ class VideoWriter:
         self._tmp = Path(tmp)
         self.size = size
         if not self._quiet and not self.browser_playable:
-            print(f"smplify: note: {self.path.name} uses the {self.codec!r} codec (no H.264/VP9 encoder in "
-                  f"this OpenCV), which browsers do not play; convert with ffmpeg -i {self.path.name} "
-                  f"-c:v libx264 -pix_fmt yuv420p out.mp4", file=sys.stderr)
+            print(f"smplify: note: {self.path.name} uses the {self.codec!r} codec (this OpenCV has no H.264 "
+                  f"encoder), which browsers do not play; --video-codec vp09 plays in browsers (slower), or "
+                  f"convert with ffmpeg -i {self.path.name} -c:v libx264 -pix_fmt yuv420p out.mp4", file=sys.stderr)
 
     def write(self, frame_bgr: np.ndarray) -> None:
         """Append one ``(H, W, 3)`` uint8 BGR frame."""

@@ -9,8 +9,11 @@ Layout of the output folder ``OUT``::
                                       with "frame_index" and every person's "track_id"
     OUT/track_<id>.npz                per track: see :func:`track_arrays`
     OUT/overlay.mp4                   the fitted bodies over the video, coloured by track id
+                                      (smplify.video.overlay)
     OUT/errors.json                   frames that failed to decode, detect or fit
     OUT/summary.json                  counts, timings, throughput
+    OUT/summary.png                   a timeline of the tracks, their 2D error and jitter per frame
+                                      (smplify.video.finish)
 
 Coordinates: OpenCV camera frame (x right, y down, z forward), metres; pixels for 2D.
 """
@@ -29,8 +32,8 @@ from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.util.atomic import atomic_save_npz, atomic_write_text
 from smplify.keypoints import Keypoints2D, get_layout
 
-__all__ = ["frame_people", "frame_result", "write_json", "write_frame_result", "track_arrays",
-           "write_overlay", "frame_dir"]
+__all__ = ["frame_people", "frame_result", "write_json", "write_frame_result", "track_arrays", "write_track",
+           "frame_dir"]
 
 
 def write_json(path: Path, obj) -> Path:
@@ -138,73 +141,3 @@ def track_arrays(track_id: int, rows: list[dict], joint_names, shape_names, fit_
 
 def write_track(out_dir: Path, arrays: dict) -> Path:
     return atomic_save_npz(Path(out_dir) / f"track_{int(arrays['track_id'])}.npz", arrays)
-
-
-def write_overlay(path: Path, frames, fps: float, body, per_frame: dict[int, list[tuple[int, dict]]],
-                  camera: Camera, *, scale: float = 0.5, alpha: float = 0.7, renderer: str = "auto",
-                  codec: str = "auto", progress=None) -> Path:
-    """``overlay.mp4``: every frame with its fitted bodies (coloured by track id, labelled).
-
-    Args:
-        path: the video file to write.
-        frames: iterator of :class:`~smplify.video.inputs.Frame` (decoded again from the source).
-        fps: frame rate of the output.
-        body: the body model (meshes).
-        per_frame: frame index -> ``[(track_id, {"pose", "shape", "global_orient", "transl"}), ...]``.
-        camera: the video's intrinsics.
-        scale: output resolution relative to the video.
-        alpha, renderer: see :class:`smplify.io.options.OutputOptions`.
-        codec: ``auto`` (avc1, then vp09, then mp4v) or a fourcc.
-        progress: callable ``progress(n)`` after each frame, or ``None``.
-    """
-    import cv2
-
-    from smplify.io.options import OutputOptions
-    from smplify.io.video_writer import VideoWriter
-    from smplify.render.colors import person_color, to_bgr255
-    from smplify.render.renderer import get_renderer
-    from smplify.render.scene import SceneMesh
-    from smplify.render.views import render_overlay
-
-    opts = OutputOptions(alpha=alpha, scale=scale, renderer=renderer, max_side=0)  # labels assume `scale`
-    r = get_renderer(renderer)
-    W, H = int(round(camera.width * scale)), int(round(camera.height * scale))
-    W, H = W - W % 2, H - H % 2
-    faces = body.faces.cpu().numpy()
-    cam_s = camera.scaled(scale)
-    # smplify.io.VideoWriter: codec probing without FFmpeg noise, temp file + rename on success.
-    with VideoWriter(path, fps, (W, H), codec=codec) as writer:
-        for fr in frames:
-            if fr.image is None:
-                img = np.zeros((H, W, 3), np.uint8)
-                cv2.putText(img, f"frame {fr.index}: unreadable", (10, 30), cv2.FONT_HERSHEY_SIMPLEX,
-                            0.8, (0, 0, 255), 2, cv2.LINE_AA)
-            else:
-                people = per_frame.get(fr.index, [])
-                meshes, labels = [], []
-                if people:
-                    tp = {k: torch.as_tensor(np.stack([p[k] for _, p in people])) for k in
-                          ("pose", "shape", "global_orient", "transl")}
-                    with torch.no_grad():
-                        verts = body(**tp, vertices=True).vertices.numpy()
-                    for (tid, p), v in zip(people, verts):
-                        meshes.append(SceneMesh(v, faces, person_color(tid)))
-                        labels.append((tid, v))
-                img = render_overlay(fr.image, meshes, camera, opts, renderer=r)
-                for tid, v in labels:
-                    top = v[np.argmin(v[:, 1])]
-                    u = cam_s.fx * top[0] / top[2] + cam_s.cx
-                    vv = cam_s.fy * top[1] / top[2] + cam_s.cy
-                    org = (int(u) - 20, max(int(vv) - 12, 24))
-                    txt = f"id {tid}"
-                    cv2.putText(img, txt, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, (0, 0, 0), 5, cv2.LINE_AA)
-                    cv2.putText(img, txt, org, cv2.FONT_HERSHEY_SIMPLEX, 0.9, to_bgr255(person_color(tid)),
-                                2, cv2.LINE_AA)
-                cv2.putText(img, f"{fr.index}", (8, H - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
-                            (255, 255, 255), 2, cv2.LINE_AA)
-            if img.shape[:2] != (H, W):
-                img = cv2.resize(img, (W, H), interpolation=cv2.INTER_AREA)
-            writer.write(img)
-            if progress is not None:
-                progress(1)
-    return Path(path)

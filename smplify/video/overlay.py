@@ -87,8 +87,12 @@ class OverlayWriter:
         from smplify.io.options import OutputOptions
 
         self.path, self.frames, self.progress = Path(path), 0, progress
-        self._args = (fps, body, camera, OutputOptions(alpha=alpha, scale=scale, renderer=renderer, max_side=0),
-                      codec)
+        W, H = int(round(camera.width * scale)), int(round(camera.height * scale))
+        self._size, self._scale = (W - W % 2, H - H % 2), float(scale)
+        # frames come in at the overlay's scale, drawn with the camera scaled alike (and cut to even
+        # sizes for the encoder at the end)
+        cam = camera.scaled(self._scale) if self._scale != 1.0 else camera
+        self._args = (fps, body, cam, OutputOptions(alpha=alpha, scale=1.0, renderer=renderer, max_side=0), codec)
         self._q: queue.Queue = queue.Queue(maxsize=depth)
         self._error: BaseException | None = None
         self._aborted = False
@@ -96,9 +100,15 @@ class OverlayWriter:
         self._thread.start()
 
     def add(self, index: int, image: np.ndarray | None, people: list[tuple[int, dict]]) -> None:
-        """Queue one frame (in order); raises what stopped the thread, if anything did."""
+        """Queue one frame (in order), scaled to the overlay's size at once (a queued 1080p frame
+        would hold 6 MB); raises what stopped the thread, if anything did."""
+        import cv2
+
         if self._error is not None:
             raise self._error
+        if image is not None and self._scale != 1.0:
+            cam = self._args[2]
+            image = cv2.resize(image, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
         self._q.put((index, image, people))
 
     def _work(self) -> None:
@@ -106,8 +116,7 @@ class OverlayWriter:
         from smplify.render.renderer import get_renderer
 
         fps, body, camera, opts, codec = self._args
-        W, H = int(round(camera.width * opts.scale)), int(round(camera.height * opts.scale))
-        size = (W - W % 2, H - H % 2)
+        size = self._size
         try:
             r = get_renderer(opts.renderer)
             with VideoWriter(self.path, fps, size, codec=codec) as writer:

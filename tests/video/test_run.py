@@ -166,3 +166,28 @@ def test_corrupt_frames_are_listed_and_the_run_finishes(tmp_path):
                   progress=False)
     assert s["frames"] == n and s["error_frames"] == [2, 5]
     assert sorted(s["tracks"]) == ["0"] and s["tracks"]["0"]["frames"] == n - 2
+
+
+def test_resume_keeps_a_complete_overlay_and_redraws_a_missing_one(clip, tmp_path):
+    import cv2
+
+    from smplify.video.run import fit_video
+
+    cfg, seq = synth.fast_configs()
+    det = synth.SyntheticDetector(synth.people_keypoints(N, 1))
+    kw = dict(detector=det, window=4, config=cfg, sequence=seq, progress=False)
+    s = fit_video(clip, tmp_path, **kw)
+    assert s["overlay"] == "written" and s["fit_fps"] > 0
+    assert (tmp_path / "summary.png").is_file()
+    stamp = (tmp_path / "overlay.mp4").stat().st_mtime_ns
+    s2 = fit_video(clip, tmp_path, **kw)
+    assert s2["overlay"] == "kept" and (tmp_path / "overlay.mp4").stat().st_mtime_ns == stamp
+    assert s2["fitted_frames_this_run"] == 0 and s2["fit_fps"] is None and s2["fps"] is None
+    # a run stopped in its last window: no overlay yet; the rerun fits that window and draws all frames
+    (tmp_path / "overlay.mp4").unlink()
+    (tmp_path / "windows" / "window_00001.npz").unlink()
+    s3 = fit_video(clip, tmp_path, **kw)
+    assert s3["windows_resumed"] == 1 and s3["fitted_frames_this_run"] == 4 and s3["overlay"] == "written"
+    cap = cv2.VideoCapture(str(tmp_path / "overlay.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == N
+    cap.release()
