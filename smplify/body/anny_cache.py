@@ -1,9 +1,16 @@
 """Build and load our compact float32 cache of the anny body model (cmu_mb rig).
 
-anny (PyPI ``anny``) builds its model data on first use: about a minute and ~775 MB written to
-``$ANNY_CACHE_DIR`` (default ``~/.cache/anny``). We run that once, keep only what the adapter
-needs (about 40 MB) in one file, ``$SMPLIFY_CACHE_DIR/anny_cmu_mb_v2.pt`` (default
-``~/.cache/smplify``), and afterwards load that file without importing anny.
+anny (PyPI ``anny``) builds its model data on first use: about two minutes on a laptop and
+~780 MB written to its cache folder (:func:`anny_cache_dir`). We run that once (a progress bar
+follows the bytes anny writes), keep only what the adapter needs (about 40 MB) in one file,
+:func:`cache_path` (``anny_cmu_mb_v2.pt`` in :func:`cache_dir`), and afterwards load that file
+without importing anny. Then anny's data is deleted again, unless it was there before (another
+program's) or ``keep_anny_data`` / ``$SMPLIFY_KEEP_ANNY_DATA=1`` asks to keep it. Two first
+runs at once do not collide: a file lock beside the cache lets one build while the other waits.
+
+The folders follow the platform's convention through platformdirs (Linux:
+``$XDG_CACHE_HOME/smplify`` and ``.../anny``, by default under ``~/.cache``), unless
+``$SMPLIFY_CACHE_DIR`` / ``$ANNY_CACHE_DIR`` name them.
 
 Everything in the cache is in the *model frame* of :mod:`smplify.body.base` (+y up, +z the
 direction the body faces, +x the body's own left, metres). anny's native frame is Blender's:
@@ -45,6 +52,7 @@ __all__ = [
     "build_cache",
     "load_cache",
     "ensure_cache",
+    "build_locked",
     "prune_anny_cache",
     "remove_stale_caches",
 ]
@@ -101,8 +109,13 @@ PART_NAMES = (
 
 
 def cache_dir() -> Path:
-    """``$SMPLIFY_CACHE_DIR``, else ``~/.cache/smplify``."""
-    return Path(os.environ.get("SMPLIFY_CACHE_DIR") or Path.home() / ".cache" / "smplify")
+    """``$SMPLIFY_CACHE_DIR``, else the user cache folder (platformdirs; Linux:
+    ``$XDG_CACHE_HOME/smplify``, default ``~/.cache/smplify``)."""
+    if os.environ.get("SMPLIFY_CACHE_DIR"):
+        return Path(os.environ["SMPLIFY_CACHE_DIR"])
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("smplify", appauthor=False))
 
 
 def cache_path() -> Path:
@@ -111,8 +124,55 @@ def cache_path() -> Path:
 
 
 def anny_cache_dir() -> Path:
-    """Where anny keeps its own (large) model data: ``$ANNY_CACHE_DIR`` or ``~/.cache/anny``."""
-    return Path(os.environ.get("ANNY_CACHE_DIR") or Path.home() / ".cache" / "anny")
+    """Where anny keeps its own (large) model data: ``$ANNY_CACHE_DIR``, else the user cache
+    folder (platformdirs; Linux: ``$XDG_CACHE_HOME/anny``, default ``~/.cache/anny``, anny's own
+    default)."""
+    if os.environ.get("ANNY_CACHE_DIR"):
+        return Path(os.environ["ANNY_CACHE_DIR"])
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("anny", appauthor=False))
+
+
+def _anny_files() -> set[Path]:
+    return set(anny_cache_dir().glob("*/*.safetensors"))
+
+
+_ANNY_BUILD_BYTES = 780e6  # what one build of our rig writes (measured: 786 MB)
+
+
+def _watch_build(verbose: bool):
+    """A tqdm bar following the bytes anny writes while it builds; returns its ``stop()``."""
+    import threading
+
+    if not verbose:
+        return lambda: None
+    from tqdm import tqdm
+
+    before = sum(f.stat().st_size for f in _anny_files())
+    bar = tqdm(total=round(_ANNY_BUILD_BYTES / 1e6), unit="MB", desc="building anny's model data",
+               file=sys.stderr, dynamic_ncols=True, bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+               "{n_fmt}/{total_fmt} MB [{elapsed}<{remaining}]")
+    stop = threading.Event()
+
+    def poll():
+        while not stop.wait(0.5):
+            try:
+                now = sum(f.stat().st_size for f in anny_cache_dir().rglob("*") if f.is_file())
+            except OSError:  # a file renamed under us
+                continue
+            bar.update(max(0, min(bar.total, round((now - before) / 1e6)) - bar.n))
+
+    t = threading.Thread(target=poll, name="smplify-anny-build", daemon=True)
+    t.start()
+
+    def done():
+        stop.set()
+        t.join()
+        bar.update(bar.total - bar.n)
+        bar.close()
+
+    return done
 
 
 def _say(msg: str, verbose: bool) -> None:
@@ -125,9 +185,14 @@ def _load_anny(verbose: bool):
         import anny
     except ImportError as e:  # pragma: no cover - anny is a dependency
         raise ModelFileError(f"the anny package is needed to build {cache_path()}: pip install anny ({e})") from e
+    import anny.paths
+
+    anny.paths.set_anny_cache_path(anny_cache_dir())
     t = time.perf_counter()
+    stop = lambda: None  # noqa: E731
     if not any(anny_cache_dir().glob("*/build_compact_model_data_*.safetensors")):
-        _say(f"building anny body model data in {anny_cache_dir()} (about a minute and ~800 MB, once)", verbose)
+        _say(f"building anny body model data in {anny_cache_dir()} (about two minutes, once)", verbose)
+        stop = _watch_build(verbose)
     try:
         model = anny.Anny(rig=RIG, topology=TOPOLOGY, skinning_method="lbs",
                           local_changes=list(LOCAL_CHANGES.values()))
@@ -135,6 +200,8 @@ def _load_anny(verbose: bool):
         raise ModelFileError(
             f"anny could not build its model data in {anny_cache_dir()}: {e}; delete that folder "
             "and run `smplify cache build` again") from e
+    finally:
+        stop()
     _say(f"anny model ready ({time.perf_counter() - t:.1f} s)", verbose)
     return anny, model
 
@@ -382,26 +449,67 @@ def load_cache(path: Path | None = None) -> dict:
     return data
 
 
-def ensure_cache(path: Path | None = None, *, verbose: bool = True) -> dict:
-    """Load our cache, building it first when it is missing, and rebuilding it when corrupt."""
+def _keep_anny_data(keep: bool | None) -> bool:
+    return bool(keep) if keep is not None else os.environ.get("SMPLIFY_KEEP_ANNY_DATA") == "1"
+
+
+def build_locked(path: Path | None = None, *, verbose: bool = True, keep_anny_data: bool | None = None,
+                 force: bool = False) -> Path:
+    """:func:`build_cache` under a file lock beside ``path`` (a second first run waits, then finds
+    it built, unless ``force``); then deletes the anny data this build made, unless
+    ``keep_anny_data`` (default: ``$SMPLIFY_KEEP_ANNY_DATA == "1"``). Returns the path."""
+    path = Path(path) if path is not None else cache_path()
+    from filelock import FileLock, Timeout
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(str(path.with_suffix(".lock")))
+    try:
+        lock.acquire(timeout=0)
+    except Timeout:
+        _say(f"another smplify is building {path}; waiting for it", verbose)
+        lock.acquire()
+    try:
+        try:
+            if not force and load_cache(path)["meta"].get("anny_version") == (_installed_anny_version() or "?"):
+                return path  # built by the process we waited for
+        except ModelFileError:
+            pass
+        before = _anny_files()
+        build_cache(path, verbose=verbose)
+        made = sorted(_anny_files() - before)
+        if made and not _keep_anny_data(keep_anny_data):
+            freed = sum(f.stat().st_size for f in made)
+            for f in made:
+                f.unlink()
+            _say(f"deleted the {freed / 1e6:.0f} MB anny built in {anny_cache_dir()} (smplify needs only "
+                 f"{path.name}; keep it with SMPLIFY_KEEP_ANNY_DATA=1 or `smplify cache build --keep-anny-data`)",
+                 verbose)
+    finally:
+        lock.release()
+    return path
+
+
+def ensure_cache(path: Path | None = None, *, verbose: bool = True, keep_anny_data: bool | None = None) -> dict:
+    """Load our cache, building it first when it is missing, and rebuilding it when corrupt or
+    made by another anny version (see the module docstring for the lock and anny's data)."""
     path = Path(path) if path is not None else cache_path()
     if not path.is_file():
-        _say(f"first use: building the anny body model cache {path} (about a minute when anny's "
+        _say(f"first use: building the anny body model cache {path} (about two minutes when anny's "
              "own data is not built yet, once)", verbose)
-        build_cache(path, verbose=verbose)
+        build_locked(path, verbose=verbose, keep_anny_data=keep_anny_data)
     else:
         try:
             data = load_cache(path)
         except ModelFileError as e:
             _say(f"{e}; rebuilding it", verbose)
-            build_cache(path, verbose=verbose)
+            build_locked(path, verbose=verbose, keep_anny_data=keep_anny_data)
         else:
             have, want = data["meta"].get("anny_version"), _installed_anny_version()
             if want is None or have == want:
                 return data
             _say(f"anny cache {path} was built with anny {have}, anny {want} is installed; rebuilding it",
                  verbose)
-            build_cache(path, verbose=verbose)
+            build_locked(path, verbose=verbose, keep_anny_data=keep_anny_data)
     return load_cache(path)
 
 

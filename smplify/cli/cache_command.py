@@ -1,9 +1,9 @@
 """``smplify cache build | info``: build or inspect the anny body-model cache.
 
-``build`` runs anny's own one-time build if needed (about a minute, ~800 MB in
-``$ANNY_CACHE_DIR``, default ``~/.cache/anny``), then writes our compact float32 cache
-(~36 MB, ``$SMPLIFY_CACHE_DIR``, default ``~/.cache/smplify``). ``--prune`` then deletes anny's
-large intermediate files, which smplify no longer needs (anny rebuilds them if used directly).
+``build`` runs anny's own one-time build if needed (about two minutes, ~780 MB in anny's cache
+folder), then writes our compact float32 cache (~40 MB; folders: :mod:`smplify.body.anny_cache`)
+and deletes the anny data it made (``--keep-anny-data`` keeps it). ``--prune`` deletes anny's
+large intermediate files also when they were there before (anny rebuilds them if used directly).
 """
 
 from __future__ import annotations
@@ -20,7 +20,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     b = sub.add_parser("build", help="build the anny model data and our compact cache (once)")
     b.add_argument("--force", action="store_true", help="rebuild our cache even if it is valid")
     b.add_argument("--prune", action="store_true",
-                   help="afterwards delete anny's large intermediate files (~775 MB) from its cache folder")
+                   help="afterwards delete anny's large intermediate files (~780 MB) from its cache folder, "
+                        "also when they were there before")
+    b.add_argument("--keep-anny-data", action="store_true",
+                   help="keep the model data anny builds (~780 MB; deleted by default once our cache is written)")
     sub.add_parser("info", help="print the cache paths and sizes")
 
 
@@ -63,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"smplify: anny cache {ours} is already built ({_mb(_size(ours))}); use --force to rebuild")
     else:
         print(f"smplify: building the anny body model cache {ours} "
-              f"(about a minute the first time, when anny builds its own data in {theirs})", flush=True)
-        ac.build_cache(ours)
+              f"(about two minutes the first time, when anny builds its own data in {theirs})", flush=True)
+        ac.build_locked(ours, keep_anny_data=args.keep_anny_data or None, force=True)
         t1 = time.perf_counter()
         ac.load_cache(ours)
         print(f"smplify: cache ready in {t1 - t:.1f} s; warm load {time.perf_counter() - t1:.2f} s")

@@ -10,7 +10,8 @@ photo is about first and leaves out what is not a person to fit:
   inside the image over the image's area (a photo's subject is framed large; without it a
   confident ghost beside the subject, such as a false detection along a raised leg, ranks first).
 - **left out**: people with less than ``min_inside`` of the body inside the image, with fewer
-  than ``min_landmarks`` keypoints of confidence >= 0.5, and duplicates of a better-scored
+  than ``min_landmarks`` keypoints of confidence >= 0.5 or a mean confidence below
+  ``min_confidence``, and duplicates of a better-scored
   person: confident keypoints inside that person's box and on that person's keypoints (the same
   person found twice, whole or in part, e.g. by two tiles of the detector). The thresholds were
   set on the ghosts of ``samples/pose2sim_single_person.mp4``: their keypoints lie 73-100 %
@@ -39,6 +40,9 @@ class RankingConfig:
     Attributes:
         min_inside: least fraction of a person's keypoints inside the image, in [0, 1].
         min_landmarks: least number of keypoints with confidence >= 0.5.
+        min_confidence: least mean keypoint confidence (the false detections in the trees of
+            the shared two-person sports clip have 0.21-0.28; the real people of the shared
+            photos and clips 0.34 and more).
         duplicate_overlap: a person whose confident keypoints lie this much (a fraction) inside
             a better-scored person's box is a duplicate candidate, in (0, 1].
         duplicate_distance: ... and a duplicate when those keypoints lie, at the median, within
@@ -48,6 +52,7 @@ class RankingConfig:
 
     min_inside: float = 0.5
     min_landmarks: int = 6
+    min_confidence: float = 0.3
     duplicate_overlap: float = 0.7
     duplicate_distance: float = 0.15
     max_people: int | None = None
@@ -130,6 +135,8 @@ def rank_people(people: Sequence[Keypoints2D], width: int, height: int,
             dropped.append((i, kp, f"mostly outside the image ({frac:.0%} of the body inside)"))
         elif n_conf < cfg.min_landmarks:
             dropped.append((i, kp, f"too few confident keypoints ({n_conf}, need {cfg.min_landmarks})"))
+        elif float(kp.conf.mean()) < cfg.min_confidence:
+            dropped.append((i, kp, f"keypoints too faint (mean confidence {kp.conf.mean():.2f})"))
         else:
             scored.append((score, i, kp))
     scored.sort(key=lambda t: (-t[0], t[1]))
