@@ -1,6 +1,8 @@
 """``result.json`` and ``result.npz``: writing them atomically, reading them back, rebuilding meshes.
 
-``result.json`` is :meth:`FitResult.to_dict` (schema in :mod:`smplify.fitting.result`): OpenCV
+``result.json`` is :meth:`FitResult.to_dict`, described by the JSON Schema
+``smplify/io/result.schema.json`` (:func:`result_schema`; the order of its people, the meaning
+of its ``timings``): OpenCV
 camera coordinates (x right, y down, z forward, metres), pixels, axis-angle radians; floats
 rounded to 1e-6. ``result.npz`` holds the same fitted people as float32 arrays, unrounded, plus
 the mesh (numpy, no pickles), for the ``P`` fitted people (``ok``) in ``result.people`` order:
@@ -43,10 +45,17 @@ from smplify.util.atomic import atomic_save_npz, atomic_write_text
 from smplify.keypoints import get_layout
 
 __all__ = ["write_result_json", "write_result_npz", "result_arrays", "load_result", "result_vertices",
-           "RESULT_JSON", "RESULT_NPZ"]
+           "result_schema", "RESULT_JSON", "RESULT_NPZ"]
 
 RESULT_JSON = "result.json"
 RESULT_NPZ = "result.npz"
+
+
+def result_schema() -> dict:
+    """The JSON Schema of ``result.json`` (``smplify/io/result.schema.json``, shipped with the package)."""
+    from importlib.resources import files
+
+    return json.loads(files("smplify.io").joinpath("result.schema.json").read_text(encoding="utf-8"))
 
 
 def write_result_json(result: FitResult, path: str | os.PathLike) -> Path:
