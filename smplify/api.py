@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -34,8 +34,7 @@ def _body(model):
 
 
 def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny",
-                  config: FitConfig | None = None, image_path: str | None = None,
-                  extra_terms: Sequence[Callable] = ()) -> FitResult:
+                  config: FitConfig | None = None, image_path: str | None = None) -> FitResult:
     """Fit a body to each person's 2D keypoints.
 
     Args:
@@ -45,15 +44,13 @@ def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny"
             :class:`~smplify.body.base.BodyModel`.
         config: :class:`~smplify.fitting.config.FitConfig` (defaults when ``None``).
         image_path: recorded in the result.
-        extra_terms: extra energy terms, see :func:`smplify.fitting.core.fit_batch`.
     Returns:
         :class:`FitResult`; a person with too few usable keypoints has ``ok=False``.
     """
     from smplify.fitting.fitter import fit_people
 
     body, spec = _body(model)
-    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path,
-                      extra_terms=extra_terms)
+    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path)
 
 
 def keypoint_reader(path: str | os.PathLike, layout: str | None = None):

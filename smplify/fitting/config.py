@@ -337,70 +337,87 @@ one thread; numbers are mean PA-MPJPE in mm on 12-30 fits, so +-3 mm is noise):
 from __future__ import annotations
 
 import dataclasses
+import difflib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from smplify.errors import ConfigError
+from smplify.fitting import terms as _builtin_terms  # noqa: F401 - registers the built-in terms
+from smplify.fitting.objective import Weights, check_weights, term_names
 
 __all__ = [
     "StageConfig", "DataConfig", "CameraStageConfig", "HypothesesConfig", "OptimizerConfig",
-    "PriorConfig", "FitConfig", "DEFAULT_STAGES", "POSE_PRIORS", "apply_overrides",
+    "PriorConfig", "FitConfig", "DEFAULT_STAGES", "DEFAULT_WEIGHTS", "POSE_PRIORS", "apply_overrides",
 ]
 
 #: Pose priors the fitter knows: a learned GMM or VAE from :mod:`smplify.priors`, a plain L2
 #: penalty on the axis-angles (always available), or none.
-POSE_PRIORS = ("gmm", "vae", "l2", "none")
+POSE_PRIORS = ("auto", "gmm", "vae", "l2", "none")
+
+
+#: The weights every stage starts from (``StageConfig.weights`` replaces the ones it names): the
+#: data term and the pose, shape and bending priors at 1; every other term off.
+DEFAULT_WEIGHTS = {"reprojection": 1.0, "pose_prior": 1.0, "shape_prior": 1.0, "bending": 1.0}
 
 
 @dataclass(frozen=True)
 class StageConfig:
-    """One annealing stage: the weights of every term, what is optimised, when to stop.
+    """One annealing stage: the weights of its terms, what is optimised, when to stop.
 
     Attributes:
         name: stage name (timings and logs).
-        pose_prior, shape_prior, bending, capsules, gravity: term weights (0 switches a term off).
-        depth: pull of the root's depth towards its similar-triangles estimate, per
-            ``(dz / z0)**2`` like :attr:`CameraStageConfig.depth_weight` (0, the default: free).
-        hands, face: weight of the hand / face keypoints relative to the body keypoints
-            (SMPLify-X mode; 0 = not fitted in this stage).
+        weights: term name -> weight (the registered terms of :mod:`smplify.fitting.objective`;
+            0 or absent switches a term off). Given names replace those of
+            :data:`DEFAULT_WEIGHTS`; an unregistered name fails here. Built in: ``reprojection``
+            (the data term), ``depth`` (pull of the root's depth towards its similar-triangles
+            estimate, per ``(dz / z0)**2``), ``pose_prior``, ``shape_prior``, ``bending``,
+            ``capsules``, ``gravity``, ``smoothness`` (video windows).
+        hands, face: the data term's weight of the hand / face keypoints relative to the body
+            keypoints (SMPLify-X mode; 0 = not fitted in this stage).
+        torso_only: the data term on the torso keypoints only (the camera stage).
         optimize: parameter blocks this stage frees (others stay fixed):
             any of ``"pose"``, ``"shape"``, ``"global_orient"``, ``"transl"``.
         max_iters: L-BFGS iterations at most (the stage ends earlier when it converges).
     """
 
     name: str
-    pose_prior: float = 1.0
-    shape_prior: float = 1.0
-    bending: float = 1.0
-    capsules: float = 0.0
-    gravity: float = 0.0
-    depth: float = 0.0
+    weights: Mapping[str, float] = field(default_factory=dict)
     hands: float = 0.0
     face: float = 0.0
+    torso_only: bool = False
     optimize: tuple[str, ...] = ("pose", "shape", "global_orient", "transl")
     max_iters: int = 40
 
     def __post_init__(self) -> None:
+        weights = {**DEFAULT_WEIGHTS, **dict(self.weights)}
+        check_weights(weights, f"stage {self.name!r}")
+        object.__setattr__(self, "weights", Weights(weights))
         bad = set(self.optimize) - {"pose", "shape", "global_orient", "transl"}
         if bad:
             raise ConfigError(f"stage {self.name!r}: unknown parameter blocks {sorted(bad)}; "
                               "use pose, shape, global_orient, transl")
-        for f in ("pose_prior", "shape_prior", "bending", "capsules", "gravity", "depth", "hands", "face"):
+        for f in ("hands", "face"):
             if getattr(self, f) < 0:
                 raise ConfigError(f"stage {self.name!r}: weight {f}={getattr(self, f)} must be >= 0")
         if self.max_iters < 1:
             raise ConfigError(f"stage {self.name!r}: max_iters={self.max_iters} must be >= 1")
 
+    def with_weights(self, **weights: float) -> "StageConfig":
+        """A copy with these terms' weights set (the others kept)."""
+        return dataclasses.replace(self, weights={**self.weights, **weights})
 
-#: SMPLify-style annealing: strong priors first, relaxed later. Chosen on the synthetic benchmark.
+
+#: The annealing schedule (``bench_fit_synthetic.py``, ``bench_fit_h36m.py --jitter 5``; see
+#: docs/tuning.md, "Fitting").
 DEFAULT_STAGES: tuple[StageConfig, ...] = (
-    StageConfig("stage1", pose_prior=40.0, shape_prior=10.0, bending=40.0, capsules=0.0, gravity=1.0,
+    StageConfig("stage1", weights={"pose_prior": 40.0, "shape_prior": 10.0, "bending": 40.0, "gravity": 1.0},
                 max_iters=15),
-    StageConfig("stage2", pose_prior=10.0, shape_prior=5.0, bending=10.0, capsules=0.1, gravity=1.0,
-                max_iters=15),
-    StageConfig("stage3", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.1, gravity=1.0,
-                hands=0.5, face=0.5, max_iters=15),
-    StageConfig("stage4", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.1, gravity=1.0,
-                hands=1.0, face=1.0, max_iters=30),
+    StageConfig("stage2", weights={"pose_prior": 10.0, "shape_prior": 5.0, "bending": 10.0, "capsules": 0.1,
+                                   "gravity": 1.0}, max_iters=15),
+    StageConfig("stage3", weights={"pose_prior": 3.0, "shape_prior": 2.0, "bending": 3.0, "capsules": 0.1,
+                                   "gravity": 1.0}, hands=0.5, face=0.5, max_iters=15),
+    StageConfig("stage4", weights={"pose_prior": 1.0, "shape_prior": 1.0, "bending": 1.0, "capsules": 0.1,
+                                   "gravity": 1.0}, hands=1.0, face=1.0, max_iters=30),
 )
 
 
@@ -449,6 +466,12 @@ class CameraStageConfig:
     enabled: bool = True
     max_iters: int = 10
     depth_weight: float = 100.0
+
+    def as_stage(self) -> StageConfig:
+        """The stage it runs: the torso's reprojection and the depth anchor (``depth_weight``), no priors."""
+        return StageConfig("camera", weights={"depth": self.depth_weight, "pose_prior": 0.0, "shape_prior": 0.0,
+                                              "bending": 0.0}, torso_only=True,
+                           optimize=("global_orient", "transl"), max_iters=self.max_iters)
 
 
 @dataclass(frozen=True)
@@ -559,8 +582,9 @@ class PriorConfig:
     """Which priors to use.
 
     Attributes:
-        pose_prior: one of :data:`POSE_PRIORS`. ``"gmm"``/``"vae"`` raise when the prior's files
-            are missing (never silently replaced).
+        pose_prior: one of :data:`POSE_PRIORS`. ``"auto"`` (default): the shipped GMM where one
+            exists for the body's rig (anny), else the L2 prior (SMPL-family files).
+            ``"gmm"``/``"vae"`` raise when that prior cannot be loaded (never silently replaced).
         pose_space: ``"axis_angle"`` (optimise the joint rotations) or ``"vae_latent"``
             (optimise the VAE's 32-D latent code; needs ``pose_prior="vae"``).
         bending: use the bending prior (elbows/knees bending the wrong way), if available.
@@ -576,7 +600,7 @@ class PriorConfig:
             Human3.6M's S5, sitting and leaning back, is at 60 and gains from the prior.
     """
 
-    pose_prior: str = "gmm"
+    pose_prior: str = "auto"
     pose_space: str = "axis_angle"
     bending: bool = True
     shape: bool = True
@@ -646,6 +670,10 @@ class FitConfig:
         """A copy with some fields changed (``dataclasses.replace``)."""
         return dataclasses.replace(self, **changes)
 
+    def without_camera(self) -> "FitConfig":
+        """A copy with the camera stage off (fits that start from fitted cameras)."""
+        return self.replace(camera=dataclasses.replace(self.camera, enabled=False))
+
 
 def _parse(cur, text: str, full: str, key: str = ""):
     """``text`` parsed like the current value ``cur`` (a bool, number, string or numeric tuple);
@@ -674,6 +702,10 @@ def _parse(cur, text: str, full: str, key: str = ""):
 def _override(obj, path: list[str], text: str, full: str):
     """``obj`` with the field at ``path`` set from ``text`` (parsed like the field's current value)."""
     key, rest = path[0], path[1:]
+    if isinstance(obj, Mapping):  # a stage's weights: any registered term's (checked by the stage)
+        if rest:
+            raise ConfigError(f"--set {full}: {key!r} is a term weight, not a group of settings")
+        return {**obj, key: _parse(float(obj.get(key, 0.0)), text, full)}
     if isinstance(obj, tuple):
         if not key.isdigit() or int(key) >= len(obj):
             raise ConfigError(f"--set {full}: {key!r} is not an index below {len(obj)}")
@@ -681,8 +713,12 @@ def _override(obj, path: list[str], text: str, full: str):
         val = _override(obj[i], rest, text, full) if rest else _parse(obj[i], text, full)
         return obj[:i] + (val,) + obj[i + 1:]
     if not dataclasses.is_dataclass(obj) or key not in {f.name for f in dataclasses.fields(obj)}:
-        names = ", ".join(f.name for f in dataclasses.fields(obj)) if dataclasses.is_dataclass(obj) else "none"
-        raise ConfigError(f"--set {full}: no setting {key!r} here (fields: {names})")
+        fields = [f.name for f in dataclasses.fields(obj)] if dataclasses.is_dataclass(obj) else []
+        hint = difflib.get_close_matches(key, fields, n=1)
+        hint = f"; did you mean {hint[0]!r}?" if hint else ""
+        if isinstance(obj, StageConfig) and key in term_names():
+            hint = f"; term weights are under weights ({full.replace(key + '=', 'weights.' + key + '=', 1)})"
+        raise ConfigError(f"--set {full}: no setting {key!r} here{hint} (fields: {', '.join(fields) or 'none'})")
     cur = getattr(obj, key)
     if rest:
         return dataclasses.replace(obj, **{key: _override(cur, rest, text, full)})
@@ -692,7 +728,8 @@ def _override(obj, path: list[str], text: str, full: str):
 def apply_overrides(cfg: FitConfig, items) -> FitConfig:
     """``cfg`` with ``"dotted.path=value"`` overrides applied in order, for experiments.
 
-    Paths name dataclass fields, tuple entries by index (``stages.3.max_iters=20``); values are
+    Paths name dataclass fields, tuple entries by index (``stages.3.max_iters=20``) and a stage's
+    term weights by name (``stages.3.weights.pose_prior=0.5``); values are
     parsed like the field's current value (numbers, ``true``/``false``, comma-separated
     numbers for tuples such as ``yaws_deg`` or ``stage_keep``, comma-separated names for
     ``fixed_shape``).

@@ -1,17 +1,15 @@
 """The batched fit: B problems (people x hypotheses x frames) as one tensor problem.
 
 :func:`fit_batch` runs the camera stage and the annealing stages of :class:`FitConfig` on a
-:class:`FitProblem` and returns a :class:`BatchFit`. Problems are grouped in *units* of
-``group_size`` consecutive problems (unit ``u`` holds problems ``u*M .. u*M+M-1``): a unit is one
-independent optimisation problem for the batched L-BFGS (its own line search and stopping test).
-With ``group_size=1`` (images) every problem is a unit. The video fitter uses ``M`` = frames of a
-window, ``share_shape=True`` (one shape per unit) and ``extra_terms`` (temporal smoothness).
+:class:`~smplify.fitting.problem.FitProblem` and returns a :class:`BatchFit`. Problems are grouped
+in *units* of ``group_size`` consecutive problems (unit ``u`` holds problems ``u*M .. u*M+M-1``): a
+unit is one independent optimisation problem for the batched L-BFGS (its own line search and
+stopping test). With ``group_size=1`` (images) every problem is a unit. The video fitter uses
+``M`` = frames of a window and ``share_shape=True`` (one shape per unit).
 
-Extra terms are callables ``term(params, out) -> (B,)`` where ``params`` holds ``pose (B, J-1, 3)``,
-``shape (B, S)``, ``global_orient (B, 3)``, ``transl (B, 3)`` of the evaluated problems (whole
-units, unit-major, so ``.view(A, M, ...)`` gives frames per unit), ``out`` is the
-:class:`~smplify.body.base.BodyOutput` in the fit layout, and the return value is added to the
-energy of every stage (scale it yourself). Shape parameters live in a bounded parametrisation
+A stage's energy is the sum of the registered terms its ``weights`` name
+(:mod:`smplify.fitting.objective`), evaluated on whole units, unit-major (so ``.view(A, M, ...)``
+gives frames per unit). Shape parameters live in a bounded parametrisation
 (``low + (high - low) * sigmoid(u)`` for finite bounds), so the optimiser never leaves the
 model's valid range.
 """
@@ -20,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import roma
 import torch
@@ -28,50 +26,13 @@ import torch
 from smplify.body.base import BodyOutput
 from smplify.errors import ConfigError
 from smplify.fitting.config import FitConfig, StageConfig
+from smplify.fitting.objective import Evaluation, PriorSet, stage_terms
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
-from smplify.fitting.terms import PriorSet, reprojection_energy
+from smplify.fitting.problem import FitProblem
 
 __all__ = ["FitProblem", "BatchFit", "fit_batch", "stage_energy", "BLOCKS"]
 
 BLOCKS = ("pose", "shape", "global_orient", "transl")
-
-
-@dataclasses.dataclass
-class FitProblem:
-    """``B`` fitting problems in one keypoint layout.
-
-    Attributes:
-        layout: the body layout the keypoints are in (one of ``body.layouts``).
-        target: ``(B, K, 2)`` observed keypoints, pixels.
-        conf: ``(B, K)`` weights in [0, 1] (0 = missing or not regressed by the body).
-        K: ``(B, 3, 3)`` intrinsics.
-        scale: ``(B,)`` the person's 2D height, pixels (residuals are in percent of it).
-        joint_class: ``(K,)`` long, 0 body / 1 hand / 2 face.
-        torso: ``(K,)`` bool, keypoints of the camera stage.
-        init: starting ``pose (B, J-1, 3)``, ``shape (B, S)``, ``global_orient (B, 3)``, ``transl (B, 3)``.
-        depth0: ``(B,)`` similar-triangles depth, metres (the camera stage's depth anchor).
-        group_size: problems per unit (``M``); ``B`` must be a multiple of it.
-        share_shape: one shape per unit (the first member's ``init["shape"]`` starts it).
-        gravity: ``(B,)`` multiplier of the gravity prior per problem (1 upright in the image,
-            fading to 0 for a torso lying across it); ``None``: 1 everywhere.
-    """
-
-    layout: str
-    target: torch.Tensor
-    conf: torch.Tensor
-    K: torch.Tensor
-    scale: torch.Tensor
-    joint_class: torch.Tensor
-    torso: torch.Tensor
-    init: dict
-    depth0: torch.Tensor
-    group_size: int = 1
-    share_shape: bool = False
-    gravity: torch.Tensor | None = None
-
-    @property
-    def batch(self) -> int:
-        return int(self.target.shape[0])
 
 
 @dataclasses.dataclass
@@ -124,7 +85,9 @@ class _Params:
         u = torch.where(self.bounded, torch.log(frac) - torch.log1p(-frac), shape)
         pose = init["pose"].float()
         if latent:
-            pose = priors.encode(pose) if priors.encode is not None else torch.zeros(pose.shape[0], priors.latent_dim)
+            vae = priors.latent
+            enc = getattr(vae, "encode", None)
+            pose = enc(pose) if enc is not None else torch.zeros(pose.shape[0], int(getattr(vae, "latent_dim", 32)))
             if isinstance(pose, tuple):
                 pose = pose[0]
             pose = pose.detach()
@@ -173,7 +136,7 @@ class _Params:
         if self.prob.share_shape:
             shape = shape.repeat_interleave(M, 0)
         z = vals["pose"] if self.latent else None
-        pose = self.priors.decode(z).reshape(len(members), -1, 3) if self.latent else vals["pose"]
+        pose = self.priors.latent.decode(z).reshape(len(members), -1, 3) if self.latent else vals["pose"]
         return members, {"pose": pose, "shape": shape, "global_orient": vals["global_orient"],
                          "transl": vals["transl"]}, z
 
@@ -207,70 +170,46 @@ def _rigid_move(rigid, members: torch.Tensor, global_orient: torch.Tensor, trans
                       layout=layout, keypoint_valid=valid)
 
 
-def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free, camera_stage: bool,
-                  extra_terms: Sequence[Callable]):
-    prob, priors = P.prob, P.priors
-    cls_w = torch.tensor([1.0, stage.hands if cfg.hands else 0.0, stage.face if cfg.face else 0.0])
-    kw = cls_w[prob.joint_class]
-    if camera_stage:
-        torso = prob.torso.float()
-        n_torso = ((prob.conf > 0).float() * torso).sum(-1)
-        # problems with fewer than 2 torso points use every body keypoint
-        use = torch.where((n_torso >= 2)[:, None], torso[None], (prob.joint_class == 0).float()[None])
-        conf_all = prob.conf * use
-    else:
-        conf_all = prob.conf * kw[None]
-    sigma = cfg.data.sigma
-    rigid = _rigid_rest(body, P, prob.layout) if camera_stage and RIGID_CAMERA_STAGE and \
-        set(free) <= {"global_orient", "transl"} else None
-    depth_w = cfg.camera.depth_weight if camera_stage else stage.depth
-    data = {"K": prob.K, "target": prob.target, "conf": conf_all, "scale": prob.scale,
-            "depth0": prob.depth0, "gravity": prob.gravity}
+def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free):
+    """``energy(x, idx, joints_sink=None) -> (A,)``: the stage's objective of units ``idx`` with
+    the free blocks ``x`` (``(A, n)``); ``joints_sink`` (a list) receives the posed joints."""
+    prob = P.prob
+    active, prepared, needs = stage_terms(P.priors, stage, cfg, prob, free)
+    data = {**prob.data, **prepared}
+    vertices = "vertices" in needs
+    rigid = _rigid_rest(body, P, prob.layout) if RIGID_CAMERA_STAGE and not vertices and \
+        set(stage.optimize) <= {"global_orient", "transl"} else None
 
     def rows(members):
         """The problems' data for ``members``: as they are for the whole batch in order (most
         evaluations), gathered otherwise."""
         if len(members) == prob.batch and bool((members == P.all_members).all()):
             return data
-        return {k: (v[members] if v is not None else None) for k, v in data.items()}
+        return {k: v[members] for k, v in data.items()}
 
     def energy(x, idx, joints_sink=None):
         members, p, z = P.model(x, free, idx)
         if rigid is not None:  # pose and shape fixed: the body moves rigidly
             out = _rigid_move(rigid, members, p["global_orient"], p["transl"])
         else:
-            out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout)
+            out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout,
+                       vertices=vertices)
         if joints_sink is not None:
             joints_sink.append(out.joints)
-        d = rows(members)
-        e = reprojection_energy(out.keypoints, d["K"], d["target"], d["conf"], d["scale"], sigma)
-        if depth_w > 0:  # the depth's pull towards its similar-triangles estimate
-            dz = (p["transl"][:, 2] - d["depth0"]) / d["depth0"]
-            e = e + depth_w * dz * dz
-        if not camera_stage:
-            if stage.pose_prior > 0:
-                if z is not None:
-                    e = e + stage.pose_prior * 0.5 * (z * z).sum(-1)
-                elif priors.pose is not None:
-                    e = e + stage.pose_prior * priors.pose(p["pose"])
-            if stage.shape_prior > 0 and priors.shape is not None and "shape" in free:
-                e = e + stage.shape_prior * priors.shape(p["shape"])
-            if stage.bending > 0 and priors.bending is not None:
-                e = e + stage.bending * priors.bending(p["pose"])
-            if stage.capsules > 0 and priors.capsules is not None:
-                e = e + stage.capsules * priors.capsules(p, out)
-            if stage.gravity > 0 and priors.gravity is not None:
-                g = priors.gravity(out.joints)
-                e = e + stage.gravity * (g if d["gravity"] is None else d["gravity"] * g)
-        for term in extra_terms:
-            e = e + term(p, out)
+        ev = Evaluation(p, out, rows(members), z, stage, cfg, P.M)
+        e = None
+        for term, w in active:
+            t = term.energy(ev, w)
+            e = t if e is None else e + t
+        if e is None:
+            e = torch.zeros(len(members))
         return e.view(len(idx), P.M).sum(1)
 
     return energy
 
 
 def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
-              extra_terms: Sequence[Callable] = (), stages: Sequence[StageConfig] | None = None) -> BatchFit:
+              stages: Sequence[StageConfig] | None = None) -> BatchFit:
     """Fit every problem of ``prob``: camera stage, then the annealing ``stages`` (default ``cfg.stages``).
 
     Returns:
@@ -282,16 +221,13 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
     P = _Params(body, prob, priors, latent, cfg.fixed_shape)
     oc = cfg.optimizer
     timings, iters, evals = {}, {}, {}
-    plan = []
-    if cfg.camera.enabled:
-        plan.append((StageConfig("camera", optimize=("global_orient", "transl"),
-                                 max_iters=cfg.camera.max_iters), True))
-    plan += [(s, False) for s in (stages if stages is not None else cfg.stages)]
+    plan = [cfg.camera.as_stage()] if cfg.camera.enabled else []
+    plan += list(stages if stages is not None else cfg.stages)
     f = torch.zeros(P.U)
-    for stage, is_cam in plan:
+    for stage in plan:
         t0 = time.perf_counter()
         free = tuple(b for b in BLOCKS if b in stage.optimize)
-        fn = energy_and_grad(_stage_energy(body, P, stage, cfg, free, is_cam, extra_terms))
+        fn = energy_and_grad(_stage_energy(body, P, stage, cfg, free))
         x0 = P.pack(free)
         x, f, st = lbfgs_batched(fn, x0, max_iters=stage.max_iters, history=oc.history, ftol=oc.ftol,
                                  gtol=oc.gtol, max_linesearch=oc.max_linesearch, max_step=oc.max_step,
@@ -307,13 +243,12 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
 
 
 def stage_energy(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, stage: StageConfig, *,
-                 extra_terms: Sequence[Callable] = (), chunk: int = 4096,
-                 return_joints: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+                 chunk: int = 4096, return_joints: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
     """``(U,)`` energy of every unit of ``prob`` at its ``init`` parameters under ``stage``'s
     weights (no optimisation), evaluated ``chunk`` units at a time; with ``return_joints`` also
     the ``(B, J, 3)`` posed joints (metres) of that same evaluation."""
     P = _Params(body, prob, priors, cfg.priors.pose_space == "vae_latent", cfg.fixed_shape)
-    fn = _stage_energy(body, P, stage, cfg, (), False, extra_terms)
+    fn = _stage_energy(body, P, stage, cfg, ())
     out, joints = [], []
     with torch.no_grad():
         for a in range(0, P.U, chunk):

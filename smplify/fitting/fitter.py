@@ -9,9 +9,8 @@ converted (by name) to the body layout that shares the most joints with it.
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import roma
@@ -19,103 +18,24 @@ import torch
 
 from smplify.camera import Camera
 from smplify.fitting.config import FitConfig
-from smplify.fitting.core import FitProblem, fit_batch, stage_energy
+from smplify.fitting.core import fit_batch, stage_energy
 from smplify.fitting.flips import flip_combinations, flip_variants, limb_chains, limb_flip_pairs
-from smplify.fitting.retrieval import corpus_bank, retrieve_starts
-from smplify.fitting.init import (TORSO_JOINTS, estimate_depth, initial_translation, keypoint_classes,
-                                  oriented_rotvec, torso_roll)
+from smplify.fitting.retrieval import corpus_bank, mean_pose, pose_inits, retrieve_starts
+from smplify.fitting.init import initial_translation, oriented_rotvec
+from smplify.fitting.objective import build_priors
+from smplify.fitting.problem import (FitProblem, choose_fit_layout, gravity_weight, interleave, prepare_problem,
+                                     rest_keypoints)
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
-from smplify.fitting.terms import build_priors, mean_pose, pose_inits
-from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
+from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
-__all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem", "facing_direction"]
-
-
-def choose_fit_layout(body, layout: str) -> str:
-    """The body layout to fit keypoints of ``layout`` in: itself if the body regresses it, else
-    the body layout sharing the most joints (by name) with it."""
-    name = get_layout(layout).name
-    if name in body.layouts:
-        return name
-    best, best_n = None, -1
-    for cand in body.layouts:
-        n = int(layout_mapping(name, cand)[2].sum())
-        if n > best_n:
-            best, best_n = cand, n
-    return best
-
-
-_VALID_CACHE: dict = {}
-
-
-def _rest(body, layout: str):
-    key = (id(body), layout)
-    if key not in _VALID_CACHE:
-        with torch.no_grad():
-            p = body.zero_params(1)
-            out = body(**p, layout=layout)
-        valid = out.keypoint_valid if out.keypoint_valid is not None else torch.ones(out.keypoints.shape[1], dtype=torch.bool)
-        _VALID_CACHE[key] = (valid.bool().cpu(), out.keypoints[0].cpu().numpy())
-    return _VALID_CACHE[key]
+__all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem", "facing_direction",
+           "gravity_weight"]
 
 
 def facing_direction(global_orient: torch.Tensor) -> torch.Tensor:
     """``(B, 3)`` unit facing direction (the model's ``+z``) in camera coordinates."""
     return roma.rotvec_to_rotmat(global_orient)[..., :, 2]
-
-
-def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
-                    fit_layout: str, yaws_deg: Sequence[float]) -> FitProblem:
-    """One :class:`FitProblem` with ``len(people) * len(yaws_deg)`` problems, person-major."""
-    valid, rest3d = _rest(body, fit_layout)
-    lay = get_layout(fit_layout)
-    names = lay.joints
-    H = len(yaws_deg)
-    jwd = dict(cfg.data.joint_weights)
-    jw = np.array([jwd.get(n, 1.0) for n in names], np.float32)
-    tg, cf, Ks, sc, d0, rolls = [], [], [], [], [], []
-    for kp, cam in zip(people, cameras):
-        xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, fit_layout)
-        conf = np.where(conf >= cfg.data.min_conf, conf, 0.0) * valid.numpy() * jw
-        vis = conf > 0
-        h = float(np.ptp(xy[vis, 1])) if vis.sum() >= 2 else 100.0
-        w = float(np.ptp(xy[vis, 0])) if vis.sum() >= 2 else 100.0
-        scale = max(h, w, 20.0)  # the person's extent: lying people are wide, not tall
-        z0 = estimate_depth(xy, conf, rest3d, names, 0.5 * (cam.fx + cam.fy))
-        roll = torso_roll(xy, conf, names)
-        for _ in range(H):
-            tg.append(xy), cf.append(conf), Ks.append(cam.K()), sc.append(scale), d0.append(z0)
-            rolls.append(roll)
-    B = len(tg)
-    target = torch.as_tensor(np.stack(tg), dtype=torch.float32)
-    conf = torch.as_tensor(np.stack(cf), dtype=torch.float32)
-    K = torch.as_tensor(np.stack(Ks), dtype=torch.float32)
-    depth0 = torch.as_tensor(d0, dtype=torch.float32)
-    yaws = torch.tensor([math.radians(y) for y in yaws_deg], dtype=torch.float32).repeat(len(people))
-    go = oriented_rotvec(yaws, torch.tensor(rolls, dtype=torch.float32))
-    init = body.zero_params(B)
-    if cfg.init_pose == "mean":
-        init["pose"] = mean_pose(body)[None].expand(B, -1, -1).clone()
-    init["global_orient"] = go
-    with torch.no_grad():
-        out = body(init["pose"], init["shape"], go, torch.zeros(B, 3), layout=fit_layout)
-    init["transl"] = initial_translation(out.keypoints, conf, target, K, depth0)
-    torso = torch.tensor([n in TORSO_JOINTS for n in names])
-    return FitProblem(fit_layout, target, conf, K, torch.as_tensor(sc, dtype=torch.float32),
-                      torch.as_tensor(keypoint_classes(names)), torso, init, depth0,
-                      gravity=gravity_weight(torch.tensor(rolls, dtype=torch.float32), cfg.priors.gravity_fade_deg))
-
-
-def gravity_weight(roll: torch.Tensor, fade_deg: tuple[float, float]) -> torch.Tensor:
-    """``(B,)`` the gravity prior's weight for people whose 2D body axis
-    (:func:`~smplify.fitting.init.torso_roll`) is at ``roll`` radians from the image's up: 1 below
-    ``fade_deg[0]`` degrees, 0 beyond ``fade_deg[1]``, linear between (an axis that cannot be
-    measured counts as upright). No camera roll turns an upright body that far, so such a
-    person lies (or hangs): the prior's upright segments would only bend the limbs."""
-    a, b = fade_deg
-    deg = torch.rad2deg(roll.abs())
-    return ((b - deg) / max(b - a, 1e-6)).clamp(0.0, 1.0)
 
 
 @dataclasses.dataclass
@@ -146,7 +66,7 @@ class Selection:
 
 
 def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
-                 fit_layout: str | None = None, *, priors=None, extra_terms: Sequence[Callable] = ()) -> Selection:
+                 fit_layout: str | None = None, *, priors=None) -> Selection:
     """Fit ``P`` people (each with its own camera) under every orientation hypothesis in one
     batch and keep each person's lowest-energy hypothesis. People must have enough keypoints."""
     fl = fit_layout or choose_fit_layout(body, people[0].layout)
@@ -169,8 +89,8 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         base = prepare_problem(body, people, cameras, cfg, fl, (0.0,) * R)
         pose_r, go_r, roll_r = [], [], []
         for i in range(P):
-            c = base.conf[i * R]
-            starts = retrieve_starts(bank, base.target[i * R], c, R)
+            c = base.data["conf"][i * R]
+            starts = retrieve_starts(bank, base.data["target"][i * R], c, R)
             starts = starts or [(mean_pose(body), 0.0, 0.0)]
             starts = (starts * R)[:R]
             pose_r += [s_[0] for s_ in starts]
@@ -181,9 +101,10 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         init["global_orient"] = oriented_rotvec(torch.tensor(go_r), torch.tensor(roll_r))
         with torch.no_grad():
             out = body(init["pose"], init["shape"], init["global_orient"], torch.zeros(P * R, 3), layout=fl)
-        init["transl"] = initial_translation(out.keypoints, base.conf, base.target, base.K, base.depth0)
+        d = base.data
+        init["transl"] = initial_translation(out.keypoints, d["conf"], d["target"], d["K"], d["depth0"])
         base = dataclasses.replace(base, init=init)
-        prob = _interleave(prob, H, base, R, P)
+        prob = interleave(prob, H, base, R, P)
         H = H + R
         keep, M = H, 1
         timings["retrieval"] = time.perf_counter() - t_ret
@@ -198,7 +119,7 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
         inits = pose_inits(body, M).repeat(P * keep, 1, 1)
         init = {"pose": inits, "shape": cam.params["shape"][rows],
                 "global_orient": cam.params["global_orient"][rows], "transl": cam.params["transl"][rows]}
-        prob = _take(prob, rows, init)
+        prob = prob.take(rows, init)
         H = keep * M
         run_cfg = no_cam
     stages = tuple(cfg.stages)
@@ -206,7 +127,7 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     pairs = limb_flip_pairs(body) if (hc.limb_flips and not chains) else []
     if (chains or pairs) and 0 < hc.flip_after < len(stages):
         # the first stages on every hypothesis, then limb depth variants of the best ones
-        bf1, prob, H = _fit_pruned(body, prob, run_cfg, priors, extra_terms, stages[:hc.flip_after],
+        bf1, prob, H = _fit_pruned(body, prob, run_cfg, priors, stages[:hc.flip_after],
                                    hc.stage_keep[:hc.flip_after], P, H, timings)
         E1 = bf1.unit_energy.view(P, H)
         E1f = torch.where(torch.isfinite(E1), E1, torch.full_like(E1, float("inf")))
@@ -218,26 +139,26 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
             src = (torch.arange(P)[:, None] * H + torch.topk(-E1f, Hs, dim=1).indices).reshape(-1)
             var = flip_combinations(body, {k: v[src] for k, v in bf1.params.items()}, chains)
             C = var["pose"].shape[0] // (P * Hs)
-            cand = _take(prob, src.repeat_interleave(C), var)
-            Ec, joints = stage_energy(body, cand, no_cam, priors, stages[hc.flip_after], extra_terms=extra_terms,
+            cand = prob.take(src.repeat_interleave(C), var)
+            Ec, joints = stage_energy(body, cand, no_cam, priors, stages[hc.flip_after],
                                       return_joints=True)
             Ec = torch.where(torch.isfinite(Ec), Ec, torch.full_like(Ec, float("inf"))).view(P, Hs * C)
             joints = joints.view(P, Hs * C, -1, 3)
             H = min(hc.depth_search, Hs * C)
             pick = torch.cat([i * (Hs * C) + _distinct_lowest(Ec[i], joints[i], H) for i in range(P)])
-            prob = _take(cand, pick, {k: v[pick] for k, v in var.items()})
+            prob = cand.take(pick, {k: v[pick] for k, v in var.items()})
             timings["depth_search"] = time.perf_counter() - t0
         else:
             # the best hypothesis once per mirrored limb bone
             sel1 = torch.arange(P) * H + torch.argmin(E1f, 1)
             var = flip_variants(body, {k: v[sel1] for k, v in bf1.params.items()}, pairs)
             H = 1 + len(pairs)
-            prob = _take(prob, sel1.repeat_interleave(H), var)
+            prob = prob.take(sel1.repeat_interleave(H), var)
             timings["flips"] = time.perf_counter() - t0
-        bf, prob, H = _fit_pruned(body, prob, no_cam, priors, extra_terms, stages[hc.flip_after:],
+        bf, prob, H = _fit_pruned(body, prob, no_cam, priors, stages[hc.flip_after:],
                                   hc.stage_keep[hc.flip_after:], P, H, timings)
     else:
-        bf, prob, H = _fit_pruned(body, prob, run_cfg, priors, extra_terms, stages, hc.stage_keep, P, H,
+        bf, prob, H = _fit_pruned(body, prob, run_cfg, priors, stages, hc.stage_keep, P, H,
                                   timings)
         E1, yaw_facing = None, None
     E = bf.unit_energy.view(P, H)
@@ -247,13 +168,13 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     if hc.final_flips > 0 and prob.group_size == 1 and limb_chains(body):
         if hc.final_flip_iters > 0:
             last = dataclasses.replace(last, max_iters=hc.final_flip_iters)
-        bf, prob, H = _final_flips(body, prob, bf, sel, last, no_cam, priors, extra_terms,
+        bf, prob, H = _final_flips(body, prob, bf, sel, last, no_cam, priors,
                                    hc.final_flips, P, timings)
         E = bf.unit_energy.view(P, H)
         best = torch.argmin(torch.where(torch.isfinite(E), E, torch.full_like(E, float("inf"))), 1)
         sel = torch.arange(P) * H + best
     params = {k: v[sel] for k, v in bf.params.items()}
-    polished = _polish(body, prob, bf, sel, last, cfg, priors, extra_terms, timings)
+    polished = _polish(body, prob, bf, sel, last, cfg, priors, timings)
     if polished is not None:
         rows, pf = polished
         hyp = {k: v.clone() for k, v in bf.params.items()}
@@ -270,7 +191,7 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
 
 
 def _final_flips(body, prob: FitProblem, bf, sel: torch.Tensor, last, no_cam: FitConfig, priors,
-                 extra_terms, k: int, P: int, timings: dict):
+                 k: int, P: int, timings: dict):
     """Each winner ``sel`` and its ``k`` lowest distinct limb flip combinations (scored at the
     last stage's weights without refitting) refitted by the last stage: ``(BatchFit, FitProblem,
     k + 1)``, the winner's own continuation first."""
@@ -278,22 +199,22 @@ def _final_flips(body, prob: FitProblem, bf, sel: torch.Tensor, last, no_cam: Fi
     win = {key: v[sel] for key, v in bf.params.items()}
     var = flip_combinations(body, win, limb_chains(body))
     C = var["pose"].shape[0] // P
-    cand = _take(prob, sel.repeat_interleave(C), var)
-    Ec, joints = stage_energy(body, cand, no_cam, priors, last, extra_terms=extra_terms, return_joints=True)
+    cand = prob.take(sel.repeat_interleave(C), var)
+    Ec, joints = stage_energy(body, cand, no_cam, priors, last, return_joints=True)
     Ec = torch.where(torch.isfinite(Ec), Ec, torch.full_like(Ec, float("inf"))).view(P, C)
     Ec[:, 0] = float("inf")  # the winner itself goes on anyway
     joints = joints.view(P, C, -1, 3)
     pick = torch.cat([torch.cat([torch.zeros(1, dtype=torch.long), _distinct_lowest(Ec[i], joints[i], k)]) + i * C
                       for i in range(P)])
-    sub = _take(cand, pick, {key: v[pick] for key, v in var.items()})
+    sub = cand.take(pick, {key: v[pick] for key, v in var.items()})
     t1 = time.perf_counter()
     timings["final_flips_scoring"] = t1 - t0
-    out = fit_batch(body, sub, no_cam, priors, extra_terms=extra_terms, stages=(last,))
+    out = fit_batch(body, sub, no_cam, priors, stages=(last,))
     timings["final_flips"] = time.perf_counter() - t1  # the refit (the timings do not overlap)
     return out, sub, k + 1
 
 
-def _polish(body, prob: FitProblem, bf, sel: torch.Tensor, last, cfg: FitConfig, priors, extra_terms,
+def _polish(body, prob: FitProblem, bf, sel: torch.Tensor, last, cfg: FitConfig, priors,
             timings: dict):
     """Continue the last stage on the winners ``sel`` that stopped at its iteration cap, up to
     ``cfg.optimizer.polish_iters`` more iterations, so that every returned fit has converged
@@ -313,15 +234,15 @@ def _polish(body, prob: FitProblem, bf, sel: torch.Tensor, last, cfg: FitConfig,
         return None
     t0 = time.perf_counter()
     pick = sel[rows]
-    sub = _take(prob, pick, {k: v[pick] for k, v in bf.params.items()})
+    sub = prob.take(pick, {k: v[pick] for k, v in bf.params.items()})
     no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
-    pf = fit_batch(body, sub, no_cam, priors, extra_terms=extra_terms,
+    pf = fit_batch(body, sub, no_cam, priors,
                    stages=(dataclasses.replace(last, max_iters=n),))
     timings["polish"] = time.perf_counter() - t0
     return rows, pf
 
 
-def _fit_pruned(body, prob: FitProblem, cfg: FitConfig, priors, extra_terms, stages, keeps, P: int, H: int,
+def _fit_pruned(body, prob: FitProblem, cfg: FitConfig, priors, stages, keeps, P: int, H: int,
                 timings: dict):
     """Fit ``prob`` (``P * H`` problems, person-major) through ``stages``; before stage ``i``, when
     ``0 < keeps[i] < H``, only each person's ``keeps[i]`` hypotheses of lowest energy at that
@@ -338,15 +259,15 @@ def _fit_pruned(body, prob: FitProblem, cfg: FitConfig, priors, extra_terms, sta
         j = i + 1
         while j < len(stages) and not (prune and 0 < keeps[j] < H):
             j += 1
-        bf = fit_batch(body, prob, run_cfg, priors, extra_terms=extra_terms, stages=stages[i:j])
+        bf = fit_batch(body, prob, run_cfg, priors, stages=stages[i:j])
         timings.update(bf.timings)
         run_cfg = no_cam
         if j < len(stages):
             t0 = time.perf_counter()
-            mid = _take(prob, torch.arange(prob.batch), bf.params)
-            E = stage_energy(body, mid, no_cam, priors, stages[j], extra_terms=extra_terms).view(P, H)
+            mid = prob.take(torch.arange(prob.batch), bf.params)
+            E = stage_energy(body, mid, no_cam, priors, stages[j]).view(P, H)
             rows = lowest_per_person(E, keeps[j])
-            prob = _take(mid, rows, {k: v[rows] for k, v in bf.params.items()})
+            prob = mid.take(rows, {k: v[rows] for k, v in bf.params.items()})
             H = keeps[j]
             timings[f"prune_{stages[j].name}"] = time.perf_counter() - t0
         i = j
@@ -382,24 +303,6 @@ def _distinct_lowest(energy: torch.Tensor, joints: torch.Tensor, n: int, min_dis
     return torch.tensor(picked, dtype=torch.long)
 
 
-def _interleave(a: FitProblem, Ha: int, b: FitProblem, Hb: int, P: int) -> FitProblem:
-    """Problems of ``a`` (``P * Ha``) and ``b`` (``P * Hb``) merged person-major (``P * (Ha + Hb)``)."""
-    def cat(x, y):
-        return torch.cat([x.view(P, Ha, *x.shape[1:]), y.view(P, Hb, *y.shape[1:])], 1).reshape(
-            P * (Ha + Hb), *x.shape[1:])
-    init = {k: cat(a.init[k], b.init[k]) for k in a.init}
-    g = None if a.gravity is None or b.gravity is None else cat(a.gravity, b.gravity)
-    return dataclasses.replace(a, target=cat(a.target, b.target), conf=cat(a.conf, b.conf), K=cat(a.K, b.K),
-                               scale=cat(a.scale, b.scale), depth0=cat(a.depth0, b.depth0), init=init, gravity=g)
-
-
-def _take(prob: FitProblem, rows: torch.Tensor, init: dict) -> FitProblem:
-    """The problems ``rows`` of ``prob`` (repeats allowed) with new starting parameters."""
-    return dataclasses.replace(prob, target=prob.target[rows], conf=prob.conf[rows], K=prob.K[rows],
-                               scale=prob.scale[rows], depth0=prob.depth0[rows], init=init,
-                               gravity=None if prob.gravity is None else prob.gravity[rows])
-
-
 def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:
     q = FitQuality(float("nan"), float("nan"), float("nan"), n, (),
                    (f"{NOT_ENOUGH_KEYPOINTS}: {n} usable, need at least {need}",))
@@ -408,7 +311,7 @@ def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:
 
 def fit_people(body, people: Sequence[Keypoints2D], camera: Camera, config: FitConfig | None = None, *,
                model_spec: str | None = None, image_path: str | None = None,
-               extra_terms: Sequence[Callable] = (), diagnostics: dict | None = None) -> FitResult:
+               diagnostics: dict | None = None) -> FitResult:
     """Fit every person of one image (see the module docstring).
 
     Args:
@@ -418,20 +321,18 @@ def fit_people(body, people: Sequence[Keypoints2D], camera: Camera, config: FitC
         config: :class:`FitConfig` (default settings when ``None``).
         model_spec: the body spec recorded in the result (default ``body.name``).
         image_path: recorded in the result.
-        extra_terms: added to the objective, see :func:`smplify.fitting.core.fit_batch`.
         diagnostics: if a dict, it receives per input person (index -> dict) the ``hyp_energy``
             ``(H,)``, ``hyp_facing`` ``(H, 3)`` and ``best`` hypothesis (numpy), for benchmarks.
     Returns:
         :class:`FitResult` with one :class:`PersonFit` per input person, in input order.
     """
     return fit_images(body, [(people, camera, image_path)], config, model_spec=model_spec,
-                      extra_terms=extra_terms, diagnostics=[diagnostics])[0]
+                      diagnostics=[diagnostics])[0]
 
 
 def fit_images(body, items: Sequence[tuple[Sequence[Keypoints2D], Camera, str | None]],
                config: FitConfig | None = None, *, model_spec: str | None = None,
-               extra_terms: Sequence[Callable] = (), diagnostics: Sequence[dict | None] | None = None
-               ) -> list[FitResult]:
+               diagnostics: Sequence[dict | None] | None = None) -> list[FitResult]:
     """Fit the people of several images as one batch (each person with its image's camera).
 
     Every problem has its own line search and stopping test, so the fits equal
@@ -440,7 +341,7 @@ def fit_images(body, items: Sequence[tuple[Sequence[Keypoints2D], Camera, str | 
 
     Args:
         items: ``(people, camera, image_path)`` per image.
-        config, model_spec, extra_terms: as for :func:`fit_people`.
+        config, model_spec: as for :func:`fit_people`.
         diagnostics: per image, a dict or ``None`` (see :func:`fit_people`).
     Returns:
         one :class:`FitResult` per item, in order; ``timings`` of the batch are shared by all.
@@ -451,14 +352,14 @@ def fit_images(body, items: Sequence[tuple[Sequence[Keypoints2D], Camera, str | 
     if cfg.threads > 0:
         torch.set_num_threads(cfg.threads)
     try:
-        return _fit(body, [(list(p), c, ip) for p, c, ip in items], cfg, model_spec or body.name, extra_terms,
+        return _fit(body, [(list(p), c, ip) for p, c, ip in items], cfg, model_spec or body.name,
                     t_start, list(diagnostics) if diagnostics is not None else [None] * len(items))
     finally:
         if cfg.threads > 0:
             torch.set_num_threads(old_threads)
 
 
-def _fit(body, items, cfg, model_spec, extra_terms, t_start, diagnostics) -> list[FitResult]:
+def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     priors = build_priors(body, cfg.priors)
     results: list[list[PersonFit | None]] = [[None] * len(people) for people, _, _ in items]
     groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
@@ -466,7 +367,7 @@ def _fit(body, items, cfg, model_spec, extra_terms, t_start, diagnostics) -> lis
         in_layout = people[0].layout if people else "coco17"
         for i, kp in enumerate(people):
             fl = choose_fit_layout(body, kp.layout)
-            valid, _ = _rest(body, fl)
+            valid, _ = rest_keypoints(body, fl)
             _, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
             n = int(((conf >= cfg.data.min_conf) & valid.numpy()).sum())
             if n < cfg.data.min_keypoints:
@@ -477,7 +378,7 @@ def _fit(body, items, cfg, model_spec, extra_terms, t_start, diagnostics) -> lis
     for (fl, in_layout), idxs in groups.items():
         people = [items[m][0][i] for m, i in idxs]
         cams = [items[m][1] for m, _ in idxs]
-        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, extra_terms=extra_terms)
+        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors)
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()
@@ -506,7 +407,8 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
         out_fit = body(**params, layout=fl)
         xyz_in, valid_in = _keypoints_in_layout(body, params, out_fit, fl, in_layout)
         xyz_c, _ = _keypoints_in_layout(body, params, out_fit, fl, "coco17")
-    K = prob.K[sel]
+    d = prob.data
+    K = d["K"][sel]
     fit2d_fl = project_points(out_fit.keypoints, K).numpy()
     fit2d_in = project_points(torch.as_tensor(xyz_in), K).numpy()
     fits = []
@@ -525,9 +427,9 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
             cosang = float((facing[j, b0] * facing[j, r]).sum())
             if cosang < 0 and float(e[r] - e[b0]) < 0.05 * max(float(e[b0]), 1.0):
                 extra.append("facing direction ambiguous")
-        conf_used = prob.conf[j * H].numpy() > 0
-        q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], prob.target[j * H].numpy(), conf_used,
-                       get_layout(fl).joints, float(prob.scale[j * H]), (camera.width, camera.height),
+        conf_used = d["conf"][j * H].numpy() > 0
+        q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], d["target"][j * H].numpy(), conf_used,
+                       get_layout(fl).joints, float(d["scale"][j * H]), (camera.width, camera.height),
                        float(params["transl"][j, 2]), extra)
         fits.append(PersonFit(
             True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),

@@ -6,6 +6,9 @@ corpus: every corpus pose (rest shape) is turned by each of ``Y`` yaws, projecte
 orthographically, aligned to the observed keypoints by the best 2D similarity (scale, in-plane
 rotation, translation; closed form) and scored by the confidence-weighted residual relative to
 the person's size. The best ``n`` (pose, yaw) pairs with distinct yaws become hypotheses.
+
+The corpus also gives the other starting poses: its mean (:func:`mean_pose`) and k-means
+centres of it (:func:`pose_inits`). Without a corpus for the body, rest poses stand in.
 """
 
 from __future__ import annotations
@@ -15,10 +18,59 @@ import math
 import torch
 
 from smplify.fitting.init import yaw_rotvec
+from smplify.fitting.model_cache import per_model
 
-__all__ = ["corpus_bank", "retrieve_starts"]
+__all__ = ["corpus_bank", "retrieve_starts", "mean_pose", "pose_inits"]
 
-_BANK: dict = {}
+
+def mean_pose(body) -> torch.Tensor:
+    """``(J-1, 3)`` a plausible starting pose: the mean of the training corpus when it exists for
+    this body (rotation vectors averaged per joint), else the rest pose."""
+    cache = per_model(body)
+    if "mean_pose" not in cache:
+        pose = torch.zeros(body.num_pose_joints, 3)
+        try:
+            from smplify.priors.corpus import load_corpus
+
+            c = load_corpus("train", body.name)
+            if c.shape[1:] == pose.shape:
+                pose = torch.as_tensor(c, dtype=torch.float32).mean(0)
+        except Exception:  # noqa: BLE001 - no corpus: start from the rest pose
+            pass
+        cache["mean_pose"] = pose
+    return cache["mean_pose"]
+
+
+def pose_inits(body, n: int, seed: int = 0) -> torch.Tensor:
+    """``(n, J-1, 3)`` diverse plausible starting poses: the corpus mean first, then the centres of
+    a k-means (``n - 1`` clusters, joint rotation vectors) of the training corpus. Rest poses fill
+    in when there is no corpus for this body."""
+    cache = per_model(body)
+    key = ("pose_inits", n, seed)
+    if key in cache:
+        return cache[key]
+    out = [mean_pose(body)]
+    if n > 1:
+        try:
+            from smplify.priors.corpus import load_corpus
+
+            c = torch.as_tensor(load_corpus("train", body.name), dtype=torch.float32).flatten(1)
+            g = torch.Generator().manual_seed(seed)
+            cent = c[torch.randperm(len(c), generator=g)[: n - 1]].clone()
+            for _ in range(15):
+                lab = torch.cdist(c, cent).argmin(1)
+                for k in range(n - 1):
+                    m = lab == k
+                    if bool(m.any()):
+                        cent[k] = c[m].mean(0)
+            # most populated clusters first
+            counts = torch.bincount(torch.cdist(c, cent).argmin(1), minlength=n - 1)
+            cent = cent[torch.argsort(counts, descending=True)]
+            out += list(cent.view(n - 1, -1, 3))
+        except Exception:  # noqa: BLE001 - no corpus
+            out += [torch.zeros(body.num_pose_joints, 3)] * (n - 1)
+    cache[key] = torch.stack(out)
+    return cache[key]
 
 
 def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
@@ -26,15 +78,16 @@ def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
     keypoints of ``layout`` in the model frame, each pose's centred on their mean (the 2D
     alignment ignores translation; centred, its variances lose no float32 precision); cached,
     or ``None`` without a corpus."""
-    key = (id(body), layout, max_poses)
-    if key in _BANK:
-        return _BANK[key]
+    cache = per_model(body)
+    key = ("corpus_bank", layout, max_poses, seed)
+    if key in cache:
+        return cache[key]
     try:
-        from smplify.priors.corpus import load_corpus  # type: ignore
+        from smplify.priors.corpus import load_corpus
 
         poses = torch.as_tensor(load_corpus("train", body.name), dtype=torch.float32)
     except Exception:  # noqa: BLE001 - no corpus for this body
-        _BANK[key] = None
+        cache[key] = None
         return None
     if len(poses) > max_poses:
         g = torch.Generator().manual_seed(seed)
@@ -46,8 +99,8 @@ def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
             out = body(chunk, p["shape"], p["global_orient"], p["transl"], layout=layout)
             kps.append(out.keypoints)
     kp = torch.cat(kps)
-    _BANK[key] = (poses, kp - kp.mean(1, keepdim=True))
-    return _BANK[key]
+    cache[key] = (poses, kp - kp.mean(1, keepdim=True))
+    return cache[key]
 
 
 def retrieve_starts(bank, xy: torch.Tensor, conf: torch.Tensor, n: int, num_yaws: int = 12,

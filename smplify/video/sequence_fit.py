@@ -1,11 +1,10 @@
 """Sequence fitting: one track's window of frames as one tensor problem.
 
-A window of ``M`` consecutive processed frames of one track is a single unit of
-:func:`smplify.fitting.core.fit_batch` (``group_size=M``, ``share_shape=True``): one body shape
-for all its frames, a per-frame pose, orientation and translation, and an extra energy term for
-temporal smoothness (second differences, i.e. accelerations, of the 3D keypoints, joint rotation
-matrices, root rotation matrix and translation). Rotations are compared as rotation matrices, not
-axis-angles, because a body facing the camera has a root rotation near pi, where axis-angles jump.
+A window of ``M`` consecutive processed frames of one track is a single unit of the batched fit
+(``group_size=M``, ``share_shape=True``, :func:`smplify.fitting.core.fit_batch`): one body
+shape for all its frames, a per-frame pose, orientation and translation, and the ``smoothness``
+term (:mod:`smplify.fitting.terms.smoothness`: accelerations of the 3D keypoints, joint and root
+rotation matrices and translation, in the same objective as the data term).
 
 Windows chain: the previous window's last two fitted frames enter the acceleration term as
 constants (so there is no kink at the boundary), the next window starts from the last fitted
@@ -13,26 +12,24 @@ frame (warm start), and once the track has ``shape_frames`` detected frames its 
 (one shape per track from then on; before, each window refines it, shared by its frames).
 A track's windows start from a single-image fit (every orientation hypothesis) of their best
 frame until its shape is frozen. The camera (intrinsics) is the video's, shared by every frame.
-
-Units of the smoothness term: accelerations of keypoints and translation in centimetres per
-frame^2, rotation-matrix accelerations times 100 (centimetres on a 1 m lever), squared and summed;
-it is added to the same objective as the data term (percent of the person's height, squared).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from types import SimpleNamespace
 
 import numpy as np
-import roma
 import torch
 
 from smplify.camera import Camera
-from smplify.fitting.config import CameraStageConfig, FitConfig, StageConfig
+from smplify.fitting.config import FitConfig, StageConfig
 from smplify.fitting.core import fit_batch
-from smplify.fitting.fitter import choose_fit_layout, fit_people, prepare_problem
-from smplify.fitting.terms import build_priors
+from smplify.fitting.fitter import fit_people
+from smplify.fitting.objective import Evaluation, build_priors, get_term
+from smplify.fitting.problem import choose_fit_layout, prepare_problem
+from smplify.fitting.terms.smoothness import smoothness_data
 from smplify.keypoints import Keypoints2D, convert_layout
 
 __all__ = ["SequenceConfig", "TrackState", "WindowFit", "fit_track_window", "smoothness_term",
@@ -63,13 +60,7 @@ class SequenceConfig:
         stages: then the stages of the window as one problem with the smoothness term (shape frozen).
     """
 
-    # Smoothness weights retuned on bench_video.py for the fitter as submitted (keypoint/pose/orient
-    # halved from 0.0015/0.0015/0.005; translation kept): two_people 2D x1.28 -> x1.07 against
-    # per-frame fitting, jitter /4.4 -> /3.8; single person 2D x0.87, jitter /7.4. Halved again
-    # (2026-12-18) when the image fits' final limb flips lowered the per-frame 2D error (two people
-    # 3.01 -> 2.92 px, the sequence's 3.22 then x1.103): over the first 60 frames two people 3.22
-    # -> 3.11 px, jitter 104 -> 112 (x0.75: 3.26 px, 101), single person 5.11 -> 4.93 px, jitter
-    # 15.8 -> 18.1.
+    # the smoothness weights and stages were chosen on bench_video.py (docs/tuning.md, "Video sequences")
     window: int = 20
     keypoints: float = 0.000375
     pose: float = 0.000375
@@ -79,14 +70,14 @@ class SequenceConfig:
     shape_frames: int = 20
     min_track_frames: int = 3
     first_stages: tuple[StageConfig, ...] = (
-        StageConfig("seq_first", pose_prior=3.0, shape_prior=2.0, bending=3.0, capsules=0.0, gravity=1.0,
-                    hands=0.5, optimize=("pose", "shape", "global_orient", "transl"), max_iters=30),
-        StageConfig("seq_first_refine", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, gravity=1.0,
-                    hands=1.0, optimize=("pose", "global_orient", "transl"), max_iters=120),
+        StageConfig("seq_first", weights={"pose_prior": 3.0, "shape_prior": 2.0, "bending": 3.0, "gravity": 1.0,
+                                          "smoothness": 1.0}, hands=0.5, max_iters=30),
+        StageConfig("seq_first_refine", weights={"gravity": 1.0, "smoothness": 1.0}, hands=1.0,
+                    optimize=("pose", "global_orient", "transl"), max_iters=120),
     )
     frame_stages: tuple[StageConfig, ...] = ()
     stages: tuple[StageConfig, ...] = (
-        StageConfig("seq", pose_prior=1.0, shape_prior=1.0, bending=1.0, capsules=0.0, gravity=1.0, hands=1.0,
+        StageConfig("seq", weights={"gravity": 1.0, "smoothness": 1.0}, hands=1.0,
                     optimize=("pose", "global_orient", "transl"), max_iters=120),
     )
 
@@ -160,16 +151,8 @@ class WindowFit:
     state: TrackState
 
 
-def _rotmat(aa: torch.Tensor) -> torch.Tensor:
-    return roma.rotvec_to_rotmat(aa)
-
-
-def _accel(x: torch.Tensor) -> torch.Tensor:
-    return x[2:] - 2.0 * x[1:-1] + x[:-2]
-
-
 def smoothness_term(seq: SequenceConfig, M: int, prefix: dict | None, kp_valid: torch.Tensor):
-    """The extra energy term of one window of ``M`` frames (one unit).
+    """The smoothness energy of one window of ``M`` frames (one unit), as a callable.
 
     Args:
         seq: the weights.
@@ -178,34 +161,23 @@ def smoothness_term(seq: SequenceConfig, M: int, prefix: dict | None, kp_valid: 
             ``keypoints3d (P, K, 3)`` tensors of the previous window's last ``P`` frames, or ``None``.
         kp_valid: ``(K,)`` bool, keypoints the body regresses in the fit layout.
     Returns:
-        ``term(params, out) -> (M,)``: the window's smoothness energy spread evenly over its frames.
+        ``term(params, out) -> (M,)``: the registered ``smoothness`` term on this window's data
+        rows (:func:`~smplify.fitting.terms.smoothness.smoothness_data`), spread over its frames.
     """
-    valid = kp_valid.float()[None, :, None]
-    pre = None
-    if prefix is not None:
-        pre = {"R": _rotmat(prefix["global_orient"]), "Rj": _rotmat(prefix["pose"]),
-               "t": prefix["transl"], "kp": prefix["keypoints3d"]}
+    rows = smoothness_data(M, _smoothness_weights(seq), prefix)
+    term = get_term("smoothness")
 
-    def term(params, out):
-        B = params["transl"].shape[0]
-        if B != M:  # fit_batch always evaluates whole units; one unit here
-            raise RuntimeError(f"smoothness term built for {M} frames got {B}")
-        R = _rotmat(params["global_orient"])
-        Rj = _rotmat(params["pose"])
-        t = params["transl"]
-        kp = out.keypoints
-        if pre is not None:
-            R, Rj = torch.cat([pre["R"], R]), torch.cat([pre["Rj"], Rj])
-            t, kp = torch.cat([pre["t"], t]), torch.cat([pre["kp"], kp])
-        if t.shape[0] < 3:
-            return torch.zeros(B, dtype=t.dtype)
-        e = (seq.transl * (100.0 * _accel(t)).pow(2).sum()
-             + seq.orient * (100.0 * _accel(R)).pow(2).sum()
-             + seq.pose * (100.0 * _accel(Rj)).pow(2).sum()
-             + seq.keypoints * ((100.0 * _accel(kp)) * valid).pow(2).sum())
-        return (e / B).expand(B)
+    def energy(params, out):
+        if params["transl"].shape[0] != M:
+            raise RuntimeError(f"smoothness term built for {M} frames got {params['transl'].shape[0]}")
+        posed = SimpleNamespace(keypoints=out.keypoints, keypoint_valid=kp_valid)
+        return term.energy(Evaluation(params, posed, rows, None, None, None, M), 1.0)
 
-    return term
+    return energy
+
+
+def _smoothness_weights(seq: SequenceConfig) -> tuple[float, float, float, float]:
+    return seq.keypoints, seq.pose, seq.orient, seq.transl
 
 
 def _nearest(detected: np.ndarray) -> np.ndarray:
@@ -243,7 +215,6 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     det = np.array([p is not None for p in people])
     if not det.any():
         raise ValueError("fit_track_window needs at least one detection in the window")
-    priors = priors if priors is not None else build_priors(body, config.priors)
     if config.fixed_shape is None:  # the body's sequence default (anny: its local changes held)
         config = config.replace(fixed_shape=tuple(getattr(body, "sequence_fixed_shape", ())))
     layout = next(p.layout for p in people if p is not None)
@@ -251,9 +222,10 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     near = _nearest(det)
     filled = [people[i] if det[i] else people[int(near[i])] for i in range(M)]
     prob = prepare_problem(body, filled, [camera] * M, config, fl, (0.0,))
-    prob.conf[torch.as_tensor(~det)] = 0.0
-    conf_np = prob.conf.numpy()
-    target_np = prob.target.numpy()
+    conf = torch.where(torch.as_tensor(~det)[:, None], 0.0, prob.data["conf"])  # in-filled frames: no data
+    prob = prob.with_data(conf=conf)
+    conf_np = conf.numpy()
+    target_np = prob.data["target"].numpy()
     f = 0.5 * (camera.fx + camera.fy)
     adjacent = state is not None and state.last_step == int(steps[0]) - 1
     frozen = state is not None and state.n_detected >= seq.shape_frames
@@ -282,29 +254,24 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
         c = _centre(target_np[i], conf_np[i]) if det[i] else _centre(target_np[int(near[i])], np.ones(len(target_np[i])))
         d = (c - c_ref) * z / f
         init_t.append(np.asarray(ref_params["transl"], np.float32) + np.array([d[0], d[1], 0.0], np.float32))
-    prob.init = {
+    init = {
         "pose": torch.as_tensor(np.repeat(np.asarray(ref_params["pose"], np.float32)[None], M, 0)),
         "shape": torch.as_tensor(np.repeat(np.asarray(ref_params["shape"], np.float32)[None], M, 0)),
         "global_orient": torch.as_tensor(np.repeat(np.asarray(ref_params["global_orient"], np.float32)[None], M, 0)),
         "transl": torch.as_tensor(np.stack(init_t)),
     }
-    prob.group_size = M
-    prob.share_shape = True
     prefix = None
     if adjacent:
         prefix = {k: torch.as_tensor(np.asarray(getattr(state, k), np.float32))
                   for k in ("pose", "global_orient", "transl", "keypoints3d")}
-    valid = torch.as_tensor(_rest_valid(body, fl))
-    term = smoothness_term(seq, M, prefix, valid)
-    cfg = config.replace(camera=CameraStageConfig(enabled=False))
+    prob = prob.with_init(init).with_data(**smoothness_data(M, _smoothness_weights(seq), prefix))
+    priors = priors if priors is not None else build_priors(body, config.priors)
+    cfg = config.without_camera()  # the window starts from fitted frames
     if frozen and seq.frame_stages:
         # every frame alone first (M small problems converge in far fewer iterations than one
         # big one), then the window jointly with the smoothness term from there
-        prob.group_size, prob.share_shape = 1, False
-        bf0 = fit_batch(body, prob, cfg, priors, stages=seq.frame_stages)
-        prob.init = {k: v.clone() for k, v in bf0.params.items()}
-        prob.group_size, prob.share_shape = M, True
-    bf = fit_batch(body, prob, cfg, priors, extra_terms=(term,), stages=stages)
+        prob = prob.with_init(fit_batch(body, prob, cfg, priors, stages=seq.frame_stages).params)
+    bf = fit_batch(body, prob.grouped(M, share_shape=True), cfg, priors, stages=stages)
     params = {k: v.numpy().astype(np.float32) for k, v in bf.params.items()}
     if frozen:  # keep the track's shape bit for bit (not its sigmoid round trip)
         params["shape"] = np.repeat(np.asarray(state.shape, np.float32)[None], M, 0)
@@ -315,7 +282,8 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     new_state = TrackState(params["shape"][0], params["pose"][-P:], params["global_orient"][-P:],
                            params["transl"][-P:], kp3d[-P:], fl, int(steps[-1]),
                            (state.n_detected if state is not None else 0) + int(det.sum()))
-    return WindowFit(np.asarray(steps), det, params, fl, target_np, conf_np, float(bf.unit_energy[0]), new_state)
+    return WindowFit(np.asarray(steps), det, params, fl, target_np, conf_np, float(bf.unit_energy[0]),
+                     new_state)
 
 
 def _rest_valid(body, layout: str) -> np.ndarray:
@@ -326,7 +294,7 @@ def _rest_valid(body, layout: str) -> np.ndarray:
 def _reference_fit(body, people, det, prob, config: FitConfig, camera: Camera):
     """Single-image fit (all orientation hypotheses) of the window's frames with the most
     keypoints, best first; ``(frame index, params)`` of the first that fits, or ``None``."""
-    n_vis = (prob.conf.numpy() > 0).sum(1)
+    n_vis = (prob.data["conf"].numpy() > 0).sum(1)
     order = [int(i) for i in np.argsort(-n_vis, kind="stable") if det[i] and n_vis[i] >= config.data.min_keypoints]
     # without the single-image limb depth searches (after stage 2 or after the last stage): from
     # the stage-2 search's starts the window fits of the two-person benchmark clip ended at 1.18x

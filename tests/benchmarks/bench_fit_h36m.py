@@ -351,7 +351,7 @@ def _body_on_truth(body, priors, gt: np.ndarray) -> dict:
     for _ in range(600):
         opt.zero_grad()
         k = body(pose, shape, go, tr, layout="h36m17").keypoints[0]
-        e = ((k[LIMBS] - g[LIMBS]) ** 2).sum() + 1e-3 * priors.pose(pose).sum()
+        e = ((k[LIMBS] - g[LIMBS]) ** 2).sum() + 1e-3 * priors.terms["pose_prior"].prior(pose).sum()
         e.backward()
         opt.step()
     return {"pose": pose.detach(), "shape": shape, "global_orient": go.detach(), "transl": tr.detach()}

@@ -46,8 +46,8 @@ def test_choose_fit_layout(body):
 
 def test_depth_from_similar_triangles(body):
     cam, xy, _, _ = _scene(body, yaw=0.0, z=5.0)
-    from smplify.fitting.fitter import _rest
-    _, rest3d = _rest(body, "coco17_feet")
+    from smplify.fitting.problem import rest_keypoints
+    _, rest3d = rest_keypoints(body, "coco17_feet")
     from smplify.keypoints import get_layout
     z = estimate_depth(xy, np.ones(len(xy)), rest3d, get_layout("coco17_feet").joints, cam.fx)
     assert 4.0 < z < 6.0
@@ -242,16 +242,18 @@ def test_rigid_camera_stage_matches_the_body_model(body, kind, tmp_path, monkeyp
     kp = Keypoints2D(layout, xy, out.keypoint_valid.numpy().astype(np.float32))
     cfg = FAST
     prob = prepare_problem(model, [kp, kp], [cam, cam], cfg, layout, (0.0, 180.0))
-    prob.init["pose"] = prob.init["pose"] + 0.2 * torch.randn(prob.init["pose"].shape, generator=g)
-    prob.init["global_orient"] = prob.init["global_orient"] + 0.3 * torch.randn(prob.batch, 3, generator=g)
+    init = dict(prob.init)
+    init["pose"] = init["pose"] + 0.2 * torch.randn(init["pose"].shape, generator=g)
+    init["global_orient"] = init["global_orient"] + 0.3 * torch.randn(prob.batch, 3, generator=g)
+    prob = prob.with_init(init)
     priors = build_priors(model, cfg.priors)
-    cam_stage = core.StageConfig("camera", optimize=("global_orient", "transl"))
+    cam_stage = cfg.camera.as_stage()
     free = ("global_orient", "transl")
     res, noise = {}, None
     for rigid in (True, False):
         monkeypatch.setattr(core, "RIGID_CAMERA_STAGE", rigid)
         P = core._Params(model, prob, priors, False)
-        fn = energy_and_grad(core._stage_energy(model, P, cam_stage, cfg, free, True, ()))
+        fn = energy_and_grad(core._stage_energy(model, P, cam_stage, cfg, free))
         x = P.pack(free)
         noise = 0.05 * torch.randn(x.shape, generator=g) if noise is None else noise
         x = x + noise

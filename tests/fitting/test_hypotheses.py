@@ -60,7 +60,6 @@ def test_flip_keeps_the_projection_and_moves_the_limb(body):
 
 
 def test_retrieval_finds_the_yaw_of_a_corpus_pose(body):
-    pytest.importorskip("smplify.priors.corpus")
     from smplify.fitting.retrieval import corpus_bank, retrieve_starts
 
     bank = corpus_bank(body, "coco17_feet", max_poses=500)
@@ -84,7 +83,6 @@ def test_retrieval_finds_the_yaw_of_a_corpus_pose(body):
 def test_retrieval_moments_match_rotating_every_pose(body):
     """The moment form of the 2D alignment scores equals rotating each bank pose by each yaw and
     aligning it (similarity, least squares) to the keypoints directly."""
-    pytest.importorskip("smplify.priors.corpus")
     from smplify.fitting import retrieval
 
     bank = retrieval.corpus_bank(body, "coco17_feet", max_poses=300)
@@ -174,24 +172,25 @@ def test_stage_energy_matches_the_optimiser_start(body):
     e = stage_energy(body, prob, cfg, priors, cfg.stages[-1], chunk=1)
     assert e.shape == (2,) and torch.isfinite(e).all() and float(e[0]) > 0
     assert torch.allclose(e[0], e[1])
-    stage0 = dataclasses.replace(cfg.stages[-1], pose_prior=0.0, bending=0.0, capsules=0.0, shape_prior=0.0)
+    stage0 = cfg.stages[-1].with_weights(pose_prior=0.0, bending=0.0, capsules=0.0, shape_prior=0.0)
     e0 = stage_energy(body, prob, cfg, priors, stage0)
     assert float(e0[0]) < float(e[0])  # the priors add to it
     # the gravity prior adds its weight times its energy of the posed joints
-    assert priors.status["gravity"] == "GravityPrior" and cfg.stages[-1].gravity > 0
-    no_g = dataclasses.replace(cfg.stages[-1], gravity=0.0)
+    w_g = cfg.stages[-1].weights["gravity"]
+    assert priors.status["gravity"] == "GravityPrior" and w_g > 0
+    no_g = cfg.stages[-1].with_weights(gravity=0.0)
     e_ng, joints = stage_energy(body, prob, cfg, priors, no_g, return_joints=True)
-    g = priors.gravity(joints)
+    g = priors.terms["gravity"].prior(joints)
     assert float(g[0]) >= 0.0
-    assert torch.allclose(e - e_ng, cfg.stages[-1].gravity * g, atol=1e-4)
+    assert torch.allclose(e - e_ng, w_g * g, atol=1e-4)
     # the rest pose standing upright in the camera frame costs little (its legs splay 7-8 degrees)
     rest = body.zero_params(1)
     rest["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
-    assert float(priors.gravity(body(**rest).joints)) < 1.0 < float(g[0])
+    assert float(priors.terms["gravity"].prior(body(**rest).joints)) < 1.0 < float(g[0])
 
 
 def test_stage_depth_weight_pulls_the_depth_towards_its_estimate(body):
-    """StageConfig.depth adds ``depth * ((z - z0) / z0)**2``; 0 leaves the energy alone."""
+    """The ``depth`` term adds ``depth * ((z - z0) / z0)**2``; 0 leaves the energy alone."""
     import dataclasses
 
     from smplify.fitting.config import FitConfig
@@ -205,10 +204,11 @@ def test_stage_depth_weight_pulls_the_depth_towards_its_estimate(body):
     prob = prepare_problem(body, [kp], [cam], cfg, "coco17", (0.0,))
     priors = build_priors(body, cfg.priors)
     last = cfg.stages[-1]
-    assert last.depth == 0.0
+    assert last.weights.get("depth", 0.0) == 0.0
     e0 = stage_energy(body, prob, cfg, priors, last)
-    e1 = stage_energy(body, prob, cfg, priors, dataclasses.replace(last, depth=50.0))
-    dz = (prob.init["transl"][:, 2] - prob.depth0) / prob.depth0
+    e1 = stage_energy(body, prob, cfg, priors, last.with_weights(depth=50.0))
+    z0 = prob.data["depth0"]
+    dz = (prob.init["transl"][:, 2] - z0) / z0
     assert float(dz.abs()) > 1e-3  # the start is not exactly at the estimate
     assert torch.allclose(e1 - e0, 50.0 * dz * dz, rtol=1e-4, atol=1e-5)
 
@@ -350,7 +350,7 @@ def test_gravity_fades_for_a_person_lying_across_the_image(body):
     import numpy as np
 
     from smplify.fitting.config import FitConfig
-    from smplify.fitting.fitter import gravity_weight, prepare_problem
+    from smplify.fitting.problem import gravity_weight, prepare_problem
     from smplify.keypoints import Keypoints2D
     from smplify.keypoints.layouts import get_layout
 
@@ -363,8 +363,9 @@ def test_gravity_fades_for_a_person_lying_across_the_image(body):
     xy = kp.xy - c
     lying = Keypoints2D("coco17", np.stack([-xy[:, 1], xy[:, 0]], 1) + c, kp.conf)
     prob = prepare_problem(body, [kp, lying], [cam, cam], cfg, "coco17", (0.0, 180.0))
-    assert prob.gravity[:2].tolist() == [1.0, 1.0] and float(prob.gravity[2:].max()) < 0.05
-    assert math.isclose(float(prob.scale[0]), float(prob.scale[2]), rel_tol=1e-5)
+    gw = prob.data["gravity_weight"]
+    assert gw[:2].tolist() == [1.0, 1.0] and float(gw[2:].max()) < 0.05
+    assert math.isclose(float(prob.data["scale"][0]), float(prob.data["scale"][2]), rel_tol=1e-5)
     # a missing hip and shoulder do not hide that the person lies: the axis falls back on the
     # visible ones (right hip -> right shoulder, ~80 degrees here)
     from smplify.fitting.init import torso_roll
@@ -374,17 +375,15 @@ def test_gravity_fades_for_a_person_lying_across_the_image(body):
     lying2 = Keypoints2D("coco17", lying.xy, conf)
     assert abs(torso_roll(lying2.xy, conf, get_layout("coco17").joints)) > math.radians(75)
     prob = prepare_problem(body, [lying2], [cam], cfg, "coco17", (0.0,))
-    assert float(prob.gravity[0]) < 0.4
+    assert float(prob.data["gravity_weight"][0]) < 0.4
 
 
 def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
     """A winner whose last stage hit ``max_iters`` continues it (``polish_iters``): lower energy,
     the returned energy is that of the returned parameters, and polishing off changes nothing."""
-    import dataclasses
-
     from smplify.fitting.config import FitConfig, apply_overrides
     from smplify.fitting.core import stage_energy
-    from smplify.fitting.fitter import _take, fit_selected
+    from smplify.fitting.fitter import fit_selected
     from smplify.fitting.terms import build_priors
 
     cfg = apply_overrides(FitConfig(), ["stages.3.max_iters=2", "hypotheses.retrieved=0",
@@ -400,7 +399,6 @@ def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
     # the returned energy is the returned parameters' (stage 4's weights), and they are the winner's row
     for k in on.params:
         assert torch.equal(on.params[k][0], on.hyp_params[k][b])
-    prob = _take(on.problem, torch.tensor([b]), {k: v[:1] for k, v in on.params.items()})
-    no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
-    e = stage_energy(body, prob, no_cam, build_priors(body, cfg.priors), cfg.stages[-1])
+    prob = on.problem.take(torch.tensor([b]), {k: v[:1] for k, v in on.params.items()})
+    e = stage_energy(body, prob, cfg.without_camera(), build_priors(body, cfg.priors), cfg.stages[-1])
     assert float(e[0]) == pytest.approx(e_on, rel=1e-3)  # float32, shape through its logit

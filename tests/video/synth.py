@@ -111,8 +111,8 @@ def fast_configs():
 
     cfg = FitConfig(priors=PriorConfig(pose_prior="l2", bending=False, shape=False, capsules=False),
                     hypotheses=HypothesesConfig(yaws_deg=(0.0,)), camera=CameraStageConfig(max_iters=10),
-                    stages=(StageConfig("s1", pose_prior=5.0, max_iters=10),), hands=False)
-    seq = SequenceConfig(first_stages=(StageConfig("f", pose_prior=2.0, max_iters=8),),
-                         stages=(StageConfig("w", pose_prior=2.0, optimize=("pose", "global_orient", "transl"),
-                                             max_iters=6),))
+                    stages=(StageConfig("s1", weights={"pose_prior": 5.0}, max_iters=10),), hands=False)
+    seq = SequenceConfig(first_stages=(StageConfig("f", weights={"pose_prior": 2.0, "smoothness": 1.0}, max_iters=8),),
+                         stages=(StageConfig("w", weights={"pose_prior": 2.0, "smoothness": 1.0},
+                                             optimize=("pose", "global_orient", "transl"), max_iters=6),))
     return cfg, seq
