@@ -1,7 +1,7 @@
 """Sequence fitting: one track's window of frames as one tensor problem.
 
 A window of ``M`` consecutive processed frames of one track is a single unit of the batched fit
-(``group_size=M``, ``share_shape=True``, :func:`smplify.fitting.core.fit_batch`): one body
+(``group_size=M``, ``share_shape=True``, :func:`smplify.fitting.search.fit_stages`): one body
 shape for all its frames, a per-frame pose, orientation and translation, and the ``smoothness``
 term (:mod:`smplify.fitting.terms.smoothness`: accelerations of the 3D keypoints, joint and root
 rotation matrices and translation, in the same objective as the data term).
@@ -25,10 +25,10 @@ import torch
 
 from smplify.camera import Camera
 from smplify.fitting.config import FitConfig, StageConfig
-from smplify.fitting.core import fit_batch
 from smplify.fitting.fitter import fit_people
-from smplify.fitting.objective import Evaluation, build_priors, get_term
+from smplify.fitting.objective import Evaluation, get_term
 from smplify.fitting.problem import choose_fit_layout, prepare_problem
+from smplify.fitting.search import Hypotheses, Search, fit_stages
 from smplify.fitting.terms.smoothness import smoothness_data
 from smplify.keypoints import Keypoints2D, convert_layout
 
@@ -265,14 +265,14 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
         prefix = {k: torch.as_tensor(np.asarray(getattr(state, k), np.float32))
                   for k in ("pose", "global_orient", "transl", "keypoints3d")}
     prob = prob.with_init(init).with_data(**smoothness_data(M, _smoothness_weights(seq), prefix))
-    priors = priors if priors is not None else build_priors(body, config.priors)
-    cfg = config.without_camera()  # the window starts from fitted frames
+    search = Search(body, config, priors)  # no camera stage: the window starts from fitted frames
+    h = Hypotheses(prob, 1)
     if frozen and seq.frame_stages:
         # every frame alone first (M small problems converge in far fewer iterations than one
         # big one), then the window jointly with the smoothness term from there
-        prob = prob.with_init(fit_batch(body, prob, cfg, priors, stages=seq.frame_stages).params)
-    bf = fit_batch(body, prob.grouped(M, share_shape=True), cfg, priors, stages=stages)
-    params = {k: v.numpy().astype(np.float32) for k, v in bf.params.items()}
+        h = fit_stages(search, h, seq.frame_stages)
+    h = fit_stages(search, dataclasses.replace(h, problem=h.problem.grouped(M, share_shape=True)), stages)
+    params = {k: v.numpy().astype(np.float32) for k, v in h.params.items()}
     if frozen:  # keep the track's shape bit for bit (not its sigmoid round trip)
         params["shape"] = np.repeat(np.asarray(state.shape, np.float32)[None], M, 0)
     with torch.no_grad():
@@ -282,7 +282,7 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     new_state = TrackState(params["shape"][0], params["pose"][-P:], params["global_orient"][-P:],
                            params["transl"][-P:], kp3d[-P:], fl, int(steps[-1]),
                            (state.n_detected if state is not None else 0) + int(det.sum()))
-    return WindowFit(np.asarray(steps), det, params, fl, target_np, conf_np, float(bf.unit_energy[0]),
+    return WindowFit(np.asarray(steps), det, params, fl, target_np, conf_np, float(h.energy.view(-1)[0]),
                      new_state)
 
 

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from smplify.camera import Camera, project_points
-from smplify.fitting.fitter import facing_direction
+from smplify.fitting.search import facing_direction
 from smplify.fitting.flips import flip_variants, limb_flip_pairs, world_rotations
 from smplify.fitting.init import yaw_rotvec
 
@@ -214,7 +214,7 @@ def test_stage_depth_weight_pulls_the_depth_towards_its_estimate(body):
 
 
 def test_distinct_lowest_skips_near_duplicates():
-    from smplify.fitting.fitter import _distinct_lowest
+    from smplify.fitting.search import _distinct_lowest
 
     joints = torch.zeros(5, 2, 3)
     joints[1, 0, 0] = 0.01   # a near-duplicate of 0
@@ -242,6 +242,40 @@ def test_fit_with_depth_search_keeps_that_many_hypotheses(body):
     assert sel.hyp_energy.shape == (2, 3) and "depth_search" in sel.timings
     assert sel.hyp_facing.shape[1] == len(cfg.hypotheses.yaws_deg) + cfg.hypotheses.retrieved
     assert torch.isfinite(sel.hyp_energy).all()
+
+
+def test_depth_search_picks_the_lowest_distinct_limb_flips(body):
+    """The depth search's candidates: limb flip combinations of the best hypotheses, each more
+    than 5 cm from the others at some joint, in order of their energy at the next stage's
+    weights, the lowest no higher than the best hypothesis itself (flipping nothing is one of
+    the combinations)."""
+    import dataclasses
+
+    from smplify.fitting import search
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.core import stage_energy
+
+    cfg = FitConfig()
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=4, depth_search_hyps=2,
+                                                     stage_keep=(), final_flips=0))
+    cam, kp = _coco_person(body, offset_px=2.0)
+    s = search.Search(body, cfg, None, [kp], [cam], "coco17")
+    h = search.starts(s)
+    for step in (search.retrieval, search.camera, search.early_stages):
+        h = step(s, h)
+    d = search.depth_search(s, h)
+    assert d.per_person == 4 and d.energy is None and torch.equal(d.before_flips[0], h.energy)
+    nxt = cfg.stages[cfg.hypotheses.flip_after]
+    best2 = torch.topk(-h.energy[0], 2).indices                   # the hypotheses flipped
+    e_src = stage_energy(body, h.problem, s.no_cam, s.priors, nxt)[best2]
+    e, joints = stage_energy(body, d.problem, s.no_cam, s.priors, nxt, return_joints=True)
+    assert bool((e[1:] >= e[:-1] - 1e-4).all())                    # lowest first
+    assert float(e[0]) <= float(e_src.min()) + 1e-3                 # the best is never lost
+    gaps = (joints[:, None] - joints[None]).norm(dim=-1).amax(-1)   # (4, 4) largest joint distance
+    assert float(gaps[~torch.eye(4, dtype=torch.bool)].min()) > 0.05
+    # the flips move limbs in depth, not on screen: every candidate fits the 2D about as well
+    # as the hypotheses it came from
+    assert float(e.max()) < 3.0 * float(e_src.min()) + 50.0
 
 
 def test_final_flips_refit_the_winner_and_its_flips_and_keep_the_lowest(body):
@@ -314,7 +348,7 @@ def test_fit_with_limb_flips_refits_one_copy_per_bone(body):
 
 
 def test_lowest_per_person_keeps_order_and_skips_nan():
-    from smplify.fitting.fitter import lowest_per_person
+    from smplify.fitting.search import lowest_per_person
 
     E = torch.tensor([[3.0, 1.0, 2.0, 0.5], [float("nan"), 4.0, 9.0, 5.0]])
     assert lowest_per_person(E, 2).tolist() == [1, 3, 5, 7]
@@ -343,6 +377,31 @@ def test_stage_keep_prunes_hypotheses_between_stages(body):
     uv = project_points(out.keypoints, cam.K_tensor()).numpy()
     ok = kp.conf > 0
     assert np.median(np.linalg.norm(uv[0][ok] - kp.xy[ok], axis=-1)) < 5.0
+
+
+def test_stage_keep_passes_the_lowest_at_the_next_stage_weights(body):
+    """The hypotheses that enter a pruned stage are each person's ``keep`` lowest at that stage's
+    weights after the stage before, and they go on exactly as if fitted alone from there."""
+    from smplify.fitting import search
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.core import stage_energy
+
+    cfg = FitConfig()
+    cam, kp = _coco_person(body, offset_px=2.0)
+    cam2, kp2 = _coco_person(body, offset_px=-3.0)
+    s = search.Search(body, cfg, None, [kp, kp2], [cam, cam2], "coco17")
+    h = search.camera(s, search.retrieval(s, search.starts(s)))
+    H = h.per_person
+    s1, s2 = cfg.stages[:2]
+    one = search.fit_stages(s, h, (s1,))
+    E = stage_energy(body, one.problem, s.no_cam, s.priors, s2).view(2, H)
+    want = torch.cat([i * H + torch.argsort(E[i])[:3].sort().values for i in range(2)])
+    pruned = search.fit_stages(s, h, (s1, s2), keeps=(0, 3))
+    alone = search.fit_stages(s, one.take(want, {k: v[want] for k, v in one.params.items()}), (s2,))
+    assert pruned.per_person == 3 < H and "prune_stage2" in s.timings
+    for k in alone.params:
+        assert torch.equal(pruned.params[k], alone.params[k])
+    assert torch.equal(pruned.energy, alone.energy)
 
 
 def test_gravity_fades_for_a_person_lying_across_the_image(body):
