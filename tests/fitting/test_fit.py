@@ -72,6 +72,35 @@ def test_fit_recovers_synthetic_body(body):
     assert d["people"][0]["keypoints3d_coco17"]["xyz"] and len(d["people"][0]["keypoints3d_coco17"]["xyz"]) == 17
 
 
+def test_a_clean_fit_has_no_warnings(body):
+    """The whole body in view, fitted well: no warning at all (neither quality flags nor an
+    ambiguous facing direction)."""
+    cam, xy, _, _ = _scene(body, yaw=0.4, z=4.0)
+    p = fit_people(body, [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))], cam, FitConfig()).people[0]
+    assert p.ok and p.quality.warnings == ()
+
+
+def test_synthetic_fits_meet_a_pa_mpjpe_bound(body):
+    """Six scenes of the synthetic benchmark (``bench_fit_synthetic.py``: held-out corpus poses,
+    random shapes, cameras and yaws, 2 px noise) with the default settings: PA-MPJPE mean 44 mm,
+    median 38 (one hypothesis instead of the search: 117 / 110; no pose prior: 60 / 62)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import bench_fit_synthetic as syn
+
+    sc = syn.make_scenes(body, 6, 7)
+    pa = []
+    for i in range(6):
+        xy = sc["xy"][i] + np.random.default_rng(i).normal(0, 2, sc["xy"][i].shape)
+        kp = Keypoints2D("coco17_feet", xy.astype(np.float32), np.ones(len(xy), np.float32))
+        p = fit_people(body, [kp], sc["cams"][i], FitConfig()).people[0]
+        gt = sc["xyz"][i]
+        pa.append(np.linalg.norm(syn.procrustes(p.keypoints3d, gt) - gt, axis=-1).mean() * 1000)
+    assert np.mean(pa) < 55.0 and np.median(pa) < 45.0, pa
+
+
 def test_back_facing_person_is_found_by_hypotheses(body):
     cam, xy, xyz, go = _scene(body, yaw=math.pi - 0.3, z=3.5, seed=1)
     res = fit_people(body, [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))], cam, FAST)
