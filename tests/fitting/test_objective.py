@@ -1,8 +1,6 @@
 """The objective as registered terms: a contributor's term added without touching the fitter,
 weights validated against the registry, per-problem data rows, vertices only when needed."""
 
-import gc
-
 import numpy as np
 import pytest
 import torch
@@ -158,14 +156,22 @@ def test_problem_data_rows_reach_a_term_and_the_mesh_only_when_needed(body):
         unregister("probe")
 
 
+class _Model:
+    """Stands in for a body model object."""
+
+
 def test_fitting_caches_are_per_model_object():
-    """A model built after another was collected never sees the other's entries (an id() key
-    would: the new object can take the old one's address)."""
-    a = torch.nn.Linear(1, 1)
+    """A model made after another was collected never sees the other's entries, even at the
+    same address (where an ``id()`` key would hand them over)."""
+    a = _Model()
     per_model(a)["x"] = 1
     assert per_model(a)["x"] == 1
+    address = id(a)
     del a
-    gc.collect()
-    for _ in range(20):  # objects of the same size often reuse the address
-        b = torch.nn.Linear(1, 1)
-        assert "x" not in per_model(b)
+    b, alive = _Model(), []
+    while id(b) != address and len(alive) < 10_000:   # CPython hands the freed block out again
+        alive.append(b)
+        b = _Model()
+    if id(b) != address:
+        pytest.skip("the allocator did not reuse the address: nothing to show")
+    assert "x" not in per_model(b)
