@@ -7,7 +7,8 @@ H36M's left wrist). The fitter and the converters match joints by name, never by
 
 Layouts: ``coco17``, ``coco17_feet`` (COCO-17 + 6 foot points, the COCO-WholeBody order),
 ``openpose_coco18``, ``body25``, ``body25_hands`` (+2x21), ``body25_hands_face`` (+70),
-``blazepose33``, ``blazepose33_hands`` (+2x21), ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``.
+``blazepose33``, ``blazepose33_hands`` (+2x21), ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``,
+``mediapipe_face468`` (mediapipe's face mesh, ``mp_face0`` .. ``mp_face467``).
 """
 
 from __future__ import annotations
@@ -150,6 +151,9 @@ def _hand_edges(side: str) -> tuple[tuple[str, str], ...]:
 
 FACE68 = tuple(f"face{i}" for i in range(68))
 FACE70 = FACE68 + ("face_right_pupil", "face_left_pupil")
+# mediapipe's face mesh (face_landmark): 468 points in its own index order; not 300-W's points,
+# so not named like FACE68's.
+MEDIAPIPE_FACE468 = tuple(f"mp_face{i}" for i in range(468))
 
 BLAZEPOSE33 = (
     "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
@@ -229,6 +233,7 @@ for _layout in (
     Layout("wholebody133", COCO17 + FEET6 + FACE68 + _HANDS, _COCO_EDGES + _FEET_EDGES + _HAND_EDGES),
     Layout("h36m17", H36M17, _H36M_EDGES),
     Layout("mpii16", MPII16, _MPII_EDGES),
+    Layout("mediapipe_face468", MEDIAPIPE_FACE468),
     Layout("hand21_left", hand21("left"), _hand_edges("left")),
     Layout("hand21_right", hand21("right"), _hand_edges("right")),
 ):
