@@ -1,0 +1,112 @@
+"""Finger priors from published anatomical ranges (no training data): joint limits and the
+coupling of distal to proximal flexion, for the hands-face anny (``"anny-hands-face"``).
+
+Each finger bone's pose (axis-angle, model axes, parent frame) is read in the bone's own rest
+axes (:meth:`~smplify.body.anny_model.AnnyBody.rest_bone_frames`): ``x`` the flexion axis (a
+positive rotation curls the finger towards the palm, as knees and elbows flex about ``+x`` in
+anny's rig), ``z`` ab/adduction, ``y`` the twist about the bone. For the moderate angles of a
+hand, the axis-angle components are these three angles.
+
+**Limits** (degrees; a soft hinge outside them, :data:`LIMITS_DEG`):
+
+- finger MCP flexion -30 .. 90, ab/adduction +-25; PIP flexion 0 .. 100; DIP flexion -10 .. 90;
+  PIP and DIP ab/adduction +-8 (hinges); twist +-10 everywhere. American Academy of Orthopaedic
+  Surgeons, *Joint Motion: Method of Measuring and Recording* (1965): MCP 0-90 flexion with up
+  to 45 hyperextension, PIP 0-100, DIP 0-90 with 10 hyperextension; the MCP abduction range as
+  in Hume et al., "Functional range of motion of the joints of the hand", J. Hand Surg. 15A
+  (1990) 240-243.
+- thumb CMC (``LThumb``) flexion -20 .. 50, ab/adduction +-40; MCP flexion -10 .. 60; IP
+  flexion -20 .. 80 (AAOS: thumb MCP 0-50, IP 0-80 with 20 hyperextension; the CMC as
+  palmar/radial abduction ranges of the same tables, widened by 10 for the rig's axes).
+- the palm bone (``LeftFingerBase``) and the metacarpals it stands for move little: +-15 on
+  every axis.
+
+**Coupling**: DIP flexion = 2/3 of PIP flexion for the four fingers (Rijpkema and Girard,
+"Computer animation of knowledge-based human grasping", SIGGRAPH 1991; Lin, Wu and Huang,
+"Modeling the constraints of human hand motion", HUMO 2000), a quadratic penalty on the
+difference.
+
+All energies are ``(B,)``, in radians squared, summed over both hands.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+__all__ = ["LIMITS_DEG", "HandPrior", "DIP_PIP_RATIO"]
+
+DIP_PIP_RATIO = 2.0 / 3.0
+_FINGER_MCP = ((-30, 90), (-10, 10), (-25, 25))     # (flexion x, twist y, ab/adduction z)
+_HINGE_PIP = ((0, 100), (-10, 10), (-8, 8))
+_HINGE_DIP = ((-10, 90), (-10, 10), (-8, 8))
+_THUMB_CMC = ((-20, 50), (-10, 10), (-40, 40))
+_THUMB_MCP = ((-10, 60), (-10, 10), (-15, 15))
+_THUMB_IP = ((-20, 80), (-10, 10), (-8, 8))
+_PALM = ((-15, 15), (-15, 15), (-15, 15))
+
+
+def _limits() -> dict[str, tuple]:
+    out = {}
+    for s, B, b in (("L", "Left", "L"), ("R", "Right", "R")):
+        out[f"{b}Thumb"], out[f"finger1-2.{s}"], out[f"finger1-3.{s}"] = _THUMB_CMC, _THUMB_MCP, _THUMB_IP
+        out[f"{B}FingerBase"] = _PALM
+        out[f"{B}HandFinger1"], out[f"finger2-2.{s}"], out[f"finger2-3.{s}"] = _FINGER_MCP, _HINGE_PIP, _HINGE_DIP
+        for f in (3, 4, 5):
+            out[f"finger{f}-1.{s}"], out[f"finger{f}-2.{s}"], out[f"finger{f}-3.{s}"] = \
+                _FINGER_MCP, _HINGE_PIP, _HINGE_DIP
+    return out
+
+
+#: bone -> ((flex lo, hi), (twist lo, hi), (abduction lo, hi)), degrees, in bone-local x, y, z.
+LIMITS_DEG: dict[str, tuple] = _limits()
+
+
+def _pip_dip_pairs() -> list[tuple[str, str]]:
+    return [(f"finger{f}-2.{s}", f"finger{f}-3.{s}") for s in ("L", "R") for f in (2, 3, 4, 5)]
+
+
+class HandPrior(torch.nn.Module):
+    """Finger joint limits and DIP-PIP coupling for a body with :attr:`hand_joint_names`.
+
+    Args:
+        body: the hands-face model (its joint names and rest bone frames at its default shape).
+    """
+
+    def __init__(self, body) -> None:
+        super().__init__()
+        names = [n for n in LIMITS_DEG if n in body.joint_names]
+        rows = [body.joint_index(n) - 1 for n in names]
+        with torch.no_grad():
+            frames = body.rest_bone_frames(body.shape_default[None].float())[0, 1:]
+        lim = torch.tensor([LIMITS_DEG[n] for n in names], dtype=torch.float32) * (math.pi / 180)
+        self.register_buffer("rows", torch.tensor(rows), persistent=False)
+        self.register_buffer("frames_t", frames[rows].transpose(-1, -2).contiguous(), persistent=False)
+        self.register_buffer("lo", lim[..., 0], persistent=False)
+        self.register_buffer("hi", lim[..., 1], persistent=False)
+        pos = {n: i for i, n in enumerate(names)}
+        pairs = [(pos[p], pos[d]) for p, d in _pip_dip_pairs() if p in pos and d in pos]
+        self.register_buffer("pip", torch.tensor([p for p, _ in pairs]), persistent=False)
+        self.register_buffer("dip", torch.tensor([d for _, d in pairs]), persistent=False)
+        self.joint_names = tuple(names)
+
+    def local(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B, N, 3)`` the finger bones' rotations in their own axes (flexion, twist, abduction)."""
+        p = pose.index_select(1, self.rows)
+        return (self.frames_t.to(p.dtype) @ p.unsqueeze(-1)).squeeze(-1)
+
+    def limits(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` soft joint limits: squared excess over :data:`LIMITS_DEG` (radians^2)."""
+        q = self.local(pose)
+        lo, hi = self.lo.to(q.dtype), self.hi.to(q.dtype)
+        return (torch.relu(lo - q) ** 2 + torch.relu(q - hi) ** 2).sum((1, 2))
+
+    def coupling(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` squared difference of DIP flexion from :data:`DIP_PIP_RATIO` x PIP flexion."""
+        q = self.local(pose)[..., 0]
+        return ((q[:, self.dip] - DIP_PIP_RATIO * q[:, self.pip]) ** 2).sum(1)
+
+    def forward(self, pose: torch.Tensor, limits: float = 1.0, coupling: float = 1.0) -> torch.Tensor:
+        """``(B,)`` ``limits * limits(pose) + coupling * coupling(pose)``; ``pose (B, J-1, 3)``."""
+        return limits * self.limits(pose) + coupling * self.coupling(pose)
