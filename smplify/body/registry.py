@@ -1,7 +1,8 @@
 """Pick a body model by name: ``"anny"`` (the embedded default) or an SMPL-family file.
 
 Specs: ``"anny"``; ``"anny-hands-face"`` (anny with three-phalanx fingers, jaw, eyes and 52 face
-units, for keypoints with hands or face: :mod:`smplify.body.anny_hands_face`); ``"smpl:PATH"``, ``"smplh:PATH"``, ``"smplx:PATH"`` (the user's own official
+units, for keypoints with hands or face: :mod:`smplify.body.anny_hands_face`); ``"smpl:PATH"``,
+``"smplh:PATH"``, ``"smplx:PATH"`` (the user's own official
 ``.npz`` / ``.pkl`` model file). Each model is built once per process and reused.
 """
 
@@ -49,8 +50,8 @@ def load_body_model(spec: str = "anny", device: str | torch.device | None = None
             model = load_smpl_family(path, kind)
         else:
             raise ConfigError(
-                f"unknown body model {spec!r}; use 'anny', 'anny-hands-face' or 'smpl:PATH', 'smplh:PATH', 'smplx:PATH' "
-                "with the path of your own model file")
+                f"unknown body model {spec!r}; use 'anny', 'anny-hands-face' or 'smpl:PATH', 'smplh:PATH', "
+                "'smplx:PATH' with the path of your own model file")
         model = model.to(dev).eval()
         _MODELS[key] = model
         return model

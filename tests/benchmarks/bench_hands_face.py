@@ -13,7 +13,8 @@ full fitter, which does not stage hands and face yet):
   and face points, with each prior term on or off: the finger joint angle error (median over
   the 30 finger joints, degrees) and the face-unit Pearson r (per unit over the people);
 - **joint**: body pose and orientation from a perturbed start, with (a) ``anny`` and the 23 body
-  points, (b) ``anny-hands-face`` and all 133 points (fingers and face free): body PA-MPJPE
+  points, (b) ``anny-hands-face`` and all 133 points (fingers and face free), (c) ``staged``:
+  (b)'s model, the 23 body points first and then all 133 from there: body PA-MPJPE
   over the 31 ``cmu_mb`` joints (mm) and the time per evaluation (energy and gradient of the
   whole batch), as the ratio (b) / (a) in this run (the fits stop after different numbers of
   evaluations, so whole-fit times would not compare the models).
@@ -57,7 +58,8 @@ def synth(m, prior: HandPrior, n: int, noise: float, seed: int) -> dict:
     flex = lo[:, 0].clamp_min(0) + (0.8 * hi[:, 0] - lo[:, 0].clamp_min(0)) * u(n, len(lo))
     side = (lo[:, 1:] + (hi[:, 1:] - lo[:, 1:]) * u(n, len(lo), 2)) * 0.4
     local = torch.cat([flex[..., None], side], -1)
-    local[:, prior.dip, 0] = 2 / 3 * local[:, prior.pip, 0] + math.radians(5) * torch.randn(n, len(prior.dip), generator=g)
+    jitter = math.radians(5) * torch.randn(n, len(prior.dip), generator=g)
+    local[:, prior.dip, 0] = 2 / 3 * local[:, prior.pip, 0] + jitter
     pose[:, prior.rows] = (prior.frames_t.transpose(-1, -2) @ local.unsqueeze(-1)).squeeze(-1)
     fu = torch.zeros(n, len(m.face_unit_names))
     vis = [m.face_unit_names.index(v) for v in VISIBLE_UNITS]
@@ -73,7 +75,7 @@ def synth(m, prior: HandPrior, n: int, noise: float, seed: int) -> dict:
 
 def _reproj(kp: torch.Tensor, px: torch.Tensor, w: torch.Tensor, sigma: float) -> torch.Tensor:
     d2 = ((_project(kp) - px) ** 2).sum(-1) / sigma ** 2
-    return (w * d2).sum(-1)
+    return torch.where(w > 0, w * d2, 0.0).sum(-1)   # unregressed points are zeros: 0/0 there
 
 
 def direct_fit(m, prior, fprior, d, *, w_limits=1.0, w_coupling=1.0, w_face=1.0, iters=60, sigma=2.0):
@@ -122,9 +124,10 @@ def face_r(m, fu, truth) -> dict[str, float]:
     return out
 
 
-def joint_fit(m, d, layout_w, iters, start):
+def joint_fit(m, d, layout_w, iters, start, x0=None, full=False):
     """Body pose + orientation + translation (and, on the hands-face model, fingers and face)
-    from ``start``; returns the ``cmu_mb`` joints and seconds."""
+    from ``start`` (or the packed ``x0``); returns the ``cmu_mb`` joints, seconds per
+    evaluation, and the packed result (``full``)."""
     n = d["pose"].shape[0]
     hf = hasattr(m, "face_unit_names")
     J1 = m.num_pose_joints
@@ -152,8 +155,9 @@ def joint_fit(m, d, layout_w, iters, start):
         g, = torch.autograd.grad(f.sum(), x)
         return f.detach(), g
 
-    x0 = torch.cat([start[:, :J1].reshape(n, -1), d["orient"] + 0.05, d["transl"] + torch.tensor([0.02, 0.02, 0.1]),
-                    torch.zeros(n, E)], 1)
+    if x0 is None:
+        x0 = torch.cat([start[:, :J1].reshape(n, -1), d["orient"] + 0.05,
+                        d["transl"] + torch.tensor([0.02, 0.02, 0.1]), torch.zeros(n, E)], 1)
     t = time.perf_counter()
     x, _, _ = lbfgs_batched(fn, x0, max_iters=iters)
     dt = time.perf_counter() - t
@@ -161,7 +165,7 @@ def joint_fit(m, d, layout_w, iters, start):
     with torch.no_grad():
         kw = {"face_units": fu} if hf else {}
         joints = m(pose, d["shape"], orient, transl, **kw).joints[:, :31]
-    return joints, dt / calls[0]
+    return (joints, dt / calls[0], x) if full else (joints, dt / calls[0])
 
 
 def pa_mpjpe_mm(pred: torch.Tensor, gt: torch.Tensor) -> float:
@@ -192,8 +196,8 @@ def main() -> None:
     variants = {"all priors": {}, "no limits": {"w_limits": 0.0}, "no coupling": {"w_coupling": 0.0},
                 "no face prior": {"w_face": 0.0}, "no priors": {"w_limits": 0.0, "w_coupling": 0.0, "w_face": 0.0}}
     res = {k: ([], []) for k in variants}
-    pa = {"body-only": [], "body+hands+face": []}
-    times = {"body-only": 0.0, "body+hands+face": 0.0}
+    pa = {"body-only": [], "body+hands+face": [], "staged": []}
+    times = {"body-only": 0.0, "body+hands+face": 0.0, "staged": 0.0}
     for seed in range(a.seeds):
         d = synth(m, HP, a.people, a.noise, seed)
         for k, kw in variants.items():
@@ -209,6 +213,10 @@ def main() -> None:
         w_all = torch.ones(133)
         jb, tb = joint_fit(body, d, w_body, a.iters, start[:, :30])
         jh, th = joint_fit(m, d, w_all, a.iters, start)
+        _, ts1, xs = joint_fit(m, d, w_body, a.iters, start, full=True)    # body points first,
+        js, ts2 = joint_fit(m, d, w_all, a.iters, start, x0=xs)           # then all of them
+        pa["staged"].append(pa_mpjpe_mm(js, d["joints"]))
+        times["staged"] += (ts1 + ts2) / 2
         pa["body-only"].append(pa_mpjpe_mm(jb, d["joints"]))
         pa["body+hands+face"].append(pa_mpjpe_mm(jh, d["joints"]))
         times["body-only"] += tb
