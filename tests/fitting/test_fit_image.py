@@ -67,7 +67,8 @@ def test_fit_image_with_a_generated_smpl_file(smpl_file):
     assert res.people[0].quality.reproj_median_px < 3.0
     # the shipped learned priors are for anny's rig: "auto" takes the L2 pose prior here, the GMM for anny
     assert build_priors(body, FitConfig().priors).status["pose_prior"].startswith("l2 (auto")
-    assert build_priors(load_body_model("anny"), FitConfig().priors).status["pose_prior"] == "gmm"
+    for rig in ("anny", "anny-hands-face"):   # anny's rig, with or without fingers and a face
+        assert build_priors(load_body_model(rig), FitConfig().priors).status["pose_prior"] == "gmm"
     # asked for by name, a prior that cannot be had fails loudly
     with pytest.raises(SmplifyError, match="gmm"):
         smplify.fit_image(img, model=spec, keypoints=people, camera=cam,

@@ -1,8 +1,9 @@
 """The pose prior: a learned density of joint rotations (GMM or VAE), or an L2 pull to rest.
 
 ``PriorConfig.pose_prior="auto"`` (the default) takes the shipped GMM where one exists for the
-body's rig (anny's cmu_mb) and the L2 prior elsewhere (SMPL-family files: the shipped priors
-are not trained on their rig). A learned prior asked for by name fails loudly when it cannot
+body's rig (anny's cmu_mb, also with fingers and a face: the joints it does not model get an L2
+pull) and the L2 prior elsewhere (SMPL-family files: the shipped priors are not trained on their
+rig). A learned prior asked for by name fails loudly when it cannot
 be loaded.
 """
 
@@ -46,12 +47,15 @@ def _load(kind: str, body, *, auto: bool):
     """The learned prior module ``kind`` for ``body``, frozen; ``None`` when ``auto`` and none is
     shipped for its rig."""
     try:
-        from smplify.priors.pose_prior import load_pose_prior
+        from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, load_pose_prior
     except ImportError as e:
         raise ModelFileError(f"pose prior {kind!r} is not available in this build ({e}); "
                              "use --pose-prior l2 or none") from None
+    # the shipped priors are filed under anny, the body of their rig
+    rig = "anny" if set(PRIOR_JOINTS_CMU_MB) <= set(body.joint_names) else body.name
+    columns = None if body.name == rig else body.joint_names[1:]
     try:
-        mod = load_pose_prior(kind, body_model_name=body.name)
+        mod = load_pose_prior(kind, body_model_name=rig, pose_joint_names=columns)
     except ConfigError:
         if auto:  # no shipped prior for this rig
             return None
