@@ -111,9 +111,7 @@ class AnnyBody(BodyModel):
         self.parents = data["parents"].numpy().astype(np.int64)
         self.parents.setflags(write=False)
         self.shape_names = SHAPE_NAMES
-        # single images fit the local changes (Human3.6M over 20 GMM seeds 76.0 -> 72.0 mm,
-        # synthetic and real-photo 2D a little better); video windows hold them, where fitting
-        # them cost 2D accuracy (two people x1.03 -> x1.23 the per-frame error). See the README.
+        # images fit the local changes, video windows hold them (docs/tuning.md, "Fitting", Shape)
         self.default_fixed_shape = ()
         self.sequence_fixed_shape = LOCAL_NAMES
         self.part_names = tuple(data["part_names"])
