@@ -224,46 +224,16 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     prob = prepare_problem(body, filled, [camera] * M, config, fl, (0.0,))
     conf = torch.where(torch.as_tensor(~det)[:, None], 0.0, prob.data["conf"])  # in-filled frames: no data
     prob = prob.with_data(conf=conf)
-    conf_np = conf.numpy()
-    target_np = prob.data["target"].numpy()
-    f = 0.5 * (camera.fx + camera.fy)
-    adjacent = state is not None and state.last_step == int(steps[0]) - 1
     frozen = state is not None and state.n_detected >= seq.shape_frames
-    ref = None
-    if not frozen:
-        # a new or young track restarts from a single-image fit of this window's best frame, so
-        # a wrong start (a person entering the image half visible) is not carried on
-        ref = _reference_fit(body, people, det, prob, config, camera)
-        if ref is None and state is None:
-            return None
-    if ref is not None:
-        ref_i, ref_params = ref
-        c_ref = _centre(target_np[ref_i], conf_np[ref_i])
-        stages = seq.first_stages
-    else:
-        ref_params = {"pose": state.pose[-1], "shape": state.shape, "global_orient": state.global_orient[-1],
-                      "transl": state.transl[-1]}
-        # project the last fitted frame's 3D centre: the start follows the person from there
-        X = state.keypoints3d[-1][np.asarray(_rest_valid(body, fl))].mean(0)
-        c_ref = np.array([camera.fx * X[0] / X[2] + camera.cx, camera.fy * X[1] / X[2] + camera.cy])
-        stages = seq.stages if frozen else seq.first_stages
-    # warm start: the reference body in every frame, moved with the 2D centre
-    z = float(ref_params["transl"][2])
-    init_t = []
-    for i in range(M):
-        c = _centre(target_np[i], conf_np[i]) if det[i] else _centre(target_np[int(near[i])], np.ones(len(target_np[i])))
-        d = (c - c_ref) * z / f
-        init_t.append(np.asarray(ref_params["transl"], np.float32) + np.array([d[0], d[1], 0.0], np.float32))
-    init = {
-        "pose": torch.as_tensor(np.repeat(np.asarray(ref_params["pose"], np.float32)[None], M, 0)),
-        "shape": torch.as_tensor(np.repeat(np.asarray(ref_params["shape"], np.float32)[None], M, 0)),
-        "global_orient": torch.as_tensor(np.repeat(np.asarray(ref_params["global_orient"], np.float32)[None], M, 0)),
-        "transl": torch.as_tensor(np.stack(init_t)),
-    }
+    start = _window_start(body, people, det, prob, config, camera, seq, state, frozen)
+    if start is None:
+        return None
+    ref_params, c_ref, stages = start
     prefix = None
-    if adjacent:
+    if state is not None and state.last_step == int(steps[0]) - 1:  # adjacent: no kink at the boundary
         prefix = {k: torch.as_tensor(np.asarray(getattr(state, k), np.float32))
                   for k in ("pose", "global_orient", "transl", "keypoints3d")}
+    init = _warm_start(ref_params, c_ref, prob, det, near, camera)
     prob = prob.with_init(init).with_data(**smoothness_data(M, _smoothness_weights(seq), prefix))
     search = Search(body, config, priors)  # no camera stage: the window starts from fitted frames
     h = Hypotheses(prob, 1)
@@ -282,8 +252,50 @@ def fit_track_window(body, people: Sequence[Keypoints2D | None], steps: Sequence
     new_state = TrackState(params["shape"][0], params["pose"][-P:], params["global_orient"][-P:],
                            params["transl"][-P:], kp3d[-P:], fl, int(steps[-1]),
                            (state.n_detected if state is not None else 0) + int(det.sum()))
-    return WindowFit(np.asarray(steps), det, params, fl, target_np, conf_np, float(h.energy.view(-1)[0]),
-                     new_state)
+    return WindowFit(np.asarray(steps), det, params, fl, prob.data["target"].numpy(), conf.numpy(),
+                     float(h.energy.view(-1)[0]), new_state)
+
+
+def _window_start(body, people, det, prob, config: FitConfig, camera: Camera, seq: SequenceConfig,
+                  state: TrackState | None, frozen: bool):
+    """``(params, 2D centre (2,), stages)`` the window starts from: a new or young track a
+    single-image fit of its best frame (so that a wrong start, a person entering the image half
+    visible, is not carried on), else the track's last fitted frame projected; ``None`` for a
+    new track without a frame that fits."""
+    target, conf = prob.data["target"].numpy(), prob.data["conf"].numpy()
+    ref = None if frozen else _reference_fit(body, people, det, prob, config, camera)
+    if ref is not None:
+        ref_i, ref_params = ref
+        return ref_params, _centre(target[ref_i], conf[ref_i]), seq.first_stages
+    if state is None:
+        return None
+    ref_params = {"pose": state.pose[-1], "shape": state.shape, "global_orient": state.global_orient[-1],
+                  "transl": state.transl[-1]}
+    # project the last fitted frame's 3D centre: the start follows the person from there
+    layout = prob.layout
+    X = state.keypoints3d[-1][np.asarray(_rest_valid(body, layout))].mean(0)
+    c_ref = np.array([camera.fx * X[0] / X[2] + camera.cx, camera.fy * X[1] / X[2] + camera.cy])
+    return ref_params, c_ref, seq.stages if frozen else seq.first_stages
+
+
+def _warm_start(ref_params: dict, c_ref: np.ndarray, prob, det: np.ndarray, near: np.ndarray,
+                camera: Camera) -> dict:
+    """The reference body in every frame of the window, moved with the 2D centre (in-filled
+    frames with their nearest detection's): starting ``pose, shape, global_orient, transl`` ``(M, ...)``."""
+    target, conf = prob.data["target"].numpy(), prob.data["conf"].numpy()
+    M, f = len(det), 0.5 * (camera.fx + camera.fy)
+    z = float(ref_params["transl"][2])
+    init_t = []
+    for i in range(M):
+        c = _centre(target[i], conf[i]) if det[i] else _centre(target[int(near[i])], np.ones(len(target[i])))
+        d = (c - c_ref) * z / f
+        init_t.append(np.asarray(ref_params["transl"], np.float32) + np.array([d[0], d[1], 0.0], np.float32))
+
+    def each(k):
+        return torch.as_tensor(np.repeat(np.asarray(ref_params[k], np.float32)[None], M, 0))
+
+    return {"pose": each("pose"), "shape": each("shape"), "global_orient": each("global_orient"),
+            "transl": torch.as_tensor(np.stack(init_t))}
 
 
 def _rest_valid(body, layout: str) -> np.ndarray:
