@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import roma
 import torch
@@ -170,6 +170,27 @@ def _rigid_move(rigid, members: torch.Tensor, global_orient: torch.Tensor, trans
                       layout=layout, keypoint_valid=valid)
 
 
+class _Gathered(Mapping):
+    """The rows ``members`` of every data entry, each gathered when first read."""
+
+    def __init__(self, data: Mapping[str, torch.Tensor], members: torch.Tensor):
+        self._data, self._members, self._rows = data, members, {}
+
+    def __getitem__(self, key: str) -> torch.Tensor:
+        if key not in self._rows:
+            self._rows[key] = self._data[key][self._members]
+        return self._rows[key]
+
+    def __contains__(self, key) -> bool:
+        return key in self._data
+
+    def __iter__(self):
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+
 def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free):
     """``energy(x, idx, joints_sink=None) -> (A,)``: the stage's objective of units ``idx`` with
     the free blocks ``x`` (``(A, n)``); ``joints_sink`` (a list) receives the posed joints."""
@@ -182,10 +203,10 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free):
 
     def rows(members):
         """The problems' data for ``members``: as they are for the whole batch in order (most
-        evaluations), gathered otherwise."""
+        evaluations), gathered otherwise (each row on first use: a term reads a few)."""
         if len(members) == prob.batch and bool((members == P.all_members).all()):
             return data
-        return {k: v[members] for k, v in data.items()}
+        return _Gathered(data, members)
 
     def energy(x, idx, joints_sink=None):
         members, p, z = P.model(x, free, idx)
