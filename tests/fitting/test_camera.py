@@ -2,6 +2,7 @@
 
 import math
 
+import kornia
 import numpy as np
 import pytest
 import torch
@@ -53,7 +54,6 @@ def test_policy_order(tmp_path):
 
 
 def test_projection_matches_kornia():
-    kornia = pytest.importorskip("kornia")
     cam = Camera(800.0, 780.0, 310.0, 250.0, 640, 480)
     pts = torch.tensor([[[0.3, -0.2, 3.0], [-1.0, 0.5, 6.0]]])
     K = cam.K_tensor()
