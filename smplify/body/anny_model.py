@@ -240,7 +240,8 @@ class AnnyBody(BodyModel):
         return shape
 
     def forward(self, pose: torch.Tensor, shape: torch.Tensor, global_orient: torch.Tensor,
-                transl: torch.Tensor, *, layout: str | None = None, vertices: bool = False) -> BodyOutput:
+                transl: torch.Tensor, *, layout: str | None = None, vertices: bool = False,
+                rest_offsets: torch.Tensor | None = None) -> BodyOutput:
         """Pose the bodies (see :meth:`BodyModel.forward` and the module doc for the conventions).
 
         Args:
@@ -252,6 +253,8 @@ class AnnyBody(BodyModel):
             transl: ``(B, 3)`` metres; the output is ``R (X - root_rest) + root_rest + transl``.
             layout: one of :attr:`layouts` (aliases accepted), or ``None``.
             vertices: also skin the full mesh ``(B, 13718, 3)`` (about 8x slower at batch 64).
+            rest_offsets: ``(B or 1, 13718, 3)`` displacements of the shaped rest (A-pose) mesh,
+                metres, model frame, skinned with it (SMPL+D); ``vertices`` only.
         Returns:
             :class:`BodyOutput` with ``joints (B, 31, 3)`` (bone heads), ``keypoints (B, K, 3)``
             and ``keypoint_valid (K,)`` when ``layout`` is given (invalid points are zeros), and
@@ -284,14 +287,18 @@ class AnnyBody(BodyModel):
         verts = None
         if vertices:
             heads = self._rest_heads(c)
-            verts = self.skin(G, joints - (G @ heads.unsqueeze(-1)).squeeze(-1), c)
+            verts = self.skin(G, joints - (G @ heads.unsqueeze(-1)).squeeze(-1), c, rest_offsets)
         return BodyOutput(joints=joints, keypoints=kp, vertices=verts, layout=name, keypoint_valid=valid)
 
-    def skin(self, G: torch.Tensor, t: torch.Tensor, coeffs: torch.Tensor) -> torch.Tensor:
+    def skin(self, G: torch.Tensor, t: torch.Tensor, coeffs: torch.Tensor,
+             rest_offsets: torch.Tensor | None = None) -> torch.Tensor:
         """Linear blend skinning of the whole mesh ``(B, V, 3)``: bone ``j`` moves a rest point ``x``
-        to ``G_j x + t_j`` (``G (B, J, 3, 3)``, ``t (B, J, 3)``); ``coeffs (B, S)`` shape the rest mesh."""
+        to ``G_j x + t_j`` (``G (B, J, 3, 3)``, ``t (B, J, 3)``); ``coeffs (B, S)`` shape the rest mesh,
+        ``rest_offsets (B or 1, V, 3)`` (optional) displace it."""
         B = G.shape[0]
         rest = self.template + (coeffs @ self.blendshapes).view(B, -1, 3)
+        if rest_offsets is not None:
+            rest = rest + rest_offsets
         T = torch.cat([G, t.unsqueeze(-1)], -1).reshape(B, -1, 12)          # (B, J, 12)
         blend = torch.einsum("vj,bjk->bvk", self.skin_weights, T).view(B, -1, 3, 4)
         return (blend[..., :3] * rest.unsqueeze(-2)).sum(-1) + blend[..., 3]

@@ -110,6 +110,7 @@ class BodyModel(torch.nn.Module, abc.ABC):
         *,
         layout: str | None = None,
         vertices: bool = False,
+        rest_offsets: torch.Tensor | None = None,
     ) -> BodyOutput:
         """Pose the bodies.
 
@@ -120,6 +121,9 @@ class BodyModel(torch.nn.Module, abc.ABC):
             transl: ``(B, 3)`` translation, metres.
             layout: keypoint layout to regress (one of :attr:`layouts`), or ``None``.
             vertices: also return the ``(B, V, 3)`` mesh (slower; the fitter's loss does not need it).
+            rest_offsets: ``(B, V, 3)`` or ``(1, V, 3)`` per-vertex displacements (metres, model
+                frame) added to the shaped rest mesh before skinning (SMPL+D detail), or ``None``.
+                They move ``vertices`` only, never joints or keypoints.
         """
 
     def keypoint_valid(self, layout: str) -> torch.Tensor:

@@ -219,12 +219,14 @@ class SmplFamilyBody(BodyModel):
     # ------------------------------------------------------------------ forward
     def forward(self, pose: torch.Tensor, shape: torch.Tensor, global_orient: torch.Tensor,
                 transl: torch.Tensor, *, layout: str | None = None,
-                vertices: bool = False) -> BodyOutput:
+                vertices: bool = False, rest_offsets: torch.Tensor | None = None) -> BodyOutput:
         """Pose the bodies (see :meth:`BodyModel.forward` for the argument shapes).
 
         Joints are always computed (regressed from the shaped template in closed form, then
         forward kinematics). With a ``layout``, only the few landmark vertices it needs are
         shaped, pose-corrected and skinned; the full ``(B, V, 3)`` mesh only when ``vertices``.
+        ``rest_offsets`` ``(B or 1, V, 3)`` (metres, SMPL+D detail) displace the shaped,
+        pose-corrected rest mesh before skinning; they move ``vertices`` only.
         """
         check_shape("pose", tuple(pose.shape), (None, self.num_pose_joints, 3))
         b = pose.shape[0]
@@ -254,12 +256,13 @@ class SmplFamilyBody(BodyModel):
 
         verts = None
         if vertices:
-            verts = self._skin(None, shape, feats, skin_rot, skin_transl) + shift
+            verts = self._skin(None, shape, feats, skin_rot, skin_transl, rest_offsets) + shift
         return BodyOutput(joints=joints + shift, keypoints=keypoints, vertices=verts,
                           layout=layout, keypoint_valid=valid)
 
     def _skin(self, subset: tuple[torch.Tensor, ...] | None, shape: torch.Tensor, feats: torch.Tensor,
-              skin_rot: torch.Tensor, skin_transl: torch.Tensor) -> torch.Tensor:
+              skin_rot: torch.Tensor, skin_transl: torch.Tensor,
+              rest_offsets: torch.Tensor | None = None) -> torch.Tensor:
         """Shape, pose-correct and skin all vertices (``subset=None``) or a gathered subset
         ``(v_template, shapedirs, posedirs, weights)`` of ``N`` vertices: ``(B, N, 3)``."""
         if subset is None:
@@ -267,6 +270,8 @@ class SmplFamilyBody(BodyModel):
         else:
             vt, sd, pd, w = subset
         rest = shape_blend(vt, sd, shape) + pose_blend(pd, feats)
+        if rest_offsets is not None:
+            rest = rest + rest_offsets
         return skin_points(rest, w, skin_rot, skin_transl)
 
 

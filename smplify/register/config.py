@@ -1,0 +1,124 @@
+"""Settings of a scan registration: the search, the stages and their term weights by name.
+
+Term names (the weights of :class:`ScanStage`): ``scan_to_model``, ``model_to_scan``
+(:mod:`smplify.register.scan_terms`), ``landmarks`` (3D landmarks), ``pose_prior``, ``bending``,
+``shape_prior`` (:func:`smplify.fitting.terms.build_priors`), ``coupling``, ``laplacian``
+(:mod:`smplify.register.offset_terms`, the detail stage) and ``smoothness`` (sequences). A term
+a stage does not name has weight 0 there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+from smplify.errors import ConfigError
+from smplify.fitting.config import PriorConfig
+
+__all__ = ["ScanStage", "RegisterConfig", "TERM_NAMES", "DETAIL_MODES", "LANDMARK_MODES"]
+
+TERM_NAMES = ("scan_to_model", "model_to_scan", "landmarks", "pose_prior", "bending", "shape_prior",
+              "coupling", "laplacian", "smoothness")
+DETAIL_MODES = ("off", "offsets")
+LANDMARK_MODES = ("auto", "off")
+
+
+@dataclasses.dataclass(frozen=True)
+class ScanStage:
+    """One stage: blocks it frees, its Geman-McClure scale, its rounds and its term weights.
+
+    Attributes:
+        name: for timings and reports.
+        optimize: blocks freed (``pose``, ``shape``, ``global_orient``, ``transl``, ``offsets``).
+        sigma_cm: Geman-McClure scale of the scan terms, cm.
+        rounds: correspondence rounds (candidate triangles and visibility recomputed each).
+        iters: L-BFGS iterations per round.
+        keep: hypotheses kept after the stage (lowest energy), 0 = all.
+        weights: term name -> weight.
+    """
+
+    name: str
+    optimize: tuple[str, ...]
+    sigma_cm: float
+    rounds: int
+    iters: int
+    keep: int = 0
+    weights: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        if isinstance(self.weights, dict):
+            object.__setattr__(self, "weights", tuple(self.weights.items()))
+        unknown = sorted({n for n, _ in self.weights} - set(TERM_NAMES))
+        if unknown:
+            raise ConfigError(f"stage {self.name!r}: unknown term(s) {', '.join(unknown)}; "
+                              f"terms are {', '.join(TERM_NAMES)}")
+
+    def weight(self, name: str) -> float:
+        return dict(self.weights).get(name, 0.0)
+
+
+_BODY = ("pose", "shape", "global_orient", "transl")
+
+
+def default_stages() -> tuple[ScanStage, ...]:
+    """The schedule tuned on the synthetic benchmark (docs/tuning.md, "Scan registration")."""
+    return (
+        ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=2, iters=15, keep=2,
+                  weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": 0.2, "pose_prior": 0.1,
+                           "bending": 1.0, "shape_prior": 1.0}),
+        ScanStage("body", _BODY, sigma_cm=2.0, rounds=2, iters=20, keep=1,
+                  weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": 0.05, "pose_prior": 0.05,
+                           "bending": 1.0, "shape_prior": 0.5}),
+        ScanStage("fine", _BODY, sigma_cm=1.0, rounds=2, iters=20,
+                  weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": 0.01, "pose_prior": 0.03,
+                           "bending": 1.0, "shape_prior": 0.3}),
+    )
+
+
+def default_detail_stages() -> tuple[ScanStage, ...]:
+    return (ScanStage("detail", ("offsets",), sigma_cm=1.0, rounds=3, iters=25,
+                      weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "coupling": 0.02, "laplacian": 20.0}),)
+
+
+@dataclasses.dataclass(frozen=True)
+class RegisterConfig:
+    """How to register a scan.
+
+    Attributes:
+        body: body model spec (``"anny"``, ``"smpl:PATH"``, ...).
+        landmarks: ``"auto"`` (render the scan, detect, triangulate), ``"off"``, or a landmark
+            file's path (:mod:`smplify.register.landmarks`).
+        detail: ``"off"`` or ``"offsets"`` (SMPL+D).
+        yaw_starts: orientations about the up axis tried at once (plus the landmarks' alignment).
+        fit_points, dense_points: scan samples of the scan-to-model and model-to-scan terms.
+        model_points: model vertices of the model-to-scan term.
+        candidates: nearest model vertices per scan point whose triangles are candidates.
+        stages, detail_stages: the schedule.
+        priors: which priors (the gravity and capsule priors are for images and stay off).
+        not_a_person_frac: a fit leaving more than this fraction of the scan over
+            ``not_a_person_cm`` from the body raises :class:`~smplify.register.errors.NotAPersonError`.
+        seed: sampling seed.
+    """
+
+    body: str = "anny"
+    landmarks: str = "auto"
+    detail: str = "off"
+    yaw_starts: int = 4
+    fit_points: int = 3000
+    dense_points: int = 12000
+    model_points: int = 2500
+    candidates: int = 2
+    stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_stages)
+    detail_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_detail_stages)
+    priors: PriorConfig = dataclasses.field(default_factory=lambda: PriorConfig(capsules=False, gravity=False))
+    not_a_person_frac: float = 0.25
+    not_a_person_cm: float = 5.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.detail not in DETAIL_MODES:
+            raise ConfigError(f"unknown detail mode {self.detail!r}; use one of {', '.join(DETAIL_MODES)}")
+        if self.yaw_starts < 1:
+            raise ConfigError(f"yaw_starts must be at least 1, got {self.yaw_starts}")
+        for n in ("fit_points", "dense_points", "model_points", "candidates"):
+            if getattr(self, n) < 1:
+                raise ConfigError(f"{n} must be positive, got {getattr(self, n)}")

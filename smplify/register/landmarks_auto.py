@@ -1,0 +1,113 @@
+"""Automatic 3D landmarks: render the scan from a ring of virtual cameras, run the bundled
+BlazePose on each picture, triangulate (:mod:`smplify.register.triangulate`).
+
+This gives the rigid search a semantically right start where closest-point ICP has none (a
+front and a back are alike to ICP). The labelling is made consistent across views, then settled
+as a whole by the body's own chirality: with +y up, the body's left (left minus right shoulder)
+is ``up x front`` where the front is the nose's side of the ears. Points that end far from the
+scan's surface are dropped. When the triangulated head is below the ankles the scan's up axis
+was estimated upside down; :func:`detect_landmarks` says so and the caller turns the scan.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from smplify.register.landmarks import LANDMARK_NAMES, MIN_LANDMARKS, Landmarks
+from smplify.register.render_mesh import ring_cameras, scan_render_mesh, to_camera
+from smplify.register.scan import Scan
+from smplify.register.triangulate import projection_matrix, triangulate_views
+
+__all__ = ["detect_landmarks", "render_views", "FLIP", "AutoLandmarks"]
+
+_N = LANDMARK_NAMES
+#: each BlazePose-33 point's left/right partner (itself on the midline)
+FLIP = np.array([_N.index(n.replace("left", "#").replace("right", "left").replace("#", "right")) for n in _N])
+
+_DETECTOR = None
+
+
+def _detector():
+    global _DETECTOR
+    if _DETECTOR is None:
+        from smplify.detectors.blazepose import BlazePoseDetector
+
+        _DETECTOR = BlazePoseDetector(max_people=1, refine=True)
+    return _DETECTOR
+
+
+class AutoLandmarks(Landmarks):
+    """:class:`Landmarks` plus ``upside_down``: the triangulated body stands on its head."""
+
+    upside_down: bool = False
+
+
+def render_views(scan: Scan, n_views: int, renderer=None):
+    """``[(bgr uint8 (H, W, 3), camera, R, eye)]`` renders of the scan around its up axis."""
+    from smplify.render.renderer import get_renderer
+    from smplify.render.scene import RenderScene, SceneMesh
+
+    r = renderer or get_renderer("auto")
+    verts, faces = scan_render_mesh(scan)
+    out = []
+    for cam, R, eye in ring_cameras(scan.points, n_views):
+        scene = RenderScene((SceneMesh(to_camera(verts, R, eye), faces, (0.78, 0.74, 0.70)),), cam,
+                            light_dir=(-0.2, -0.4, -0.9), ambient=0.3)
+        o = r.render(scene)
+        bg = np.full(o.color.shape, 0.35, np.float32)
+        img = o.color + bg * (1.0 - o.coverage[..., None])
+        out.append(((np.clip(img[..., ::-1], 0, 1) * 255).astype(np.uint8), cam, R, eye))
+    return out
+
+
+def _chirality_flip(X: np.ndarray) -> bool:
+    """True when the labelling is mirrored: the body's left is not ``up x front``."""
+    idx = {n: i for i, n in enumerate(_N)}
+    ls, rs = X[idx["left_shoulder"]], X[idx["right_shoulder"]]
+    nose = X[idx["nose"]]
+    ears = [X[idx["left_ear"]], X[idx["right_ear"]]]
+    ears = [e for e in ears if np.isfinite(e).all()]
+    if not (np.isfinite(ls).all() and np.isfinite(rs).all() and np.isfinite(nose).all() and ears):
+        return False
+    front = nose - np.mean(ears, 0)
+    front[1] = 0.0
+    left = ls - rs
+    return float(np.cross([0.0, 1.0, 0.0], front) @ left) < 0
+
+
+def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
+                     max_surface_dist: float = 0.12) -> AutoLandmarks | None:
+    """Automatic landmarks of ``scan``, or ``None`` when the detector finds no person in at
+    least two views (a non-human object, a scan too sparse to look like a body)."""
+    views = render_views(scan, n_views)
+    det = _detector()
+    uv = np.zeros((n_views, len(_N), 2))
+    conf = np.zeros((n_views, len(_N)))
+    for v, (img, *_r) in enumerate(views):
+        people = det.detect(img)
+        if people:
+            uv[v], conf[v] = people[0].xy, people[0].conf
+    seen = (conf.max(1) > 0)
+    if seen.sum() < 2:
+        return None
+    P = np.stack([projection_matrix(cam.K(), R, eye) for _img, cam, R, eye in views])
+    H = views[0][1].height
+    X, nv, _ = triangulate_views(P[seen], uv[seen], conf[seen], FLIP, max_err_frac * H)
+    ok = np.isfinite(X).all(1)
+    if ok.any():
+        d, _ = cKDTree(scan.points).query(np.where(ok[:, None], X, 0.0))
+        ok &= d < max_surface_dist
+    X[~ok] = np.nan
+    if ok.sum() < MIN_LANDMARKS:
+        return None
+    if _chirality_flip(X):
+        X = X[FLIP]
+        nv = nv[FLIP]
+        ok = ok[FLIP]
+    w = np.where(ok, np.clip(nv / 3.0, 0.0, 1.0), 0.0)
+    lm = AutoLandmarks(np.nan_to_num(X), w, "auto", views=nv)
+    head = [X[i] for i in (_N.index("nose"), _N.index("left_shoulder"), _N.index("right_shoulder")) if ok[i]]
+    feet = [X[i] for i in (_N.index("left_ankle"), _N.index("right_ankle")) if ok[i]]
+    lm.upside_down = bool(head and feet and np.mean([p[1] for p in head]) < np.mean([p[1] for p in feet]))
+    return lm

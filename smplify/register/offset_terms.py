@@ -1,0 +1,52 @@
+"""The SMPL+D regularisers of per-vertex rest-pose offsets ``D``, ``(B,)`` per problem.
+
+``D`` ``(B, V, 3)`` (metres, the model's rest pose, see
+:meth:`smplify.body.base.BodyModel.forward`'s ``rest_offsets``) adds clothing, hair and detail
+to the body. Two terms keep the result a body that can be re-posed:
+
+- :func:`coupling_energy`: the offset mesh stays close to the model (``mean |D|^2``), so the body
+  underneath keeps explaining the scan and ``D`` holds only what the model cannot;
+- :func:`laplacian_energy`: the offsets are smooth over the mesh (``mean |L D|^2`` with the
+  uniform graph Laplacian ``L = I - A / deg``), so they cannot fold the surface or spike to
+  single noisy points.
+
+Both in centimetres squared.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import torch
+
+__all__ = ["uniform_laplacian", "coupling_energy", "laplacian_energy"]
+
+_CM2 = 100.0 * 100.0
+
+
+def uniform_laplacian(faces: np.ndarray, num_vertices: int) -> torch.Tensor:
+    """``(V, V)`` sparse (COO) float32 ``I - A / deg`` of the mesh's edge graph (scipy-built)."""
+    f = np.asarray(faces, np.int64)
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    A = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(num_vertices, num_vertices)).tocsr()
+    A.data[:] = 1.0                       # each edge once, whatever its number of faces
+    deg = np.asarray(A.sum(1)).ravel()
+    inv = np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)
+    L = (sp.eye(num_vertices) - sp.diags(inv) @ A).tocoo()
+    idx = torch.from_numpy(np.vstack([L.row, L.col]).astype(np.int64))
+    return torch.sparse_coo_tensor(idx, torch.from_numpy(L.data.astype(np.float32)),
+                                   (num_vertices, num_vertices)).coalesce()
+
+
+def coupling_energy(offsets: torch.Tensor) -> torch.Tensor:
+    """``mean_v |D_v|^2`` in cm^2: ``(B, V, 3) -> (B,)``."""
+    return (offsets * offsets).sum(-1).mean(-1) * _CM2
+
+
+def laplacian_energy(offsets: torch.Tensor, laplacian: torch.Tensor) -> torch.Tensor:
+    """``mean_v |(L D)_v|^2`` in cm^2: ``(B, V, 3) -> (B,)``; ``laplacian`` ``(V, V)`` sparse."""
+    B, V, _ = offsets.shape
+    flat = offsets.permute(1, 0, 2).reshape(V, B * 3)
+    ld = torch.sparse.mm(laplacian, flat).reshape(V, B, 3).permute(1, 0, 2)
+    return (ld * ld).sum(-1).mean(-1) * _CM2

@@ -1,0 +1,142 @@
+"""Closest points on triangle meshes, batched in torch, with KD-tree candidate search.
+
+The scan-to-model distance of a scan point is its distance to the closest point of the model's
+*surface* (a triangle), not to the nearest vertex: anny's triangles are about 1 cm across, so a
+nearest-vertex distance would floor every residual at a few millimetres. Candidates come from a
+``scipy.spatial.cKDTree`` over the posed triangles' centroids (detached, rebuilt once per
+correspondence round); the exact closest point on each candidate (Ericson, "Real-Time Collision
+Detection", 2005, section 5.1.5) is computed in torch, so its distance is differentiable in the
+mesh vertices. Lengths are metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+__all__ = ["closest_point_on_triangles", "candidate_triangles", "point_to_surface_d2"]
+
+
+def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return (a * b).sum(-1)
+
+
+def triangle_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+    """Barycentric weights ``(..., 2)`` ``(v, w)`` of the point of triangle ``abc`` closest to ``p``
+    (the point is ``a + v (b - a) + w (c - a)``), elementwise over any batch shape ``(..., 3)``.
+
+    Degenerate (zero-area) triangles give a point of one of their edges or corners, never NaN.
+    """
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = _dot(ab, ap), _dot(ac, ap)
+    bp = p - b
+    d3, d4 = _dot(ab, bp), _dot(ac, bp)
+    cp = p - c
+    d5, d6 = _dot(ab, cp), _dot(ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    eps = 1e-20
+
+    def safe(den):
+        return torch.where(den.abs() < eps, torch.full_like(den, eps), den)
+
+    # interior first, overwritten by the Voronoi regions that apply: edges, then corners, which win
+    denom = safe(va + vb + vc)
+    v, w = vb / denom, vc / denom
+    zero, one = torch.zeros_like(v), torch.ones_like(v)
+
+    def put(mask, vv, ww):
+        nonlocal v, w
+        v, w = torch.where(mask, vv, v), torch.where(mask, ww, w)
+
+    t_bc = ((d4 - d3) / safe((d4 - d3) + (d5 - d6))).clamp(0, 1)
+    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), 1 - t_bc, t_bc)
+    t_ac = (d2 / safe(d2 - d6)).clamp(0, 1)
+    put((vb <= 0) & (d2 >= 0) & (d6 <= 0), zero, t_ac)
+    t_ab = (d1 / safe(d1 - d3)).clamp(0, 1)
+    put((vc <= 0) & (d1 >= 0) & (d3 <= 0), t_ab, zero)
+    put((d6 >= 0) & (d5 <= d6), zero, one)
+    put((d3 >= 0) & (d4 <= d3), one, zero)
+    put((d1 <= 0) & (d2 <= 0), zero, zero)
+    return torch.stack([v, w], -1)
+
+
+def closest_point_on_triangles(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor,
+                               c: torch.Tensor) -> torch.Tensor:
+    """``(..., 3)`` the point of triangle ``abc`` closest to ``p`` (:func:`triangle_barycentrics`)."""
+    vw = triangle_barycentrics(p, a, b, c)
+    return a + (b - a) * vw[..., :1] + (c - a) * vw[..., 1:]
+
+
+def vertex_faces(faces: np.ndarray, num_vertices: int) -> np.ndarray:
+    """``(V, m)`` the triangles around each vertex, padded by repeating the first (``m`` = the
+    largest valence); a vertex in no triangle gets triangle 0."""
+    f = np.asarray(faces, np.int64)
+    vid = f.ravel()
+    fid = np.repeat(np.arange(len(f)), 3)
+    order = np.argsort(vid, kind="stable")
+    vid, fid = vid[order], fid[order]
+    counts = np.bincount(vid, minlength=num_vertices)
+    m = max(int(counts.max()), 1)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    slot = np.arange(len(vid)) - start[vid]
+    out = np.zeros((num_vertices, m), np.int64)
+    out[vid, slot] = fid
+    first = np.where(counts > 0, out[:, 0], 0)
+    pad = np.arange(m)[None] >= counts[:, None]
+    out[pad] = np.broadcast_to(first[:, None], out.shape)[pad]
+    return out
+
+
+def candidate_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 2,
+                        vf: np.ndarray | None = None) -> np.ndarray:
+    """Candidate triangles of each point: those around its ``k`` nearest vertices (the closest
+    triangle of a body mesh with near-uniform triangles is almost always among them).
+
+    Args:
+        points: ``(N, 3)``; vertices: ``(V, 3)`` one posed mesh; faces ``(F, 3)``;
+        vf: :func:`vertex_faces` of ``faces`` (computed when not given).
+    Returns:
+        ``(N, k * m)`` int64 triangle indices.
+    """
+    vf = vertex_faces(faces, len(vertices)) if vf is None else vf
+    _, nn = cKDTree(vertices).query(points, k=k)
+    return vf[nn.reshape(len(points), k)].reshape(len(points), -1)
+
+
+def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: torch.Tensor,
+                        cand: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Squared distance of each point to the closest of its candidate triangles.
+
+    The closest triangle and the closest point's barycentric weights are found without gradient;
+    the point is then rebuilt from the triangle's corners with those weights fixed. By the
+    envelope theorem that gives the exact gradient of the distance in the vertices (and in the
+    points) at a fraction of the cost of differentiating the search.
+
+    Args:
+        points: ``(B, N, 3)`` or ``(N, 3)`` (shared by the batch), metres.
+        vertices: ``(B, V, 3)`` posed meshes, metres (differentiable).
+        faces: ``(F, 3)`` long.
+        cand: ``(B, N, k)`` long candidate triangles (:func:`candidate_triangles`).
+    Returns:
+        ``(d2 (B, N), closest (B, N, 3))``.
+    """
+    B, N, k = cand.shape
+    if points.dim() == 2:
+        points = points.expand(B, N, 3)
+    bidx = torch.arange(B, device=vertices.device)[:, None, None]
+    with torch.no_grad():
+        corners = vertices.detach()[bidx, faces[cand.reshape(B, -1)]].view(B, N, k, 3, 3)
+        p = points.detach()[:, :, None, :].expand(B, N, k, 3)
+        q = closest_point_on_triangles(p, corners[..., 0, :], corners[..., 1, :], corners[..., 2, :])
+        best = ((q - p) ** 2).sum(-1).argmin(-1, keepdim=True)                  # (B, N, 1)
+        tri = cand.gather(-1, best).squeeze(-1)                                 # (B, N)
+        c0 = corners.gather(2, best[..., None, None].expand(B, N, 1, 3, 3)).squeeze(2)
+        vw = triangle_barycentrics(points.detach(), c0[..., 0, :], c0[..., 1, :], c0[..., 2, :])
+    f = faces[tri]                                                              # (B, N, 3)
+    a, b, c = (vertices[bidx[..., 0], f[..., i]] for i in range(3))
+    qb = a + (b - a) * vw[..., :1] + (c - a) * vw[..., 1:]
+    d2 = ((qb - points) ** 2).sum(-1)
+    return d2, qb

@@ -1,0 +1,178 @@
+"""One stage's energy of a registration: the scan terms, the landmarks and the priors, weighted by
+name (:class:`~smplify.register.config.ScanStage`), as ``fn(x, idx) -> (A,)`` for the batched
+L-BFGS.
+
+:class:`ScanTarget` holds what each frame's scan offers the terms (fit samples, the dense
+samples' KD-tree and normals, a viewpoint, landmarks); :class:`Round` the correspondences fixed
+for one round: candidate triangles per scan point, candidate dense samples per model point
+(cKDTree), the model points the scan can see. Each evaluation picks the closest candidates
+(without gradient), so within a round both terms follow the moving surface.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from smplify.register.proximity import candidate_triangles, point_to_surface_d2, vertex_faces
+from smplify.register.scan_terms import landmark_energy, model_to_scan_energy, scan_to_model_energy
+from smplify.render.scene import vertex_normals
+from smplify.register.visibility import visible_from
+
+__all__ = ["ScanTarget", "Round", "make_round", "stage_energy", "LANDMARK_LAYOUT"]
+
+#: the layout of 3D landmarks (the bundled detector's, so automatic landmarks need no mapping)
+LANDMARK_LAYOUT = "blazepose33"
+
+
+@dataclasses.dataclass
+class ScanTarget:
+    """The scans of ``T`` frames, as the terms use them (registration frame, metres).
+
+    Attributes:
+        points: ``(T, N, 3)`` fit samples (padded). point_weight: ``(T, N)`` (0 = padding).
+        dense: per frame ``(Nd, 3)`` samples; trees: their cKDTrees; normals: their normals.
+        viewpoints: per frame a sensor position or ``None``.
+        landmarks: ``(T, K, 3)`` in :data:`LANDMARK_LAYOUT`, or ``None``; landmark_weight ``(T, K)``.
+    """
+
+    points: torch.Tensor
+    point_weight: torch.Tensor
+    dense: list
+    trees: list
+    normals: list
+    viewpoints: list
+    landmarks: torch.Tensor | None = None
+    landmark_weight: torch.Tensor | None = None
+
+    def __post_init__(self) -> None:
+        # the dense samples and normals as (T, Nd, 3) tensors (padded by repeating the first)
+        Nd = max(len(d) for d in self.dense)
+        pad = lambda a: np.concatenate([a, np.repeat(a[:1], Nd - len(a), 0)])  # noqa: E731
+        self.dense_t = torch.as_tensor(np.stack([pad(d) for d in self.dense]), dtype=torch.float32)
+        self.normals_t = torch.as_tensor(np.stack([pad(n) for n in self.normals]), dtype=torch.float32)
+
+    @classmethod
+    def from_samples(cls, samples: Sequence, viewpoints: Sequence, landmarks=None) -> "ScanTarget":
+        N = max(len(s.fit_points) for s in samples)
+        pts = torch.zeros(len(samples), N, 3)
+        w = torch.zeros(len(samples), N)
+        for t, s in enumerate(samples):
+            pts[t, :len(s.fit_points)] = torch.as_tensor(s.fit_points, dtype=torch.float32)
+            w[t, :len(s.fit_points)] = 1.0
+        lm = lw = None
+        if landmarks is not None and any(x is not None for x in landmarks):
+            K = next(x for x in landmarks if x is not None).points.shape[0]
+            lm, lw = torch.zeros(len(samples), K, 3), torch.zeros(len(samples), K)
+            for t, x in enumerate(landmarks):
+                if x is not None:
+                    lm[t] = torch.as_tensor(x.points, dtype=torch.float32)
+                    lw[t] = torch.as_tensor(x.weight, dtype=torch.float32)
+        return cls(pts, w, [s.dense_points for s in samples], [cKDTree(s.dense_points) for s in samples],
+                   [s.dense_normals for s in samples], list(viewpoints), lm, lw)
+
+    @property
+    def frames(self) -> int:
+        return int(self.points.shape[0])
+
+
+@dataclasses.dataclass
+class Round:
+    """Correspondences of one round for ``B`` bodies (units x frames, unit-major).
+
+    Attributes:
+        cand: ``(B, N, k)`` candidate triangles of each frame's fit samples.
+        model_weight: ``(B, M)`` 1 where the model point may be pulled to the scan.
+        model_cand: ``(B, M, k)`` candidate dense samples (rows of the frame's ``dense``).
+    """
+
+    cand: torch.Tensor
+    model_weight: torch.Tensor
+    model_cand: torch.Tensor
+
+
+_VF: dict = {}
+
+
+def _vertex_faces(faces: np.ndarray, num_vertices: int) -> np.ndarray:
+    key = (faces.shape, num_vertices, faces[:4].tobytes())
+    if key not in _VF:
+        _VF[key] = vertex_faces(faces, num_vertices)
+    return _VF[key]
+
+
+def make_round(vertices: torch.Tensor, faces: np.ndarray, target: ScanTarget, model_idx: torch.Tensor,
+               k: int = 2, model_k: int = 8) -> Round:
+    """Correspondences for posed meshes ``vertices`` ``(B, V, 3)`` (frame ``b % T``): the
+    triangles around each scan sample's ``k`` nearest vertices, each model point's ``model_k``
+    nearest dense samples."""
+    V = vertices.detach().numpy().astype(np.float64)
+    T = target.frames
+    vf = _vertex_faces(faces, V.shape[1])
+    cand = np.empty((len(V), target.points.shape[1], k * vf.shape[1]), np.int64)
+    mw = np.ones((len(V), len(model_idx)), np.float32)
+    mc = np.empty((len(V), len(model_idx), model_k), np.int64)
+    mi = model_idx.numpy()
+    for b, v in enumerate(V):
+        t = b % T
+        cand[b] = candidate_triangles(target.points[t].numpy().astype(np.float64), v, faces, k, vf)
+        _, j = target.trees[t].query(v[mi], k=model_k)
+        mc[b] = j.reshape(len(mi), model_k)
+        if target.viewpoints[t] is not None:
+            n = vertex_normals(v.astype(np.float32), faces)
+            mw[b] = visible_from(v, n, np.asarray(target.viewpoints[t]))[mi]
+    return Round(torch.from_numpy(cand), torch.from_numpy(mw), torch.from_numpy(mc))
+
+
+def _nearest(model_points: torch.Tensor, target: ScanTarget, frames: torch.Tensor, cand: torch.Tensor):
+    """The nearest of each model point's candidate dense samples, and its normal: ``(A, M, 3)``
+    each, no gradient."""
+    with torch.no_grad():
+        A, M, k = cand.shape
+        pts = target.dense_t[frames][torch.arange(A)[:, None, None], cand]       # (A, M, k, 3)
+        d2 = ((pts - model_points.detach()[:, :, None]) ** 2).sum(-1)
+        j = cand.gather(-1, d2.argmin(-1, keepdim=True)).squeeze(-1)            # (A, M)
+        rows = torch.arange(A)[:, None]
+        return target.dense_t[frames][rows, j], target.normals_t[frames][rows, j]
+
+
+def stage_energy(body, params, free, stage, target: ScanTarget, rnd: Round, priors, faces_t: torch.Tensor,
+                 model_idx: torch.Tensor, extra_terms: Sequence[Callable] = ()) -> Callable:
+    """``energy(x (A, n), idx (A,)) -> (A,)`` of ``stage`` for units ``idx`` of ``params``
+    (:class:`~smplify.register.params.ScanParams`). Extra terms are ``term(p, out, stage) -> (A*T,)``."""
+    w = stage.weight
+    sigma = stage.sigma_cm
+    use_lm = target.landmarks is not None and w("landmarks") > 0
+    T = params.T
+
+    def energy(x, idx):
+        p = params.model(x, free, idx)
+        members = (idx[:, None] * T + torch.arange(T)).reshape(-1)
+        out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], vertices=True,
+                   layout=LANDMARK_LAYOUT if use_lm else None, rest_offsets=p["offsets"])
+        verts = out.vertices
+        fr = members % T
+        d2, _ = point_to_surface_d2(target.points[fr], verts, faces_t, rnd.cand[members])
+        e = w("scan_to_model") * scan_to_model_energy(d2, sigma, target.point_weight[fr])
+        if w("model_to_scan") > 0:
+            mp = verts[:, model_idx]
+            tg, nm = _nearest(mp, target, fr, rnd.model_cand[members])
+            e = e + w("model_to_scan") * model_to_scan_energy(mp, tg, sigma, rnd.model_weight[members], nm)
+        if use_lm:
+            e = e + w("landmarks") * landmark_energy(out.keypoints, target.landmarks[fr],
+                                                     target.landmark_weight[fr] * out.keypoint_valid, 5.0)
+        if w("pose_prior") > 0 and priors.pose is not None:
+            e = e + w("pose_prior") * priors.pose(p["pose"])
+        if w("bending") > 0 and priors.bending is not None:
+            e = e + w("bending") * priors.bending(p["pose"])
+        if w("shape_prior") > 0 and priors.shape is not None and "shape" in free:
+            e = e + w("shape_prior") * priors.shape(p["shape"]) / T
+        for term in extra_terms:
+            e = e + term(p, out, stage)
+        return e.view(len(idx), T).sum(1)
+
+    return energy
