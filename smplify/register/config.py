@@ -59,23 +59,25 @@ class ScanStage:
 _BODY = ("pose", "shape", "global_orient", "transl")
 
 
+def _w(landmarks: float, pose: float, shape: float) -> dict:
+    return {"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": landmarks, "pose_prior": pose,
+            "bending": 1.0, "shape_prior": shape}
+
+
 def default_stages() -> tuple[ScanStage, ...]:
-    """The schedule tuned on the synthetic benchmark (docs/tuning.md, "Scan registration")."""
+    """The schedule tuned on the synthetic benchmark (docs/tuning.md, "Scan registration"):
+    every start briefly at a 10 cm Geman-McClure scale, the best two longer, the best one
+    down to 1 cm."""
     return (
-        ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=2, iters=15, keep=2,
-                  weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": 0.2, "pose_prior": 0.1,
-                           "bending": 1.0, "shape_prior": 1.0}),
-        ScanStage("body", _BODY, sigma_cm=2.0, rounds=2, iters=20, keep=1,
-                  weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": 0.05, "pose_prior": 0.05,
-                           "bending": 1.0, "shape_prior": 0.5}),
-        ScanStage("fine", _BODY, sigma_cm=1.0, rounds=2, iters=20,
-                  weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": 0.01, "pose_prior": 0.03,
-                           "bending": 1.0, "shape_prior": 0.3}),
+        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=15, keep=2, weights=_w(0.5, 0.1, 1.0)),
+        ScanStage("coarse", _BODY, sigma_cm=10.0, rounds=1, iters=25, keep=1, weights=_w(0.5, 0.1, 1.0)),
+        ScanStage("body", _BODY, sigma_cm=3.0, rounds=1, iters=30, weights=_w(0.1, 0.05, 0.5)),
+        ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3)),
     )
 
 
 def default_detail_stages() -> tuple[ScanStage, ...]:
-    return (ScanStage("detail", ("offsets",), sigma_cm=1.0, rounds=3, iters=25,
+    return (ScanStage("detail", ("offsets",), sigma_cm=1.0, rounds=1, iters=60,
                       weights={"scan_to_model": 1.0, "model_to_scan": 1.0, "coupling": 0.02, "laplacian": 20.0}),)
 
 
@@ -97,15 +99,18 @@ class RegisterConfig:
         not_a_person_frac: a fit leaving more than this fraction of the scan over
             ``not_a_person_cm`` from the body raises :class:`~smplify.register.errors.NotAPersonError`.
         seed: sampling seed.
+        threads: ``torch.set_num_threads`` during the registration (0 = leave torch's setting);
+            1 by default, as for images: on a busy 2-core machine two threads were measured
+            16x slower than one on this batch size (docs/tuning.md).
     """
 
     body: str = "anny"
     landmarks: str = "auto"
     detail: str = "off"
     yaw_starts: int = 4
-    fit_points: int = 3000
+    fit_points: int = 2500
     dense_points: int = 12000
-    model_points: int = 2500
+    model_points: int = 2000
     candidates: int = 2
     stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_stages)
     detail_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_detail_stages)
@@ -113,6 +118,7 @@ class RegisterConfig:
     not_a_person_frac: float = 0.25
     not_a_person_cm: float = 5.0
     seed: int = 0
+    threads: int = 1
 
     def __post_init__(self) -> None:
         if self.detail not in DETAIL_MODES:

@@ -1,10 +1,10 @@
 """Optimise a batch of registration hypotheses through the stages of a
 :class:`~smplify.register.config.RegisterConfig`.
 
-Each stage runs ``rounds`` correspondence rounds; a round fixes each hypothesis's candidate
-triangles and visible model points (:func:`~smplify.register.scan_energy.make_round`) and runs
-the batched L-BFGS (:func:`smplify.fitting.optimizer.lbfgs_batched`) for ``iters`` iterations on
-the stage's energy. After a stage, the ``keep`` lowest-energy hypotheses go on. The same runner
+Each stage runs ``rounds`` rounds; a round fixes each hypothesis's visible model points
+(:func:`~smplify.register.scan_energy.make_round`; closest points are found at every
+evaluation) and runs the batched L-BFGS (:func:`smplify.fitting.optimizer.lbfgs_batched`) for
+``iters`` iterations on the stage's energy. After a stage, the ``keep`` lowest-energy hypotheses go on. The same runner
 fits sequences: a unit is then ``T`` frames sharing one shape.
 """
 
@@ -59,9 +59,9 @@ def fit_hypotheses(body, params: ScanParams, target: ScanTarget, stages: Sequenc
         free = tuple(b for b in BLOCKS if b in stage.optimize)
         evals = 0
         for _ in range(stage.rounds):
-            rnd = make_round(posed_vertices(body, params.current()), faces_np, target, model_idx, candidates)
+            rnd = make_round(posed_vertices(body, params.current()), faces_np, target, model_idx)
             fn = energy_and_grad(stage_energy(body, params, free, stage, target, rnd, priors, faces_t,
-                                              model_idx, extra_terms))
+                                              model_idx, extra_terms, candidates))
             x, f, st = lbfgs_batched(fn, params.pack(free), max_iters=stage.iters, max_step=0.05)
             params.unpack(x, free)
             evals += st.evaluations

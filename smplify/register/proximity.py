@@ -101,7 +101,7 @@ def candidate_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     Returns:
         ``(N, k * m)`` int64 triangle indices.
     """
-    vf = vertex_faces(faces, len(vertices)) if vf is None else vf
+    vf = vertex_faces(faces, len(vertices)) if vf is None else vf  # faces may be None with vf
     _, nn = cKDTree(vertices).query(points, k=k)
     return vf[nn.reshape(len(points), k)].reshape(len(points), -1)
 

@@ -4,9 +4,12 @@ L-BFGS.
 
 :class:`ScanTarget` holds what each frame's scan offers the terms (fit samples, the dense
 samples' KD-tree and normals, a viewpoint, landmarks); :class:`Round` the correspondences fixed
-for one round: candidate triangles per scan point, candidate dense samples per model point
-(cKDTree), the model points the scan can see. Each evaluation picks the closest candidates
-(without gradient), so within a round both terms follow the moving surface.
+for one round: the model points the scan can see (a single-view sensor's visibility changes
+slowly). Every evaluation finds each scan sample's candidate triangles on the current meshes
+(the triangles around its nearest vertices, cKDTree) and each model point's nearest dense scan
+sample, without gradient: both terms are then functions of the parameters alone, and one
+L-BFGS run per stage keeps its curvature history instead of restarting at every new set of
+correspondences.
 """
 
 from __future__ import annotations
@@ -55,6 +58,7 @@ class ScanTarget:
         pad = lambda a: np.concatenate([a, np.repeat(a[:1], Nd - len(a), 0)])  # noqa: E731
         self.dense_t = torch.as_tensor(np.stack([pad(d) for d in self.dense]), dtype=torch.float32)
         self.normals_t = torch.as_tensor(np.stack([pad(n) for n in self.normals]), dtype=torch.float32)
+        self.points_np = self.points.numpy().astype(np.float64)
 
     @classmethod
     def from_samples(cls, samples: Sequence, viewpoints: Sequence, landmarks=None) -> "ScanTarget":
@@ -85,14 +89,10 @@ class Round:
     """Correspondences of one round for ``B`` bodies (units x frames, unit-major).
 
     Attributes:
-        cand: ``(B, N, k)`` candidate triangles of each frame's fit samples.
         model_weight: ``(B, M)`` 1 where the model point may be pulled to the scan.
-        model_cand: ``(B, M, k)`` candidate dense samples (rows of the frame's ``dense``).
     """
 
-    cand: torch.Tensor
     model_weight: torch.Tensor
-    model_cand: torch.Tensor
 
 
 _VF: dict = {}
@@ -105,49 +105,47 @@ def _vertex_faces(faces: np.ndarray, num_vertices: int) -> np.ndarray:
     return _VF[key]
 
 
-def make_round(vertices: torch.Tensor, faces: np.ndarray, target: ScanTarget, model_idx: torch.Tensor,
-               k: int = 2, model_k: int = 8) -> Round:
-    """Correspondences for posed meshes ``vertices`` ``(B, V, 3)`` (frame ``b % T``): the
-    triangles around each scan sample's ``k`` nearest vertices, each model point's ``model_k``
-    nearest dense samples."""
+def make_round(vertices: torch.Tensor, faces: np.ndarray, target: ScanTarget, model_idx: torch.Tensor) -> Round:
+    """Visibility of the model points ``model_idx`` on posed meshes ``vertices`` ``(B, V, 3)``
+    (frame ``b % T``) from their frame's sensor; all visible for scans seen from all around."""
     V = vertices.detach().numpy().astype(np.float64)
     T = target.frames
-    vf = _vertex_faces(faces, V.shape[1])
-    cand = np.empty((len(V), target.points.shape[1], k * vf.shape[1]), np.int64)
     mw = np.ones((len(V), len(model_idx)), np.float32)
-    mc = np.empty((len(V), len(model_idx), model_k), np.int64)
     mi = model_idx.numpy()
     for b, v in enumerate(V):
         t = b % T
-        cand[b] = candidate_triangles(target.points[t].numpy().astype(np.float64), v, faces, k, vf)
-        _, j = target.trees[t].query(v[mi], k=model_k)
-        mc[b] = j.reshape(len(mi), model_k)
         if target.viewpoints[t] is not None:
             n = vertex_normals(v.astype(np.float32), faces)
             mw[b] = visible_from(v, n, np.asarray(target.viewpoints[t]))[mi]
-    return Round(torch.from_numpy(cand), torch.from_numpy(mw), torch.from_numpy(mc))
+    return Round(torch.from_numpy(mw))
 
 
-def _nearest(model_points: torch.Tensor, target: ScanTarget, frames: torch.Tensor, cand: torch.Tensor):
-    """The nearest of each model point's candidate dense samples, and its normal: ``(A, M, 3)``
-    each, no gradient."""
-    with torch.no_grad():
-        A, M, k = cand.shape
-        pts = target.dense_t[frames][torch.arange(A)[:, None, None], cand]       # (A, M, k, 3)
-        d2 = ((pts - model_points.detach()[:, :, None]) ** 2).sum(-1)
-        j = cand.gather(-1, d2.argmin(-1, keepdim=True)).squeeze(-1)            # (A, M)
-        rows = torch.arange(A)[:, None]
-        return target.dense_t[frames][rows, j], target.normals_t[frames][rows, j]
+def _nearest(model_points: torch.Tensor, target: ScanTarget, frames: torch.Tensor):
+    """Each model point's nearest dense scan sample and its normal: ``(A, M, 3)`` each, no gradient."""
+    mp = model_points.detach().numpy()
+    j = np.stack([target.trees[int(t)].query(mp[a])[1] for a, t in enumerate(frames.tolist())])
+    rows = torch.arange(len(mp))[:, None]
+    jt = torch.from_numpy(j)
+    return target.dense_t[frames][rows, jt], target.normals_t[frames][rows, jt]
+
+
+def _candidates(vertices: torch.Tensor, target: ScanTarget, frames: torch.Tensor, vf: np.ndarray, k: int):
+    """``(A, N, k * m)`` candidate triangles of each frame's fit samples on meshes ``(A, V, 3)``."""
+    V = vertices.detach().numpy()
+    pts = target.points_np
+    return torch.from_numpy(np.stack([candidate_triangles(pts[int(t)], V[a], None, k, vf)
+                                      for a, t in enumerate(frames.tolist())]))
 
 
 def stage_energy(body, params, free, stage, target: ScanTarget, rnd: Round, priors, faces_t: torch.Tensor,
-                 model_idx: torch.Tensor, extra_terms: Sequence[Callable] = ()) -> Callable:
+                 model_idx: torch.Tensor, extra_terms: Sequence[Callable] = (), k: int = 2) -> Callable:
     """``energy(x (A, n), idx (A,)) -> (A,)`` of ``stage`` for units ``idx`` of ``params``
     (:class:`~smplify.register.params.ScanParams`). Extra terms are ``term(p, out, stage) -> (A*T,)``."""
     w = stage.weight
     sigma = stage.sigma_cm
     use_lm = target.landmarks is not None and w("landmarks") > 0
     T = params.T
+    vf = _vertex_faces(faces_t.numpy(), body.num_vertices)
 
     def energy(x, idx):
         p = params.model(x, free, idx)
@@ -156,11 +154,12 @@ def stage_energy(body, params, free, stage, target: ScanTarget, rnd: Round, prio
                    layout=LANDMARK_LAYOUT if use_lm else None, rest_offsets=p["offsets"])
         verts = out.vertices
         fr = members % T
-        d2, _ = point_to_surface_d2(target.points[fr], verts, faces_t, rnd.cand[members])
+        cand = _candidates(verts, target, fr, vf, k)
+        d2, _ = point_to_surface_d2(target.points[fr], verts, faces_t, cand)
         e = w("scan_to_model") * scan_to_model_energy(d2, sigma, target.point_weight[fr])
         if w("model_to_scan") > 0:
             mp = verts[:, model_idx]
-            tg, nm = _nearest(mp, target, fr, rnd.model_cand[members])
+            tg, nm = _nearest(mp, target, fr)
             e = e + w("model_to_scan") * model_to_scan_energy(mp, tg, sigma, rnd.model_weight[members], nm)
         if use_lm:
             e = e + w("landmarks") * landmark_energy(out.keypoints, target.landmarks[fr],
