@@ -20,9 +20,13 @@ def __getattr__(name):
         from smplify import video
 
         return getattr(video, name)
+    if name == "register_scan":
+        from smplify.register.api import register_scan
+
+        return register_scan
     raise AttributeError(f"module 'smplify' has no attribute {name!r}")
 
 
 __version__ = "0.1.0"
 
-__all__ = ["SmplifyError", "__version__", "fit_image", "fit_keypoints", "fit_video", "fit_videos"]
+__all__ = ["SmplifyError", "__version__", "fit_image", "fit_keypoints", "fit_video", "fit_videos", "register_scan"]

@@ -28,6 +28,7 @@ PUBLIC = {
                        "SceneMesh", "side_view_scene", "render_overlay", "render_result_overlay",
                        "render_side", "draw_keypoints", "make_report", "person_meshes",
                        "report_caption"],
+    "smplify.register": ["RegisterConfig", "ScanStage", "register_scan", "register_sequence"],
 }
 
 # Every module of these packages declares __all__ and every name in it exists.

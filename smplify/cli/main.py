@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "detect": ("smplify.cli.detect_command", "detect 2D keypoints only, write OpenPose JSON and a PNG"),
     "detectors": ("smplify.cli.detectors_command", "list the available keypoint detectors"),
     "cache": ("smplify.cli.cache_command", "build or inspect the body-model cache"),
+    "register": ("smplify.cli.register_command", "fit a body to a 3D scan, point cloud or depth image"),
 }
 
 

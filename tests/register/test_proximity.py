@@ -1,0 +1,63 @@
+"""Closest points on triangles: exact against trimesh, exact gradients, no NaN on degenerate triangles."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from smplify.register.proximity import (candidate_triangles, closest_point_on_triangles, point_to_surface_d2,
+                                        vertex_faces)
+
+
+def _exact(mesh, pts):
+    tri = mesh.triangles
+    return np.stack([np.linalg.norm(trimesh.triangles.closest_point(tri, np.repeat(p[None], len(tri), 0)) - p,
+                                    axis=1).min() for p in pts])
+
+
+def test_matches_trimesh_exact_distance():
+    m = trimesh.creation.icosphere(3)
+    pts = np.random.default_rng(0).normal(size=(300, 3)) * 1.3
+    v = torch.tensor(m.vertices)[None]
+    cand = torch.tensor(candidate_triangles(pts, m.vertices, m.faces, k=2))[None]
+    d2, q = point_to_surface_d2(torch.tensor(pts), v, torch.tensor(m.faces), cand)
+    assert np.abs(np.sqrt(d2[0].numpy()) - _exact(m, pts)).max() < 1e-9
+    # the closest points lie on the surface
+    assert np.abs(np.linalg.norm(q[0].numpy(), axis=1) - 1).max() < 0.02
+
+
+def test_gradient_is_exact():
+    m = trimesh.creation.icosphere(2)
+    pts = np.random.default_rng(1).normal(size=(200, 3)) * 1.2
+    f = torch.tensor(m.faces)
+    v = torch.tensor(m.vertices, requires_grad=True)
+
+    def energy(vv):
+        cand = torch.tensor(candidate_triangles(pts, vv.detach().numpy(), m.faces, 2))[None]
+        return point_to_surface_d2(torch.tensor(pts), vv[None], f, cand)[0].sum()
+
+    g = torch.autograd.grad(energy(v), v)[0]
+    eps = 1e-6
+    for i, j in [(0, 0), (7, 1), (33, 2), (101, 0)]:
+        a, b = v.detach().clone(), v.detach().clone()
+        a[i, j] += eps
+        b[i, j] -= eps
+        fd = (energy(a) - energy(b)).item() / (2 * eps)
+        assert fd == pytest.approx(g[i, j].item(), abs=1e-6)
+
+
+def test_degenerate_triangles_give_edge_or_corner_points():
+    z = torch.zeros(3, dtype=torch.float64)
+    p = torch.tensor([1.0, 2.0, 3.0], dtype=torch.float64)
+    assert torch.equal(closest_point_on_triangles(p, z, z, z), z)
+    e1, e2 = torch.tensor([1.0, 0, 0], dtype=torch.float64), torch.tensor([2.0, 0, 0], dtype=torch.float64)
+    q = closest_point_on_triangles(p, z, e1, e2)
+    assert torch.allclose(q, e1)
+    assert torch.isfinite(q).all()
+
+
+def test_vertex_faces_lists_every_incident_triangle():
+    m = trimesh.creation.icosphere(1)
+    vf = vertex_faces(m.faces, len(m.vertices))
+    for vi in (0, 5, 40):
+        assert set(vf[vi]) == set(np.flatnonzero((m.faces == vi).any(1)))

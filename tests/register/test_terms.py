@@ -1,0 +1,58 @@
+"""The scan energies, the SMPL+D regularisers and the sequence term: values that could break."""
+
+import numpy as np
+import pytest
+import torch
+import trimesh
+
+from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
+from smplify.register.scan_terms import landmark_energy, model_to_scan_energy, scan_to_model_energy
+from smplify.register.sequence import acceleration_energy
+
+
+def test_scan_energies_zero_on_the_surface_and_robust_far_away():
+    d2 = torch.zeros(2, 100)
+    assert torch.allclose(scan_to_model_energy(d2, 1.0), torch.zeros(2))
+    near = scan_to_model_energy(torch.full((1, 100), 0.001 ** 2), 2.0)      # 1 mm
+    far = scan_to_model_energy(torch.full((1, 100), 1.0), 2.0)              # 1 m: saturates at sigma^2
+    assert near.item() == pytest.approx(1.0, rel=0.01) and far.item() == pytest.approx(400.0, rel=0.002)
+    w = torch.zeros(100)
+    w[:10] = 1.0
+    d2 = torch.full((1, 100), 1.0)
+    d2[0, :10] = 0.0
+    assert scan_to_model_energy(d2, 2.0, w).item() == 0.0      # weights: only the first 10 count
+
+
+def test_model_to_scan_point_to_plane_slides():
+    p = torch.zeros(1, 1, 3)
+    t = torch.tensor([[[0.01, 0.0, 0.0]]])          # 1 cm along the surface
+    n = torch.tensor([[[0.0, 0.0, 1.0]]])
+    plane = model_to_scan_energy(p, t, 5.0, normals=n, tangential=0.0)
+    point = model_to_scan_energy(p, t, 5.0)
+    assert plane.item() == 0.0 and point.item() > 0.5
+
+
+def test_landmarks_weighted():
+    kp = torch.zeros(1, 3, 3)
+    tg = torch.tensor([[0.0, 0, 0], [0.1, 0, 0], [1.0, 0, 0]])
+    e = landmark_energy(kp, tg, torch.tensor([1.0, 1.0, 0.0]), 5.0)
+    assert 0 < e.item() < 25.0
+
+
+def test_laplacian_zero_for_constant_offsets_and_coupling_counts_them():
+    m = trimesh.creation.icosphere(2)
+    L = uniform_laplacian(m.faces, len(m.vertices))
+    const = torch.full((1, len(m.vertices), 3), 0.01)
+    assert laplacian_energy(const, L).item() < 1e-8
+    assert abs(coupling_energy(const).item() - 3.0) < 1e-4      # |(1,1,1) cm|^2
+    rough = torch.zeros_like(const)
+    rough[0, ::2] = 0.01
+    assert laplacian_energy(rough, L).item() > 0.1
+
+
+def test_acceleration_zero_for_constant_velocity():
+    t = torch.arange(5, dtype=torch.float32)[:, None, None]
+    joints = t * torch.tensor([0.01, 0.0, 0.02]) + torch.zeros(5, 4, 3)
+    assert acceleration_energy(joints, 5).abs().max().item() < 1e-8
+    joints[2] += 0.01
+    assert acceleration_energy(joints, 5)[0].item() > 0
