@@ -69,9 +69,9 @@ def default_stages() -> tuple[ScanStage, ...]:
     every start briefly at a 10 cm Geman-McClure scale, the best two longer, the best one
     down to 1 cm."""
     return (
-        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=15, keep=2, weights=_w(0.5, 0.1, 1.0)),
-        ScanStage("coarse", _BODY, sigma_cm=10.0, rounds=1, iters=25, keep=1, weights=_w(0.5, 0.1, 1.0)),
-        ScanStage("body", _BODY, sigma_cm=3.0, rounds=1, iters=30, weights=_w(0.1, 0.05, 0.5)),
+        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=20, keep=2, weights=_w(0.5, 0.1, 1.0)),
+        ScanStage("coarse", _BODY, sigma_cm=10.0, rounds=1, iters=30, keep=1, weights=_w(0.5, 0.1, 1.0)),
+        ScanStage("body", _BODY, sigma_cm=3.0, rounds=2, iters=25, weights=_w(0.1, 0.05, 0.5)),
         ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3)),
     )
 
@@ -108,9 +108,9 @@ class RegisterConfig:
     landmarks: str = "auto"
     detail: str = "off"
     yaw_starts: int = 4
-    fit_points: int = 2500
+    fit_points: int = 3000
     dense_points: int = 12000
-    model_points: int = 2000
+    model_points: int = 2500
     candidates: int = 2
     stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_stages)
     detail_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_detail_stages)

@@ -36,7 +36,7 @@ def uniform_laplacian(faces: np.ndarray, num_vertices: int) -> torch.Tensor:
     L = (sp.eye(num_vertices) - sp.diags(inv) @ A).tocoo()
     idx = torch.from_numpy(np.vstack([L.row, L.col]).astype(np.int64))
     return torch.sparse_coo_tensor(idx, torch.from_numpy(L.data.astype(np.float32)),
-                                   (num_vertices, num_vertices)).coalesce()
+                                   (num_vertices, num_vertices), check_invariants=False).coalesce()
 
 
 def coupling_energy(offsets: torch.Tensor) -> torch.Tensor:
