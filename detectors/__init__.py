@@ -20,7 +20,7 @@ __all__ = ["Detector", "read_image", "create_detector", "available_detectors"]
 
 _LAZY = {
     "Detector": "smplify.detectors.base",
-    "read_image": "smplify.detectors.base",
+    "read_image": "smplify.util.images",
     "create_detector": "smplify.detectors.registry",
     "available_detectors": "smplify.detectors.registry",
 }

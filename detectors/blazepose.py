@@ -13,7 +13,10 @@ Pipeline per image (numpy + OpenCV + onnxruntime; models from ``smplify.detector
    alignment landmarks give (what mediapipe does on the next video frame);
 5. duplicates (two detections of one person) removed, people sorted by box area, largest first;
 6. optionally (``hands=True``) 21 points per hand from ``hand_landmark_full.onnx`` on crops
-   around each wrist (:mod:`smplify.detectors.hands`).
+   around each wrist (:mod:`smplify.detectors.hands`);
+7. the world landmarks (metric 3D, the camera's axes) of each person as ``points3d``; optionally
+   (``masks=...``) a person mask from the landmark model's segmentation head
+   (:mod:`smplify.detectors.person_masks`).
 
 Confidence of a point = sigmoid(visibility logit) x sigmoid(presence logit) of the landmark
 model; a person's ``score`` is the landmark model's pose-presence output (already a probability).
@@ -24,19 +27,20 @@ from __future__ import annotations
 
 import math
 import time
+from typing import NamedTuple
 
 import cv2
 import numpy as np
 
 from smplify.detectors.blazepose_anchors import box_iou, decode_detections, ssd_anchors, weighted_nms
 from smplify.detectors.base import Detector
-from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment
+from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment, world_to_camera_axes
 from smplify.detectors.bundled_models import load_bundled_model
 from smplify.errors import ConfigError, InputFileError, LayoutError, ModelFileError
-from smplify.keypoints import Keypoints2D
+from smplify.keypoints import Keypoints2D, Keypoints3D
 from smplify.keypoints.layouts import BLAZEPOSE33, Layout, get_layout, hand21, register_layout
 
-__all__ = ["BlazePoseDetector", "BLAZEPOSE_HANDS_LAYOUT", "MODEL_FILES"]
+__all__ = ["BlazePoseDetector", "BLAZEPOSE_HANDS_LAYOUT", "MODEL_FILES", "LandmarkPass", "MASK_SOURCES"]
 
 try:  # smplify.keypoints.layouts registers it too, so that files in it read back without us
     BLAZEPOSE_HANDS_LAYOUT = get_layout("blazepose33_hands")
@@ -53,6 +57,10 @@ MODEL_FILES = {"full": "pose_landmark_full.onnx"}
 # mediapipe 0.10.21's wheel has only the full landmark model; lite/heavy are downloaded by
 # mediapipe at run time, which smplify never does.
 _NOT_BUNDLED = ("lite", "heavy")
+
+# person masks: the landmark model's segmentation of each ROI, alone or averaged with the
+# selfie segmentation of the same crop (see smplify.detectors.person_masks)
+MASK_SOURCES = ("roi", "roi+selfie")
 
 _DET_N, _LM_N, _HM = 224, 256, 64
 _I = {name: i for i, name in enumerate(BLAZEPOSE33)}
@@ -128,13 +136,21 @@ class BlazePoseDetector(Detector):
             mediapipe; finds about one person). 1: also square tiles of the image's short side
             (landscape/portrait images). 2: also tiles of 0.6 x the short side (small people;
             ~6-8 more detector runs). Default: 2 when ``max_people > 1``, else 0.
+        masks: also give each person a :class:`~smplify.keypoints.PersonMask`: ``"roi"`` (the
+            landmark model's segmentation of the person's ROI) or ``"roi+selfie"`` (its mean with
+            mediapipe's selfie segmentation of the same crop; better, and slower);
+            ``None`` (default) computes none. See :mod:`smplify.detectors.person_masks`.
+
+    Every person carries :attr:`Keypoints2D.points3d`: the landmark model's world landmarks
+    (metres, origin at the mid-hip, the camera's axes: ``frame="camera_axes"``) with the 2D
+    points' confidences; with ``hands`` the hand model's world landmarks are added at the wrists.
     """
 
     name = "blazepose"
 
     def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.3,
                  hands: bool = False, num_threads: int = 0, refine: bool = False,
-                 min_presence: float = 0.75, tiling: int | None = None) -> None:
+                 min_presence: float = 0.75, tiling: int | None = None, masks: str | None = None) -> None:
         if model in _NOT_BUNDLED:
             raise ModelFileError(
                 f"BlazePose landmark model {model!r} is not bundled: mediapipe 0.10.21's wheel ships "
@@ -154,9 +170,14 @@ class BlazePoseDetector(Detector):
         self.tiling = (2 if self.max_people > 1 else 0) if tiling is None else int(tiling)
         if self.tiling not in (0, 1, 2):
             raise ConfigError(f"BlazePose tiling must be 0, 1 or 2, got {tiling}")
+        if masks is not None and masks not in MASK_SOURCES:
+            raise ConfigError(f"BlazePose masks must be None or one of {MASK_SOURCES}, got {masks!r}")
+        self.masks = masks
         self.layout = BLAZEPOSE_HANDS_LAYOUT.name if hands else "blazepose33"
         self._det = load_bundled_model(DETECTOR_FILE, num_threads)
         self._lm = load_bundled_model(MODEL_FILES[model], num_threads)
+        self.num_threads = int(num_threads)
+        self._lm_feature_names = [o.name for o in self._lm.get_outputs()[4:]]
         self._hands = None
         if hands:
             from smplify.detectors.hands import HandLandmarker
@@ -213,34 +234,33 @@ class BlazePoseDetector(Detector):
             keep.append(i)
         return kps[keep].astype(np.float32), scores[keep].astype(np.float32)
 
-    def landmarks(self, rgb: np.ndarray, roi: Roi) -> tuple[np.ndarray, np.ndarray, float]:
-        """Landmark model on one ROI: ``(xy (39, 2) image px, conf (39,), pose presence)``.
-
-        Points 0..32 are BlazePose-33; 33 and 34 are the alignment points of the next ROI.
-        """
+    def landmarks(self, rgb: np.ndarray, roi: Roi) -> LandmarkPass:
+        """Landmark model on one ROI (see :class:`LandmarkPass`)."""
         x = crop(rgb, roi, _LM_N, border="replicate").astype(np.float32) * (1.0 / 255.0)
-        lm, flag, heat, _world = self._lm.run(None, {self._lm.get_inputs()[0].name: x[None]})
+        lm, flag, heat, world, *features = self._lm.run(None, {self._lm.get_inputs()[0].name: x[None]})
         raw = lm.reshape(39, 5)
         uv = raw[:, :2] / _LM_N
         uv = _refine_from_heatmap(uv, heat[0])
         conf = _sigmoid(raw[:, 3]) * _sigmoid(raw[:, 4])
         xy = crop_to_image(uv * _LM_N, roi, _LM_N)
-        return xy.astype(np.float32), conf.astype(np.float32), float(flag.reshape(-1)[0])
+        return LandmarkPass(xy.astype(np.float32), conf.astype(np.float32), float(flag.reshape(-1)[0]),
+                            world_to_camera_axes(world.reshape(39, 3), roi.rotation), roi,
+                            dict(zip(self._lm_feature_names, features)))
 
-    def _person(self, rgb: np.ndarray, det_kp: np.ndarray):
+    def _person(self, rgb: np.ndarray, det_kp: np.ndarray) -> LandmarkPass | None:
         roi = roi_from_alignment(det_kp[0], det_kp[1], expand=1.25)
         if not (roi.size > 4.0 and math.isfinite(roi.size)):
             return None
-        xy, conf, presence = self.landmarks(rgb, roi)
-        if self.refine and presence >= self.min_presence:
-            roi2 = roi_from_alignment(xy[33], xy[34], expand=1.25)
+        best = self.landmarks(rgb, roi)
+        if self.refine and best.presence >= self.min_presence:
+            roi2 = roi_from_alignment(best.xy[33], best.xy[34], expand=1.25)
             if roi2.size > 4.0 and math.isfinite(roi2.size):
-                xy2, conf2, presence2 = self.landmarks(rgb, roi2)
-                if presence2 >= presence * 0.9:
-                    xy, conf, presence = xy2, conf2, presence2
-        if presence < self.min_presence:
+                second = self.landmarks(rgb, roi2)
+                if second.presence >= best.presence * 0.9:
+                    best = second
+        if best.presence < self.min_presence:
             return None
-        return xy[:33], conf[:33], presence
+        return best
 
     # -- protocol ---------------------------------------------------------------------------
 
@@ -268,21 +288,30 @@ class BlazePoseDetector(Detector):
                 continue
             res = self._person(rgb, kp)
             if res is not None:
-                people.append(res + (float(score),))
+                people.append((res.xy[:33], res.conf[:33], res.presence, float(score), res))
         t2 = time.perf_counter()
         people = self._dedupe(people)
         people.sort(key=lambda p: -_area(_box(p[0])))
         people = people[: self.max_people]
         out = []
-        for xy, conf, presence, _score in people:
+        for xy, conf, presence, _score, lp in people:
             box = _box(xy)
+            xyz, conf3 = lp.world[:33], conf
             if self._hands is not None:
-                xy, conf = self._add_hands(rgb, xy, conf)
-            out.append(Keypoints2D(self.layout, xy, conf, bbox=box, score=presence))
+                xy, conf, xyz, conf3 = self._add_hands(rgb, xy, conf, xyz)
+            p3 = Keypoints3D(self.layout, xyz, conf3, frame="camera_axes", source="blazepose_world")
+            out.append(Keypoints2D(self.layout, xy, conf, bbox=box, score=presence, points3d=p3))
         t3 = time.perf_counter()
+        if self.masks is not None and out:
+            from smplify.detectors.person_masks import person_masks
+
+            passes = [p[4] for p in people]
+            masks = person_masks(self, rgb, passes, self.masks)
+            out = [kp.with_mask(m) for kp, m in zip(out, masks)]
+        t4 = time.perf_counter()
         self.last_timing = {"detector_ms": 1e3 * (t1 - t0), "landmarks_ms": 1e3 * (t2 - t1),
-                            "hands_ms": 1e3 * (t3 - t2), "total_ms": 1e3 * (t3 - t0),
-                            "detections": float(len(det_kps))}
+                            "hands_ms": 1e3 * (t3 - t2), "masks_ms": 1e3 * (t4 - t3),
+                            "total_ms": 1e3 * (t4 - t0), "detections": float(len(det_kps))}
         return out
 
     def _dedupe(self, people: list) -> list:
@@ -318,16 +347,48 @@ class BlazePoseDetector(Detector):
                 kept.append(p)
         return kept
 
-    def _add_hands(self, rgb: np.ndarray, xy: np.ndarray, conf: np.ndarray):
-        hxy, hconf = [xy], [conf]
+    def _add_hands(self, rgb: np.ndarray, xy: np.ndarray, conf: np.ndarray, xyz: np.ndarray):
+        """Body points plus 21 per hand: 2D ``(75, 2)``, conf ``(75,)``, 3D ``(75, 3)``, 3D conf.
+
+        A hand's 3D points are the hand model's world landmarks (metres, turned to the camera's
+        axes like the body's), moved so that the hand's wrist sits at the body's 3D wrist.
+        """
+        hxy, hconf, hxyz, hconf3 = [xy], [conf], [xyz], [conf]
         for side in ("left", "right"):
+            iw = _I[f"{side}_wrist"]
             pts = [xy[_I[f"{side}_{n}"]] for n in ("wrist", "index_knuckle", "pinky_knuckle")]
-            forearm = float(np.linalg.norm(xy[_I[f"{side}_wrist"]] - xy[_I[f"{side}_elbow"]]))
+            forearm = float(np.linalg.norm(xy[iw] - xy[_I[f"{side}_elbow"]]))
             hand = self._hands.from_body_points(rgb, *pts, min_size=1.2 * forearm)
             c = hand.presence if hand.presence >= 0.5 else 0.0
             hxy.append(hand.xy)
             hconf.append(np.full(21, c, np.float32))
-        return np.concatenate(hxy), np.concatenate(hconf)
+            hxyz.append(hand.world - hand.world[0] + xyz[iw])
+            hconf3.append(np.full(21, min(c, float(conf[iw])), np.float32))
+        return (np.concatenate(hxy), np.concatenate(hconf), np.concatenate(hxyz),
+                np.concatenate(hconf3))
+
+
+class LandmarkPass(NamedTuple):
+    """One run of the landmark model on one ROI.
+
+    Attributes:
+        xy: ``(39, 2)`` image pixels; 0..32 are BlazePose-33, 33 and 34 the alignment points of
+            the next ROI (mid-hip, full-body scale point).
+        conf: ``(39,)`` sigmoid(visibility) x sigmoid(presence).
+        presence: the pose-presence output, a probability.
+        world: ``(39, 3)`` world landmarks in metres, origin at the mid-hip, turned from the crop's
+            axes to the camera's (x right, y down, z away from the camera), see
+            :func:`world_to_camera_axes`.
+        roi: the ROI the model ran on.
+        features: the intermediate tensors the segmentation head reads (name -> array).
+    """
+
+    xy: np.ndarray
+    conf: np.ndarray
+    presence: float
+    world: np.ndarray
+    roi: Roi
+    features: dict
 
 
 def _box(xy: np.ndarray) -> np.ndarray:

@@ -14,7 +14,8 @@ import math
 import cv2
 import numpy as np
 
-__all__ = ["Roi", "roi_from_alignment", "hand_roi", "crop", "crop_to_image", "image_to_crop"]
+__all__ = ["Roi", "roi_from_alignment", "hand_roi", "crop", "crop_to_image", "image_to_crop",
+           "world_to_camera_axes"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -102,3 +103,17 @@ def crop(image: np.ndarray, roi: Roi, n: int, *, border: str = "replicate") -> n
     mode = cv2.BORDER_REPLICATE if border == "replicate" else cv2.BORDER_CONSTANT
     return cv2.warpAffine(image, m, (n, n), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                           borderMode=mode, borderValue=0)
+
+
+def world_to_camera_axes(world: np.ndarray, rotation: float) -> np.ndarray:
+    """World landmarks ``(K, 3)`` from the crop's axes to the image's, in metres.
+
+    The landmark model predicts them in the upright crop; as mediapipe's
+    WorldLandmarkProjectionCalculator does, x and y are turned by the ROI's rotation (the same
+    turn :func:`crop_to_image` applies to pixels), z is kept.
+    """
+    c, s = math.cos(rotation), math.sin(rotation)
+    out = np.asarray(world, np.float32).copy()
+    out[:, 0] = c * world[:, 0] - s * world[:, 1]
+    out[:, 1] = s * world[:, 0] + c * world[:, 1]
+    return out

@@ -19,7 +19,8 @@ import math
 
 import numpy as np
 
-from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, hand_roi, roi_from_alignment
+from smplify.detectors.blazepose_roi import (Roi, crop, crop_to_image, hand_roi, roi_from_alignment,
+                                             world_to_camera_axes)
 from smplify.detectors.bundled_models import load_bundled_model
 
 __all__ = ["HandResult", "HandLandmarker", "HAND_MODEL_FILE", "roi_from_hand_landmarks"]
@@ -31,12 +32,15 @@ _N = 224
 @dataclasses.dataclass(frozen=True)
 class HandResult:
     """One hand: ``xy`` ``(21, 2)`` image pixels, ``presence`` in [0, 1] (the model's hand flag),
-    ``mirrored_right`` in [0, 1] (the model's handedness score, selfie convention), ``roi``."""
+    ``mirrored_right`` in [0, 1] (the model's handedness score, selfie convention), ``roi``, and
+    ``world`` ``(21, 3)``: the model's world landmarks in metres (origin near the hand's centre),
+    turned to the camera's axes (x right, y down, z away from the camera)."""
 
     xy: np.ndarray
     presence: float
     mirrored_right: float
     roi: Roi
+    world: np.ndarray
 
 
 def roi_from_hand_landmarks(xy: np.ndarray, *, expand: float = 2.0, shift_y: float = -0.1) -> Roi:
@@ -89,9 +93,10 @@ class HandLandmarker:
     def run(self, rgb: np.ndarray, roi: Roi) -> HandResult:
         """Hand keypoints inside ``roi`` (fingers pointing up in the crop)."""
         if not (roi.size > 1.0 and np.isfinite([roi.cx, roi.cy, roi.size, roi.rotation]).all()):
-            return HandResult(np.zeros((21, 2), np.float32), 0.0, 0.0, roi)
+            return HandResult(np.zeros((21, 2), np.float32), 0.0, 0.0, roi, np.zeros((21, 3), np.float32))
         x = crop(rgb, roi, _N).astype(np.float32)[None] * (1.0 / 255.0)
-        lm, flag, handed, _ = self._sess.run(None, {self._in: x})
+        lm, flag, handed, world = self._sess.run(None, {self._in: x})
         uv = lm.reshape(21, 3)[:, :2]
         xy = crop_to_image(uv, roi, _N).astype(np.float32)
-        return HandResult(xy, float(flag.reshape(-1)[0]), float(handed.reshape(-1)[0]), roi)
+        world = world_to_camera_axes(world.reshape(21, 3), roi.rotation)
+        return HandResult(xy, float(flag.reshape(-1)[0]), float(handed.reshape(-1)[0]), roi, world)

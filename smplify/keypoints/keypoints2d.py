@@ -1,4 +1,10 @@
-"""`Keypoints2D`: one person's 2D keypoints in one image, the detectors' output type."""
+"""`Keypoints2D`: one person's 2D keypoints in one image, the detectors' output type.
+
+Besides the 2D points a person may carry 3D keypoints (:class:`~smplify.keypoints.points3d.Keypoints3D`,
+same layout, e.g. BlazePose's world landmarks) and a mask
+(:class:`~smplify.keypoints.person_mask.PersonMask`); both are optional and ``None`` when the
+source gives none.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,8 @@ import numpy as np
 
 from smplify.errors import ShapeError
 from smplify.keypoints.layouts import get_layout
+from smplify.keypoints.person_mask import PersonMask
+from smplify.keypoints.points3d import Keypoints3D
 
 __all__ = ["Keypoints2D"]
 
@@ -25,6 +33,9 @@ class Keypoints2D:
             the box of the points with ``conf > 0``.
         track_id: identity across the frames of a video, or ``None``.
         score: the detector's person score in ``[0, 1]``, or ``None``.
+        points3d: the same points in 3D (layout ``layout``, metres, a frame of the source's;
+            see :mod:`smplify.keypoints.points3d`), or ``None``.
+        mask: the pixels where this person is visible, or ``None``.
 
     NaN or infinite coordinates and out-of-range confidences are cleaned on construction: a
     non-finite point gets confidence 0 (and coordinates 0), confidences are clipped to [0, 1].
@@ -36,6 +47,8 @@ class Keypoints2D:
     bbox: np.ndarray | None = None
     track_id: int | None = None
     score: float | None = None
+    points3d: Keypoints3D | None = None
+    mask: PersonMask | None = None
 
     def __post_init__(self) -> None:
         lay = get_layout(self.layout)
@@ -62,6 +75,13 @@ class Keypoints2D:
         if box is not None:
             box.setflags(write=False)
         object.__setattr__(self, "bbox", box)
+        if self.points3d is not None:
+            if not isinstance(self.points3d, Keypoints3D):
+                raise ShapeError(f"Keypoints2D.points3d must be a Keypoints3D, got {type(self.points3d).__name__}")
+            if self.points3d.layout != lay.name:
+                object.__setattr__(self, "points3d", self.points3d.to_layout(lay.name))
+        if self.mask is not None and not isinstance(self.mask, PersonMask):
+            raise ShapeError(f"Keypoints2D.mask must be a PersonMask, got {type(self.mask).__name__}")
 
     @property
     def num_visible(self) -> int:
@@ -81,13 +101,22 @@ class Keypoints2D:
         from smplify.keypoints.convert import convert_layout
 
         xy, conf = convert_layout(self.xy, self.conf, self.layout, layout)
-        return dataclasses.replace(self, layout=get_layout(layout).name, xy=xy, conf=conf)
+        p3 = None if self.points3d is None else self.points3d.to_layout(layout)
+        return dataclasses.replace(self, layout=get_layout(layout).name, xy=xy, conf=conf, points3d=p3)
 
     def with_track_id(self, track_id: int | None) -> "Keypoints2D":
         return dataclasses.replace(self, track_id=track_id)
 
+    def with_points3d(self, points3d: Keypoints3D | None) -> "Keypoints2D":
+        """The same person carrying ``points3d`` (converted to this layout by joint name)."""
+        return dataclasses.replace(self, points3d=points3d)
+
+    def with_mask(self, mask: PersonMask | None) -> "Keypoints2D":
+        return dataclasses.replace(self, mask=mask)
+
     def to_dict(self) -> dict:
-        """JSON-ready dict (lists of floats)."""
+        """JSON-ready dict (lists of floats) of the 2D points; ``points3d`` and ``mask`` are not in
+        it (``points3d.to_dict()`` gives the 3D points, the io layer writes masks as PNG)."""
         return {
             "layout": self.layout,
             "joints": list(get_layout(self.layout).joints),
