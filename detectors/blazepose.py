@@ -61,6 +61,8 @@ _NOT_BUNDLED = ("lite", "heavy")
 # person masks: the landmark model's segmentation of each ROI, alone or averaged with the
 # selfie segmentation of the same crop (see smplify.detectors.person_masks)
 MASK_SOURCES = ("roi", "roi+selfie")
+# where hands are looked for when the crop at the body's wrist finds none (smplify.detectors.hands)
+HAND_SEARCH = ("wrist", "palm", "all")
 
 _DET_N, _LM_N, _HM = 224, 256, 64
 _I = {name: i for i, name in enumerate(BLAZEPOSE33)}
@@ -129,6 +131,12 @@ class BlazePoseDetector(Detector):
             >= ``min_presence``, which rejects the detector's false alarms.
         hands: also run the hand landmark model; the layout becomes ``"blazepose33_hands"``
             (33 body + 21 left-hand + 21 right-hand points).
+        hand_search: where the crop at the body's wrist finds no hand: ``"palm"`` (default)
+            also runs the palm detector around the wrist, ``"all"`` also crops along the forearm
+            first, ``"wrist"`` tries nothing more (fastest; see
+            :meth:`smplify.detectors.hands.HandLandmarker.find` and ``bench_faces_hands.py``).
+        face: also run the face mesh model (:mod:`smplify.detectors.faces`); the layout gets
+            ``"_face468"`` appended (468 more points, :mod:`smplify.keypoints.face468`).
         num_threads: onnxruntime intra-op threads (0 = onnxruntime's default).
         refine: run the landmark model a second time on the ROI its first pass gives.
         min_presence: drop people whose landmark-model pose presence is below this.
@@ -150,7 +158,8 @@ class BlazePoseDetector(Detector):
 
     def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.3,
                  hands: bool = False, num_threads: int = 0, refine: bool = False,
-                 min_presence: float = 0.75, tiling: int | None = None, masks: str | None = None) -> None:
+                 min_presence: float = 0.75, tiling: int | None = None, masks: str | None = None,
+                 face: bool = False, hand_search: str = "palm") -> None:
         if model in _NOT_BUNDLED:
             raise ModelFileError(
                 f"BlazePose landmark model {model!r} is not bundled: mediapipe 0.10.21's wheel ships "
@@ -173,7 +182,11 @@ class BlazePoseDetector(Detector):
         if masks is not None and masks not in MASK_SOURCES:
             raise ConfigError(f"BlazePose masks must be None or one of {MASK_SOURCES}, got {masks!r}")
         self.masks = masks
-        self.layout = BLAZEPOSE_HANDS_LAYOUT.name if hands else "blazepose33"
+        self.face = bool(face)
+        if hand_search not in HAND_SEARCH:
+            raise ConfigError(f"BlazePose hand_search must be one of {HAND_SEARCH}, got {hand_search!r}")
+        self.hand_search = hand_search
+        self.layout = (BLAZEPOSE_HANDS_LAYOUT.name if hands else "blazepose33") + ("_face468" if face else "")
         self._det = load_bundled_model(DETECTOR_FILE, num_threads)
         self._lm = load_bundled_model(MODEL_FILES[model], num_threads)
         self.num_threads = int(num_threads)
@@ -183,13 +196,18 @@ class BlazePoseDetector(Detector):
             from smplify.detectors.hands import HandLandmarker
 
             self._hands = HandLandmarker(num_threads)
+        self._faces = None
+        if face:
+            from smplify.detectors.faces import FaceLandmarker
+
+            self._faces = FaceLandmarker(num_threads)
         self._anchors = ssd_anchors()
         self.last_timing: dict[str, float] = {}
 
     def __repr__(self) -> str:
         return (f"BlazePoseDetector(model={self.model!r}, max_people={self.max_people}, "
-                f"min_score={self.min_score}, hands={self.hands}, refine={self.refine}, "
-                f"tiling={self.tiling})")
+                f"min_score={self.min_score}, hands={self.hands}, face={self.face}, refine={self.refine}, "
+                f"tiling={self.tiling}, masks={self.masks!r})")
 
     # -- stages -----------------------------------------------------------------------------
 
@@ -297,8 +315,12 @@ class BlazePoseDetector(Detector):
         for xy, conf, presence, _score, lp in people:
             box = _box(xy)
             xyz, conf3 = lp.world[:33], conf
+            body_xy, body_conf = xy, conf
             if self._hands is not None:
                 xy, conf, xyz, conf3 = self._add_hands(rgb, xy, conf, xyz)
+            if self._faces is not None:
+                xy, conf, xyz, conf3 = self._add_face(rgb, body_xy, body_conf, lp.world[:33],
+                                                      (xy, conf, xyz, conf3))
             p3 = Keypoints3D(self.layout, xyz, conf3, frame="camera_axes", source="blazepose_world")
             out.append(Keypoints2D(self.layout, xy, conf, bbox=box, score=presence, points3d=p3))
         t3 = time.perf_counter()
@@ -347,6 +369,24 @@ class BlazePoseDetector(Detector):
                 kept.append(p)
         return kept
 
+    def _add_face(self, rgb: np.ndarray, body_xy: np.ndarray, body_conf: np.ndarray,
+                  body_world: np.ndarray, arrays: tuple):
+        """``arrays`` (xy, conf, xyz, conf3 so far) with the 468 face points appended.
+
+        A face's confidence is the face model's presence (0 below 0.5); its 3D points are
+        :func:`face_points3d`, with the smaller of that and the body nose's confidence.
+        """
+        xy, conf, xyz, conf3 = arrays
+        face = self._faces.from_pose(rgb, body_xy, body_conf)
+        if face is None:
+            fxy, fz, c = np.zeros((468, 2), np.float32), np.zeros(468, np.float32), 0.0
+        else:
+            fxy, fz, c = face.xy, face.z, (face.presence if face.presence >= 0.5 else 0.0)
+        fxyz = face_points3d(body_xy, body_world, body_conf, fxy, fz)
+        return (np.concatenate([xy, fxy]), np.concatenate([conf, np.full(468, c, np.float32)]),
+                np.concatenate([xyz, fxyz]),
+                np.concatenate([conf3, np.full(468, min(c, float(body_conf[0])), np.float32)]))
+
     def _add_hands(self, rgb: np.ndarray, xy: np.ndarray, conf: np.ndarray, xyz: np.ndarray):
         """Body points plus 21 per hand: 2D ``(75, 2)``, conf ``(75,)``, 3D ``(75, 3)``, 3D conf.
 
@@ -356,9 +396,8 @@ class BlazePoseDetector(Detector):
         hxy, hconf, hxyz, hconf3 = [xy], [conf], [xyz], [conf]
         for side in ("left", "right"):
             iw = _I[f"{side}_wrist"]
-            pts = [xy[_I[f"{side}_{n}"]] for n in ("wrist", "index_knuckle", "pinky_knuckle")]
-            forearm = float(np.linalg.norm(xy[iw] - xy[_I[f"{side}_elbow"]]))
-            hand = self._hands.from_body_points(rgb, *pts, min_size=1.2 * forearm)
+            pts = [xy[_I[f"{side}_{n}"]] for n in ("wrist", "elbow", "index_knuckle", "pinky_knuckle")]
+            hand = self._hands.find(rgb, *pts, search=self.hand_search)
             c = hand.presence if hand.presence >= 0.5 else 0.0
             hxy.append(hand.xy)
             hconf.append(np.full(21, c, np.float32))
@@ -389,6 +428,27 @@ class LandmarkPass(NamedTuple):
     world: np.ndarray
     roi: Roi
     features: dict
+
+
+def face_points3d(body_xy: np.ndarray, body_world: np.ndarray, body_conf: np.ndarray,
+                  face_xy: np.ndarray, face_z: np.ndarray) -> np.ndarray:
+    """The face mesh ``(468, 3)`` in the body's world frame (metres, the camera's axes).
+
+    The mesh is in image pixels with a depth in pixels too (weak perspective), so it is scaled by
+    the body's metres per pixel near the face (median over pairs of the sure points among the
+    face and shoulders of world-xy distance / image distance) and moved so that its nose tip
+    (mesh point 1) sits at the body's world nose (point 0).
+    """
+    idx = [i for i in (0, 2, 5, 7, 8, 9, 10, 11, 12) if body_conf[i] >= 0.5]
+    ratios = []
+    for a in range(len(idx)):
+        for b in range(a + 1, len(idx)):
+            d_px = float(np.linalg.norm(body_xy[idx[a]] - body_xy[idx[b]]))
+            if d_px > 2.0:
+                ratios.append(float(np.linalg.norm(body_world[idx[a], :2] - body_world[idx[b], :2])) / d_px)
+    s = float(np.median(ratios)) if ratios else 0.0
+    pts = np.concatenate([face_xy, face_z[:, None]], axis=1).astype(np.float64) * s
+    return (pts - pts[1] + body_world[0]).astype(np.float32)
 
 
 def _box(xy: np.ndarray) -> np.ndarray:

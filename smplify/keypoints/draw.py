@@ -77,7 +77,7 @@ def draw_keypoints(image: np.ndarray, people: Sequence[Keypoints2D], *, min_conf
                 lw = max(1, t // 2) if _is_detail(ja) else t
                 cv2.line(out, pt(person.xy[ia]), pt(person.xy[ib]), _edge_color(ja, jb), lw, cv2.LINE_AA, shift)
         for k, joint in enumerate(lay.joints):
-            if not ok[k]:
+            if not ok[k] or joint.startswith("face_mp"):  # the 468-point mesh: its contours only
                 continue
             rr = max(1, r // 2) if _is_detail(joint) else r
             cv2.circle(out, pt(person.xy[k]), rr * scale, (255, 255, 255), -1, cv2.LINE_AA, shift)

@@ -7,7 +7,9 @@ H36M's left wrist). The fitter and the converters match joints by name, never by
 
 Layouts: ``coco17``, ``coco17_feet`` (COCO-17 + 6 foot points, the COCO-WholeBody order),
 ``openpose_coco18``, ``body25``, ``body25_hands`` (+2x21), ``body25_hands_face`` (+70),
-``blazepose33``, ``blazepose33_hands`` (+2x21), ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``.
+``blazepose33``, ``blazepose33_hands`` (+2x21), ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``,
+``mediapipe_face468`` (mediapipe's face mesh, :mod:`smplify.keypoints.face468`),
+``blazepose33_face468`` and ``blazepose33_hands_face468`` (BlazePose + hands + that face).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import dataclasses
 from functools import lru_cache
 
 from smplify.errors import LayoutError
+from smplify.keypoints.face468 import FACE468, FACE468_EDGES
 
 __all__ = ["Layout", "get_layout", "layout_names", "register_layout", "LAYOUT_ALIASES"]
 
@@ -231,6 +234,10 @@ for _layout in (
     Layout("mpii16", MPII16, _MPII_EDGES),
     Layout("hand21_left", hand21("left"), _hand_edges("left")),
     Layout("hand21_right", hand21("right"), _hand_edges("right")),
+    Layout("mediapipe_face468", FACE468, FACE468_EDGES),
+    Layout("blazepose33_face468", BLAZEPOSE33 + FACE468, _BLAZEPOSE_EDGES + FACE468_EDGES),
+    Layout("blazepose33_hands_face468", BLAZEPOSE33 + _HANDS + FACE468,
+           _BLAZEPOSE_EDGES + _HAND_EDGES + FACE468_EDGES),
 ):
     register_layout(_layout)
 
