@@ -122,6 +122,8 @@ class OnnxPoseConfig:
         rgb: whether the model takes RGB (else BGR) channels.
         layout: keypoint layout name of the outputs.
         simcc_split_ratio: SimCC bins per input pixel (``None`` = from the output length).
+        points3d: the model's 3D keypoint output, or ``None`` (see
+            :mod:`smplify.detectors.onnx_points3d`; top-down models only).
     """
 
     format: str
@@ -131,6 +133,7 @@ class OnnxPoseConfig:
     rgb: bool
     layout: str
     simcc_split_ratio: float | None = None
+    points3d: "Points3DOutput | None" = None
 
 
 def _parse_numbers(text: str, n: int | None, key: str, path) -> tuple[float, ...]:
@@ -224,8 +227,14 @@ def resolve_config(model: OnnxModel, *, format: str | None = None, input_size=No
     ratio = simcc_split_ratio
     if ratio is None and "simcc_split_ratio" in md:
         ratio = _parse_numbers(md["simcc_split_ratio"], 1, "simcc_split_ratio", model.path)[0]
+    from smplify.detectors.onnx_points3d import find_points3d_output
+
+    p3 = find_points3d_output(list(model.output_names), md, model.path)
+    if p3 is not None and fmt == "yolo_pose":
+        raise ConfigError(f"ONNX model {model.path}: 3D outputs are read from top-down models only, "
+                          f"not YOLO-pose; remove its points3d output or metadata")
     return OnnxPoseConfig(fmt, (int(size[0]), int(size[1])), tuple(float(v) for v in m),
-                          tuple(float(v) for v in s), bool(rgb), lay, ratio)
+                          tuple(float(v) for v in s), bool(rgb), lay, ratio, p3)
 
 
 def create_onnx_detector(path: str | os.PathLike, *, layout: str | None = None, format: str | None = None,

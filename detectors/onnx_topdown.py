@@ -14,6 +14,7 @@ import numpy as np
 
 from smplify.detectors.base import Detector, as_bgr, sort_people
 from smplify.detectors.onnx_model import OnnxModel, OnnxPoseConfig, normalise
+from smplify.detectors.onnx_points3d import decode_points3d
 from smplify.errors import ConfigError, ModelFileError
 from smplify.keypoints import Keypoints2D
 
@@ -211,12 +212,16 @@ class TopDownOnnxDetector(Detector):
         if len(boxes) == 0:
             return []
         crops, mats = crop_people(image, boxes, self.config.input_size, self.padding)
-        xy, conf = self.decode(self._run(crops))
+        outputs = self._run(crops)
+        xy, conf = self.decode(outputs)
         k = len(conf[0])
+        p3 = [None] * len(boxes)
+        if self.config.points3d is not None:
+            p3 = decode_points3d(outputs, self.config.points3d, self.layout, np.asarray(conf), self.model.path)
         people = []
         for i, (box, mat) in enumerate(zip(boxes, mats)):
             c = np.where(conf[i] < self.min_conf, 0.0, conf[i]) if self.min_conf > 0 else conf[i]
             people.append(Keypoints2D(self.layout, _invert(xy[i].reshape(k, 2), mat), c,
-                                      bbox=box[:4], score=float(box[4])))
+                                      bbox=box[:4], score=float(box[4]), points3d=p3[i]))
         return sort_people(people)
 
