@@ -191,6 +191,8 @@ class BlazePoseDetector(Detector):
         self._lm = load_bundled_model(MODEL_FILES[model], num_threads)
         self.num_threads = int(num_threads)
         self._lm_feature_names = [o.name for o in self._lm.get_outputs()[4:]]
+        # the segmentation head's inputs are fetched only for masks (no copies otherwise)
+        self._lm_fetch = [o.name for o in self._lm.get_outputs()[: 4 if masks is None else None]]
         self._hands = None
         if hands:
             from smplify.detectors.hands import HandLandmarker
@@ -255,7 +257,7 @@ class BlazePoseDetector(Detector):
     def landmarks(self, rgb: np.ndarray, roi: Roi) -> LandmarkPass:
         """Landmark model on one ROI (see :class:`LandmarkPass`)."""
         x = crop(rgb, roi, _LM_N, border="replicate").astype(np.float32) * (1.0 / 255.0)
-        lm, flag, heat, world, *features = self._lm.run(None, {self._lm.get_inputs()[0].name: x[None]})
+        lm, flag, heat, world, *features = self._lm.run(self._lm_fetch, {self._lm.get_inputs()[0].name: x[None]})
         raw = lm.reshape(39, 5)
         uv = raw[:, :2] / _LM_N
         uv = _refine_from_heatmap(uv, heat[0])
