@@ -277,12 +277,14 @@ def _store_float16(path: str) -> int:
     return n
 
 
-def max_abs_diff(tflite_path: str, onnx_path: str, seed: int = 0,
-                 split_path: str | None = None) -> dict[str, float]:
+def max_abs_diff(tflite_path: str, onnx_path: str, seed: int = 0, split_path: str | None = None,
+                 logits: tuple[str, ...] = ()) -> dict[str, float]:
     """Largest |onnx - tflite| per output, on one uniform random input in the model's range.
 
     With ``split_path`` the split-off model runs on the first model's extra outputs, and its
-    outputs are compared too.
+    outputs are compared too. Outputs named in ``logits`` are compared as probabilities
+    (sigmoid): the segmentation logits reach +-1400 on noise, where float32 rounding alone
+    differs by more than 0.1.
     """
     import onnxruntime as ort
 
@@ -300,7 +302,11 @@ def max_abs_diff(tflite_path: str, onnx_path: str, seed: int = 0,
         head = ort.InferenceSession(split_path, providers=["CPUExecutionProvider"])
         feeds = {i.name: got[i.name] for i in head.get_inputs()}
         got.update(zip([o.name for o in head.get_outputs()], head.run(None, feeds)))
-    return {k: float(np.abs(v - ref[k]).max()) for k, v in got.items() if k in ref}
+    def prob(a):
+        return 1.0 / (1.0 + np.exp(-np.clip(a, -80, 80)))
+
+    return {k: float(np.abs((prob(v) - prob(ref[k])) if k in logits else (v - ref[k])).max())
+            for k, v in got.items() if k in ref}
 
 
 def convert(tflite_path: str, onnx_path: str, keep: tuple[str, ...] | None, work: str,
@@ -330,7 +336,7 @@ def convert(tflite_path: str, onnx_path: str, keep: tuple[str, ...] | None, work
     # where the interpreter can run it; selfie_segmentation's custom op it cannot: the
     # rewritten file is the reference there)
     ref = tflite_path if _runs(tflite_path) else dense
-    diff = max_abs_diff(ref, onnx_path, split_path=split_path)
+    diff = max_abs_diff(ref, onnx_path, split_path=split_path, logits=split[1] if split else ())
     print(f"{Path(onnx_path).name}: max |onnx - tflite| per output: {diff}")
     return diff
 
@@ -390,6 +396,8 @@ def main(argv: list[str] | None = None) -> int:
         "tflite files), cast to float32 at run time. The network weights are unchanged.",
         "pose_landmark_lite/heavy are not in the wheel (mediapipe downloads them at run time), so",
         "only the 'full' landmark model is bundled.",
+        "smplify/keypoints/face468.py holds the face mesh's contour index pairs, taken from the",
+        "wheel's mediapipe/python/solutions/face_mesh_connections.py (Apache-2.0, as above).",
         "",
     ]
     work = os.path.join(args.work, "convert")  # a fixed path: tf2onnx writes it into the model
@@ -404,7 +412,8 @@ def main(argv: list[str] | None = None) -> int:
         if split is not None:
             lines += [f"    {split[0]} (its {', '.join(split[1])} output) sha256 "
                       f"{_sha256(os.path.join(args.out, split[0]))}"]
-        lines += [f"    max |onnx - tflite| on a random input: {max(diff.values()):.2e}"]
+        lines += [f"    max |onnx - tflite| on a random input: {max(diff.values()):.2e}"
+                  + (" (segmentation as probabilities)" if split is not None else "")]
     if lic:
         Path(args.out, "LICENSE.mediapipe").write_bytes(Path(unpack, lic[0]).read_bytes())
     Path(args.out, "NOTICE").write_text("\n".join(lines) + "\n")
