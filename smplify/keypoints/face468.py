@@ -1,6 +1,6 @@
 """The 468 points of mediapipe's face landmark model (``face_landmark.onnx``) as a layout.
 
-Joint names are ``face_mp000`` .. ``face_mp467`` in the model's output order (mediapipe's
+Joint names are ``mp_face0`` .. ``mp_face467`` in the model's output order (mediapipe's
 canonical face mesh; "left" in mediapipe's names below is the person's own left). They share no
 name with the 68-point iBUG face (``face0`` .. ``face67``), since they are different points.
 The skeleton is the mesh's contours (face oval, lips, eyes, eyebrows), as index pairs from
@@ -15,7 +15,7 @@ __all__ = ["FACE468", "FACE468_EDGES", "face468_name"]
 
 def face468_name(i: int) -> str:
     """The joint name of mediapipe face-mesh point ``i`` (0..467)."""
-    return f"face_mp{i:03d}"
+    return f"mp_face{i}"
 
 
 FACE468 = tuple(face468_name(i) for i in range(468))
