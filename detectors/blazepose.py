@@ -314,15 +314,19 @@ class BlazePoseDetector(Detector):
         people.sort(key=lambda p: -_area(_box(p[0])))
         people = people[: self.max_people]
         out = []
+        t_hands = t_face = 0.0
         for xy, conf, presence, _score, lp in people:
             box = _box(xy)
             xyz, conf3 = lp.world[:33], conf
             body_xy, body_conf = xy, conf
+            ta = time.perf_counter()
             if self._hands is not None:
                 xy, conf, xyz, conf3 = self._add_hands(rgb, xy, conf, xyz)
+            tb = time.perf_counter()
             if self._faces is not None:
                 xy, conf, xyz, conf3 = self._add_face(rgb, body_xy, body_conf, lp.world[:33],
                                                       (xy, conf, xyz, conf3))
+            t_hands, t_face = t_hands + tb - ta, t_face + time.perf_counter() - tb
             p3 = Keypoints3D(self.layout, xyz, conf3, frame="camera_axes", source="blazepose_world")
             out.append(Keypoints2D(self.layout, xy, conf, bbox=box, score=presence, points3d=p3))
         t3 = time.perf_counter()
@@ -334,7 +338,7 @@ class BlazePoseDetector(Detector):
             out = [kp.with_mask(m) for kp, m in zip(out, masks)]
         t4 = time.perf_counter()
         self.last_timing = {"detector_ms": 1e3 * (t1 - t0), "landmarks_ms": 1e3 * (t2 - t1),
-                            "hands_ms": 1e3 * (t3 - t2), "masks_ms": 1e3 * (t4 - t3),
+                            "hands_ms": 1e3 * t_hands, "face_ms": 1e3 * t_face, "masks_ms": 1e3 * (t4 - t3),
                             "total_ms": 1e3 * (t4 - t0), "detections": float(len(det_kps))}
         return out
 

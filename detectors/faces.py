@@ -34,9 +34,9 @@ __all__ = ["FaceResult", "FaceLandmarker", "FACE_MODEL_FILE", "FACE_DETECTOR_FIL
 FACE_MODEL_FILE = "face_landmark.onnx"
 FACE_DETECTOR_FILE = "face_detection_short_range.onnx"
 FACE_DETECTOR_ANCHORS = SsdAnchorOptions(input_size=128, num_layers=4, strides=(8, 16, 16, 16))
-# ROI side over the long side of the box of BlazePose's face points (eyes, ears, mouth), chosen
-# on the shared COCO-WholeBody faces (bench_faces_hands.py)
-POSE_FACE_SCALE = 2.0
+# ROI side over the long side of the box of BlazePose's face points (eyes, ears, mouth): on the
+# shared COCO-WholeBody faces 1.5 and 2.0 find 3 of 4, 2.5 and 3.0 all 4 (bench_faces_hands.py)
+POSE_FACE_SCALE = 2.5
 _N, _DET_N = 192, 128
 
 

@@ -143,7 +143,7 @@ class HandLandmarker:
         return hand.presence >= 0.5 and float(np.linalg.norm(hand.xy[0] - wrist)) <= 0.5 * max(forearm, 4.0)
 
     def palm_rois(self, rgb: np.ndarray, wrist: np.ndarray, elbow: np.ndarray) -> list[Roi]:
-        """Hand ROIs from the palm detector on a crop around the wrist, nearest palm first.
+        """The hand ROI of the palm nearest the wrist, from the palm detector on a crop around it.
 
         As mediapipe's palm -> hand ROI: turned so that the palm's wrist -> middle-finger base
         keypoints point up, the palm box shifted half its height towards the fingers, squared
@@ -166,7 +166,7 @@ class HandLandmarker:
                                               [box[0], box[3]]]) * _PALM_N, search, _PALM_N)
             rois.append(_palm_to_hand_roi(corners, k[0], k[2]))
         rois.sort(key=lambda r: float(np.hypot(r.cx - w[0], r.cy - w[1])))
-        return rois[:2]
+        return rois[:1]
 
     def _track(self, rgb: np.ndarray, roi: Roi) -> HandResult:
         first = self.run(rgb, roi)

@@ -13,7 +13,8 @@ detected ones by body-keypoint OKS. It prints, per setting:
   distance from each of the 68 GT face points to the nearest of the 468 mesh points, as a
   fraction of the face box's long side (a proxy: the mesh and the 68 iBUG points are not the
   same points, so this measures where the mesh lies, not point correspondence);
-- ms per image of the detector with that setting.
+- the median share of the detector's time that hands and face add (measured inside each detect
+  call, so the host's load swings cancel), and its ms per image.
 """
 
 from __future__ import annotations
@@ -47,11 +48,13 @@ def _match(people, a):
 def evaluate(det: BlazePoseDetector, folder: Path) -> dict:
     d = json.loads((folder / "test_coco_wholebody.json").read_text())
     r = {"hands": 0, "hands_found": 0, "hands_on": 0, "hand_pts": 0, "hand_hits": 0, "hand_err": [],
-         "faces": 0, "faces_found": 0, "face_err": [], "ms": []}
+         "faces": 0, "faces_found": 0, "face_err": [], "ms": [], "share": []}
     for im in d["images"]:
         anns = [a for a in d["annotations"] if a["image_id"] == im["id"]]
         people = det.detect(cv2.imread(str(folder / im["file_name"])))
-        r["ms"].append(det.last_timing["total_ms"])
+        t = det.last_timing
+        r["ms"].append(t["total_ms"])
+        r["share"].append(t["total_ms"] / max(t["total_ms"] - t["hands_ms"] - t["face_ms"], 1e-6))
         lay = get_layout(det.layout)
         for a in anns:
             p = _match(people, a)
@@ -107,7 +110,7 @@ def main(argv=None) -> int:
         det = BlazePoseDetector(num_threads=args.threads, **kw)
         det.detect(cv2.imread(str(folder / "000000000785.jpg")))  # warm-up
         r = evaluate(det, folder)
-        line = f"{name:50s} {np.median(r['ms']):7.1f} ms/img"
+        line = f"{name:40s} x{np.median(r['share']):.2f} of body only, {np.median(r['ms']):6.0f} ms/img"
         if det.hands:
             he = np.median(r["hand_err"]) if r["hand_err"] else float("nan")
             line += (f" | hands {r['hands_found']}/{r['hands']} found, {r['hands_on']} on the hand, "

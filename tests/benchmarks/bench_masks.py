@@ -5,7 +5,8 @@
 Needs ``../shared`` (evaluation-only COCO photos, 14 annotated people; skips without it). For
 each mask source it prints the IoU of each annotated person's polygon mask with the mask of the
 detected person matched to them (Hungarian assignment on keypoint OKS; a missed person counts
-IoU 0), the median over the 14, and the ms per image the masks add. Sources:
+IoU 0), the median over the 14, and the ms per image the masks add (measured inside each
+detect call, as the share of its time spent on masks, so the host's load swings cancel). Sources:
 
 - ``roi``: BlazePose's landmark-model segmentation of each person's ROI, overlaps resolved by
   the highest probability;
@@ -94,22 +95,22 @@ def main(argv=None) -> int:
         return 0
     d = json.loads((folder / "test_coco.json").read_text())
     dets = {src: BlazePoseDetector(num_threads=args.threads, masks=src) for src in ("roi", "roi+selfie")}
-    plain = BlazePoseDetector(num_threads=args.threads)
     seg = SelfieSegmenter(args.threads)
     ious = {"roi": [], "roi+selfie": [], "selfie-image": []}
-    ms = {"roi": [], "roi+selfie": [], "none": []}
+    ms = {"roi": [], "roi+selfie": []}
+    share = {"roi": [], "roi+selfie": []}
     labels = []
     for im in d["images"]:
         img = cv2.imread(str(folder / im["file_name"]))
         size = img.shape[:2]
         anns = [a for a in d["annotations"] if a["image_id"] == im["id"]]
         gts = [polygon_mask(a["segmentation"], size) for a in anns]
-        plain.detect(img)
-        ms["none"].append(plain.last_timing["total_ms"])
         people = {}
         for src, det in dets.items():
             people[src] = det.detect(img)
-            ms[src].append(det.last_timing["total_ms"])
+            t = det.last_timing
+            ms[src].append(t["masks_ms"])
+            share[src].append(t["total_ms"] / max(t["total_ms"] - t["masks_ms"], 1e-6))
         rgb = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
         people["selfie-image"] = [p.with_mask(m) for p, m in zip(
             people["roi"], selfie_image(seg, rgb, [p.mask for p in people["roi"]]))]
@@ -127,10 +128,9 @@ def main(argv=None) -> int:
     for src, v in ious.items():
         print(f"{src:13s} IoU median {np.median(v):.3f} mean {np.mean(v):.3f}  per person "
               f"{np.round(v, 2).tolist()}")
-    base = np.median(ms["none"])
     for src in ("roi", "roi+selfie"):
-        print(f"{src:13s} detector ms/image median {np.median(ms[src]):.1f} (no masks {base:.1f}, "
-              f"x{np.median(ms[src]) / base:.2f})")
+        print(f"{src:13s} masks add {np.median(ms[src]):.1f} ms/image (median), the detector's time "
+              f"x{np.median(share[src]):.2f}")
     return 0
 
 
