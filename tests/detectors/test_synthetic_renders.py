@@ -134,3 +134,18 @@ def test_world_landmarks_turn_with_the_image(one_turned):
     turned = np.stack([-a[:, 1], a[:, 0], a[:, 2]], axis=1)  # x' = -y, y' = x for a clockwise turn
     cos = (turned * b).sum(1) / np.linalg.norm(turned, axis=1) / np.linalg.norm(b, axis=1)
     assert np.median(np.degrees(np.arccos(np.clip(cos, -1, 1)))) < 15
+
+
+@pytest.mark.slow
+def test_hands_found_and_carried_in_3d_at_the_wrists(one_turned):
+    from smplify.keypoints import get_layout
+
+    p = BlazePoseDetector(max_people=1, hands=True).detect(one_turned[0])[0]
+    lay = get_layout(p.layout)
+    for side in ("left", "right"):
+        i = lay.index(f"{side}_hand_root")
+        assert p.conf[i] > 0.5, side
+        np.testing.assert_allclose(p.points3d.xyz[i], p.points3d.xyz[lay.index(f"{side}_wrist")], atol=1e-6)
+        span = np.ptp(p.points3d.xyz[i:i + 21], axis=0).max()  # metres: a hand, not a body
+        assert 0.05 < span < 0.3, span
+        assert np.linalg.norm(p.xy[i] - p.xy[lay.index(f"{side}_wrist")]) < 15  # pixels
