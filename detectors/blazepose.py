@@ -179,9 +179,6 @@ class BlazePoseDetector(Detector):
         self.tiling = (2 if self.max_people > 1 else 0) if tiling is None else int(tiling)
         if self.tiling not in (0, 1, 2):
             raise ConfigError(f"BlazePose tiling must be 0, 1 or 2, got {tiling}")
-        if masks is not None and masks not in MASK_SOURCES:
-            raise ConfigError(f"BlazePose masks must be None or one of {MASK_SOURCES}, got {masks!r}")
-        self.masks = masks
         self.face = bool(face)
         if hand_search not in HAND_SEARCH:
             raise ConfigError(f"BlazePose hand_search must be one of {HAND_SEARCH}, got {hand_search!r}")
@@ -191,8 +188,7 @@ class BlazePoseDetector(Detector):
         self._lm = load_bundled_model(MODEL_FILES[model], num_threads)
         self.num_threads = int(num_threads)
         self._lm_feature_names = [o.name for o in self._lm.get_outputs()[4:]]
-        # the segmentation head's inputs are fetched only for masks (no copies otherwise)
-        self._lm_fetch = [o.name for o in self._lm.get_outputs()[: 4 if masks is None else None]]
+        self.enable_masks(masks)
         self._hands = None
         if hands:
             from smplify.detectors.hands import HandLandmarker
@@ -205,6 +201,14 @@ class BlazePoseDetector(Detector):
             self._faces = FaceLandmarker(num_threads)
         self._anchors = ssd_anchors()
         self.last_timing: dict[str, float] = {}
+
+    def enable_masks(self, source: str | None) -> None:
+        """Switch the person masks on (``"roi"``, ``"roi+selfie"``) or off (``None``)."""
+        if source is not None and source not in MASK_SOURCES:
+            raise ConfigError(f"BlazePose masks must be None or one of {MASK_SOURCES}, got {source!r}")
+        self.masks = source
+        # the segmentation head's inputs are fetched only for masks (no copies otherwise)
+        self._lm_fetch = [o.name for o in self._lm.get_outputs()[: 4 if source is None else None]]
 
     def __repr__(self) -> str:
         return (f"BlazePoseDetector(model={self.model!r}, max_people={self.max_people}, "

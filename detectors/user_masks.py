@@ -28,7 +28,7 @@ import numpy as np
 
 from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 
-__all__ = ["UserMasks", "read_user_masks", "mask_files", "decode_mask", "split_regions"]
+__all__ = ["UserMasks", "read_user_masks", "attach_user_masks", "mask_files", "decode_mask", "split_regions"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -170,3 +170,15 @@ def read_user_masks(source: str | os.PathLike, image_path: str | os.PathLike | N
     masks = [None if r is None else PersonMask.from_full(r.astype(np.float32), "user")
              for r in _assign(regions, people)]
     return UserMasks(masks, None)
+
+
+def attach_user_masks(people: list[Keypoints2D], source: str | os.PathLike, image_path: str | os.PathLike | None,
+                      image_size: tuple[int, int]) -> tuple[list[Keypoints2D], str | None]:
+    """``people`` carrying the user's masks (:func:`read_user_masks`), and its warning line or ``None``.
+
+    When the masks cannot be used the people come back as they were (with any masks they had).
+    """
+    res = read_user_masks(source, image_path, image_size, people)
+    if res.warning is not None:
+        return list(people), res.warning
+    return [p if m is None else p.with_mask(m) for p, m in zip(people, res.masks)], None

@@ -139,3 +139,28 @@ def test_unusable_masks_give_one_line_and_no_masks(tmp_path, case, match):
     assert "fitting without a mask" in res.warning
     if case != "missing":
         assert "photo.png" in res.warning
+
+
+def test_mask_png_round_trip_through_the_user_mask_reader(tmp_path):
+    from smplify.io.mask_png import write_mask_png
+
+    people = _people()
+    full = [np.zeros((H, W), np.float32) for _ in people]
+    full[0][:, 10:30] = 0.9
+    full[1][:, 25:70] = 0.7  # overlaps the first: the first (higher) keeps 25..30
+    people = [p.with_mask(PersonMask.from_full(f, "test")) for p, f in zip(people, full)]
+    path = write_mask_png(tmp_path / "photo.png", people, (H, W))
+    labels = np.asarray(Image.open(path))
+    assert labels.dtype == np.uint8 and set(np.unique(labels)) == {0, 1, 2}
+    assert (labels[:, 10:30] == 1).all() and (labels[:, 30:70] == 2).all()
+    back = read_user_masks(tmp_path, "photo.jpg", (H, W), [p.with_mask(None) for p in people])
+    assert back.warning is None
+    assert back.masks[0].binary()[:, 10:30].all() and back.masks[1].binary()[:, 30:70].all()
+
+
+def test_attach_user_masks_keeps_people_on_a_bad_mask(tmp_path):
+    from smplify.detectors.user_masks import attach_user_masks
+
+    _save(tmp_path / "photo.png", np.zeros((H, W)))
+    people, warning = attach_user_masks(_people(), tmp_path, "photo.jpg", (H, W))
+    assert warning and all(p.mask is None for p in people) and len(people) == 2
