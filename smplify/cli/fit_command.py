@@ -32,6 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "or CSV/NPY rows x,y,conf (then give --layout)")
     parser.add_argument("--layout", metavar="NAME", default=None,
                         help="layout of --keypoints: coco17, body25, blazepose33, wholebody133, h36m17, ...")
+    parser.add_argument("--mask", metavar="FILE_OR_DIR", default=None,
+                        help="person masks, written as DIR/<stem>/mask.png: a binary or label PNG, or a folder "
+                             "of <image stem>.png / <stem>_<person>.png; 'auto': the bundled detector's")
     cam = parser.add_argument_group("camera (default: EXIF focal length, else a 55 degree field of view)")
     ex = cam.add_mutually_exclusive_group()
     ex.add_argument("--focal", type=float, metavar="PX", help="focal length in pixels")
@@ -168,6 +171,9 @@ def run(args: argparse.Namespace) -> int:
     from smplify.cli.video_args import run_video_inputs, wants_video
 
     if wants_video(args):  # video files, quoted globs, .txt frame lists, folders with --sequence
+        if getattr(args, "mask", None):
+            raise ConfigError("--mask works on images only for now (video frames keep no masks); "
+                              "fit the frames as images, or drop --mask")
         return run_video_inputs(args)
 
     from smplify.api import fit_keypoints, load_keypoints_file
@@ -195,6 +201,7 @@ def run(args: argparse.Namespace) -> int:
         from smplify.cli.detect_command import detector_from_args
 
         detector = detector_from_args(args)
+    _check_mask_arg(args, detector)
     out_root = Path(args.out)
     failures = 0
     for path in images:
@@ -210,12 +217,22 @@ def run(args: argparse.Namespace) -> int:
                 people = detector.detect(image, image_path=str(path))
             else:
                 people = load_keypoints_file(args.keypoints, args.layout, str(path), reader=kp_reader)
+            if args.mask and args.mask != "auto":
+                from smplify.detectors.user_masks import attach_user_masks
+
+                people, note = attach_user_masks(people, args.mask, path, (H, W))
+                if note:
+                    print(f"smplify: note: {note}", file=sys.stderr)
             t_det = time.perf_counter() - t0
             result = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
             result.timings["detect"] = t_det
             result = dataclasses.replace(result, body_model=args.model, camera_source=source)
             out_dir = out_root / path.stem
             paths = _write_outputs(result, image, out_dir, body, args)
+            if args.mask and any(p.keypoints2d.mask is not None for p in result.people):
+                from smplify.io.mask_png import write_mask_png
+
+                paths["mask.png"] = write_mask_png(out_dir / "mask.png", [p.keypoints2d for p in result.people], (H, W))
             n_ok = sum(p.ok for p in result.people)
             n = len(result.people)
             dt = time.perf_counter() - t0
@@ -241,6 +258,19 @@ def run(args: argparse.Namespace) -> int:
         print(f"smplify: {failures} of {len(images)} images failed; the others were written to {out_root}",
               file=sys.stderr)
     return 1 if failures else 0
+
+
+def _check_mask_arg(args: argparse.Namespace, detector) -> None:
+    """``--mask``: an existing file or folder, or ``auto`` with the bundled detector (masks on)."""
+    if not args.mask:
+        return
+    if args.mask == "auto":
+        if detector is None or not hasattr(detector, "enable_masks"):
+            raise ConfigError("--mask auto takes the masks of the bundled blazepose detector; with --keypoints "
+                              "or another detector give mask files: --mask FILE_OR_DIR")
+        detector.enable_masks("roi+selfie")
+    elif not Path(args.mask).exists():
+        raise ConfigError(f"--mask {args.mask!r} does not exist; give a mask PNG, a folder of them, or 'auto'")
 
 
 def _check_run_settings(args: argparse.Namespace, images: list[Path]):
