@@ -134,7 +134,7 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
     img = None
     if isinstance(image_or_path, (str, os.PathLike)):
         image_path = str(image_or_path)
-        from smplify.detectors.base import read_image
+        from smplify.util.images import read_image
 
         img = read_image(image_path)
     elif isinstance(image_or_path, np.ndarray):

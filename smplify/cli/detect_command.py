@@ -3,7 +3,7 @@
 For every image (every image file directly inside a folder argument) it writes
 ``DIR/<stem>_keypoints.json`` (``<stem>_<ext>`` when two inputs share a stem; OpenPose format in BODY_25 (+hands, face) converted by joint name,
 with the detector's own layout in ``native_*`` fields, see
-:mod:`smplify.detectors.openpose_writer`) and ``DIR/<stem>_keypoints.png`` with the skeletons
+:mod:`smplify.io.openpose_writer`) and ``DIR/<stem>_keypoints.png`` with the skeletons
 drawn, and prints one line per image. An image with nobody in it still gets both files (an
 empty ``people`` list) and the line ``no person found in FILE``. A file that cannot be read
 gets a one-line error; the other images are still processed and the exit code is 1.
@@ -102,7 +102,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def collect_images(inputs: list[str]) -> list[Path]:
     """Image paths from files and folders (a folder's image files sorted by name)."""
-    from smplify.detectors.base import list_images
+    from smplify.util.images import list_images
 
     out: list[Path] = []
     for s in inputs:
@@ -128,9 +128,9 @@ def _output_stems(images: list[Path]) -> list[str]:
 def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float) -> str:
     import cv2
 
-    from smplify.detectors.base import read_image
-    from smplify.detectors.draw import draw_keypoints
-    from smplify.detectors.openpose_writer import atomic_write_bytes, write_openpose_json
+    from smplify.util.images import read_image
+    from smplify.keypoints.draw import draw_keypoints
+    from smplify.io.openpose_writer import atomic_write_bytes, write_openpose_json
 
     image = read_image(path)
     t0 = time.perf_counter()

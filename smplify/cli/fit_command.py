@@ -207,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
     for path in images:
         try:
             t0 = time.perf_counter()
-            from smplify.detectors.base import read_image
+            from smplify.util.images import read_image
 
             image = read_image(path)
             H, W = image.shape[:2]

@@ -86,7 +86,7 @@ def _compare(args) -> int:
     import smplify.fitting.fitter as fitter
     import smplify.keypoints as keypoints
     from smplify.camera import resolve_camera
-    from smplify.detectors.base import read_image
+    from smplify.util.images import read_image
     from smplify.detectors.registry import create_detector
 
     body, base_body = registry.load_body_model("anny"), base_registry.load_body_model("anny")

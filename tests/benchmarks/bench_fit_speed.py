@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     inputs = []
     try:
         from smplify.camera import resolve_camera
-        from smplify.detectors.base import read_image
+        from smplify.util.images import read_image
         from smplify.detectors.registry import create_detector
 
         img = read_image(ROOT / "samples" / "skier.jpg")

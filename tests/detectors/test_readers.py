@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from smplify.detectors.array_keypoints import ArrayKeypointsReader
-from smplify.detectors.base import read_image
+from smplify.util.images import read_image
 from smplify.detectors.coco_json import CocoJsonReader
 from smplify.detectors.mmpose_json import MMPoseJsonReader
 from smplify.detectors.openpose_json import OpenPoseJsonReader, read_openpose_json
-from smplify.detectors.openpose_writer import write_openpose_json
+from smplify.io.openpose_writer import write_openpose_json
 from smplify.detectors.registry import create_detector
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError
 from smplify.keypoints import Keypoints2D, get_layout
@@ -224,3 +224,13 @@ def test_read_image_errors(tmp_path):
         read_image(bad)
     with pytest.raises(InputFileError, match="not a file"):
         read_image(tmp_path)
+
+
+def test_read_image_applies_exif_orientation(tmp_path):
+    from PIL import Image
+
+    im = Image.fromarray(np.zeros((40, 100, 3), np.uint8))
+    exif = Image.Exif()
+    exif[0x0112] = 6  # "rotate 90 degrees clockwise to display"
+    im.save(tmp_path / "phone.jpg", exif=exif.tobytes())
+    assert read_image(tmp_path / "phone.jpg").shape == (100, 40, 3)
