@@ -1,15 +1,23 @@
 """The bundled ONNX models compute what mediapipe's tflite models compute (< 0.01 px, < 1e-2 else).
 
-Runs only where TensorFlow and the original tflite files are at hand (the package and CI need
-neither, so it skips there). To run it::
+Runs only where a TFLite interpreter (ai-edge-litert or tensorflow) and the original tflite
+files are at hand (the package and CI need neither, so it skips there). To run it::
 
     /tmp/bp/tfvenv/bin/pip install pytest          # the venv of detectors/convert_mediapipe.py
     /tmp/bp/tfvenv/bin/python detectors/convert_mediapipe.py --out /tmp/bp/models   # unpacks the tflite files
     /tmp/bp/tfvenv/bin/python -m pytest -q -s tests/detectors/test_blazepose_parity.py
 
+or, without tensorflow (ai-edge-litert is a ~56 MB install; the selfie case then skips)::
+
+    python3.11 -m venv /tmp/bp/litevenv
+    /tmp/bp/litevenv/bin/pip install ai-edge-litert onnxruntime pytest "numpy<2"
+    pip download --no-deps mediapipe==0.10.21 --python-version 311 --platform manylinux_2_28_x86_64 \
+        --only-binary=:all: -d /tmp/bp/wheel && unzip -q -o /tmp/bp/wheel/*.whl 'mediapipe/modules/*' -d /tmp/bp/ex
+    /tmp/bp/litevenv/bin/python -m pytest -q -s tests/detectors/test_blazepose_parity.py
+
 The tflite files are looked up in ``$SMPLIFY_MEDIAPIPE_MODULES`` (a wheel's unpacked
 ``mediapipe/modules`` folder), default ``/tmp/bp/ex/mediapipe/modules``. The test needs only
-numpy, onnxruntime and tensorflow (not smplify itself). The figures it prints (``-s``) are kept
+numpy, onnxruntime and a TFLite interpreter (not smplify itself). The figures it prints (``-s``) are kept
 in ``docs/benchmarks.md`` under "Detector".
 
 ``pose_landmark_segmentation.onnx`` is checked through ``pose_landmark_full.onnx`` (it reads two of
@@ -55,6 +63,18 @@ def _sigmoid(x):
     return 1.0 / (1.0 + np.exp(-np.clip(x, -80, 80)))
 
 
+def _tflite_module():
+    """The TFLite interpreter module: ai-edge-litert (a ~30 MB wheel) or tensorflow's; else skip."""
+    try:
+        from ai_edge_litert import interpreter
+
+        return interpreter
+    except ImportError:
+        tf = pytest.importorskip("tensorflow", reason="needs ai-edge-litert or tensorflow (see the docstring)")
+        return type("tflite", (), {"Interpreter": tf.lite.Interpreter,
+                                   "OpResolverType": tf.lite.experimental.OpResolverType})
+
+
 def _reference_tflite(tfl: Path, tmp_path: Path) -> Path:
     """The tflite file itself, or (custom op) the file with it rewritten as builtin ops."""
     if "selfie" not in tfl.name:
@@ -66,7 +86,11 @@ def _reference_tflite(tfl: Path, tmp_path: Path) -> Path:
     conv = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(conv)
     out = tmp_path / tfl.name
-    assert conv.rewrite_transpose_conv_bias(str(tfl), str(out)) == 1
+    try:
+        assert conv.rewrite_transpose_conv_bias(str(tfl), str(out)) == 1
+    except ImportError:
+        pytest.skip("the custom-op rewrite reads the tflite flatbuffer with tensorflow's schema; "
+                    "ai-edge-litert alone cannot")
     return out
 
 
@@ -83,15 +107,15 @@ def _inputs(shape, lo, hi, rng):
 @pytest.mark.slow
 @pytest.mark.parametrize("onnx_name, tflite_rel, value_range, pixel_outputs", CASES)
 def test_onnx_matches_tflite(onnx_name, tflite_rel, value_range, pixel_outputs, tmp_path):
-    tf = pytest.importorskip("tensorflow")
+    tflite = _tflite_module()
     ort = pytest.importorskip("onnxruntime")
     tfl = TFLITE_DIR / tflite_rel
     if not tfl.is_file():
         pytest.skip(f"{tfl} not found (set SMPLIFY_MEDIAPIPE_MODULES)")
     tfl = _reference_tflite(tfl, tmp_path)
-    it = tf.lite.Interpreter(
+    it = tflite.Interpreter(
         model_path=str(tfl),
-        experimental_op_resolver_type=tf.lite.experimental.OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
+        experimental_op_resolver_type=tflite.OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
     it.allocate_tensors()
     d_in = it.get_input_details()[0]
     sess = ort.InferenceSession(str(MODELS_DIR / onnx_name), providers=["CPUExecutionProvider"])
