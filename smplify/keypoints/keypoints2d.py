@@ -15,7 +15,7 @@ import numpy as np
 from smplify.errors import ShapeError
 from smplify.keypoints.layouts import get_layout
 from smplify.keypoints.person_mask import PersonMask
-from smplify.keypoints.points3d import Keypoints3D
+from smplify.keypoints.points3d import Keypoints3D, clean_points
 
 __all__ = ["Keypoints2D"]
 
@@ -52,19 +52,7 @@ class Keypoints2D:
 
     def __post_init__(self) -> None:
         lay = get_layout(self.layout)
-        xy = np.asarray(self.xy, dtype=np.float32)
-        conf = np.asarray(self.conf, dtype=np.float32)
-        if xy.shape != (len(lay), 2):
-            raise ShapeError(f"Keypoints2D.xy for layout {lay.name!r} has shape {xy.shape}, "
-                             f"expected ({len(lay)}, 2)")
-        if conf.shape != (len(lay),):
-            raise ShapeError(f"Keypoints2D.conf for layout {lay.name!r} has shape {conf.shape}, "
-                             f"expected ({len(lay)},)")
-        bad = ~np.isfinite(xy).all(axis=1) | ~np.isfinite(conf)
-        xy = np.where(bad[:, None], 0.0, xy).astype(np.float32)
-        conf = np.where(bad, 0.0, np.clip(conf, 0.0, 1.0)).astype(np.float32)
-        xy.setflags(write=False)
-        conf.setflags(write=False)
+        xy, conf = clean_points(self.xy, self.conf, lay, "Keypoints2D.xy", 2)
         object.__setattr__(self, "layout", lay.name)
         object.__setattr__(self, "xy", xy)
         object.__setattr__(self, "conf", conf)

@@ -25,9 +25,31 @@ import numpy as np
 from smplify.errors import ShapeError
 from smplify.keypoints.layouts import get_layout
 
-__all__ = ["Keypoints3D", "FRAMES"]
+__all__ = ["Keypoints3D", "FRAMES", "clean_points"]
 
 FRAMES = ("camera", "camera_axes", "unknown")
+
+
+def clean_points(points, conf, layout, what: str, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(K, dim)`` points and ``(K,)`` confidences of ``layout`` as read-only float32, checked.
+
+    A non-finite point gets confidence 0 and coordinates 0; confidences are clipped to [0, 1].
+    ``what`` names the points in the error (``"Keypoints2D.xy"``).
+    """
+    pts = np.asarray(points, dtype=np.float32)
+    c = np.asarray(conf, dtype=np.float32)
+    k = len(layout)
+    if pts.shape != (k, dim):
+        raise ShapeError(f"{what} for layout {layout.name!r} has shape {pts.shape}, expected ({k}, {dim})")
+    if c.shape != (k,):
+        raise ShapeError(f"{what.split('.')[0]}.conf for layout {layout.name!r} has shape {c.shape}, "
+                         f"expected ({k},)")
+    bad = ~np.isfinite(pts).all(axis=1) | ~np.isfinite(c)
+    pts = np.where(bad[:, None], 0.0, pts).astype(np.float32)
+    c = np.where(bad, 0.0, np.clip(c, 0.0, 1.0)).astype(np.float32)
+    pts.setflags(write=False)
+    c.setflags(write=False)
+    return pts, c
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -53,21 +75,9 @@ class Keypoints3D:
 
     def __post_init__(self) -> None:
         lay = get_layout(self.layout)
-        xyz = np.asarray(self.xyz, dtype=np.float32)
-        conf = np.asarray(self.conf, dtype=np.float32)
-        if xyz.shape != (len(lay), 3):
-            raise ShapeError(f"Keypoints3D.xyz for layout {lay.name!r} has shape {xyz.shape}, "
-                             f"expected ({len(lay)}, 3)")
-        if conf.shape != (len(lay),):
-            raise ShapeError(f"Keypoints3D.conf for layout {lay.name!r} has shape {conf.shape}, "
-                             f"expected ({len(lay)},)")
         if self.frame not in FRAMES:
             raise ShapeError(f"Keypoints3D.frame {self.frame!r} is not one of {FRAMES}")
-        bad = ~np.isfinite(xyz).all(axis=1) | ~np.isfinite(conf)
-        xyz = np.where(bad[:, None], 0.0, xyz).astype(np.float32)
-        conf = np.where(bad, 0.0, np.clip(conf, 0.0, 1.0)).astype(np.float32)
-        xyz.setflags(write=False)
-        conf.setflags(write=False)
+        xyz, conf = clean_points(self.xyz, self.conf, lay, "Keypoints3D.xyz", 3)
         object.__setattr__(self, "layout", lay.name)
         object.__setattr__(self, "xyz", xyz)
         object.__setattr__(self, "conf", conf)
