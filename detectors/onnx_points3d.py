@@ -1,7 +1,8 @@
 """3D keypoints from a user's top-down ONNX pose model, where the model has a 3D output.
 
-A model provides them through one more output (declared after its 2D outputs) of shape ``(N, K, 3)`` or ``(N, K, 4)`` (x, y, z
-[, confidence]) per person crop, K = the layout's points, found by either
+A model provides them through one more output (declared after its 2D outputs) of shape
+``(N, K, 3)`` or ``(N, K, 4)`` (x, y, z [, confidence]) per person crop, K = the layout's
+points, found by either
 
 - the model's metadata property ``points3d_output`` (the output's name), or
 - an output named ``keypoints3d``, ``keypoints_3d`` or ``points3d``.

@@ -14,7 +14,8 @@ import sys
 import pytest
 
 PUBLIC = {
-    "smplify.keypoints": ["Keypoints2D", "Keypoints3D", "PersonMask", "Layout", "get_layout", "layout_names", "register_layout",
+    "smplify.keypoints": ["Keypoints2D", "Keypoints3D", "PersonMask", "Layout", "get_layout", "layout_names",
+                          "register_layout",
                           "convert_layout", "layout_mapping"],
     "smplify.body": ["BodyModel", "BodyOutput", "AnnyBody", "load_body_model"],
     "smplify.detectors": ["Detector", "read_image", "create_detector", "available_detectors"],

@@ -1,4 +1,5 @@
-"""Keypoint layouts, the `Keypoints2D` type (with optional `Keypoints3D` and `PersonMask`) and conversions between layouts by joint name."""
+"""Keypoint layouts, the `Keypoints2D` type (with optional `Keypoints3D` and `PersonMask`) and
+conversions between layouts by joint name."""
 
 from smplify.keypoints.convert import convert_layout, layout_mapping
 from smplify.keypoints.keypoints2d import Keypoints2D
