@@ -31,6 +31,9 @@ CROP_M = 0.25       # metres of the face plane across the picture
 YAWS = (0.0, 20.0, -20.0)
 
 
+__all__ = ["build"]
+
+
 def _rasterise(P: np.ndarray, z: np.ndarray, faces: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
     """Nearest-triangle id ``(size, size)`` (-1 background) and depth of projected vertices
     ``P (V, 2)`` pixels, ``z (V,)`` depth (smaller is nearer)."""
