@@ -7,7 +7,10 @@ H36M's left wrist). The fitter and the converters match joints by name, never by
 
 Layouts: ``coco17``, ``coco17_feet`` (COCO-17 + 6 foot points, the COCO-WholeBody order),
 ``openpose_coco18``, ``body25``, ``body25_hands`` (+2x21), ``body25_hands_face`` (+70),
-``blazepose33``, ``blazepose33_hands`` (+2x21), ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``.
+``blazepose33``, ``blazepose33_hands`` (+2x21), ``wholebody133``, ``h36m17``, ``mpii16``, ``hand21_left``/``hand21_right``,
+``mediapipe_face468`` (mediapipe's face mesh, ``mp_face0`` .. ``mp_face467``; its contours in
+:mod:`smplify.keypoints.face468`), ``blazepose33_face468`` and ``blazepose33_hands_face468``
+(BlazePose + hands + that face, what ``BlazePoseDetector(face=True)`` gives).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import dataclasses
 from functools import lru_cache
 
 from smplify.errors import LayoutError
+from smplify.keypoints.face468 import FACE468, FACE468_EDGES
 
 __all__ = ["Layout", "get_layout", "layout_names", "register_layout", "LAYOUT_ALIASES"]
 
@@ -150,6 +154,9 @@ def _hand_edges(side: str) -> tuple[tuple[str, str], ...]:
 
 FACE68 = tuple(f"face{i}" for i in range(68))
 FACE70 = FACE68 + ("face_right_pupil", "face_left_pupil")
+# mediapipe's face mesh (face_landmark): 468 points in its own index order; not 300-W's points,
+# so not named like FACE68's.
+MEDIAPIPE_FACE468 = FACE468  # mp_face0 .. mp_face467 (smplify.keypoints.face468)
 
 BLAZEPOSE33 = (
     "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
@@ -231,6 +238,10 @@ for _layout in (
     Layout("mpii16", MPII16, _MPII_EDGES),
     Layout("hand21_left", hand21("left"), _hand_edges("left")),
     Layout("hand21_right", hand21("right"), _hand_edges("right")),
+    Layout("mediapipe_face468", MEDIAPIPE_FACE468, FACE468_EDGES),
+    Layout("blazepose33_face468", BLAZEPOSE33 + FACE468, _BLAZEPOSE_EDGES + FACE468_EDGES),
+    Layout("blazepose33_hands_face468", BLAZEPOSE33 + _HANDS + FACE468,
+           _BLAZEPOSE_EDGES + _HAND_EDGES + FACE468_EDGES),
 ):
     register_layout(_layout)
 
