@@ -25,7 +25,7 @@ PUBLIC = {
                    "VideoWriter", "atomic_path", "atomic_write_bytes", "atomic_write_text",
                    "atomic_save_npz", "atomic_torch_save", "ensure_output_dir"],
     "smplify.render": ["Renderer", "RenderOutput", "get_renderer", "available_renderer", "RenderScene",
-                       "SceneMesh", "side_view_scene", "render_overlay", "render_result_overlay",
+                       "SceneMesh", "side_view_scene", "ViewOptions", "render_overlay", "render_result_overlay",
                        "render_side", "draw_keypoints", "make_report", "person_meshes",
                        "report_caption"],
 }

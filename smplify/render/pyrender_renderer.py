@@ -17,7 +17,8 @@ import threading
 import numpy as np
 
 from smplify.errors import RenderError
-from smplify.render.renderer import Renderer, RenderOutput
+from smplify.render import gl_backend
+from smplify.render.interface import Renderer, RenderOutput
 from smplify.render.scene import RenderScene, vertex_normals
 
 __all__ = ["PyrenderRenderer", "srgb_to_linear"]
@@ -57,8 +58,6 @@ class PyrenderRenderer(Renderer):
     name = "pyrender"
 
     def __init__(self) -> None:
-        from smplify.render import gl_backend
-
         platform = gl_backend.choose_gl_platform()
         if platform is None:
             raise RenderError("no OpenGL platform works here (" + gl_backend.last_failure() + ")")
@@ -80,7 +79,7 @@ class PyrenderRenderer(Renderer):
         return self._offscreen
 
     def render(self, scene: RenderScene, *, labels: bool = False) -> RenderOutput:
-        """Render ``scene`` (see :class:`~smplify.render.renderer.Renderer`)."""
+        """Render ``scene`` (see :class:`~smplify.render.interface.Renderer`)."""
         pr = self._pr
         cam = scene.camera
         W, H = cam.width, cam.height

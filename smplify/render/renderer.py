@@ -1,4 +1,5 @@
-"""The renderer interface, its output, and :func:`get_renderer`, which picks one that works here.
+""":func:`get_renderer`, which picks a renderer that works here (the interface is in
+:mod:`smplify.render.interface`, re-exported here).
 
 ``get_renderer("auto")`` returns the OpenGL renderer (pyrender on EGL or OSMesa, decided by
 :mod:`smplify.render.gl_backend` before OpenGL is imported) when one works, else the software
@@ -8,52 +9,21 @@ and kind: build once, call :meth:`Renderer.render` per frame.
 
 from __future__ import annotations
 
-import abc
-import dataclasses
 import os
 import sys
 import threading
 
-import numpy as np
-
 from smplify.errors import ConfigError, RenderError
+from smplify.render import gl_backend
+from smplify.render.interface import Renderer, RenderOutput
+from smplify.render.pyrender_renderer import PyrenderRenderer
 from smplify.render.scene import RenderScene
+from smplify.render.software_renderer import SoftwareRenderer
 
-__all__ = ["RenderOutput", "Renderer", "get_renderer", "available_renderer"]
+__all__ = ["RenderOutput", "Renderer", "get_renderer", "available_renderer", "RENDERER_KINDS"]
 
-
-@dataclasses.dataclass(frozen=True, eq=False)
-class RenderOutput:
-    """One rendered picture.
-
-    Attributes:
-        color: ``(H, W, 3)`` float32 RGB in [0, 1], premultiplied by ``coverage`` (black where
-            nothing was drawn).
-        depth: ``(H, W)`` float32 camera-space z of the nearest surface, metres, 0 = background.
-        mask: ``(H, W)`` bool, pixels whose centre a mesh covers.
-        coverage: ``(H, W)`` float32 in [0, 1], the antialiased coverage (the OpenGL renderer
-            multisamples edges; the software renderer's is ``mask``). Composite as
-            ``image * (1 - a * coverage) + a * color`` for opacity ``a``.
-        labels: ``(H, W)`` int16, index of the nearest mesh (-1 = background), or ``None`` unless
-            asked for.
-    """
-
-    color: np.ndarray
-    depth: np.ndarray
-    mask: np.ndarray
-    coverage: np.ndarray
-    labels: np.ndarray | None = None
-
-
-class Renderer(abc.ABC):
-    """Draws a :class:`RenderScene` with one depth buffer for all of its meshes."""
-
-    #: ``"pyrender"`` or ``"software"``.
-    name: str
-
-    @abc.abstractmethod
-    def render(self, scene: RenderScene, *, labels: bool = False) -> RenderOutput:
-        """Render ``scene`` at ``scene.camera``'s size; ``labels=True`` also fills ``labels``."""
+#: What :func:`get_renderer` accepts.
+RENDERER_KINDS = ("auto", "pyrender", "software")
 
 
 class _FallbackRenderer(Renderer):
@@ -83,8 +53,6 @@ _NOTICE_SHOWN = False
 
 def _software(reason: str | None) -> Renderer:
     global _NOTICE_SHOWN
-    from smplify.render.software_renderer import SoftwareRenderer
-
     if reason and not _NOTICE_SHOWN:
         print(f"smplify: {reason}; using the built-in software renderer (slower, same pictures)",
               file=sys.stderr)
@@ -103,7 +71,7 @@ def get_renderer(kind: str = "auto") -> Renderer:
     """
     if kind == "auto":
         kind = os.environ.get("SMPLIFY_RENDERER", "auto") or "auto"
-    if kind not in ("auto", "pyrender", "software"):
+    if kind not in RENDERER_KINDS:
         raise ConfigError(f"unknown renderer {kind!r}: choose auto, pyrender or software")
     with _LOCK:
         if kind in _CACHE:
@@ -111,8 +79,6 @@ def get_renderer(kind: str = "auto") -> Renderer:
         if kind == "software":
             r = _software(None)
         else:
-            from smplify.render import gl_backend
-
             platform = gl_backend.choose_gl_platform()
             if platform is None:
                 if kind == "pyrender":
@@ -121,8 +87,6 @@ def get_renderer(kind: str = "auto") -> Renderer:
                 r = _software("no working OpenGL (EGL/OSMesa) found: " + gl_backend.last_failure())
             else:
                 try:
-                    from smplify.render.pyrender_renderer import PyrenderRenderer
-
                     r = PyrenderRenderer()
                 except Exception as e:  # noqa: BLE001 - any GL failure means: fall back
                     if kind == "pyrender":

@@ -24,7 +24,7 @@ import dataclasses
 
 import numpy as np
 
-from smplify.render.renderer import Renderer, RenderOutput
+from smplify.render.interface import Renderer, RenderOutput
 from smplify.render.scene import RenderScene, vertex_normals
 
 __all__ = ["SoftwareRenderer", "rasterize", "Fragments", "ZNEAR", "CHUNK"]
@@ -163,7 +163,7 @@ class SoftwareRenderer(Renderer):
     name = "software"
 
     def render(self, scene: RenderScene, *, labels: bool = False) -> RenderOutput:
-        """Render ``scene`` (see :class:`~smplify.render.renderer.Renderer`)."""
+        """Render ``scene`` (see :class:`~smplify.render.interface.Renderer`)."""
         cam = scene.camera
         W, H = cam.width, cam.height
         meshes = [m for m in scene.meshes if len(m.faces)]

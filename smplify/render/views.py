@@ -3,6 +3,8 @@
 All functions take and return OpenCV BGR ``uint8`` images. Meshes are
 :class:`~smplify.render.scene.SceneMesh` in the image camera's OpenCV coordinates. Per-frame use
 (videos): build the renderer once (``get_renderer``) and pass it to :func:`render_overlay`.
+``options`` is a :class:`~smplify.render.view_options.ViewOptions` or any object with its
+attributes (e.g. :class:`smplify.io.options.OutputOptions`).
 """
 
 from __future__ import annotations
@@ -15,11 +17,12 @@ import numpy as np
 
 from smplify.camera import Camera
 from smplify.errors import ShapeError
-from smplify.io.options import OutputOptions
 from smplify.keypoints import get_layout
 from smplify.render.colors import person_color, to_bgr255
-from smplify.render.renderer import Renderer, RenderOutput, get_renderer
+from smplify.render.interface import Renderer, RenderOutput
+from smplify.render.renderer import get_renderer
 from smplify.render.scene import RenderScene, SceneMesh, side_view_scene, side_view_transform
+from smplify.render.view_options import ViewOptions
 
 __all__ = ["render_overlay", "render_result_overlay", "render_side", "draw_keypoints", "make_report", "person_meshes",
            "body_up_vectors", "composite", "report_caption", "SIDE_BACKGROUND"]
@@ -29,7 +32,7 @@ _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
 def person_meshes(people, vertices: Sequence[np.ndarray], faces: np.ndarray,
-                  options: OutputOptions | None = None, indices: Sequence[int] | None = None) -> list[SceneMesh]:
+                  options: ViewOptions | None = None, indices: Sequence[int] | None = None) -> list[SceneMesh]:
     """Scene meshes for fitted people, coloured by track id (videos) or position in the result.
 
     Args:
@@ -41,7 +44,7 @@ def person_meshes(people, vertices: Sequence[np.ndarray], faces: np.ndarray,
         indices: each person's index in ``result.people`` (default ``0, 1, ...``), which picks the
             colour when there is no track id, so meshes and keypoints views agree.
     """
-    opts = options or OutputOptions()
+    opts = ViewOptions.of(options)
     idx = list(indices) if indices is not None else list(range(len(vertices)))
     out = []
     for i, p, v in zip(idx, people, vertices):
@@ -63,7 +66,7 @@ def body_up_vectors(people) -> list[np.ndarray]:
     return [r[:, 1].astype(np.float64) for r in R]
 
 
-def _picture_camera(camera: Camera, opts: OutputOptions) -> Camera:
+def _picture_camera(camera: Camera, opts: ViewOptions) -> Camera:
     s = opts.picture_scale(camera.width, camera.height)
     return camera.scaled(s) if s != 1.0 else camera
 
@@ -94,7 +97,7 @@ def composite(image_bgr: np.ndarray, out: RenderOutput, alpha: float) -> np.ndar
 
 
 def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: Camera,
-                   options: OutputOptions | None = None, renderer: Renderer | None = None) -> np.ndarray:
+                   options: ViewOptions | None = None, renderer: Renderer | None = None) -> np.ndarray:
     """Meshes drawn semi-transparently over the image, one depth buffer for all of them.
 
     Args:
@@ -106,7 +109,7 @@ def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: C
     Returns:
         ``(round(H * s), round(W * s), 3)`` uint8 BGR, ``s = options.picture_scale(W, H)``.
     """
-    opts = options or OutputOptions()
+    opts = ViewOptions.of(options)
     cam = _picture_camera(camera, opts)
     img = _fit_image(image_bgr, cam)
     if not meshes:
@@ -116,7 +119,7 @@ def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: C
 
 
 def render_result_overlay(image_bgr: np.ndarray, result, vertices: Sequence[np.ndarray], faces: np.ndarray,
-                          options: OutputOptions | None = None, renderer: Renderer | None = None) -> np.ndarray:
+                          options: ViewOptions | None = None, renderer: Renderer | None = None) -> np.ndarray:
     """:func:`render_overlay` of a :class:`~smplify.fitting.result.FitResult` (one video frame).
 
     Args:
@@ -149,7 +152,7 @@ def _ui(img) -> tuple[float, int]:
     return max(0.4, 0.7 * s), max(1, int(round(1.5 * s)))
 
 
-def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: OutputOptions | None = None,
+def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: ViewOptions | None = None,
                 up: np.ndarray | None = None, renderer: Renderer | None = None) -> np.ndarray:
     """The bodies seen from the side: the camera turned 90 degrees about the group's vertical axis.
 
@@ -165,7 +168,7 @@ def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: OutputOpti
     Returns:
         ``(H * s, W * s, 3)`` uint8 BGR on a light grey background (``s`` as in :func:`render_overlay`).
     """
-    opts = options or OutputOptions()
+    opts = ViewOptions.of(options)
     cam = _picture_camera(camera, opts)
     bg = np.empty((cam.height, cam.width, 3), np.uint8)
     bg[:] = SIDE_BACKGROUND
@@ -202,7 +205,7 @@ def _depth_ticks(img, scene: RenderScene, side: RenderScene, up, fs, th) -> None
             _text(img, f"{m} m", (x + 3, H - 1 - int(16 * fs / 0.7)), fs * 0.8, col, th, outline=False)
 
 
-def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: OutputOptions | None = None,
+def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: ViewOptions | None = None,
                    min_side: int = 1000) -> np.ndarray:
     """Detected keypoints (white) against the fit's reprojected ones (person colour), joined by lines.
 
@@ -216,7 +219,7 @@ def draw_keypoints(image_bgr: np.ndarray, people, camera: Camera, options: Outpu
         camera: the image's intrinsics (pixels are scaled with ``options.picture_scale``).
         options: ``scale``, ``colors``.
     """
-    opts = options or OutputOptions()
+    opts = ViewOptions.of(options)
     s = opts.picture_scale(camera.width, camera.height)
     if max(camera.width, camera.height) * s < min_side:  # points and lines need pixels
         s = min_side / max(camera.width, camera.height)

@@ -15,16 +15,16 @@ import trimesh
 
 from smplify.camera import Camera
 from smplify.fitting.result import FitQuality, PersonFit
-from smplify.io.options import OutputOptions
 from smplify.keypoints import Keypoints2D, get_layout
 from smplify.render.colors import PALETTE, parse_color, person_color
 from smplify.render.scene import RenderScene, SceneMesh, group_up, side_view_scene, side_view_transform
 from smplify.render.software_renderer import SoftwareRenderer
+from smplify.render.view_options import ViewOptions
 from smplify.render.views import (draw_keypoints, make_report, person_meshes, render_overlay, render_side,
                                   report_caption)
 
 SW = SoftwareRenderer()
-OPT = OutputOptions(renderer="software")
+OPT = ViewOptions(renderer="software")
 CAM = Camera.from_fov(320, 240)
 
 
@@ -55,21 +55,35 @@ def test_overlay_composites_only_where_meshes_are():
     assert (out[:, :10] == 200).all() and (out[:20] == img[:20]).all()  # background untouched
     centre = out[120, 160].astype(int)
     assert (np.abs(centre - 50) > 20).any()  # tinted by the mesh
-    opaque = render_overlay(img, [sphere([0, 0, 3.0])], CAM, OutputOptions(renderer="software", alpha=1.0), renderer=SW)
+    opaque = render_overlay(img, [sphere([0, 0, 3.0])], CAM, ViewOptions(renderer="software", alpha=1.0), renderer=SW)
     assert opaque[120, 160, 0] > opaque[120, 160, 2]  # BGR: the blue mesh colour, image gone
-    half = render_overlay(img, [sphere([0, 0, 3.0])], CAM, OutputOptions(renderer="software", scale=0.5), renderer=SW)
+    half = render_overlay(img, [sphere([0, 0, 3.0])], CAM, ViewOptions(renderer="software", scale=0.5), renderer=SW)
     assert half.shape == (120, 160, 3)
-    capped = render_overlay(img, [sphere([0, 0, 3.0])], CAM, OutputOptions(renderer="software", max_side=200),
+    capped = render_overlay(img, [sphere([0, 0, 3.0])], CAM, ViewOptions(renderer="software", max_side=200),
                             renderer=SW)
     assert capped.shape == (150, 200, 3)
     assert (render_overlay(img, [], CAM, OPT) == img).all()
+
+
+def test_views_take_any_options_with_the_same_attributes():
+    """The output layer's options (which add files to write) draw the same pictures."""
+    from smplify.io.options import OutputOptions
+
+    img = np.full((240, 320, 3), 50, np.uint8)
+    mine = ViewOptions(renderer="software", alpha=0.4, scale=0.5, colors=((1.0, 0.0, 0.0),))
+    theirs = OutputOptions(renderer="software", alpha=0.4, scale=0.5, colors=((1.0, 0.0, 0.0),), views=())
+    assert ViewOptions.of(theirs) == mine and ViewOptions.of(None) == ViewOptions()
+    a = render_overlay(img, [sphere([0, 0, 3.0])], CAM, mine, renderer=SW)
+    assert a.shape == (120, 160, 3) and (a == render_overlay(img, [sphere([0, 0, 3.0])], CAM, theirs, renderer=SW)).all()
+    with pytest.raises(Exception, match="alpha"):
+        ViewOptions(alpha=0.0)
 
 
 def test_overlay_occlusion_between_people():
     near, far = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
     out = render_overlay(np.zeros((240, 320, 3), np.uint8),
                          [sphere([0.05, 0, 4.0], 0.4, far), sphere([0, 0, 3.0], 0.3, near)], CAM,
-                         OutputOptions(renderer="software", alpha=1.0), renderer=SW)
+                         ViewOptions(renderer="software", alpha=1.0), renderer=SW)
     b, g, r = out[120, 160].astype(int)
     assert r > 2 * g  # the nearer (red) person in front, whichever order they came in
 
