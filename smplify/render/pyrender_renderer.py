@@ -19,19 +19,34 @@ import numpy as np
 from smplify.errors import RenderError
 from smplify.render import gl_backend
 from smplify.render.interface import Renderer, RenderOutput
-from smplify.render.scene import RenderScene, vertex_normals
+from smplify.render.scene import RenderScene, SceneMesh, vertex_normals
 
 __all__ = ["PyrenderRenderer", "srgb_to_linear"]
 
 #: OpenGL camera pose in OpenCV camera coordinates (camera-to-scene): y and z flipped.
 CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
 ZNEAR = 0.05
+_GL_LINEAR = 9729
 
 
 def srgb_to_linear(c) -> np.ndarray:
     """sRGB-encoded values in [0, 1] -> linear (the inverse of the display curve)."""
     c = np.asarray(c, np.float64)
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _linear_to_srgb(c: np.ndarray) -> np.ndarray:
+    return np.where(c <= 0.0031308, c * 12.92, 1.055 * np.power(c, 1.0 / 2.4) - 0.055)
+
+
+#: uint8 -> uint8: the texture value whose sRGB-linearised value is the 2.2 power of the input.
+_TEXTURE_LUT = np.round(255.0 * _linear_to_srgb((np.arange(256) / 255.0) ** 2.2)).astype(np.uint8)
+
+
+def _gl_uv(uv: np.ndarray) -> np.ndarray:
+    """glTF texture coordinates (``v`` down from the top row) -> OpenGL's (``v`` up from the bottom
+    row), which pyrender's textures use."""
+    return np.stack([uv[:, 0], 1.0 - uv[:, 1]], 1).astype(np.float32)
 
 
 def _frame_with_z(z: np.ndarray) -> np.ndarray:
@@ -91,12 +106,7 @@ class PyrenderRenderer(Renderer):
             if len(m.faces) == 0:
                 continue
             zmax = max(zmax, float(m.vertices[:, 2].max()))
-            base = np.append(srgb_to_linear(m.color), 1.0)
-            mat = pr.MetallicRoughnessMaterial(baseColorFactor=base, metallicFactor=0.0,
-                                               roughnessFactor=1.0, doubleSided=True)
-            prim = pr.Primitive(positions=m.vertices, normals=vertex_normals(m.vertices, m.faces),
-                                indices=m.faces.astype(np.uint32), material=mat)
-            nodes.append(ps.add(pr.Mesh([prim])))
+            nodes.append(ps.add(pr.Mesh([self._primitive(m)])))
         ps.add(pr.IntrinsicsCamera(cam.fx, cam.fy, cam.cx, cam.cy, znear=ZNEAR, zfar=2.0 * zmax + 10.0),
                pose=CV_TO_GL)
         # Diffuse term of pyrender's shader is base / pi * intensity * n.l; scale so that it reaches
@@ -109,6 +119,31 @@ class PyrenderRenderer(Renderer):
         except Exception as e:  # noqa: BLE001 - GL errors come in many types
             raise RenderError(f"OpenGL rendering failed on {self.platform}: {e}") from e
         return self._output(color, depth, lab)
+
+    def _primitive(self, m: SceneMesh):
+        """The pyrender primitive of one mesh: matte, coloured by its texture, vertex colours or colour.
+
+        The shader linearises textures with the sRGB curve and encodes its output with a 2.2
+        power; the texture goes in through :data:`_TEXTURE_LUT` and vertex colours as their 2.2
+        powers, so an unlit textured mesh shows its texture unchanged, as the software renderer does.
+        """
+        pr = self._pr
+        extra = {}
+        base = np.append(srgb_to_linear(m.color), 1.0)
+        if m.texture is not None:
+            base = np.ones(4)
+            sampler = pr.Sampler(magFilter=_GL_LINEAR, minFilter=_GL_LINEAR)
+            extra["baseColorTexture"] = pr.Texture(source=_TEXTURE_LUT[m.texture], source_channels="RGB",
+                                                   sampler=sampler)
+        mat = pr.MetallicRoughnessMaterial(baseColorFactor=base, metallicFactor=0.0, roughnessFactor=1.0,
+                                           doubleSided=True, **extra)
+        colors = None
+        if m.texture is None and m.vertex_colors is not None:
+            mat.baseColorFactor = np.ones(4)
+            colors = np.concatenate([m.vertex_colors.astype(np.float64) ** 2.2, np.ones((len(m.vertices), 1))], 1)
+        return pr.Primitive(positions=m.vertices, normals=vertex_normals(m.vertices, m.faces),
+                            indices=m.faces.astype(np.uint32), material=mat,
+                            texcoord_0=_gl_uv(m.uv) if m.texture is not None else None, color_0=colors)
 
     def _draw(self, ps, scene: RenderScene, nodes, W: int, H: int, labels: bool):
         pr = self._pr

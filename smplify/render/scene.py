@@ -22,15 +22,27 @@ __all__ = ["SceneMesh", "RenderScene", "vertex_normals", "group_up", "side_view_
 class SceneMesh:
     """One triangle mesh to draw.
 
+    The surface colour is ``texture`` sampled at ``uv`` when both are given, else
+    ``vertex_colors`` interpolated over the faces when given, else ``color``; the scene's lighting
+    shades it either way (a :class:`RenderScene` with ``ambient=1`` draws it unlit).
+
     Attributes:
         vertices: ``(V, 3)`` float32, metres, OpenCV camera coordinates of the scene's camera.
         faces: ``(F, 3)`` int32 vertex indices (either winding; renderers draw both sides).
         color: RGB in [0, 1].
+        vertex_colors: ``(V, 3)`` float32 RGB in [0, 1] (sRGB, like ``color``), or ``None``.
+        uv: ``(V, 2)`` float32 texture coordinates, glTF's convention: ``(0, 0)`` is the
+            top-left corner of ``texture``, ``u`` to the right, ``v`` down. A mesh with a texture
+            seam repeats the seam's vertices, one per side.
+        texture: ``(Ht, Wt, 3)`` uint8 RGB, repeated outside ``[0, 1]``, or ``None``.
     """
 
     vertices: np.ndarray
     faces: np.ndarray
     color: tuple[float, float, float] = (0.7, 0.7, 0.7)
+    vertex_colors: np.ndarray | None = None
+    uv: np.ndarray | None = None
+    texture: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         v = np.ascontiguousarray(np.asarray(self.vertices, np.float32))
@@ -44,6 +56,25 @@ class SceneMesh:
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "faces", f)
         object.__setattr__(self, "color", tuple(float(c) for c in self.color))
+        self._check_appearance(len(v))
+
+    def _check_appearance(self, n: int) -> None:
+        if self.vertex_colors is not None:
+            c = np.ascontiguousarray(np.asarray(self.vertex_colors, np.float32))
+            if c.shape != (n, 3):
+                raise ShapeError(f"vertex colours have shape {c.shape}, expected ({n}, 3)")
+            object.__setattr__(self, "vertex_colors", c)
+        if (self.uv is None) != (self.texture is None):
+            raise ShapeError("a textured mesh needs both uv and texture")
+        if self.uv is not None:
+            uv = np.ascontiguousarray(np.asarray(self.uv, np.float32))
+            tex = np.ascontiguousarray(np.asarray(self.texture))
+            if uv.shape != (n, 2):
+                raise ShapeError(f"uv has shape {uv.shape}, expected ({n}, 2)")
+            if tex.dtype != np.uint8 or tex.ndim != 3 or tex.shape[2] != 3 or min(tex.shape[:2]) < 1:
+                raise ShapeError(f"texture is {tex.dtype} {tex.shape}, expected (H, W, 3) uint8 RGB")
+            object.__setattr__(self, "uv", uv)
+            object.__setattr__(self, "texture", tex)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -9,8 +9,8 @@ antialiasing and the specular highlight) as the pyrender renderer:
 - depth: camera-space z interpolated perspective-correctly (``1/z`` is linear on screen), the
   nearest surface of all meshes wins (one depth buffer for everybody);
 - shading: vertex normals interpolated perspective-correctly, ``ambient + (1 - ambient) * n.l``
-  on the linearised colour, then the display gamma (1/2.2) like pyrender's shader; surfaces seen
-  from behind are lit from their visible side.
+  on the linearised colour (the mesh's colour, vertex colours or texture), then the display gamma
+  (1/2.2) like pyrender's shader; surfaces seen from behind are lit from their visible side.
 
 Triangles with a vertex closer than :data:`ZNEAR` to the camera plane are dropped (no clipping).
 The rasteriser is vectorised: for every (triangle, pixel row of its bounding box) it solves for
@@ -25,6 +25,7 @@ import dataclasses
 import numpy as np
 
 from smplify.render.interface import Renderer, RenderOutput
+from smplify.render.sampling import sample_texture
 from smplify.render.scene import RenderScene, vertex_normals
 
 __all__ = ["SoftwareRenderer", "rasterize", "Fragments", "ZNEAR", "CHUNK"]
@@ -157,6 +158,29 @@ def rasterize(uv: np.ndarray, z: np.ndarray, faces: np.ndarray, width: int, heig
                      zbuf[cov])
 
 
+def _surface_linear(meshes, offs: np.ndarray, fm: np.ndarray, f: np.ndarray, pw: np.ndarray) -> np.ndarray:
+    """Linear surface colour ``(P, 3)`` of each fragment: its mesh's texture, vertex colours or colour.
+
+    ``fm`` is each fragment's mesh, ``f`` its face's (concatenated) vertices, ``pw`` the
+    perspective-correct weights. Like OpenGL, vertex colours are interpolated linearised and
+    textures bilinearly on their stored values, then linearised. Both are linearised with the
+    2.2 power that the output is encoded with, so an unlit (``ambient=1``) textured mesh shows its
+    texture unchanged (the sRGB curve would darken dark colours by up to 8 of 255).
+    """
+    base = _srgb_to_linear(np.array([m.color for m in meshes], np.float64))[fm]
+    for i, m in enumerate(meshes):
+        if m.texture is None and m.vertex_colors is None:
+            continue
+        sel = np.nonzero(fm == i)[0]
+        fi, w = f[sel] - offs[i], pw[sel]
+        if m.texture is not None:
+            uv = np.einsum("pk,pkc->pc", w, m.uv.astype(np.float64)[fi])
+            base[sel] = sample_texture(m.texture, uv).astype(np.float64) ** 2.2
+        else:
+            base[sel] = np.einsum("pk,pkc->pc", w, m.vertex_colors.astype(np.float64)[fi] ** 2.2)
+    return base
+
+
 class SoftwareRenderer(Renderer):
     """Numpy z-buffer renderer; stateless, so one instance can be shared and reused freely."""
 
@@ -197,7 +221,7 @@ class SoftwareRenderer(Renderer):
         n = np.where(((n * ray).sum(1) > 0)[:, None], -n, n)   # light the side we see
         ndl = np.clip(n @ np.asarray(scene.light_dir, np.float64), 0.0, 1.0)
         a = float(scene.ambient)
-        base = _srgb_to_linear(np.array([m.color for m in meshes], np.float64))[fmesh[t]]
+        base = _surface_linear(meshes, offs, fmesh[t], f, pw)
         lin = base * (a + (1.0 - a) * ndl)[:, None]
         color[ys, xs] = np.clip(lin, 0.0, 1.0) ** (1.0 / 2.2)
         depth[ys, xs] = fr.depth

@@ -19,6 +19,8 @@ ROOT = Path(smplify.__file__).resolve().parent
 ALLOWED = {
     "smplify.render": ("smplify.render", "smplify.camera", "smplify.errors", "smplify.keypoints",
                        "smplify.util"),
+    "smplify.appearance": ("smplify.appearance", "smplify.render", "smplify.body", "smplify.camera",
+                           "smplify.errors", "smplify.util"),
 }
 
 
