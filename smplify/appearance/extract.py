@@ -55,7 +55,8 @@ def _image_rgb(image_bgr: np.ndarray, camera: Camera) -> np.ndarray:
 def extract_appearance(image_bgr: np.ndarray, vertices: Sequence[np.ndarray], faces: np.ndarray,
                        camera: Camera, *, body=None, layout: UVLayout | None = None,
                        options: AppearanceOptions | None = None, masks: Sequence[np.ndarray | None] | None = None,
-                       renderer: Renderer | None = None) -> list[PersonAppearance]:
+                       renderer: Renderer | None = None, people: Sequence[int] | None = None
+                       ) -> list[PersonAppearance]:
     """Colours of every fitted person in one image.
 
     Args:
@@ -68,8 +69,9 @@ def extract_appearance(image_bgr: np.ndarray, vertices: Sequence[np.ndarray], fa
         options: ``texture`` (make textures), ``texture_size``, ``depth_max_side``.
         masks: per person an optional ``(H, W)`` bool mask; pixels outside it are not sampled.
         renderer: for the depth pass (default: ``get_renderer("auto")``).
+        people: which of the people to colour (default: all); the others still hide them.
     Returns:
-        One :class:`PersonAppearance` per person, in order.
+        One :class:`PersonAppearance` per coloured person, in order.
 
     Raises:
         ShapeError: an image that does not match its camera, or a mask that does not match the image.
@@ -82,7 +84,8 @@ def extract_appearance(image_bgr: np.ndarray, vertices: Sequence[np.ndarray], fa
         layout = body_uv_layout(body)
     dp = depth_pass(vertices, f, camera, renderer or get_renderer("auto"), opts.depth_max_side)
     out = []
-    for i, v in enumerate(vertices):
+    for i in range(len(vertices)) if people is None else people:
+        v = vertices[i]
         m = None if masks is None else masks[i]
         if m is not None and np.shape(m) != (camera.height, camera.width):
             raise ShapeError(f"mask of person {i} is {np.shape(m)}, expected ({camera.height}, {camera.width})")

@@ -74,10 +74,15 @@ class UVLayout:
         object.__setattr__(self, "key", faces_digest(f) + h)
 
     def split(self) -> SeamSplit:
-        """One vertex per distinct (body vertex, texture coordinate) pair (seams doubled)."""
-        pairs = np.stack([self.faces.ravel(), self.face_uv.ravel()], 1)
-        uniq, inverse = np.unique(pairs, axis=0, return_inverse=True)
-        return SeamSplit(uniq[:, 0].copy(), self.uv[uniq[:, 1]], inverse.reshape(self.faces.shape).astype(np.int64))
+        """One vertex per distinct (body vertex, texture coordinate) pair (seams doubled); computed once."""
+        s = self.__dict__.get("_split")
+        if s is None:
+            pairs = self.faces.ravel() * len(self.uv) + self.face_uv.ravel()
+            uniq, inverse = np.unique(pairs, return_inverse=True)
+            v, t = np.divmod(uniq, len(self.uv))
+            s = SeamSplit(v, self.uv[t], inverse.reshape(self.faces.shape).astype(np.int64))
+            self.__dict__["_split"] = s
+        return s
 
     def corner_uv(self) -> np.ndarray:
         """``(F, 3, 2)`` texture coordinates of each face's corners."""

@@ -82,6 +82,10 @@ def _fit_image(image_bgr: np.ndarray, camera: Camera) -> np.ndarray:
     return np.ascontiguousarray(image_bgr)
 
 
+def _scene(meshes: Sequence[SceneMesh], cam: Camera, ambient: float | None) -> RenderScene:
+    return RenderScene(tuple(meshes), cam) if ambient is None else RenderScene(tuple(meshes), cam, ambient=ambient)
+
+
 def composite(image_bgr: np.ndarray, out: RenderOutput, alpha: float) -> np.ndarray:
     """``image * (1 - alpha * coverage) + alpha * color``: the rendered meshes over the image."""
     res = image_bgr.copy()
@@ -97,7 +101,8 @@ def composite(image_bgr: np.ndarray, out: RenderOutput, alpha: float) -> np.ndar
 
 
 def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: Camera,
-                   options: ViewOptions | None = None, renderer: Renderer | None = None) -> np.ndarray:
+                   options: ViewOptions | None = None, renderer: Renderer | None = None,
+                   ambient: float | None = None) -> np.ndarray:
     """Meshes drawn semi-transparently over the image, one depth buffer for all of them.
 
     Args:
@@ -106,6 +111,8 @@ def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: C
         camera: the image's intrinsics.
         options: ``alpha`` (opacity), ``scale`` and ``max_side`` (output resolution), ``renderer``.
         renderer: a renderer to reuse (default: ``get_renderer(options.renderer)``).
+        ambient: the scene's ambient light (default :class:`RenderScene`'s; 1 = unlit, for
+            meshes coloured from the photo, which already holds its light).
     Returns:
         ``(round(H * s), round(W * s), 3)`` uint8 BGR, ``s = options.picture_scale(W, H)``.
     """
@@ -115,7 +122,7 @@ def render_overlay(image_bgr: np.ndarray, meshes: Sequence[SceneMesh], camera: C
     if not meshes:
         return img.copy()
     r = renderer or get_renderer(opts.renderer)
-    return composite(img, r.render(RenderScene(tuple(meshes), cam)), opts.alpha)
+    return composite(img, r.render(_scene(meshes, cam, ambient)), opts.alpha)
 
 
 def render_result_overlay(image_bgr: np.ndarray, result, vertices: Sequence[np.ndarray], faces: np.ndarray,
@@ -153,7 +160,8 @@ def _ui(img) -> tuple[float, int]:
 
 
 def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: ViewOptions | None = None,
-                up: np.ndarray | None = None, renderer: Renderer | None = None) -> np.ndarray:
+                up: np.ndarray | None = None, renderer: Renderer | None = None,
+                ambient: float | None = None) -> np.ndarray:
     """The bodies seen from the side: the camera turned 90 degrees about the group's vertical axis.
 
     The original camera is off the left edge, looking right; ticks along the bottom mark the
@@ -165,6 +173,7 @@ def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: ViewOption
         options: ``scale``, ``max_side``, ``renderer``.
         up: ``(3,)`` the group's up direction in camera coordinates (default ``-y``; see
             :func:`smplify.render.scene.group_up`).
+        ambient: as for :func:`render_overlay`.
     Returns:
         ``(H * s, W * s, 3)`` uint8 BGR on a light grey background (``s`` as in :func:`render_overlay`).
     """
@@ -176,7 +185,7 @@ def render_side(meshes: Sequence[SceneMesh], camera: Camera, options: ViewOption
     if not meshes:
         _text(bg, "side view: nobody fitted", (10, int(30 * fs / 0.7)), fs, (60, 60, 60), th, outline=False)
         return bg
-    scene = RenderScene(tuple(meshes), cam)
+    scene = _scene(meshes, cam, ambient)
     side = side_view_scene(scene, up)
     r = renderer or get_renderer(opts.renderer)
     out = composite(bg, r.render(side), 1.0)
