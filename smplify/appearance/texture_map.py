@@ -19,7 +19,7 @@ from smplify.appearance.visibility import DepthPass, in_mask, point_visibility, 
 from smplify.camera import Camera
 from smplify.render.sampling import sample_image
 
-__all__ = ["TextureMap", "extract_texture", "texels_on_surface", "assemble_texture"]
+__all__ = ["TextureMap", "extract_texture", "texels_on_surface", "facing_texels", "assemble_texture"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -37,12 +37,22 @@ class TextureMap:
     layout: UVLayout
 
 
-def texels_on_surface(vertices: np.ndarray, normals: np.ndarray, tm: TexelMap) -> tuple[np.ndarray, np.ndarray]:
-    """``(N, 3)`` positions and ``(N, 3)`` unit normals of the covered texels' surface points."""
-    pts = tm.interp @ np.asarray(vertices, np.float32)
-    nrm = tm.interp @ np.asarray(normals, np.float32)
+def texels_on_surface(vertices: np.ndarray, normals: np.ndarray, tm: TexelMap,
+                      rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(N, 3)`` positions and ``(N, 3)`` unit normals of the covered texels' surface points
+    (of the texels ``rows`` only, when given)."""
+    w = tm.interp if rows is None else tm.interp[rows]
+    pts = w @ np.asarray(vertices, np.float32)
+    nrm = w @ np.asarray(normals, np.float32)
     nrm /= np.maximum(np.sqrt(np.einsum("pc,pc->p", nrm, nrm)), 1e-12)[:, None]
     return pts, nrm
+
+
+def facing_texels(vertices: np.ndarray, normals: np.ndarray, layout: UVLayout, tm: TexelMap) -> np.ndarray:
+    """Indices of the texels whose face has a corner facing the camera (the others cannot be seen)."""
+    v = np.asarray(vertices, np.float32)
+    facing = np.einsum("vc,vc->v", np.asarray(normals, np.float32), v) < 0
+    return np.flatnonzero(facing[layout.faces].any(1)[tm.face])
 
 
 def assemble_texture(layout: UVLayout, tm: TexelMap, samples: np.ndarray, weight: np.ndarray,
@@ -76,12 +86,15 @@ def extract_texture(vertices: np.ndarray, normals: np.ndarray, layout: UVLayout,
         mask: optional ``(H, W)`` bool person mask; texels landing outside it count as unseen.
     """
     tm = texel_map(layout, size)
-    pts, nrm = texels_on_surface(vertices, normals, tm)
+    rows = facing_texels(vertices, normals, layout, tm)
+    pts, nrm = texels_on_surface(vertices, normals, tm, rows)
     xy = project(pts, camera)
-    weight = point_visibility(pts, nrm, xy, person, dp)
+    w = point_visibility(pts, nrm, xy, person, dp, skip_edges=mask is None)
     if mask is not None:
-        weight = np.where(in_mask(xy, mask), weight, 0.0).astype(np.float32)
-    samples = np.zeros((len(pts), 3), np.float32)
-    seen = weight > 0
-    samples[seen] = sample_image(image_rgb, xy[seen])
+        w = np.where(in_mask(xy, mask), w, 0.0).astype(np.float32)
+    seen = np.flatnonzero(w > 0)
+    samples = np.zeros((len(tm.face), 3), np.float32)
+    samples[rows[seen]] = sample_image(image_rgb, xy[seen])
+    weight = np.zeros(len(tm.face), np.float32)
+    weight[rows[seen]] = w[seen]
     return assemble_texture(layout, tm, samples, weight, vertex_rgb)

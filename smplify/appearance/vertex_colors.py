@@ -51,8 +51,8 @@ def vertex_colors(vertices: np.ndarray, faces: np.ndarray, image_rgb: np.ndarray
         normals: ``(V, 3)`` unit vertex normals, if already computed.
     """
     xy = project(vertices, camera)
-    weight = point_visibility(vertices, vertex_normals(vertices, faces) if normals is None else normals, xy,
-                              person, dp)
+    n = vertex_normals(vertices, faces) if normals is None else normals
+    weight = point_visibility(vertices, n, xy, person, dp, skip_edges=mask is None)
     if mask is not None:
         weight = np.where(in_mask(xy, mask), weight, 0.0).astype(np.float32)
     samples = np.zeros((len(vertices), 3), np.float32)

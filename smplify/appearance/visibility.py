@@ -2,7 +2,10 @@
 
 A point of person ``i`` is seen when it faces the camera, lies inside the picture, the label
 buffer shows person ``i`` at its pixel and its depth is the buffer's there (within a tolerance
-that grows with the pixel's footprint on a slanted surface). Its weight is the cosine between
+that grows with the pixel's footprint on a slanted surface), and the pixel is not within
+:data:`EDGE_PX` of the outline of a person's silhouette: a fit never hugs the person exactly, so
+the pixels along its outline are as often background as body (with a person mask, the mask
+decides instead). Its weight is the cosine between
 its normal and the line of sight, which later favours frontal views when frames are combined.
 """
 
@@ -11,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Sequence
 
+import cv2
 import numpy as np
 import torch
 
@@ -19,10 +23,12 @@ from smplify.render.interface import Renderer
 from smplify.render.scene import RenderScene, SceneMesh
 
 __all__ = ["DepthPass", "depth_pass", "point_visibility", "project", "in_mask", "MIN_COS", "DEPTH_TOL_M",
-           "MAX_DEPTH_TOL_M"]
+           "MAX_DEPTH_TOL_M", "EDGE_PX"]
 
 #: Surfaces seen more obliquely than this cosine (about 81 degrees) count as unseen.
 MIN_COS = 0.15
+#: Pixels (of the image) along silhouette outlines that are not sampled.
+EDGE_PX = 2
 #: Depth tolerance: this much, plus 1.5 pixel footprints along the slant, at most MAX_DEPTH_TOL_M.
 DEPTH_TOL_M = 0.01
 MAX_DEPTH_TOL_M = 0.04
@@ -38,12 +44,14 @@ class DepthPass:
         camera: the camera (and picture size) they were rendered with: the image's camera
             scaled by ``scale``.
         scale: buffer pixels per image pixel (at most 1: large photos get a smaller depth pass).
+        inner: ``(h, w)`` bool, pixels at least :data:`EDGE_PX` from any silhouette outline.
     """
 
     depth: np.ndarray
     labels: np.ndarray
     camera: Camera
     scale: float = 1.0
+    inner: np.ndarray | None = None
 
 
 def depth_pass(vertices: Sequence[np.ndarray], faces: np.ndarray, camera: Camera, renderer: Renderer,
@@ -60,7 +68,10 @@ def depth_pass(vertices: Sequence[np.ndarray], faces: np.ndarray, camera: Camera
     s = min(1.0, max_side / max(camera.width, camera.height))
     cam = camera.scaled(s) if s < 1.0 else camera
     out = renderer.render(RenderScene(tuple(SceneMesh(v, faces) for v in vertices), cam), labels=True)
-    return DepthPass(out.depth, out.labels, cam, s)
+    k = 2 * max(1, int(round(EDGE_PX * s))) + 1
+    kernel = np.ones((k, k), np.uint8)
+    inner = cv2.erode(out.labels, kernel) == cv2.dilate(out.labels, kernel)
+    return DepthPass(out.depth, out.labels, cam, s, inner)
 
 
 def project(points: np.ndarray, camera: Camera) -> np.ndarray:
@@ -80,7 +91,7 @@ def in_mask(xy: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 
 def point_visibility(points: np.ndarray, normals: np.ndarray, xy: np.ndarray, person: int,
-                     dp: DepthPass) -> np.ndarray:
+                     dp: DepthPass, *, skip_edges: bool = True) -> np.ndarray:
     """How well the camera sees each point.
 
     Args:
@@ -89,6 +100,8 @@ def point_visibility(points: np.ndarray, normals: np.ndarray, xy: np.ndarray, pe
         xy: ``(P, 2)`` their image pixels (:func:`project` with the image's camera).
         person: the points' person, an index into the meshes of ``dp``.
         dp: the :class:`DepthPass` of everybody.
+        skip_edges: leave out the pixels along silhouette outlines (``dp.inner``); a person
+            mask, where there is one, does that job better.
     Returns:
         ``(P,)`` float32: the cosine of the viewing angle where seen, 0 where not.
     """
@@ -103,6 +116,8 @@ def point_visibility(points: np.ndarray, normals: np.ndarray, xy: np.ndarray, pe
     r, c, z = row[idx], col[idx], p[idx, 2]
     tol = np.minimum(DEPTH_TOL_M + 1.5 * (z / cam.fx) / cos[idx], MAX_DEPTH_TOL_M)
     seen = (dp.labels[r, c] == person) & (np.abs(dp.depth[r, c] - z) <= tol)
+    if skip_edges and dp.inner is not None:
+        seen &= dp.inner[r, c]
     weight = np.zeros(len(p), np.float32)
     weight[idx[seen]] = cos[idx[seen]]
     return weight

@@ -23,15 +23,16 @@ def frames():
     out = []
     for yaw in (0.0, np.pi, 1.0):
         v = posed_vertices(body, yaw)
-        img, _ = photo(body, v, truth)
-        out.append((img, [v], 0, CAM))
+        img, mask = photo(body, v, truth)
+        out.append((img, [v], 0, CAM, mask))
     return body, truth, out
 
 
 def test_front_and_back_frames_cover_more_than_either(frames):
     body, truth, fr = frames
     f = body.faces.numpy()
-    parts = [extract_appearance(img, v, f, cam, body=body, options=OPTS, renderer=SW)[0] for img, v, _, cam in fr[:2]]
+    parts = [extract_appearance(img, v, f, cam, body=body, options=OPTS, renderer=SW, masks=[m])[0]
+             for img, v, _, cam, m in fr[:2]]
     both = combine_appearances(parts, f)
     seen = [p.texture.weight > 0 for p in parts]
     assert (both.texture.weight > 0).sum() > 1.6 * max(s.sum() for s in seen)
@@ -45,7 +46,8 @@ def test_each_point_takes_its_most_frontal_view(frames):
     texture, the combination follows whichever frame saw each texel more head-on."""
     body, truth, fr = frames
     f = body.faces.numpy()
-    a, c = (extract_appearance(img, v, f, cam, body=body, options=OPTS, renderer=SW)[0] for img, v, _, cam in (fr[0], fr[2]))
+    a, c = (extract_appearance(img, v, f, cam, body=body, options=OPTS, renderer=SW, masks=[m])[0]
+            for img, v, _, cam, m in (fr[0], fr[2]))
     from smplify.appearance.extract import PersonAppearance
     from smplify.appearance.texture_map import TextureMap
 
@@ -61,7 +63,11 @@ def test_each_point_takes_its_most_frontal_view(frames):
 
 def test_video_appearance_is_the_combination(frames):
     body, truth, fr = frames
-    app = video_appearance(fr[:2], body.faces.numpy(), body=body, options=OPTS, renderer=SW)
-    assert app.texture.image.shape == (256, 256, 3) and (app.texture.weight > 0).mean() > 0.4
+    app = video_appearance([x[:4] for x in fr[:2]], body.faces.numpy(), body=body, options=OPTS, renderer=SW,
+                           masks=[x[4] for x in fr[:2]])
+    parts = [extract_appearance(*x[:2], body.faces.numpy(), x[3], body=body, options=OPTS, renderer=SW,
+                                masks=[x[4]])[0] for x in fr[:2]]
+    same = combine_appearances(parts, body.faces.numpy())
+    assert np.array_equal(app.texture.image, same.texture.image) and (app.texture.weight > 0).mean() > 0.4
     with pytest.raises(ShapeError):
         combine_appearances([], body.faces.numpy())

@@ -27,8 +27,8 @@ from synth import CAM, anny, photo, posed_vertices, truth_texture
 def written(tmp_path_factory):
     body = anny()
     v = posed_vertices(body)
-    img, _ = photo(body, v, truth_texture(256))
-    app = extract_appearance(img, [v], body.faces.numpy(), CAM, body=body, renderer=SoftwareRenderer(),
+    img, mask = photo(body, v, truth_texture(256))
+    app = extract_appearance(img, [v], body.faces.numpy(), CAM, body=body, renderer=SoftwareRenderer(), masks=[mask],
                              options=AppearanceOptions(texture=True, vertex_colors=True, texture_size=256))[0]
     d = tmp_path_factory.mktemp("app")
     files = write_person_appearance(d, 3, v, body.faces.numpy(), app, body_uv_layout(body).split())

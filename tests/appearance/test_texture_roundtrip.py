@@ -22,7 +22,7 @@ def scene():
     v = posed_vertices(body)
     truth = truth_texture(512)
     img, mask = photo(body, v, truth)
-    apps = extract_appearance(img, [v], body.faces.numpy(), CAM, body=body, renderer=SW,
+    apps = extract_appearance(img, [v], body.faces.numpy(), CAM, body=body, renderer=SW, masks=[mask],
                               options=AppearanceOptions(texture=True, vertex_colors=True, texture_size=512))
     return body, v, truth, img, mask, apps[0]
 

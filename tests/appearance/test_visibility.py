@@ -48,7 +48,7 @@ def analytic(v, c, r, occluder=None):
 def test_visibility_matches_the_analytic_truth(scene):
     vf, vb, f, dp = scene
     for person, v, c, r, occ in ((0, vf, FRONT_C, FRONT_R, None), (1, vb, BACK_C, BACK_R, (FRONT_C, FRONT_R))):
-        w = point_visibility(v, vertex_normals(v, f), project(v, CAM), person, dp)
+        w = point_visibility(v, vertex_normals(v, f), project(v, CAM), person, dp, skip_edges=False)
         cos, truth = analytic(v.astype(np.float64), c, r, occ)
         clear = np.abs(cos - MIN_COS) > 0.05     # leave out the points right at the grazing limit
         if occ:  # ... and those whose line of sight grazes the occluder's outline
@@ -68,6 +68,24 @@ def test_a_smaller_depth_pass_sees_the_same(scene):
     assert small.scale == 0.5 and small.depth.shape == (150, 200)
     full = depth_pass([vf, vb], f, CAM, SoftwareRenderer())
     n = vertex_normals(vb, f)
-    a = point_visibility(vb, n, project(vb, CAM), 1, full) > 0
-    b = point_visibility(vb, n, project(vb, CAM), 1, small) > 0
+    a = point_visibility(vb, n, project(vb, CAM), 1, full, skip_edges=False) > 0
+    b = point_visibility(vb, n, project(vb, CAM), 1, small, skip_edges=False) > 0
     assert (a == b).mean() > 0.97
+
+
+def test_outline_pixels_are_skipped_without_a_mask(scene):
+    """Along every silhouette outline (the sphere's rim, and where the front sphere crosses the
+    back one) a fit's pixels are as often background as body: they are not sampled."""
+    vf, vb, f, dp = scene
+    n = vertex_normals(vb, f)
+    xy = project(vb, CAM)
+    keep = point_visibility(vb, n, xy, 1, dp, skip_edges=False) > 0
+    inner = point_visibility(vb, n, xy, 1, dp) > 0
+    assert (inner <= keep).all() and inner.sum() < keep.sum()
+    dropped = keep & ~inner
+    d = xy[dropped] - project(BACK_C[None].astype(np.float32), CAM)[0]
+    rim = CAM.fx * BACK_R / np.linalg.norm(BACK_C)                 # the back sphere's outline, px
+    near_rim = np.abs(np.linalg.norm(d, axis=1) - rim) < 4
+    xf = project(FRONT_C[None].astype(np.float32), CAM)[0]
+    near_front = np.abs(np.linalg.norm(xy[dropped] - xf, axis=1) - CAM.fx * FRONT_R / np.linalg.norm(FRONT_C)) < 5
+    assert (near_rim | near_front).mean() > 0.95
