@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 import math
 
+from smplify.appearance.options import AppearanceOptions
 from smplify.errors import ConfigError
 
 __all__ = ["OutputOptions", "add_output_arguments", "VIEW_NAMES", "MESH_FORMATS", "RENDERERS",
@@ -48,6 +49,8 @@ class OutputOptions:
         renderer: ``auto`` (OpenGL through pyrender when EGL or OSMesa works, else the software
             renderer), ``pyrender`` or ``software``.
         video_codec: one of :data:`VIDEO_CODECS` for overlay videos.
+        appearance: colours from the image (texture maps, vertex colours; off by default), see
+            :class:`smplify.appearance.options.AppearanceOptions` and :mod:`smplify.io.appearance_outputs`.
     """
 
     views: tuple[str, ...] = VIEW_NAMES
@@ -60,6 +63,7 @@ class OutputOptions:
     world: bool = False
     renderer: str = "auto"
     video_codec: str = "auto"
+    appearance: AppearanceOptions = AppearanceOptions()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "views", tuple(self.views))
@@ -122,6 +126,10 @@ class OutputOptions:
             world=bool(getattr(args, "world", False)),
             renderer=getattr(args, "renderer", None) or d.renderer,
             video_codec=getattr(args, "video_codec", None) or d.video_codec,
+            appearance=AppearanceOptions(texture=bool(getattr(args, "texture", False)),
+                                         vertex_colors=bool(getattr(args, "vertex_colors", False)),
+                                         texture_size=int(_num(getattr(args, "texture_size", None),
+                                                               d.appearance.texture_size))),
         )
 
 
@@ -162,5 +170,11 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
                    help="largest picture side in pixels after --render-scale, 0 = no limit (default: 2048)")
     g.add_argument("--renderer", choices=RENDERERS,
                    help="auto (OpenGL via EGL/OSMesa, else software; default), pyrender or software")
+    g.add_argument("--texture", action="store_true",
+                   help="colour each body from the photo: person_<i>_textured.glb / .obj+.mtl+.png and "
+                        "overlay_textured.png, side_textured.png")
+    g.add_argument("--vertex-colors", action="store_true",
+                   help="per-vertex colours from the photo: person_<i>_colors.ply")
+    g.add_argument("--texture-size", type=int, metavar="PX", help="texture side in texels (default: 1024)")
     g.add_argument("--video-codec", choices=VIDEO_CODECS,
                    help="overlay video codec: auto (avc1, then vp09, then mp4v; default) or one of them")

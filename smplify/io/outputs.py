@@ -1,6 +1,7 @@
 """`write_fit_outputs`: every file of one fitted image, result.json first.
 
-Order: ``result.json``, ``result.npz``, ``person_<i>.<obj|ply|glb>``, then the pictures
+Order: ``result.json``, ``result.npz``, ``person_<i>.<obj|ply|glb>``, the appearance files
+(``--texture`` / ``--vertex-colors``, :mod:`smplify.io.appearance_outputs`), then the pictures
 ``overlay.png``, ``side.png``, ``keypoints.png`` and ``report.png``. The pictures come last, so a
 renderer that fails (no GL, out of memory, ...) never costs the numbers: everything else is
 written, then a :class:`~smplify.errors.RenderError` says what failed and what was kept.
@@ -101,6 +102,26 @@ def render_result_views(result: FitResult, image_bgr: np.ndarray | None, vertice
     return {k: v for k, v in pics.items() if k in want}, errors
 
 
+def _appearance_files(result, image_bgr, vertices, faces, out, body, opts, renderer, paths) -> Exception | None:
+    """Add the appearance files (:mod:`smplify.io.appearance_outputs`) to ``paths``; an error comes
+    back to be raised once the pictures are written too."""
+    from smplify.errors import ConfigError, SmplifyError
+    from smplify.io.appearance_outputs import write_appearance_outputs
+
+    if not opts.appearance.wanted:
+        return None
+    if image_bgr is None:
+        return ConfigError("--texture / --vertex-colors colour the bodies from the image, and there is none "
+                           "here: give the image with the keypoints, or leave those flags out")
+    try:
+        paths.update(write_appearance_outputs(result, image_bgr, vertices, faces, out, body=body,
+                                              appearance=opts.appearance, options=opts, renderer=renderer))
+    except SmplifyError as e:
+        e.paths = paths  # type: ignore[attr-defined]
+        return e
+    return None
+
+
 def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: str | os.PathLike, *,
                       body=None, options: OutputOptions | None = None, renderer=None) -> dict[str, Path]:
     """Write all files of one fitted image into ``out_dir``; ``result.json`` first.
@@ -127,7 +148,7 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
     out = ensure_output_dir(out_dir)
     paths: dict[str, Path] = {RESULT_JSON: write_result_json(result, out / RESULT_JSON)}
     ok_idx = [i for i, p in enumerate(result.people) if p.ok]
-    need_mesh = bool(ok_idx) and (opts.write_npz or opts.mesh_formats or opts.views)
+    need_mesh = bool(ok_idx) and (opts.write_npz or opts.mesh_formats or opts.views or opts.appearance.wanted)
     vertices, faces = [], None
     if need_mesh:
         if body is None:
@@ -145,7 +166,10 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
                 for i in ok_idx]
         paths.update(write_person_meshes(out, vertices, faces, ok_idx, opts.mesh_formats, world=opts.world,
                                          colors=cols))
+    late = _appearance_files(result, image_bgr, vertices, faces, out, body, opts, renderer, paths) if ok_idx else None
     if not opts.views:
+        if late:
+            raise late
         return paths
     pics, errors = render_result_views(result, image_bgr, vertices, faces, opts, renderer)
     # PNG encoding releases the GIL: encode the pictures side by side.
@@ -161,4 +185,6 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
                           f"{'' if opts.renderer == 'software' else '; try --renderer software'}")
         err.paths = paths  # type: ignore[attr-defined]
         raise err
+    if late:
+        raise late
     return paths

@@ -5,7 +5,7 @@
 
 Fits ``samples/skier.jpg`` (COCO 000000000785) with the CLI, as a user runs it, then:
 
-- round trip: renders the textured body (and the vertex-coloured one) unlit with the fitted
+- round trip (``1024+m``: the annotation also given as the sampling mask): renders the textured body (and the vertex-coloured one) unlit with the fitted
   camera and prints the mean absolute colour error (of 255, RGB) against the photo inside the
   annotated person polygon (``../shared/data/images/coco/test_coco.json``) intersected with the
   rendered silhouette, per texture size and renderer;
@@ -155,9 +155,12 @@ def main() -> int:
     s = body_uv_layout(body).split()
     print(f"{'size':>6} {'extract s':>10} {'texture err':>12} {'(software)':>11} {'vertex err':>11} {'pixels':>7}")
     last = None
-    for size in [int(x) for x in a.sizes.split(",")]:
+    rows = [(int(x), False) for x in a.sizes.split(",")] + ([(1024, True)] if mask is not None else [])
+    for size, with_mask in rows:
         opts = AppearanceOptions(texture=True, vertex_colors=True, texture_size=size)
-        run = lambda: extract_appearance(img, verts, faces, res.camera, body=body, options=opts, renderer=r_auto)  # noqa: E731
+        ms = [mask] if with_mask else None
+        run = lambda: extract_appearance(img, verts, faces, res.camera, body=body, options=opts,  # noqa: E731
+                                         renderer=r_auto, masks=ms)
         t = timed(run, a.repeats)
         app = run()[0]
         errs = []
@@ -168,8 +171,9 @@ def main() -> int:
         vout = r_auto.render(RenderScene((SceneMesh(verts[0], faces, vertex_colors=app.vertex.colors / 255.0),),
                                          res.camera, ambient=1.0))
         verr = roundtrip_error(img, mask if mask is not None else vout.mask, vout)[0]
-        print(f"{size:>6} {t:>10.3f} {errs[0][0]:>12.2f} {errs[1][0]:>11.2f} {verr:>11.2f} {errs[0][1]:>7}")
-        if size == 1024:
+        label = f"{size}+m" if with_mask else str(size)
+        print(f"{label:>6} {t:>10.3f} {errs[0][0]:>12.2f} {errs[1][0]:>11.2f} {verr:>11.2f} {errs[0][1]:>7}")
+        if size == 1024 and not with_mask:
             last = app
             split = split_times(img, verts, faces, res.camera, body, size, r_auto, a.repeats)
     if last is not None:
