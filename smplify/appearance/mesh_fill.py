@@ -8,6 +8,8 @@ mesh that no seen vertex touches.
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
@@ -15,15 +17,21 @@ from scipy.sparse.linalg import spsolve
 __all__ = ["harmonic_fill"]
 
 _PULL = 1e-4
+_LAPLACIANS: dict[tuple[str, int], sp.csr_matrix] = {}
 
 
-def _adjacency(faces: np.ndarray, n: int) -> sp.csr_matrix:
-    f = np.asarray(faces, np.int64)
-    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    a = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)).tocsr()
-    a.data[:] = 1.0  # an edge shared by two faces counts once
-    return a
+def _laplacian(faces: np.ndarray, n: int) -> sp.csr_matrix:
+    """The mesh graph's Laplacian ``D - A`` (an edge shared by two faces counts once), cached per mesh."""
+    f = np.ascontiguousarray(faces, np.int64)
+    key = (hashlib.sha1(f.tobytes()).hexdigest(), n)
+    lap = _LAPLACIANS.get(key)
+    if lap is None:
+        i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+        j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+        a = sp.coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)).tocsr()
+        a.data[:] = 1.0
+        lap = _LAPLACIANS[key] = (sp.diags(np.asarray(a.sum(1)).ravel()) - a).tocsr()
+    return lap
 
 
 def harmonic_fill(faces: np.ndarray, values: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -45,9 +53,9 @@ def harmonic_fill(faces: np.ndarray, values: np.ndarray, known: np.ndarray) -> n
     unk = np.flatnonzero(~known)
     if len(unk) == 0:
         return out
-    a = _adjacency(faces, len(v))
-    lap = sp.diags(np.asarray(a.sum(1)).ravel()) - a
+    lap = _laplacian(faces, len(v))
     luu = lap[unk][:, unk] + _PULL * sp.identity(len(unk))
     rhs = -(lap[unk][:, np.flatnonzero(known)] @ v[known]) + _PULL * v[known].mean(0)
     out[unk] = np.asarray(spsolve(luu.tocsc(), rhs)).reshape(len(unk), -1)
     return out
+

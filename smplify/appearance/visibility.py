@@ -67,11 +67,15 @@ def depth_pass(vertices: Sequence[np.ndarray], faces: np.ndarray, camera: Camera
     """
     s = min(1.0, max_side / max(camera.width, camera.height))
     cam = camera.scaled(s) if s < 1.0 else camera
-    out = renderer.render(RenderScene(tuple(SceneMesh(v, faces) for v in vertices), cam), labels=True)
-    k = 2 * max(1, int(round(EDGE_PX * s))) + 1
-    kernel = np.ones((k, k), np.uint8)
-    inner = cv2.erode(out.labels, kernel) == cv2.dilate(out.labels, kernel)
-    return DepthPass(out.depth, out.labels, cam, s, inner)
+    # One person: the mask is the label buffer, and the renderer's label pass is not needed.
+    one = len(vertices) == 1
+    out = renderer.render(RenderScene(tuple(SceneMesh(v, faces) for v in vertices), cam), labels=not one)
+    labels = np.where(out.mask, 0, -1).astype(np.int16) if one else out.labels
+    inner = None
+    if EDGE_PX > 0:
+        kernel = np.ones((2 * max(1, round(EDGE_PX * s)) + 1,) * 2, np.uint8)
+        inner = cv2.erode(labels, kernel) == cv2.dilate(labels, kernel)
+    return DepthPass(out.depth, labels, cam, s, inner)
 
 
 def project(points: np.ndarray, camera: Camera) -> np.ndarray:
