@@ -24,6 +24,9 @@ PUBLIC = {
                    "write_result_json", "write_result_npz", "write_fit_outputs", "write_mesh",
                    "VideoWriter", "atomic_path", "atomic_write_bytes", "atomic_write_text",
                    "atomic_save_npz", "atomic_torch_save", "ensure_output_dir"],
+    "smplify.appearance": ["AppearanceOptions", "extract_appearance", "video_appearance", "combine_appearances",
+                           "PersonAppearance", "VertexColors", "TextureMap", "UVLayout", "SeamSplit",
+                           "body_uv_layout"],
     "smplify.render": ["Renderer", "RenderOutput", "get_renderer", "available_renderer", "RenderScene",
                        "SceneMesh", "side_view_scene", "ViewOptions", "render_overlay", "render_result_overlay",
                        "render_side", "draw_keypoints", "make_report", "person_meshes",
@@ -32,7 +35,7 @@ PUBLIC = {
 
 # Every module of these packages declares __all__ and every name in it exists.
 MODULE_PACKAGES = ("smplify.keypoints", "smplify.body", "smplify.detectors", "smplify.priors",
-                   "smplify.io", "smplify.render")
+                   "smplify.io", "smplify.render", "smplify.appearance")
 
 
 def _check_resolves(modname: str) -> list[str]:

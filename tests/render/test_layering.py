@@ -17,9 +17,9 @@ import smplify
 ROOT = Path(smplify.__file__).resolve().parent
 # What each package may import from smplify: the layers below it (and itself).
 ALLOWED = {
-    "smplify.render": ("smplify.render", "smplify.camera", "smplify.errors", "smplify.keypoints",
+    "smplify.render": ("smplify.render", "smplify.camera", "smplify.errors", "smplify.keypoints", "smplify._lazy",
                        "smplify.util"),
-    "smplify.appearance": ("smplify.appearance", "smplify.render", "smplify.body", "smplify.camera",
+    "smplify.appearance": ("smplify.appearance", "smplify.render", "smplify.body", "smplify.camera", "smplify._lazy",
                            "smplify.errors", "smplify.util"),
 }
 
