@@ -1,4 +1,5 @@
-"""The texture layout of a body model: anny's MakeHuman UVs, or those an SMPL-family file carries."""
+"""The texture layout of a body model: anny's MakeHuman UVs (``anny``, ``anny-hands-face``: the
+same mesh), or those an SMPL-family file carries."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ def body_uv_layout(body) -> UVLayout:
         ModelFileError: the model has no texture coordinates (vertex colours still work).
     """
     faces = np.asarray(body.faces.detach().cpu().numpy() if hasattr(body.faces, "detach") else body.faces, np.int64)
-    if getattr(body, "name", None) == "anny":
+    if str(getattr(body, "name", "")).startswith("anny"):  # anny and anny-hands-face share one mesh
         return anny_uv_layout(faces)
     source = getattr(body, "source", None)
     if source:
