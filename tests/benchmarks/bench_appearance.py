@@ -124,6 +124,50 @@ def dataclasses_replace(mesh, vertices):
     return dataclasses.replace(mesh, vertices=vertices.astype(np.float32))
 
 
+def size_row(img, mask, res, verts, faces, body, s, size, with_mask, renderers, repeats):
+    """Print one table row (time, texture and vertex-colour round trips); returns the appearance."""
+    from smplify.appearance.extract import extract_appearance
+    from smplify.appearance.options import AppearanceOptions
+    from smplify.render.scene import RenderScene, SceneMesh
+
+    opts = AppearanceOptions(texture=True, vertex_colors=True, texture_size=size)
+    ms = [mask] if with_mask else None
+    run = lambda: extract_appearance(img, verts, faces, res.camera, body=body, options=opts,  # noqa: E731
+                                     renderer=renderers[0], masks=ms)
+    t = timed(run, repeats)
+    app = run()[0]
+    errs = []
+    for r in renderers:
+        out = r.render(RenderScene((SceneMesh(verts[0][s.vertex], s.faces, uv=s.uv, texture=app.texture.image),),
+                                   res.camera, ambient=1.0))
+        errs.append(roundtrip_error(img, mask if mask is not None else out.mask, out))
+    vout = renderers[0].render(RenderScene((SceneMesh(verts[0], faces, vertex_colors=app.vertex.colors / 255.0),),
+                                           res.camera, ambient=1.0))
+    verr = roundtrip_error(img, mask if mask is not None else vout.mask, vout)[0]
+    label = f"{size}+m" if with_mask else str(size)
+    print(f"{label:>6} {t:>10.3f} {errs[0][0]:>12.2f} {errs[1][0]:>11.2f} {verr:>11.2f} {errs[0][1]:>7}")
+    return app
+
+
+def validate(glb: Path, folder: Path) -> None:
+    js = ("const v=require('gltf-validator');const fs=require('fs');v.validateBytes(new Uint8Array("
+          "fs.readFileSync(process.argv[1]))).then(r=>console.log(JSON.stringify(r.issues)))")
+    outp = subprocess.run(["node", "-e", js, str(glb)], cwd=folder, capture_output=True, text=True)
+    iss = json.loads(outp.stdout)
+    print(f"gltf-validator: {iss['numErrors']} errors, {iss['numWarnings']} warnings, "
+          f"{iss['numInfos']} infos, {iss['numHints']} hints")
+
+
+def cli_ratio(tmp: Path, n: int) -> None:
+    plain, flagged = [], []
+    for k in range(n):
+        plain.append(fit_with_cli(tmp / f"plain{k}"))
+        flagged.append(fit_with_cli(tmp / f"tex{k}", ("--texture", "--vertex-colors")))
+    mp, mf = statistics.median(plain), statistics.median(flagged)
+    print(f"whole CLI, median of {n}: plain {mp:.2f} s, --texture --vertex-colors {mf:.2f} s "
+          f"(x{mf / mp:.2f}, +{mf - mp:.2f} s); load average {os.getloadavg()[0]:.1f}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="256,512,1024,2048")
@@ -134,11 +178,8 @@ def main() -> int:
     a = ap.parse_args()
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
     from smplify.appearance.body_uv import body_uv_layout
-    from smplify.appearance.extract import extract_appearance
-    from smplify.appearance.options import AppearanceOptions
     from smplify.io.result_files import load_result
     from smplify.render.renderer import get_renderer
-    from smplify.render.scene import RenderScene, SceneMesh
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_appearance_"))
     t_fit = fit_with_cli(tmp / "fit")
@@ -157,48 +198,20 @@ def main() -> int:
     last = None
     rows = [(int(x), False) for x in a.sizes.split(",")] + ([(1024, True)] if mask is not None else [])
     for size, with_mask in rows:
-        opts = AppearanceOptions(texture=True, vertex_colors=True, texture_size=size)
-        ms = [mask] if with_mask else None
-        run = lambda: extract_appearance(img, verts, faces, res.camera, body=body, options=opts,  # noqa: E731
-                                         renderer=r_auto, masks=ms)
-        t = timed(run, a.repeats)
-        app = run()[0]
-        errs = []
-        for r in (r_auto, r_sw):
-            out = r.render(RenderScene((SceneMesh(verts[0][s.vertex], s.faces, uv=s.uv, texture=app.texture.image),),
-                                       res.camera, ambient=1.0))
-            errs.append(roundtrip_error(img, mask if mask is not None else out.mask, out))
-        vout = r_auto.render(RenderScene((SceneMesh(verts[0], faces, vertex_colors=app.vertex.colors / 255.0),),
-                                         res.camera, ambient=1.0))
-        verr = roundtrip_error(img, mask if mask is not None else vout.mask, vout)[0]
-        label = f"{size}+m" if with_mask else str(size)
-        print(f"{label:>6} {t:>10.3f} {errs[0][0]:>12.2f} {errs[1][0]:>11.2f} {verr:>11.2f} {errs[0][1]:>7}")
+        app = size_row(img, mask, res, verts, faces, body, s, size, with_mask, (r_auto, r_sw), a.repeats)
         if size == 1024 and not with_mask:
             last = app
             split = split_times(img, verts, faces, res.camera, body, size, r_auto, a.repeats)
     if last is not None:
         print("split at 1024 (median s): " + ", ".join(f"{k} {v:.3f}" for k, v in split.items())
               + f"  [{r_auto.name}]")
-    if a.validator or a.cli:
+    if a.validator and last is not None:
         from smplify.io.appearance_outputs import write_person_appearance
 
         files = write_person_appearance(tmp, 0, verts[0], faces, last, s)
-        if a.validator:
-            js = ("const v=require('gltf-validator');const fs=require('fs');v.validateBytes(new Uint8Array("
-                  "fs.readFileSync(process.argv[1]))).then(r=>console.log(JSON.stringify(r.issues)))")
-            outp = subprocess.run(["node", "-e", js, str(files["person_0_textured.glb"])], cwd=a.validator,
-                                  capture_output=True, text=True)
-            iss = json.loads(outp.stdout)
-            print(f"gltf-validator: {iss['numErrors']} errors, {iss['numWarnings']} warnings, "
-                  f"{iss['numInfos']} infos, {iss['numHints']} hints")
+        validate(files["person_0_textured.glb"], a.validator)
     if a.cli:
-        plain, flagged = [], []
-        for k in range(a.cli):
-            plain.append(fit_with_cli(tmp / f"plain{k}"))
-            flagged.append(fit_with_cli(tmp / f"tex{k}", ("--texture", "--vertex-colors")))
-        mp, mf = statistics.median(plain), statistics.median(flagged)
-        print(f"whole CLI, median of {a.cli}: plain {mp:.2f} s, --texture --vertex-colors {mf:.2f} s "
-              f"(x{mf / mp:.2f}, +{mf - mp:.2f} s); load average {os.getloadavg()[0]:.1f}")
+        cli_ratio(tmp, a.cli)
     if a.picture and last is not None:
         picture(a.picture, img, res, verts, body, last, r_auto)
         print(f"picture: {a.picture}")
