@@ -70,3 +70,16 @@ def test_vertex_colors_match_the_photo(scene):
     err = np.abs(out.color[m] * 255 - img[m][:, ::-1].astype(np.float32)).mean()
     assert err < 20.0  # one colour per vertex: the checker's edges blur
     assert (app.vertex.weight > 0).mean() > 0.3 and (app.vertex.weight == 0).mean() > 0.3
+
+
+def test_bad_inputs_say_what_is_wrong(scene):
+    from smplify.errors import ShapeError
+
+    body, v, truth, img, mask, app = scene
+    f = body.faces.numpy()
+    with pytest.raises(ShapeError, match="mask of person 0"):
+        extract_appearance(img, [v], f, CAM, body=body, renderer=SW, masks=[mask[:-1]])
+    with pytest.raises(ShapeError, match="camera is 320x400"):
+        extract_appearance(img[:-1], [v], f, CAM, body=body, renderer=SW)
+    with pytest.raises(ShapeError, match="uint8 BGR"):
+        extract_appearance(img.astype(np.float32), [v], f, CAM, body=body, renderer=SW)
