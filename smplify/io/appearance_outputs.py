@@ -8,7 +8,8 @@ Per fitted person ``i`` (its index in ``result.people``):
 - with the texture and the overlay / side views asked for: ``overlay_textured.png`` and
   ``side_textured.png`` (everybody in one picture, as ``overlay.png`` and ``side.png``).
 
-Nothing here changes the fit. Colours come from :func:`smplify.appearance.extract_appearance`.
+Nothing here changes the fit. Colours come from :func:`smplify.appearance.extract_appearance`;
+a person who carries a mask (``--mask``) is sampled only inside it.
 """
 
 from __future__ import annotations
@@ -49,6 +50,14 @@ def write_person_appearance(out_dir: str | os.PathLike, index: int, vertices: np
     return out
 
 
+def _mask(person, camera) -> np.ndarray | None:
+    """The person's mask (``--mask``: the user's or the detector's) as an image-sized bool map, if any."""
+    m = getattr(person.keypoints2d, "mask", None)
+    if m is None or tuple(m.image_size) != (camera.height, camera.width):
+        return None
+    return m.binary()
+
+
 def write_appearance_outputs(result, image_bgr: np.ndarray, vertices: Sequence[np.ndarray], faces: np.ndarray,
                              out_dir: str | os.PathLike, *, body, appearance: AppearanceOptions, options=None,
                              renderer=None) -> dict[str, Path]:
@@ -76,9 +85,10 @@ def write_appearance_outputs(result, image_bgr: np.ndarray, vertices: Sequence[n
     from smplify.render.views import body_up_vectors
 
     r = renderer or get_renderer(getattr(options, "renderer", "auto"))
-    apps = extract_appearance(image_bgr, vertices, faces, result.camera, body=body, options=appearance, renderer=r)
-    split = body_uv_layout(body).split() if appearance.texture else None
     idx = [i for i, p in enumerate(result.people) if p.ok]
+    apps = extract_appearance(image_bgr, vertices, faces, result.camera, body=body, options=appearance, renderer=r,
+                              masks=[_mask(result.people[i], result.camera) for i in idx])
+    split = body_uv_layout(body).split() if appearance.texture else None
     world = bool(getattr(options, "world", False))
     out: dict[str, Path] = {}
     for i, v, a in zip(idx, vertices, apps):

@@ -62,3 +62,25 @@ def test_a_model_without_uvs_keeps_the_other_files(tmp_path):
     assert {"result.json", "overlay.png", "person_0.obj"} <= set(e.value.paths)
     with pytest.raises(ConfigError, match="from the image"):
         write_fit_outputs(res, None, tmp_path / "noimg", body=body, options=opts)
+
+
+def test_a_persons_mask_limits_the_sampling(tmp_path):
+    """With ``--mask`` the people carry masks; appearance samples only inside them (here person 0's
+    mask is empty, so nothing of person 0 is sampled: its colours are all filled, i.e. uniform)."""
+    import dataclasses
+
+    import trimesh
+
+    from smplify.keypoints.person_mask import PersonMask
+
+    body = anny()
+    res = blob_result(body, n_people=2)
+    empty = PersonMask(np.zeros((1, 1), np.float32), (0, 0), (res.camera.height, res.camera.width), "user")
+    p0 = dataclasses.replace(res.people[0], keypoints2d=res.people[0].keypoints2d.with_mask(empty))
+    res = dataclasses.replace(res, people=(p0,) + tuple(res.people[1:]))
+    write_fit_outputs(res, image(res.camera), tmp_path, body=body, options=OutputOptions(
+        renderer="software", views=(), mesh_formats=(), appearance=AppearanceOptions(vertex_colors=True)))
+    c0 = np.asarray(trimesh.load(tmp_path / "person_0_colors.ply", process=False).visual.vertex_colors)[:, :3]
+    c1 = np.asarray(trimesh.load(tmp_path / "person_1_colors.ply", process=False).visual.vertex_colors)[:, :3]
+    assert (c0 == 0).all()                       # no seen vertex: nothing to fill from
+    assert c1.std(0).mean() > 20                 # the random image's colours
