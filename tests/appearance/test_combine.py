@@ -10,7 +10,7 @@ from smplify.appearance.extract import extract_appearance
 from smplify.appearance.options import AppearanceOptions
 from smplify.errors import ShapeError
 from smplify.render.software_renderer import SoftwareRenderer
-from synth import CAM, anny, photo, posed_vertices, truth_texture
+from appearance_synth import CAM, anny, photo, posed_vertices, truth_texture
 
 SW = SoftwareRenderer()
 OPTS = AppearanceOptions(texture=True, vertex_colors=True, texture_size=256)

@@ -20,7 +20,7 @@ from smplify.appearance.options import AppearanceOptions
 from smplify.io.appearance_outputs import write_person_appearance
 from smplify.io.textured_obj import png_bytes
 from smplify.render.software_renderer import SoftwareRenderer
-from synth import CAM, anny, photo, posed_vertices, truth_texture
+from appearance_synth import CAM, anny, photo, posed_vertices, truth_texture
 
 
 @pytest.fixture(scope="module")

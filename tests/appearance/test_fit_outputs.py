@@ -13,7 +13,7 @@ from smplify.appearance.options import AppearanceOptions
 from smplify.errors import ConfigError, ModelFileError
 from smplify.io.options import OutputOptions, add_output_arguments
 from smplify.io.outputs import write_fit_outputs
-from synth import anny
+from appearance_synth import anny
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "io"))
 from fake_fit import BlobBody, blob_result  # noqa: E402

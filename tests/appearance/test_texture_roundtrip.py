@@ -11,7 +11,7 @@ from smplify.appearance.options import AppearanceOptions
 from smplify.appearance.body_uv import body_uv_layout
 from smplify.render.scene import RenderScene, SceneMesh
 from smplify.render.software_renderer import SoftwareRenderer
-from synth import CAM, anny, photo, posed_vertices, truth_texture
+from appearance_synth import CAM, anny, photo, posed_vertices, truth_texture
 
 SW = SoftwareRenderer()
 

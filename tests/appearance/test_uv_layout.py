@@ -13,7 +13,7 @@ from smplify.appearance.body_uv import body_uv_layout
 from smplify.appearance.smpl_uv import smpl_uv_layout
 from smplify.appearance.texel_map import texel_map
 from smplify.errors import ModelFileError
-from synth import anny
+from appearance_synth import anny
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
 from smpl_synth import make_model, write_npz  # noqa: E402
