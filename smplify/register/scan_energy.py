@@ -146,6 +146,8 @@ def stage_energy(body, params, free, stage, target: ScanTarget, rnd: Round, prio
     use_lm = target.landmarks is not None and w("landmarks") > 0
     T = params.T
     vf = _vertex_faces(faces_t.numpy(), body.num_vertices)
+    pose_prior, bending, shape_prior = (getattr(priors.terms.get(n), "prior", None)
+                                        for n in ("pose_prior", "bending", "shape_prior"))
 
     def energy(x, idx):
         p = params.model(x, free, idx)
@@ -164,12 +166,12 @@ def stage_energy(body, params, free, stage, target: ScanTarget, rnd: Round, prio
         if use_lm:
             e = e + w("landmarks") * landmark_energy(out.keypoints, target.landmarks[fr],
                                                      target.landmark_weight[fr] * out.keypoint_valid, 5.0)
-        if w("pose_prior") > 0 and priors.pose is not None:
-            e = e + w("pose_prior") * priors.pose(p["pose"])
-        if w("bending") > 0 and priors.bending is not None:
-            e = e + w("bending") * priors.bending(p["pose"])
-        if w("shape_prior") > 0 and priors.shape is not None and "shape" in free:
-            e = e + w("shape_prior") * priors.shape(p["shape"]) / T
+        if w("pose_prior") > 0 and pose_prior is not None:
+            e = e + w("pose_prior") * pose_prior(p["pose"])
+        if w("bending") > 0 and bending is not None:
+            e = e + w("bending") * bending(p["pose"])
+        if w("shape_prior") > 0 and shape_prior is not None and "shape" in free:
+            e = e + w("shape_prior") * shape_prior(p["shape"]) / T
         for term in extra_terms:
             e = e + term(p, out, stage)
         return e.view(len(idx), T).sum(1)
