@@ -376,7 +376,7 @@ def _refit_last(body, kp, cam, cfg, priors, init: dict, gt: np.ndarray) -> tuple
 
     prob = dataclasses.replace(prepare_problem(body, [kp], [cam], cfg, "h36m17", (0.0,)), init=init)
     last = dataclasses.replace(cfg.stages[-1], max_iters=200)
-    bf = fit_batch(body, prob, cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False)), priors,
+    bf = fit_batch(body, prob, cfg.without_camera(), priors,
                    stages=(last,))
     with torch.no_grad():
         fit3d = body(**bf.params, layout="h36m17").keypoints[0].numpy()

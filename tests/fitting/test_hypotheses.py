@@ -157,15 +157,12 @@ def _coco_person(body, offset_px: float = 0.0):
 
 def test_stage_energy_matches_the_optimiser_start(body):
     """stage_energy scores parameters without moving them: a zero-iteration fit's energy."""
-    import dataclasses
-
     from smplify.fitting.config import FitConfig
     from smplify.fitting.core import stage_energy
     from smplify.fitting.fitter import prepare_problem
     from smplify.fitting.terms import build_priors
 
-    cfg = FitConfig()
-    cfg = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    cfg = FitConfig().without_camera()
     cam, kp = _coco_person(body, offset_px=3.0)
     prob = prepare_problem(body, [kp, kp], [cam, cam], cfg, "coco17", (0.0,))
     priors = build_priors(body, cfg.priors)
@@ -191,15 +188,12 @@ def test_stage_energy_matches_the_optimiser_start(body):
 
 def test_stage_depth_weight_pulls_the_depth_towards_its_estimate(body):
     """The ``depth`` term adds ``depth * ((z - z0) / z0)**2``; 0 leaves the energy alone."""
-    import dataclasses
-
     from smplify.fitting.config import FitConfig
     from smplify.fitting.core import stage_energy
     from smplify.fitting.fitter import prepare_problem
     from smplify.fitting.terms import build_priors
 
-    cfg = FitConfig()
-    cfg = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    cfg = FitConfig().without_camera()
     cam, kp = _coco_person(body, offset_px=3.0)
     prob = prepare_problem(body, [kp], [cam], cfg, "coco17", (0.0,))
     priors = build_priors(body, cfg.priors)
