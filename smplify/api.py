@@ -38,8 +38,7 @@ def _body(model):
 
 
 def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny",
-                  config: FitConfig | None = None, image_path: str | None = None,
-                  extra_terms: Sequence[Callable] = ()) -> FitResult:
+                  config: FitConfig | None = None, image_path: str | None = None) -> FitResult:
     """Fit a body to each person's 2D keypoints.
 
     Args:
@@ -49,15 +48,13 @@ def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny"
             :class:`~smplify.body.base.BodyModel`.
         config: :class:`~smplify.fitting.config.FitConfig` (defaults when ``None``).
         image_path: recorded in the result.
-        extra_terms: extra energy terms, see :func:`smplify.fitting.core.fit_batch`.
     Returns:
         :class:`FitResult`; a person with too few usable keypoints has ``ok=False``.
     """
     from smplify.fitting.fitter import fit_people
 
     body, spec = _body(model)
-    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path,
-                      extra_terms=extra_terms)
+    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path)
 
 
 def keypoint_reader(path: str | os.PathLike, layout: str | None = None):
@@ -122,27 +119,52 @@ def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path:
 
 
 def people_source(*, keypoints=None, layout: str | None = None, detector: str = "blazepose",
-                  detector_options: dict | None = None) -> Callable[[], Callable]:
+                  detector_options: dict | None = None, mask: str | None = None) -> Callable[[], Callable]:
     """A factory of ``source(image_bgr, image_path) -> people`` for :func:`smplify.photos.batch.fit_photos`.
 
     ``keypoints``: a keypoint file / folder (read, no detector), a list of :class:`Keypoints2D`
     (the same people for every image), or ``None`` (the ``detector`` spec with its options runs).
-    The file's reader is built, and so checked, here; the detector is built when the factory is
-    called (in the reading thread).
+    ``mask``: the people's masks, a PNG file or folder (see ``smplify.detectors.user_masks``), or
+    ``"auto"`` (the bundled BlazePose's own). The file's reader is built, and so checked, here;
+    the detector is built when the factory is called (in the reading thread).
     """
     if keypoints is None:
         def make_detector():
             from smplify.photos.detect import detector_beside_fitting
 
             det = detector_beside_fitting(detector, detector_options)
-            return lambda image, path: det.detect(image, image_path=path)
+            if mask == "auto":
+                det.enable_masks("roi+selfie")
+            return _with_masks(lambda image, path: det.detect(image, image_path=path), mask)
 
         return make_detector
     if isinstance(keypoints, (str, os.PathLike)):
         reader = keypoint_reader(keypoints, layout)
-        return lambda: (lambda image, path: load_keypoints_file(keypoints, layout, path, reader=reader))
+        read = lambda image, path: load_keypoints_file(keypoints, layout, path, reader=reader)  # noqa: E731
+        return lambda: _with_masks(read, mask)
     given = list(keypoints)
-    return lambda: (lambda image, path: given)
+    return lambda: _with_masks(lambda image, path: given, mask)
+
+
+def _with_masks(source: Callable, mask: str | None) -> Callable:
+    """``source`` whose people carry the masks of the ``mask`` file or folder (in the source's order)."""
+    if not mask or mask == "auto":
+        return source
+
+    def masked(image, path):
+        people = list(source(image, path))
+        if image is None:
+            return people
+        import sys
+
+        from smplify.detectors.user_masks import attach_user_masks
+
+        people, note = attach_user_masks(people, mask, path, image.shape[:2])
+        if note:
+            print(f"smplify: note: {note}", file=sys.stderr)
+        return people
+
+    return masked
 
 
 def fit_images(images, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",

@@ -36,6 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--layout", metavar="NAME", default=None,
                         help="layout of --keypoints: coco17, body25, blazepose33, wholebody133, h36m17, ... "
                              "(needed for CSV/NPY; with JSON it must agree with the file)")
+    parser.add_argument("--mask", metavar="FILE_OR_DIR", default=None,
+                        help="person masks, written as DIR/<stem>/mask.png: a binary or label PNG, or a folder "
+                             "of <image stem>.png / <stem>_<person>.png; 'auto': the bundled detector's")
     cam = parser.add_argument_group("camera (default: EXIF focal length, else a 55 degree field of view)")
     ex = cam.add_mutually_exclusive_group()
     ex.add_argument("--focal", type=float, metavar="PX", help="focal length in pixels")
@@ -63,18 +66,11 @@ def run(args: argparse.Namespace) -> int:
     from smplify.cli.video_args import run_video_inputs, wants_video
 
     if wants_video(args):  # video files, quoted globs, .txt frame lists, folders with --sequence
+        if getattr(args, "mask", None):
+            raise ConfigError("--mask works on images only for now (video frames keep no masks); "
+                              "fit the frames as images, or drop --mask")
         return run_video_inputs(args)
     return run_photos(args)
-
-
-def _pose_prior_for(model: str, cfg, args: argparse.Namespace):
-    """The shipped GMM/VAE are trained on anny's rig; SMPL-family fits default to the L2 prior."""
-    family = model.split(":", 1)[0].lower()
-    if getattr(args, "pose_prior", None) is None and family != "anny" and cfg.priors.pose_prior in ("gmm", "vae"):
-        print(f"smplify: note: no shipped pose prior for the {family} rig; using the L2 pose prior "
-              f"(choose with --pose-prior l2|none)", file=sys.stderr)
-        return cfg.replace(priors=dataclasses.replace(cfg.priors, pose_prior="l2"))
-    return cfg
 
 
 def run_photos(args: argparse.Namespace) -> int:
@@ -88,15 +84,16 @@ def run_photos(args: argparse.Namespace) -> int:
         raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
     t_main = getattr(args, "started", None) or time.perf_counter()
     opts = OutputOptions.from_args(args)  # a bad output flag fails before any fitting
-    cfg = _pose_prior_for(args.model, config_from_args(args), args)
+    cfg = config_from_args(args)
     ranking = ranking_from_args(args) if not args.keypoints or args.max_people else None
     if args.batch < 1:
         raise ConfigError(f"--batch {args.batch} must be >= 1 (photos fitted together)")
     images = collect_images(args.inputs)
     source = _check_run_settings(args, images)
+    source = source or api.people_source(detector=args.detector or "blazepose",
+                                         detector_options=detector_options(args), mask=args.mask)
     fits = api.fit_images(images, source=source, model=args.model, focal=args.focal, fov=args.fov,
                           intrinsics=args.intrinsics, config=cfg, ranking=ranking,
-                          detector=args.detector or "blazepose", detector_options=detector_options(args),
                           batch_images=args.batch, batch_people=2 * args.batch)
     report = _Report(args, len(images), t_main)
     # One writer thread: a batch's files are written while the next batch fits (zlib, PNG and the
@@ -121,8 +118,14 @@ def _write(fit, out_dir: Path, args: argparse.Namespace, opts, report) -> dict:
     from smplify.io.outputs import write_fit_outputs
 
     result = dataclasses.replace(fit.result, body_model=args.model)
-    return dict(write_fit_outputs(result, fit.image, out_dir, body=load_body_model(args.model), options=opts,
-                                  timings=report.io))
+    paths = dict(write_fit_outputs(result, fit.image, out_dir, body=load_body_model(args.model), options=opts,
+                                   timings=report.io))
+    if args.mask and any(p.keypoints2d.mask is not None for p in result.people):
+        from smplify.io.mask_png import write_mask_png
+
+        paths["mask.png"] = write_mask_png(out_dir / "mask.png", [p.keypoints2d for p in result.people],
+                                           fit.image.shape[:2])
+    return paths
 
 
 class _Report:
@@ -216,10 +219,15 @@ def _check_run_settings(args: argparse.Namespace, images: list[Path]):
 
         get_layout(args.layout)  # LayoutError naming the known layouts
     source = None
+    if args.mask == "auto" and (args.keypoints or (args.detector or "blazepose").lower() != "blazepose"):
+        raise ConfigError("--mask auto takes the masks of the bundled blazepose detector; with --keypoints "
+                          "or another detector give mask files: --mask FILE_OR_DIR")
+    if args.mask and args.mask != "auto" and not Path(args.mask).exists():
+        raise ConfigError(f"--mask {args.mask!r} does not exist; give a mask PNG, a folder of them, or 'auto'")
     if args.keypoints:
         from smplify import api
 
-        source = api.people_source(keypoints=args.keypoints, layout=args.layout)
+        source = api.people_source(keypoints=args.keypoints, layout=args.layout, mask=args.mask)
         if images and Path(args.keypoints).is_file():  # one file for all images: a malformed file fails once
             source()(None, str(images[0]))
         if len(images) > 1 and not Path(args.keypoints).is_dir():

@@ -20,8 +20,8 @@ __all__ = ["add_fit_arguments", "add_people_arguments", "config_from_args", "ran
 def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
     """The "fitting" and "people" argument groups."""
     g = parser.add_argument_group("fitting")
-    g.add_argument("--pose-prior", choices=("gmm", "vae", "l2", "none"), default=None,
-                   help="pose prior (default: gmm for anny; l2 for SMPL-family models)")
+    g.add_argument("--pose-prior", choices=("auto", "gmm", "vae", "l2", "none"), default=None,
+                   help="pose prior (default auto: the shipped GMM for anny's rig, L2 for SMPL-family models)")
     g.add_argument("--pose-space", choices=("axis_angle", "vae_latent"), default=None,
                    help="optimise joint rotations (default) or the VAE latent code (needs --pose-prior vae)")
     g.add_argument("--no-capsules", action="store_true", help="switch off the interpenetration penalty")

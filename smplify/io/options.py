@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 import math
 
+from smplify.appearance.options import AppearanceOptions
 from smplify.errors import ConfigError
 
 __all__ = ["OutputOptions", "add_output_arguments", "VIEW_NAMES", "MESH_FORMATS", "RENDERERS",
@@ -50,6 +51,8 @@ class OutputOptions:
             second of GL probing and set-up), ``pyrender`` (OpenGL through EGL or OSMesa) or
             ``auto`` (pyrender when EGL or OSMesa works, else software).
         video_codec: one of :data:`VIDEO_CODECS` for overlay videos.
+        appearance: colours from the image (texture maps, vertex colours; off by default), see
+            :class:`smplify.appearance.options.AppearanceOptions` and :mod:`smplify.io.appearance_outputs`.
     """
 
     views: tuple[str, ...] = VIEW_NAMES
@@ -62,6 +65,7 @@ class OutputOptions:
     world: bool = False
     renderer: str = "software"
     video_codec: str = "auto"
+    appearance: AppearanceOptions = AppearanceOptions()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "views", tuple(self.views))
@@ -124,6 +128,10 @@ class OutputOptions:
             world=bool(getattr(args, "world", False)),
             renderer=getattr(args, "renderer", None) or d.renderer,
             video_codec=getattr(args, "video_codec", None) or d.video_codec,
+            appearance=AppearanceOptions(texture=bool(getattr(args, "texture", False)),
+                                         vertex_colors=bool(getattr(args, "vertex_colors", False)),
+                                         texture_size=int(_num(getattr(args, "texture_size", None),
+                                                               d.appearance.texture_size))),
         )
 
 
@@ -165,6 +173,12 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--renderer", choices=RENDERERS,
                    help="software (default: no start-up, the same pictures), pyrender (OpenGL via EGL/OSMesa) "
                         "or auto (pyrender when OpenGL works, else software)")
+    g.add_argument("--texture", action="store_true",
+                   help="colour each body from the photo: person_<i>_textured.glb / .obj+.mtl+.png and "
+                        "overlay_textured.png, side_textured.png")
+    g.add_argument("--vertex-colors", action="store_true",
+                   help="per-vertex colours from the photo: person_<i>_colors.ply")
+    g.add_argument("--texture-size", type=int, metavar="PX", help="texture side in texels (default: 1024)")
     g.add_argument("--video-codec", choices=VIDEO_CODECS,
                    help="overlay video codec: auto (avc1, else mp4v; default), or one of them (vp09 plays in "
                         "browsers but encodes 0.26 CPU-s per frame)")

@@ -66,7 +66,7 @@ def _read(item) -> tuple[str | None, np.ndarray]:
         if item.ndim != 3 or item.shape[2] != 3:
             raise InputFileError(f"image array has shape {item.shape}, expected (H, W, 3) uint8 BGR")
         return None, item
-    from smplify.detectors.base import read_image
+    from smplify.util.images import read_image
 
     return str(item), read_image(item)
 

@@ -351,7 +351,7 @@ def _body_on_truth(body, priors, gt: np.ndarray) -> dict:
     for _ in range(600):
         opt.zero_grad()
         k = body(pose, shape, go, tr, layout="h36m17").keypoints[0]
-        e = ((k[LIMBS] - g[LIMBS]) ** 2).sum() + 1e-3 * priors.pose(pose).sum()
+        e = ((k[LIMBS] - g[LIMBS]) ** 2).sum() + 1e-3 * priors.terms["pose_prior"].prior(pose).sum()
         e.backward()
         opt.step()
     return {"pose": pose.detach(), "shape": shape, "global_orient": go.detach(), "transl": tr.detach()}
@@ -376,7 +376,7 @@ def _refit_last(body, kp, cam, cfg, priors, init: dict, gt: np.ndarray) -> tuple
 
     prob = dataclasses.replace(prepare_problem(body, [kp], [cam], cfg, "h36m17", (0.0,)), init=init)
     last = dataclasses.replace(cfg.stages[-1], max_iters=200)
-    bf = fit_batch(body, prob, cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False)), priors,
+    bf = fit_batch(body, prob, cfg.without_camera(), priors,
                    stages=(last,))
     with torch.no_grad():
         fit3d = body(**bf.params, layout="h36m17").keypoints[0].numpy()

@@ -46,8 +46,8 @@ def test_choose_fit_layout(body):
 
 def test_depth_from_similar_triangles(body):
     cam, xy, _, _ = _scene(body, yaw=0.0, z=5.0)
-    from smplify.fitting.fitter import _rest
-    _, rest3d = _rest(body, "coco17_feet")
+    from smplify.fitting.problem import rest_keypoints
+    _, rest3d = rest_keypoints(body, "coco17_feet")
     from smplify.keypoints import get_layout
     z = estimate_depth(xy, np.ones(len(xy)), rest3d, get_layout("coco17_feet").joints, cam.fx)
     assert 4.0 < z < 6.0
@@ -70,6 +70,35 @@ def test_fit_recovers_synthetic_body(body):
     back = FitResult.from_dict(d)
     assert np.allclose(back.people[0].pose, p.pose, atol=1e-5)
     assert d["people"][0]["keypoints3d_coco17"]["xyz"] and len(d["people"][0]["keypoints3d_coco17"]["xyz"]) == 17
+
+
+def test_a_clean_fit_has_no_warnings(body):
+    """The whole body in view, fitted well: no warning at all (neither quality flags nor an
+    ambiguous facing direction)."""
+    cam, xy, _, _ = _scene(body, yaw=0.4, z=4.0)
+    p = fit_people(body, [Keypoints2D("coco17_feet", xy, np.ones(len(xy)))], cam, FitConfig()).people[0]
+    assert p.ok and p.quality.warnings == ()
+
+
+def test_synthetic_fits_meet_a_pa_mpjpe_bound(body):
+    """Six scenes of the synthetic benchmark (``bench_fit_synthetic.py``: held-out corpus poses,
+    random shapes, cameras and yaws, 2 px noise) with the default settings: PA-MPJPE mean 44 mm,
+    median 38 (one hypothesis instead of the search: 117 / 110; no pose prior: 60 / 62)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import bench_fit_synthetic as syn
+
+    sc = syn.make_scenes(body, 6, 7)
+    pa = []
+    for i in range(6):
+        xy = sc["xy"][i] + np.random.default_rng(i).normal(0, 2, sc["xy"][i].shape)
+        kp = Keypoints2D("coco17_feet", xy.astype(np.float32), np.ones(len(xy), np.float32))
+        p = fit_people(body, [kp], sc["cams"][i], FitConfig()).people[0]
+        gt = sc["xyz"][i]
+        pa.append(np.linalg.norm(syn.procrustes(p.keypoints3d, gt) - gt, axis=-1).mean() * 1000)
+    assert np.mean(pa) < 55.0 and np.median(pa) < 45.0, pa
 
 
 def test_back_facing_person_is_found_by_hypotheses(body):
@@ -242,16 +271,18 @@ def test_rigid_camera_stage_matches_the_body_model(body, kind, tmp_path, monkeyp
     kp = Keypoints2D(layout, xy, out.keypoint_valid.numpy().astype(np.float32))
     cfg = FAST
     prob = prepare_problem(model, [kp, kp], [cam, cam], cfg, layout, (0.0, 180.0))
-    prob.init["pose"] = prob.init["pose"] + 0.2 * torch.randn(prob.init["pose"].shape, generator=g)
-    prob.init["global_orient"] = prob.init["global_orient"] + 0.3 * torch.randn(prob.batch, 3, generator=g)
+    init = dict(prob.init)
+    init["pose"] = init["pose"] + 0.2 * torch.randn(init["pose"].shape, generator=g)
+    init["global_orient"] = init["global_orient"] + 0.3 * torch.randn(prob.batch, 3, generator=g)
+    prob = prob.with_init(init)
     priors = build_priors(model, cfg.priors)
-    cam_stage = core.StageConfig("camera", optimize=("global_orient", "transl"))
+    cam_stage = cfg.camera.as_stage()
     free = ("global_orient", "transl")
     res, noise = {}, None
     for rigid in (True, False):
         monkeypatch.setattr(core, "RIGID_CAMERA_STAGE", rigid)
         P = core._Params(model, prob, priors, False)
-        fn = energy_and_grad(core._stage_energy(model, P, cam_stage, cfg, free, True, ()))
+        fn = energy_and_grad(core._stage_energy(model, P, cam_stage, cfg, free))
         x = P.pack(free)
         noise = 0.05 * torch.randn(x.shape, generator=g) if noise is None else noise
         x = x + noise

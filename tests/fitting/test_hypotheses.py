@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from smplify.camera import Camera, project_points
-from smplify.fitting.fitter import facing_direction
+from smplify.fitting.search import facing_direction
 from smplify.fitting.flips import flip_variants, limb_flip_pairs, world_rotations
 from smplify.fitting.init import yaw_rotvec
 
@@ -60,7 +60,6 @@ def test_flip_keeps_the_projection_and_moves_the_limb(body):
 
 
 def test_retrieval_finds_the_yaw_of_a_corpus_pose(body):
-    pytest.importorskip("smplify.priors.corpus")
     from smplify.fitting.retrieval import corpus_bank, retrieve_starts
 
     bank = corpus_bank(body, "coco17_feet", max_poses=500)
@@ -84,7 +83,6 @@ def test_retrieval_finds_the_yaw_of_a_corpus_pose(body):
 def test_retrieval_moments_match_rotating_every_pose(body):
     """The moment form of the 2D alignment scores equals rotating each bank pose by each yaw and
     aligning it (similarity, least squares) to the keypoints directly."""
-    pytest.importorskip("smplify.priors.corpus")
     from smplify.fitting import retrieval
 
     bank = retrieval.corpus_bank(body, "coco17_feet", max_poses=300)
@@ -159,62 +157,58 @@ def _coco_person(body, offset_px: float = 0.0):
 
 def test_stage_energy_matches_the_optimiser_start(body):
     """stage_energy scores parameters without moving them: a zero-iteration fit's energy."""
-    import dataclasses
-
     from smplify.fitting.config import FitConfig
     from smplify.fitting.core import stage_energy
     from smplify.fitting.fitter import prepare_problem
     from smplify.fitting.terms import build_priors
 
-    cfg = FitConfig()
-    cfg = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    cfg = FitConfig().without_camera()
     cam, kp = _coco_person(body, offset_px=3.0)
     prob = prepare_problem(body, [kp, kp], [cam, cam], cfg, "coco17", (0.0,))
     priors = build_priors(body, cfg.priors)
     e = stage_energy(body, prob, cfg, priors, cfg.stages[-1], chunk=1)
     assert e.shape == (2,) and torch.isfinite(e).all() and float(e[0]) > 0
     assert torch.allclose(e[0], e[1])
-    stage0 = dataclasses.replace(cfg.stages[-1], pose_prior=0.0, bending=0.0, capsules=0.0, shape_prior=0.0)
+    stage0 = cfg.stages[-1].with_weights(pose_prior=0.0, bending=0.0, capsules=0.0, shape_prior=0.0)
     e0 = stage_energy(body, prob, cfg, priors, stage0)
     assert float(e0[0]) < float(e[0])  # the priors add to it
     # the gravity prior adds its weight times its energy of the posed joints
-    assert priors.status["gravity"] == "GravityPrior" and cfg.stages[-1].gravity > 0
-    no_g = dataclasses.replace(cfg.stages[-1], gravity=0.0)
+    w_g = cfg.stages[-1].weights["gravity"]
+    assert priors.status["gravity"] == "GravityPrior" and w_g > 0
+    no_g = cfg.stages[-1].with_weights(gravity=0.0)
     e_ng, joints = stage_energy(body, prob, cfg, priors, no_g, return_joints=True)
-    g = priors.gravity(joints)
+    g = priors.terms["gravity"].prior(joints)
     assert float(g[0]) >= 0.0
-    assert torch.allclose(e - e_ng, cfg.stages[-1].gravity * g, atol=1e-4)
+    assert torch.allclose(e - e_ng, w_g * g, atol=1e-4)
     # the rest pose standing upright in the camera frame costs little (its legs splay 7-8 degrees)
     rest = body.zero_params(1)
     rest["global_orient"] = yaw_rotvec(torch.tensor([0.3]))
-    assert float(priors.gravity(body(**rest).joints)) < 1.0 < float(g[0])
+    assert float(priors.terms["gravity"].prior(body(**rest).joints)) < 1.0 < float(g[0])
 
 
 def test_stage_depth_weight_pulls_the_depth_towards_its_estimate(body):
-    """StageConfig.depth adds ``depth * ((z - z0) / z0)**2``; 0 leaves the energy alone."""
-    import dataclasses
-
+    """The ``depth`` term adds ``depth * ((z - z0) / z0)**2``; 0 leaves the energy alone."""
     from smplify.fitting.config import FitConfig
     from smplify.fitting.core import stage_energy
     from smplify.fitting.fitter import prepare_problem
     from smplify.fitting.terms import build_priors
 
-    cfg = FitConfig()
-    cfg = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
+    cfg = FitConfig().without_camera()
     cam, kp = _coco_person(body, offset_px=3.0)
     prob = prepare_problem(body, [kp], [cam], cfg, "coco17", (0.0,))
     priors = build_priors(body, cfg.priors)
     last = cfg.stages[-1]
-    assert last.depth == 0.0
+    assert last.weights.get("depth", 0.0) == 0.0
     e0 = stage_energy(body, prob, cfg, priors, last)
-    e1 = stage_energy(body, prob, cfg, priors, dataclasses.replace(last, depth=50.0))
-    dz = (prob.init["transl"][:, 2] - prob.depth0) / prob.depth0
+    e1 = stage_energy(body, prob, cfg, priors, last.with_weights(depth=50.0))
+    z0 = prob.data["depth0"]
+    dz = (prob.init["transl"][:, 2] - z0) / z0
     assert float(dz.abs()) > 1e-3  # the start is not exactly at the estimate
     assert torch.allclose(e1 - e0, 50.0 * dz * dz, rtol=1e-4, atol=1e-5)
 
 
 def test_distinct_lowest_skips_near_duplicates():
-    from smplify.fitting.fitter import _distinct_lowest
+    from smplify.fitting.search import _distinct_lowest
 
     joints = torch.zeros(5, 2, 3)
     joints[1, 0, 0] = 0.01   # a near-duplicate of 0
@@ -242,6 +236,40 @@ def test_fit_with_depth_search_keeps_that_many_hypotheses(body):
     assert sel.hyp_energy.shape == (2, 3) and "depth_search" in sel.timings
     assert sel.hyp_facing.shape[1] == len(cfg.hypotheses.yaws_deg) + cfg.hypotheses.retrieved
     assert torch.isfinite(sel.hyp_energy).all()
+
+
+def test_depth_search_picks_the_lowest_distinct_limb_flips(body):
+    """The depth search's candidates: limb flip combinations of the best hypotheses, each more
+    than 5 cm from the others at some joint, in order of their energy at the next stage's
+    weights, the lowest no higher than the best hypothesis itself (flipping nothing is one of
+    the combinations)."""
+    import dataclasses
+
+    from smplify.fitting import search
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.core import stage_energy
+
+    cfg = FitConfig()
+    cfg = cfg.replace(hypotheses=dataclasses.replace(cfg.hypotheses, depth_search=4, depth_search_hyps=2,
+                                                     stage_keep=(), final_flips=0))
+    cam, kp = _coco_person(body, offset_px=2.0)
+    s = search.Search(body, cfg, None, [kp], [cam], "coco17")
+    h = search.starts(s)
+    for step in (search.retrieval, search.camera, search.early_stages):
+        h = step(s, h)
+    d = search.depth_search(s, h)
+    assert d.per_person == 4 and d.energy is None and torch.equal(d.before_flips[0], h.energy)
+    nxt = cfg.stages[cfg.hypotheses.flip_after]
+    best2 = torch.topk(-h.energy[0], 2).indices                   # the hypotheses flipped
+    e_src = stage_energy(body, h.problem, s.no_cam, s.priors, nxt)[best2]
+    e, joints = stage_energy(body, d.problem, s.no_cam, s.priors, nxt, return_joints=True)
+    assert bool((e[1:] >= e[:-1] - 1e-4).all())                    # lowest first
+    assert float(e[0]) <= float(e_src.min()) + 1e-3                 # the best is never lost
+    gaps = (joints[:, None] - joints[None]).norm(dim=-1).amax(-1)   # (4, 4) largest joint distance
+    assert float(gaps[~torch.eye(4, dtype=torch.bool)].min()) > 0.05
+    # the flips move limbs in depth, not on screen: every candidate fits the 2D about as well
+    # as the hypotheses it came from
+    assert float(e.max()) < 3.0 * float(e_src.min()) + 50.0
 
 
 def test_final_flips_refit_the_winner_and_its_flips_and_keep_the_lowest(body):
@@ -314,7 +342,7 @@ def test_fit_with_limb_flips_refits_one_copy_per_bone(body):
 
 
 def test_lowest_per_person_keeps_order_and_skips_nan():
-    from smplify.fitting.fitter import lowest_per_person
+    from smplify.fitting.search import lowest_per_person
 
     E = torch.tensor([[3.0, 1.0, 2.0, 0.5], [float("nan"), 4.0, 9.0, 5.0]])
     assert lowest_per_person(E, 2).tolist() == [1, 3, 5, 7]
@@ -345,12 +373,37 @@ def test_stage_keep_prunes_hypotheses_between_stages(body):
     assert np.median(np.linalg.norm(uv[0][ok] - kp.xy[ok], axis=-1)) < 5.0
 
 
+def test_stage_keep_passes_the_lowest_at_the_next_stage_weights(body):
+    """The hypotheses that enter a pruned stage are each person's ``keep`` lowest at that stage's
+    weights after the stage before, and they go on exactly as if fitted alone from there."""
+    from smplify.fitting import search
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.core import stage_energy
+
+    cfg = FitConfig()
+    cam, kp = _coco_person(body, offset_px=2.0)
+    cam2, kp2 = _coco_person(body, offset_px=-3.0)
+    s = search.Search(body, cfg, None, [kp, kp2], [cam, cam2], "coco17")
+    h = search.camera(s, search.retrieval(s, search.starts(s)))
+    H = h.per_person
+    s1, s2 = cfg.stages[:2]
+    one = search.fit_stages(s, h, (s1,))
+    E = stage_energy(body, one.problem, s.no_cam, s.priors, s2).view(2, H)
+    want = torch.cat([i * H + torch.argsort(E[i])[:3].sort().values for i in range(2)])
+    pruned = search.fit_stages(s, h, (s1, s2), keeps=(0, 3))
+    alone = search.fit_stages(s, one.take(want, {k: v[want] for k, v in one.params.items()}), (s2,))
+    assert pruned.per_person == 3 < H and "prune_stage2" in s.timings
+    for k in alone.params:
+        assert torch.equal(pruned.params[k], alone.params[k])
+    assert torch.equal(pruned.energy, alone.energy)
+
+
 def test_gravity_fades_for_a_person_lying_across_the_image(body):
     """The gravity prior's per-person weight: 1 upright, 0 for a torso across the image."""
     import numpy as np
 
     from smplify.fitting.config import FitConfig
-    from smplify.fitting.fitter import gravity_weight, prepare_problem
+    from smplify.fitting.problem import gravity_weight, prepare_problem
     from smplify.keypoints import Keypoints2D
     from smplify.keypoints.layouts import get_layout
 
@@ -363,8 +416,9 @@ def test_gravity_fades_for_a_person_lying_across_the_image(body):
     xy = kp.xy - c
     lying = Keypoints2D("coco17", np.stack([-xy[:, 1], xy[:, 0]], 1) + c, kp.conf)
     prob = prepare_problem(body, [kp, lying], [cam, cam], cfg, "coco17", (0.0, 180.0))
-    assert prob.gravity[:2].tolist() == [1.0, 1.0] and float(prob.gravity[2:].max()) < 0.05
-    assert math.isclose(float(prob.scale[0]), float(prob.scale[2]), rel_tol=1e-5)
+    gw = prob.data["gravity_weight"]
+    assert gw[:2].tolist() == [1.0, 1.0] and float(gw[2:].max()) < 0.05
+    assert math.isclose(float(prob.data["scale"][0]), float(prob.data["scale"][2]), rel_tol=1e-5)
     # a missing hip and shoulder do not hide that the person lies: the axis falls back on the
     # visible ones (right hip -> right shoulder, ~80 degrees here)
     from smplify.fitting.init import torso_roll
@@ -374,17 +428,15 @@ def test_gravity_fades_for_a_person_lying_across_the_image(body):
     lying2 = Keypoints2D("coco17", lying.xy, conf)
     assert abs(torso_roll(lying2.xy, conf, get_layout("coco17").joints)) > math.radians(75)
     prob = prepare_problem(body, [lying2], [cam], cfg, "coco17", (0.0,))
-    assert float(prob.gravity[0]) < 0.4
+    assert float(prob.data["gravity_weight"][0]) < 0.4
 
 
 def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
     """A winner whose last stage hit ``max_iters`` continues it (``polish_iters``): lower energy,
     the returned energy is that of the returned parameters, and polishing off changes nothing."""
-    import dataclasses
-
     from smplify.fitting.config import FitConfig, apply_overrides
     from smplify.fitting.core import stage_energy
-    from smplify.fitting.fitter import _take, fit_selected
+    from smplify.fitting.fitter import fit_selected
     from smplify.fitting.terms import build_priors
 
     cfg = apply_overrides(FitConfig(), ["stages.3.max_iters=2", "hypotheses.retrieved=0",
@@ -400,7 +452,6 @@ def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
     # the returned energy is the returned parameters' (stage 4's weights), and they are the winner's row
     for k in on.params:
         assert torch.equal(on.params[k][0], on.hyp_params[k][b])
-    prob = _take(on.problem, torch.tensor([b]), {k: v[:1] for k, v in on.params.items()})
-    no_cam = cfg.replace(camera=dataclasses.replace(cfg.camera, enabled=False))
-    e = stage_energy(body, prob, no_cam, build_priors(body, cfg.priors), cfg.stages[-1])
+    prob = on.problem.take(torch.tensor([b]), {k: v[:1] for k, v in on.params.items()})
+    e = stage_energy(body, prob, cfg.without_camera(), build_priors(body, cfg.priors), cfg.stages[-1])
     assert float(e[0]) == pytest.approx(e_on, rel=1e-3)  # float32, shape through its logit
