@@ -1,14 +1,16 @@
 """Layers import downwards only, and no module imports itself round a circle.
 
 Imports are read with :mod:`ast` from the source files, including the ones inside functions
-(a circle hidden behind a function-level import is still a circle). The layers, top to bottom::
+(a circle hidden behind a function-level import is still a circle); those under
+``if TYPE_CHECKING:`` are not imports at run time and are left out. The layers, top to bottom::
 
-    cli -> api -> (video, register, photos) -> io -> (fitting, detectors) -> (body, priors, render)
-        -> (keypoints, camera) -> (errors, util)
+    cli -> api -> (video, register, photos) -> io -> (fitting, detectors, appearance)
+        -> (body, priors, render) -> (keypoints, camera) -> (errors, util)
 
 ``io`` writes a fit's files, so it sits above ``fitting`` (it reads ``FitResult``) and below the
 pipelines that call it. ``detectors`` sits beside ``fitting``: both feed on keypoints and neither
-imports the other. A package may import its own tier and the tiers below it; the package root
+imports the other; ``appearance`` (colours from the image, after the fit) sits with them, above
+the renderer it draws with. A package may import its own tier and the tiers below it; the package root
 ``smplify/__init__.py`` is the facade (its exports load on use) and is not ranked.
 
 :data:`KNOWN` lists the arrows and circles that other parts of the code are still being moved
@@ -30,7 +32,7 @@ TIERS = (
     ("api",),
     ("video", "register", "photos"),
     ("io",),
-    ("fitting", "detectors"),
+    ("fitting", "detectors", "appearance"),
     ("body", "priors", "render"),
     ("keypoints", "camera"),
     ("errors", "util", "_lazy"),
@@ -41,18 +43,14 @@ APART = {("fitting", "detectors"), ("detectors", "fitting")}
 
 #: (importing module, imported module) edges still to be moved, and by which change.
 KNOWN = {
-    # render/views.py reads OutputOptions from io (render -> io); moves with the render split.
-    ("smplify.render.views", "smplify.io.options"),
-    # detectors' OpenPose writer uses io's atomic writers; it moves into smplify.io.
-    ("smplify.detectors.openpose_writer", "smplify.io.atomic"),
+    # the OpenPose writer moved into smplify.io; detectors/openpose_writer.py re-exports it for
+    # code that imports the old name
+    ("smplify.detectors.openpose_writer", "smplify.io.openpose_writer"),
 }
 #: Circles still to be broken, each by the edge a factory function imports its subclasses with:
-#: render's get_renderer (its backends import renderer.py back; moves with the render split), the
-#: priors' load_pose_prior and the detectors' ONNX loader (left as found; listed so that no new
+#: the priors' load_pose_prior and the detectors' ONNX loader (listed edge by edge, so that no new
 #: circle joins them unseen).
 KNOWN_CIRCLE_EDGES = {
-    ("smplify.render.renderer", "smplify.render.pyrender_renderer"),
-    ("smplify.render.renderer", "smplify.render.software_renderer"),
     ("smplify.priors.pose_prior", "smplify.priors.gmm"),
     ("smplify.priors.pose_prior", "smplify.priors.vae"),
     ("smplify.detectors.onnx_model", "smplify.detectors.onnx_bottomup"),
@@ -74,11 +72,25 @@ def _modules() -> dict[str, Path]:
     return mods
 
 
+def _runtime_nodes(tree: ast.AST):
+    """Every node of ``tree`` except those under ``if TYPE_CHECKING:`` (never imported at run time)."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        yield node
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.If) and "TYPE_CHECKING" in ast.unparse(child.test):
+                stack.extend(child.orelse)
+                continue
+            stack.append(child)
+
+
 def _imports(name: str, path: Path, known: set[str]) -> set[str]:
-    """The smplify modules ``name`` imports anywhere in its file (``from pkg import sub`` -> ``pkg.sub``)."""
+    """The smplify modules ``name`` imports anywhere in its file (``from pkg import sub`` -> ``pkg.sub``),
+    those under ``if TYPE_CHECKING:`` left out."""
     is_pkg = path.name == "__init__.py"
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in _runtime_nodes(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):

@@ -47,7 +47,7 @@ import numpy as np
 import torch
 
 from smplify.errors import ModelFileError
-from smplify.io.atomic import atomic_torch_save
+from smplify.util.atomic import atomic_torch_save
 
 __all__ = ["HF_CACHE_VERSION", "FACE_UNIT_NAMES", "NEW_BONES", "hf_cache_path", "build_hf_cache",
            "load_hf_cache", "ensure_hf_cache"]
