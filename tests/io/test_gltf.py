@@ -66,3 +66,27 @@ def test_obj_stays_in_camera_space(tmp_path):
     v, f, _ = _standing_figure_in_camera_space()
     obj = trimesh.load(write_mesh(tmp_path / "p.obj", v, f), force="mesh", process=False)
     assert np.allclose(obj.vertices, v, atol=1e-6)
+
+
+def test_the_glb_passes_the_khronos_validator(tmp_path):
+    import json as _json
+    import os
+    import shutil
+    import subprocess
+    from pathlib import Path
+
+    import pytest
+
+    vdir = next((Path(d) for d in (os.environ.get("GLTF_VALIDATOR_DIR"), Path(__file__).resolve().parents[2])
+                 if d and (Path(d) / "node_modules" / "gltf-validator").is_dir()), None)
+    if vdir is None or shutil.which("node") is None:
+        pytest.skip("Khronos' glTF validator is not installed (npm install gltf-validator; GLTF_VALIDATOR_DIR)")
+    v, f, _ = _standing_figure_in_camera_space()
+    path = write_mesh(tmp_path / "person_0.glb", v, f, color=(0.2, 0.5, 0.9))
+    js = ("const v=require('gltf-validator');const fs=require('fs');"
+          "v.validateBytes(new Uint8Array(fs.readFileSync(process.argv[1]))).then(r=>"
+          "console.log(JSON.stringify(r.issues))).catch(e=>{console.error(e);process.exit(2)})")
+    out = subprocess.run(["node", "-e", js, str(path)], cwd=vdir, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    issues = _json.loads(out.stdout)
+    assert (issues["numErrors"], issues["numWarnings"], issues["numHints"]) == (0, 0, 0), issues["messages"][:5]
