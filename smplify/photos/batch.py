@@ -138,8 +138,8 @@ def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, mode
         camera_kw: ``camera`` / ``focal`` / ``fov`` / ``intrinsics`` for
             :func:`~smplify.camera.resolve_camera` (at most one), shared by every image.
         ranking: how people are ordered and filtered; ``None`` keeps the source's people as given.
-        batch_people, batch_images: a batch takes the images read and detected by the time the
-            fitting is free, until it holds this many people or images.
+        batch_people, batch_images: a batch is fitted once it holds this many people or images
+            (in input order, so that the same inputs give the same batches).
         depth: images read and detected ahead of the fitting at most.
     """
     from smplify.body.registry import load_body_model
@@ -151,7 +151,7 @@ def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, mode
                name="smplify-photos") as ahead:
         body = load_body_model(model) if isinstance(model, str) else model  # while the thread detects
         spec = model if isinstance(model, str) else getattr(model, "name", "custom")
-        while True:  # what is ready when the fitting is free: small batches while detection leads
+        while True:  # batches by count, not by timing: the same inputs give the same batches and fits
             group = ahead.take(batch_images, fits=lambda g: sum(len(r.people) for r in g) < batch_people)
             if not group:
                 return

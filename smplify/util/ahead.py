@@ -64,17 +64,14 @@ class Ahead(Generic[T]):
             yield item
 
     def take(self, limit: int, fits=None) -> list[T]:
-        """Wait for one item, then add the items already waiting, ``limit`` in all at most (or until
-        ``fits(items)`` says no more). Returns ``[]`` at the end; raises the iterator's exception.
+        """The next ``limit`` items (fewer at the end, or once ``fits(items)`` says the batch is
+        full). Returns ``[]`` at the end; raises the iterator's exception.
 
-        A consumer that takes what is ready works in batches that grow when it is the slower side
-        and shrink to one item when the producer is."""
+        The batches depend only on the items, never on timing, so a batch's results can be
+        reproduced bit for bit."""
         out: list[T] = []
         while len(out) < limit and (fits is None or not out or fits(out)):
-            try:
-                item = self._q.get() if not out else self._q.get_nowait()
-            except queue.Empty:
-                break
+            item = self._q.get()
             if item is _END:
                 self._q.put(_END)  # later takes see the end too
                 break
