@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
+import threading
 import time
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
@@ -84,14 +85,16 @@ def run_photos(args: argparse.Namespace) -> int:
         raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
     t_main = getattr(args, "started", None) or time.perf_counter()
     opts = OutputOptions.from_args(args)  # a bad output flag fails before any fitting
-    cfg = config_from_args(args)
     ranking = ranking_from_args(args) if not args.keypoints or args.max_people else None
     if args.batch < 1:
         raise ConfigError(f"--batch {args.batch} must be >= 1 (photos fitted together)")
     images = collect_images(args.inputs)
-    source = _check_run_settings(args, images)
-    source = source or api.people_source(detector=args.detector or "blazepose",
-                                         detector_options=detector_options(args), mask=args.mask)
+    source = _check_keypoint_settings(args, images)
+    if source is None:  # the detector's set-up runs while this thread imports torch below
+        source = _built_ahead(api.people_source(detector=args.detector or "blazepose",
+                                                detector_options=detector_options(args), mask=args.mask))
+    _check_run_settings(args)
+    cfg = config_from_args(args)
     fits = api.fit_images(images, source=source, model=args.model, focal=args.focal, fov=args.fov,
                           intrinsics=args.intrinsics, config=cfg, ranking=ranking,
                           batch_images=args.batch, batch_people=2 * args.batch)
@@ -204,16 +207,46 @@ class _Report:
         return 1 if self.fails else 0
 
 
-def _check_run_settings(args: argparse.Namespace, images: list[Path]):
-    """Fail before the first image on settings that would fail every image the same way; returns
-    the people source of :func:`smplify.api.people_source` for ``--keypoints`` (its file read
-    once for all images), else ``None`` (the detector runs)."""
+def _built_ahead(factory):
+    """Run ``factory()`` (a detector's set-up: imports, onnxruntime sessions) in a thread from now
+    on; returns a factory that hands its result over (or raises its error)."""
+    box: dict = {}
+
+    def build():
+        try:
+            box["source"] = factory()
+        except BaseException as e:  # noqa: BLE001 - raised where the source is asked for
+            box["error"] = e
+
+    t = threading.Thread(target=build, name="smplify-detector-setup", daemon=True)
+    t.start()
+
+    def get():
+        t.join()
+        if "error" in box:
+            raise box["error"]
+        return box["source"]
+
+    return get
+
+
+def _check_run_settings(args: argparse.Namespace) -> None:
+    """Fail before the first image on camera flags and an output folder that would fail every
+    image the same way."""
     from smplify.camera import resolve_camera
     from smplify.util.atomic import ensure_output_dir
 
     if args.focal is not None or args.fov is not None or args.intrinsics is not None:
         # Validates the values; the image size only matters to where the principal point may lie.
         resolve_camera(4096, 4096, focal=args.focal, fov=args.fov, intrinsics=args.intrinsics)
+    ensure_output_dir(args.out)
+
+
+def _check_keypoint_settings(args: argparse.Namespace, images: list[Path]):
+    """Fail before the first image on ``--layout``, ``--mask`` and ``--keypoints`` settings that
+    would fail every image the same way; returns the people source of
+    :func:`smplify.api.people_source` for ``--keypoints`` (its file read once for all images),
+    else ``None`` (the detector runs)."""
     if args.layout:
         from smplify.keypoints import get_layout
 
@@ -233,5 +266,4 @@ def _check_run_settings(args: argparse.Namespace, images: list[Path]):
         if len(images) > 1 and not Path(args.keypoints).is_dir():
             print("smplify: note: one --keypoints file for several images: each image takes its own "
                   "entries from it", file=sys.stderr)
-    ensure_output_dir(args.out)
     return source

@@ -110,8 +110,6 @@ class OutputOptions:
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "OutputOptions":
         """Options from flags added by :func:`add_output_arguments` (missing flags: defaults)."""
-        from smplify.render.colors import parse_color
-
         d = cls()
         views = _list_flag(getattr(args, "views", None), d.views, VIEW_NAMES)
         if getattr(args, "no_render", False):
@@ -121,7 +119,7 @@ class OutputOptions:
         return cls(
             views=views, mesh_formats=fmts,
             write_npz=not getattr(args, "no_npz", False),
-            colors=None if not colors else tuple(parse_color(c) for c in colors),
+            colors=None if not colors else _parse_colors(colors),
             alpha=_num(getattr(args, "alpha", None), d.alpha),
             scale=_num(getattr(args, "render_scale", None), d.scale),
             max_side=int(_num(getattr(args, "max_side", None), d.max_side)),
@@ -133,6 +131,13 @@ class OutputOptions:
                                          texture_size=int(_num(getattr(args, "texture_size", None),
                                                                d.appearance.texture_size))),
         )
+
+
+def _parse_colors(colors) -> tuple:
+    # smplify.render loads torch (its package imports the renderers): only when colours are given
+    from smplify.render.colors import parse_color
+
+    return tuple(parse_color(c) for c in colors)
 
 
 def _num(value, default: float) -> float:

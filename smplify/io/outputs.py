@@ -106,11 +106,11 @@ def render_result_views(result: FitResult, image_bgr: np.ndarray | None, vertice
 def _appearance_files(result, image_bgr, vertices, faces, out, body, opts, renderer, paths) -> Exception | None:
     """Add the appearance files (:mod:`smplify.io.appearance_outputs`) to ``paths``; an error comes
     back to be raised once the pictures are written too."""
+    if not opts.appearance.wanted:
+        return None  # before the import: appearance's modules cost a process ~0.3 s to load
     from smplify.errors import ConfigError, SmplifyError
     from smplify.io.appearance_outputs import write_appearance_outputs
 
-    if not opts.appearance.wanted:
-        return None
     if image_bgr is None:
         return ConfigError("--texture / --vertex-colors colour the bodies from the image, and there is none "
                            "here: give the image with the keypoints, or leave those flags out")
