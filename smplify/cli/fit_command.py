@@ -200,7 +200,8 @@ class _Report:
             total = time.perf_counter() - self.t_main
             print(f"smplify: timings: start-up {self.t_first_fit or 0.0:.3f} s (main() to the first fit), "
                   f"detect {self.detect:.3f} s, fit {self.fit:.3f} s, write {self.io.get('write', 0.0):.3f} s, "
-                  f"render {self.io.get('render', 0.0):.3f} s, total {total:.3f} s (from main())", file=sys.stderr)
+                  f"render {self.io.get('render', 0.0):.3f} s, total {total:.3f} s (from main() at "
+                  f"{self.t_main:.3f} s of time.perf_counter)", file=sys.stderr)
         if self.fails:
             print(f"smplify: {self.fails} of {self.n} images failed; the others were written to {self.args.out}",
                   file=sys.stderr)

@@ -18,7 +18,7 @@ import time
 
 from smplify.errors import SmplifyError
 
-__all__ = ["main", "COMMANDS", "build_parser", "command_parser"]
+__all__ = ["main", "console", "COMMANDS", "build_parser", "command_parser"]
 
 # command -> (module, one-line help). Modules are imported only when their command runs.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -140,5 +140,20 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def console() -> None:
+    """The ``smplify`` console script: :func:`main`, then a quick exit.
+
+    Once ``main`` returns every output file is closed and in place; the interpreter's own
+    teardown of torch would add up to 1.4 s of nothing to every process (measured at load 4 on
+    2 cores), so the script flushes its streams and leaves at once. Ray keeps its own exit hooks.
+    """
+    rc = main()
+    if "ray" in sys.modules:
+        sys.exit(rc)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

@@ -11,7 +11,8 @@ run; the load average (``uptime``) is printed with every figure.
   split this checkout prints with ``--timings`` (start-up, detect, fit, write, render); with
   ``--base`` the other revision's processes are interleaved with this checkout's.
 - **startup**: the time before the first fit (interpreter, imports, model and detector set-up)
-  beyond what ``python -c "import torch"`` takes, both timed interleaved.
+  beyond what ``python -c "import torch"`` takes (its import, not the interpreter's teardown of
+  torch afterwards, which the smplify script skips), both timed interleaved.
 - **threads**: the skier with one CPU-bound process beside it, the default settings against
   ``--threads 1``, ``2`` and ``0`` (torch's own), interleaved; the default's time over the best's.
 - **folder**: a folder of at least 24 photos (the skier, and the shared COCO and MPII photos if
@@ -42,8 +43,8 @@ ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared" / "data"
 SKIER = ROOT / "samples" / "skier.jpg"
 VIDEO = ROOT / "samples" / "pose2sim_single_person.mp4"
-_LAUNCH = ("import sys; sys.path.insert(0, {root!r}); from smplify.cli.main import main; "
-           "sys.exit(main(sys.argv[1:]))")
+_LAUNCH = ("import sys; sys.path.insert(0, {root!r}); import smplify.cli.main as m; "
+           "(m.console if hasattr(m, 'console') else lambda: sys.exit(m.main()))()")
 
 
 def load() -> str:
@@ -66,21 +67,28 @@ def smplify_cmd(root: Path) -> list[str]:
 
 
 def run(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
-    """Wall seconds and stderr of one process (raises when it fails)."""
+    """Wall seconds and stderr of one process (raises when it fails); the stderr gets a last line
+    ``spawned at T`` (this process's time.perf_counter, the same monotonic clock as the child's)."""
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     dt = time.perf_counter() - t0
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd[-6:])} failed ({p.returncode}): {p.stderr.strip()[-400:]}")
-    return dt, p.stderr
+    return dt, p.stderr + f"\nspawned at {t0:.3f}"
 
 
 def split(stderr: str) -> dict[str, float]:
-    """The ``--timings`` line: {start-up, detect, fit, write, render, total}."""
+    """The ``--timings`` line: {start-up, detect, fit, write, render, total}, plus ``before-main``
+    (interpreter start and imports until ``main()``: the child's clock at main() minus the spawn)."""
     m = re.search(r"timings: (.*)", stderr)
     if not m:
         return {}
-    return {k: float(v) for k, v in re.findall(r"([a-z-]+) ([0-9.]+) s", m.group(1))}
+    out = {k: float(v) for k, v in re.findall(r"([a-z-]+) ([0-9.]+) s", m.group(1))}
+    t_main = re.search(r"from main\(\) at ([0-9.]+) s", m.group(1))
+    spawned = re.search(r"spawned at ([0-9.]+)", stderr)
+    if t_main and spawned:
+        out["before-main"] = float(t_main.group(1)) - float(spawned.group(1))
+    return out
 
 
 def med(xs) -> float:
@@ -106,11 +114,12 @@ def bench_skier(this: list[str], base: list[str] | None, repeats: int, tmp: Path
     res = interleave(cmds, repeats)
     parts = [split(e) for _, e in res["this"]]
     walls = [w for w, _ in res["this"]]
-    keys = ("start-up", "detect", "fit", "write", "render")
+    keys = ("before-main", "start-up", "detect", "fit", "write", "render")
     line = ", ".join(f"{k} {med([p.get(k, 0) for p in parts]):.2f}" for k in keys)
-    pre = med([w - p.get("total", w) for (w, _), p in zip(res["this"], parts)])
+    ends = med([w - p["before-main"] - p["total"] for (w, _), p in zip(res["this"], parts)])
     print(f"skier, default outputs ({load()}): this {med(walls):.2f} s wall (median of {repeats}); "
-          f"split: interpreter+imports before main() {pre:.2f}, {line} s")
+          f"split (s): {line} (start-up: main() to the first fit; detect runs beside it), "
+          f"exit {ends:.2f}")
     if base:
         b = [w for w, _ in res["base"]]
         ratio = med([t / s for t, s in zip(walls, b)])
@@ -118,16 +127,17 @@ def bench_skier(this: list[str], base: list[str] | None, repeats: int, tmp: Path
 
 
 def bench_startup(this: list[str], repeats: int, tmp: Path) -> None:
-    cmds = {"torch": [sys.executable, "-c", "import torch"],
+    # the import alone: python's teardown of torch (about as long again) is no part of a start-up
+    cmds = {"torch": [sys.executable, "-c", "import os, torch; os._exit(0)"],
             "this": [*this, str(SKIER), "--out", str(tmp / "st_this"), "--timings", "--no-render"]}
     res = interleave(cmds, repeats)
     torch_s = med([w for w, _ in res["torch"]])
     first_fit = []
     for w, e in res["this"]:
         p = split(e)
-        first_fit.append((w - p["total"]) + p["start-up"])  # process start -> the first fit
+        first_fit.append(p["before-main"] + p["start-up"])  # process start -> the first fit
     print(f"start-up before the first fit ({load()}): {med(first_fit):.2f} s; python -c 'import torch' "
-          f"{torch_s:.2f} s; beyond it {med(first_fit) - torch_s:.2f} s")
+          f"{torch_s:.2f} s (without its teardown); beyond it {med(first_fit) - torch_s:.2f} s")
 
 
 def _busy() -> subprocess.Popen:

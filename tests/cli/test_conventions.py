@@ -76,3 +76,15 @@ def test_layout_that_contradicts_the_json_file_is_one_line_error(photo, tmp_path
     assert main(argv) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "contradicts" in err[0] and "a_keypoints.json" in err[0] and "body25" in err[0]
+
+
+def test_threads_map_onto_the_fit_config_for_photos_and_videos():
+    from smplify.cli.fit_flags import config_from_args
+    from smplify.cli.video_args import _kwargs
+    from smplify.fitting.config import FitConfig
+
+    default = parse(["a.jpg"])
+    assert config_from_args(default).threads == FitConfig().threads == 1  # the library's default, not torch's
+    assert config_from_args(parse(["a.jpg", "--threads", "2"])).threads == 2
+    assert _kwargs(parse(["clip.mp4", "--threads", "3"]))["config"].threads == 3
+    assert _kwargs(parse(["clip.mp4"]))["config"].threads == FitConfig().threads
