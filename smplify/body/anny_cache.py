@@ -138,11 +138,14 @@ def _anny_files() -> set[Path]:
     return set(anny_cache_dir().glob("*/*.safetensors"))
 
 
-_ANNY_BUILD_BYTES = 780e6  # what one build of our rig writes (measured: 786 MB)
+_ANNY_BUILD_BYTES = 780e6  # what one build of our rig writes (measured: 786-824 MB)
+_ANNY_BUILD_CPU_S = 85.0  # and the CPU time it takes (measured: 85-88 CPU-s on a laptop-class core)
 
 
 def _watch_build(verbose: bool):
-    """A tqdm bar following the bytes anny writes while it builds; returns its ``stop()``."""
+    """A tqdm bar while anny builds; returns its ``stop()``. anny writes its files at the end, so
+    the bar follows the larger of the bytes written and the CPU time spent (which, unlike the wall
+    time, does not stretch on a busy machine), each over what a build takes."""
     import threading
 
     if not verbose:
@@ -150,18 +153,19 @@ def _watch_build(verbose: bool):
     from tqdm import tqdm
 
     before = sum(f.stat().st_size for f in _anny_files())
-    bar = tqdm(total=round(_ANNY_BUILD_BYTES / 1e6), unit="MB", desc="building anny's model data",
-               file=sys.stderr, dynamic_ncols=True, bar_format="{desc}: {percentage:3.0f}%|{bar}| "
-               "{n_fmt}/{total_fmt} MB [{elapsed}<{remaining}]")
+    cpu0 = time.process_time()
+    bar = tqdm(total=100, desc="building anny's model data", file=sys.stderr, dynamic_ncols=True,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]")
     stop = threading.Event()
 
     def poll():
         while not stop.wait(0.5):
             try:
-                now = sum(f.stat().st_size for f in anny_cache_dir().rglob("*") if f.is_file())
+                written = sum(f.stat().st_size for f in anny_cache_dir().rglob("*") if f.is_file()) - before
             except OSError:  # a file renamed under us
                 continue
-            bar.update(max(0, min(bar.total, round((now - before) / 1e6)) - bar.n))
+            frac = max(written / _ANNY_BUILD_BYTES, (time.process_time() - cpu0) / _ANNY_BUILD_CPU_S)
+            bar.update(max(0, min(99, round(100 * frac)) - bar.n))
 
     t = threading.Thread(target=poll, name="smplify-anny-build", daemon=True)
     t.start()
