@@ -22,6 +22,7 @@ from smplify.fitting.init import (TORSO_JOINTS, estimate_depth, initial_translat
                                   oriented_rotvec, torso_roll)
 from smplify.fitting.model_cache import per_model
 from smplify.fitting.retrieval import mean_pose
+from smplify.fitting.terms.bone_directions import cue_rows
 from smplify.fitting.terms.reprojection import keypoint_weights
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
 
@@ -167,4 +168,5 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
     data = {"target": target, "conf": conf, "K": K, "scale": torch.as_tensor(sc, dtype=torch.float32),
             "depth0": depth0, "gravity_weight": gravity_weight(roll, cfg.priors.gravity_fade_deg)}
     data |= {k: v[None].expand(B, -1) for k, v in per_kp.items()}
+    data |= cue_rows(people, cameras, fit_layout, valid.numpy(), H)  # people's own 3D, if any
     return FitProblem(fit_layout, data, init)

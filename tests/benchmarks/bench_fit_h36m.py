@@ -211,7 +211,7 @@ def main(argv=None) -> int:
                 if not args.keep_distortion:
                     kp = people[0]
                     people = [Keypoints2D(kp.layout, undistort(np.asarray(kp.xy, np.float64), c), kp.conf,
-                                          bbox=kp.bbox, score=kp.score)]
+                                          bbox=kp.bbox, score=kp.score, points3d=kp.points3d)]
             t0 = time.perf_counter()
             res = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
             dt = time.perf_counter() - t0

@@ -9,6 +9,7 @@ from __future__ import annotations
 from smplify.fitting.objective import PriorSet, build_priors, register
 from smplify.fitting.retrieval import mean_pose, pose_inits  # starting poses, importable here too
 from smplify.fitting.terms.bending import Bending
+from smplify.fitting.terms.bone_directions import BoneDirections
 from smplify.fitting.terms.capsules import Capsules
 from smplify.fitting.terms.depth import DepthAnchor
 from smplify.fitting.terms.gravity import Gravity
@@ -21,6 +22,7 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
            "mean_pose", "pose_inits", "BUILTIN_TERMS"]
 
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
-BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness)
+BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
+                 BoneDirections)
 for _t in BUILTIN_TERMS:
     register(_t)
