@@ -20,7 +20,7 @@ from smplify.fitting.config import FitConfig
 from smplify.fitting.result import FitResult
 from smplify.keypoints import Keypoints2D, get_layout
 
-__all__ = ["fit_image", "fit_keypoints", "load_keypoints_file", "keypoint_reader"]
+__all__ = ["fit_image", "fit_keypoints", "load_keypoints_file", "keypoint_reader", "with_heights"]
 
 _KEYPOINT_SUFFIXES = frozenset({".json", ".csv", ".npy"})
 
@@ -33,8 +33,26 @@ def _body(model):
     return model, getattr(model, "name", "custom")
 
 
+def with_heights(people: Sequence[Keypoints2D], heights) -> list[Keypoints2D]:
+    """``people`` with their standing heights (metres) set: ``heights`` one value (or ``None``)
+    per person, in order, or ``None`` to leave them as they are.
+
+    Raises:
+        ConfigError: not one height per person, or a height outside 0.4-2.7 m.
+    """
+    people = list(people)
+    if heights is None:
+        return people
+    heights = list(heights)
+    if len(heights) != len(people):
+        raise ConfigError(f"heights: {len(heights)} values for {len(people)} people; give one per person "
+                          "(None where unknown), in the order of the people")
+    return [kp if h is None else kp.with_height(h) for kp, h in zip(people, heights)]
+
+
 def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny",
-                  config: FitConfig | None = None, image_path: str | None = None) -> FitResult:
+                  config: FitConfig | None = None, image_path: str | None = None,
+                  heights: Sequence[float | None] | None = None) -> FitResult:
     """Fit a body to each person's 2D keypoints.
 
     Args:
@@ -44,13 +62,16 @@ def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny"
             :class:`~smplify.body.base.BodyModel`.
         config: :class:`~smplify.fitting.config.FitConfig` (defaults when ``None``).
         image_path: recorded in the result.
+        heights: each person's standing height in metres, in order (``None`` where unknown), as
+            :attr:`Keypoints2D.height` gives it per person: the body is sized to it, and its
+            depth follows (see ``quality.depth_sd_m``).
     Returns:
         :class:`FitResult`; a person with too few usable keypoints has ``ok=False``.
     """
     from smplify.fitting.fitter import fit_people
 
     body, spec = _body(model)
-    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path)
+    return fit_people(body, with_heights(people, heights), camera, config, model_spec=spec, image_path=image_path)
 
 
 def keypoint_reader(path: str | os.PathLike, layout: str | None = None):
@@ -105,10 +126,23 @@ def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path:
     return people
 
 
+def _attach_points3d(people: list[Keypoints2D], source, image_path: str | None) -> list[Keypoints2D]:
+    """``people`` carrying the 3D points that ``source`` (a file path or a read file) holds for
+    ``image_path`` (all of them untouched when it holds none)."""
+    from smplify.detectors.keypoints3d_file import Keypoints3DFile, attach_points3d, read_keypoints3d
+
+    f = source if isinstance(source, Keypoints3DFile) else read_keypoints3d(
+        source, layout=people[0].layout, frame="camera_axes")
+    # an NPY file of one image has no names: its first entry is this image's
+    entries = f.for_image(image_path, index=0 if image_path is None or f.path.suffix.lower() == ".npy" else None)
+    return attach_points3d(list(people), entries) if entries else list(people)
+
+
 def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
               model="anny", camera: Camera | None = None, focal: float | None = None,
               fov: float | None = None, intrinsics: str | None = None,
-              config: FitConfig | None = None) -> FitResult:
+              config: FitConfig | None = None, heights: Sequence[float | None] | None = None,
+              points3d=None) -> FitResult:
     """Fit bodies to the people in a photo.
 
     Args:
@@ -122,6 +156,13 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
         camera, focal, fov, intrinsics: intrinsics, in order of trust user > EXIF > default FOV
             (see :func:`smplify.camera.resolve_camera`); at most one of them.
         config: fitter settings.
+        heights: the people's standing heights in metres, in the order they are detected or
+            given (largest first for a detector; ``None`` where unknown); see :func:`fit_keypoints`.
+        points3d: the people's own 3D keypoints, a cue for their limbs' depth (the
+            ``bone_directions`` term): the path of a 3D keypoint file (a lifter's output, see
+            :mod:`smplify.detectors.keypoints3d_file`; NPY files are read as ``camera_axes`` metres
+            in the 2D people's layout) or a read :class:`~smplify.detectors.keypoints3d_file.Keypoints3DFile`.
+            Its entries for this image replace the detector's own 3D points.
     Returns:
         :class:`FitResult` (``timings`` includes ``"detect"`` when a detector ran).
     """
@@ -153,6 +194,8 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
     else:
         people = list(keypoints)
     t_detect = time.perf_counter() - t0
-    res = fit_keypoints(people, cam, model=model, config=config, image_path=image_path)
+    if points3d is not None and people:
+        people = _attach_points3d(people, points3d, image_path)
+    res = fit_keypoints(people, cam, model=model, config=config, image_path=image_path, heights=heights)
     res.timings["detect"] = t_detect
     return dataclasses.replace(res, camera_source=_source)

@@ -31,9 +31,10 @@ POSE_PRIORS = ("auto", "gmm", "vae", "l2", "none")
 
 #: The weights every stage starts from (``StageConfig.weights`` replaces the ones it names): the
 #: data term and the pose, shape and bending priors at 1; the people's own 3D cue (which sits out
-#: fits without one) at 30 (bench_e2e.py --jitter 3); every other term off.
+#: fits without one) at 30 (bench_e2e.py --jitter 3); the height prior at 1 (bench_height.py);
+#: every other term off.
 DEFAULT_WEIGHTS = {"reprojection": 1.0, "pose_prior": 1.0, "shape_prior": 1.0, "bending": 1.0,
-                   "bone_directions": 30.0}
+                   "bone_directions": 30.0, "height": 1.0}
 
 
 @dataclass(frozen=True)

@@ -9,6 +9,7 @@ joints with it.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 
@@ -23,6 +24,7 @@ from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_key
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
+from smplify.fitting.terms.height import depth_sd
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
 __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem",
@@ -154,6 +156,7 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
     K = d["K"][sel]
     fit2d_fl = project_points(out_fit.keypoints, K).numpy()
     fit2d_in = project_points(torch.as_tensor(xyz_in), K).numpy()
+    dsd = depth_sd(body, params["shape"], d["height_m"][sel] if "height_m" in d else None, params["transl"][:, 2])
     fits = []
     for j, (kp, camera) in enumerate(zip(people, cams)):
         if not all(torch.isfinite(v[j]).all() for v in params.values()):
@@ -174,6 +177,7 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
         q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], d["target"][j * H].numpy(), conf_used,
                        get_layout(fl).joints, float(d["scale"][j * H]), (camera.width, camera.height),
                        float(params["transl"][j, 2]), extra)
+        q = dataclasses.replace(q, depth_sd_m=float(dsd[j]))
         fits.append(PersonFit(
             True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),
             global_orient=params["global_orient"][j].numpy(), transl=params["transl"][j].numpy(),

@@ -23,6 +23,7 @@ from smplify.fitting.init import (TORSO_JOINTS, estimate_depth, initial_translat
 from smplify.fitting.model_cache import per_model
 from smplify.fitting.retrieval import mean_pose
 from smplify.fitting.terms.bone_directions import cue_rows
+from smplify.fitting.terms.height import height_rows, size_factor, start_shapes
 from smplify.fitting.terms.reprojection import keypoint_weights
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
 
@@ -144,7 +145,7 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
         h = float(np.ptp(xy[vis, 1])) if vis.sum() >= 2 else 100.0
         w = float(np.ptp(xy[vis, 0])) if vis.sum() >= 2 else 100.0
         scale = max(h, w, 20.0)  # the person's extent: lying people are wide, not tall
-        z0 = estimate_depth(xy, conf, rest3d, names, 0.5 * (cam.fx + cam.fy))
+        z0 = estimate_depth(xy, conf, rest3d, names, 0.5 * (cam.fx + cam.fy)) * size_factor(body, kp)
         roll = torso_roll(xy, conf, names)
         for _ in range(H):
             tg.append(xy), cf.append(conf), Ks.append(cam.K()), sc.append(scale), d0.append(z0)
@@ -161,6 +162,7 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
     if cfg.init_pose == "mean":
         init["pose"] = mean_pose(body)[None].expand(B, -1, -1).clone()
     init["global_orient"] = go
+    init["shape"] = start_shapes(body, people, H, init["shape"])
     with torch.no_grad():
         out = body(init["pose"], init["shape"], go, torch.zeros(B, 3), layout=fit_layout)
     init["transl"] = initial_translation(out.keypoints, conf, target, K, depth0)
@@ -169,4 +171,5 @@ def prepare_problem(body, people: Sequence[Keypoints2D], cameras: Sequence[Camer
             "depth0": depth0, "gravity_weight": gravity_weight(roll, cfg.priors.gravity_fade_deg)}
     data |= {k: v[None].expand(B, -1) for k, v in per_kp.items()}
     data |= cue_rows(people, cameras, fit_layout, valid.numpy(), H)  # people's own 3D, if any
+    data |= height_rows(body, people, H)  # people's known heights, if any
     return FitProblem(fit_layout, data, init)

@@ -22,7 +22,8 @@
           "keypoints2d_fit": {"layout", "joints", "xy": [[2]*K], "valid"},
           "keypoints2d_input": {"layout", "joints", "xy", "conf", "bbox", ...},
           "quality": {"energy", "reproj_median_px", "reproj_median_frac", "num_keypoints",
-                      "keypoints_used": [names], "warnings": [str]}
+                      "keypoints_used": [names], "warnings": [str],
+                      "depth_sd_m": null | float}   # the depth's uncertainty from the size prior
       } ]
     }
 """
@@ -52,6 +53,10 @@ class FitQuality:
         num_keypoints: number of input keypoints used in the fit.
         keypoints_used: their names.
         warnings: human-readable warnings ("only upper body visible", "depth poorly constrained", ...).
+        depth_sd_m: the standard deviation of the person's depth (metres) that the uncertainty of
+            their size leaves (2D fixes size / distance, not either alone): the depth times the
+            height prior's relative spread, adults' by sex or the user's given height
+            (:mod:`smplify.fitting.terms.height`); NaN where the body cannot be measured.
     """
 
     energy: float
@@ -60,16 +65,19 @@ class FitQuality:
     num_keypoints: int
     keypoints_used: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
+    depth_sd_m: float = float("nan")
 
     def to_dict(self) -> dict:
         return {"energy": _f(self.energy), "reproj_median_px": _f(self.reproj_median_px),
                 "reproj_median_frac": _f(self.reproj_median_frac), "num_keypoints": self.num_keypoints,
-                "keypoints_used": list(self.keypoints_used), "warnings": list(self.warnings)}
+                "keypoints_used": list(self.keypoints_used), "warnings": list(self.warnings),
+                "depth_sd_m": _f(self.depth_sd_m)}
 
     @classmethod
     def from_dict(cls, d: dict) -> "FitQuality":
         return cls(_nan(d["energy"]), _nan(d["reproj_median_px"]), _nan(d["reproj_median_frac"]),
-                   int(d["num_keypoints"]), tuple(d.get("keypoints_used", ())), tuple(d.get("warnings", ())))
+                   int(d["num_keypoints"]), tuple(d.get("keypoints_used", ())), tuple(d.get("warnings", ())),
+                   _nan(d.get("depth_sd_m")))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -12,7 +12,7 @@ import dataclasses
 
 import numpy as np
 
-from smplify.errors import ShapeError
+from smplify.errors import ConfigError, ShapeError
 from smplify.keypoints.layouts import get_layout
 from smplify.keypoints.person_mask import PersonMask
 from smplify.keypoints.points3d import Keypoints3D, clean_points
@@ -36,6 +36,8 @@ class Keypoints2D:
         points3d: the same points in 3D (layout ``layout``, metres, a frame of the source's;
             see :mod:`smplify.keypoints.points3d`), or ``None``.
         mask: the pixels where this person is visible, or ``None``.
+        height: the person's standing height in metres when known (the fit then sizes the body
+            to it, which fixes their depth), or ``None``.
 
     NaN or infinite coordinates and out-of-range confidences are cleaned on construction: a
     non-finite point gets confidence 0 (and coordinates 0), confidences are clipped to [0, 1].
@@ -49,6 +51,7 @@ class Keypoints2D:
     score: float | None = None
     points3d: Keypoints3D | None = None
     mask: PersonMask | None = None
+    height: float | None = None
 
     def __post_init__(self) -> None:
         lay = get_layout(self.layout)
@@ -70,6 +73,11 @@ class Keypoints2D:
                 object.__setattr__(self, "points3d", self.points3d.to_layout(lay.name))
         if self.mask is not None and not isinstance(self.mask, PersonMask):
             raise ShapeError(f"Keypoints2D.mask must be a PersonMask, got {type(self.mask).__name__}")
+        if self.height is not None:
+            h = float(self.height)
+            if not 0.4 <= h <= 2.7:
+                raise ConfigError(f"a person's height {self.height!r} must be in metres, between 0.4 and 2.7")
+            object.__setattr__(self, "height", h)
 
     @property
     def num_visible(self) -> int:
@@ -101,6 +109,10 @@ class Keypoints2D:
 
     def with_mask(self, mask: PersonMask | None) -> "Keypoints2D":
         return dataclasses.replace(self, mask=mask)
+
+    def with_height(self, height: float | None) -> "Keypoints2D":
+        """The same person with a known standing height (metres), or none."""
+        return dataclasses.replace(self, height=height)
 
     def to_dict(self) -> dict:
         """JSON-ready dict (lists of floats) of the 2D points; ``points3d`` and ``mask`` are not in
