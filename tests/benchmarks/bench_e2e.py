@@ -136,7 +136,7 @@ def h36m(args, body) -> None:
     for w in args.cue_weights:
         cfg = _config(args, w)
         runs = [("detector", s) for s in range(0, args.jitter + 1)]
-        runs += [("GT 2D + cue", s) for s in range(0, args.jitter + 1)] if args.gt2d else []
+        runs += [(lab, s) for lab in ("GT 2D", "GT 2D + cue") for s in range(0, args.jitter + 1)] if args.gt2d else []
         for label, seed in runs:
             rows = []
             for i, name, img, cam, c, part, gt in frames:
@@ -146,9 +146,12 @@ def h36m(args, body) -> None:
                         noise = np.random.default_rng(1000 * seed + i).normal(0, JITTER_PX, kp.xy.shape)
                         kp = dataclasses.replace(kp, xy=kp.xy + noise)
                 else:
+                    part = part.copy()
                     if seed:
                         part[:, :2] += np.random.default_rng(1000 * seed + i).normal(0, JITTER_PX, part[:, :2].shape)
-                    kp = Keypoints2D("h36m17", undistort(part[:, :2], c), part[:, 2]).with_points3d(people[i].points3d)
+                    kp = Keypoints2D("h36m17", undistort(part[:, :2], c), part[:, 2])
+                    if label.endswith("cue"):
+                        kp = kp.with_points3d(people[i].points3d)
                 t0 = time.perf_counter()
                 res = fit_keypoints([kp], cam, model=body, config=cfg)
                 dt = time.perf_counter() - t0
