@@ -29,6 +29,7 @@ import argparse
 import dataclasses
 import pickle
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -173,6 +174,62 @@ def h36m(args, body) -> None:
     _summary("mediapipe world", mp_rows)
 
 
+#: coco17 limb bones (upper and lower arms and legs) for the clip's depth signs
+COCO_LIMBS = [(5, 7), (7, 9), (6, 8), (8, 10), (11, 13), (13, 15), (12, 14), (14, 16)]
+
+
+def clip(args, body) -> None:
+    """Every ``args.clip``-th frame of the pose2sim single-person clip fitted alone, with and
+    without the cue; the limbs' depth signs against the clip's sequence fit."""
+    import tempfile
+
+    from bench_video import CLIPS, CachedDetector, detect_all
+    from smplify.camera import Camera
+    from smplify.fitting.fitter import fit_people
+    from smplify.keypoints import convert_layout
+    from smplify.video.run import fit_video
+
+    path, _ = CLIPS["single"]
+    if not path.exists():
+        print(f"clip: {path} not found, skipped")
+        return
+    people, _ = detect_all(path, 1, args.cache)
+    cap = cv2.VideoCapture(str(path))
+    W, H = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    cap.release()
+    cam = Camera.from_fov(W, H)
+    ref_file = args.cache / "pose2sim_single_sequence.npz"
+    if not ref_file.exists():
+        with tempfile.TemporaryDirectory() as td:
+            fit_video(path, Path(td), detector=CachedDetector(people), model=body, config=_config(args, 0.0),
+                      overlay=False, progress=False)
+            z = np.load(sorted(Path(td).glob("track_*.npz"))[0])
+            np.savez(ref_file, frame_index=z["frame_index"], xyz=z["keypoints3d_coco17"], detected=z["detected"])
+    z = np.load(ref_file)
+    ref = {int(f): x for f, x, d in zip(z["frame_index"], z["xyz"], z["detected"]) if d}
+    frames = [f for f in range(0, len(people), args.clip) if people[f] and f in ref]
+    mp = dict(np.load(args.mediapipe)) if args.mediapipe else {}
+    mp_f = mp_n = 0
+    for f in frames:
+        m = mp.get(f"pose2sim_single_{f:04d}")
+        if m is not None:
+            xyz, _ = convert_layout(m[:, :3], m[:, 5], "blazepose33", "coco17")
+            a, b = flips(xyz, ref[f], COCO_LIMBS)
+            mp_f, mp_n = mp_f + a, mp_n + b
+    for w in args.cue_weights + ([0.0] if 0.0 not in args.cue_weights else []):
+        cfg = _config(args, w)
+        nf = nb = 0
+        for f in frames:
+            p = fit_people(body, people[f][:1], cam, cfg).people[0]
+            if p.ok:
+                a, b = flips(p.keypoints3d_coco17, ref[f], COCO_LIMBS)
+                nf, nb = nf + a, nb + b
+        print(f"clip w={w:<5g} per-frame fits of {len(frames)} frames: {nf}/{nb} limb bones ({100 * nf / max(nb, 1):.1f} %) "
+              "with the other depth sign than the sequence fit")
+    if mp_n:
+        print(f"clip mediapipe world: {mp_f}/{mp_n} limb bones ({100 * mp_f / mp_n:.1f} %) with the other depth sign")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--mediapipe", type=Path, default=None, help="mediapipe_world.py's output")
@@ -181,6 +238,9 @@ def main(argv=None) -> int:
     ap.add_argument("--jitter", type=int, default=0)
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     ap.add_argument("--verbose", action="store_true")
+    ap.add_argument("--clip", type=int, default=0, metavar="N", help="also fit every N-th frame of the pose2sim clip")
+    ap.add_argument("--no-h36m", action="store_true", help="skip the Human3.6M frames")
+    ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "smplify_bench_e2e")
     args = ap.parse_args(argv)
     if not (DATA / "test_h36m_body3d.npz").exists():
         print(f"skipped: {DATA} not found")
@@ -193,7 +253,10 @@ def main(argv=None) -> int:
     args.cue_weights = [float(x) for x in args.cue_weights.split(",")] if args.cue_weights else [shipped]
     body = load_body_model("anny")
     print(f"end to end: bundled BlazePose + fit vs MediaPipe world landmarks ({time.strftime('%Y-%m-%d')})")
-    h36m(args, body)
+    if not args.no_h36m:
+        h36m(args, body)
+    if args.clip:
+        clip(args, body)
     return 0
 
 
