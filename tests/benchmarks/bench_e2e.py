@@ -230,6 +230,55 @@ def clip(args, body) -> None:
         print(f"clip mediapipe world: {mp_f}/{mp_n} limb bones ({100 * mp_f / mp_n:.1f} %) with the other depth sign")
 
 
+def photos(args, body) -> None:
+    """The shared COCO and MPII photos: each annotated person matched to a detection (OKS,
+    Hungarian, as bench_detector.py does); the detector's and the fit's 2D error on the labelled
+    joints (median px, and median % of the person's box height)."""
+    from scipy.optimize import linear_sum_assignment
+
+    from bench_detector import COCO_SIGMAS, MPII_LIMBS, _mpii_sigmas, load_coco, load_mpii, oks, to_eval_layout
+    from smplify.api import fit_keypoints
+    from smplify.camera import resolve_camera
+    from smplify.detectors.registry import create_detector
+    from smplify.keypoints import get_layout
+
+    data = DATA.parent / "images"
+    if not (data / "coco" / "test_coco.json").is_file():
+        print("photos: not found, skipped")
+        return
+    det = create_detector("blazepose")
+    coco_names = get_layout("coco17").joints
+    cfg = _config(args, args.cue_weights[0])
+    for tag, items, names, sig in (("COCO", load_coco(data / "coco"), coco_names, COCO_SIGMAS),
+                                   ("MPII", load_mpii(data / "mpii"), MPII_LIMBS, _mpii_sigmas())):
+        d_px, f_px, d_pc, f_pc, missed = [], [], [], [], 0
+        for path, gts in items:
+            img = cv2.imread(str(path))
+            people = det.detect(img, image_path=str(path))
+            preds = [to_eval_layout(p, names) for p in people]
+            if not preds:
+                missed += len(gts)
+                continue
+            cost = np.array([[1.0 - oks(pr, g["xy"], g["v"] > 0, g["area"], sig) for pr in preds] for g in gts])
+            rows, cols = linear_sum_assignment(cost)
+            res = fit_keypoints(people, resolve_camera(img.shape[1], img.shape[0])[0], model=body, config=cfg)
+            for r, c in zip(rows, cols):
+                if cost[r, c] >= 1.0 or not res.people[c].ok:
+                    missed += 1
+                    continue
+                g, lab = gts[r], gts[r]["v"] > 0
+                lay = get_layout(people[c].layout)  # keypoints2d_fit is in the input's layout
+                fit_xy = np.stack([res.people[c].keypoints2d_fit[lay.index(n)] for n in names])
+                for xy, px, pc in ((preds[c], d_px, d_pc), (fit_xy, f_px, f_pc)):
+                    e = np.linalg.norm(xy - g["xy"], axis=1)[lab]
+                    px += e.tolist()
+                    pc.append(float(np.median(e)) / max(g["box_h"], 1.0) * 100)
+            missed += len(gts) - len(rows)
+        print(f"{tag}: {len(d_pc)} people matched ({missed} missed); 2D error against the annotations: detector "
+              f"{np.median(d_px):5.1f} px ({np.median(d_pc):4.1f} % of the box), fit {np.median(f_px):5.1f} px "
+              f"({np.median(f_pc):4.1f} %)")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--mediapipe", type=Path, default=None, help="mediapipe_world.py's output")
@@ -240,6 +289,7 @@ def main(argv=None) -> int:
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--clip", type=int, default=0, metavar="N", help="also fit every N-th frame of the pose2sim clip")
     ap.add_argument("--no-h36m", action="store_true", help="skip the Human3.6M frames")
+    ap.add_argument("--photos", action="store_true", help="also the COCO / MPII photos' 2D error")
     ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "smplify_bench_e2e")
     args = ap.parse_args(argv)
     if not (DATA / "test_h36m_body3d.npz").exists():
@@ -255,6 +305,8 @@ def main(argv=None) -> int:
     print(f"end to end: bundled BlazePose + fit vs MediaPipe world landmarks ({time.strftime('%Y-%m-%d')})")
     if not args.no_h36m:
         h36m(args, body)
+    if args.photos:
+        photos(args, body)
     if args.clip:
         clip(args, body)
     return 0
