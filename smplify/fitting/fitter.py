@@ -19,6 +19,7 @@ import torch
 from smplify.camera import Camera
 from smplify.fitting import search
 from smplify.fitting.config import FitConfig
+from smplify.fitting.floor import floor as floor_step
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_keypoints
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
@@ -33,15 +34,18 @@ __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_
 #: The search of an image fit, after :func:`~smplify.fitting.search.starts` (see
 #: :mod:`smplify.fitting.search`).
 IMAGE_STEPS = (search.retrieval, search.camera, search.early_stages, search.depth_search, search.limb_flips,
-               search.late_stages, search.final_flips, search.polish)
+               search.late_stages, search.final_flips, floor_step, search.polish)
 
 
 def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
-                 fit_layout: str | None = None, *, priors: PriorSet | None = None) -> Selection:
+                 fit_layout: str | None = None, *, priors: PriorSet | None = None,
+                 images: Sequence[int] | None = None) -> Selection:
     """Fit ``P`` people (each with its own camera) under every hypothesis in one batch
     (:data:`IMAGE_STEPS`) and keep each person's lowest-energy one. People must have enough
-    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``)."""
+    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``);
+    ``images``: each person's image index (people of one image share a floor; default: all one)."""
     s = Search(body, cfg, priors, people, cameras, fit_layout or choose_fit_layout(body, people[0].layout))
+    s.images = list(images) if images is not None else [0] * len(people)
     h = search.starts(s)
     for step in IMAGE_STEPS:
         h = step(s, h)
@@ -123,7 +127,7 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     for (fl, in_layout), idxs in groups.items():
         people = [items[m][0][i] for m, i in idxs]
         cams = [items[m][1] for m, _ in idxs]
-        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors)
+        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, images=[m for m, _ in idxs])
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()

@@ -12,6 +12,7 @@ from smplify.fitting.terms.bending import Bending
 from smplify.fitting.terms.bone_directions import BoneDirections
 from smplify.fitting.terms.capsules import Capsules
 from smplify.fitting.terms.depth import DepthAnchor
+from smplify.fitting.terms.floor import Floor
 from smplify.fitting.terms.gravity import Gravity
 from smplify.fitting.terms.height import Height
 from smplify.fitting.terms.pose_prior import PosePrior, l2_pose_energy
@@ -24,6 +25,6 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
 
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
 BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
-                 BoneDirections, Height)
+                 BoneDirections, Height, Floor)
 for _t in BUILTIN_TERMS:
     register(_t)
