@@ -80,6 +80,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "thigh_length, shin_length, upper_arm_length, forearm_length, shoulder_width, "
                         "hip_width, neck_length)")
     g.add_argument("--threads", type=int, default=0, metavar="N", help="torch CPU threads (default: torch's)")
+    g.add_argument("--height", type=_heights_arg, default=None, metavar="M[,M...]",
+                   help="the people's standing heights in metres, largest person first (the body is sized "
+                        "to it, which fixes its depth)")
+    g.add_argument("--floor", action="store_true",
+                   help="refit everyone with their lowest points on one floor per image (people on one floor)")
     from smplify.cli.detect_command import add_detector_arguments
 
     add_detector_arguments(parser)
@@ -147,7 +152,34 @@ def config_from_args(args: argparse.Namespace):
         top["stages"] = tuple(dataclasses.replace(s, max_iters=int(args.max_iters)) for s in cfg.stages)
     if getattr(args, "converge", False):
         top["optimizer"] = dataclasses.replace(cfg.optimizer, polish_iters=100)
-    return cfg.replace(**top)
+    cfg = cfg.replace(**top)
+    if getattr(args, "floor", False):
+        from smplify.fitting.floor import with_floor
+
+        cfg = with_floor(cfg, 4.0)  # docs/tuning.md, "3D cue, height, floor"
+    return cfg
+
+
+def _heights_arg(text: str) -> list[float]:
+    """``--height 1.82`` / ``1.82,1.65``: metres, each between 0.4 and 2.7."""
+    try:
+        hs = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give heights in metres, e.g. --height 1.82 or 1.82,1.65") from None
+    if not hs or not all(0.4 <= h <= 2.7 for h in hs):
+        raise argparse.ArgumentTypeError(f"{text!r}: heights are in metres, between 0.4 and 2.7 (e.g. 1.82)")
+    return hs
+
+
+def _with_cli_heights(people, heights):
+    """The first ``len(heights)`` people (largest first) with those heights."""
+    if not heights:
+        return people
+    from smplify.api import with_heights
+
+    people = list(people)
+    n = min(len(heights), len(people))
+    return with_heights(people, list(heights[:n]) + [None] * (len(people) - n))
 
 
 def _images(inputs: list[str]) -> list[Path]:
@@ -224,6 +256,7 @@ def run(args: argparse.Namespace) -> int:
                 if note:
                     print(f"smplify: note: {note}", file=sys.stderr)
             t_det = time.perf_counter() - t0
+            people = _with_cli_heights(people, getattr(args, "height", None))
             result = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
             result.timings["detect"] = t_det
             result = dataclasses.replace(result, body_model=args.model, camera_source=source)
