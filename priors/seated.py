@@ -9,6 +9,15 @@ hips and knees from ranges of healthy adults' seated joint angles (sitting on a 
 flexion 75-105 degrees, knee flexion 70-110; long sitting on the floor: hip 70-100, knee 0-30;
 hip abduction -5..15 degrees, as seen in everyday sitting), in anny's ``cmu_mb`` rig (model axes,
 +y up, +z the body's front: hip flexion is a negative turn about x, knee flexion a positive one).
+
+They are not in the shipped priors: a GMM trained with them (:func:`step_seated` before ``train
+gmm``) fitted Human3.6M worse over two EM seeds (docs/tuning.md, "3D cue, height, floor"), so
+the step is not in ``python -m smplify.priors train``'s pipeline; ``bench_seated.py`` uses the
+variants as held-out seated truths. To repeat the experiment::
+
+    python -c "from smplify.priors import seated, train; train.register_step('seated', seated.step_seated); \
+        train.main(['seated', '--out-dir', 'DIR'])"
+    python -m smplify.priors train gmm --out-dir DIR --seed N
 """
 
 from __future__ import annotations
@@ -87,5 +96,3 @@ def step_seated(ctx) -> dict:
     save_npz(ctx.out_dir / "corpus_anny_v1.npz", out)
     return {"frames": int(len(out["pose"])), "added": int(len(out["pose"]) - len(data["pose"]))}
 
-
-TRAIN_STEPS = {"seated": step_seated}

@@ -100,7 +100,7 @@ STEPS: dict[str, Callable[[TrainContext], dict]] = {
 }
 #: modules whose ``TRAIN_STEPS`` dict is appended (missing modules are skipped)
 PLUGIN_MODULES = ("smplify.priors.capsules", "smplify.priors.bending", "smplify.priors.shape_prior",
-                  "smplify.priors.gravity", "smplify.priors.seated")
+                  "smplify.priors.gravity")
 _EXTRA: dict[str, Callable[[TrainContext], dict]] = {}
 
 
