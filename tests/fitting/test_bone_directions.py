@@ -100,3 +100,19 @@ def test_layout_without_feet_compares_what_it_has():
     _, _, present = bone_index("h36m17")
     names = [b for b, ok in zip(CUE_BONES, present) if not ok]
     assert names == [("left_ankle", "left_foot_index"), ("right_ankle", "right_foot_index")]
+
+
+def test_a_users_3d_file_reaches_the_people(tmp_path):
+    import json
+
+    from smplify.api import _attach_points3d
+
+    xyz = np.random.default_rng(0).normal(size=(17, 3)).round(3).tolist()
+    f = tmp_path / "lifted.json"
+    f.write_text(json.dumps({"format": "smplify-keypoints3d", "version": 1, "layout": "coco17", "frame": "camera_axes",
+                             "units": "m", "images": {"photo.jpg": [{"xyz": xyz}]}}))
+    people = [Keypoints2D("coco17", np.zeros((17, 2)), np.ones(17))]
+    got = _attach_points3d(people, f, "/some/where/photo.jpg")
+    assert got[0].points3d is not None and got[0].points3d.source == "file"
+    assert np.allclose(got[0].points3d.xyz, xyz, atol=1e-5)
+    assert _attach_points3d(people, f, "other.jpg")[0].points3d is None
