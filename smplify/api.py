@@ -24,7 +24,8 @@ if TYPE_CHECKING:  # torch-backed: loaded on use, so a photo's detection starts 
     from smplify.fitting.config import FitConfig
     from smplify.fitting.result import FitResult
 
-__all__ = ["fit_image", "fit_images", "fit_keypoints", "load_keypoints_file", "keypoint_reader", "people_source"]
+__all__ = ["fit_image", "fit_images", "fit_keypoints", "load_keypoints_file", "keypoint_reader", "people_source",
+           "with_heights"]
 
 _KEYPOINT_SUFFIXES = frozenset({".json", ".csv", ".npy"})
 
@@ -37,8 +38,26 @@ def _body(model):
     return model, getattr(model, "name", "custom")
 
 
+def with_heights(people: Sequence[Keypoints2D], heights) -> list[Keypoints2D]:
+    """``people`` with their standing heights (metres) set: ``heights`` one value (or ``None``)
+    per person, in order, or ``None`` to leave them as they are.
+
+    Raises:
+        ConfigError: not one height per person, or a height outside 0.4-2.7 m.
+    """
+    people = list(people)
+    if heights is None:
+        return people
+    heights = list(heights)
+    if len(heights) != len(people):
+        raise ConfigError(f"heights: {len(heights)} values for {len(people)} people; give one per person "
+                          "(None where unknown), in the order of the people")
+    return [kp if h is None else kp.with_height(h) for kp, h in zip(people, heights)]
+
+
 def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny",
-                  config: FitConfig | None = None, image_path: str | None = None) -> FitResult:
+                  config: FitConfig | None = None, image_path: str | None = None,
+                  heights: Sequence[float | None] | None = None) -> FitResult:
     """Fit a body to each person's 2D keypoints.
 
     Args:
@@ -48,13 +67,16 @@ def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny"
             :class:`~smplify.body.base.BodyModel`.
         config: :class:`~smplify.fitting.config.FitConfig` (defaults when ``None``).
         image_path: recorded in the result.
+        heights: each person's standing height in metres, in order (``None`` where unknown), as
+            :attr:`Keypoints2D.height` gives it per person: the body is sized to it, and its
+            depth follows (see ``quality.depth_sd_m``).
     Returns:
         :class:`FitResult`; a person with too few usable keypoints has ``ok=False``.
     """
     from smplify.fitting.fitter import fit_people
 
     body, spec = _body(model)
-    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path)
+    return fit_people(body, with_heights(people, heights), camera, config, model_spec=spec, image_path=image_path)
 
 
 def keypoint_reader(path: str | os.PathLike, layout: str | None = None):
@@ -119,15 +141,21 @@ def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path:
 
 
 def people_source(*, keypoints=None, layout: str | None = None, detector: str = "blazepose",
-                  detector_options: dict | None = None, mask: str | None = None) -> Callable[[], Callable]:
+                  detector_options: dict | None = None, mask: str | None = None,
+                  points3d=None) -> Callable[[], Callable]:
     """A factory of ``source(image_bgr, image_path) -> people`` for :func:`smplify.photos.batch.fit_photos`.
 
     ``keypoints``: a keypoint file / folder (read, no detector), a list of :class:`Keypoints2D`
     (the same people for every image), or ``None`` (the ``detector`` spec with its options runs).
     ``mask``: the people's masks, a PNG file or folder (see ``smplify.detectors.user_masks``), or
-    ``"auto"`` (the bundled BlazePose's own). The file's reader is built, and so checked, here;
+    ``"auto"`` (the bundled BlazePose's own). ``points3d``: the people's own 3D keypoints (see
+    :func:`fit_image`), replacing the detector's. The file's reader is built, and so checked, here;
     the detector is built when the factory is called (in the reading thread).
     """
+    if points3d is not None:
+        inner = people_source(keypoints=keypoints, layout=layout, detector=detector,
+                              detector_options=detector_options, mask=mask)
+        return lambda: _with_points3d(inner(), points3d)
     if keypoints is None:
         def make_detector():
             from smplify.photos.detect import detector_beside_fitting
@@ -167,11 +195,46 @@ def _with_masks(source: Callable, mask: str | None) -> Callable:
     return masked
 
 
+def _with_points3d(source: Callable, points3d) -> Callable:
+    """``source`` whose people carry the 3D points ``points3d`` (a file path or a read file) holds
+    for each image (people without an entry keep theirs)."""
+    from smplify.detectors.keypoints3d_file import Keypoints3DFile
+
+    read: dict = {}
+
+    def with_3d(image, path):
+        people = list(source(image, path))
+        if not people:
+            return people
+        if isinstance(points3d, Keypoints3DFile):
+            f = points3d
+        elif people[0].layout not in read:
+            from smplify.detectors.keypoints3d_file import read_keypoints3d
+
+            read[people[0].layout] = read_keypoints3d(points3d, layout=people[0].layout, frame="camera_axes")
+        f = read.get(people[0].layout, points3d)
+        return _attach_points3d(people, f, path)
+
+    return with_3d
+
+
+def _attach_points3d(people: list[Keypoints2D], source, image_path: str | None) -> list[Keypoints2D]:
+    """``people`` carrying the 3D points that ``source`` (a file path or a read file) holds for
+    ``image_path`` (all of them untouched when it holds none)."""
+    from smplify.detectors.keypoints3d_file import Keypoints3DFile, attach_points3d, read_keypoints3d
+
+    f = source if isinstance(source, Keypoints3DFile) else read_keypoints3d(
+        source, layout=people[0].layout, frame="camera_axes")
+    # an NPY file of one image has no names: its first entry is this image's
+    entries = f.for_image(image_path, index=0 if image_path is None or f.path.suffix.lower() == ".npy" else None)
+    return attach_points3d(list(people), entries) if entries else list(people)
+
+
 def fit_images(images, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
                detector_options: dict | None = None, source=None, model="anny", camera: Camera | None = None,
                focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
                config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 32,
-               batch_images: int = 16):
+               batch_images: int = 16, heights: Sequence[float | None] | None = None, points3d=None):
     """Fit bodies to the people of many photos, several images per batch; yields
     :class:`~smplify.photos.batch.ImageFit` per image, in order (a bad image carries its ``error``).
 
@@ -180,24 +243,26 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
     :func:`fit_image`; ``ranking`` (default :class:`~smplify.keypoints.ranking.RankingConfig`)
     orders and filters detected people (given keypoints keep their order unless ``ranking`` is
     given), ``source`` is a :func:`people_source` built before (it replaces ``keypoints``,
-    ``layout``, ``detector`` and its options); a batch is fitted once it holds ``batch_people``
+    ``layout``, ``detector``, its options and ``points3d``); ``heights`` go to every image's
+    first people (after the ranking); a batch is fitted once it holds ``batch_people``
     people or ``batch_images`` images (1: image by image).
     """
     from smplify.photos.batch import fit_photos
 
     given = keypoints is not None or source is not None
     source = source or people_source(keypoints=keypoints, layout=layout, detector=detector,
-                                     detector_options=detector_options)
+                                     detector_options=detector_options, points3d=points3d)
     rank = ranking if ranking is not None or given else RankingConfig()
     cam_kw = {"camera": camera, "focal": focal, "fov": fov, "intrinsics": intrinsics}
     yield from fit_photos(images, source, model=model, config=config, camera_kw=cam_kw, ranking=rank,
-                          batch_people=batch_people, batch_images=batch_images)
+                          batch_people=batch_people, batch_images=batch_images, heights=heights)
 
 
 def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
               model="anny", camera: Camera | None = None, focal: float | None = None,
               fov: float | None = None, intrinsics: str | None = None,
-              config: FitConfig | None = None, ranking: RankingConfig | None = None) -> FitResult:
+              config: FitConfig | None = None, ranking: RankingConfig | None = None,
+              heights: Sequence[float | None] | None = None, points3d=None) -> FitResult:
     """Fit bodies to the people in a photo.
 
     Args:
@@ -214,6 +279,14 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
         ranking: order and filtering of detected people (:mod:`smplify.keypoints.ranking`):
             ``people[0]`` is the photo's subject; duplicates and people mostly outside the image
             are left out.
+        heights: the people's standing heights in metres, in the people's order (the ranked
+            order for a detector: the subject first; ``None`` where unknown); the first
+            ``len(heights)`` people get them. See :func:`fit_keypoints`.
+        points3d: the people's own 3D keypoints, a cue for their limbs' depth (the
+            ``bone_directions`` term): the path of a 3D keypoint file (a lifter's output, see
+            :mod:`smplify.detectors.keypoints3d_file`; NPY files are read as ``camera_axes`` metres
+            in the 2D people's layout) or a read :class:`~smplify.detectors.keypoints3d_file.Keypoints3DFile`.
+            Its entries for this image replace the detector's own 3D points.
     Returns:
         :class:`FitResult` (``timings`` includes ``"detect"``).
     Raises:
@@ -222,7 +295,8 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
     if not isinstance(image_or_path, (str, os.PathLike, np.ndarray)):
         raise ConfigError(f"fit_image needs a path or an (H, W, 3) array, got {type(image_or_path).__name__}")
     (fit,) = fit_images([image_or_path], keypoints=keypoints, layout=layout, detector=detector, model=model,
-                        camera=camera, focal=focal, fov=fov, intrinsics=intrinsics, config=config, ranking=ranking)
+                        camera=camera, focal=focal, fov=fov, intrinsics=intrinsics, config=config, ranking=ranking,
+                        heights=heights, points3d=points3d)
     if fit.error is not None:
         raise fit.error
     return fit.result

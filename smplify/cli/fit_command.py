@@ -97,7 +97,8 @@ def run_photos(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     fits = api.fit_images(images, source=source, model=args.model, focal=args.focal, fov=args.fov,
                           intrinsics=args.intrinsics, config=cfg, ranking=ranking,
-                          batch_images=args.batch, batch_people=2 * args.batch)
+                          batch_images=args.batch, batch_people=2 * args.batch,
+                          heights=getattr(args, "height", None))
     report = _Report(args, len(images), t_main)
     # One writer thread: a batch's files are written while the next batch fits (zlib, PNG and the
     # software renderer release the GIL). Lines and errors come out in input order.

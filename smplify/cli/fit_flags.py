@@ -59,7 +59,23 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--threads", type=int, default=None, metavar="N",
                    help="torch CPU threads of the fitting (default 1, FitConfig.threads: one thread was never "
                         "slower, and two on a busy 2-core machine were up to 3x slower; 0 = torch's own setting)")
+    g.add_argument("--height", type=_heights_arg, default=None, metavar="M[,M...]",
+                   help="the people's standing heights in metres, in the people's order (the subject first; "
+                        "the body is sized to it, which fixes its depth)")
+    g.add_argument("--floor", action="store_true",
+                   help="refit everyone with their lowest points on one floor per image (people on one floor)")
     add_people_arguments(parser)
+
+
+def _heights_arg(text: str) -> list[float]:
+    """``--height 1.82`` / ``1.82,1.65``: metres, each between 0.4 and 2.7."""
+    try:
+        hs = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give heights in metres, e.g. --height 1.82 or 1.82,1.65") from None
+    if not hs or not all(0.4 <= h <= 2.7 for h in hs):
+        raise argparse.ArgumentTypeError(f"{text!r}: heights are in metres, between 0.4 and 2.7 (e.g. 1.82)")
+    return hs
 
 
 def add_people_arguments(parser: argparse.ArgumentParser) -> None:
@@ -138,7 +154,12 @@ def config_from_args(args: argparse.Namespace):
         if threads < 0:
             raise ConfigError(f"--threads {threads} must be >= 0 (0 = torch's own setting)")
         top["threads"] = int(threads)
-    return cfg.replace(**top)
+    cfg = cfg.replace(**top)
+    if getattr(args, "floor", False):
+        from smplify.fitting.floor import with_floor
+
+        cfg = with_floor(cfg, 4.0)  # docs/tuning.md, "3D cue, height, floor"
+    return cfg
 
 
 def ranking_from_args(args: argparse.Namespace):

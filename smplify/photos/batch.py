@@ -71,7 +71,15 @@ def _read(item) -> tuple[str | None, np.ndarray]:
     return str(item), read_image(item)
 
 
-def _prepare(item, source: PeopleSource, camera_kw: dict, ranking: RankingConfig | None) -> _Ready:
+def _with_heights(people: list, heights) -> list:
+    """The first ``len(heights)`` of ``people`` with those standing heights (metres; ``None``: unknown)."""
+    if not heights:
+        return people
+    return [kp if i >= len(heights) or heights[i] is None else kp.with_height(heights[i])
+            for i, kp in enumerate(people)]
+
+
+def _prepare(item, source: PeopleSource, camera_kw: dict, ranking: RankingConfig | None, heights=None) -> _Ready:
     t0 = time.perf_counter()
     path = None if isinstance(item, np.ndarray) else str(item)
     try:
@@ -82,6 +90,7 @@ def _prepare(item, source: PeopleSource, camera_kw: dict, ranking: RankingConfig
         if ranking is not None:
             ranked = rank_people(people, W, H, ranking)
             people, dropped = ranked.people, ranked.dropped
+        people = _with_heights(people, heights)
         from smplify.camera import resolve_camera  # torch: by now imported by the fitting side
 
         cam, cam_source = resolve_camera(W, H, image=path, **camera_kw)
@@ -92,10 +101,10 @@ def _prepare(item, source: PeopleSource, camera_kw: dict, ranking: RankingConfig
 
 
 def _prepared(items: Sequence, make_source: Callable[[], PeopleSource], camera_kw: dict,
-              ranking: RankingConfig | None) -> Iterator[_Ready]:
+              ranking: RankingConfig | None, heights=None) -> Iterator[_Ready]:
     source = make_source()
     for item in items:
-        yield _prepare(item, source, camera_kw, ranking)
+        yield _prepare(item, source, camera_kw, ranking, heights)
 
 
 def _fit_group(body, group: list[_Ready], cfg, model_spec: str) -> None:
@@ -126,7 +135,8 @@ def _fit_group(body, group: list[_Ready], cfg, model_spec: str) -> None:
 
 def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, model="anny", config=None,
                camera_kw: dict | None = None, ranking: RankingConfig | None = RankingConfig(),
-               batch_people: int = 32, batch_images: int = 16, depth: int = 32) -> Iterator[ImageFit]:
+               batch_people: int = 32, batch_images: int = 16, depth: int = 32,
+               heights=None) -> Iterator[ImageFit]:
     """Fit every photo of ``items``; yields one :class:`ImageFit` per item, in order.
 
     Args:
@@ -141,13 +151,15 @@ def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, mode
         batch_people, batch_images: a batch is fitted once it holds this many people or images
             (in input order, so that the same inputs give the same batches).
         depth: images read and detected ahead of the fitting at most.
+        heights: standing heights in metres (``None``: unknown) for each image's first people,
+            in order (after the ranking).
     """
     from smplify.body.registry import load_body_model
     from smplify.fitting.config import FitConfig
 
     items = list(items)
     cfg = config or FitConfig()
-    with Ahead(lambda: _prepared(items, make_source, dict(camera_kw or {}), ranking), depth=depth,
+    with Ahead(lambda: _prepared(items, make_source, dict(camera_kw or {}), ranking, heights), depth=depth,
                name="smplify-photos") as ahead:
         body = load_body_model(model) if isinstance(model, str) else model  # while the thread detects
         spec = model if isinstance(model, str) else getattr(model, "name", "custom")
