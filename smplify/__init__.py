@@ -15,7 +15,7 @@ roma_import.install()  # roma without torch._dynamo: about 0.9 s off every proce
 
 def __getattr__(name):
     # fit_image / fit_keypoints import torch and the fitter: load them on first use only.
-    if name in ("fit_image", "fit_keypoints"):
+    if name in ("fit_image", "fit_images", "fit_keypoints"):
         from smplify import api
 
         return getattr(api, name)
@@ -32,4 +32,4 @@ def __getattr__(name):
 
 __version__ = "0.1.0"
 
-__all__ = ["SmplifyError", "__version__", "fit_image", "fit_keypoints", "fit_video", "fit_videos", "register_scan"]
+__all__ = ["SmplifyError", "__version__", "fit_image", "fit_images", "fit_keypoints", "fit_video", "fit_videos", "register_scan"]

@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="body model: anny (default), smpl:PATH, smplh:PATH, smplx:PATH")
     parser.add_argument("--batch", type=int, default=16, metavar="N",
                         help="photos fitted together as one batch, at most (default 16; 1 = one by one; "
-                             "the fits are the same either way)")
+                             "batched fits reach the same quality, not the same bits)")
     parser.add_argument("--timings", action="store_true",
                         help="print where the run's time went (start-up, detect, fit, write, render) on stderr")
     from smplify.cli.detect_command import add_detector_arguments

@@ -84,7 +84,6 @@ def test_cache_of_another_anny_version_is_rebuilt(monkeypatch, capsys):
 
 
 def test_smpl_specs_go_to_the_smpl_loader():
-    pytest.importorskip("smplify.body.smpl_model")
     with pytest.raises(ModelFileError, match="SMPL_NEUTRAL.pkl"):
         load_body_model("smpl:/nonexistent/SMPL_NEUTRAL.pkl")
 

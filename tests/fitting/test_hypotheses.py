@@ -442,6 +442,9 @@ def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
     cfg = apply_overrides(FitConfig(), ["stages.3.max_iters=2", "hypotheses.retrieved=0",
                                         "hypotheses.depth_search=0", "hypotheses.pose_inits=1",
                                         "hypotheses.stage_keep=0", "optimizer.polish_iters=40"])
+    # the height prior is linearised where each stage starts, so the energy re-evaluated at the
+    # end differs from the polish's own by the linearisation (0.3 %): off here
+    cfg = cfg.replace(stages=tuple(st.with_weights(height=0.0) for st in cfg.stages))
     cam, kp = _coco_person(body, offset_px=2.0)
     off = fit_selected(body, [kp], [cam], apply_overrides(cfg, ["optimizer.polish_iters=0"]), "coco17")
     on = fit_selected(body, [kp], [cam], cfg, "coco17")

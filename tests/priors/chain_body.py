@@ -143,16 +143,13 @@ def _unit(v):
 def smpl_family_body(kind: str, folder):
     """An SMPL-family adapter on a synthetic model file (``tests/body/smpl_synth.py``) in ``folder``.
 
-    ``kind`` is ``"smpl"`` (300 vertices) or ``"smplx"`` (1200); skips the test when the
-    synthetic-model helper cannot be imported.
+    ``kind`` is ``"smpl"`` (300 vertices) or ``"smplx"`` (1200).
     """
     import sys
     from pathlib import Path
 
-    import pytest
-
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "body"))
-    synth = pytest.importorskip("smpl_synth")
+    import smpl_synth as synth
     from smplify.body.smpl_model import load_smpl_family
 
     nv = 300 if kind == "smpl" else 1200
