@@ -1,10 +1,10 @@
 """Settings of a scan registration: the search, the stages and their term weights by name.
 
-Term names (the weights of :class:`ScanStage`): ``scan_to_model``, ``model_to_scan``
-(:mod:`smplify.register.scan_terms`), ``landmarks`` (3D landmarks), ``pose_prior``, ``bending``,
-``shape_prior`` (:func:`smplify.fitting.terms.build_priors`), ``coupling``, ``laplacian``
-(:mod:`smplify.register.offset_terms`, the detail stage) and ``smoothness`` (sequences). A term
-a stage does not name has weight 0 there.
+Term names (the weights of :class:`ScanStage`): the registered terms ``scan_to_model``,
+``model_to_scan``, ``scan_landmarks`` (3D landmarks), ``pose_prior``, ``bending``,
+``shape_prior`` and ``smoothness`` (sequences) of :mod:`smplify.fitting.terms`, and
+``coupling``, ``laplacian`` (:mod:`smplify.register.offset_terms`, the detail stage). A term a
+stage does not name has weight 0 there.
 """
 
 from __future__ import annotations
@@ -12,11 +12,11 @@ from __future__ import annotations
 import dataclasses
 
 from smplify.errors import ConfigError
-from smplify.fitting.config import PriorConfig
+from smplify.fitting.config import OptimizerConfig, PriorConfig
 
 __all__ = ["ScanStage", "RegisterConfig", "TERM_NAMES", "DETAIL_MODES", "LANDMARK_MODES"]
 
-TERM_NAMES = ("scan_to_model", "model_to_scan", "landmarks", "pose_prior", "bending", "shape_prior",
+TERM_NAMES = ("scan_to_model", "model_to_scan", "scan_landmarks", "pose_prior", "bending", "shape_prior",
               "coupling", "laplacian", "smoothness")
 DETAIL_MODES = ("off", "offsets")
 LANDMARK_MODES = ("auto", "off")
@@ -30,8 +30,15 @@ class ScanStage:
         name: for timings and reports.
         optimize: blocks freed (``pose``, ``shape``, ``global_orient``, ``transl``, ``offsets``).
         sigma_cm: Geman-McClure scale of the scan terms, cm.
-        rounds: correspondence rounds (candidate triangles and visibility recomputed each).
+        rounds: correspondence rounds (candidate triangles, pairs and visibility found at each).
         iters: L-BFGS iterations per round.
+        live: the correspondences are found again at every evaluation (large motions), not
+            only at the start of each round.
+        outside_weight: weight of scan points outside the body (clothing, hair) against those
+            inside it, in the scan-to-model term; inside_weight: of model points inside the scan
+            against those outside it, in the model-to-scan term. Below 1 the body is fitted under
+            the clothes (once it is close: far from the scan every point is "outside"); 1 and 1
+            give a symmetric fit, which puts the body at the clothes' surface.
         keep: hypotheses kept after the stage (lowest energy), 0 = all.
         weights: term name -> weight.
     """
@@ -43,10 +50,16 @@ class ScanStage:
     iters: int
     keep: int = 0
     weights: tuple[tuple[str, float], ...] = ()
+    live: bool = False
+    outside_weight: float = 1.0
+    inside_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.weights, dict):
             object.__setattr__(self, "weights", tuple(self.weights.items()))
+        for n in ("outside_weight", "inside_weight"):
+            if not 0 < getattr(self, n) <= 1:
+                raise ConfigError(f"stage {self.name!r}: {n} must be in (0, 1], got {getattr(self, n)}")
         unknown = sorted({n for n, _ in self.weights} - set(TERM_NAMES))
         if unknown:
             raise ConfigError(f"stage {self.name!r}: unknown term(s) {', '.join(unknown)}; "
@@ -60,7 +73,7 @@ _BODY = ("pose", "shape", "global_orient", "transl")
 
 
 def _w(landmarks: float, pose: float, shape: float) -> dict:
-    return {"scan_to_model": 1.0, "model_to_scan": 1.0, "landmarks": landmarks, "pose_prior": pose,
+    return {"scan_to_model": 1.0, "model_to_scan": 1.0, "scan_landmarks": landmarks, "pose_prior": pose,
             "bending": 1.0, "shape_prior": shape}
 
 
@@ -69,10 +82,10 @@ def default_stages() -> tuple[ScanStage, ...]:
     every start briefly at a 10 cm Geman-McClure scale, the best two longer, the best one
     down to 1 cm."""
     return (
-        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=20, keep=2, weights=_w(0.5, 0.1, 1.0)),
-        ScanStage("coarse", _BODY, sigma_cm=10.0, rounds=1, iters=30, keep=1, weights=_w(0.5, 0.1, 1.0)),
-        ScanStage("body", _BODY, sigma_cm=3.0, rounds=2, iters=25, weights=_w(0.1, 0.05, 0.5)),
-        ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3)),
+        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=20, keep=2, weights=_w(0.5, 0.1, 1.0), live=True),
+        ScanStage("coarse", _BODY, sigma_cm=10.0, rounds=1, iters=30, keep=1, weights=_w(0.5, 0.1, 1.0), live=True),
+        ScanStage("body", _BODY, sigma_cm=3.0, rounds=2, iters=25, weights=_w(0.1, 0.05, 0.5), live=True),
+        ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3), live=True),
     )
 
 
@@ -93,7 +106,7 @@ class RegisterConfig:
         yaw_starts: orientations about the up axis tried at once (plus the landmarks' alignment).
         fit_points, dense_points: scan samples of the scan-to-model and model-to-scan terms.
         model_points: model vertices of the model-to-scan term.
-        candidates: nearest model vertices per scan point whose triangles are candidates.
+        optimizer: the L-BFGS settings of the body stages.
         stages, detail_stages: the schedule.
         priors: which priors (the gravity and capsule priors are for images and stay off).
         not_a_person_frac: a fit leaving more than this fraction of the scan over
@@ -111,7 +124,8 @@ class RegisterConfig:
     fit_points: int = 3000
     dense_points: int = 12000
     model_points: int = 2500
-    candidates: int = 2
+    optimizer: OptimizerConfig = dataclasses.field(
+        default_factory=lambda: OptimizerConfig(ftol=1e-5, max_step=0.05, min_iters=3, ftol_iters=2))
     stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_stages)
     detail_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_detail_stages)
     priors: PriorConfig = dataclasses.field(default_factory=lambda: PriorConfig(capsules=False, gravity=False))
@@ -125,6 +139,6 @@ class RegisterConfig:
             raise ConfigError(f"unknown detail mode {self.detail!r}; use one of {', '.join(DETAIL_MODES)}")
         if self.yaw_starts < 1:
             raise ConfigError(f"yaw_starts must be at least 1, got {self.yaw_starts}")
-        for n in ("fit_points", "dense_points", "model_points", "candidates"):
+        for n in ("fit_points", "dense_points", "model_points"):
             if getattr(self, n) < 1:
                 raise ConfigError(f"{n} must be positive, got {getattr(self, n)}")

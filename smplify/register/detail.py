@@ -14,10 +14,11 @@ import numpy as np
 import torch
 
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
+from smplify.fitting.proximity import point_to_surface_d2
+from smplify.fitting.scan_data import body_vertex_faces, scan_trees
+from smplify.fitting.terms.model_to_scan import model_to_scan_energy, pair_model_points
+from smplify.fitting.terms.scan_to_model import find_candidates, scan_to_model_energy
 from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
-from smplify.register.proximity import point_to_surface_d2
-from smplify.register.scan_energy import ScanTarget, _candidates, _nearest, _vertex_faces, make_round
-from smplify.register.scan_terms import model_to_scan_energy, scan_to_model_energy
 
 __all__ = ["skinning_jacobian", "fit_offsets"]
 
@@ -37,42 +38,44 @@ def skinning_jacobian(body, p: dict) -> tuple[torch.Tensor, torch.Tensor]:
     return base, torch.stack(cols, -1)
 
 
-def fit_offsets(body, p: dict, target: ScanTarget, stages, offsets0: torch.Tensor | None = None,
-                candidates: int = 2) -> tuple[torch.Tensor, list]:
-    """Fit rest-pose offsets ``D`` ``(B, V, 3)`` (metres) for the fixed bodies ``p`` (``B`` of them,
-    frame ``b % T`` of ``target``). Returns ``(D, [(stage name, evaluations)])``."""
+def fit_offsets(body, p: dict, data, stages, offsets0: torch.Tensor | None = None) -> tuple[torch.Tensor, list]:
+    """Fit rest-pose offsets ``D`` ``(B, V, 3)`` (metres) for the fixed bodies ``p`` (``B`` of
+    them), each against its row of the scan data ``data``
+    (:func:`~smplify.register.scan_problem.frame_rows` picked per body). Both scan terms are
+    symmetric here: the offsets are there to explain the clothing the body lies under.
+    Returns ``(D, [(stage name, iterations)])``."""
     base, A = skinning_jacobian(body, p)
     B, V = base.shape[:2]
     faces_np, faces_t = body.faces.numpy(), body.faces
     lap = uniform_laplacian(faces_np, V)
-    vf = _vertex_faces(faces_np, V)
-    all_idx = torch.arange(V)
+    vf = body_vertex_faces(body)
+    trees = scan_trees(data)
+    every = np.broadcast_to(np.arange(V), (B, V))
+    pts, pw = data["scan_points"], data["scan_point_weight"]
     D = torch.zeros(B, V, 3) if offsets0 is None else offsets0.clone()
-    T = target.frames
     log = []
     for stage in stages:
         w, sigma = stage.weight, stage.sigma_cm
-        evals = 0
+        iters = 0
         for _ in range(stage.rounds):
             with torch.no_grad():
                 posed = base + (A @ D.unsqueeze(-1)).squeeze(-1)
-            rnd = make_round(posed, faces_np, target, all_idx)
+            cand = find_candidates(posed.numpy(), pts.numpy(), vf)
+            pair = pair_model_points(posed.numpy(), data, faces_np, trees, every)
+            tg, nm, mw = pair["scan_model_targets"], pair["scan_model_normals"], pair["scan_model_weight"]
 
-            def energy(x, idx, rnd=rnd):
+            def energy(x, idx, cand=cand, tg=tg, nm=nm, mw=mw):
                 d = x.view(len(idx), V, 3)
                 v = base[idx] + (A[idx] @ d.unsqueeze(-1)).squeeze(-1)
-                fr = idx % T
-                d2, _ = point_to_surface_d2(target.points[fr], v, faces_t, _candidates(v, target, fr, vf, candidates))
-                e = w("scan_to_model") * scan_to_model_energy(d2, sigma, target.point_weight[fr])
+                hit = point_to_surface_d2(pts[idx], v, faces_t, cand[idx])
+                e = w("scan_to_model") * scan_to_model_energy(hit.d2, sigma, pw[idx])
                 if w("model_to_scan") > 0:
-                    tg, nm = _nearest(v, target, fr)
-                    e = e + w("model_to_scan") * model_to_scan_energy(v, tg, sigma, rnd.model_weight[idx], nm)
-                e = e + w("coupling") * coupling_energy(d) + w("laplacian") * laplacian_energy(d, lap)
-                return e
+                    e = e + w("model_to_scan") * model_to_scan_energy(v, tg[idx], sigma, mw[idx], nm[idx])
+                return e + w("coupling") * coupling_energy(d) + w("laplacian") * laplacian_energy(d, lap)
 
             x, _, st = lbfgs_batched(energy_and_grad(energy), D.reshape(B, -1), max_iters=stage.iters,
                                      max_step=0.005)
             D = x.view(B, V, 3).detach()
-            evals += st.evaluations
-        log.append((stage.name, evals))
+            iters += int(st.iterations.max())
+        log.append((stage.name, iters))
     return D, log

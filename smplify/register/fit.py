@@ -1,35 +1,39 @@
 """Optimise a batch of registration hypotheses through the stages of a
-:class:`~smplify.register.config.RegisterConfig`.
+:class:`~smplify.register.config.RegisterConfig`, with the image fitter's machinery.
 
-Each stage runs ``rounds`` rounds; a round fixes each hypothesis's visible model points
-(:func:`~smplify.register.scan_energy.make_round`; closest points are found at every
-evaluation) and runs the batched L-BFGS (:func:`smplify.fitting.optimizer.lbfgs_batched`) for
-``iters`` iterations on the stage's energy. After a stage, the ``keep`` lowest-energy hypotheses go on. The same runner
-fits sequences: a unit is then ``T`` frames sharing one shape.
+Every round of a stage is one :func:`smplify.fitting.search.fit_stages` step on the
+hypotheses (batched L-BFGS over the registered terms the stage weights,
+:mod:`smplify.fitting.terms`): the scan terms find their correspondences from the bodies the
+round starts from (:mod:`smplify.fitting.scan_data`), so each round refreshes them. After a
+stage the ``keep`` lowest-energy units go on. The same runner fits sequences: a unit is then
+``T`` frames sharing one shape.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import torch
 
-from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
-from smplify.register.params import BLOCKS, ScanParams
-from smplify.register.scan_energy import ScanTarget, make_round, stage_energy
+from smplify.fitting.config import CameraStageConfig, FitConfig, StageConfig
+from smplify.fitting.objective import PriorSet
+from smplify.fitting.problem import FitProblem
+from smplify.fitting.search import Hypotheses, Search, fit_stages, ranked
+from smplify.register.scan_problem import with_round
 
-__all__ = ["StageLog", "fit_hypotheses", "posed_vertices"]
+__all__ = ["StageLog", "fit_config", "stage_config", "fit_hypotheses", "posed_vertices"]
 
 
 @dataclasses.dataclass
 class StageLog:
-    """What a stage did: ``seconds``, ``evaluations``, ``energy`` per unit at its end, ``kept``."""
+    """What a stage did: ``seconds``, ``iterations`` (the most any unit made, summed over the
+    rounds), ``energy`` per unit at its end, ``kept``."""
 
     name: str
     seconds: float
-    evaluations: int
+    iterations: int
     energy: list
     kept: list
 
@@ -41,36 +45,53 @@ def posed_vertices(body, p: dict) -> torch.Tensor:
                     rest_offsets=p.get("offsets")).vertices
 
 
-def fit_hypotheses(body, params: ScanParams, target: ScanTarget, stages: Sequence, priors, model_idx: torch.Tensor,
-                   *, candidates: int = 2, extra_terms: Sequence[Callable] = (),
-                   names: list[str] | None = None) -> tuple[ScanParams, torch.Tensor, list[StageLog], list[str]]:
-    """Run ``stages`` on ``params`` (pruned in place).
+def fit_config(cfg, fixed_shape: tuple[str, ...] = ()) -> FitConfig:
+    """The fitter settings of a registration ``cfg`` (no camera; its priors and optimiser)."""
+    return FitConfig(camera=CameraStageConfig(enabled=False), priors=cfg.priors, optimizer=cfg.optimizer,
+                     fixed_shape=tuple(fixed_shape), threads=0)
+
+
+def stage_config(stage, landmarks: bool) -> StageConfig:
+    """The :class:`~smplify.fitting.config.StageConfig` of a scan stage's round (every weight
+    it does not name off; the landmark term off without landmarks)."""
+    w = {"reprojection": 0.0, "pose_prior": 0.0, "shape_prior": 0.0, "bending": 0.0}
+    w |= {k: v for k, v in stage.weights if k not in ("coupling", "laplacian")}
+    if not landmarks:
+        w["scan_landmarks"] = 0.0
+    return StageConfig(stage.name, weights=w, optimize=tuple(stage.optimize), max_iters=stage.iters)
+
+
+def fit_hypotheses(body, prob: FitProblem, stages: Sequence, cfg: FitConfig, priors: PriorSet,
+                   names: list[str] | None = None) -> tuple[FitProblem, torch.Tensor, list[StageLog], list[str]]:
+    """Run the scan ``stages`` on the units of ``prob`` (from ``prob.init``).
 
     Returns:
-        ``(params, energy (U,), logs, names)`` with the surviving units, best first.
+        ``(problem (its init: the fitted parameters), energy (U,), logs, names)`` with the
+        surviving units, best first.
     """
-    faces_np = body.faces.numpy()
-    faces_t = body.faces
-    names = list(names or [f"h{u}" for u in range(params.U)])
+    search = Search(body, cfg, priors)
+    T = prob.group_size
+    U = prob.batch // T
+    names = list(names or [f"h{u}" for u in range(U)])
+    lm = "scan_landmarks" in prob.data
+    h = Hypotheses(prob, people=1)
     logs: list[StageLog] = []
-    f = torch.zeros(params.U)
+    energy = torch.zeros(U)
     for stage in stages:
         t0 = time.perf_counter()
-        free = tuple(b for b in BLOCKS if b in stage.optimize)
-        evals = 0
+        sc = stage_config(stage, lm)
+        iters = 0
         for _ in range(stage.rounds):
-            rnd = make_round(posed_vertices(body, params.current()), faces_np, target, model_idx)
-            fn = energy_and_grad(stage_energy(body, params, free, stage, target, rnd, priors, faces_t,
-                                              model_idx, extra_terms, candidates))
-            x, f, st = lbfgs_batched(fn, params.pack(free), max_iters=stage.iters, max_step=0.05)
-            params.unpack(x, free)
-            evals += st.evaluations
-        order = torch.argsort(f)
-        if stage.keep and stage.keep < params.U:
+            h = fit_stages(search, Hypotheses(with_round(h.problem, stage), people=1), (sc,))
+            iters += int(h.iterations.max()) if h.iterations is not None else 0
+        energy = ranked(h.energy.reshape(-1))
+        order = torch.argsort(energy)
+        if stage.keep and stage.keep < len(order):
             order = order[:stage.keep]
         kept = [names[i] for i in order.tolist()]
-        logs.append(StageLog(stage.name, time.perf_counter() - t0, evals, [float(v) for v in f], kept))
-        params.select(order)
-        f = f[order]
-        names = kept
-    return params, f, logs, names
+        logs.append(StageLog(stage.name, time.perf_counter() - t0, iters, [float(v) for v in energy], kept))
+        rows = (order[:, None] * T + torch.arange(T)).reshape(-1)
+        h = h.take(rows, {k: v[rows] for k, v in h.params.items()})
+        h = dataclasses.replace(h, energy=energy[order][None])
+        energy, names = energy[order], kept
+    return h.problem, energy, logs, names

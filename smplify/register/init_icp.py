@@ -19,7 +19,7 @@ import roma
 import torch
 from scipy.spatial import cKDTree
 
-from smplify.register.visibility import visible_from
+from smplify.fitting.visibility import visible_from
 
 __all__ = ["yaw_starts", "similarity_icp", "procrustes", "height_for_scale"]
 

@@ -1,7 +1,7 @@
 """Surface distances between a scan and a fit, in millimetres, for results and benchmarks.
 
 - :func:`scan_to_fit_mm`: each scan point to the closest point of the fit's surface (closest
-  points on triangles, :mod:`smplify.register.proximity`), in chunks, no gradient;
+  points on triangles, :mod:`smplify.fitting.proximity`), in chunks, no gradient;
 - :func:`fit_to_scan_mm`: each fit vertex to its nearest scan point (cKDTree);
 - :func:`summary`: ``mean``, ``median``, ``p90`` of finite values.
 """
@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-from smplify.register.proximity import candidate_triangles, point_to_surface_d2, vertex_faces
+from smplify.fitting.proximity import candidate_triangles, point_to_surface_d2, vertex_faces
 
 __all__ = ["scan_to_fit_mm", "fit_to_scan_mm", "summary"]
 
@@ -27,7 +27,7 @@ def scan_to_fit_mm(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
         for a in range(0, len(points), chunk):
             p = np.asarray(points[a:a + chunk], np.float64)
             cand = torch.from_numpy(candidate_triangles(p, vertices, None, 3, vf))[None]
-            d2, _ = point_to_surface_d2(torch.from_numpy(p), v, f, cand)
+            d2 = point_to_surface_d2(torch.from_numpy(p), v, f, cand).d2
             out.append(np.sqrt(d2[0].numpy()) * 1000.0)
     return np.concatenate(out) if out else np.zeros(0)
 

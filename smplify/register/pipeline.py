@@ -14,14 +14,13 @@ from smplify.fitting.terms import build_priors
 from smplify.register.config import RegisterConfig
 from smplify.register.detail import fit_offsets
 from smplify.register.errors import NotAPersonError
-from smplify.register.fit import fit_hypotheses, posed_vertices
+from smplify.register.fit import fit_config, fit_hypotheses, posed_vertices
 from smplify.register.landmarks import Landmarks, read_landmarks
 from smplify.register.metrics import fit_to_scan_mm, scan_to_fit_mm, summary
-from smplify.register.params import ScanParams
 from smplify.register.result import RegistrationResult
 from smplify.register.sampling import sample_scan
 from smplify.register.scan import Scan
-from smplify.register.scan_energy import ScanTarget
+from smplify.register.scan_problem import frame_rows, scan_problem
 from smplify.register.search import initial_hypotheses, model_subset
 
 __all__ = ["get_landmarks", "register_loaded", "flip_upside_down", "body_facing"]
@@ -90,12 +89,12 @@ def register_loaded(body, scan: Scan, cfg: RegisterConfig, landmarks: Landmarks 
                                      seed=cfg.seed)
     timings["search"] = time.perf_counter() - t
     t = time.perf_counter()
-    target = ScanTarget.from_samples([samples], [scan.viewpoint], [landmarks])
     midx = model_subset(body.num_vertices, cfg.model_points, cfg.seed)
-    params, energy, logs, names = fit_hypotheses(body, ScanParams(body, init), target, cfg.stages, priors, midx,
-                                                 candidates=cfg.candidates, names=names)
+    rows = frame_rows([samples], [scan.viewpoint], [landmarks], midx)
+    prob, energy, logs, names = fit_hypotheses(body, scan_problem(rows, init), cfg.stages, fit_config(cfg),
+                                               priors, names=names)
     timings["fit"] = time.perf_counter() - t
-    p = {k: v[:1] for k, v in params.current().items() if v is not None}
+    p = {k: v[:1].clone() for k, v in prob.init.items()}
     faces = body.faces.numpy()
     with torch.no_grad():
         out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], vertices=True)
@@ -113,7 +112,7 @@ def register_loaded(body, scan: Scan, cfg: RegisterConfig, landmarks: Landmarks 
     offsets = dverts = None
     if cfg.detail == "offsets":
         t = time.perf_counter()
-        D, _ = fit_offsets(body, p, target, cfg.detail_stages, candidates=cfg.candidates)
+        D, _ = fit_offsets(body, p, rows, cfg.detail_stages)
         offsets = D[0].double().numpy()
         dverts = posed_vertices(body, dict(p, offsets=D))[0].double().numpy()
         residuals["scan_to_fit_detail"] = scan_to_fit_mm(scan.points, dverts, faces).astype(np.float32)
@@ -130,7 +129,7 @@ def register_loaded(body, scan: Scan, cfg: RegisterConfig, landmarks: Landmarks 
         facing=body_facing(body, joints).tolist(),
         landmarks=None if landmarks is None else landmarks.to_dict(),
         detail=cfg.detail, metrics=metrics,
-        hypotheses=[{"stage": lg.name, "seconds": round(lg.seconds, 3), "evaluations": lg.evaluations,
+        hypotheses=[{"stage": lg.name, "seconds": round(lg.seconds, 3), "iterations": lg.iterations,
                      "kept": lg.kept} for lg in logs],
         timings={k: round(v, 3) for k, v in timings.items()}, warnings=warnings,
         vertices=verts, detail_vertices=dverts, offsets=offsets, residuals=residuals)

@@ -15,7 +15,7 @@ Schema ``smplify.registration``, version 1. Top-level keys:
 - ``metrics`` (mm): ``scan_to_fit`` and ``scan_to_fit_detail`` (each scan point to the fit's
   surface: ``mean``, ``median``, ``p90``), ``fit_to_scan`` (each fit vertex where the scan has
   data to its nearest scan point), ``far_fraction`` (scan points over 5 cm from the fit);
-- ``hypotheses``: the stages' logs (``name``, ``seconds``, ``evaluations``, ``kept``);
+- ``hypotheses``: the stages' logs (``name``, ``seconds``, ``iterations``, ``kept``);
 - ``timings`` (seconds), ``warnings``, ``outputs`` (file names in the output folder).
 
 Readers must check ``schema`` and ``schema_version``; new keys may be added within a version.

@@ -14,7 +14,7 @@ import torch
 
 from smplify.fitting.terms import mean_pose
 from smplify.register.init_icp import height_for_scale, procrustes, similarity_icp, yaw_starts
-from smplify.register.scan_energy import LANDMARK_LAYOUT
+from smplify.register.scan_problem import LANDMARK_LAYOUT
 from smplify.render.scene import vertex_normals
 
 __all__ = ["initial_hypotheses", "model_subset"]

@@ -2,10 +2,10 @@
 
 :func:`register_sequence`: the first frame is registered like a single scan (every start,
 landmarks); each next frame starts from the previous frame's fit with the shape held (tracking);
-then all frames are refined together as one problem, one shared shape, with a temporal
-smoothness term (the joints' acceleration, :func:`acceleration_energy`). ``smooth=False`` gives
-the frame-by-frame tracking alone (each frame its own shape, no temporal term), the baseline of
-the benchmark.
+then all frames are refined together as one problem, one shared shape, with the registered
+``smoothness`` term (:mod:`smplify.fitting.terms.smoothness`: the keypoints' accelerations).
+``smooth=False`` gives the frame-by-frame tracking alone (each frame its own shape, no temporal
+term), the baseline of the benchmark.
 """
 
 from __future__ import annotations
@@ -21,34 +21,25 @@ import torch
 
 from smplify.errors import InputFileError
 from smplify.fitting.terms import build_priors
+from smplify.fitting.terms.smoothness import smoothness_data
 from smplify.register.config import RegisterConfig, ScanStage
-from smplify.register.fit import fit_hypotheses
+from smplify.register.fit import fit_config, fit_hypotheses
 from smplify.register.inputs import MESH_SUFFIXES, TEXT_SUFFIXES, read_scan
-from smplify.register.params import ScanParams
 from smplify.register.pipeline import get_landmarks, register_loaded
 from smplify.register.sampling import sample_scan
 from smplify.register.scan import Scan
-from smplify.register.scan_energy import ScanTarget
+from smplify.register.scan_problem import frame_rows, scan_problem
 from smplify.register.search import model_subset
 
-__all__ = ["acceleration_energy", "register_sequence", "list_sequence", "SequenceResult"]
+__all__ = ["register_sequence", "list_sequence", "SequenceResult"]
 
 _BODY = ("pose", "shape", "global_orient", "transl")
-
-
-def acceleration_energy(joints: torch.Tensor, frames: int) -> torch.Tensor:
-    """``(A * T,)`` per-body share of the units' ``sum_t mean_j |J_{t+1} - 2 J_t + J_{t-1}|^2`` (cm^2),
-    ``joints`` ``(A * T, J, 3)`` unit-major."""
-    J = joints.view(-1, frames, *joints.shape[1:]) * 100.0
-    acc = J[:, 2:] - 2 * J[:, 1:-1] + J[:, :-2]
-    e = (acc * acc).sum(-1).mean(-1).sum(-1)                       # (A,)
-    return (e / frames).repeat_interleave(frames)
 
 
 @dataclasses.dataclass
 class SequenceResult:
     """Per-frame parameters ``pose (T, J-1, 3)``, ``global_orient``, ``transl`` ``(T, 3)``, one
-    ``shape (S,)``, ``vertices (T, V, 3)`` (registration frame, metres), the first frame's
+    ``shape (S,)`` (``(T, S)`` frame by frame), ``vertices (T, V, 3)`` (registration frame, metres), the first frame's
     :class:`~smplify.register.result.RegistrationResult`, and timings."""
 
     params: dict
@@ -68,18 +59,21 @@ def list_sequence(folder: str | os.PathLike) -> list[Path]:
 
 def _track_stages(cfg: RegisterConfig) -> tuple[ScanStage, ...]:
     fine = cfg.stages[-1]
-    return (ScanStage("track", _BODY, sigma_cm=3.0, rounds=1, iters=20, weights=dict(fine.weights)),
-            dataclasses.replace(fine, iters=20))
+    w = {k: v for k, v in fine.weights if k != "scan_landmarks"}
+    return (ScanStage("track", _BODY, sigma_cm=3.0, rounds=1, iters=15, weights=w),
+            ScanStage("track_fine", _BODY, sigma_cm=fine.sigma_cm, rounds=1, iters=15, weights=w))
 
 
 def register_sequence(scans: Sequence, *, config: RegisterConfig | None = None, units: str | None = None,
-                      up: str | None = None, smooth: bool = True, smoothness: float = 2.0) -> SequenceResult:
+                      up: str | None = None, smooth: bool = True, smoothness: float = 0.05,
+                      refine_iters: int = 30) -> SequenceResult:
     """Register a sequence of scans (paths or :class:`Scan` s) with one shape (see the module doc).
 
     Args:
         smooth: refine all frames together with one shape and the smoothness term (else: the
             frame-by-frame tracking, each frame its own shape).
-        smoothness: weight of :func:`acceleration_energy` in the refinement.
+        smoothness: weight of the ``smoothness`` term (keypoint accelerations) in the refinement.
+        refine_iters: L-BFGS iterations of the refinement.
     """
     from smplify.body import load_body_model
 
@@ -99,36 +93,32 @@ def register_sequence(scans: Sequence, *, config: RegisterConfig | None = None, 
         priors = build_priors(body, cfg.priors)
         samples = [sample_scan(f, cfg.fit_points, cfg.dense_points, cfg.seed) for f in frames]
         midx = model_subset(body.num_vertices, cfg.model_points, cfg.seed)
-        names = body.shape_names
-        p = {k: torch.as_tensor(v)[None].float() for k, v in first.params.items()}
+        rows = [frame_rows([s], [f.viewpoint], None, midx)
+                for s, f in zip(samples, frames)]
+        track_cfg = fit_config(cfg, fixed_shape=tuple(body.shape_names) if smooth else ())
+        p = {k: torch.as_tensor(v)[None].float() for k, v in first.params.items() if k != "offsets"}
         track = [dict(p)]
         for t in range(1, len(frames)):
-            tgt = ScanTarget.from_samples([samples[t]], [frames[t].viewpoint])
-            P = ScanParams(body, track[-1], fixed_shape=names if smooth else ())
-            P, _, _, _ = fit_hypotheses(body, P, tgt, _track_stages(cfg), priors, midx, candidates=cfg.candidates)
-            track.append({k: v for k, v in P.current().items() if v is not None and k != "offsets"})
+            prob, _, _, _ = fit_hypotheses(body, scan_problem(rows[t], track[-1]), _track_stages(cfg), track_cfg, priors)
+            track.append({k: v.clone() for k, v in prob.init.items()})
         t_track = time.perf_counter() - t0
         T = len(frames)
-        init = {k: torch.cat([tr[k] for tr in track]) for k in ("pose", "global_orient", "transl")}
-        init["shape"] = track[0]["shape"] if smooth else torch.cat([tr["shape"] for tr in track])
+        fin = {k: torch.cat([tr[k] for tr in track]) for k in ("pose", "shape", "global_orient", "transl")}
         if smooth:
-            tgt = ScanTarget.from_samples(samples, [f.viewpoint for f in frames])
-            P = ScanParams(body, init, frames=T)
-            stage = dataclasses.replace(cfg.stages[-1], name="sequence", iters=30)
-
-            def smooth_term(params, out, st, _T=T):
-                return smoothness * acceleration_energy(out.joints, _T)
-
-            P, _, _, _ = fit_hypotheses(body, P, tgt, (stage,), priors, midx, candidates=cfg.candidates,
-                                        extra_terms=(smooth_term,))
-            fin = P.current()
-            fin["shape"] = fin["shape"][:1]
-        else:
-            fin = dict(init)
+            fin["shape"] = track[0]["shape"].expand(T, -1).clone()
+            seq_rows = frame_rows(samples, [f.viewpoint for f in frames], None, midx)
+            prob = scan_problem(seq_rows, fin, frames=T).with_data(**smoothness_data(T, (1.0, 0.0, 0.0, 0.0), None))
+            fine = cfg.stages[-1]
+            stage = ScanStage("sequence", _BODY, sigma_cm=fine.sigma_cm, rounds=1, iters=refine_iters,
+                              weights={**{k: v for k, v in fine.weights if k != "scan_landmarks"},
+                                       "smoothness": smoothness})
+            prob, _, _, _ = fit_hypotheses(body, prob, (stage,), fit_config(cfg), priors)
+            fin = {k: v.clone() for k, v in prob.init.items()}
         with torch.no_grad():
-            sh = fin["shape"] if fin["shape"].shape[0] == T else fin["shape"].expand(T, -1)
-            verts = body(fin["pose"], sh, fin["global_orient"], fin["transl"], vertices=True).vertices.numpy()
+            verts = body(fin["pose"], fin["shape"], fin["global_orient"], fin["transl"], vertices=True).vertices.numpy()
     finally:
         torch.set_num_threads(old)
-    return SequenceResult({k: v.numpy() for k, v in fin.items() if v is not None and k != "offsets"}, verts, first,
-                          {"track": round(t_track, 2), "total": round(time.perf_counter() - t0, 2)})
+    params = {k: v.numpy() for k, v in fin.items()}
+    if smooth:
+        params["shape"] = params["shape"][0]
+    return SequenceResult(params, verts, first, {"track": round(t_track, 2), "total": round(time.perf_counter() - t0, 2)})

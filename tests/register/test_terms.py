@@ -6,8 +6,9 @@ import torch
 import trimesh
 
 from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
-from smplify.register.scan_terms import landmark_energy, model_to_scan_energy, scan_to_model_energy
-from smplify.register.sequence import acceleration_energy
+from smplify.fitting.terms.model_to_scan import model_to_scan_energy
+from smplify.fitting.terms.scan_landmarks import landmark_energy
+from smplify.fitting.terms.scan_to_model import scan_to_model_energy
 
 
 def test_scan_energies_zero_on_the_surface_and_robust_far_away():
@@ -48,11 +49,3 @@ def test_laplacian_zero_for_constant_offsets_and_coupling_counts_them():
     rough = torch.zeros_like(const)
     rough[0, ::2] = 0.01
     assert laplacian_energy(rough, L).item() > 0.1
-
-
-def test_acceleration_zero_for_constant_velocity():
-    t = torch.arange(5, dtype=torch.float32)[:, None, None]
-    joints = t * torch.tensor([0.01, 0.0, 0.02]) + torch.zeros(5, 4, 3)
-    assert acceleration_energy(joints, 5).abs().max().item() < 1e-8
-    joints[2] += 0.01
-    assert acceleration_energy(joints, 5)[0].item() > 0

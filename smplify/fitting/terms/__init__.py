@@ -13,7 +13,10 @@ from smplify.fitting.terms.capsules import Capsules
 from smplify.fitting.terms.depth import DepthAnchor
 from smplify.fitting.terms.gravity import Gravity
 from smplify.fitting.terms.pose_prior import PosePrior, l2_pose_energy
+from smplify.fitting.terms.model_to_scan import ModelToScan
 from smplify.fitting.terms.reprojection import Reprojection, geman_mcclure, reprojection_energy
+from smplify.fitting.terms.scan_landmarks import ScanLandmarks
+from smplify.fitting.terms.scan_to_model import ScanToModel
 from smplify.fitting.terms.shape_prior import ShapePriorTerm
 from smplify.fitting.terms.smoothness import Smoothness
 
@@ -21,6 +24,7 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
            "mean_pose", "pose_inits", "BUILTIN_TERMS"]
 
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
-BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness)
+BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
+                 ScanToModel, ModelToScan, ScanLandmarks)
 for _t in BUILTIN_TERMS:
     register(_t)

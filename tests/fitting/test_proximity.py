@@ -5,7 +5,7 @@ import pytest
 import torch
 import trimesh
 
-from smplify.register.proximity import (candidate_triangles, closest_point_on_triangles, point_to_surface_d2,
+from smplify.fitting.proximity import (candidate_triangles, closest_point_on_triangles, point_to_surface_d2,
                                         vertex_faces)
 
 
@@ -20,10 +20,28 @@ def test_matches_trimesh_exact_distance():
     pts = np.random.default_rng(0).normal(size=(300, 3)) * 1.3
     v = torch.tensor(m.vertices)[None]
     cand = torch.tensor(candidate_triangles(pts, m.vertices, m.faces, k=2))[None]
-    d2, q = point_to_surface_d2(torch.tensor(pts), v, torch.tensor(m.faces), cand)
+    d2, q, outside = point_to_surface_d2(torch.tensor(pts), v, torch.tensor(m.faces), cand)
     assert np.abs(np.sqrt(d2[0].numpy()) - _exact(m, pts)).max() < 1e-9
     # the closest points lie on the surface
     assert np.abs(np.linalg.norm(q[0].numpy(), axis=1) - 1).max() < 0.02
+    # the side: outside exactly where the point is farther from the centre than the surface
+    r = np.linalg.norm(pts, axis=1)
+    clear = np.abs(r - 1) > 0.02
+    assert np.array_equal(outside[0].numpy()[clear], (r > 1)[clear])
+
+
+def test_distinct_candidates_keep_the_closest_triangle():
+    m = trimesh.creation.icosphere(3)
+    pts = np.random.default_rng(2).normal(size=(300, 3)) * 1.1
+    full = candidate_triangles(pts, m.vertices, m.faces, k=3)
+    narrow = candidate_triangles(pts, m.vertices, m.faces, k=3, width=16)
+    assert narrow.shape == (300, 16)
+    for a, b in zip(full, narrow):
+        assert set(b) == set(a) or (len(set(b)) == 16 and set(b) <= set(a))
+    v, f = torch.tensor(m.vertices)[None], torch.tensor(m.faces)
+    d_full = point_to_surface_d2(torch.tensor(pts), v, f, torch.tensor(full)[None]).d2
+    d_narrow = point_to_surface_d2(torch.tensor(pts), v, f, torch.tensor(narrow)[None]).d2
+    assert torch.allclose(d_full, d_narrow)
 
 
 def test_gradient_is_exact():
@@ -34,7 +52,7 @@ def test_gradient_is_exact():
 
     def energy(vv):
         cand = torch.tensor(candidate_triangles(pts, vv.detach().numpy(), m.faces, 2))[None]
-        return point_to_surface_d2(torch.tensor(pts), vv[None], f, cand)[0].sum()
+        return point_to_surface_d2(torch.tensor(pts), vv[None], f, cand).d2.sum()
 
     g = torch.autograd.grad(energy(v), v)[0]
     eps = 1e-6

@@ -3,19 +3,22 @@
 The scan-to-model distance of a scan point is its distance to the closest point of the model's
 *surface* (a triangle), not to the nearest vertex: anny's triangles are about 1 cm across, so a
 nearest-vertex distance would floor every residual at a few millimetres. Candidates come from a
-``scipy.spatial.cKDTree`` over the posed triangles' centroids (detached, rebuilt once per
-correspondence round); the exact closest point on each candidate (Ericson, "Real-Time Collision
-Detection", 2005, section 5.1.5) is computed in torch, so its distance is differentiable in the
-mesh vertices. Lengths are metres.
+``scipy.spatial.cKDTree`` over the posed mesh's vertices (the triangles around each point's
+nearest vertices, detached, found once per correspondence round); the exact closest point on
+each candidate (Ericson, "Real-Time Collision Detection", 2005, section 5.1.5) is computed in
+torch, so its distance is differentiable in the mesh vertices. Lengths are metres.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-__all__ = ["closest_point_on_triangles", "candidate_triangles", "point_to_surface_d2"]
+__all__ = ["closest_point_on_triangles", "triangle_barycentrics", "vertex_faces", "candidate_triangles",
+           "point_to_surface_d2", "SurfaceHit"]
 
 
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -91,19 +94,41 @@ def vertex_faces(faces: np.ndarray, num_vertices: int) -> np.ndarray:
 
 
 def candidate_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 2,
-                        vf: np.ndarray | None = None) -> np.ndarray:
+                        vf: np.ndarray | None = None, width: int | None = None) -> np.ndarray:
     """Candidate triangles of each point: those around its ``k`` nearest vertices (the closest
     triangle of a body mesh with near-uniform triangles is almost always among them).
 
     Args:
         points: ``(N, 3)``; vertices: ``(V, 3)`` one posed mesh; faces ``(F, 3)``;
         vf: :func:`vertex_faces` of ``faces`` (computed when not given).
+        width: keep each point's distinct candidates, padded (by repeating its first) or cut
+            to ``width`` columns; ``None`` keeps all ``k * m`` (repeats included).
     Returns:
-        ``(N, k * m)`` int64 triangle indices.
+        ``(N, width or k * m)`` int64 triangle indices.
     """
     vf = vertex_faces(faces, len(vertices)) if vf is None else vf  # faces may be None with vf
     _, nn = cKDTree(vertices).query(points, k=k)
-    return vf[nn.reshape(len(points), k)].reshape(len(points), -1)
+    cand = vf[nn.reshape(len(points), k)].reshape(len(points), -1)
+    if width is None:
+        return cand
+    # distinct per row: sort, push repeats to the end, keep the first ``width``
+    c = np.sort(cand, 1)
+    big = np.iinfo(np.int64).max
+    c[:, 1:][c[:, 1:] == c[:, :-1]] = big
+    c = np.sort(c, 1)[:, :width]
+    if c.shape[1] < width:
+        c = np.concatenate([c, np.full((len(c), width - c.shape[1]), big)], 1)
+    return np.where(c == big, c[:, :1], c)
+
+
+class SurfaceHit(NamedTuple):
+    """:func:`point_to_surface_d2`'s answer: ``d2 (B, N)`` m^2 (differentiable), ``closest (B, N,
+    3)`` (differentiable), ``outside (B, N)`` bool: the point lies on the outer side of its
+    closest triangle (counter-clockwise triangles facing out, as a body model's are)."""
+
+    d2: torch.Tensor
+    closest: torch.Tensor
+    outside: torch.Tensor
 
 
 def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: torch.Tensor,
@@ -121,7 +146,7 @@ def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: tor
         faces: ``(F, 3)`` long.
         cand: ``(B, N, k)`` long candidate triangles (:func:`candidate_triangles`).
     Returns:
-        ``(d2 (B, N), closest (B, N, 3))``.
+        :class:`SurfaceHit` ``(d2, closest, outside)``.
     """
     B, N, k = cand.shape
     if points.dim() == 2:
@@ -135,8 +160,11 @@ def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: tor
         tri = cand.gather(-1, best).squeeze(-1)                                 # (B, N)
         c0 = corners.gather(2, best[..., None, None].expand(B, N, 1, 3, 3)).squeeze(2)
         vw = triangle_barycentrics(points.detach(), c0[..., 0, :], c0[..., 1, :], c0[..., 2, :])
+        normal = torch.linalg.cross(c0[..., 1, :] - c0[..., 0, :], c0[..., 2, :] - c0[..., 0, :])
+        q0 = c0[..., 0, :] + (c0[..., 1, :] - c0[..., 0, :]) * vw[..., :1] + (c0[..., 2, :] - c0[..., 0, :]) * vw[..., 1:]
+        outside = ((points.detach() - q0) * normal).sum(-1) > 0
     f = faces[tri]                                                              # (B, N, 3)
     a, b, c = (vertices[bidx[..., 0], f[..., i]] for i in range(3))
     qb = a + (b - a) * vw[..., :1] + (c - a) * vw[..., 1:]
     d2 = ((qb - points) ** 2).sum(-1)
-    return d2, qb
+    return SurfaceHit(d2, qb, outside)

@@ -1,0 +1,75 @@
+"""The data rows of scan registration problems, and what the scan terms derive from them once per
+correspondence round.
+
+A registration (:mod:`smplify.register`) is a :class:`~smplify.fitting.problem.FitProblem` whose
+rows hold the scan (registration frame: metres, +y up), one row per problem:
+
+- ``scan_points (B, N, 3)``, ``scan_point_weight (B, N)`` (0 = padding): the samples the
+  scan-to-model term explains;
+- ``scan_dense (B, Nd, 3)``, ``scan_dense_normals (B, Nd, 3)``: the denser samples the
+  model-to-scan term pulls model points to, with their unit normals;
+- ``scan_frame (B,)`` long: rows with the same value hold the same scan (hypotheses of one scan,
+  or one frame of a sequence), so a round builds one KD-tree per scan;
+- ``scan_viewpoint (B, 3)``: a single-view sensor's position, NaN for scans seen from all round;
+- ``scan_model_index (B, M)`` long: the model vertices of the model-to-scan term;
+- ``scan_sigma_cm (B,)``: the Geman-McClure scale of both terms this round, cm;
+- ``scan_live (B,)`` bool: this round's correspondences are found at every evaluation, on the
+  bodies being evaluated (large motions: the start of a registration), rather than once;
+- ``scan_outside_weight (B,)``: the weight of scan points outside the body (clothing, hair: the
+  body lies under them) relative to those inside it; ``scan_inside_weight (B,)``: likewise of
+  model points inside the scan (under clothing) relative to those outside it;
+- ``scan_landmarks (B, K, 3)``, ``scan_landmark_weight (B, K)``: 3D landmarks in the problem's
+  keypoint layout (:class:`~smplify.fitting.terms.scan_landmarks.ScanLandmarks`).
+
+Correspondences are found once per round from the bodies at the problem's ``init`` (the caller
+runs each round as its own fit; a ``scan_live`` round refreshes them at every evaluation): candidate triangles for every scan point, the nearest scan
+sample and its normal for every model point, which model points a single-view sensor sees. The
+distances themselves are exact functions of the parameters within a round (the closest of the
+candidate triangles; the plane of the nearest sample), so the optimiser sees a smooth energy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.spatial import cKDTree
+
+from smplify.fitting.model_cache import per_model
+from smplify.fitting.proximity import vertex_faces
+
+__all__ = ["init_vertices", "scan_trees", "body_vertex_faces"]
+
+
+def init_vertices(body, prob) -> torch.Tensor:
+    """``(B, V, 3)`` the meshes of ``prob.init`` (no gradient; the last one is kept, since both scan
+    terms prepare from the same bodies)."""
+    cache = per_model(body)
+    init = prob.init
+    tensors = tuple(init[k] for k in ("pose", "shape", "global_orient", "transl"))
+    key = tuple(t._version for t in tensors)
+    hit = cache.get("scan_init_vertices")
+    # the same tensor objects (held by the cache, so never freed and reused) at the same version
+    if hit is not None and len(hit[0]) == 4 and all(a is b for a, b in zip(hit[0], tensors)) and hit[1] == key:
+        return hit[2]
+    with torch.no_grad():
+        v = body(*tensors, vertices=True).vertices
+    cache["scan_init_vertices"] = (tensors, key, v)
+    return v
+
+
+def scan_trees(data) -> dict[int, tuple[cKDTree, int]]:
+    """``scan_frame value -> (cKDTree of its dense samples, a row holding them)`` of the rows ``data``."""
+    frames = data["scan_frame"].tolist()
+    out = {}
+    for b, f in enumerate(frames):
+        if f not in out:
+            out[f] = (cKDTree(data["scan_dense"][b].numpy()), b)
+    return out
+
+
+def body_vertex_faces(body) -> np.ndarray:
+    """:func:`~smplify.fitting.proximity.vertex_faces` of the body's mesh (cached per model)."""
+    cache = per_model(body)
+    if "vertex_faces" not in cache:
+        cache["vertex_faces"] = vertex_faces(body.faces.numpy(), body.num_vertices)
+    return cache["vertex_faces"]

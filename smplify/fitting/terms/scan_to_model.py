@@ -1,0 +1,95 @@
+"""The scan-to-model term: every scan point to the closest point of the model's surface.
+
+Residuals are in centimetres, robustified by Geman-McClure (``sigma^2 d^2 / (d^2 + sigma^2)``,
+:func:`~smplify.fitting.terms.reprojection.geman_mcclure`): quadratic near the surface,
+saturating at ``sigma^2`` for outliers (a stray point, a hand explained by the waist) so they
+stop pulling. The energy is a weighted mean over the points, times 100, so a fit within a few
+millimetres has an energy of order 1-10 whatever the scan's density. A point outside the body
+(its closest triangle faces it) counts ``scan_outside_weight`` times: clothing and hair lie over
+the body, so the body is fitted under them (Zhang et al., "Detailed, accurate, human shape
+estimation from clothed 3D scan sequences", CVPR 2017, penalise a body outside the scan more
+than one inside it), where a symmetric term inflates it to the clothes.
+
+Data rows: :mod:`smplify.fitting.scan_data`; each round finds every point's candidate
+triangles (around its nearest vertices of the bodies at the problem's ``init``), or, in a
+``scan_live`` round, every evaluation does on the bodies it evaluates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from smplify.fitting.objective import Term
+from smplify.fitting.proximity import candidate_triangles, point_to_surface_d2
+from smplify.fitting.scan_data import body_vertex_faces, init_vertices
+from smplify.fitting.terms.reprojection import geman_mcclure
+
+__all__ = ["ScanToModel", "scan_to_model_energy", "find_candidates", "CM"]
+
+#: metres -> centimetres
+CM = 100.0
+
+
+def wmean(rho: torch.Tensor, weight: torch.Tensor | None) -> torch.Tensor:
+    """``(B,)`` the weighted mean of ``rho`` ``(B, N)`` over its last axis."""
+    if weight is None:
+        return rho.mean(-1)
+    w = weight.expand_as(rho)
+    return (rho * w).sum(-1) / w.sum(-1).clamp_min(1e-9)
+
+
+def scan_to_model_energy(d2: torch.Tensor, sigma_cm, weight: torch.Tensor | None = None) -> torch.Tensor:
+    """``100 * mean_n w_n rho(d_n)`` of scan-to-surface squared distances.
+
+    Args:
+        d2: ``(B, N)`` squared distances of the scan points to the model surface, m^2.
+        sigma_cm: Geman-McClure scale, cm: a number or ``(B,)``.
+        weight: ``(N,)`` or ``(B, N)`` point weights, or ``None`` (all 1).
+    Returns:
+        ``(B,)``.
+    """
+    s = torch.as_tensor(sigma_cm, dtype=d2.dtype)
+    s = s[:, None] if s.dim() == 1 else s
+    return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), s), weight)
+
+
+def find_candidates(vertices: np.ndarray, points: np.ndarray, vf: np.ndarray, k: int = 3,
+                    width: int = 16) -> torch.Tensor:
+    """``(B, N, width)`` candidate triangles of the scan points ``(B, N, 3)`` on the meshes
+    ``(B, V, 3)`` (:func:`~smplify.fitting.proximity.candidate_triangles`)."""
+    return torch.from_numpy(np.stack([candidate_triangles(points[b], vertices[b], None, k, vf, width)
+                                      for b in range(len(vertices))]))
+
+
+class ScanToModel(Term):
+    """``weight * scan_to_model_energy`` with the outside points down-weighted (see the module doc).
+
+    Attributes:
+        k: nearest vertices whose triangles are a point's candidates; width: distinct candidates kept.
+    """
+
+    name = "scan_to_model"
+    needs = frozenset({"vertices", "scan_points", "scan_point_weight", "scan_sigma_cm", "scan_outside_weight",
+                       "scan_live"})
+
+    def __init__(self, body=None, k: int = 3, width: int = 16):
+        self.body, self.k, self.width = body, k, width
+
+    def build(self, body, priors):
+        return ScanToModel(body, self.k, self.width), "on"
+
+    def prepare(self, stage, cfg, prob, free):
+        return {"scan_candidates": find_candidates(init_vertices(self.body, prob).numpy(),
+                                                   prob.data["scan_points"].numpy(), body_vertex_faces(self.body),
+                                                   self.k, self.width)}
+
+    def energy(self, ev, weight):
+        d = ev.data
+        cand = d["scan_candidates"]
+        if bool(d["scan_live"][0]):  # candidates of the bodies being evaluated
+            cand = find_candidates(ev.out.vertices.detach().numpy(), d["scan_points"].numpy(),
+                                   body_vertex_faces(self.body), self.k, self.width)
+        hit = point_to_surface_d2(d["scan_points"], ev.out.vertices, self.body.faces, cand)
+        w = d["scan_point_weight"] * torch.where(hit.outside, d["scan_outside_weight"][:, None], 1.0)
+        return weight * scan_to_model_energy(hit.d2, d["scan_sigma_cm"], w)
