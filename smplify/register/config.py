@@ -77,15 +77,22 @@ def _w(landmarks: float, pose: float, shape: float) -> dict:
             "bending": 1.0, "shape_prior": shape}
 
 
+def default_landmark_stages() -> tuple[ScanStage, ...]:
+    """The landmark starts fitted to the landmarks alone (no mesh: cheap), the best two going on."""
+    return (ScanStage("landmarks", _BODY, sigma_cm=10.0, rounds=1, iters=40, keep=2,
+                      weights={"scan_landmarks": 1.0, "pose_prior": 1.0, "bending": 1.0, "shape_prior": 1.0}),)
+
+
 def default_stages() -> tuple[ScanStage, ...]:
     """The schedule tuned on the synthetic benchmark (docs/tuning.md, "Scan registration"):
-    every start briefly at a 10 cm Geman-McClure scale, the best two longer, the best one
-    down to 1 cm."""
+    every start briefly at a 10 cm Geman-McClure scale with correspondences found at every
+    evaluation, the best one down to 1 cm, fitted under the clothes at the end."""
     return (
-        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=20, keep=2, weights=_w(0.5, 0.1, 1.0), live=True),
-        ScanStage("coarse", _BODY, sigma_cm=10.0, rounds=1, iters=30, keep=1, weights=_w(0.5, 0.1, 1.0), live=True),
-        ScanStage("body", _BODY, sigma_cm=3.0, rounds=2, iters=25, weights=_w(0.1, 0.05, 0.5), live=True),
-        ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3), live=True),
+        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=15, keep=1, weights=_w(0.5, 0.1, 1.0), live=True),
+        ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=1, iters=20, weights=_w(0.3, 0.1, 1.0), live=True),
+        ScanStage("body", _BODY, sigma_cm=2.0, rounds=1, iters=25, weights=_w(0.1, 0.05, 0.5), live=True),
+        ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3), live=True,
+                  outside_weight=0.2, inside_weight=0.2),
     )
 
 
@@ -103,11 +110,15 @@ class RegisterConfig:
         landmarks: ``"auto"`` (render the scan, detect, triangulate), ``"off"``, or a landmark
             file's path (:mod:`smplify.register.landmarks`).
         detail: ``"off"`` or ``"offsets"`` (SMPL+D).
-        yaw_starts: orientations about the up axis tried at once (plus the landmarks' alignment).
+        yaw_starts: orientations about the up axis tried at once (without trusted landmarks).
+        retrieved: corpus poses retrieved by the landmarks as starts (besides the mean pose).
+        trust_landmarks, trust_cm: landmarks are trusted (the yaw starts skipped) when at least
+            ``trust_landmarks`` of them are fitted within ``trust_cm`` (weighted mean) by the
+            landmark stages; untrusted ones weigh ``untrusted_landmarks`` times less.
         fit_points, dense_points: scan samples of the scan-to-model and model-to-scan terms.
         model_points: model vertices of the model-to-scan term.
         optimizer: the L-BFGS settings of the body stages.
-        stages, detail_stages: the schedule.
+        landmark_stages, stages, detail_stages: the schedule (:mod:`smplify.register.search`).
         priors: which priors (the gravity and capsule priors are for images and stay off).
         not_a_person_frac: a fit leaving more than this fraction of the scan over
             ``not_a_person_cm`` from the body raises :class:`~smplify.register.errors.NotAPersonError`.
@@ -121,11 +132,16 @@ class RegisterConfig:
     landmarks: str = "auto"
     detail: str = "off"
     yaw_starts: int = 4
+    retrieved: int = 4
+    trust_landmarks: int = 12
+    trust_cm: float = 6.0
+    untrusted_landmarks: float = 0.2
     fit_points: int = 3000
     dense_points: int = 12000
     model_points: int = 2500
     optimizer: OptimizerConfig = dataclasses.field(
         default_factory=lambda: OptimizerConfig(ftol=1e-5, max_step=0.05, min_iters=3, ftol_iters=2))
+    landmark_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_landmark_stages)
     stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_stages)
     detail_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_detail_stages)
     priors: PriorConfig = dataclasses.field(default_factory=lambda: PriorConfig(capsules=False, gravity=False))

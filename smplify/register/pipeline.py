@@ -14,14 +14,14 @@ from smplify.fitting.terms import build_priors
 from smplify.register.config import RegisterConfig
 from smplify.register.detail import fit_offsets
 from smplify.register.errors import NotAPersonError
-from smplify.register.fit import fit_config, fit_hypotheses, posed_vertices
+from smplify.register.fit import fit_config, posed_vertices
 from smplify.register.landmarks import Landmarks, read_landmarks
 from smplify.register.metrics import fit_to_scan_mm, scan_to_fit_mm, summary
 from smplify.register.result import RegistrationResult
 from smplify.register.sampling import sample_scan
 from smplify.register.scan import Scan
-from smplify.register.scan_problem import frame_rows, scan_problem
-from smplify.register.search import initial_hypotheses, model_subset
+from smplify.register.scan_problem import frame_rows
+from smplify.register.search import model_subset, search
 
 __all__ = ["get_landmarks", "register_loaded", "flip_upside_down", "body_facing"]
 
@@ -85,14 +85,9 @@ def register_loaded(body, scan: Scan, cfg: RegisterConfig, landmarks: Landmarks 
     t = time.perf_counter()
     samples = sample_scan(scan, cfg.fit_points, cfg.dense_points, cfg.seed)
     priors = build_priors(body, cfg.priors)
-    init, names = initial_hypotheses(body, samples.fit_points, scan.viewpoint, landmarks, cfg.yaw_starts,
-                                     seed=cfg.seed)
-    timings["search"] = time.perf_counter() - t
-    t = time.perf_counter()
     midx = model_subset(body.num_vertices, cfg.model_points, cfg.seed)
     rows = frame_rows([samples], [scan.viewpoint], [landmarks], midx)
-    prob, energy, logs, names = fit_hypotheses(body, scan_problem(rows, init), cfg.stages, fit_config(cfg),
-                                               priors, names=names)
+    prob, energy, logs, names = search(body, rows, samples, scan.viewpoint, landmarks, cfg, fit_config(cfg), priors)
     timings["fit"] = time.perf_counter() - t
     p = {k: v[:1].clone() for k, v in prob.init.items()}
     faces = body.faces.numpy()

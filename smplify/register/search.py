@@ -1,23 +1,35 @@
-"""The rigid search of a registration: orientation starts, similarity ICP, the body's height.
+"""The search of a registration: its starting hypotheses and the order they are fitted in.
 
-:func:`initial_hypotheses` returns ``H`` starting parameter sets (pose: the corpus mean; shape:
-the default with the height the ICP scale asks for; orientation and translation from the ICP)
-for :func:`smplify.register.fit.fit_hypotheses` to optimise as one batch. Starts: ``yaw_starts``
-turns about the up axis, plus the landmarks' Procrustes alignment when there are landmarks.
+Starts (:func:`yaw_hypotheses`, :func:`landmark_hypotheses`):
+
+- ``yaw_starts`` turns about the up axis of the corpus' mean pose, each placed by similarity ICP
+  (:mod:`smplify.register.init_icp`; the ICP's scale sets the body's height);
+- with landmarks, the corpus poses that best match them (:mod:`smplify.register.retrieval3d`)
+  and the mean pose, each at its landmark alignment, then fitted to the landmarks alone
+  (``RegisterConfig.landmark_stages``: no mesh, a few milliseconds an evaluation).
+
+:func:`search` fits them through the scan stages as one batch. Landmarks that a body fits
+(enough of them, within ``trust_cm``) are trusted and the yaw starts are not needed; otherwise
+(a triangulation gone wrong) the yaw starts join, and the landmarks weigh less.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import roma
 import torch
 
+from smplify.fitting.problem import interleave
 from smplify.fitting.terms import mean_pose
+from smplify.register.fit import StageLog, fit_hypotheses
 from smplify.register.init_icp import height_for_scale, procrustes, similarity_icp, yaw_starts
-from smplify.register.scan_problem import LANDMARK_LAYOUT
+from smplify.register.retrieval3d import retrieve_poses
+from smplify.register.scan_problem import LANDMARK_LAYOUT, scan_problem
 from smplify.render.scene import vertex_normals
 
-__all__ = ["initial_hypotheses", "model_subset"]
+__all__ = ["yaw_hypotheses", "landmark_hypotheses", "search", "model_subset", "landmark_residual_cm"]
 
 
 def model_subset(num_vertices: int, m: int, seed: int = 0) -> torch.Tensor:
@@ -29,45 +41,44 @@ def model_subset(num_vertices: int, m: int, seed: int = 0) -> torch.Tensor:
 def _rest_body(body, shape: torch.Tensor, pose: torch.Tensor):
     z = torch.zeros(len(shape), 3)
     with torch.no_grad():
-        out = body(pose.expand(len(shape), -1, -1), shape, z, z, vertices=True, layout=LANDMARK_LAYOUT
-                   if LANDMARK_LAYOUT in body.layouts else None)
-    return out
+        return body(pose.expand(len(shape), -1, -1), shape, z, z, vertices=True,
+                    layout=LANDMARK_LAYOUT if LANDMARK_LAYOUT in body.layouts else None)
 
 
-def initial_hypotheses(body, points: np.ndarray, viewpoint, landmarks, yaw_n: int, icp_points: int = 1500,
-                       seed: int = 0) -> tuple[dict, list[str]]:
-    """``H`` starting parameter sets and their names.
+def _transl(R: np.ndarray, t: np.ndarray, root: np.ndarray) -> np.ndarray:
+    """``transl`` of bodies turned by ``R`` ``(H, 3, 3)`` about their ``root`` ``(H, 3)`` so
+    that rest points ``X`` land at ``R X + t``: ``posed = R (X - root) + root + transl``."""
+    return t + np.einsum("hij,hj->hi", R, root) - root
+
+
+def _init(pose, shapes, R, transl) -> dict:
+    H = len(R)
+    return {"pose": pose.expand(H, -1, -1).clone() if pose.dim() == 2 else pose.clone(), "shape": shapes.float(),
+            "global_orient": roma.rotmat_to_rotvec(torch.as_tensor(np.asarray(R))).float(),
+            "transl": torch.as_tensor(np.asarray(transl)).float()}
+
+
+def yaw_hypotheses(body, points: np.ndarray, viewpoint, yaw_n: int, icp_points: int = 1500,
+                   seed: int = 0) -> tuple[dict, list[str]]:
+    """``yaw_n`` starts from the mean pose at turns about the up axis, placed by similarity ICP.
 
     Args:
         points: ``(N, 3)`` scan samples (registration frame). viewpoint: sensor position or ``None``.
-        landmarks: :class:`~smplify.register.landmarks.Landmarks` or ``None``.
     Returns:
         ``({"pose" (H, J-1, 3), "shape" (H, S), "global_orient" (H, 3), "transl" (H, 3)}, names)``.
     """
-    pose0 = mean_pose(body)[None]
+    pose0 = mean_pose(body)
     shape0 = body.shape_default.float()[None]
-    out = _rest_body(body, shape0, pose0)
+    out = _rest_body(body, shape0, pose0[None])
     idx = model_subset(body.num_vertices, icp_points, seed).numpy()
     faces = body.faces.numpy()
     V0 = out.vertices[0].double().numpy()
     N0 = vertex_normals(V0.astype(np.float32), faces).astype(np.float64)
     R0 = yaw_starts(yaw_n).double().numpy()
     names = [f"yaw{int(round(360 * k / yaw_n))}" for k in range(yaw_n)]
-    t0 = s0 = None
-    if landmarks is not None and out.keypoints is not None:
-        w = landmarks.weight * out.keypoint_valid.numpy()
-        if (w > 0).sum() >= 4:
-            R, t, s = procrustes(out.keypoints[0].double().numpy(), landmarks.points, w)
-            R0 = np.concatenate([R[None], R0])
-            names = ["landmarks"] + names
-            t0 = np.concatenate([t[None], np.zeros((yaw_n, 3))])
-            s0 = np.concatenate([[s], np.ones(yaw_n)])
-            # the yaw starts: centroids matched, as without landmarks
-            t0[1:] = points.mean(0)[None] - np.einsum("hij,j->hi", R0[1:], V0[idx].mean(0))
-    R, t, s, _ = similarity_icp(V0[idx], N0[idx], points, R0, viewpoint=viewpoint, t0=t0, s0=s0)
+    R, t, s, _ = similarity_icp(V0[idx], N0[idx], points, R0, viewpoint=viewpoint)
     shapes = torch.stack([height_for_scale(body, shape0[0], float(si)) for si in s])
-    # the rescaled bodies: orientation and position again, without scale
-    out_h = _rest_body(body, shapes, pose0)
+    out_h = _rest_body(body, shapes, pose0[None])  # the rescaled bodies: placed again, without scale
     R2, t2 = [], []
     for h in range(len(R)):
         Vh = out_h.vertices[h].double().numpy()
@@ -76,11 +87,68 @@ def initial_hypotheses(body, points: np.ndarray, viewpoint, landmarks, yaw_n: in
         R2.append(Rh[0])
         t2.append(th[0])
     R2, t2 = np.stack(R2), np.stack(t2)
-    root = out_h.joints[:, 0].double().numpy()
-    # posed = R (X - root) + root + transl = R X + t  =>  transl = t + R root - root
-    transl = t2 + np.einsum("hij,hj->hi", R2, root) - root
-    H = len(R2)
-    init = {"pose": pose0.expand(H, -1, -1).clone(), "shape": shapes.float(),
-            "global_orient": roma.rotmat_to_rotvec(torch.as_tensor(R2)).float(),
-            "transl": torch.as_tensor(transl).float()}
-    return init, names
+    return _init(pose0, shapes, R2, _transl(R2, t2, out_h.joints[:, 0].double().numpy())), names
+
+
+def landmark_hypotheses(body, landmarks, retrieved: int) -> tuple[dict, list[str]] | None:
+    """The ``retrieved`` corpus poses closest to the landmarks and the mean pose, each with the
+    height and placement of its Procrustes alignment to them; ``None`` when too few landmarks
+    are on keypoints the body regresses."""
+    shape0 = body.shape_default.float()
+    found = retrieve_poses(body, LANDMARK_LAYOUT, torch.as_tensor(landmarks.points).float(),
+                           torch.as_tensor(landmarks.weight).float(), retrieved)
+    poses = [p for p, _ in found] + [mean_pose(body)]
+    names = [f"corpus{i}" for i in range(len(found))] + ["landmarks"]
+    P = torch.stack(poses)
+    out = _rest_body(body, shape0[None].expand(len(P), -1), P)
+    if out.keypoints is None:
+        return None
+    w = landmarks.weight * out.keypoint_valid.numpy()
+    if (w > 0).sum() < 4:
+        return None
+    scales = [procrustes(out.keypoints[h].double().numpy(), landmarks.points, w)[2] for h in range(len(P))]
+    shapes = torch.stack([height_for_scale(body, shape0, s) for s in scales])
+    out = _rest_body(body, shapes, P)
+    R, t = zip(*[procrustes(out.keypoints[h].double().numpy(), landmarks.points, w)[:2] for h in range(len(P))])
+    R, t = np.stack(R), np.stack(t)
+    return _init(P, shapes, R, _transl(R, t, out.joints[:, 0].double().numpy())), names
+
+
+def landmark_residual_cm(body, params: dict, landmarks) -> float:
+    """The weighted mean distance (cm) of the first body's keypoints to the landmarks."""
+    with torch.no_grad():
+        out = body(*(params[k][:1] for k in ("pose", "shape", "global_orient", "transl")), layout=LANDMARK_LAYOUT)
+    w = landmarks.weight * out.keypoint_valid.numpy()
+    d = np.linalg.norm(out.keypoints[0].numpy() - landmarks.points, axis=1)
+    return float((w * d).sum() / max(w.sum(), 1e-9) * 100)
+
+
+def search(body, rows: dict, samples, viewpoint, landmarks, cfg, fitcfg, priors):
+    """Every start fitted through ``cfg``'s stages (see the module doc).
+
+    Returns:
+        ``(problem (init: the fitted units, best first), energy (U,), logs, names)``.
+    """
+    logs: list[StageLog] = []
+    lm = landmark_hypotheses(body, landmarks, cfg.retrieved) if landmarks is not None else None
+    trusted = False
+    if lm is not None:
+        init, names = lm
+        prob, _, logs, names = fit_hypotheses(body, scan_problem(rows, init), cfg.landmark_stages, fitcfg, priors,
+                                              names)
+        trusted = (landmarks.count >= cfg.trust_landmarks and
+                   landmark_residual_cm(body, prob.init, landmarks) <= cfg.trust_cm)
+    if not trusted:
+        init, ynames = yaw_hypotheses(body, samples.fit_points, viewpoint, cfg.yaw_starts, seed=cfg.seed)
+        yprob = scan_problem(rows, init)
+        if lm is None:
+            prob, names = yprob, ynames
+        else:
+            prob = interleave(prob, len(names), yprob, len(ynames), 1)
+            names = names + ynames
+    stages = cfg.stages
+    if landmarks is not None and not trusted:
+        stages = tuple(dataclasses.replace(s, weights=tuple((k, v * cfg.untrusted_landmarks if k == "scan_landmarks"
+                                                             else v) for k, v in s.weights)) for s in stages)
+    prob, energy, more, names = fit_hypotheses(body, prob, stages, fitcfg, priors, names)
+    return prob, energy, logs + more, names

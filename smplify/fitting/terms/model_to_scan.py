@@ -21,7 +21,7 @@ import torch
 from smplify.fitting.objective import Term
 from smplify.fitting.scan_data import init_vertices, scan_trees
 from smplify.fitting.terms.reprojection import geman_mcclure
-from smplify.fitting.terms.scan_to_model import CM, wmean
+from smplify.fitting.terms.scan_to_model import CM, _per_row, wmean
 from smplify.fitting.visibility import visible_from
 from smplify.render.scene import vertex_normals
 
@@ -40,8 +40,9 @@ def model_to_scan_energy(model_points: torch.Tensor, targets: torch.Tensor, sigm
         weight: ``(B, M)`` (0 = no scan data there), or ``None``.
         normals: ``(B, M, 3)`` the scan's unit normals at the targets, or ``None``: with them the
             residual is point-to-plane plus ``tangential`` times the in-plane part.
-        inside_weight: a number or ``(B,)``: the weight of points inside the scan (behind the
-            target's plane; needs ``normals``), ``None`` for 1.
+        inside_weight: a number or ``(B,)``: the weight of the plane distance of points inside
+            the scan (behind the target's plane; needs ``normals``), ``None`` for 1. It scales
+            the normal part only, so the residual is continuous where a point crosses the plane.
     Returns:
         ``(B,)``.
     """
@@ -50,15 +51,11 @@ def model_to_scan_energy(model_points: torch.Tensor, targets: torch.Tensor, sigm
         d2 = (r * r).sum(-1)
     else:
         dn = (r * normals).sum(-1)
-        d2 = dn * dn + tangential * ((r * r).sum(-1) - dn * dn).clamp_min(0.0)
+        dn2 = dn * dn
         if inside_weight is not None:
-            iw = torch.as_tensor(inside_weight, dtype=r.dtype)
-            iw = iw[:, None] if iw.dim() == 1 else iw
-            side = torch.where(dn.detach() < 0, iw, torch.ones_like(dn))
-            weight = side if weight is None else weight * side
-    s = torch.as_tensor(sigma_cm, dtype=r.dtype)
-    s = s[:, None] if s.dim() == 1 else s
-    return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), s), weight)
+            dn2 = torch.where(dn.detach() < 0, _per_row(inside_weight, dn) * dn2, dn2)
+        d2 = dn2 + tangential * ((r * r).sum(-1) - dn * dn).clamp_min(0.0)
+    return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), _per_row(sigma_cm, r[..., 0])), weight)
 
 
 def pair_model_points(V: np.ndarray, data, faces: np.ndarray, trees: dict, idx: np.ndarray | None = None) -> dict:

@@ -25,33 +25,48 @@ from smplify.fitting.proximity import candidate_triangles, point_to_surface_d2
 from smplify.fitting.scan_data import body_vertex_faces, init_vertices
 from smplify.fitting.terms.reprojection import geman_mcclure
 
-__all__ = ["ScanToModel", "scan_to_model_energy", "find_candidates", "CM"]
+__all__ = ["ScanToModel", "scan_to_model_energy", "find_candidates", "wmean", "CM"]
 
 #: metres -> centimetres
 CM = 100.0
 
 
-def wmean(rho: torch.Tensor, weight: torch.Tensor | None) -> torch.Tensor:
-    """``(B,)`` the weighted mean of ``rho`` ``(B, N)`` over its last axis."""
+def wmean(rho: torch.Tensor, weight: torch.Tensor | None, side: torch.Tensor | None = None) -> torch.Tensor:
+    """``(B,)`` the weighted mean of ``rho`` ``(B, N)`` over its last axis, each term also
+    times ``side`` (which does not enter the normaliser: a point changing sides must not
+    rescale every other point's share, or the energy jumps)."""
+    if side is not None:
+        rho = rho * side
     if weight is None:
         return rho.mean(-1)
     w = weight.expand_as(rho)
     return (rho * w).sum(-1) / w.sum(-1).clamp_min(1e-9)
 
 
-def scan_to_model_energy(d2: torch.Tensor, sigma_cm, weight: torch.Tensor | None = None) -> torch.Tensor:
-    """``100 * mean_n w_n rho(d_n)`` of scan-to-surface squared distances.
+def _per_row(x, like: torch.Tensor) -> torch.Tensor:
+    """A number or ``(B,)`` as a tensor broadcasting against ``(B, N)``."""
+    x = torch.as_tensor(x, dtype=like.dtype)
+    return x[:, None] if x.dim() == 1 else x
+
+
+def scan_to_model_energy(d2: torch.Tensor, sigma_cm, weight: torch.Tensor | None = None,
+                         outside: torch.Tensor | None = None, outside_weight=1.0) -> torch.Tensor:
+    """``100 * mean_n w_n s_n rho(d_n)`` of scan-to-surface squared distances.
 
     Args:
         d2: ``(B, N)`` squared distances of the scan points to the model surface, m^2.
         sigma_cm: Geman-McClure scale, cm: a number or ``(B,)``.
         weight: ``(N,)`` or ``(B, N)`` point weights, or ``None`` (all 1).
+        outside: ``(B, N)`` bool, the points outside the body, or ``None``; those count
+            ``outside_weight`` (a number or ``(B,)``) times (``s_n``; continuous, since ``rho``
+            is 0 on the surface, where a point changes sides).
     Returns:
         ``(B,)``.
     """
-    s = torch.as_tensor(sigma_cm, dtype=d2.dtype)
-    s = s[:, None] if s.dim() == 1 else s
-    return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), s), weight)
+    side = None
+    if outside is not None:
+        side = torch.where(outside, _per_row(outside_weight, d2), torch.ones_like(d2))
+    return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), _per_row(sigma_cm, d2)), weight, side)
 
 
 def find_candidates(vertices: np.ndarray, points: np.ndarray, vf: np.ndarray, k: int = 3,
@@ -91,5 +106,5 @@ class ScanToModel(Term):
             cand = find_candidates(ev.out.vertices.detach().numpy(), d["scan_points"].numpy(),
                                    body_vertex_faces(self.body), self.k, self.width)
         hit = point_to_surface_d2(d["scan_points"], ev.out.vertices, self.body.faces, cand)
-        w = d["scan_point_weight"] * torch.where(hit.outside, d["scan_outside_weight"][:, None], 1.0)
-        return weight * scan_to_model_energy(hit.d2, d["scan_sigma_cm"], w)
+        return weight * scan_to_model_energy(hit.d2, d["scan_sigma_cm"], d["scan_point_weight"], hit.outside,
+                                             d["scan_outside_weight"])
