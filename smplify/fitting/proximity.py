@@ -18,7 +18,7 @@ import torch
 from scipy.spatial import cKDTree
 
 __all__ = ["closest_point_on_triangles", "triangle_barycentrics", "vertex_faces", "candidate_triangles",
-           "point_to_surface_d2", "SurfaceHit"]
+           "ring_triangles", "ring_candidates", "point_to_surface_d2", "SurfaceHit"]
 
 
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -119,6 +119,37 @@ def candidate_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
     if c.shape[1] < width:
         c = np.concatenate([c, np.full((len(c), width - c.shape[1]), big)], 1)
     return np.where(c == big, c[:, :1], c)
+
+
+def ring_triangles(vertices: np.ndarray, faces: np.ndarray, width: int = 16) -> np.ndarray:
+    """``(V, width)`` each vertex's candidate triangles: those around it and around its
+    neighbours (its two-ring), the ``width`` whose centroids are nearest to it on the mesh
+    ``vertices`` ``(V, 3)`` (a rest mesh: the table holds for every pose), padded by repeating
+    the nearest. With it a point's candidates need one nearest-vertex query
+    (:func:`ring_candidates`) and no per-point sorting."""
+    f = np.asarray(faces, np.int64)
+    V = len(vertices)
+    vf = vertex_faces(f, V)                                   # (V, m) padded
+    nb = f[vf].reshape(V, -1)                                 # the 1-ring's vertices (with repeats)
+    two = vf[nb].reshape(V, -1)                               # triangles around them
+    cen = np.asarray(vertices, np.float64)[f].mean(1)
+    d = np.linalg.norm(cen[two] - np.asarray(vertices, np.float64)[:, None], axis=-1)
+    # distinct per row, nearest first
+    order = np.lexsort((d, two), axis=1)
+    t, dd = np.take_along_axis(two, order, 1), np.take_along_axis(d, order, 1)
+    dup = np.zeros_like(t, bool)
+    dup[:, 1:] = t[:, 1:] == t[:, :-1]
+    dd = np.where(dup, np.inf, dd)
+    keep = np.argsort(dd, axis=1, kind="stable")[:, :width]
+    t, dd = np.take_along_axis(t, keep, 1), np.take_along_axis(dd, keep, 1)
+    return np.where(np.isfinite(dd), t, t[:, :1])
+
+
+def ring_candidates(points: np.ndarray, vertices: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """``(N, width)`` candidate triangles of ``points`` ``(N, 3)`` on the posed mesh ``vertices``:
+    the :func:`ring_triangles` ``table`` row of each point's nearest vertex."""
+    _, nn = cKDTree(vertices).query(points, k=1)
+    return table[nn]
 
 
 class SurfaceHit(NamedTuple):

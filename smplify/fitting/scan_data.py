@@ -13,6 +13,8 @@ rows hold the scan (registration frame: metres, +y up), one row per problem:
 - ``scan_viewpoint (B, 3)``: a single-view sensor's position, NaN for scans seen from all round;
 - ``scan_model_index (B, M)`` long: the model vertices of the model-to-scan term;
 - ``scan_sigma_cm (B,)``: the Geman-McClure scale of both terms this round, cm;
+- ``scan_point_count (B,)``, ``scan_model_count (B,)`` long: the round uses the first that many
+  scan points and model points (a coarse round needs fewer; the samples are in random order);
 - ``scan_live (B,)`` bool: this round's correspondences are found at every evaluation, on the
   bodies being evaluated (large motions: the start of a registration), rather than once;
 - ``scan_outside_weight (B,)``: the weight of scan points outside the body (clothing, hair: the
@@ -35,9 +37,8 @@ import torch
 from scipy.spatial import cKDTree
 
 from smplify.fitting.model_cache import per_model
-from smplify.fitting.proximity import vertex_faces
 
-__all__ = ["init_vertices", "scan_trees", "body_vertex_faces"]
+__all__ = ["init_vertices", "scan_trees", "body_ring_triangles", "used_points", "used_model"]
 
 
 def init_vertices(body, prob) -> torch.Tensor:
@@ -67,9 +68,26 @@ def scan_trees(data) -> dict[int, tuple[cKDTree, int]]:
     return out
 
 
-def body_vertex_faces(body) -> np.ndarray:
-    """:func:`~smplify.fitting.proximity.vertex_faces` of the body's mesh (cached per model)."""
+def body_ring_triangles(body, width: int = 16) -> np.ndarray:
+    """:func:`~smplify.fitting.proximity.ring_triangles` of the body's rest mesh (cached per model)."""
     cache = per_model(body)
-    if "vertex_faces" not in cache:
-        cache["vertex_faces"] = vertex_faces(body.faces.numpy(), body.num_vertices)
-    return cache["vertex_faces"]
+    key = ("ring_triangles", width)
+    if key not in cache:
+        from smplify.fitting.proximity import ring_triangles
+
+        with torch.no_grad():
+            v = body(**body.zero_params(1), vertices=True).vertices[0].double().numpy()
+        cache[key] = ring_triangles(v, body.faces.numpy(), width)
+    return cache[key]
+
+
+def used_points(data) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(points (B, n, 3), weight (B, n))``: the scan points this round uses."""
+    n = int(data["scan_point_count"][0]) if "scan_point_count" in data else data["scan_points"].shape[1]
+    return data["scan_points"][:, :n], data["scan_point_weight"][:, :n]
+
+
+def used_model(data) -> torch.Tensor:
+    """``(B, m)`` the model points this round uses."""
+    idx = data["scan_model_index"]
+    return idx[:, :int(data["scan_model_count"][0])] if "scan_model_count" in data else idx

@@ -34,6 +34,8 @@ class ScanStage:
         iters: L-BFGS iterations per round.
         live: the correspondences are found again at every evaluation (large motions), not
             only at the start of each round.
+        points, model_points: scan points and model points a round uses (the first that many
+            of the samples, which are in random order; 0 = all): coarse rounds need fewer.
         outside_weight: weight of scan points outside the body (clothing, hair) against those
             inside it, in the scan-to-model term; inside_weight: of model points inside the scan
             against those outside it, in the model-to-scan term. Below 1 the body is fitted under
@@ -51,6 +53,8 @@ class ScanStage:
     keep: int = 0
     weights: tuple[tuple[str, float], ...] = ()
     live: bool = False
+    points: int = 0
+    model_points: int = 0
     outside_weight: float = 1.0
     inside_weight: float = 1.0
 

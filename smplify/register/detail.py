@@ -15,7 +15,7 @@ import torch
 
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
 from smplify.fitting.proximity import point_to_surface_d2
-from smplify.fitting.scan_data import body_vertex_faces, scan_trees
+from smplify.fitting.scan_data import body_ring_triangles, scan_trees
 from smplify.fitting.terms.model_to_scan import model_to_scan_energy, pair_model_points
 from smplify.fitting.terms.scan_to_model import find_candidates, scan_to_model_energy
 from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
@@ -48,7 +48,7 @@ def fit_offsets(body, p: dict, data, stages, offsets0: torch.Tensor | None = Non
     B, V = base.shape[:2]
     faces_np, faces_t = body.faces.numpy(), body.faces
     lap = uniform_laplacian(faces_np, V)
-    vf = body_vertex_faces(body)
+    table = body_ring_triangles(body)
     trees = scan_trees(data)
     every = np.broadcast_to(np.arange(V), (B, V))
     pts, pw = data["scan_points"], data["scan_point_weight"]
@@ -60,7 +60,7 @@ def fit_offsets(body, p: dict, data, stages, offsets0: torch.Tensor | None = Non
         for _ in range(stage.rounds):
             with torch.no_grad():
                 posed = base + (A @ D.unsqueeze(-1)).squeeze(-1)
-            cand = find_candidates(posed.numpy(), pts.numpy(), vf)
+            cand = find_candidates(posed.numpy(), pts.numpy(), table)
             pair = pair_model_points(posed.numpy(), data, faces_np, trees, every)
             tg, nm, mw = pair["scan_model_targets"], pair["scan_model_normals"], pair["scan_model_weight"]
 

@@ -96,12 +96,15 @@ def similarity_icp(model: np.ndarray, model_normals: np.ndarray, scan: np.ndarra
 
 def height_for_scale(body, shape: torch.Tensor, scale: float) -> torch.Tensor:
     """``shape`` ``(S,)`` with its ``height`` parameter set so the rest mesh is ``scale`` times as
-    tall (clamped to the parameter's range); unchanged for a model without one."""
+    tall, clamped to the inner 90 % of the parameter's range (a bounded parameter starting at its
+    bound has no gradient in the fitter's sigmoid parametrisation, so it could never come back);
+    unchanged for a model without one."""
     if "height" not in body.shape_names:
         return shape
     k = body.shape_names.index("height")
     lo, hi = float(body.shape_low[k]), float(body.shape_high[k])
-    grid = torch.linspace(lo, hi, 11)
+    margin = 0.05 * (hi - lo)
+    grid = torch.linspace(lo + margin, hi - margin, 11)
     shapes = shape[None].repeat(len(grid), 1)
     shapes[:, k] = grid
     with torch.no_grad():

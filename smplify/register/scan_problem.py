@@ -87,7 +87,11 @@ def with_round(prob: FitProblem, stage) -> FitProblem:
     its Geman-McClure scale, side weights and whether correspondences are found once or at
     every evaluation."""
     B = prob.batch
+    N, M = prob.data["scan_points"].shape[1], prob.data["scan_model_index"].shape[1]
+    n = min(stage.points, N) if stage.points > 0 else N
+    m = min(stage.model_points, M) if stage.model_points > 0 else M
     return prob.with_data(scan_sigma_cm=torch.full((B,), float(stage.sigma_cm)),
+                          scan_point_count=torch.full((B,), n), scan_model_count=torch.full((B,), m),
                           scan_live=torch.full((B,), bool(stage.live)),
                           scan_outside_weight=torch.full((B,), float(stage.outside_weight)),
                           scan_inside_weight=torch.full((B,), float(stage.inside_weight)))

@@ -6,7 +6,7 @@ import torch
 import trimesh
 
 from smplify.fitting.proximity import (candidate_triangles, closest_point_on_triangles, point_to_surface_d2,
-                                        vertex_faces)
+                                      ring_candidates, ring_triangles, vertex_faces)
 
 
 def _exact(mesh, pts):
@@ -79,3 +79,16 @@ def test_vertex_faces_lists_every_incident_triangle():
     vf = vertex_faces(m.faces, len(m.vertices))
     for vi in (0, 5, 40):
         assert set(vf[vi]) == set(np.flatnonzero((m.faces == vi).any(1)))
+
+
+def test_ring_candidates_find_the_exact_distance_on_a_body_like_mesh():
+    # near-uniform triangles, as a body model's: an ellipsoid
+    m = trimesh.creation.icosphere(4)
+    m.vertices *= np.array([0.3, 0.8, 0.2])
+    rng = np.random.default_rng(3)
+    pts = m.sample(400, seed=4) + rng.normal(0, 0.01, (400, 3))
+    table = ring_triangles(m.vertices, m.faces, 16)
+    assert table.shape == (len(m.vertices), 16)
+    cand = torch.tensor(ring_candidates(pts, m.vertices, table))[None]
+    d2 = point_to_surface_d2(torch.tensor(pts), torch.tensor(m.vertices)[None], torch.tensor(m.faces), cand).d2
+    assert np.abs(np.sqrt(d2[0].numpy()) - _exact(m, pts)).max() < 1e-6

@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from smplify.fitting.objective import Term
-from smplify.fitting.scan_data import init_vertices, scan_trees
+from smplify.fitting.scan_data import init_vertices, scan_trees, used_model
 from smplify.fitting.terms.reprojection import geman_mcclure
 from smplify.fitting.terms.scan_to_model import CM, _per_row, wmean
 from smplify.fitting.visibility import visible_from
@@ -64,7 +64,7 @@ def pair_model_points(V: np.ndarray, data, faces: np.ndarray, trees: dict, idx: 
     ``scan_model_normals`` ``(B, M, 3)`` and ``scan_model_weight`` ``(B, M)`` (1 where a
     single-view sensor sees the point, else 0). ``trees``: :func:`~smplify.fitting.scan_data.scan_trees`."""
     d = data
-    idx = d["scan_model_index"].numpy() if idx is None else idx
+    idx = used_model(d).numpy() if idx is None else idx
     view = d["scan_viewpoint"].numpy()
     B, M = idx.shape
     tg, nm, w = np.zeros((B, M, 3), np.float32), np.zeros((B, M, 3), np.float32), np.ones((B, M), np.float32)
@@ -114,7 +114,7 @@ class ModelToScan(Term):
 
     def energy(self, ev, weight):
         d = ev.data
-        idx = d["scan_model_index"]
+        idx = used_model(d)
         mp = ev.out.vertices.gather(1, idx[..., None].expand(-1, -1, 3))
         tg, nm = d["scan_model_targets"], d["scan_model_normals"]
         if bool(d["scan_live"][0]):  # pairs of the bodies being evaluated (visibility: the round's)

@@ -21,8 +21,8 @@ import numpy as np
 import torch
 
 from smplify.fitting.objective import Term
-from smplify.fitting.proximity import candidate_triangles, point_to_surface_d2
-from smplify.fitting.scan_data import body_vertex_faces, init_vertices
+from smplify.fitting.proximity import point_to_surface_d2, ring_candidates
+from smplify.fitting.scan_data import body_ring_triangles, init_vertices, used_points
 from smplify.fitting.terms.reprojection import geman_mcclure
 
 __all__ = ["ScanToModel", "scan_to_model_energy", "find_candidates", "wmean", "CM"]
@@ -69,42 +69,39 @@ def scan_to_model_energy(d2: torch.Tensor, sigma_cm, weight: torch.Tensor | None
     return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), _per_row(sigma_cm, d2)), weight, side)
 
 
-def find_candidates(vertices: np.ndarray, points: np.ndarray, vf: np.ndarray, k: int = 3,
-                    width: int = 16) -> torch.Tensor:
+def find_candidates(vertices: np.ndarray, points: np.ndarray, table: np.ndarray) -> torch.Tensor:
     """``(B, N, width)`` candidate triangles of the scan points ``(B, N, 3)`` on the meshes
-    ``(B, V, 3)`` (:func:`~smplify.fitting.proximity.candidate_triangles`)."""
-    return torch.from_numpy(np.stack([candidate_triangles(points[b], vertices[b], None, k, vf, width)
-                                      for b in range(len(vertices))]))
+    ``(B, V, 3)`` (:func:`~smplify.fitting.proximity.ring_candidates` with the body's ``table``)."""
+    return torch.from_numpy(np.stack([ring_candidates(points[b], vertices[b], table) for b in range(len(vertices))]))
 
 
 class ScanToModel(Term):
     """``weight * scan_to_model_energy`` with the outside points down-weighted (see the module doc).
 
     Attributes:
-        k: nearest vertices whose triangles are a point's candidates; width: distinct candidates kept.
+        width: candidate triangles a point (the two-ring of its nearest vertex, nearest first).
     """
 
     name = "scan_to_model"
     needs = frozenset({"vertices", "scan_points", "scan_point_weight", "scan_sigma_cm", "scan_outside_weight",
                        "scan_live"})
 
-    def __init__(self, body=None, k: int = 3, width: int = 16):
-        self.body, self.k, self.width = body, k, width
+    def __init__(self, body=None, width: int = 16):
+        self.body, self.width = body, width
 
     def build(self, body, priors):
-        return ScanToModel(body, self.k, self.width), "on"
+        return ScanToModel(body, self.width), "on"
 
     def prepare(self, stage, cfg, prob, free):
-        return {"scan_candidates": find_candidates(init_vertices(self.body, prob).numpy(),
-                                                   prob.data["scan_points"].numpy(), body_vertex_faces(self.body),
-                                                   self.k, self.width)}
+        pts, _ = used_points(prob.data)
+        return {"scan_candidates": find_candidates(init_vertices(self.body, prob).numpy(), pts.numpy(),
+                                                   body_ring_triangles(self.body, self.width))}
 
     def energy(self, ev, weight):
         d = ev.data
+        pts, pw = used_points(d)
         cand = d["scan_candidates"]
         if bool(d["scan_live"][0]):  # candidates of the bodies being evaluated
-            cand = find_candidates(ev.out.vertices.detach().numpy(), d["scan_points"].numpy(),
-                                   body_vertex_faces(self.body), self.k, self.width)
-        hit = point_to_surface_d2(d["scan_points"], ev.out.vertices, self.body.faces, cand)
-        return weight * scan_to_model_energy(hit.d2, d["scan_sigma_cm"], d["scan_point_weight"], hit.outside,
-                                             d["scan_outside_weight"])
+            cand = find_candidates(ev.out.vertices.detach().numpy(), pts.numpy(), body_ring_triangles(self.body, self.width))
+        hit = point_to_surface_d2(pts, ev.out.vertices, self.body.faces, cand)
+        return weight * scan_to_model_energy(hit.d2, d["scan_sigma_cm"], pw, hit.outside, d["scan_outside_weight"])
