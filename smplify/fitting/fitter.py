@@ -9,6 +9,7 @@ joints with it.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 
@@ -18,11 +19,13 @@ import torch
 from smplify.camera import Camera
 from smplify.fitting import search
 from smplify.fitting.config import FitConfig
+from smplify.fitting.floor import floor as floor_step
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_keypoints
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
+from smplify.fitting.terms.height import depth_sd
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
 __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem",
@@ -31,15 +34,18 @@ __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_
 #: The search of an image fit, after :func:`~smplify.fitting.search.starts` (see
 #: :mod:`smplify.fitting.search`).
 IMAGE_STEPS = (search.retrieval, search.camera, search.early_stages, search.depth_search, search.limb_flips,
-               search.late_stages, search.final_flips, search.polish)
+               search.late_stages, search.final_flips, floor_step, search.polish)
 
 
 def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
-                 fit_layout: str | None = None, *, priors: PriorSet | None = None) -> Selection:
+                 fit_layout: str | None = None, *, priors: PriorSet | None = None,
+                 images: Sequence[int] | None = None) -> Selection:
     """Fit ``P`` people (each with its own camera) under every hypothesis in one batch
     (:data:`IMAGE_STEPS`) and keep each person's lowest-energy one. People must have enough
-    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``)."""
+    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``);
+    ``images``: each person's image index (people of one image share a floor; default: all one)."""
     s = Search(body, cfg, priors, people, cameras, fit_layout or choose_fit_layout(body, people[0].layout))
+    s.images = list(images) if images is not None else [0] * len(people)
     h = search.starts(s)
     for step in IMAGE_STEPS:
         h = step(s, h)
@@ -121,7 +127,7 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     for (fl, in_layout), idxs in groups.items():
         people = [items[m][0][i] for m, i in idxs]
         cams = [items[m][1] for m, _ in idxs]
-        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors)
+        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, images=[m for m, _ in idxs])
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()
@@ -154,6 +160,7 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
     K = d["K"][sel]
     fit2d_fl = project_points(out_fit.keypoints, K).numpy()
     fit2d_in = project_points(torch.as_tensor(xyz_in), K).numpy()
+    dsd = depth_sd(body, params["shape"], d["height_m"][sel] if "height_m" in d else None, params["transl"][:, 2])
     fits = []
     for j, (kp, camera) in enumerate(zip(people, cams)):
         if not all(torch.isfinite(v[j]).all() for v in params.values()):
@@ -174,6 +181,7 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
         q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], d["target"][j * H].numpy(), conf_used,
                        get_layout(fl).joints, float(d["scale"][j * H]), (camera.width, camera.height),
                        float(params["transl"][j, 2]), extra)
+        q = dataclasses.replace(q, depth_sd_m=float(dsd[j]))
         fits.append(PersonFit(
             True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),
             global_orient=params["global_orient"][j].numpy(), transl=params["transl"][j].numpy(),
