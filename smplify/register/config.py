@@ -90,9 +90,10 @@ def default_landmark_stages() -> tuple[ScanStage, ...]:
 def default_stages() -> tuple[ScanStage, ...]:
     """The schedule tuned on the synthetic benchmark (docs/tuning.md, "Scan registration"):
     every start briefly at a 10 cm Geman-McClure scale with correspondences found at every
-    evaluation, the best one down to 1 cm, fitted under the clothes at the end."""
+    evaluation (on half the samples: the choice of start needs no more), the best one down to 1 cm, fitted under the clothes at the end."""
     return (
-        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=15, keep=1, weights=_w(0.5, 0.1, 1.0), live=True),
+        ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=15, keep=1, weights=_w(0.5, 0.1, 1.0), live=True,
+                  points=1500, model_points=1200),
         ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=1, iters=20, weights=_w(0.3, 0.1, 1.0), live=True),
         ScanStage("body", _BODY, sigma_cm=2.0, rounds=1, iters=25, weights=_w(0.1, 0.05, 0.5), live=True),
         ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3), live=True,
@@ -119,6 +120,9 @@ class RegisterConfig:
         trust_landmarks, trust_cm: landmarks are trusted (the yaw starts skipped) when at least
             ``trust_landmarks`` of them are fitted within ``trust_cm`` (weighted mean) by the
             landmark stages; untrusted ones weigh ``untrusted_landmarks`` times less.
+        perturb_after, perturb_deg: after the stage of that name the best body's joints are
+            turned by each of these angles in turn (:mod:`smplify.register.perturb`), the
+            better variants kept; ``()`` turns the search off.
         fit_points, dense_points: scan samples of the scan-to-model and model-to-scan terms.
         model_points: model vertices of the model-to-scan term.
         optimizer: the L-BFGS settings of the body stages.
@@ -140,6 +144,8 @@ class RegisterConfig:
     trust_landmarks: int = 12
     trust_cm: float = 6.0
     untrusted_landmarks: float = 0.2
+    perturb_after: str = "body"
+    perturb_deg: tuple[float, ...] = ()
     fit_points: int = 3000
     dense_points: int = 12000
     model_points: int = 2500

@@ -47,7 +47,7 @@ def joint_variants(pose: torch.Tensor, joints: list[int], angle_deg: float) -> t
     about one axis of its frame (``R_j' = R_j R_axis``), joint-major."""
     a = math.radians(angle_deg)
     turns = roma.rotvec_to_rotmat(torch.tensor([[s * a if k == i else 0.0 for k in range(3)]
-                                                for i in range(3) for s in (1.0, -1.0)]))   # (6, 3, 3)
+                                                for i in range(3) for s in (1.0, -1.0)], dtype=pose.dtype))  # (6, 3, 3)
     R = roma.rotvec_to_rotmat(pose)
     out = pose[None].repeat(len(joints) * 6, 1, 1)
     for n, j in enumerate(joints):

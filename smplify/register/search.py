@@ -16,6 +16,7 @@ Starts (:func:`yaw_hypotheses`, :func:`landmark_hypotheses`):
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import roma
@@ -23,10 +24,11 @@ import torch
 
 from smplify.fitting.problem import interleave
 from smplify.fitting.terms import mean_pose
-from smplify.register.fit import StageLog, fit_hypotheses
+from smplify.register.fit import StageLog, fit_hypotheses, stage_config
+from smplify.register.perturb import perturb_search
 from smplify.register.init_icp import height_for_scale, procrustes, similarity_icp, yaw_starts
 from smplify.register.retrieval3d import retrieve_poses
-from smplify.register.scan_problem import LANDMARK_LAYOUT, scan_problem
+from smplify.register.scan_problem import LANDMARK_LAYOUT, scan_problem, with_round
 from smplify.render.scene import vertex_normals
 
 __all__ = ["yaw_hypotheses", "landmark_hypotheses", "search", "model_subset", "landmark_residual_cm"]
@@ -150,5 +152,19 @@ def search(body, rows: dict, samples, viewpoint, landmarks, cfg, fitcfg, priors)
     if landmarks is not None and not trusted:
         stages = tuple(dataclasses.replace(s, weights=tuple((k, v * cfg.untrusted_landmarks if k == "scan_landmarks"
                                                              else v) for k, v in s.weights)) for s in stages)
-    prob, energy, more, names = fit_hypotheses(body, prob, stages, fitcfg, priors, names)
+    k = next((i for i, st in enumerate(stages) if st.name == cfg.perturb_after), None)
+    if k is None or k == len(stages) - 1 or not cfg.perturb_deg:
+        prob, energy, more, names = fit_hypotheses(body, prob, stages, fitcfg, priors, names)
+        return prob, energy, logs + more, names
+    prob, energy, more, names = fit_hypotheses(body, prob, stages[:k + 1], fitcfg, priors, names)
+    logs += more
+    t0 = time.perf_counter()
+    for deg in cfg.perturb_deg:
+        one, better = perturb_search(body, with_round(prob, stages[k]), stage_config(stages[k], landmarks is not None),
+                                     fitcfg, priors, deg)
+        if better:
+            prob = prob.take(torch.zeros(1, dtype=torch.long), {n: v.clone() for n, v in one.init.items()})
+            names = names[:1]
+    logs.append(StageLog("perturb", time.perf_counter() - t0, 0, [], names[:1]))
+    prob, energy, more, names = fit_hypotheses(body, prob, stages[k + 1:], fitcfg, priors, names)
     return prob, energy, logs + more, names

@@ -69,7 +69,21 @@ def truth_in_scan_frame(s, cam, scan_rotation):
     return v @ scan_rotation.T
 
 
-def bench_scans(body, n, seed, kinds, folder):
+def cli_seconds(path, kw, out) -> tuple[float, float]:
+    """(wall, CPU) seconds of one ``smplify register`` process on ``path`` as a user runs it."""
+    import resource
+    import subprocess
+
+    flags = ["--detail", "offsets"] + [a for k, v in kw.items() for a in (f"--{k}", str(v))]
+    c0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "smplify.cli.main", "register", str(path), "--out", str(out), *flags],
+                   check=True, capture_output=True)
+    c1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.perf_counter() - t0, (c1.ru_utime + c1.ru_stime) - (c0.ru_utime + c0.ru_stime)
+
+
+def bench_scans(body, n, seed, kinds, folder, cli=False):
     from smplify import register_scan
     from smplify.errors import SmplifyError
     from smplify.register.inputs import read_scan
@@ -86,14 +100,14 @@ def bench_scans(body, n, seed, kinds, folder):
                       torch.tensor(s.global_orient)[None].float(), torch.tensor(s.transl)[None].float()).joints[0]
             jt = truth_in_scan_frame(type("S", (), {"vertices": jt.detach().double().numpy()})(), cam, scan.rotation)
             ft = body_facing(body, jt)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             try:
                 r = register_scan(path, detail="offsets", report=False, **kw)
             except SmplifyError as e:   # a failed registration counts, with its reason
                 print(f"  {kind:6s} subject {i}: FAILED ({type(e).__name__}: {str(e)[:90]})", flush=True)
                 rows[kind].append(None)
                 continue
-            dt = time.perf_counter() - t0
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
             try:
                 r0 = register_scan(path, landmarks="off", report=False, **kw)
             except SmplifyError:
@@ -104,16 +118,20 @@ def bench_scans(body, n, seed, kinds, folder):
                                "face": facing_error_deg(r.facing, ft),
                                "face0": facing_error_deg(r0.facing, ft) if r0 else 180.0,
                                "v2v0": float(np.linalg.norm(r0.vertices - vt, axis=1).mean() * 1000) if r0 else np.nan,
-                               "t": dt, "load": os.getloadavg()[0], "lm": r.landmarks is not None})
+                               "t": dt, "cpu": cpu, "load": os.getloadavg()[0], "lm": r.landmarks is not None})
             x = rows[kind][-1]
             print(f"  {kind:6s} subject {i}: v2v {x['v2v']:.1f} mm (no landmarks {x['v2v0']:.1f}), scan-to-fit "
                   f"{x['s2f']:.1f} / with D {x['s2fD']:.1f} mm, facing {x['face']:.0f} deg (no landmarks "
-                  f"{x['face0']:.0f}), {dt:.1f} s at load {x['load']:.1f}", flush=True)
+                  f"{x['face0']:.0f}), {dt:.1f} s ({cpu:.1f} s CPU) at load {x['load']:.1f}", flush=True)
+            if i == 0 and cli:
+                x["cli"] = cli_seconds(path, kw, folder / f"out_{kind}")
+                print(f"  {kind:6s} subject {i}: smplify register process {x['cli'][0]:.1f} s wall, "
+                      f"{x['cli'][1]:.1f} s CPU (imports, landmarks, fit, detail, files, report)", flush=True)
     return rows
 
 
 def summarise(rows):
-    print("\ntype    n fail  v2v mm (median)  v2v no-lm  s2f mm  s2f+D mm  facing err lm / no-lm  s/scan  load")
+    print("\ntype    n fail  v2v mm (median)  v2v no-lm  s2f mm  s2f+D mm  facing err lm / no-lm  s/scan (CPU)  load")
     print("(failed registrations: NotAPersonError raised; a failed run without landmarks counts as a facing error)")
     for kind, rs_all in rows.items():
         rs = [r for r in rs_all if r is not None]
@@ -121,10 +139,10 @@ def summarise(rows):
         if not rs:
             print(f"{kind:6s} {len(rs_all):2d} {fails:4d}")
             continue
-        a = {k: np.array([r[k] for r in rs]) for k in rs[0]}
+        a = {k: np.array([r[k] for r in rs]) for k in rs[0] if k != "cli"}
         print(f"{kind:6s} {len(rs_all):2d} {fails:4d}  {a['v2v'].mean():6.1f} ({np.median(a['v2v']):5.1f})   {np.nanmean(a['v2v0']):7.1f}  "
               f"{a['s2f'].mean():6.1f}  {a['s2fD'].mean():7.1f}    {100 * (a['face'] > 45).mean():4.0f} % / "
-              f"{100 * (a['face0'] > 45).mean():3.0f} %        {a['t'].mean():5.1f}  {a['load'].mean():4.1f}")
+              f"{100 * (a['face0'] > 45).mean():3.0f} %        {a['t'].mean():5.1f} ({a['cpu'].mean():4.1f})  {a['load'].mean():4.1f}")
 
 
 def bench_inverter(body, n, seed):
@@ -194,6 +212,7 @@ def main() -> None:
     ap.add_argument("--types", default="full,depth,sparse")
     ap.add_argument("--inverter", action="store_true")
     ap.add_argument("--sequence", action="store_true")
+    ap.add_argument("--cli", action="store_true", help="also time one smplify register process per scan type")
     args = ap.parse_args()
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
     from smplify.body import load_body_model
@@ -204,7 +223,7 @@ def main() -> None:
     kinds = [k for k in args.types.split(",") if k]
     with tempfile.TemporaryDirectory() as tmp:
         if kinds:
-            summarise(bench_scans(body, args.n, args.seed, kinds, Path(tmp)))
+            summarise(bench_scans(body, args.n, args.seed, kinds, Path(tmp), args.cli))
     if args.inverter:
         bench_inverter(body, args.n, args.seed)
     if args.sequence:
