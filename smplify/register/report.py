@@ -12,8 +12,10 @@ the figures.
 from __future__ import annotations
 
 import math
+import warnings
 
 import cv2
+
 import numpy as np
 
 from smplify.register.render_mesh import look_at, scan_render_mesh, to_camera
@@ -81,8 +83,10 @@ def report_picture(scan: Scan, fit_vertices: np.ndarray, faces: np.ndarray, resi
         panels.append(_panel(r, [(sv, sf, _SCAN), (fit_vertices, faces, _FIT)], cam, R, eye))
     cam, R, eye = _camera_for(pts, front, 0.0, W, H)
     res = np.asarray(residual_mm, np.float64)
-    face_res = np.nanmean(np.where(np.isfinite(res), res, np.nan)[faces], 1) if np.isfinite(res).any() \
-        else np.full(len(faces), np.nan)
+    with warnings.catch_warnings():  # faces no scan point measured (a depth scan's back) stay NaN: grey
+        warnings.simplefilter("ignore", RuntimeWarning)
+        face_res = np.nanmean(np.where(np.isfinite(res), res, np.nan)[faces], 1) if np.isfinite(res).any() \
+            else np.full(len(faces), np.nan)
     band = np.clip((np.nan_to_num(face_res, nan=-1) / max_mm * BANDS).astype(int), 0, BANDS - 1)
     cols = _band_colors(BANDS)
     meshes = [(fit_vertices, faces[(band == k) & np.isfinite(face_res)], cols[k]) for k in range(BANDS)]
