@@ -15,8 +15,11 @@ from smplify.fitting.terms.depth import DepthAnchor
 from smplify.fitting.terms.floor import Floor
 from smplify.fitting.terms.gravity import Gravity
 from smplify.fitting.terms.height import Height
+from smplify.fitting.terms.model_to_scan import ModelToScan
 from smplify.fitting.terms.pose_prior import PosePrior, l2_pose_energy
 from smplify.fitting.terms.reprojection import Reprojection, geman_mcclure, reprojection_energy
+from smplify.fitting.terms.scan_landmarks import ScanLandmarks
+from smplify.fitting.terms.scan_to_model import ScanToModel
 from smplify.fitting.terms.shape_prior import ShapePriorTerm
 from smplify.fitting.terms.smoothness import Smoothness
 
@@ -25,6 +28,6 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
 
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
 BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
-                 BoneDirections, Height, Floor)
+                 BoneDirections, Height, Floor, ScanToModel, ModelToScan, ScanLandmarks)
 for _t in BUILTIN_TERMS:
     register(_t)
