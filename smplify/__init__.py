@@ -7,8 +7,12 @@ in :mod:`smplify.detectors`, priors in :mod:`smplify.priors`, files in :mod:`smp
 :mod:`smplify.errors`.
 """
 
-from smplify.errors import SmplifyError
-from smplify.util import roma_import
+from smplify.util import offline
+
+offline.install()  # before anything can load onnxruntime: see smplify/util/offline.py
+
+from smplify.errors import SmplifyError  # noqa: E402
+from smplify.util import roma_import  # noqa: E402
 
 roma_import.install()  # roma without torch._dynamo: about 0.9 s off every process's start
 
