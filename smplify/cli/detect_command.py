@@ -125,11 +125,10 @@ def collect_images(inputs: list[str]) -> list[Path]:
 
 
 def output_stems(images: list[Path]) -> list[str]:
-    """``<stem>`` per image; images sharing a stem (a.jpg, a.png) get ``<stem>_<ext>``."""
-    count: dict[str, int] = {}
-    for p in images:
-        count[p.stem] = count.get(p.stem, 0) + 1
-    return [p.stem if count[p.stem] == 1 else f"{p.stem}_{p.suffix.lstrip('.').lower()}" for p in images]
+    """One distinct, safe output name per image (the rule: :mod:`smplify.util.out_paths`)."""
+    from smplify.util.out_paths import output_names
+
+    return output_names(images)
 
 
 def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float, ranking) -> str:
@@ -146,8 +145,10 @@ def _detect_one(detector, path: Path, stem: str, out_dir: Path, min_conf: float,
     from smplify.keypoints.ranking import rank_people
 
     people = rank_people(people, image.shape[1], image.shape[0], ranking).people
-    json_path = out_dir / f"{stem}_keypoints.json"
-    png_path = out_dir / f"{stem}_keypoints.png"
+    from smplify.util.out_paths import inside
+
+    json_path = inside(out_dir, out_dir / f"{stem}_keypoints.json")
+    png_path = inside(out_dir, out_dir / f"{stem}_keypoints.png")
     h, w = image.shape[:2]
     write_openpose_json(json_path, people, extra={"image": path.name, "image_size": [w, h],
                                                   "detector": getattr(detector, "name", type(detector).__name__)})

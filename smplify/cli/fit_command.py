@@ -80,6 +80,7 @@ def run_photos(args: argparse.Namespace) -> int:
     from smplify.cli.detect_command import collect_images, detector_options, output_stems
     from smplify.cli.fit_flags import config_from_args, ranking_from_args
     from smplify.io.options import OutputOptions
+    from smplify.util.out_paths import inside
 
     if args.layout and not args.keypoints:
         raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
@@ -108,7 +109,8 @@ def run_photos(args: argparse.Namespace) -> int:
             report.arrived()
             if fit.error is not None and (isinstance(fit.error, OutputError) or len(images) == 1):
                 raise fit.error
-            job = None if fit.error is not None else pool.submit(_write, fit, Path(args.out) / stem, args, opts, report)
+            job = None if fit.error is not None else pool.submit(_write, fit, inside(args.out, Path(args.out) / stem),
+                                                                 args, opts, report)
             pending.append((fit, job))
             while pending and (pending[0][1] is None or pending[0][1].done()):
                 report.done(*pending.popleft())

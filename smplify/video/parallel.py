@@ -19,15 +19,10 @@ __all__ = ["fit_videos", "fit_videos_ray", "output_dirs"]
 
 
 def output_dirs(sources, out_root) -> list[Path]:
-    """``out_root/<name>`` per source; sources sharing a name get ``<name>_<i>``."""
-    names = [Path(str(s).rstrip("/")).stem or "video" for s in sources]
-    seen: dict[str, int] = {}
-    out = []
-    for n in names:
-        k = seen.get(n, 0)
-        seen[n] = k + 1
-        out.append(Path(out_root) / (n if names.count(n) == 1 else f"{n}_{k}"))
-    return out
+    """``out_root/<name>`` per source, distinct and safe (the rule: :mod:`smplify.util.out_paths`)."""
+    from smplify.util.out_paths import inside, output_names
+
+    return [inside(out_root, Path(out_root) / n) for n in output_names(sources, fallback="video")]
 
 
 def _one(source: str, out_dir: str, kwargs: dict) -> dict:

@@ -165,6 +165,10 @@ def _check_settings(out: Path, fp: dict) -> None:
                               "use another --out folder, or delete this one to start again")
     else:
         vout.write_json(run_json, fp)
+    from smplify.util.out_paths import inside
+
+    for sub in ("windows", "frames"):  # a symlink planted there must not take the checkpoints elsewhere
+        inside(out, out / sub)
     (out / "windows").mkdir(exist_ok=True)
 
 

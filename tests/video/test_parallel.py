@@ -17,7 +17,7 @@ from smplify.video.parallel import fit_videos, fit_videos_ray, output_dirs  # no
 
 def test_output_dirs_unique_names(tmp_path):
     dirs = output_dirs(["a/clip.mp4", "b/clip.mp4", "c/other.mp4", "frames/"], tmp_path)
-    assert [d.name for d in dirs] == ["clip_0", "clip_1", "other", "frames"]
+    assert [d.name for d in dirs] == ["clip", "clip-2", "other", "frames"]
 
 
 def _clips(tmp_path, n=2):
