@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smplify.detectors.base import Detector, sort_people
+from smplify.detectors.base import Detector, sort_people, note_unusable
 from smplify.detectors.json_util import confidence_floor, require_image_path
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError
 from smplify.keypoints import Keypoints2D, get_layout
@@ -141,8 +141,10 @@ class ArrayKeypointsReader(Detector):
             arr = read_keypoint_array(f, self.layout, self.kind if self.path.is_file() else None)
             people = []
             for p in arr:
-                conf = confidence_floor(p[:, 2], self.min_conf)
+                conf = confidence_floor(np.where(np.isfinite(p[:, :2]).all(axis=1), p[:, 2], 0.0), self.min_conf)
                 if (conf > 0).any():
                     people.append(Keypoints2D(self.layout, p[:, :2], conf))
-            self._cache[f] = sort_people(people)
-        return list(self._cache[f])
+            self._cache[f] = (sort_people(people), len(arr) - len(people))
+        people, dropped = self._cache[f]
+        note_unusable(dropped)
+        return list(people)

@@ -15,6 +15,8 @@ it. Third-party detectors may subclass :class:`Detector` or just provide the sam
 from __future__ import annotations
 
 import abc
+import contextlib
+import contextvars
 from collections.abc import Iterable
 
 import numpy as np
@@ -24,7 +26,31 @@ from smplify.keypoints import Keypoints2D
 # Image reading lives in the bottom layer (smplify.util.images); re-exported for existing imports.
 from smplify.util.images import IMAGE_EXTENSIONS, as_bgr, list_images, read_image  # noqa: F401
 
-__all__ = ["Detector", "read_image", "as_bgr", "sort_people", "IMAGE_EXTENSIONS", "list_images"]
+__all__ = ["Detector", "read_image", "as_bgr", "sort_people", "IMAGE_EXTENSIONS", "list_images",
+           "note_unusable", "counting_unusable"]
+
+# Keypoint-file readers drop person entries with no usable point (every coordinate NaN/inf or every
+# confidence 0); they report each drop here so a caller can tell "the file lists nobody" from
+# "the file lists people, none usable" (smplify.errors.NoUsableKeypointsError).
+_UNUSABLE: contextvars.ContextVar[list | None] = contextvars.ContextVar("smplify_unusable", default=None)
+
+
+def note_unusable(n: int = 1) -> None:
+    """Record ``n`` person entries dropped for having no usable keypoint (no-op outside a count)."""
+    box = _UNUSABLE.get()
+    if box is not None and n:
+        box[0] += n
+
+
+@contextlib.contextmanager
+def counting_unusable():
+    """Count :func:`note_unusable` calls in this block: yields a one-item list holding the count."""
+    box = [0]
+    token = _UNUSABLE.set(box)
+    try:
+        yield box
+    finally:
+        _UNUSABLE.reset(token)
 
 
 class Detector(abc.ABC):

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smplify.detectors.base import Detector, sort_people
+from smplify.detectors.base import Detector, sort_people, note_unusable
 from smplify.detectors.json_util import as_triplets, confidence_floor, image_key, load_json
 from smplify.errors import ConfigError, KeypointFormatError
 from smplify.keypoints import Keypoints2D, get_layout
@@ -175,9 +175,12 @@ class CocoJsonReader(Detector):
         if key is None:
             return []
         if key not in self._cache:
-            people = [p for p in (self._person(a) for a in self._by_name.get(key, [])) if p is not None]
-            self._cache[key] = sort_people(people)
-        return list(self._cache[key])
+            entries = self._by_name.get(key, [])
+            people = [p for p in (self._person(a) for a in entries) if p is not None]
+            self._cache[key] = (sort_people(people), len(entries) - len(people))
+        people, dropped = self._cache[key]
+        note_unusable(dropped)
+        return list(people)
 
     def detect(self, image: np.ndarray | None = None, *, image_path: str | None = None) -> list[Keypoints2D]:
         if image_path is None:

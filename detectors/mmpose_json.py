@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smplify.detectors.base import Detector, sort_people
+from smplify.detectors.base import Detector, sort_people, note_unusable
 from smplify.detectors.json_util import confidence_floor, load_json, require_image_path
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError, LayoutError
 from smplify.keypoints import Keypoints2D, get_layout
@@ -93,6 +93,7 @@ def parse_mmpose_instances(instances, layout: str | None, source: str, *, min_co
                                       f"layout {lay} expects {k}")
         conf = confidence_floor(scores, min_conf)
         if not (conf > 0).any():
+            note_unusable()
             continue
         score = inst.get("bbox_score", inst.get("score"))
         score = np.asarray(score, dtype=np.float32).reshape(-1)[0] if score is not None else None

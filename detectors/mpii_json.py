@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smplify.detectors.base import Detector, sort_people
+from smplify.detectors.base import Detector, sort_people, note_unusable
 from smplify.detectors.json_util import image_key, load_json
 from smplify.errors import ConfigError, KeypointFormatError
 from smplify.keypoints import Keypoints2D
@@ -40,6 +40,7 @@ class MpiiJsonReader(Detector):
             raise KeypointFormatError(f"{self.path}: not an MPII-style file (expected a list of "
                                       f"{{image, joints, joints_vis}} objects)")
         self._by_name: dict[str, list[Keypoints2D]] = {}
+        self._unusable: dict[str, int] = {}  # image key -> entries with no labelled joint
         for i, e in enumerate(data):
             if not isinstance(e, dict) or "image" not in e or "joints" not in e:
                 raise KeypointFormatError(f"{self.path}: entry {i} lacks 'image' or 'joints'")
@@ -54,6 +55,8 @@ class MpiiJsonReader(Detector):
             conf = ((vis > 0) & (xy >= 0).all(axis=1)).astype(np.float32)
             if conf.any():
                 self._by_name.setdefault(image_key(e["image"]), []).append(Keypoints2D("mpii16", xy, conf))
+            else:
+                self._unusable[image_key(e["image"])] = self._unusable.get(image_key(e["image"]), 0) + 1
 
     def detect(self, image: np.ndarray | None = None, *, image_path: str | None = None) -> list[Keypoints2D]:
         if image_path is None:
@@ -61,4 +64,5 @@ class MpiiJsonReader(Detector):
                 raise ConfigError(f"the MPII reader for {str(self.path)!r} matches entries to images by "
                                   f"file name; pass image_path= to detect()")
             image_path = next(iter(self._by_name))
+        note_unusable(self._unusable.get(image_key(image_path), 0))
         return sort_people(self._by_name.get(image_key(image_path), []))

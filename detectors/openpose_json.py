@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smplify.detectors.base import Detector, sort_people
+from smplify.detectors.base import Detector, sort_people, note_unusable
 from smplify.detectors.json_util import as_triplets, confidence_floor, load_json, require_image_path
 from smplify.errors import InputFileError, KeypointFormatError, LayoutError
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
@@ -69,6 +69,7 @@ def _native(data: dict, path, min_conf: float) -> list[Keypoints2D] | None:
                                what=f"people[{i}].native_keypoints_2d")
         conf = confidence_floor(conf, min_conf)
         if not (conf > 0).any():
+            note_unusable()
             continue
         box = p.get("bbox")
         box = np.asarray(box, np.float32) if isinstance(box, list) and len(box) == 4 else None
@@ -139,6 +140,7 @@ def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float 
         conf = confidence_floor(conf, min_conf)
         conf = np.where(np.isfinite(xy).all(axis=1), conf, 0.0)
         if not (conf > 0).any():
+            note_unusable()
             continue  # an entry with no usable point is no person
         people.append(Keypoints2D(layout, xy, conf, track_id=pid))
     return sort_people(people)

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from smplify.errors import ConfigError, InputFileError, KeypointFormatError
+from smplify.errors import ConfigError, InputFileError, KeypointFormatError, NoUsableKeypointsError
 from smplify.keypoints import Keypoints2D, get_layout
 from smplify.keypoints.ranking import RankingConfig
 
@@ -127,9 +127,19 @@ def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path:
 
     Raises:
         ConfigError: ``layout`` contradicts the file's layout.
+        NoUsableKeypointsError: the file lists people for the image, none with a usable keypoint.
     """
+    from smplify.detectors.base import counting_unusable
+
     det = reader if reader is not None else keypoint_reader(path, layout)
-    people = list(det.detect(None, image_path=image_path))
+    with counting_unusable() as dropped:
+        people = list(det.detect(None, image_path=image_path))
+    if not people and dropped[0]:
+        for_image = f" for {image_path!r}" if image_path else ""
+        raise NoUsableKeypointsError(
+            f"keypoint file {str(path)!r} lists {dropped[0]} {'person' if dropped[0] == 1 else 'people'}{for_image} "
+            "but none has a usable keypoint (every coordinate NaN/inf or every confidence 0); check the file's "
+            "values and confidences (or --layout)")
     if layout is not None:
         want = get_layout(layout)
         for k in people:

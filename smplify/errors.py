@@ -14,6 +14,8 @@ __all__ = [
     "LayoutError",
     "NoPersonError",
     "NotEnoughKeypointsError",
+    "NoUsableKeypointsError",
+    "EXIT_CODES",
     "ShapeError",
     "OutputError",
     "RenderError",
@@ -22,7 +24,12 @@ __all__ = [
 
 
 class SmplifyError(Exception):
-    """Base class of every error a user can cause and fix."""
+    """Base class of every error a user can cause and fix.
+
+    ``exit_code`` is the CLI's exit status for it (see :data:`EXIT_CODES`).
+    """
+
+    exit_code = 1
 
 
 class InputFileError(SmplifyError):
@@ -49,6 +56,13 @@ class NotEnoughKeypointsError(SmplifyError):
     """Too few usable keypoints to fit a person."""
 
 
+class NoUsableKeypointsError(NoPersonError):
+    """A keypoint file lists people for an image, but none has a usable keypoint (every coordinate
+    NaN/inf or every confidence 0): the user handed us people and none can be fitted."""
+
+    exit_code = 3
+
+
 class ShapeError(SmplifyError):
     """A tensor or array whose shape is not the documented one (says actual vs expected)."""
 
@@ -63,6 +77,17 @@ class RenderError(SmplifyError):
 
 class ConfigError(SmplifyError):
     """A setting with an unknown name or an invalid value."""
+
+
+# The CLI's exit statuses (README, "Exit codes").
+EXIT_CODES = {
+    0: "success (including images in which the detector found nobody: an empty result)",
+    1: "a user error (SmplifyError: bad file, setting or output folder), or some images of a batch failed",
+    2: "bad command line (unknown flag, missing argument)",
+    NoUsableKeypointsError.exit_code: "a --keypoints file lists people but none has a usable keypoint "
+                                      "(all NaN or all confidence 0)",
+    130: "interrupted (Ctrl-C); results finished so far are kept",
+}
 
 
 def check_shape(name: str, shape: tuple[int, ...], expected: tuple[int | None, ...]) -> None:

@@ -20,7 +20,7 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from smplify.errors import ConfigError, OutputError, SmplifyError
+from smplify.errors import ConfigError, NoUsableKeypointsError, OutputError, SmplifyError
 
 __all__ = ["add_arguments", "run"]
 
@@ -139,6 +139,7 @@ class _Report:
 
     def __init__(self, args: argparse.Namespace, n: int, t_main: float) -> None:
         self.args, self.n, self.t_main, self.fails = args, n, t_main, 0
+        self.fail_codes: set[int] = set()
         self.io: dict[str, float] = {}
         self.fit = self.detect = 0.0
         self.t_first_fit: float | None = None
@@ -171,6 +172,7 @@ class _Report:
         msg = str(fit.error)
         self._print(f"smplify: error: {msg if str(fit.path) in msg else f'{fit.path}: {msg}'}", err=True)
         self.fails += 1
+        self.fail_codes.add(int(getattr(fit.error, "exit_code", 1)))
         if self.bar is not None:
             self.bar.update(1)
 
@@ -208,7 +210,10 @@ class _Report:
         if self.fails:
             print(f"smplify: {self.fails} of {self.n} images failed; the others were written to {self.args.out}",
                   file=sys.stderr)
-        return 1 if self.fails else 0
+        if not self.fails:
+            return 0
+        # Every failure of one kind with its own status (all images' keypoints unusable: 3) keeps it.
+        return self.fail_codes.pop() if len(self.fail_codes) == 1 else 1
 
 
 def _built_ahead(factory):
@@ -266,7 +271,11 @@ def _check_keypoint_settings(args: argparse.Namespace, images: list[Path]):
 
         source = api.people_source(keypoints=args.keypoints, layout=args.layout, mask=args.mask)
         if images and Path(args.keypoints).is_file():  # one file for all images: a malformed file fails once
-            source()(None, str(images[0]))
+            try:
+                source()(None, str(images[0]))
+            except NoUsableKeypointsError:
+                if len(images) == 1:
+                    raise  # else the other images may have usable entries: each image reports its own
         if len(images) > 1 and not Path(args.keypoints).is_dir():
             print("smplify: note: one --keypoints file for several images: each image takes its own "
                   "entries from it", file=sys.stderr)

@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
         if debug:
             raise
         print(f"smplify: error: {e}", file=sys.stderr)
-        return 1
+        return int(getattr(e, "exit_code", 1))
     except KeyboardInterrupt:
         print("smplify: interrupted; results finished so far are kept", file=sys.stderr)
         return 130

@@ -141,6 +141,15 @@ class FrameSource:
             n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
             self.width = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH) or 0)
             self.height = int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT) or 0)
+            if self.width <= 0 or self.height <= 0:  # a damaged stream header: size from a decoded frame
+                with _quiet_stderr():
+                    ok, img = cap.read()
+                if not ok or img is None or img.size == 0:
+                    cap.release()
+                    raise InputFileError(f"video {self.source!r} cannot be decoded (OpenCV reads a "
+                                         f"{self.width}x{self.height} frame size and no frame); check the file "
+                                         "or re-encode it (e.g. ffmpeg -i IN -c:v libx264 OUT.mp4)")
+                self.height, self.width = int(img.shape[0]), int(img.shape[1])
             cap.release()
             if n <= 0:
                 raise InputFileError(f"video {self.source!r} reports no frames; re-encode it "

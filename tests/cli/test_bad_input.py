@@ -124,12 +124,12 @@ def test_nan_and_inf_coordinates_are_missing_points(files, tmp_path, capsys):
     assert np.isfinite(np.asarray(p["transl"], float)).all()
 
 
-def test_all_confidence_zero_file_is_an_empty_documented_result(files, tmp_path, capsys):
+def test_all_confidence_zero_file_exits_3_naming_it(files, tmp_path, capsys):
     out = tmp_path / "out"
     assert main([str(files / "good.jpg"), "--keypoints", str(files / "conf0.csv"), "--layout", "coco17",
-                 "--out", str(out), *FAST]) == 0
-    assert "no person in" in capsys.readouterr().out
-    assert json.loads((out / "good" / "result.json").read_text())["people"] == []
+                 "--out", str(out), *FAST]) == 3
+    _one_error_line(capsys.readouterr().err, "conf0.csv", "none has a usable keypoint")
+    assert not (out / "good").exists()
 
 
 def test_api_people_without_enough_keypoints_get_no_nan_parameters():
