@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from smplify.errors import ConfigError, OutputError, ShapeError
+from smplify.util.atomic import sweep_stale_temps, temp_prefix
 
 __all__ = ["VideoWriter", "BROWSER_CODECS", "AUTO_CODECS"]
 
@@ -91,7 +92,7 @@ class VideoWriter:
 
         suffix = self.path.suffix or ".mp4"
         try:
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=suffix, dir=self.path.parent)
+            fd, tmp = tempfile.mkstemp(prefix=temp_prefix(self.path), suffix=".tmp" + suffix, dir=self.path.parent)
             os.close(fd)
         except OSError as e:
             raise OutputError(f"cannot write video {str(self.path)!r} ({e.strerror or e}); check that its "
@@ -148,6 +149,7 @@ class VideoWriter:
         try:
             os.chmod(self._tmp, 0o644)  # mkstemp makes 0600; a video is as readable as the other outputs
             os.replace(self._tmp, self.path)
+            sweep_stale_temps(self.path)
         except OSError as e:
             raise OutputError(f"cannot write video {str(self.path)!r} ({e.strerror or e})") from None
         return self.path

@@ -16,13 +16,14 @@ import contextlib
 import io
 import os
 import tempfile
+from glob import escape as glob_escape
 from pathlib import Path
 from typing import Iterator
 
 from smplify.errors import OutputError
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_save_npz",
-           "atomic_torch_save", "ensure_output_dir"]
+           "atomic_torch_save", "ensure_output_dir", "temp_prefix", "sweep_stale_temps"]
 
 
 def _file_mode() -> int:
@@ -32,6 +33,32 @@ def _file_mode() -> int:
 
 
 _FILE_MODE = _file_mode()
+
+
+def temp_prefix(path: Path) -> str:
+    """The name start of ``path``'s temporary files: ``.<stem>.<pid>.``, so that a later run can
+    tell the leftovers of a killed process (:func:`sweep_stale_temps`) from a live writer's file."""
+    return f".{path.stem}.{os.getpid()}."
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: a process of another user holds the number
+        return True
+    return True
+
+
+def sweep_stale_temps(path: Path) -> None:
+    """Remove temporary files of ``path`` left by processes no longer running (a SIGKILL mid-write:
+    the ``os.replace`` never came). Files of live processes are left alone."""
+    for tmp in path.parent.glob(f".{glob_escape(path.stem)}.*.tmp*"):
+        pid = tmp.name[len(path.stem) + 2:].split(".", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+            with contextlib.suppress(OSError):
+                tmp.unlink()
 
 
 def ensure_output_dir(path: str | os.PathLike) -> Path:
@@ -77,7 +104,7 @@ def atomic_path(path: str | os.PathLike, *, parents: bool = False) -> Iterator[P
     try:
         if parents:
             path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix + ".tmp" + path.suffix,
+        fd, tmp = tempfile.mkstemp(prefix=temp_prefix(path), suffix=path.suffix + ".tmp" + path.suffix,
                                    dir=path.parent)
         os.close(fd)
     except OSError as e:
@@ -89,6 +116,7 @@ def atomic_path(path: str | os.PathLike, *, parents: bool = False) -> Iterator[P
         with contextlib.suppress(OSError):  # mkstemp makes 0600 files; give the usual permissions
             os.chmod(tmp_path, _FILE_MODE)
         os.replace(tmp_path, path)
+        sweep_stale_temps(path)
     except BaseException:
         with contextlib.suppress(OSError):
             tmp_path.unlink()
