@@ -100,13 +100,15 @@ def _translate(expr, vrows) -> tuple[tuple[str, float], ...] | None:
 
 def layout_specs(vrows: dict) -> dict[str, list]:
     """Layout name -> per-joint term expressions (``None``: not regressed): every layout of
-    ``AnnyBody`` (its definitions), with face points where it has none, and
-    ``body25_hands_face`` and ``mediapipe_face468``."""
+    ``AnnyBody`` (its definitions), with face points where it has none, and the layouts with
+    hands or face it lacks (``body25_hands_face``, ``mediapipe_face468`` and BlazePose's with
+    hands and / or the face mesh, what ``BlazePoseDetector(hands=..., face=...)`` gives)."""
     from smplify.body.anny_keypoints import all_layout_specs, layout_spec
     from smplify.keypoints.layouts import get_layout
 
     specs = dict(all_layout_specs())
-    for name in ("body25_hands_face", "mediapipe_face468"):
+    for name in ("body25_hands_face", "mediapipe_face468", "blazepose33_hands", "blazepose33_face468",
+                 "blazepose33_hands_face468"):
         specs[name] = layout_spec(get_layout(name).joints, True)
     return {name: [_translate(e, vrows) if e is not None else _point(jn, vrows)
                    for jn, e in zip(get_layout(name).joints, spec)]

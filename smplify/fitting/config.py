@@ -21,7 +21,8 @@ from smplify.fitting.objective import Weights, check_weights, term_names
 
 __all__ = [
     "StageConfig", "DataConfig", "CameraStageConfig", "HypothesesConfig", "OptimizerConfig",
-    "PriorConfig", "FitConfig", "DEFAULT_STAGES", "DEFAULT_WEIGHTS", "POSE_PRIORS", "apply_overrides",
+    "PriorConfig", "FitConfig", "DEFAULT_STAGES", "DEFAULT_WEIGHTS", "POSE_PRIORS", "HANDS_FACE_STAGES",
+    "apply_overrides",
 ]
 
 #: Pose priors the fitter knows: a learned GMM or VAE from :mod:`smplify.priors`, a plain L2
@@ -50,7 +51,9 @@ class StageConfig:
             keypoints (SMPLify-X mode; 0 = not fitted in this stage).
         torso_only: the data term on the torso keypoints only (the camera stage).
         optimize: parameter blocks this stage frees (others stay fixed):
-            any of ``"pose"``, ``"shape"``, ``"global_orient"``, ``"transl"``.
+            any of ``"pose"``, ``"shape"``, ``"global_orient"``, ``"transl"``, ``"face_units"``
+            (bodies with face units) and ``"hand_pose"`` (bodies with fingers: the hand bones'
+            and the wrists' rows of ``pose``, freed alone when ``"pose"`` is not).
         max_iters: L-BFGS iterations at most (the stage ends earlier when it converges).
     """
 
@@ -59,17 +62,17 @@ class StageConfig:
     hands: float = 0.0
     face: float = 0.0
     torso_only: bool = False
-    optimize: tuple[str, ...] = ("pose", "shape", "global_orient", "transl")
+    optimize: tuple[str, ...] = ("pose", "shape", "global_orient", "transl", "face_units")
     max_iters: int = 40
 
     def __post_init__(self) -> None:
         weights = {**DEFAULT_WEIGHTS, **dict(self.weights)}
         check_weights(weights, f"stage {self.name!r}")
         object.__setattr__(self, "weights", Weights(weights))
-        bad = set(self.optimize) - {"pose", "shape", "global_orient", "transl"}
+        bad = set(self.optimize) - {"pose", "shape", "global_orient", "transl", "face_units", "hand_pose"}
         if bad:
             raise ConfigError(f"stage {self.name!r}: unknown parameter blocks {sorted(bad)}; "
-                              "use pose, shape, global_orient, transl")
+                              "use pose, shape, global_orient, transl, face_units, hand_pose")
         for f in ("hands", "face"):
             if getattr(self, f) < 0:
                 raise ConfigError(f"stage {self.name!r}: weight {f}={getattr(self, f)} must be >= 0")
@@ -95,6 +98,18 @@ DEFAULT_STAGES: tuple[StageConfig, ...] = (
 )
 
 
+#: SMPLify-X mode's stages on the hands-face body, after the body's search
+#: (:mod:`smplify.fitting.hands_face`): the hands (wrists and fingers) and the face units alone,
+#: the body held where its search left it; then everything together, the hand and face points
+#: with their own weights, robust scales and priors. bench_fit_hands_face.py.
+HANDS_FACE_STAGES: tuple[StageConfig, ...] = (
+    StageConfig("hands_face", weights={"shape_prior": 0.0, "bending": 0.0, "hand_prior": 10.0, "face_prior": 1.0},
+                hands=1.0, face=1.0, optimize=("hand_pose", "face_units"), max_iters=30),
+    StageConfig("whole_body", weights={"capsules": 0.1, "gravity": 1.0, "hand_prior": 10.0, "face_prior": 1.0},
+                hands=1.0, face=1.0, max_iters=30),
+)
+
+
 @dataclass(frozen=True)
 class DataConfig:
     """The reprojection (data) term.
@@ -103,6 +118,11 @@ class DataConfig:
         sigma: Geman-McClure scale in percent of the person's 2D height (SMPLify's 100 px on a
             ~600 px person is ~16 %); errors well below it cost quadratically, far above it
             saturate at ``sigma**2``.
+        hand_sigma, face_sigma: the same scale for the hand and the face keypoints (SMPLify-X
+            mode), in the same unit: a hand is a tenth of a person, so its points saturate
+            sooner and a wrong hand point cannot drag the arm.
+        face_points: the face keypoints count together as at most this many points (a
+            468-point face mesh weighs like the 68 points of COCO-WholeBody, not seven times more).
         min_conf: keypoints with confidence below this are ignored.
         min_keypoints: fewer usable keypoints than this: the person is not fitted.
         joint_weights: ``(name, weight)`` pairs multiplying the confidence of named keypoints.
@@ -112,6 +132,9 @@ class DataConfig:
     """
 
     sigma: float = 15.0  # bench_fit_h36m.py --jitter 5
+    hand_sigma: float = 3.0
+    face_sigma: float = 3.0
+    face_points: int = 68
     min_conf: float = 0.05
     min_keypoints: int = 4
     # bench_fit_h36m.py --jitter 5
@@ -121,8 +144,11 @@ class DataConfig:
     )
 
     def __post_init__(self) -> None:
-        if self.sigma <= 0:
-            raise ConfigError(f"data sigma={self.sigma} must be > 0 (percent of person height)")
+        for f in ("sigma", "hand_sigma", "face_sigma"):
+            if not getattr(self, f) > 0:
+                raise ConfigError(f"data {f}={getattr(self, f)} must be > 0 (percent of person height)")
+        if self.face_points < 1:
+            raise ConfigError(f"face_points={self.face_points} must be >= 1")
         if self.min_keypoints < 4:
             raise ConfigError(f"min_keypoints={self.min_keypoints} must be >= 4")
 
@@ -240,6 +266,10 @@ class OptimizerConfig:
             default; ``smplify --converge`` sets 100), so that the returned fit has converged;
             the hypotheses are still compared at the cap. Off by default: 1.00-1.12x the time
             (the speed target) for a lower 2D error, the same Human3.6M mean.
+        finger_scale, face_unit_scale: the optimiser moves the finger bones' rotations and the
+            face units in these units (a diagonal preconditioner,
+            :mod:`smplify.fitting.blocks`): their keypoints move far less per unit
+            than the body's do.
     """
 
     history: int = 10
@@ -250,6 +280,13 @@ class OptimizerConfig:
     min_iters: int = 3  # bench_fit_h36m.py --jitter 5, the skier's stage 4
     ftol_iters: int = 2  # bench_video.py --clips two
     polish_iters: int = 0  # bench_fit_speed.py (the 1 s target); smplify --converge: 100
+    finger_scale: float = 10.0
+    face_unit_scale: float = 10.0
+
+    def __post_init__(self) -> None:
+        if not (self.finger_scale > 0 and self.face_unit_scale > 0):
+            raise ConfigError(f"finger_scale={self.finger_scale} and face_unit_scale={self.face_unit_scale} "
+                              "must be > 0")
 
 
 @dataclass(frozen=True)
@@ -273,6 +310,12 @@ class PriorConfig:
         gravity_fade_deg: ``(a, b)``: a person's gravity prior fades out as their 2D torso turns
             from ``a`` to ``b`` degrees off the image's up (a person lying across the image);
             Human3.6M's S5, sitting and leaning back, is at 60 and gains from the prior.
+        hand_prior: use the finger prior (joint limits and DIP-PIP coupling,
+            :mod:`smplify.fitting.terms.hand_prior`) on bodies with fingers; it replaces the
+            pose prior's pull to rest on the hand bones.
+        hand_coupling: the coupling's weight relative to the limits within that prior.
+        face_prior: use the weak face-unit prior (:mod:`smplify.fitting.terms.face_prior`) on
+            bodies with face units.
     """
 
     pose_prior: str = "auto"  # bench_fit_synthetic.py; the shipped priors' rig
@@ -285,6 +328,9 @@ class PriorConfig:
     gravity_pitch_sd_deg: float = 15.0  # bench_fit_h36m.py --jitter 5
     gravity_roll_sd_deg: float = 5.0  # bench_fit_h36m.py --jitter 5
     gravity_fade_deg: tuple[float, float] = (60.0, 90.0)  # bench_fit_synthetic.py --roll 90
+    hand_prior: bool = True
+    hand_coupling: float = 1.0
+    face_prior: bool = True
 
     def __post_init__(self) -> None:
         if self.pose_prior not in POSE_PRIORS:
@@ -296,6 +342,8 @@ class PriorConfig:
         a, b = self.gravity_fade_deg
         if not 0 <= a <= b <= 180:
             raise ConfigError(f"gravity_fade_deg {self.gravity_fade_deg}: need 0 <= a <= b <= 180 degrees")
+        if not self.hand_coupling >= 0:
+            raise ConfigError(f"hand_coupling={self.hand_coupling} must be >= 0")
         if self.gravity_sharpness <= 0 or self.gravity_pitch_sd_deg < 0 or self.gravity_roll_sd_deg < 0:
             raise ConfigError(f"gravity prior: sharpness {self.gravity_sharpness} must be > 0 and the pitch / "
                               f"roll deviations ({self.gravity_pitch_sd_deg}, {self.gravity_roll_sd_deg}) >= 0")
@@ -310,6 +358,14 @@ class FitConfig:
         stages: the annealing schedule after the camera stage.
         hands: fit hand keypoints when the input and the body model have them (SMPLify-X mode).
         face: fit face keypoints likewise.
+        hands_face_model: ``"auto"``: images whose keypoints have hands or face points to fit
+            are fitted in SMPLify-X mode, on the body's model with fingers and a face (anny ->
+            ``anny-hands-face``; :mod:`smplify.fitting.hands_face`); ``"on"``: on that model
+            whatever the keypoints; ``"off"``: on the given body only.
+        hands_face_stages: in SMPLify-X mode, the stages run on the hands-face body after the
+            body's search (:data:`HANDS_FACE_STAGES`).
+        hands_face_keep: each person's hypotheses (of lowest energy at the end of the body's
+            search) that go on to those stages; of them, the one of lowest body energy wins.
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;
@@ -328,7 +384,10 @@ class FitConfig:
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
     priors: PriorConfig = field(default_factory=PriorConfig)
     hands: bool = True
-    face: bool = False
+    face: bool = True
+    hands_face_model: str = "auto"
+    hands_face_stages: tuple[StageConfig, ...] = HANDS_FACE_STAGES
+    hands_face_keep: int = 1
     init_pose: str = "mean"  # bench_fit_synthetic.py
     threads: int = 1  # bench_fit_speed.py on a busy 2-core host
     fixed_shape: tuple[str, ...] | None = None
@@ -338,6 +397,10 @@ class FitConfig:
             raise ConfigError("the schedule needs at least one stage")
         if not isinstance(self.fixed_shape, (tuple, type(None))):
             raise ConfigError(f"fixed_shape={self.fixed_shape!r}: give a tuple of shape parameter names")
+        if self.hands_face_keep < 1:
+            raise ConfigError(f"hands_face_keep={self.hands_face_keep} must be >= 1")
+        if self.hands_face_model not in ("auto", "on", "off"):
+            raise ConfigError(f"hands_face_model={self.hands_face_model!r}: use 'auto', 'on' or 'off'")
         if self.init_pose not in ("mean", "rest"):
             raise ConfigError(f"init_pose={self.init_pose!r}: use 'mean' or 'rest'")
 

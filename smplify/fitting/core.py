@@ -28,11 +28,16 @@ from smplify.errors import ConfigError
 from smplify.fitting.config import FitConfig, StageConfig
 from smplify.fitting.objective import Evaluation, PriorSet, stage_terms
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
+from smplify.fitting.blocks import block_scales, sub_blocks
 from smplify.fitting.problem import FitProblem
 
 __all__ = ["FitProblem", "BatchFit", "fit_batch", "stage_energy", "BLOCKS"]
 
-BLOCKS = ("pose", "shape", "global_orient", "transl")
+#: The parameter blocks a stage may free; ``face_units (B, E)`` only for bodies with face units
+#: (the hands-face anny), whose problems' ``init`` holds them. ``hand_pose`` (the hand bones'
+#: rows of ``pose``, :mod:`smplify.fitting.blocks`) is a sub-block: freed alone, the rest of
+#: ``pose`` stays fixed.
+BLOCKS = ("pose", "shape", "global_orient", "transl", "face_units")
 
 
 @dataclasses.dataclass
@@ -40,7 +45,8 @@ class BatchFit:
     """Result of :func:`fit_batch`.
 
     Attributes:
-        params: ``pose, shape, global_orient, transl`` of every problem ``(B, ...)``.
+        params: ``pose, shape, global_orient, transl`` (and ``face_units`` where the problems
+            have them) of every problem ``(B, ...)``.
         unit_energy: ``(U,)`` final objective per unit (last stage's weights).
         timings: stage name -> seconds.
         iterations: stage name -> ``(U,)`` iterations.
@@ -58,7 +64,7 @@ class _Params:
     """Raw (optimiser) parameters and their mapping to model parameters."""
 
     def __init__(self, body, prob: FitProblem, priors: PriorSet, latent: bool,
-                 fixed_shape: Sequence[str] | None = None):
+                 fixed_shape: Sequence[str] | None = None, cfg: FitConfig | None = None):
         self.body, self.prob, self.priors, self.latent = body, prob, priors, latent
         self.M = prob.group_size
         self.U = prob.batch // self.M
@@ -94,6 +100,16 @@ class _Params:
         self.raw = {"pose": pose.clone(), "shape": u.clone(),
                     "global_orient": init["global_orient"].float().clone(),
                     "transl": init["transl"].float().clone()}
+        if "face_units" in init:
+            self.raw["face_units"] = init["face_units"].float().clone()
+        self.blocks = tuple(n for n in BLOCKS if n in self.raw)
+        # sub-blocks a stage may free alone: block -> (sub-block name, rows)
+        self.sub_of = {} if latent else sub_blocks(body)
+        # the optimiser's variables are value / scale (smplify.fitting.blocks)
+        self.scales = {k: v for k, v in (block_scales(body, cfg) if cfg else {}).items()
+                       if not (latent and k == "pose")}
+        for n, sc in self.scales.items():
+            self.raw[n] = self.raw[n] / sc
 
     def shape_of(self, u):
         return torch.where(self.bounded, self.lo + self.rng * torch.sigmoid(u), u)
@@ -101,35 +117,59 @@ class _Params:
     def _rows(self, name, idx, members):
         return idx if (name == "shape" and self.prob.share_shape) else members
 
+    def _parts(self, free) -> list[tuple[str, torch.Tensor | None]]:
+        """What ``x`` holds, in order: ``(block, None)`` for a free block, ``(block, rows)`` for a
+        free sub-block (``hand_pose``: the hand bones' rows of ``pose``) of a block held fixed."""
+        out = []
+        for n in self.blocks:
+            if n in free:
+                out.append((n, None))
+            elif n in self.sub_of and self.sub_of[n][0] in free:
+                out.append((n, self.sub_of[n][1]))
+        return out
+
+    def free(self, optimize) -> tuple[str, ...]:
+        """The blocks and sub-blocks of ``optimize`` this problem has."""
+        names = (*self.blocks, *(sub for sub, _ in self.sub_of.values()))
+        return tuple(n for n in names if n in optimize)
+
     def pack(self, free) -> torch.Tensor:
-        parts = [self.raw[n].reshape(self.U, -1) for n in BLOCKS if n in free]
+        parts = [(self.raw[n] if r is None else self.raw[n][:, r]).reshape(self.U, -1) for n, r in self._parts(free)]
         return torch.cat(parts, 1)
 
     def unpack_into_raw(self, x, free) -> None:
         off = 0
-        for n in BLOCKS:
-            if n not in free:
-                continue
-            t = self.raw[n]
+        for n, r in self._parts(free):
+            t = self.raw[n] if r is None else self.raw[n][:, r]
             size = t[0].numel() * (1 if (n == "shape" and self.prob.share_shape) else self.M)
-            self.raw[n] = x[:, off:off + size].reshape(t.shape).detach().clone()
+            v = x[:, off:off + size].reshape(t.shape).detach()
+            if r is None:
+                self.raw[n] = v.clone()
+            else:
+                self.raw[n] = self.raw[n].clone()
+                self.raw[n][:, r] = v
             off += size
 
     def model(self, x, free, idx):
         """Model parameters of units ``idx`` (``(A,)``) with free blocks from ``x`` ``(A, n)``."""
         M = self.M
         members = idx if M == 1 else (idx[:, None] * M + torch.arange(M, device=idx.device)).reshape(-1)
-        vals, off = {}, 0
-        for n in BLOCKS:
+        vals, off = {n: None for n in self.blocks}, 0
+        for n, r in self._parts(free):
             base = self.raw[n]
             rows = self._rows(n, idx, members)
-            if n in free:
+            if r is None:
                 size = base[0].numel() * (1 if rows is idx else M)
                 v = x[:, off:off + size].reshape(len(rows), *base.shape[1:])
-                off += size
             else:
-                v = base[rows]
+                size = base[0, r].numel() * M
+                v = base[rows].clone()
+                v[:, r] = x[:, off:off + size].reshape(len(rows), len(r), *base.shape[2:])
+            off += size
             vals[n] = v
+        for n in self.blocks:
+            v = self.raw[n][self._rows(n, idx, members)] if vals[n] is None else vals[n]
+            vals[n] = v * self.scales[n] if n in self.scales else v
         shape = self.shape_of(vals["shape"])
         if self.any_fixed:
             shape = torch.where(self.fixed, self.shape0[self._rows("shape", idx, members)], shape)
@@ -137,8 +177,15 @@ class _Params:
             shape = shape.repeat_interleave(M, 0)
         z = vals["pose"] if self.latent else None
         pose = self.priors.latent.decode(z).reshape(len(members), -1, 3) if self.latent else vals["pose"]
-        return members, {"pose": pose, "shape": shape, "global_orient": vals["global_orient"],
-                         "transl": vals["transl"]}, z
+        p = {"pose": pose, "shape": shape, "global_orient": vals["global_orient"], "transl": vals["transl"]}
+        if "face_units" in vals:
+            p["face_units"] = vals["face_units"]
+        return members, p, z
+
+    @staticmethod
+    def extra(p) -> dict:
+        """The body call's keyword arguments beyond the four basic blocks (``face_units``)."""
+        return {"face_units": p["face_units"]} if "face_units" in p else {}
 
 
 #: The camera stage moves each body rigidly (pose and shape fixed): pose it once, without
@@ -155,7 +202,7 @@ def _rigid_rest(body, P: _Params, layout: str):
     with torch.no_grad():
         _, p, _ = P.model(torch.zeros(P.U, 0), (), torch.arange(P.U))
         zero = torch.zeros_like(p["transl"])
-        out = body(p["pose"], p["shape"], zero, zero, layout=layout)
+        out = body(p["pose"], p["shape"], zero, zero, layout=layout, **P.extra(p))
         root = out.joints[:, :1]
         return out.keypoints - root, out.joints - root, root, out.keypoint_valid, out.layout
 
@@ -214,7 +261,7 @@ def _stage_energy(body, P: _Params, stage: StageConfig, cfg: FitConfig, free):
             out = _rigid_move(rigid, members, p["global_orient"], p["transl"])
         else:
             out = body(p["pose"], p["shape"], p["global_orient"], p["transl"], layout=prob.layout,
-                       vertices=vertices)
+                       vertices=vertices, **P.extra(p))
         if joints_sink is not None:
             joints_sink.append(out.joints)
         ev = Evaluation(p, out, rows(members), z, stage, cfg, P.M)
@@ -239,7 +286,7 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
     if prob.batch % prob.group_size:
         raise ValueError(f"batch {prob.batch} is not a multiple of group_size {prob.group_size}")
     latent = cfg.priors.pose_space == "vae_latent"
-    P = _Params(body, prob, priors, latent, cfg.fixed_shape)
+    P = _Params(body, prob, priors, latent, cfg.fixed_shape, cfg)
     oc = cfg.optimizer
     timings, iters, evals = {}, {}, {}
     plan = [cfg.camera.as_stage()] if cfg.camera.enabled else []
@@ -247,7 +294,7 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
     f = torch.zeros(P.U)
     for stage in plan:
         t0 = time.perf_counter()
-        free = tuple(b for b in BLOCKS if b in stage.optimize)
+        free = P.free(stage.optimize)
         fn = energy_and_grad(_stage_energy(body, P, stage, cfg, free))
         x0 = P.pack(free)
         x, f, st = lbfgs_batched(fn, x0, max_iters=stage.max_iters, history=oc.history, ftol=oc.ftol,
@@ -268,7 +315,7 @@ def stage_energy(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, stage
     """``(U,)`` energy of every unit of ``prob`` at its ``init`` parameters under ``stage``'s
     weights (no optimisation), evaluated ``chunk`` units at a time; with ``return_joints`` also
     the ``(B, J, 3)`` posed joints (metres) of that same evaluation."""
-    P = _Params(body, prob, priors, cfg.priors.pose_space == "vae_latent", cfg.fixed_shape)
+    P = _Params(body, prob, priors, cfg.priors.pose_space == "vae_latent", cfg.fixed_shape, cfg)
     fn = _stage_energy(body, P, stage, cfg, ())
     out, joints = [], []
     with torch.no_grad():

@@ -2,7 +2,8 @@
 
 Every person is fitted under every hypothesis (orientations, corpus starts, limb flips: the
 steps of :mod:`smplify.fitting.search`) in one batch; the hypothesis with the lowest final
-energy wins. Keypoints are matched by joint name: when the body regresses the input layout it
+energy wins. Images with hand or face keypoints are fitted in SMPLify-X mode
+(:mod:`smplify.fitting.hands_face`: their results name the model with fingers and a face). Keypoints are matched by joint name: when the body regresses the input layout it
 is used directly, else the input is converted (by name) to the body layout that shares the most
 joints with it.
 """
@@ -16,7 +17,7 @@ import numpy as np
 import torch
 
 from smplify.camera import Camera
-from smplify.fitting import search
+from smplify.fitting import hands_face, search
 from smplify.fitting.config import FitConfig
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_keypoints
@@ -102,30 +103,43 @@ def fit_images(body, items: Sequence[tuple[Sequence[Keypoints2D], Camera, str | 
             torch.set_num_threads(old_threads)
 
 
+def _image_plan(body, people, cfg, model_spec: str):
+    """The image's SMPLify-X plan (:mod:`smplify.fitting.hands_face`), or ``None`` (body only)."""
+    if not people or len({kp.layout for kp in people}) > 1:
+        return None
+    p = hands_face.plan(body, people[0].layout, cfg, model_spec)
+    return p if hands_face.uses_hands_face(p, people, cfg) else None
+
+
 def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     priors = build_priors(body, cfg.priors)
     results: list[list[PersonFit | None]] = [[None] * len(people) for people, _, _ in items]
-    groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
+    groups: dict[tuple, list[tuple[int, int]]] = {}
+    plans = [_image_plan(body, people, cfg, model_spec) for people, _, _ in items]
     for m, (people, _, _) in enumerate(items):
         in_layout = people[0].layout if people else "coco17"
         for i, kp in enumerate(people):
-            fl = choose_fit_layout(body, kp.layout)
+            fl = plans[m].body_layout if plans[m] else choose_fit_layout(body, kp.layout)
             valid, _ = rest_keypoints(body, fl)
             _, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
             n = int(((conf >= cfg.data.min_conf) & valid.numpy()).sum())
             if n < cfg.data.min_keypoints:
                 results[m][i] = _not_enough(kp, n, cfg.data.min_keypoints)
             else:
-                groups.setdefault((fl, in_layout), []).append((m, i))
+                groups.setdefault((fl, in_layout, plans[m]), []).append((m, i))
     timings: dict = {}
-    for (fl, in_layout), idxs in groups.items():
+    for (fl, in_layout, plan), idxs in groups.items():
         people = [items[m][0][i] for m, i in idxs]
         cams = [items[m][1] for m, _ in idxs]
-        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors)
+        if plan is None:
+            sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors)
+        else:
+            sel_fit = hands_face.fit_selected_hands_face(body, plan, people, cams, cfg, priors)
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()
-        fits = _person_fits(body, sel_fit, people, cams, fl, in_layout)
+        fits = (_person_fits(body, sel_fit, people, cams, fl, in_layout) if plan is None else
+                _person_fits(plan.body, sel_fit, people, cams, plan.layout, in_layout))
         for j, (m, i) in enumerate(idxs):
             results[m][i] = fits[j]
             if diagnostics[m] is not None:
@@ -133,9 +147,13 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
                                      "hyp_facing": sel_fit.hyp_facing[j].numpy(), "best": int(sel_fit.best[j])}
         timings["outputs"] = timings.get("outputs", 0.0) + time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
-    return [FitResult(cam, model_spec, tuple(body.joint_names), tuple(body.shape_names),
-                      people[0].layout if people else "coco17", tuple(res), image_path, None, dict(timings))
-            for (people, cam, image_path), res in zip(items, results)]
+    out = []
+    for (people, cam, image_path), res, plan in zip(items, results, plans):
+        b, spec = (plan.body, plan.spec) if plan else (body, model_spec)
+        out.append(FitResult(cam, spec, tuple(b.joint_names), tuple(b.shape_names),
+                             people[0].layout if people else "coco17", tuple(res), image_path, None, dict(timings),
+                             face_unit_names=tuple(getattr(b, "face_unit_names", ()))))
+    return out
 
 
 def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str) -> list[PersonFit]:
@@ -178,7 +196,8 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
             True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),
             global_orient=params["global_orient"][j].numpy(), transl=params["transl"][j].numpy(),
             keypoints3d=xyz_in[j], keypoints3d_valid=valid_in, keypoints3d_coco17=xyz_c[j],
-            keypoints2d_fit=fit2d_in[j], track_id=kp.track_id))
+            keypoints2d_fit=fit2d_in[j], track_id=kp.track_id,
+            face_units=params["face_units"][j].numpy() if "face_units" in params else None))
     return fits
 
 

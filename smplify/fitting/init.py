@@ -28,12 +28,13 @@ _HAND_WORDS = ("thumb", "index", "middle", "ring", "pinky", "hand_root")
 
 
 def keypoint_classes(names) -> np.ndarray:
-    """``(K,)`` int: 0 body, 1 hand (finger points), 2 face (``face*`` points)."""
+    """``(K,)`` int: 0 body, 1 hand (finger points), 2 face (``face*`` points and mediapipe's
+    face mesh, ``mp_face*``)."""
     out = np.zeros(len(names), np.int64)
     for i, n in enumerate(names):
-        if n.startswith("face"):
+        if n.startswith(("face", "mp_face")):
             out[i] = 2
-        elif any(w in n for w in _HAND_WORDS) and "knuckle" not in n:
+        elif any(w in n for w in _HAND_WORDS) and not n.endswith(("knuckle", "foot_index")):
             out[i] = 1
     return out
 

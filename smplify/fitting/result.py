@@ -4,9 +4,9 @@
 (x right, y down, z forward, metres) and pixels (x right, y down, origin top-left corner)::
 
     {
-      "schema": "smplify.result", "schema_version": 1,
+      "schema": "smplify.result", "schema_version": 2,
       "image": "path/or/null", "image_size": [W, H], "frame_index": null | int,
-      "body_model": "anny" | "smpl:/path/..." ,  "layout": "<input keypoint layout>",
+      "body_model": "anny" | "anny-hands-face" | "smpl:/path/..." ,  "layout": "<input keypoint layout>",
       "camera": {"fx", "fy", "cx", "cy", "width", "height"},
       "camera_source": "user" | "exif" | "default" | null,   # where the intrinsics came from
       "people": [ {
@@ -21,6 +21,11 @@
           "keypoints3d_coco17": {"layout": "coco17", "joints", "xyz", "valid"},
           "keypoints2d_fit": {"layout", "joints", "xy": [[2]*K], "valid"},
           "keypoints2d_input": {"layout", "joints", "xy", "conf", "bbox", ...},
+          # since version 2; null unless the body / the layout has them (SMPLify-X mode):
+          "hand_pose": {"left"|"right": {"joints": [16 bone names], "pose": [[3]*16]}},  # rows of pose
+          "face_units": {"names": [E], "values": [E]},   # face blend-shape weights, 0 neutral .. 1 full
+          "hands_face_keypoints2d": {"left_hand"|"right_hand"|"face": {"joints", "input_xy",
+                                     "input_conf", "fit_xy", "valid"}},  # slices of the two above
           "quality": {"energy", "reproj_median_px", "reproj_median_frac", "num_keypoints",
                       "keypoints_used": [names], "warnings": [str]}
       } ]
@@ -38,7 +43,9 @@ from smplify.keypoints import Keypoints2D, get_layout
 
 __all__ = ["SCHEMA_VERSION", "FitQuality", "PersonFit", "FitResult"]
 
-SCHEMA_VERSION = 1
+#: 2: ``hand_pose``, ``face_units``, ``hands_face_keypoints2d`` per person (SMPLify-X mode); a
+#: version-1 document reads as one without them.
+SCHEMA_VERSION = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,6 +97,8 @@ class PersonFit:
         keypoints2d: the input keypoints.
         quality: :class:`FitQuality`.
         track_id: identity across frames, or ``None``.
+        face_units: ``(E,)`` the face-unit weights of a body with face units (the hands-face
+            anny, SMPLify-X mode), else ``None``.
     """
 
     ok: bool
@@ -104,13 +113,18 @@ class PersonFit:
     keypoints3d_coco17: np.ndarray | None = None
     keypoints2d_fit: np.ndarray | None = None
     track_id: int | None = None
+    face_units: np.ndarray | None = None
 
     def params(self) -> dict[str, np.ndarray]:
-        """``{"pose", "shape", "global_orient", "transl"}`` arrays (raises if not ``ok``)."""
+        """``{"pose", "shape", "global_orient", "transl"}`` arrays, and ``"face_units"`` for a
+        body with face units (raises if not ``ok``)."""
         if not self.ok:
             raise ValueError("person was not fitted: " + "; ".join(self.quality.warnings))
-        return {"pose": self.pose, "shape": self.shape, "global_orient": self.global_orient,
-                "transl": self.transl}
+        out = {"pose": self.pose, "shape": self.shape, "global_orient": self.global_orient,
+               "transl": self.transl}
+        if self.face_units is not None:
+            out["face_units"] = self.face_units
+        return out
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -128,6 +142,8 @@ class FitResult:
         frame_index: frame number within a video, or ``None``.
         timings: seconds per stage (diagnostics).
         camera_source: where the intrinsics came from (``"user"``, ``"exif"``, ``"default"``) or ``None``.
+        face_unit_names: the body model's face units (``PersonFit.face_units`` order), ``()`` for
+            a body without them.
     """
 
     camera: Camera
@@ -140,6 +156,7 @@ class FitResult:
     frame_index: int | None = None
     timings: dict = dataclasses.field(default_factory=dict)
     camera_source: str | None = None
+    face_unit_names: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """The ``result.json`` document (see the module docstring)."""
@@ -160,10 +177,15 @@ class FitResult:
                                            "xyz": _l(p.keypoints3d_coco17), "valid": [True] * 17},
                     "keypoints2d_fit": {"layout": lay.name, "joints": list(lay.joints),
                                         "xy": _l(p.keypoints2d_fit), "valid": valid.tolist()},
+                    "hand_pose": _hand_pose(self.joint_names, p.pose),
+                    "face_units": None if p.face_units is None else {
+                        "names": list(self.face_unit_names), "values": _l(p.face_units)},
+                    "hands_face_keypoints2d": _part_keypoints(lay, p, valid),
                 })
             else:
                 d.update({k: None for k in ("pose", "shape", "global_orient", "transl",
-                                            "keypoints3d", "keypoints3d_coco17", "keypoints2d_fit")})
+                                            "keypoints3d", "keypoints3d_coco17", "keypoints2d_fit",
+                                            "hand_pose", "face_units", "hands_face_keypoints2d")})
             people.append(d)
         return {
             "schema": "smplify.result", "schema_version": SCHEMA_VERSION,
@@ -182,7 +204,7 @@ class FitResult:
             raise ValueError(f"result schema_version {d['schema_version']} is newer than this smplify "
                              f"({SCHEMA_VERSION}); upgrade smplify")
         people = []
-        joint_names, shape_names = (), ()
+        joint_names, shape_names, face_unit_names = (), (), ()
         for p in d["people"]:
             k = p["keypoints2d_input"]
             kp = Keypoints2D(k["layout"], np.array(k["xy"], np.float32), np.array(k["conf"], np.float32),
@@ -195,15 +217,50 @@ class FitResult:
             joint_names = tuple(p["joint_names"])
             shape_names = tuple(p["shape_names"])
             a = lambda v: np.array(v, np.float32)  # noqa: E731
+            fu = p.get("face_units")
+            if fu is not None:
+                face_unit_names = tuple(fu["names"])
             people.append(PersonFit(
                 True, kp, q, pose=a(p["pose"]), shape=a(p["shape"]), global_orient=a(p["global_orient"]),
                 transl=a(p["transl"]), keypoints3d=a(p["keypoints3d"]["xyz"]),
                 keypoints3d_valid=np.array(p["keypoints3d"]["valid"], bool),
                 keypoints3d_coco17=a(p["keypoints3d_coco17"]["xyz"]),
-                keypoints2d_fit=a(p["keypoints2d_fit"]["xy"]), track_id=p.get("track_id")))
+                keypoints2d_fit=a(p["keypoints2d_fit"]["xy"]), track_id=p.get("track_id"),
+                face_units=None if fu is None else a(fu["values"])))
         return cls(Camera.from_dict(d["camera"]), d["body_model"], joint_names, shape_names,
                    d["layout"], tuple(people), d.get("image"), d.get("frame_index"), dict(d.get("timings", {})),
-                   d.get("camera_source"))
+                   d.get("camera_source"), face_unit_names)
+
+
+def _hand_pose(joint_names: tuple[str, ...], pose) -> dict | None:
+    """``{"left"|"right": {"joints": [16], "pose": [[3] * 16]}}``: the hand bones' rows of ``pose``
+    for a body with three-phalanx fingers (anny-hands-face), else ``None``."""
+    from smplify.body.anny_hands_face_points import hand_joint_names
+
+    if "finger2-2.L" not in joint_names:
+        return None
+    rows = {n: i - 1 for i, n in enumerate(joint_names)}
+    return {side: {"joints": list(names), "pose": _l(np.asarray(pose)[[rows[n] for n in names]])}
+            for side, names in hand_joint_names(tuple(joint_names)).items()}
+
+
+def _part_keypoints(lay, p: "PersonFit", valid: np.ndarray) -> dict | None:
+    """The input layout's hand and face points, input and fit side by side:
+    ``{"left_hand"|"right_hand"|"face": {"joints", "input_xy", "input_conf", "fit_xy", "valid"}}``
+    (the parts the layout has), or ``None`` for a layout with neither."""
+    from smplify.fitting.init import keypoint_classes
+
+    cls = keypoint_classes(lay.joints)
+    parts = {"left_hand": (cls == 1) & np.char.startswith(np.array(lay.joints), "left"),
+             "right_hand": (cls == 1) & np.char.startswith(np.array(lay.joints), "right"), "face": cls == 2}
+    out = {}
+    for name, m in parts.items():
+        if m.any():
+            idx = np.flatnonzero(m)
+            out[name] = {"joints": [lay.joints[i] for i in idx], "input_xy": _l(p.keypoints2d.xy[idx]),
+                         "input_conf": _l(p.keypoints2d.conf[idx]), "fit_xy": _l(p.keypoints2d_fit[idx]),
+                         "valid": valid[idx].tolist()}
+    return out or None
 
 
 def _l(a) -> list:

@@ -132,7 +132,8 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
             pictures then use a grey canvas).
         out_dir: folder (created if needed).
         body: the :class:`~smplify.body.base.BodyModel` that fitted it (default:
-            ``load_body_model(result.body_model)``), used to rebuild the meshes.
+            ``load_body_model(result.body_model)``, also when the result names this body's
+            hands-face model: SMPLify-X mode), used to rebuild the meshes.
         options: :class:`OutputOptions` (defaults when ``None``).
         renderer: a renderer to reuse across calls (default: ``get_renderer(options.renderer)``).
     Returns:
@@ -151,10 +152,11 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
     need_mesh = bool(ok_idx) and (opts.write_npz or opts.mesh_formats or opts.views or opts.appearance.wanted)
     vertices, faces = [], None
     if need_mesh:
-        if body is None:
-            from smplify.body.registry import load_body_model
+        from smplify.body.registry import hands_face_spec, load_body_model
 
-            body = load_body_model(result.body_model)
+        if body is None or (getattr(body, "name", None) != result.body_model
+                            and hands_face_spec(body.name) == result.body_model):
+            body = load_body_model(result.body_model)  # SMPLify-X mode fitted the body's hands-face model
         vertices = result_vertices(result, body)
         faces = body.faces.detach().cpu().numpy() if hasattr(body.faces, "detach") else np.asarray(body.faces)
     if opts.write_npz:

@@ -14,6 +14,7 @@ key                       shape               meaning
 ``shape``                 ``(P, S)``          shape parameters
 ``global_orient``         ``(P, 3)``          axis-angle, model frame -> camera, radians
 ``transl``                ``(P, 3)``          metres
+``face_units``            ``(P, E)``          face-unit weights (bodies with face units only)
 ``keypoints3d``           ``(P, K, 3)``       input-layout keypoints, camera space, metres
 ``keypoints3d_valid``     ``(P, K)`` bool     which of those the model regresses
 ``keypoints3d_coco17``    ``(P, 17, 3)``      COCO-17 keypoints, camera space, metres
@@ -97,6 +98,9 @@ def result_arrays(result: FitResult, vertices: Sequence[np.ndarray] | None = Non
         "shape_names": np.array(result.shape_names, dtype=np.str_),
         "keypoint_names": np.array(lay.joints, dtype=np.str_),
     }
+    faced = [i for i in ok if result.people[i].face_units is not None]
+    if faced and len(faced) == len(ok):  # a body with face units (SMPLify-X mode)
+        out["face_units"] = stack("face_units", (len(result.people[ok[0]].face_units),))
     if vertices is not None:
         out["vertices"] = (np.stack([np.asarray(v, np.float32) for v in vertices]) if len(vertices)
                            else np.zeros((0, 0, 3), np.float32))
@@ -162,7 +166,7 @@ def _with_npz_params(result: FitResult, npath: Path) -> FitResult:
     try:
         with np.load(npath, allow_pickle=False) as z:
             idx = z["person_index"].tolist()
-            arrs = {k: z[k] for k in ("pose", "shape", "global_orient", "transl")}
+            arrs = {k: z[k] for k in ("pose", "shape", "global_orient", "transl", "face_units") if k in z}
     except (OSError, KeyError, ValueError) as e:
         raise InputFileError(f"cannot read {str(npath)!r} ({e}); delete it to use result.json alone") from None
     people = list(result.people)
@@ -190,9 +194,10 @@ def result_vertices(result: FitResult, body, chunk: int = 16) -> list[np.ndarray
     out: list[np.ndarray] = []
     for s in range(0, len(ok), chunk):
         ps = ok[s:s + chunk]
-        t = {k: torch.as_tensor(np.stack([np.asarray(getattr(p, k), np.float32) for p in ps]))
-             for k in ("pose", "shape", "global_orient", "transl")}
+        t = {k: torch.as_tensor(np.stack([np.asarray(v, np.float32) for v in vs]))
+             for k, vs in zip(ps[0].params(), zip(*(p.params().values() for p in ps)))}
+        extra = {"face_units": t["face_units"]} if "face_units" in t else {}
         with torch.no_grad():
-            v = body(t["pose"], t["shape"], t["global_orient"], t["transl"], vertices=True).vertices
+            v = body(t["pose"], t["shape"], t["global_orient"], t["transl"], vertices=True, **extra).vertices
         out.extend(v.detach().cpu().numpy().astype(np.float32))
     return out

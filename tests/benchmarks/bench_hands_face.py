@@ -46,6 +46,28 @@ def _project(X: torch.Tensor) -> torch.Tensor:
     return F_PX * X[..., :2] / X[..., 2:3] + C_PX
 
 
+def random_fingers(prior: HandPrior, n: int, g: torch.Generator) -> torch.Tensor:
+    """``(n, N, 3)`` poses of the prior's bones: flexion uniform from 0 (or the lower limit) to 0.8
+    of the upper limit, the other axes within 0.4 of their ranges, DIP = 2/3 PIP + 5 degrees sd."""
+    u = lambda *s: torch.rand(*s, generator=g)  # noqa: E731
+    lo, hi = prior.lo, prior.hi
+    flex = lo[:, 0].clamp_min(0) + (0.8 * hi[:, 0] - lo[:, 0].clamp_min(0)) * u(n, len(lo))
+    side = (lo[:, 1:] + (hi[:, 1:] - lo[:, 1:]) * u(n, len(lo), 2)) * 0.4
+    local = torch.cat([flex[..., None], side], -1)
+    jitter = math.radians(5) * torch.randn(n, len(prior.dip), generator=g)
+    local[:, prior.dip, 0] = 2 / 3 * local[:, prior.pip, 0] + jitter
+    return (prior.frames_t.transpose(-1, -2) @ local.unsqueeze(-1)).squeeze(-1)
+
+
+def random_face_units(m, n: int, g: torch.Generator) -> torch.Tensor:
+    """``(n, 52)``: a random half of :data:`VISIBLE_UNITS` at uniform 0 .. 0.8, the rest neutral."""
+    u = lambda *s: torch.rand(*s, generator=g)  # noqa: E731
+    fu = torch.zeros(n, len(m.face_unit_names))
+    vis = [m.face_unit_names.index(v) for v in VISIBLE_UNITS]
+    fu[:, vis] = 0.8 * u(n, len(vis)) * (u(n, len(vis)) < 0.5)
+    return fu
+
+
 def synth(m, prior: HandPrior, n: int, noise: float, seed: int) -> dict:
     """Random people and their noisy ``wholebody133`` pixels (see the module doc)."""
     g = torch.Generator().manual_seed(seed)
@@ -54,16 +76,8 @@ def synth(m, prior: HandPrior, n: int, noise: float, seed: int) -> dict:
     shape[:, :6] = 0.3 + 0.4 * u(n, 6)
     pose = torch.zeros(n, m.num_pose_joints, 3)
     pose[:, :30] = 0.12 * torch.randn(n, 30, 3, generator=g)
-    lo, hi = prior.lo, prior.hi
-    flex = lo[:, 0].clamp_min(0) + (0.8 * hi[:, 0] - lo[:, 0].clamp_min(0)) * u(n, len(lo))
-    side = (lo[:, 1:] + (hi[:, 1:] - lo[:, 1:]) * u(n, len(lo), 2)) * 0.4
-    local = torch.cat([flex[..., None], side], -1)
-    jitter = math.radians(5) * torch.randn(n, len(prior.dip), generator=g)
-    local[:, prior.dip, 0] = 2 / 3 * local[:, prior.pip, 0] + jitter
-    pose[:, prior.rows] = (prior.frames_t.transpose(-1, -2) @ local.unsqueeze(-1)).squeeze(-1)
-    fu = torch.zeros(n, len(m.face_unit_names))
-    vis = [m.face_unit_names.index(v) for v in VISIBLE_UNITS]
-    fu[:, vis] = 0.8 * u(n, len(vis)) * (u(n, len(vis)) < 0.5)
+    pose[:, prior.rows] = random_fingers(prior, n, g)
+    fu = random_face_units(m, n, g)
     orient = torch.tensor([math.pi, 0.0, 0.0]).expand(n, 3).clone()
     transl = torch.tensor([0.0, 0.3, DIST]).expand(n, 3).clone()
     with torch.no_grad():

@@ -11,7 +11,9 @@ from smplify.fitting.retrieval import mean_pose, pose_inits  # starting poses, i
 from smplify.fitting.terms.bending import Bending
 from smplify.fitting.terms.capsules import Capsules
 from smplify.fitting.terms.depth import DepthAnchor
+from smplify.fitting.terms.face_prior import FacePriorTerm
 from smplify.fitting.terms.gravity import Gravity
+from smplify.fitting.terms.hand_prior import HandPriorTerm
 from smplify.fitting.terms.pose_prior import PosePrior, l2_pose_energy
 from smplify.fitting.terms.reprojection import Reprojection, geman_mcclure, reprojection_energy
 from smplify.fitting.terms.shape_prior import ShapePriorTerm
@@ -21,6 +23,7 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
            "mean_pose", "pose_inits", "BUILTIN_TERMS"]
 
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
-BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness)
+BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
+                 HandPriorTerm, FacePriorTerm)
 for _t in BUILTIN_TERMS:
     register(_t)

@@ -2,7 +2,7 @@
 
 ``PriorConfig.pose_prior="auto"`` (the default) takes the shipped GMM where one exists for the
 body's rig (anny's cmu_mb, also with fingers and a face: the joints it does not model get an L2
-pull) and the L2 prior elsewhere (SMPL-family files: the shipped priors are not trained on their
+pull, except the hand bones the hand prior governs) and the L2 prior elsewhere (SMPL-family files: the shipped priors are not trained on their
 rig). A learned prior asked for by name fails loudly when it cannot
 be loaded.
 """
@@ -27,10 +27,11 @@ def l2_pose_energy(pose: torch.Tensor) -> torch.Tensor:
     return (pose * pose).flatten(1).sum(-1)
 
 
-def _with_unmodelled_l2(mod, body) -> Callable:
-    """``mod.energy(pose)`` plus an L2 pull to rest on the joints ``mod`` does not model."""
+def _with_unmodelled_l2(mod, body, governed: frozenset[str] = frozenset()) -> Callable:
+    """``mod.energy(pose)`` plus an L2 pull to rest on the joints ``mod`` does not model, except
+    ``governed`` (joints another prior holds: the fingers under the hand prior)."""
     names = list(body.joint_names[1:])
-    modelled = set(getattr(mod, "prior_joints", names))
+    modelled = set(getattr(mod, "prior_joints", names)) | set(governed)
     rows = torch.tensor([i for i, n in enumerate(names) if n not in modelled], dtype=torch.long)
 
     def energy(pose: torch.Tensor) -> torch.Tensor:
@@ -69,6 +70,15 @@ def _load(kind: str, body, *, auto: bool):
     return mod
 
 
+def _hand_bones(body, cfg) -> frozenset[str]:
+    """The bones the hand prior governs when it is built for ``body`` (its hand bones), else none."""
+    from smplify.fitting.terms.hand_prior import has_fingers
+
+    if not (cfg.hand_prior and has_fingers(body)):
+        return frozenset()
+    return frozenset(n for side in body.hand_joint_names.values() for n in side)
+
+
 class PosePrior(Term):
     """``weight * prior(pose)``; in the VAE's latent space ``weight * |z|^2 / 2``."""
 
@@ -90,7 +100,8 @@ class PosePrior(Term):
             if getattr(mod, "decode", None) is None:
                 raise ConfigError("the VAE pose prior has no decode(); cannot fit in its latent space")
             latent = mod
-        return PosePrior(_with_unmodelled_l2(mod, body), latent), "gmm" if kind == "auto" else kind
+        return PosePrior(_with_unmodelled_l2(mod, body, _hand_bones(body, cfg)), latent), \
+            "gmm" if kind == "auto" else kind
 
     def energy(self, ev, weight):
         z = ev.latent

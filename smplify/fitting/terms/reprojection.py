@@ -4,7 +4,9 @@ Everything that weights it lives here: per keypoint, the detector's confidence c
 ``DataConfig.min_conf``, the body's validity and ``DataConfig.joint_weights``
 (:func:`keypoint_weights`, applied when the problem is made); per stage, the hand and face
 classes (``StageConfig.hands`` / ``face``, when ``FitConfig.hands`` / ``face``), or the torso
-alone for a ``torso_only`` stage (the camera stage).
+alone for a ``torso_only`` stage (the camera stage). Stages that fit hand or face points give
+them their own robust scales (``DataConfig.hand_sigma`` / ``face_sigma``) and count a dense
+face as ``DataConfig.face_points`` points.
 """
 
 from __future__ import annotations
@@ -19,7 +21,8 @@ __all__ = ["geman_mcclure", "reprojection_energy", "keypoint_weights", "Reprojec
 
 
 def geman_mcclure(d2: torch.Tensor, sigma: float) -> torch.Tensor:
-    """Geman-McClure robustifier ``sigma^2 * d2 / (d2 + sigma^2)`` of squared residuals ``d2``.
+    """Geman-McClure robustifier ``sigma^2 * d2 / (d2 + sigma^2)`` of squared residuals ``d2``
+    (``sigma`` a number or a tensor broadcasting with ``d2``).
 
     Quadratic (``~d2``) for ``d2 << sigma^2``, saturating at ``sigma^2`` far away.
     """
@@ -37,7 +40,8 @@ def reprojection_energy(points3d: torch.Tensor, K: torch.Tensor, target: torch.T
         target: ``(B, K, 2)`` observed keypoints, pixels.
         weight: ``(B, K)`` per-keypoint weights (confidence x term weight; 0 = ignored).
         scale: ``(B,)`` person 2D height in pixels; residuals are taken in percent of it.
-        sigma: Geman-McClure scale, percent of the person's height.
+        sigma: Geman-McClure scale, percent of the person's height (a number, or ``(B, K)``
+            per keypoint).
     Returns:
         ``(B,)`` ``sum_k weight_k * rho(|proj_k - target_k| / scale * 100)``.
     """
@@ -75,11 +79,20 @@ class Reprojection(Term):
             # problems with fewer than 2 torso points use every body keypoint
             use = torch.where((n_torso >= 2)[:, None], torso, (d["joint_class"] == 0).float())
             return {"reprojection_weight": d["conf"] * use}
-        cls_w = torch.tensor([1.0, stage.hands if cfg.hands else 0.0, stage.face if cfg.face else 0.0])
-        return {"reprojection_weight": d["conf"] * cls_w[d["joint_class"]]}
+        hands, face = stage.hands if cfg.hands else 0.0, stage.face if cfg.face else 0.0
+        cls = d["joint_class"]
+        w = d["conf"] * torch.tensor([1.0, hands, face])[cls]
+        if hands <= 0 and face <= 0:
+            return {"reprojection_weight": w}
+        dc = cfg.data
+        is_face = (cls == 2) & (d["conf"] > 0)
+        n_face = is_face.sum(-1, keepdim=True).clamp_min(dc.face_points)
+        w = torch.where(is_face, w * (dc.face_points / n_face), w)
+        sigma = torch.tensor([dc.sigma, dc.hand_sigma, dc.face_sigma])[cls]
+        return {"reprojection_weight": w, "reprojection_sigma": sigma}
 
     def energy(self, ev, weight):
         d = ev.data
-        e = reprojection_energy(ev.out.keypoints, d["K"], d["target"], d["reprojection_weight"], d["scale"],
-                                ev.config.data.sigma)
+        sigma = d["reprojection_sigma"] if "reprojection_sigma" in d else ev.config.data.sigma
+        e = reprojection_energy(ev.out.keypoints, d["K"], d["target"], d["reprojection_weight"], d["scale"], sigma)
         return scaled(weight, e)

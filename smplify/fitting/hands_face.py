@@ -1,0 +1,225 @@
+"""SMPLify-X mode: the hands and the face join the late stages of an image fit.
+
+**When** (:func:`plan`, :func:`uses_hands_face`): the keypoints of an image have hand or face
+points that the fit is asked to use (``FitConfig.hands`` / ``face``) and the body has a model
+with fingers and a face (:func:`smplify.body.registry.hands_face_spec`: ``anny`` ->
+``anny-hands-face``; an SMPL-X file is its own), and at least one of the image's people has
+:data:`MIN_POINTS` such points. ``FitConfig.hands_face_model`` = ``"on"`` uses that model
+even without them (fingers and face then stay at rest), ``"off"`` never (the body's own hand
+points, if any, are fitted as before).
+
+**How** (:func:`fit_selected_hands_face`): the body's search runs as in a body-only fit
+(:data:`smplify.fitting.fitter.IMAGE_STEPS`: every hypothesis, the annealing stages, the limb
+flips), on the given body and its body points only (:func:`body_layout`), at the cost of a
+body-only fit. Each person's best hypothesis (``FitConfig.hands_face_keep`` of them) then moves
+to the hands-face body (:func:`switch`): ``cmu_mb``'s 31 bones are that body's first 31, with the
+same names, order and shape parameters, so the parameters carry over as they are, with the
+finger, jaw and eye bones at rest and the face units neutral. The stages of
+``FitConfig.hands_face_stages`` fit them there, all people in one batch: the hands and the face
+alone first (the body held), then everything together, the hand and face points with their own
+weights and robust scales (:mod:`smplify.fitting.terms.reprojection`) and priors
+(:mod:`smplify.fitting.terms.hand_prior`, :mod:`smplify.fitting.terms.face_prior`), as
+SMPLify-X's last stages do.
+
+Why after the search and not in its late stages: with the hands and face fitted in stages 3
+and 4 and the final limb flips on every hypothesis, the body came out worse than a body-only fit
+(synthetic people, ``bench_fit_hands_face.py``: PA-MPJPE 38.1 against 34.3 mm, also when the
+hypotheses were ranked by the body's energy alone); after the body's search, 33.6 mm. A flipped
+arm carries its fingers' fit with it, so the flips' hypotheses compete on hands that no longer
+fit; and the 12 hypotheses of stage 3 would pay for the larger model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from smplify.errors import ConfigError
+from smplify.fitting import search
+from smplify.fitting.core import stage_energy
+from smplify.fitting.init import keypoint_classes
+from smplify.fitting.model_cache import per_model
+from smplify.fitting.objective import PriorSet, build_priors
+from smplify.fitting.problem import FitProblem, choose_fit_layout, prepare_problem, rest_keypoints
+from smplify.fitting.search import Hypotheses, Search, Selection
+from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
+
+__all__ = ["MODES", "MIN_POINTS", "HandsFacePlan", "plan", "uses_hands_face", "body_layout", "carry_params",
+           "switch", "body_view", "fit_selected_hands_face"]
+
+#: ``FitConfig.hands_face_model`` values.
+MODES = ("auto", "on", "off")
+
+#: An image is fitted in SMPLify-X mode when one of its people has this many usable hand or face
+#: points (fewer say nothing about a finger or an expression).
+MIN_POINTS = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class HandsFacePlan:
+    """How the people of one input layout are fitted in SMPLify-X mode.
+
+    Attributes:
+        body: the hands-face body the late stages fit (the given body itself for an SMPL-X file).
+        spec: its model spec, for the result.
+        layout: its fit layout (hands and face points included).
+        body_layout: the given body's layout of the stages before (body points only).
+        classes: the keypoint classes that are fitted (1 hands, 2 face).
+    """
+
+    body: object
+    spec: str
+    layout: str
+    body_layout: str
+    classes: tuple[int, ...]
+
+
+def _fitted_classes(layout: str, cfg) -> tuple[int, ...]:
+    present = set(keypoint_classes(get_layout(layout).joints).tolist())
+    return tuple(c for c, on in ((1, cfg.hands), (2, cfg.face)) if on and c in present)
+
+
+def body_layout(body, layout: str) -> str:
+    """The layout of ``body`` sharing the most *body* joints (no hand or face points) with
+    ``layout``; of equals, the one with fewest joints (the cheapest to regress)."""
+    src = get_layout(layout).name
+    best, key = None, None
+    for cand in body.layouts:
+        names = get_layout(cand).joints
+        ia, ib, ok = layout_mapping(src, cand)
+        shared = ok & (ia == ib) & (keypoint_classes(names) == 0)  # copies, not midpoints
+        k = (int(shared.sum()), -len(names))
+        if key is None or k > key:
+            best, key = cand, k
+    return best
+
+
+def plan(body, layout: str, cfg, model_spec: str | None = None) -> HandsFacePlan | None:
+    """The SMPLify-X plan for people of ``layout`` fitted by ``body`` under ``cfg``, or ``None``
+    when they are fitted body-only (see the module doc; ``model_spec``: the body's spec,
+    default ``body.name``). Cached per body, layout and settings."""
+    mode = cfg.hands_face_model
+    if mode not in MODES:
+        raise ConfigError(f"hands_face_model={mode!r}: use one of {', '.join(MODES)}")
+    if mode == "off":
+        return None
+    classes = _fitted_classes(layout, cfg)
+    if not classes and mode == "auto":
+        return None
+    if not any((cfg.hands and st.hands > 0) or (cfg.face and st.face > 0) for st in cfg.hands_face_stages) \
+            and mode == "auto":
+        return None
+    spec = model_spec or body.name
+    key = ("hands_face_plan", get_layout(layout).name, classes, spec, mode)
+    cache = per_model(body)
+    if key not in cache:
+        cache[key] = _make_plan(body, layout, classes, spec, mode)
+    return cache[key]
+
+
+def _make_plan(body, layout: str, classes: tuple[int, ...], spec: str, mode: str) -> HandsFacePlan | None:
+    from smplify.body.registry import hands_face_spec, load_body_model
+
+    hf_spec = hands_face_spec(spec)
+    hf = body if hf_spec == spec else load_body_model(hf_spec)
+    fl = choose_fit_layout(hf, layout)
+    valid, _ = rest_keypoints(hf, fl)
+    cls = keypoint_classes(get_layout(fl).joints)
+    shared = layout_mapping(get_layout(layout).name, fl)[2] & valid.numpy()
+    classes = tuple(c for c in classes if bool((shared & (cls == c)).any()))
+    if not classes and (mode == "auto" or hf is body):
+        return None
+    return HandsFacePlan(hf, hf_spec, fl, body_layout(body, layout), classes)
+
+
+def uses_hands_face(p: HandsFacePlan | None, people: Sequence[Keypoints2D], cfg) -> bool:
+    """Whether an image with ``people`` is fitted by plan ``p``: with ``"on"`` always, with
+    ``"auto"`` when one person has :data:`MIN_POINTS` usable points of the fitted classes."""
+    if p is None:
+        return False
+    if cfg.hands_face_model == "on":
+        return True
+    cls = keypoint_classes(get_layout(p.layout).joints)
+    valid = rest_keypoints(p.body, p.layout)[0].numpy()
+    want = np.isin(cls, p.classes) & valid
+    for kp in people:
+        _, conf = convert_layout(kp.xy, kp.conf, kp.layout, p.layout)
+        if int(((conf >= cfg.data.min_conf) & want).sum()) >= MIN_POINTS:
+            return True
+    return False
+
+
+def carry_params(body, hf, params: dict) -> dict:
+    """``params`` of ``body`` (``(B, ...)`` each) as parameters of ``hf``: the pose padded with the
+    bones ``hf`` adds (at rest), ``face_units`` neutral where ``hf`` has them.
+
+    Raises:
+        ConfigError: ``hf``'s joints do not start with ``body``'s.
+    """
+    out = dict(params)
+    if hf is not body:
+        J = len(body.joint_names)
+        if tuple(hf.joint_names[:J]) != tuple(body.joint_names) or len(hf.shape_names) != len(body.shape_names):
+            raise ConfigError(f"the {hf.name} model does not extend the {body.name} model's joints and shape; "
+                              "its parameters cannot carry over")
+        pose = params["pose"]
+        out["pose"] = torch.cat([pose, pose.new_zeros(pose.shape[0], hf.num_pose_joints - pose.shape[1], 3)], 1)
+    names = getattr(hf, "face_unit_names", None)
+    if names and "face_units" not in out:
+        out["face_units"] = params["pose"].new_zeros(params["pose"].shape[0], len(names))
+    return out
+
+
+def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None = None) -> tuple[Search, Hypotheses]:
+    """Every hypothesis of ``h`` (``s``'s body) moved to the plan's body and layout: the search of
+    the late stages and its hypotheses.
+
+    The data rows of the new layout (those :func:`prepare_problem` makes with another shape:
+    targets, weights, classes) come from the hands-face problem; the person's rows (intrinsics,
+    2D size, depth, gravity weight...) stay those of the body fit, so a weight means the same
+    before and after.
+    """
+    s2 = Search(p.body, s.cfg, priors, s.people, s.cameras, p.layout)
+    s2.timings = s.timings
+    P, H = h.people, h.per_person
+    M = h.problem.group_size
+    new = prepare_problem(p.body, s.people, s.cameras, s.cfg, p.layout, (0.0,))
+    person = torch.arange(P).repeat_interleave(H * M)
+    old = h.problem.data
+    data = dict(old)
+    for k, v in new.data.items():
+        if k not in old or old[k].shape[1:] != v.shape[1:]:
+            data[k] = v[person]
+    init = carry_params(s.body, p.body, dict(h.params))
+    prob = FitProblem(p.layout, data, init, M, h.problem.share_shape)
+    return s2, dataclasses.replace(h, problem=prob, energy=None)
+
+
+def body_view(stage):
+    """``stage`` as the body sees it: its weights without the hand and face points and priors
+    (what the hypotheses that went on are ranked by)."""
+    return dataclasses.replace(stage.with_weights(hand_prior=0.0, face_prior=0.0), hands=0.0, face=0.0)
+
+
+def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D], cameras, cfg,
+                            priors: PriorSet | None = None) -> Selection:
+    """:func:`smplify.fitting.fitter.fit_selected` in SMPLify-X mode (see the module doc): ``P``
+    people, each with its camera, in one batch; the selection holds the plan's body's
+    parameters (``face_units`` included where it has them)."""
+    from smplify.fitting.fitter import IMAGE_STEPS
+
+    s = Search(body, cfg, priors, people, cameras, p.body_layout)
+    h = search.starts(s)
+    for step in IMAGE_STEPS:
+        h = step(s, h)
+    rows = search.lowest_per_person(h.energy, min(cfg.hands_face_keep, h.per_person))
+    h = dataclasses.replace(h.take(rows, {k: v[rows] for k, v in h.params.items()}), before_flips=None)
+    s2, h = switch(s, h, p, build_priors(p.body, cfg.priors))
+    h = search.fit_stages(s2, h, cfg.hands_face_stages)
+    if h.per_person > 1:
+        E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(cfg.hands_face_stages[-1]))
+        h = dataclasses.replace(h, energy=E.view(h.people, -1))
+    return search.selection(s2, h)
