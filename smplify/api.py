@@ -1,4 +1,5 @@
-"""The Python API: :func:`fit_image` (image -> FitResult) and :func:`fit_keypoints`.
+"""The Python API: :func:`fit_image` (image -> FitResult), :func:`fit_images` (many photos,
+batched) and :func:`fit_keypoints` (people you already have).
 
 >>> import smplify                                          # doctest: +SKIP
 >>> result = smplify.fit_image("photo.jpg")                 # doctest: +SKIP
@@ -7,20 +8,24 @@
 
 from __future__ import annotations
 
-import dataclasses
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from smplify.camera import Camera, resolve_camera
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError
-from smplify.fitting.config import FitConfig
-from smplify.fitting.result import FitResult
 from smplify.keypoints import Keypoints2D, get_layout
+from smplify.keypoints.ranking import RankingConfig
 
-__all__ = ["fit_image", "fit_keypoints", "load_keypoints_file", "keypoint_reader"]
+if TYPE_CHECKING:  # torch-backed: loaded on use, so a photo's detection starts before torch's import
+    from smplify.camera import Camera
+    from smplify.fitting.config import FitConfig
+    from smplify.fitting.result import FitResult
+
+__all__ = ["fit_image", "fit_images", "fit_keypoints", "load_keypoints_file", "keypoint_reader", "people_source",
+           "with_heights"]
 
 _KEYPOINT_SUFFIXES = frozenset({".json", ".csv", ".npy"})
 
@@ -33,8 +38,26 @@ def _body(model):
     return model, getattr(model, "name", "custom")
 
 
+def with_heights(people: Sequence[Keypoints2D], heights) -> list[Keypoints2D]:
+    """``people`` with their standing heights (metres) set: ``heights`` one value (or ``None``)
+    per person, in order, or ``None`` to leave them as they are.
+
+    Raises:
+        ConfigError: not one height per person, or a height outside 0.4-2.7 m.
+    """
+    people = list(people)
+    if heights is None:
+        return people
+    heights = list(heights)
+    if len(heights) != len(people):
+        raise ConfigError(f"heights: {len(heights)} values for {len(people)} people; give one per person "
+                          "(None where unknown), in the order of the people")
+    return [kp if h is None else kp.with_height(h) for kp, h in zip(people, heights)]
+
+
 def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny",
-                  config: FitConfig | None = None, image_path: str | None = None) -> FitResult:
+                  config: FitConfig | None = None, image_path: str | None = None,
+                  heights: Sequence[float | None] | None = None) -> FitResult:
     """Fit a body to each person's 2D keypoints.
 
     Args:
@@ -44,13 +67,16 @@ def fit_keypoints(people: Sequence[Keypoints2D], camera: Camera, *, model="anny"
             :class:`~smplify.body.base.BodyModel`.
         config: :class:`~smplify.fitting.config.FitConfig` (defaults when ``None``).
         image_path: recorded in the result.
+        heights: each person's standing height in metres, in order (``None`` where unknown), as
+            :attr:`Keypoints2D.height` gives it per person: the body is sized to it, and its
+            depth follows (see ``quality.depth_sd_m``).
     Returns:
         :class:`FitResult`; a person with too few usable keypoints has ``ok=False``.
     """
     from smplify.fitting.fitter import fit_people
 
     body, spec = _body(model)
-    return fit_people(body, list(people), camera, config, model_spec=spec, image_path=image_path)
+    return fit_people(body, with_heights(people, heights), camera, config, model_spec=spec, image_path=image_path)
 
 
 def keypoint_reader(path: str | os.PathLike, layout: str | None = None):
@@ -79,8 +105,9 @@ def keypoint_reader(path: str | os.PathLike, layout: str | None = None):
     if lay is None and kinds & {".csv", ".npy"} and ".json" not in kinds:
         raise ConfigError(f"{str(p)!r} holds plain x,y,conf rows; say which joints they are with --layout NAME "
                           "(coco17, body25, blazepose33, wholebody133, h36m17, ...)")
+    # JSON files name their own layout; load_keypoints_file checks a given one against it.
     try:
-        return create_detector(str(p), layout=lay)
+        return create_detector(str(p), layout=lay if kinds & {".csv", ".npy"} else None)
     except ConfigError:
         if not p.is_dir():
             raise
@@ -95,20 +122,147 @@ def load_keypoints_file(path: str | os.PathLike, layout: str | None, image_path:
 
     ``.json`` files are OpenPose or COCO (recognised by content), ``.csv`` / ``.npy`` are plain
     ``x, y, conf`` rows and need ``layout``; see :func:`keypoint_reader` (``reader``: one built
-    before, reused across images).
+    before, reused across images). A ``layout`` given with a file that names its own layout
+    (JSON) only has to agree with it: its joints must all be in the file's layout.
+
+    Raises:
+        ConfigError: ``layout`` contradicts the file's layout.
     """
     det = reader if reader is not None else keypoint_reader(path, layout)
-    people = det.detect(None, image_path=image_path)
+    people = list(det.detect(None, image_path=image_path))
     if layout is not None:
-        lay = get_layout(layout).name
-        people = [k if k.layout == lay else k.to_layout(lay) for k in people]
+        want = get_layout(layout)
+        for k in people:
+            have = get_layout(k.layout)
+            if have.name != want.name and not set(want.joints) <= set(have.joints):
+                raise ConfigError(f"--layout {want.name} contradicts {str(path)!r}, which holds {have.name} "
+                                  "keypoints; drop --layout (the file names its layout) or give the right one")
     return people
+
+
+def people_source(*, keypoints=None, layout: str | None = None, detector: str = "blazepose",
+                  detector_options: dict | None = None, mask: str | None = None,
+                  points3d=None) -> Callable[[], Callable]:
+    """A factory of ``source(image_bgr, image_path) -> people`` for :func:`smplify.photos.batch.fit_photos`.
+
+    ``keypoints``: a keypoint file / folder (read, no detector), a list of :class:`Keypoints2D`
+    (the same people for every image), or ``None`` (the ``detector`` spec with its options runs).
+    ``mask``: the people's masks, a PNG file or folder (see ``smplify.detectors.user_masks``), or
+    ``"auto"`` (the bundled BlazePose's own). ``points3d``: the people's own 3D keypoints (see
+    :func:`fit_image`), replacing the detector's. The file's reader is built, and so checked, here;
+    the detector is built when the factory is called (in the reading thread).
+    """
+    if points3d is not None:
+        inner = people_source(keypoints=keypoints, layout=layout, detector=detector,
+                              detector_options=detector_options, mask=mask)
+        return lambda: _with_points3d(inner(), points3d)
+    if keypoints is None:
+        def make_detector():
+            from smplify.photos.detect import detector_beside_fitting
+
+            det = detector_beside_fitting(detector, detector_options)
+            if mask == "auto":
+                det.enable_masks("roi+selfie")
+            return _with_masks(lambda image, path: det.detect(image, image_path=path), mask)
+
+        return make_detector
+    if isinstance(keypoints, (str, os.PathLike)):
+        reader = keypoint_reader(keypoints, layout)
+        read = lambda image, path: load_keypoints_file(keypoints, layout, path, reader=reader)  # noqa: E731
+        return lambda: _with_masks(read, mask)
+    given = list(keypoints)
+    return lambda: _with_masks(lambda image, path: given, mask)
+
+
+def _with_masks(source: Callable, mask: str | None) -> Callable:
+    """``source`` whose people carry the masks of the ``mask`` file or folder (in the source's order)."""
+    if not mask or mask == "auto":
+        return source
+
+    def masked(image, path):
+        people = list(source(image, path))
+        if image is None:
+            return people
+        import sys
+
+        from smplify.detectors.user_masks import attach_user_masks
+
+        people, note = attach_user_masks(people, mask, path, image.shape[:2])
+        if note:
+            print(f"smplify: note: {note}", file=sys.stderr)
+        return people
+
+    return masked
+
+
+def _with_points3d(source: Callable, points3d) -> Callable:
+    """``source`` whose people carry the 3D points ``points3d`` (a file path or a read file) holds
+    for each image (people without an entry keep theirs)."""
+    from smplify.detectors.keypoints3d_file import Keypoints3DFile
+
+    read: dict = {}
+
+    def with_3d(image, path):
+        people = list(source(image, path))
+        if not people:
+            return people
+        if isinstance(points3d, Keypoints3DFile):
+            f = points3d
+        elif people[0].layout not in read:
+            from smplify.detectors.keypoints3d_file import read_keypoints3d
+
+            read[people[0].layout] = read_keypoints3d(points3d, layout=people[0].layout, frame="camera_axes")
+        f = read.get(people[0].layout, points3d)
+        return _attach_points3d(people, f, path)
+
+    return with_3d
+
+
+def _attach_points3d(people: list[Keypoints2D], source, image_path: str | None) -> list[Keypoints2D]:
+    """``people`` carrying the 3D points that ``source`` (a file path or a read file) holds for
+    ``image_path`` (all of them untouched when it holds none)."""
+    from smplify.detectors.keypoints3d_file import Keypoints3DFile, attach_points3d, read_keypoints3d
+
+    f = source if isinstance(source, Keypoints3DFile) else read_keypoints3d(
+        source, layout=people[0].layout, frame="camera_axes")
+    # an NPY file of one image has no names: its first entry is this image's
+    entries = f.for_image(image_path, index=0 if image_path is None or f.path.suffix.lower() == ".npy" else None)
+    return attach_points3d(list(people), entries) if entries else list(people)
+
+
+def fit_images(images, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
+               detector_options: dict | None = None, source=None, model="anny", camera: Camera | None = None,
+               focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
+               config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 32,
+               batch_images: int = 16, heights: Sequence[float | None] | None = None, points3d=None):
+    """Fit bodies to the people of many photos, several images per batch; yields
+    :class:`~smplify.photos.batch.ImageFit` per image, in order (a bad image carries its ``error``).
+
+    Reading and detection run ahead in a thread; the people of several images are fitted as one
+    tensor problem, each equal to its image's own fit to rounding. The arguments are those of
+    :func:`fit_image`; ``ranking`` (default :class:`~smplify.keypoints.ranking.RankingConfig`)
+    orders and filters detected people (given keypoints keep their order unless ``ranking`` is
+    given), ``source`` is a :func:`people_source` built before (it replaces ``keypoints``,
+    ``layout``, ``detector``, its options and ``points3d``); ``heights`` go to every image's
+    first people (after the ranking); a batch is fitted once it holds ``batch_people``
+    people or ``batch_images`` images (1: image by image).
+    """
+    from smplify.photos.batch import fit_photos
+
+    given = keypoints is not None or source is not None
+    source = source or people_source(keypoints=keypoints, layout=layout, detector=detector,
+                                     detector_options=detector_options, points3d=points3d)
+    rank = ranking if ranking is not None or given else RankingConfig()
+    cam_kw = {"camera": camera, "focal": focal, "fov": fov, "intrinsics": intrinsics}
+    yield from fit_photos(images, source, model=model, config=config, camera_kw=cam_kw, ranking=rank,
+                          batch_people=batch_people, batch_images=batch_images, heights=heights)
 
 
 def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
               model="anny", camera: Camera | None = None, focal: float | None = None,
               fov: float | None = None, intrinsics: str | None = None,
-              config: FitConfig | None = None) -> FitResult:
+              config: FitConfig | None = None, ranking: RankingConfig | None = None,
+              heights: Sequence[float | None] | None = None, points3d=None) -> FitResult:
     """Fit bodies to the people in a photo.
 
     Args:
@@ -116,43 +270,33 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
         keypoints: people given instead of detecting them: a list of :class:`Keypoints2D`, or the
             path of a keypoint file (OpenPose / COCO JSON, CSV, NPY; see ``layout``).
         layout: the layout of a CSV/NPY keypoint file (``coco17``, ``body25``, ``blazepose33``,
-            ``wholebody133``, ``h36m17``, ...).
+            ``wholebody133``, ``h36m17``, ...); with a JSON file it must agree with the file's.
         detector: detector spec when ``keypoints`` is ``None`` (see ``smplify detectors``).
         model: body spec or model.
         camera, focal, fov, intrinsics: intrinsics, in order of trust user > EXIF > default FOV
             (see :func:`smplify.camera.resolve_camera`); at most one of them.
         config: fitter settings.
+        ranking: order and filtering of detected people (:mod:`smplify.keypoints.ranking`):
+            ``people[0]`` is the photo's subject; duplicates and people mostly outside the image
+            are left out.
+        heights: the people's standing heights in metres, in the people's order (the ranked
+            order for a detector: the subject first; ``None`` where unknown); the first
+            ``len(heights)`` people get them. See :func:`fit_keypoints`.
+        points3d: the people's own 3D keypoints, a cue for their limbs' depth (the
+            ``bone_directions`` term): the path of a 3D keypoint file (a lifter's output, see
+            :mod:`smplify.detectors.keypoints3d_file`; NPY files are read as ``camera_axes`` metres
+            in the 2D people's layout) or a read :class:`~smplify.detectors.keypoints3d_file.Keypoints3DFile`.
+            Its entries for this image replace the detector's own 3D points.
     Returns:
-        :class:`FitResult` (``timings`` includes ``"detect"`` when a detector ran).
+        :class:`FitResult` (``timings`` includes ``"detect"``).
+    Raises:
+        SmplifyError: the image cannot be read, or the settings are wrong.
     """
-    import time
-
-    image_path = None
-    img = None
-    if isinstance(image_or_path, (str, os.PathLike)):
-        image_path = str(image_or_path)
-        from smplify.util.images import read_image
-
-        img = read_image(image_path)
-    elif isinstance(image_or_path, np.ndarray):
-        img = image_or_path
-        if img.ndim != 3 or img.shape[2] != 3:
-            raise InputFileError(f"image array has shape {img.shape}, expected (H, W, 3) uint8 BGR")
-    else:
+    if not isinstance(image_or_path, (str, os.PathLike, np.ndarray)):
         raise ConfigError(f"fit_image needs a path or an (H, W, 3) array, got {type(image_or_path).__name__}")
-    H, W = img.shape[:2]
-    cam, _source = resolve_camera(W, H, camera=camera, focal=focal, fov=fov, intrinsics=intrinsics,
-                                  image=image_path)
-    t0 = time.perf_counter()
-    if keypoints is None:
-        from smplify.detectors.registry import create_detector
-
-        people = create_detector(detector).detect(img, image_path=image_path)
-    elif isinstance(keypoints, (str, os.PathLike)):
-        people = load_keypoints_file(keypoints, layout, image_path)
-    else:
-        people = list(keypoints)
-    t_detect = time.perf_counter() - t0
-    res = fit_keypoints(people, cam, model=model, config=config, image_path=image_path)
-    res.timings["detect"] = t_detect
-    return dataclasses.replace(res, camera_source=_source)
+    (fit,) = fit_images([image_or_path], keypoints=keypoints, layout=layout, detector=detector, model=model,
+                        camera=camera, focal=focal, fov=fov, intrinsics=intrinsics, config=config, ranking=ranking,
+                        heights=heights, points3d=points3d)
+    if fit.error is not None:
+        raise fit.error
+    return fit.result

@@ -10,6 +10,7 @@ joints with it.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 
@@ -19,11 +20,13 @@ import torch
 from smplify.camera import Camera
 from smplify.fitting import hands_face, search
 from smplify.fitting.config import FitConfig
+from smplify.fitting.floor import floor as floor_step
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_keypoints
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
+from smplify.fitting.terms.height import depth_sd
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
 __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem",
@@ -32,15 +35,18 @@ __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_
 #: The search of an image fit, after :func:`~smplify.fitting.search.starts` (see
 #: :mod:`smplify.fitting.search`).
 IMAGE_STEPS = (search.retrieval, search.camera, search.early_stages, search.depth_search, search.limb_flips,
-               search.late_stages, search.final_flips, search.polish)
+               search.late_stages, search.final_flips, floor_step, search.polish)
 
 
 def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
-                 fit_layout: str | None = None, *, priors: PriorSet | None = None) -> Selection:
+                 fit_layout: str | None = None, *, priors: PriorSet | None = None,
+                 images: Sequence[int] | None = None) -> Selection:
     """Fit ``P`` people (each with its own camera) under every hypothesis in one batch
     (:data:`IMAGE_STEPS`) and keep each person's lowest-energy one. People must have enough
-    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``)."""
+    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``);
+    ``images``: each person's image index (people of one image share a floor; default: all one)."""
     s = Search(body, cfg, priors, people, cameras, fit_layout or choose_fit_layout(body, people[0].layout))
+    s.images = list(images) if images is not None else [0] * len(people)
     h = search.starts(s)
     for step in IMAGE_STEPS:
         h = step(s, h)
@@ -107,8 +113,7 @@ def _image_plan(body, people, cfg, model_spec: str):
     """The image's SMPLify-X plan (:mod:`smplify.fitting.hands_face`), or ``None`` (body only)."""
     if not people or len({kp.layout for kp in people}) > 1:
         return None
-    p = hands_face.plan(body, people[0].layout, cfg, model_spec)
-    return p if hands_face.uses_hands_face(p, people, cfg) else None
+    return hands_face.plan(body, people[0].layout, cfg, model_spec)
 
 
 def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
@@ -120,7 +125,7 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
         in_layout = people[0].layout if people else "coco17"
         for i, kp in enumerate(people):
             fl = plans[m].body_layout if plans[m] else choose_fit_layout(body, kp.layout)
-            valid, _ = rest_keypoints(body, fl)
+            valid, _ = rest_keypoints(plans[m].search_body if plans[m] else body, fl)
             _, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
             n = int(((conf >= cfg.data.min_conf) & valid.numpy()).sum())
             if n < cfg.data.min_keypoints:
@@ -132,9 +137,10 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
         people = [items[m][0][i] for m, i in idxs]
         cams = [items[m][1] for m, _ in idxs]
         if plan is None:
-            sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors)
+            sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, images=[m for m, _ in idxs])
         else:
-            sel_fit = hands_face.fit_selected_hands_face(body, plan, people, cams, cfg, priors)
+            sel_fit = hands_face.fit_selected_hands_face(body, plan, people, cams, cfg, priors,
+                                                         images=[m for m, _ in idxs])
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()
@@ -172,6 +178,7 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
     K = d["K"][sel]
     fit2d_fl = project_points(out_fit.keypoints, K).numpy()
     fit2d_in = project_points(torch.as_tensor(xyz_in), K).numpy()
+    dsd = depth_sd(body, params["shape"], d["height_m"][sel] if "height_m" in d else None, params["transl"][:, 2])
     fits = []
     for j, (kp, camera) in enumerate(zip(people, cams)):
         if not all(torch.isfinite(v[j]).all() for v in params.values()):
@@ -192,6 +199,7 @@ def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str
         q = assess_fit(float(E[j, best[j]]), fit2d_fl[j], d["target"][j * H].numpy(), conf_used,
                        get_layout(fl).joints, float(d["scale"][j * H]), (camera.width, camera.height),
                        float(params["transl"][j, 2]), extra)
+        q = dataclasses.replace(q, depth_sd_m=float(dsd[j]))
         fits.append(PersonFit(
             True, kp, q, pose=params["pose"][j].numpy(), shape=params["shape"][j].numpy(),
             global_orient=params["global_orient"][j].numpy(), transl=params["transl"][j].numpy(),

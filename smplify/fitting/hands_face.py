@@ -1,12 +1,14 @@
 """SMPLify-X mode: the hands and the face join the late stages of an image fit.
 
-**When** (:func:`plan`, :func:`uses_hands_face`): the keypoints of an image have hand or face
-points that the fit is asked to use (``FitConfig.hands`` / ``face``) and the body has a model
-with fingers and a face (:func:`smplify.body.registry.hands_face_spec`: ``anny`` ->
-``anny-hands-face``; an SMPL-X file is its own), and at least one of the image's people has
-:data:`MIN_POINTS` such points. ``FitConfig.hands_face_model`` = ``"on"`` uses that model
-even without them (fingers and face then stay at rest), ``"off"`` never (the body's own hand
-points, if any, are fitted as before).
+**When** (:func:`plan`): the body model has fingers and a face over a body model without them
+(``--model anny-hands-face``: :func:`smplify.body.registry.base_spec` gives ``anny``), or
+``FitConfig.hands_face_model`` is ``"on"`` (then ``anny`` is fitted on ``anny-hands-face``:
+:func:`smplify.body.registry.hands_face_spec`). The default ``anny`` is fitted body-only (its
+fits are those of a body-only fitter), and so is an SMPL-X file (its hands in the body's late
+stages); ``"off"`` fits the given body alone. The hands and face stages run for the people of an
+image when one of them has :data:`MIN_POINTS` usable hand or face points
+(:func:`has_points`, ``FitConfig.hands`` / ``face``); without them the fingers and the face stay
+at rest and cost nothing.
 
 **How** (:func:`fit_selected_hands_face`): the body's search runs as in a body-only fit
 (:data:`smplify.fitting.fitter.IMAGE_STEPS`: every hypothesis, the annealing stages, the limb
@@ -47,7 +49,7 @@ from smplify.fitting.problem import FitProblem, choose_fit_layout, prepare_probl
 from smplify.fitting.search import Hypotheses, Search, Selection
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
 
-__all__ = ["MODES", "MIN_POINTS", "HandsFacePlan", "plan", "uses_hands_face", "body_layout", "carry_params",
+__all__ = ["MODES", "MIN_POINTS", "HandsFacePlan", "plan", "has_points", "part_classes", "body_layout", "carry_params",
            "switch", "body_view", "fit_selected_hands_face"]
 
 #: ``FitConfig.hands_face_model`` values.
@@ -63,13 +65,15 @@ class HandsFacePlan:
     """How the people of one input layout are fitted in SMPLify-X mode.
 
     Attributes:
-        body: the hands-face body the late stages fit (the given body itself for an SMPL-X file).
+        search_body: the body the search before runs on (``anny`` for ``anny-hands-face``).
+        body: the hands-face body the late stages fit.
         spec: its model spec, for the result.
         layout: its fit layout (hands and face points included).
-        body_layout: the given body's layout of the stages before (body points only).
+        body_layout: ``search_body``'s layout of the search (body points only).
         classes: the keypoint classes that are fitted (1 hands, 2 face).
     """
 
+    search_body: object
     body: object
     spec: str
     layout: str
@@ -78,8 +82,17 @@ class HandsFacePlan:
 
 
 def _fitted_classes(layout: str, cfg) -> tuple[int, ...]:
-    present = set(keypoint_classes(get_layout(layout).joints).tolist())
+    present = set(part_classes(get_layout(layout).joints).tolist())
     return tuple(c for c, on in ((1, cfg.hands), (2, cfg.face)) if on and c in present)
+
+
+def part_classes(names) -> np.ndarray:
+    """``(K,)`` int: 0 body, 1 finger points, 2 face points, as the hands and face stages weight
+    them: :func:`~smplify.fitting.init.keypoint_classes` with the feet's ``*_foot_index`` and the
+    knuckles counted as body points (a BlazePose foot point is no finger)."""
+    cls = keypoint_classes(names)
+    body = np.array([n.endswith(("knuckle", "foot_index")) for n in names], bool)
+    return np.where(body, 0, cls)
 
 
 def body_layout(body, layout: str) -> str:
@@ -90,7 +103,7 @@ def body_layout(body, layout: str) -> str:
     for cand in body.layouts:
         names = get_layout(cand).joints
         ia, ib, ok = layout_mapping(src, cand)
-        shared = ok & (ia == ib) & (keypoint_classes(names) == 0)  # copies, not midpoints
+        shared = ok & (ia == ib) & (part_classes(names) == 0)  # copies, not midpoints
         k = (int(shared.sum()), -len(names))
         if key is None or k > key:
             best, key = cand, k
@@ -101,48 +114,47 @@ def plan(body, layout: str, cfg, model_spec: str | None = None) -> HandsFacePlan
     """The SMPLify-X plan for people of ``layout`` fitted by ``body`` under ``cfg``, or ``None``
     when they are fitted body-only (see the module doc; ``model_spec``: the body's spec,
     default ``body.name``). Cached per body, layout and settings."""
+    from smplify.body.registry import base_spec
+
     mode = cfg.hands_face_model
     if mode not in MODES:
         raise ConfigError(f"hands_face_model={mode!r}: use one of {', '.join(MODES)}")
-    if mode == "off":
+    spec = model_spec or body.name
+    if mode == "off" or (mode == "auto" and base_spec(spec) == spec):
         return None
     classes = _fitted_classes(layout, cfg)
-    if not classes and mode == "auto":
-        return None
-    if not any((cfg.hands and st.hands > 0) or (cfg.face and st.face > 0) for st in cfg.hands_face_stages) \
-            and mode == "auto":
-        return None
-    spec = model_spec or body.name
     key = ("hands_face_plan", get_layout(layout).name, classes, spec, mode)
     cache = per_model(body)
     if key not in cache:
-        cache[key] = _make_plan(body, layout, classes, spec, mode)
+        cache[key] = _make_plan(body, layout, classes, spec)
     return cache[key]
 
 
-def _make_plan(body, layout: str, classes: tuple[int, ...], spec: str, mode: str) -> HandsFacePlan | None:
-    from smplify.body.registry import hands_face_spec, load_body_model
+def _make_plan(body, layout: str, classes: tuple[int, ...], spec: str) -> HandsFacePlan | None:
+    from smplify.body.registry import base_spec, hands_face_spec, load_body_model
 
-    hf_spec = hands_face_spec(spec)
-    hf = body if hf_spec == spec else load_body_model(hf_spec)
+    base = base_spec(spec)
+    if base != spec:  # the given body has the fingers and face: search on its base body
+        search_body, hf, hf_spec = load_body_model(base), body, spec
+    else:
+        hf_spec = hands_face_spec(spec)
+        if hf_spec == spec:  # an SMPL-X file: nothing to switch to
+            return None
+        search_body, hf = body, load_body_model(hf_spec)
     fl = choose_fit_layout(hf, layout)
     valid, _ = rest_keypoints(hf, fl)
-    cls = keypoint_classes(get_layout(fl).joints)
+    cls = part_classes(get_layout(fl).joints)
     shared = layout_mapping(get_layout(layout).name, fl)[2] & valid.numpy()
     classes = tuple(c for c in classes if bool((shared & (cls == c)).any()))
-    if not classes and (mode == "auto" or hf is body):
-        return None
-    return HandsFacePlan(hf, hf_spec, fl, body_layout(body, layout), classes)
+    return HandsFacePlan(search_body, hf, hf_spec, fl, body_layout(search_body, layout), classes)
 
 
-def uses_hands_face(p: HandsFacePlan | None, people: Sequence[Keypoints2D], cfg) -> bool:
-    """Whether an image with ``people`` is fitted by plan ``p``: with ``"on"`` always, with
-    ``"auto"`` when one person has :data:`MIN_POINTS` usable points of the fitted classes."""
-    if p is None:
+def has_points(p: HandsFacePlan, people: Sequence[Keypoints2D], cfg) -> bool:
+    """Whether one of ``people`` has :data:`MIN_POINTS` usable points of the plan's fitted classes
+    (the hands and face stages run only then)."""
+    if not p.classes:
         return False
-    if cfg.hands_face_model == "on":
-        return True
-    cls = keypoint_classes(get_layout(p.layout).joints)
+    cls = part_classes(get_layout(p.layout).joints)
     valid = rest_keypoints(p.body, p.layout)[0].numpy()
     want = np.isin(cls, p.classes) & valid
     for kp in people:
@@ -184,6 +196,7 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
     """
     s2 = Search(p.body, s.cfg, priors, s.people, s.cameras, p.layout)
     s2.timings = s.timings
+    s2.images = getattr(s, "images", [0] * len(s.people))
     P, H = h.people, h.per_person
     M = h.problem.group_size
     new = prepare_problem(p.body, s.people, s.cameras, s.cfg, p.layout, (0.0,))
@@ -193,6 +206,10 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
     for k, v in new.data.items():
         if k not in old or old[k].shape[1:] != v.shape[1:]:
             data[k] = v[person]
+    dc = s.cfg.data
+    cls = torch.as_tensor(part_classes(get_layout(p.layout).joints))
+    data["joint_class"] = cls[None].expand(len(person), -1)
+    data["part_sigma"] = torch.tensor([dc.sigma, dc.hand_sigma, dc.face_sigma])[cls][None].expand(len(person), -1)
     init = carry_params(s.body, p.body, dict(h.params))
     prob = FitProblem(p.layout, data, init, M, h.problem.share_shape)
     return s2, dataclasses.replace(h, problem=prob, energy=None)
@@ -205,19 +222,22 @@ def body_view(stage):
 
 
 def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D], cameras, cfg,
-                            priors: PriorSet | None = None) -> Selection:
+                            priors: PriorSet | None = None, images: Sequence[int] | None = None) -> Selection:
     """:func:`smplify.fitting.fitter.fit_selected` in SMPLify-X mode (see the module doc): ``P``
     people, each with its camera, in one batch; the selection holds the plan's body's
-    parameters (``face_units`` included where it has them)."""
+    parameters (``face_units`` included where it has them); ``images``: as for ``fit_selected``."""
     from smplify.fitting.fitter import IMAGE_STEPS
 
-    s = Search(body, cfg, priors, people, cameras, p.body_layout)
+    s = Search(p.search_body, cfg, priors if p.search_body is body else None, people, cameras, p.body_layout)
+    s.images = list(images) if images is not None else [0] * len(people)
     h = search.starts(s)
     for step in IMAGE_STEPS:
         h = step(s, h)
     rows = search.lowest_per_person(h.energy, min(cfg.hands_face_keep, h.per_person))
     h = dataclasses.replace(h.take(rows, {k: v[rows] for k, v in h.params.items()}), before_flips=None)
     s2, h = switch(s, h, p, build_priors(p.body, cfg.priors))
+    if not has_points(p, people, cfg):  # nothing to fit them to: fingers at rest, face neutral
+        return search.selection(s2, h)
     h = search.fit_stages(s2, h, cfg.hands_face_stages)
     if h.per_person > 1:
         E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(cfg.hands_face_stages[-1]))

@@ -23,8 +23,8 @@ __all__ = ["OutputOptions", "add_output_arguments", "VIEW_NAMES", "MESH_FORMATS"
 VIEW_NAMES = ("overlay", "side", "keypoints", "report")
 MESH_FORMATS = ("obj", "ply", "glb")
 RENDERERS = ("auto", "pyrender", "software")
-#: ``auto`` tries H.264 ('avc1'), then VP9 ('vp09', plays in browsers but encodes ~0.3 s per
-#: 1080p frame on a laptop core), then MPEG-4 Part 2 ('mp4v', fast, not playable in browsers).
+#: ``auto`` tries H.264 ('avc1'), then MPEG-4 Part 2 ('mp4v', fast, not playable in browsers);
+#: VP9 ('vp09') plays in browsers but encodes 0.26 CPU-s per 540x960 frame (see smplify.io.video_writer).
 VIDEO_CODECS = ("auto", "avc1", "vp09", "mp4v")
 
 RGB = tuple[float, float, float]
@@ -46,8 +46,10 @@ class OutputOptions:
         world: write meshes y-up (camera coordinates rotated 180 degrees about x: x right, y up,
             z towards the viewer), which Blender's glTF/OBJ importers expect; default is OpenCV
             camera coordinates (x right, y down, z forward, metres).
-        renderer: ``auto`` (OpenGL through pyrender when EGL or OSMesa works, else the software
-            renderer), ``pyrender`` or ``software``.
+        renderer: ``software`` (the default: numpy, no start-up; the same pictures as OpenGL and
+            as fast up to 1920 px wide, where pyrender's first picture in a process costs about a
+            second of GL probing and set-up), ``pyrender`` (OpenGL through EGL or OSMesa) or
+            ``auto`` (pyrender when EGL or OSMesa works, else software).
         video_codec: one of :data:`VIDEO_CODECS` for overlay videos.
         appearance: colours from the image (texture maps, vertex colours; off by default), see
             :class:`smplify.appearance.options.AppearanceOptions` and :mod:`smplify.io.appearance_outputs`.
@@ -61,7 +63,7 @@ class OutputOptions:
     scale: float = 1.0
     max_side: int = 2048
     world: bool = False
-    renderer: str = "auto"
+    renderer: str = "software"
     video_codec: str = "auto"
     appearance: AppearanceOptions = AppearanceOptions()
 
@@ -108,8 +110,6 @@ class OutputOptions:
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> "OutputOptions":
         """Options from flags added by :func:`add_output_arguments` (missing flags: defaults)."""
-        from smplify.render.colors import parse_color
-
         d = cls()
         views = _list_flag(getattr(args, "views", None), d.views, VIEW_NAMES)
         if getattr(args, "no_render", False):
@@ -119,7 +119,7 @@ class OutputOptions:
         return cls(
             views=views, mesh_formats=fmts,
             write_npz=not getattr(args, "no_npz", False),
-            colors=None if not colors else tuple(parse_color(c) for c in colors),
+            colors=None if not colors else _parse_colors(colors),
             alpha=_num(getattr(args, "alpha", None), d.alpha),
             scale=_num(getattr(args, "render_scale", None), d.scale),
             max_side=int(_num(getattr(args, "max_side", None), d.max_side)),
@@ -131,6 +131,13 @@ class OutputOptions:
                                          texture_size=int(_num(getattr(args, "texture_size", None),
                                                                d.appearance.texture_size))),
         )
+
+
+def _parse_colors(colors) -> tuple:
+    # smplify.render loads torch (its package imports the renderers): only when colours are given
+    from smplify.render.colors import parse_color
+
+    return tuple(parse_color(c) for c in colors)
 
 
 def _num(value, default: float) -> float:
@@ -169,7 +176,8 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-side", type=int, metavar="PX",
                    help="largest picture side in pixels after --render-scale, 0 = no limit (default: 2048)")
     g.add_argument("--renderer", choices=RENDERERS,
-                   help="auto (OpenGL via EGL/OSMesa, else software; default), pyrender or software")
+                   help="software (default: no start-up, the same pictures), pyrender (OpenGL via EGL/OSMesa) "
+                        "or auto (pyrender when OpenGL works, else software)")
     g.add_argument("--texture", action="store_true",
                    help="colour each body from the photo: person_<i>_textured.glb / .obj+.mtl+.png and "
                         "overlay_textured.png, side_textured.png")
@@ -177,4 +185,5 @@ def add_output_arguments(parser: argparse.ArgumentParser) -> None:
                    help="per-vertex colours from the photo: person_<i>_colors.ply")
     g.add_argument("--texture-size", type=int, metavar="PX", help="texture side in texels (default: 1024)")
     g.add_argument("--video-codec", choices=VIDEO_CODECS,
-                   help="overlay video codec: auto (avc1, then vp09, then mp4v; default) or one of them")
+                   help="overlay video codec: auto (avc1, else mp4v; default), or one of them (vp09 plays in "
+                        "browsers but encodes 0.26 CPU-s per frame)")

@@ -10,6 +10,7 @@ written, then a :class:`~smplify.errors.RenderError` says what failed and what w
 from __future__ import annotations
 
 import os
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -18,7 +19,7 @@ import numpy as np
 
 from smplify.errors import OutputError, RenderError
 from smplify.fitting.result import FitResult
-from smplify.io.atomic import atomic_write_bytes, ensure_output_dir
+from smplify.util.atomic import atomic_write_bytes, ensure_output_dir
 from smplify.io.mesh_files import write_person_meshes
 from smplify.io.options import OutputOptions
 from smplify.io.result_files import RESULT_JSON, RESULT_NPZ, result_vertices, write_result_json, write_result_npz
@@ -105,11 +106,11 @@ def render_result_views(result: FitResult, image_bgr: np.ndarray | None, vertice
 def _appearance_files(result, image_bgr, vertices, faces, out, body, opts, renderer, paths) -> Exception | None:
     """Add the appearance files (:mod:`smplify.io.appearance_outputs`) to ``paths``; an error comes
     back to be raised once the pictures are written too."""
+    if not opts.appearance.wanted:
+        return None  # before the import: appearance's modules cost a process ~0.3 s to load
     from smplify.errors import ConfigError, SmplifyError
     from smplify.io.appearance_outputs import write_appearance_outputs
 
-    if not opts.appearance.wanted:
-        return None
     if image_bgr is None:
         return ConfigError("--texture / --vertex-colors colour the bodies from the image, and there is none "
                            "here: give the image with the keypoints, or leave those flags out")
@@ -123,7 +124,8 @@ def _appearance_files(result, image_bgr, vertices, faces, out, body, opts, rende
 
 
 def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: str | os.PathLike, *,
-                      body=None, options: OutputOptions | None = None, renderer=None) -> dict[str, Path]:
+                      body=None, options: OutputOptions | None = None, renderer=None,
+                      timings: dict | None = None) -> dict[str, Path]:
     """Write all files of one fitted image into ``out_dir``; ``result.json`` first.
 
     Args:
@@ -136,6 +138,8 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
             hands-face model: SMPLify-X mode), used to rebuild the meshes.
         options: :class:`OutputOptions` (defaults when ``None``).
         renderer: a renderer to reuse across calls (default: ``get_renderer(options.renderer)``).
+        timings: a dict to which the seconds spent are added, under ``"write"`` (result files
+            and meshes) and ``"render"`` (drawing and encoding the pictures).
     Returns:
         ``{file name: path}`` of the files written (``"result.json"``, ``"result.npz"``,
         ``"person_0.obj"``, ``"overlay.png"``, ...).
@@ -146,6 +150,8 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
             attribute holds them) and the message says which.
     """
     opts = options or OutputOptions()
+    clock = timings if timings is not None else {}
+    t0 = time.perf_counter()
     out = ensure_output_dir(out_dir)
     paths: dict[str, Path] = {RESULT_JSON: write_result_json(result, out / RESULT_JSON)}
     ok_idx = [i for i, p in enumerate(result.people) if p.ok]
@@ -169,6 +175,8 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
         paths.update(write_person_meshes(out, vertices, faces, ok_idx, opts.mesh_formats, world=opts.world,
                                          colors=cols))
     late = _appearance_files(result, image_bgr, vertices, faces, out, body, opts, renderer, paths) if ok_idx else None
+    t1 = time.perf_counter()
+    clock["write"] = clock.get("write", 0.0) + t1 - t0
     if not opts.views:
         if late:
             raise late
@@ -179,6 +187,7 @@ def write_fit_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: 
         futs = {name: ex.submit(write_png, out / f"{name}.png", pic) for name, pic in pics.items()}
     for name, fut in futs.items():
         paths[f"{name}.png"] = fut.result()
+    clock["render"] = clock.get("render", 0.0) + time.perf_counter() - t1
     if errors:
         failed = [v for v in opts.views if v in errors]
         why = "; ".join(f"{v}: {errors[v]}" for v in failed) or "; ".join(errors.values())

@@ -11,10 +11,11 @@ ranges, DIP near 2/3 PIP; a random half of the 20 visible face units at 0 .. 0.8
 degrees of tilt. The ``--layout`` keypoints (default: what ``BlazePoseDetector(hands=True,
 face=True)`` gives) projected with ``--noise`` px of Gaussian noise.
 
-Each scene is fitted by ``smplify.fitting.fitter.fit_people`` twice, alternately, on ``anny``:
+Each scene is fitted by ``smplify.fitting.fitter.fit_people`` twice, alternately:
 
-- **body+hands+face**: all the keypoints (SMPLify-X mode switches to ``anny-hands-face``);
-- **body-only**: the same people's body keypoints only (the body-only fit of today).
+- **body+hands+face**: all the keypoints on ``anny-hands-face`` (SMPLify-X mode: the body's
+  search on ``anny``, then the hands and face stages);
+- **body-only**: the same people's body keypoints only, on ``anny`` (the default fit).
 
 Prints: finger joint angle error (geodesic, the 30 finger joints of both hands, median over
 joints and people, degrees) against the truth and against flat fingers (what a body-only fit
@@ -90,8 +91,7 @@ def run(args) -> None:
     from smplify.body import load_body_model
     from smplify.fitting.config import FitConfig, apply_overrides
     from smplify.fitting.fitter import fit_people
-    from smplify.fitting.hands_face import body_layout
-    from smplify.fitting.init import keypoint_classes
+    from smplify.fitting.hands_face import body_layout, part_classes
     from smplify.keypoints import Keypoints2D, convert_layout, get_layout
     from smplify.priors.hand_prior import HandPrior
 
@@ -101,7 +101,7 @@ def run(args) -> None:
     sc = make_scenes(hf, prior, args.n, args.seed, args.dist, args.layout)
     cfg = apply_overrides(FitConfig(), args.set)
     bl = body_layout(anny, args.layout)
-    cls = keypoint_classes(get_layout(args.layout).joints)
+    cls = part_classes(get_layout(args.layout).joints)
     fit_pose, fit_fu, pa, pa_body, e_hand, e_face, t_full, t_body = [], [], [], [], [], [], [], []
     models = set()
     for i in range(args.n):
@@ -113,7 +113,7 @@ def run(args) -> None:
         order = (0, 1) if i % 2 == 0 else (1, 0)
         for which in order:
             t0 = time.perf_counter()
-            res = fit_people(anny, [full if which == 0 else body_kp], sc["cams"][i], cfg)
+            res = fit_people(hf, [full], sc["cams"][i], cfg) if which == 0 else fit_people(anny, [body_kp], sc["cams"][i], cfg)
             (t_full if which == 0 else t_body).append(time.perf_counter() - t0)
             p = res.people[0]
             gt = sc["xyz"][i]

@@ -4,9 +4,10 @@ Everything that weights it lives here: per keypoint, the detector's confidence c
 ``DataConfig.min_conf``, the body's validity and ``DataConfig.joint_weights``
 (:func:`keypoint_weights`, applied when the problem is made); per stage, the hand and face
 classes (``StageConfig.hands`` / ``face``, when ``FitConfig.hands`` / ``face``), or the torso
-alone for a ``torso_only`` stage (the camera stage). Stages that fit hand or face points give
-them their own robust scales (``DataConfig.hand_sigma`` / ``face_sigma``) and count a dense
-face as ``DataConfig.face_points`` points.
+alone for a ``torso_only`` stage (the camera stage). The problems of SMPLify-X mode
+(:func:`smplify.fitting.hands_face.switch`) carry ``part_sigma``: the hand and face points' own
+robust scales (``DataConfig.hand_sigma`` / ``face_sigma``), and a dense face counts as
+``DataConfig.face_points`` points.
 """
 
 from __future__ import annotations
@@ -79,20 +80,18 @@ class Reprojection(Term):
             # problems with fewer than 2 torso points use every body keypoint
             use = torch.where((n_torso >= 2)[:, None], torso, (d["joint_class"] == 0).float())
             return {"reprojection_weight": d["conf"] * use}
-        hands, face = stage.hands if cfg.hands else 0.0, stage.face if cfg.face else 0.0
-        cls = d["joint_class"]
-        w = d["conf"] * torch.tensor([1.0, hands, face])[cls]
-        if hands <= 0 and face <= 0:
+        cls_w = torch.tensor([1.0, stage.hands if cfg.hands else 0.0, stage.face if cfg.face else 0.0])
+        w = d["conf"] * cls_w[d["joint_class"]]
+        if "part_sigma" not in d:  # a body-only problem
             return {"reprojection_weight": w}
         dc = cfg.data
-        is_face = (cls == 2) & (d["conf"] > 0)
+        is_face = (d["joint_class"] == 2) & (d["conf"] > 0)
         n_face = is_face.sum(-1, keepdim=True).clamp_min(dc.face_points)
         w = torch.where(is_face, w * (dc.face_points / n_face), w)
-        sigma = torch.tensor([dc.sigma, dc.hand_sigma, dc.face_sigma])[cls]
-        return {"reprojection_weight": w, "reprojection_sigma": sigma}
+        return {"reprojection_weight": w}
 
     def energy(self, ev, weight):
         d = ev.data
-        sigma = d["reprojection_sigma"] if "reprojection_sigma" in d else ev.config.data.sigma
+        sigma = d["part_sigma"] if "part_sigma" in d else ev.config.data.sigma
         e = reprojection_energy(ev.out.keypoints, d["K"], d["target"], d["reprojection_weight"], d["scale"], sigma)
         return scaled(weight, e)
