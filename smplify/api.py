@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # torch-backed: loaded on use, so a photo's detection starts 
     from smplify.fitting.result import FitResult
 
 __all__ = ["fit_image", "fit_images", "fit_keypoints", "load_keypoints_file", "keypoint_reader", "people_source",
-           "with_heights"]
+           "with_heights", "detector_options_for"]
 
 _KEYPOINT_SUFFIXES = frozenset({".json", ".csv", ".npy"})
 
@@ -230,6 +230,23 @@ def _attach_points3d(people: list[Keypoints2D], source, image_path: str | None) 
     return attach_points3d(list(people), entries) if entries else list(people)
 
 
+def detector_options_for(model, detector: str, options: dict | None, *, hands: bool = True,
+                         face: bool = True) -> dict:
+    """``options`` of the ``detector`` for fitting ``model``: BlazePose also finds the hands and
+    the face mesh (``hands=True, face=True``) for a model with fingers and a face
+    (``"anny-hands-face"``), unless ``options`` say otherwise or the fit ignores them
+    (``hands`` / ``face`` False: ``FitConfig.hands`` / ``face``)."""
+    from smplify.body.registry import base_spec
+
+    out = dict(options or {})
+    spec = model if isinstance(model, str) else getattr(model, "name", "")
+    if detector.strip().lower() != "blazepose" or base_spec(spec) == spec:
+        return out
+    out.setdefault("hands", bool(hands))
+    out.setdefault("face", bool(face))
+    return out
+
+
 def fit_images(images, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
                detector_options: dict | None = None, source=None, model="anny", camera: Camera | None = None,
                focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
@@ -250,8 +267,11 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
     from smplify.photos.batch import fit_photos
 
     given = keypoints is not None or source is not None
-    source = source or people_source(keypoints=keypoints, layout=layout, detector=detector,
-                                     detector_options=detector_options, points3d=points3d)
+    if source is None:
+        source = people_source(keypoints=keypoints, layout=layout, detector=detector, points3d=points3d,
+                               detector_options=detector_options_for(
+                                   model, detector, detector_options, hands=config is None or config.hands,
+                                   face=config is None or config.face is not False))
     rank = ranking if ranking is not None or given else RankingConfig()
     cam_kw = {"camera": camera, "focal": focal, "fov": fov, "intrinsics": intrinsics}
     yield from fit_photos(images, source, model=model, config=config, camera_kw=cam_kw, ranking=rank,

@@ -91,8 +91,11 @@ def run_photos(args: argparse.Namespace) -> int:
     images = collect_images(args.inputs)
     source = _check_keypoint_settings(args, images)
     if source is None:  # the detector's set-up runs while this thread imports torch below
-        source = _built_ahead(api.people_source(detector=args.detector or "blazepose",
-                                                detector_options=detector_options(args), mask=args.mask))
+        det = args.detector or "blazepose"
+        det_opts = api.detector_options_for(args.model, det, detector_options(args),
+                                            hands=not getattr(args, "no_hands", False),
+                                            face=not getattr(args, "no_face", False))
+        source = _built_ahead(api.people_source(detector=det, detector_options=det_opts, mask=args.mask))
     _check_run_settings(args)
     cfg = config_from_args(args)
     fits = api.fit_images(images, source=source, model=args.model, focal=args.focal, fov=args.fov,

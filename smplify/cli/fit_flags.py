@@ -30,7 +30,11 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
                    help="switch off the gravity prior (upright torso and legs, camera roughly level); "
                         "for people upside down or lying, or a camera looking straight down")
     g.add_argument("--no-hands", action="store_true", help="ignore hand keypoints (no SMPLify-X hand fitting)")
-    g.add_argument("--face", action="store_true", help="also fit face keypoints (when the body has them)")
+    fc = g.add_mutually_exclusive_group()
+    fc.add_argument("--face", action="store_true",
+                    help="fit face keypoints in every stage (when the body has them; default: in the hands and "
+                         "face stages of --model anny-hands-face only)")
+    fc.add_argument("--no-face", action="store_true", help="ignore face keypoints (also with anny-hands-face)")
     g.add_argument("--hypotheses", type=int, default=None, metavar="N",
                    help="orientation hypotheses: N yaws evenly spaced (default 4; 1 = facing the camera only)")
     g.add_argument("--retrieved", type=int, default=None, metavar="N",
@@ -114,6 +118,8 @@ def _shape_and_parts(args: argparse.Namespace) -> dict:
         top["hands"] = False
     if getattr(args, "face", False):
         top["face"] = True
+    if getattr(args, "no_face", False):
+        top["face"] = False
     return top
 
 

@@ -360,7 +360,8 @@ class FitConfig:
         data, camera, hypotheses, optimizer, priors: see their classes.
         stages: the annealing schedule after the camera stage.
         hands: fit hand keypoints when the input and the body model have them (SMPLify-X mode).
-        face: fit face keypoints likewise.
+        face: fit face keypoints likewise; ``None`` (the default): in SMPLify-X mode's stages only
+            (:mod:`smplify.fitting.hands_face`), not in the body's stages.
         hands_face_model: ``"auto"``: images whose keypoints have hands or face points to fit
             are fitted in SMPLify-X mode, on the body's model with fingers and a face (anny ->
             ``anny-hands-face``; :mod:`smplify.fitting.hands_face`); ``"on"``: on that model
@@ -387,7 +388,7 @@ class FitConfig:
     optimizer: OptimizerConfig = field(default_factory=OptimizerConfig)
     priors: PriorConfig = field(default_factory=PriorConfig)
     hands: bool = True
-    face: bool = True
+    face: bool | None = None
     hands_face_model: str = "auto"
     hands_face_stages: tuple[StageConfig, ...] = HANDS_FACE_STAGES
     hands_face_keep: int = 1

@@ -83,7 +83,7 @@ class HandsFacePlan:
 
 def _fitted_classes(layout: str, cfg) -> tuple[int, ...]:
     present = set(part_classes(get_layout(layout).joints).tolist())
-    return tuple(c for c, on in ((1, cfg.hands), (2, cfg.face)) if on and c in present)
+    return tuple(c for c, on in ((1, cfg.hands), (2, cfg.face is not False)) if on and c in present)
 
 
 def part_classes(names) -> np.ndarray:
@@ -194,25 +194,26 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
     2D size, depth, gravity weight...) stay those of the body fit, so a weight means the same
     before and after.
     """
-    s2 = Search(p.body, s.cfg, priors, s.people, s.cameras, p.layout)
+    cfg = s.cfg.replace(face=True) if s.cfg.face is None else s.cfg  # FitConfig.face: on in these stages
+    s2 = Search(p.body, cfg, priors, s.people, s.cameras, p.layout)
     s2.timings = s.timings
     s2.images = getattr(s, "images", [0] * len(s.people))
     P, H = h.people, h.per_person
     M = h.problem.group_size
-    new = prepare_problem(p.body, s.people, s.cameras, s.cfg, p.layout, (0.0,))
+    new = prepare_problem(p.body, s.people, s.cameras, cfg, p.layout, (0.0,))
     person = torch.arange(P).repeat_interleave(H * M)
     old = h.problem.data
     data = dict(old)
     for k, v in new.data.items():
         if k not in old or old[k].shape[1:] != v.shape[1:]:
             data[k] = v[person]
-    dc = s.cfg.data
+    dc = cfg.data
     cls = torch.as_tensor(part_classes(get_layout(p.layout).joints))
     data["joint_class"] = cls[None].expand(len(person), -1)
     data["part_sigma"] = torch.tensor([dc.sigma, dc.hand_sigma, dc.face_sigma])[cls][None].expand(len(person), -1)
     init = carry_params(s.body, p.body, dict(h.params))
     prob = FitProblem(p.layout, data, init, M, h.problem.share_shape)
-    return s2, dataclasses.replace(h, problem=prob, energy=None)
+    return s2, dataclasses.replace(h, problem=prob)  # energy: the body search's until a stage runs
 
 
 def body_view(stage):
@@ -240,6 +241,6 @@ def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D
         return search.selection(s2, h)
     h = search.fit_stages(s2, h, cfg.hands_face_stages)
     if h.per_person > 1:
-        E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(cfg.hands_face_stages[-1]))
+        E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(s2.cfg.hands_face_stages[-1]))
         h = dataclasses.replace(h, energy=E.view(h.people, -1))
     return search.selection(s2, h)

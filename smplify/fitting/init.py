@@ -29,12 +29,14 @@ _HAND_WORDS = ("thumb", "index", "middle", "ring", "pinky", "hand_root")
 
 def keypoint_classes(names) -> np.ndarray:
     """``(K,)`` int: 0 body, 1 hand (finger points), 2 face (``face*`` points and mediapipe's
-    face mesh, ``mp_face*``)."""
+    face mesh, ``mp_face*``). BlazePose's ``*_foot_index`` count as hand points here (the body
+    fit's stages were tuned so); the hands and face stages use
+    :func:`smplify.fitting.hands_face.part_classes`."""
     out = np.zeros(len(names), np.int64)
     for i, n in enumerate(names):
         if n.startswith(("face", "mp_face")):
             out[i] = 2
-        elif any(w in n for w in _HAND_WORDS) and not n.endswith(("knuckle", "foot_index")):
+        elif any(w in n for w in _HAND_WORDS) and "knuckle" not in n:
             out[i] = 1
     return out
 

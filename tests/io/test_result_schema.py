@@ -43,7 +43,7 @@ def test_write_result_json_follows_the_schema(validator, tmp_path):
 
 def test_the_schema_rejects_what_it_should(validator, tmp_path):
     doc = json.loads(write_result_json(blob_result(BlobBody(), n_people=1), tmp_path / "r.json").read_text())
-    for broken in ({"schema_version": 2}, {"camera_source": "guessed"}, {"extra": 1}):
+    for broken in ({"schema_version": 1}, {"camera_source": "guessed"}, {"extra": 1}):
         assert not validator.is_valid(doc | broken), broken
     fitted_without_pose = copy.deepcopy(doc)
     fitted_without_pose["people"][0]["pose"] = None
@@ -81,3 +81,52 @@ def test_the_video_frames_are_valid_results(validator, tmp_path):
     assert len(docs) == 4 and all(len(d["people"]) == 2 for d in docs)
     for d in docs:
         _ok(validator, d)
+
+
+def test_a_hands_face_fit_writes_valid_results_with_its_parameters(validator, tmp_path):
+    """``--model anny-hands-face`` on wholebody133 points: result.json carries the hand poses, the
+    face units and the hand and face points (schema-valid); result.npz the face units; both read back."""
+    import math
+
+    import torch
+
+    from smplify.body import load_body_model
+    from smplify.camera import Camera, project_points
+    from smplify.cli.main import main
+    from smplify.io.result_files import load_result
+
+    hf = load_body_model("anny-hands-face")
+    pose = torch.zeros(1, hf.num_pose_joints, 3)
+    pose[0, 30:] = 0.2  # every finger, jaw and eye bone bent a little
+    fu = torch.zeros(1, len(hf.face_unit_names))
+    fu[0, hf.face_unit_names.index("jawOpen")] = 0.6
+    cam = Camera.from_fov(640, 480, 55.0)
+    with torch.no_grad():
+        out = hf(pose, hf.shape_default[None], torch.tensor([[math.pi, 0.0, 0.0]]), torch.tensor([[0.0, 0.2, 2.5]]),
+                 layout="wholebody133", face_units=fu)
+    xy = project_points(out.keypoints, cam.K_tensor()[None])[0].numpy()
+    valid = np.broadcast_to(out.keypoint_valid.numpy().reshape(-1, 133)[0], (133,)).astype(float)
+    np.savetxt(tmp_path / "p.csv", np.c_[xy, valid], delimiter=",", fmt="%.3f")
+    cv2.imwrite(str(tmp_path / "a.jpg"), np.full((480, 640, 3), 128, np.uint8))
+    fast = [f for f in FAST if f != "--no-npz"]
+    assert main([str(tmp_path / "a.jpg"), "--keypoints", str(tmp_path / "p.csv"), "--layout", "wholebody133",
+                 "--model", "anny-hands-face", "--out", str(tmp_path / "o"), *fast]) == 0
+    doc = json.loads((tmp_path / "o" / "a" / "result.json").read_text())
+    _ok(validator, doc)
+    p = doc["people"][0]
+    assert doc["body_model"] == "anny-hands-face" and "whole_body" in doc["timings"]
+    assert len(p["hand_pose"]["left"]["joints"]) == 16 and len(p["face_units"]["values"]) == len(hf.face_unit_names)
+    assert np.abs(np.array(p["hand_pose"]["right"]["pose"])).max() > 0.02  # the fingers moved off rest
+    parts = p["hands_face_keypoints2d"]
+    assert len(parts["left_hand"]["joints"]) == 21 and len(parts["face"]["joints"]) == 68
+    with np.load(tmp_path / "o" / "a" / "result.npz") as z:
+        assert z["face_units"].shape == (1, len(hf.face_unit_names))
+    back, verts = load_result(tmp_path / "o" / "a")
+    assert back.face_unit_names == tuple(hf.face_unit_names)
+    np.testing.assert_allclose(back.people[0].face_units, p["face_units"]["values"], atol=1e-5)
+    # the mesh is rebuilt with the face units: the open jaw, not the neutral face
+    with torch.no_grad():
+        q = back.people[0]
+        t = lambda a: torch.as_tensor(np.asarray(a))[None]  # noqa: E731
+        neutral = hf(t(q.pose), t(q.shape), t(q.global_orient), t(q.transl), vertices=True).vertices[0].numpy()
+    assert np.abs(verts[0] - neutral).max() > 1e-3

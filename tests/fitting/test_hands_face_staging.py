@@ -1,0 +1,141 @@
+"""SMPLify-X mode (smplify.fitting.hands_face): who is fitted in it, and that the hands and face
+stages after the body's search really fit the fingers and the face units."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from smplify.body import load_body_model
+from smplify.camera import Camera, project_points
+from smplify.fitting.config import FitConfig, apply_overrides
+from smplify.fitting.fitter import fit_people
+from smplify.fitting.hands_face import part_classes, plan
+from smplify.keypoints import Keypoints2D, convert_layout
+
+# one hypothesis, no corpus starts: the body's search is short; the hands and face stages as shipped
+FAST = ["hypotheses.yaws_deg=0.0", "hypotheses.keep_yaws=1", "hypotheses.pose_inits=1", "hypotheses.retrieved=0",
+        "hypotheses.final_flips=0", "hypotheses.stage_keep=0,0,0,0"]
+LAYOUT = "blazepose33_hands_face468"  # what BlazePoseDetector(hands=True, face=True) gives
+
+
+@pytest.fixture(scope="module")
+def bodies():
+    return load_body_model("anny"), load_body_model("anny-hands-face")
+
+
+def test_only_a_model_with_fingers_and_face_is_fitted_in_smplifyx_mode(bodies):
+    anny, hf = bodies
+    cfg = FitConfig()
+    assert plan(anny, "wholebody133", cfg) is None  # the default model: body-only, as before
+    p = plan(hf, "wholebody133", cfg)
+    assert p.search_body is anny and p.body is hf and p.spec == "anny-hands-face"
+    assert p.classes == (1, 2)
+    assert plan(hf, "wholebody133", cfg.replace(face=False)).classes == (1,)
+    assert plan(hf, "wholebody133", cfg.replace(hands_face_model="off")) is None
+    on = plan(anny, "wholebody133", cfg.replace(hands_face_model="on"))
+    assert on.search_body is anny and on.body.name == "anny-hands-face"
+
+
+def test_part_classes_keep_the_feet_out_of_the_hands():
+    names = ["left_foot_index", "left_index", "left_index2", "right_thumb4", "mp_face0", "face-3", "nose",
+             "left_index_knuckle"]
+    assert part_classes(names).tolist() == [0, 1, 1, 1, 2, 2, 0, 0]
+
+
+def _scene(hf):
+    """One person on ``hf``: fingers bent to half their flexion range, jaw open, eyes closed."""
+    from smplify.priors.hand_prior import HandPrior
+
+    prior = HandPrior(hf)
+    pose = torch.zeros(1, hf.num_pose_joints, 3)
+    pose[0, 15] = torch.tensor([0.0, 0.0, -0.6])  # an elbow bent, so the arm is not at rest
+    local = torch.zeros(len(prior.rows), 3)
+    local[:, 0] = 0.5 * prior.hi[:, 0]
+    pose[0, prior.rows] = (prior.frames_t.transpose(-1, -2) @ local.unsqueeze(-1)).squeeze(-1)
+    fu = torch.zeros(1, len(hf.face_unit_names))
+    for u, v in (("jawOpen", 0.7), ("eyeBlinkLeft", 0.6), ("eyeBlinkRight", 0.6)):
+        fu[0, hf.face_unit_names.index(u)] = v
+    cam = Camera.from_fov(960, 1280, 50.0)
+    go, tr = torch.tensor([[math.pi, 0.0, 0.0]]), torch.tensor([[0.0, 0.3, 1.8]])
+    with torch.no_grad():
+        out = hf(pose, hf.shape_default[None], go, tr, layout=LAYOUT, face_units=fu)
+    xy = project_points(out.keypoints, cam.K_tensor()[None])[0].numpy().astype(np.float32)
+    conf = np.broadcast_to(out.keypoint_valid.numpy().reshape(-1, xy.shape[0])[0], (xy.shape[0],))
+    return prior, pose, fu, cam, Keypoints2D(LAYOUT, xy, conf.astype(np.float32).copy())
+
+
+def _finger_deg(prior, pose, truth) -> float:
+    import roma
+
+    a = roma.rotvec_to_rotmat(torch.as_tensor(pose)[prior.rows])
+    b = roma.rotvec_to_rotmat(truth[0, prior.rows])
+    return float(torch.rad2deg(roma.rotmat_geodesic_distance(a, b)).median())
+
+
+@pytest.fixture(scope="module")
+def fitted(bodies):
+    _, hf = bodies
+    prior, pose, fu, cam, kp = _scene(hf)
+    cfg = apply_overrides(FitConfig(), FAST)
+    return prior, pose, fu, cam, kp, cfg, fit_people(hf, [kp], cam, cfg)
+
+
+def test_fingers_and_face_units_are_fitted_after_the_body(fitted):
+    prior, pose, fu, _, _, _, res = fitted
+    p = res.people[0]
+    assert p.ok and res.body_model == "anny-hands-face" and "hands_face" in res.timings and "whole_body" in res.timings
+    assert p.pose.shape == (pose.shape[1], 3) and len(res.joint_names) == pose.shape[1] + 1
+    flat = _finger_deg(prior, np.zeros_like(p.pose), pose)
+    err = _finger_deg(prior, p.pose, pose)
+    assert err < 0.75 * flat, (err, flat)  # the fingers bend as the points say (27 against 45 degrees)
+    names = res.face_unit_names
+    assert p.face_units.shape == (len(names),)
+    assert p.face_units[names.index("jawOpen")] > 0.35
+    assert p.face_units[names.index("eyeBlinkLeft")] > 0.05  # 0.6: 2D shows a blink weakly (0.12)
+    # the units no point shows stay near neutral (the face prior)
+    rest = [i for i, n in enumerate(names) if not n.startswith(("jaw", "eyeBlink", "mouth"))]
+    assert np.median(np.abs(p.face_units[rest])) < 0.1
+    d = res.to_dict()["people"][0]
+    assert set(d["hand_pose"]) == {"left", "right"} and len(d["hand_pose"]["left"]["pose"]) == 16
+    assert set(d["hands_face_keypoints2d"]) == {"left_hand", "right_hand", "face"}
+
+
+def test_hand_and_face_points_fit_better_than_the_body_alone(bodies, fitted):
+    """The 2D error of the hand and face points: the staged fit against the same fit without
+    its hands and face stages (fingers at rest, face neutral)."""
+    _, hf = bodies
+    _, _, _, cam, kp, cfg, res = fitted
+    bare = fit_people(hf, [kp], cam, cfg.replace(hands_face_stages=()))
+    cls = part_classes(_joints(kp.layout))
+    err = {}
+    for r, name in ((res, "staged"), (bare, "bare")):
+        e = np.linalg.norm(r.people[0].keypoints2d_fit - kp.xy, axis=-1)
+        err[name] = {c: float(np.median(e[cls == c])) for c in (1, 2)}
+    assert err["staged"][1] < 0.6 * err["bare"][1] and err["staged"][2] < 0.8 * err["bare"][2], err
+    assert not np.any(bare.people[0].face_units)
+
+
+def _joints(layout):
+    from smplify.keypoints import get_layout
+
+    return get_layout(layout).joints
+
+
+def test_without_hand_or_face_points_the_stages_are_skipped(bodies):
+    anny, hf = bodies
+    _, _, _, cam, kp = _scene(hf)
+    xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, "coco17")
+    body_kp = Keypoints2D("coco17", xy.astype(np.float32), conf.astype(np.float32))
+    cfg = apply_overrides(FitConfig(), FAST)
+    res = fit_people(hf, [body_kp], cam, cfg)
+    p = res.people[0]
+    assert res.body_model == "anny-hands-face" and "hands_face" not in res.timings
+    assert not np.any(p.face_units) and not np.any(p.pose[30:])
+    # the body is the anny fit's, carried over
+    ref = fit_people(anny, [body_kp], cam, cfg).people[0]
+    np.testing.assert_array_equal(p.pose[:30], ref.pose)
+    np.testing.assert_array_equal(p.shape, ref.shape)
