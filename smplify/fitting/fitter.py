@@ -140,7 +140,7 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
             sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, images=[m for m, _ in idxs])
         else:
             sel_fit = hands_face.fit_selected_hands_face(body, plan, people, cams, cfg, priors,
-                                                         images=[m for m, _ in idxs])
+                                                         images=[m for m, _ in idxs], steps=IMAGE_STEPS)
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()

@@ -42,14 +42,14 @@ import torch
 from smplify.errors import ConfigError
 from smplify.fitting import search
 from smplify.fitting.core import stage_energy
-from smplify.fitting.init import keypoint_classes
+from smplify.fitting.init import part_classes
 from smplify.fitting.model_cache import per_model
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import FitProblem, choose_fit_layout, prepare_problem, rest_keypoints
 from smplify.fitting.search import Hypotheses, Search, Selection
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout, layout_mapping
 
-__all__ = ["MODES", "MIN_POINTS", "HandsFacePlan", "plan", "has_points", "part_classes", "body_layout", "carry_params",
+__all__ = ["MODES", "MIN_POINTS", "HandsFacePlan", "plan", "has_points", "body_layout", "carry_params",
            "switch", "body_view", "fit_selected_hands_face"]
 
 #: ``FitConfig.hands_face_model`` values.
@@ -84,15 +84,6 @@ class HandsFacePlan:
 def _fitted_classes(layout: str, cfg) -> tuple[int, ...]:
     present = set(part_classes(get_layout(layout).joints).tolist())
     return tuple(c for c, on in ((1, cfg.hands), (2, cfg.face is not False)) if on and c in present)
-
-
-def part_classes(names) -> np.ndarray:
-    """``(K,)`` int: 0 body, 1 finger points, 2 face points, as the hands and face stages weight
-    them: :func:`~smplify.fitting.init.keypoint_classes` with the feet's ``*_foot_index`` and the
-    knuckles counted as body points (a BlazePose foot point is no finger)."""
-    cls = keypoint_classes(names)
-    body = np.array([n.endswith(("knuckle", "foot_index")) for n in names], bool)
-    return np.where(body, 0, cls)
 
 
 def body_layout(body, layout: str) -> str:
@@ -223,16 +214,16 @@ def body_view(stage):
 
 
 def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D], cameras, cfg,
-                            priors: PriorSet | None = None, images: Sequence[int] | None = None) -> Selection:
+                            priors: PriorSet | None = None, images: Sequence[int] | None = None, *,
+                            steps: Sequence = ()) -> Selection:
     """:func:`smplify.fitting.fitter.fit_selected` in SMPLify-X mode (see the module doc): ``P``
     people, each with its camera, in one batch; the selection holds the plan's body's
-    parameters (``face_units`` included where it has them); ``images``: as for ``fit_selected``."""
-    from smplify.fitting.fitter import IMAGE_STEPS
-
+    parameters (``face_units`` included where it has them); ``images``: as for ``fit_selected``;
+    ``steps``: the body's search (:data:`smplify.fitting.fitter.IMAGE_STEPS`)."""
     s = Search(p.search_body, cfg, priors if p.search_body is body else None, people, cameras, p.body_layout)
     s.images = list(images) if images is not None else [0] * len(people)
     h = search.starts(s)
-    for step in IMAGE_STEPS:
+    for step in steps:
         h = step(s, h)
     rows = search.lowest_per_person(h.energy, min(cfg.hands_face_keep, h.per_person))
     h = dataclasses.replace(h.take(rows, {k: v[rows] for k, v in h.params.items()}), before_flips=None)

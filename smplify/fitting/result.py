@@ -256,7 +256,7 @@ def _part_keypoints(lay, p: "PersonFit", valid: np.ndarray) -> dict | None:
     """The input layout's hand and face points, input and fit side by side:
     ``{"left_hand"|"right_hand"|"face": {"joints", "input_xy", "input_conf", "fit_xy", "valid"}}``
     (the parts the layout has), or ``None`` for a layout with neither."""
-    from smplify.fitting.hands_face import part_classes
+    from smplify.fitting.init import part_classes
 
     cls = part_classes(lay.joints)
     parts = {"left_hand": (cls == 1) & np.char.startswith(np.array(lay.joints), "left"),

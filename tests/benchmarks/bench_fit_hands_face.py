@@ -91,7 +91,8 @@ def run(args) -> None:
     from smplify.body import load_body_model
     from smplify.fitting.config import FitConfig, apply_overrides
     from smplify.fitting.fitter import fit_people
-    from smplify.fitting.hands_face import body_layout, part_classes
+    from smplify.fitting.hands_face import body_layout
+    from smplify.fitting.init import part_classes
     from smplify.keypoints import Keypoints2D, convert_layout, get_layout
     from smplify.priors.hand_prior import HandPrior
 

@@ -13,7 +13,8 @@ from smplify.body import load_body_model
 from smplify.camera import Camera, project_points
 from smplify.fitting.config import FitConfig, apply_overrides
 from smplify.fitting.fitter import fit_people
-from smplify.fitting.hands_face import part_classes, plan
+from smplify.fitting.hands_face import plan
+from smplify.fitting.init import part_classes
 from smplify.keypoints import Keypoints2D, convert_layout
 
 # one hypothesis, no corpus starts: the body's search is short; the hands and face stages as shipped
