@@ -362,10 +362,10 @@ class FitConfig:
         hands: fit hand keypoints when the input and the body model have them (SMPLify-X mode).
         face: fit face keypoints likewise; ``None`` (the default): in SMPLify-X mode's stages only
             (:mod:`smplify.fitting.hands_face`), not in the body's stages.
-        hands_face_model: ``"auto"``: images whose keypoints have hands or face points to fit
-            are fitted in SMPLify-X mode, on the body's model with fingers and a face (anny ->
-            ``anny-hands-face``; :mod:`smplify.fitting.hands_face`); ``"on"``: on that model
-            whatever the keypoints; ``"off"``: on the given body only.
+        hands_face_model: ``"auto"``: a body model with fingers and a face over a body model
+            (``anny-hands-face``) is fitted in SMPLify-X mode (:mod:`smplify.fitting.hands_face`),
+            any other body alone; ``"on"``: also ``anny``, on ``anny-hands-face`` (the result
+            names it); ``"off"``: the given body alone, whatever it is.
         hands_face_stages: in SMPLify-X mode, the stages run on the hands-face body after the
             body's search (:data:`HANDS_FACE_STAGES`).
         hands_face_keep: each person's hypotheses (of lowest energy at the end of the body's

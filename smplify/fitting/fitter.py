@@ -2,8 +2,9 @@
 
 Every person is fitted under every hypothesis (orientations, corpus starts, limb flips: the
 steps of :mod:`smplify.fitting.search`) in one batch; the hypothesis with the lowest final
-energy wins. Images with hand or face keypoints are fitted in SMPLify-X mode
-(:mod:`smplify.fitting.hands_face`: their results name the model with fingers and a face). Keypoints are matched by joint name: when the body regresses the input layout it
+energy wins. A body model with fingers and a face over a body model (``anny-hands-face``) is
+fitted in SMPLify-X mode (:mod:`smplify.fitting.hands_face`: the search on the body model, then
+the hands and face stages). Keypoints are matched by joint name: when the body regresses the input layout it
 is used directly, else the input is converted (by name) to the body layout that shares the most
 joints with it.
 """

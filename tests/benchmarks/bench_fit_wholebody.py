@@ -1,6 +1,11 @@
 """SMPLify-X mode on real photos: the shared COCO-WholeBody annotations fitted through the CLI.
 
     python tests/benchmarks/bench_fit_wholebody.py [--reps 1] [--images 785,40083,...] [-- SMPLIFY_FLAGS ...]
+    python tests/benchmarks/bench_fit_wholebody.py --picture samples/results/skier_hands_face.jpg
+
+``--picture``: the skier (``000000000785.jpg``, CC BY 2.0, shippable with credit) cropped to its
+person and enlarged 3x, fitted with ``--model anny-hands-face`` to its COCO-WholeBody points
+(right hand and face annotated); the crop beside the overlay, head and right hand.
 
 Needs ``../shared`` (evaluation-only photos: nothing is written outside a temporary folder).
 Each photo is fitted by three whole ``smplify`` processes, as a user runs them, in turn:
@@ -142,14 +147,44 @@ def run(args) -> None:
           + f" (x{statistics.median(totals[MODELS[0]]) / statistics.median(totals[MODELS[2]]):.2f})")
 
 
+def picture(path: Path) -> None:
+    """The close-up of ``--picture`` (see the module doc)."""
+    import cv2
+
+    a = next(x for x in json.loads(ANN.read_text())["annotations"] if x["image_id"] == 785)
+    k = np.concatenate([np.array(a[f], float).reshape(-1, 3) for f in
+                        ("keypoints", "foot_kpts", "face_kpts", "lefthand_kpts", "righthand_kpts")])
+    x, y, w, h = a["bbox"]
+    x0, y0, s = max(int(x - 20), 0), max(int(y - 20), 0), 3.0
+    img = cv2.imread(str(SHARED / "000000000785.jpg"))
+    crop = cv2.resize(img[y0:int(y + h + 20), x0:int(x + w + 20)], None, fx=s, fy=s, interpolation=cv2.INTER_CUBIC)
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        cv2.imwrite(str(t / "skier_close.jpg"), crop)
+        conf = (k[:, 2] > 0).astype(float)
+        np.savetxt(t / "p.csv", np.c_[(k[:, :2] - [x0, y0]) * s * conf[:, None], conf], delimiter=",", fmt="%.2f")
+        subprocess.run([str(Path(sys.executable).parent / "smplify"), str(t / "skier_close.jpg"), "--keypoints",
+                        str(t / "p.csv"), "--layout", "wholebody133", "--model", "anny-hands-face", "--out", str(t / "o")],
+                       check=True, capture_output=True, env={**os.environ, "PYOPENGL_PLATFORM": "osmesa"})
+        over = cv2.imread(str(t / "o" / "skier_close" / "overlay.png"))
+    both = cv2.hconcat([crop[30:600, 30:650], over[30:600, 30:650]])
+    cv2.imwrite(str(path), cv2.resize(both, None, fx=0.6, fy=0.6, interpolation=cv2.INTER_AREA),
+                [cv2.IMWRITE_JPEG_QUALITY, 85])
+    print(f"wrote {path}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--reps", type=int, default=1, help="fit every photo this many times per model (timing)")
     ap.add_argument("--images", default="", help="comma-separated COCO image ids (default: all four)")
+    ap.add_argument("--picture", type=Path, default=None, help="write the close-up JPEG here instead")
     ap.add_argument("flags", nargs="*", help="smplify fit flags for both models (after --)")
     args = ap.parse_args(argv)
     if not ANN.exists():
         print(f"skipped: {ANN} not found (needs ../shared)")
+        return 0
+    if args.picture:
+        picture(args.picture)
         return 0
     run(args)
     return 0
