@@ -7,15 +7,19 @@ in :mod:`smplify.detectors`, priors in :mod:`smplify.priors`, files in :mod:`smp
 :mod:`smplify.errors`.
 """
 
-from smplify.errors import SmplifyError
-from smplify.util import roma_import
+from smplify.util import offline
+
+offline.install()  # before anything can load onnxruntime: see smplify/util/offline.py
+
+from smplify.errors import SmplifyError  # noqa: E402
+from smplify.util import roma_import  # noqa: E402
 
 roma_import.install()  # roma without torch._dynamo: about 0.9 s off every process's start
 
 
 def __getattr__(name):
     # fit_image / fit_keypoints import torch and the fitter: load them on first use only.
-    if name in ("fit_image", "fit_keypoints"):
+    if name in ("fit_image", "fit_images", "fit_keypoints"):
         from smplify import api
 
         return getattr(api, name)
@@ -32,4 +36,4 @@ def __getattr__(name):
 
 __version__ = "0.1.0"
 
-__all__ = ["SmplifyError", "__version__", "fit_image", "fit_keypoints", "fit_video", "fit_videos", "register_scan"]
+__all__ = ["SmplifyError", "__version__", "fit_image", "fit_images", "fit_keypoints", "fit_video", "fit_videos", "register_scan"]

@@ -20,7 +20,7 @@ from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-from smplify.errors import ConfigError, OutputError, SmplifyError
+from smplify.errors import ConfigError, NoUsableKeypointsError, OutputError, SmplifyError
 
 __all__ = ["add_arguments", "run"]
 
@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="body model: anny (default), smpl:PATH, smplh:PATH, smplx:PATH")
     parser.add_argument("--batch", type=int, default=16, metavar="N",
                         help="photos fitted together as one batch, at most (default 16; 1 = one by one; "
-                             "the fits are the same either way)")
+                             "batched fits reach the same quality, not the same bits)")
     parser.add_argument("--timings", action="store_true",
                         help="print where the run's time went (start-up, detect, fit, write, render) on stderr")
     from smplify.cli.detect_command import add_detector_arguments
@@ -80,6 +80,7 @@ def run_photos(args: argparse.Namespace) -> int:
     from smplify.cli.detect_command import collect_images, detector_options, output_stems
     from smplify.cli.fit_flags import config_from_args, ranking_from_args
     from smplify.io.options import OutputOptions
+    from smplify.util.out_paths import inside
 
     if args.layout and not args.keypoints:
         raise ConfigError("--layout describes a --keypoints file; give --keypoints FILE too")
@@ -111,7 +112,8 @@ def run_photos(args: argparse.Namespace) -> int:
             report.arrived()
             if fit.error is not None and (isinstance(fit.error, OutputError) or len(images) == 1):
                 raise fit.error
-            job = None if fit.error is not None else pool.submit(_write, fit, Path(args.out) / stem, args, opts, report)
+            job = None if fit.error is not None else pool.submit(_write, fit, inside(args.out, Path(args.out) / stem),
+                                                                 args, opts, report)
             pending.append((fit, job))
             while pending and (pending[0][1] is None or pending[0][1].done()):
                 report.done(*pending.popleft())
@@ -140,6 +142,7 @@ class _Report:
 
     def __init__(self, args: argparse.Namespace, n: int, t_main: float) -> None:
         self.args, self.n, self.t_main, self.fails = args, n, t_main, 0
+        self.fail_codes: set[int] = set()
         self.io: dict[str, float] = {}
         self.fit = self.detect = 0.0
         self.t_first_fit: float | None = None
@@ -172,6 +175,7 @@ class _Report:
         msg = str(fit.error)
         self._print(f"smplify: error: {msg if str(fit.path) in msg else f'{fit.path}: {msg}'}", err=True)
         self.fails += 1
+        self.fail_codes.add(int(getattr(fit.error, "exit_code", 1)))
         if self.bar is not None:
             self.bar.update(1)
 
@@ -209,7 +213,10 @@ class _Report:
         if self.fails:
             print(f"smplify: {self.fails} of {self.n} images failed; the others were written to {self.args.out}",
                   file=sys.stderr)
-        return 1 if self.fails else 0
+        if not self.fails:
+            return 0
+        # Every failure of one kind with its own status (all images' keypoints unusable: 3) keeps it.
+        return self.fail_codes.pop() if len(self.fail_codes) == 1 else 1
 
 
 def _built_ahead(factory):
@@ -267,7 +274,11 @@ def _check_keypoint_settings(args: argparse.Namespace, images: list[Path]):
 
         source = api.people_source(keypoints=args.keypoints, layout=args.layout, mask=args.mask)
         if images and Path(args.keypoints).is_file():  # one file for all images: a malformed file fails once
-            source()(None, str(images[0]))
+            try:
+                source()(None, str(images[0]))
+            except NoUsableKeypointsError:
+                if len(images) == 1:
+                    raise  # else the other images may have usable entries: each image reports its own
         if len(images) > 1 and not Path(args.keypoints).is_dir():
             print("smplify: note: one --keypoints file for several images: each image takes its own "
                   "entries from it", file=sys.stderr)

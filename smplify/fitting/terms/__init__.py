@@ -17,8 +17,11 @@ from smplify.fitting.terms.floor import Floor
 from smplify.fitting.terms.gravity import Gravity
 from smplify.fitting.terms.hand_prior import HandPriorTerm
 from smplify.fitting.terms.height import Height
+from smplify.fitting.terms.model_to_scan import ModelToScan
 from smplify.fitting.terms.pose_prior import PosePrior, l2_pose_energy
 from smplify.fitting.terms.reprojection import Reprojection, geman_mcclure, reprojection_energy
+from smplify.fitting.terms.scan_landmarks import ScanLandmarks
+from smplify.fitting.terms.scan_to_model import ScanToModel
 from smplify.fitting.terms.shape_prior import ShapePriorTerm
 from smplify.fitting.terms.smoothness import Smoothness
 
@@ -27,6 +30,7 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
 
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
 BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
-                 BoneDirections, Height, Floor, HandPriorTerm, FacePriorTerm)
+                 BoneDirections, Height, Floor, ScanToModel, ModelToScan, ScanLandmarks,
+                 HandPriorTerm, FacePriorTerm)
 for _t in BUILTIN_TERMS:
     register(_t)

@@ -3,19 +3,22 @@
 The scan-to-model distance of a scan point is its distance to the closest point of the model's
 *surface* (a triangle), not to the nearest vertex: anny's triangles are about 1 cm across, so a
 nearest-vertex distance would floor every residual at a few millimetres. Candidates come from a
-``scipy.spatial.cKDTree`` over the posed triangles' centroids (detached, rebuilt once per
-correspondence round); the exact closest point on each candidate (Ericson, "Real-Time Collision
-Detection", 2005, section 5.1.5) is computed in torch, so its distance is differentiable in the
-mesh vertices. Lengths are metres.
+``scipy.spatial.cKDTree`` over the posed mesh's vertices (the triangles around each point's
+nearest vertices, detached, found once per correspondence round); the exact closest point on
+each candidate (Ericson, "Real-Time Collision Detection", 2005, section 5.1.5) is computed in
+torch, so its distance is differentiable in the mesh vertices. Lengths are metres.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
-__all__ = ["closest_point_on_triangles", "candidate_triangles", "point_to_surface_d2"]
+__all__ = ["closest_point_on_triangles", "triangle_barycentrics", "vertex_faces", "candidate_triangles",
+           "ring_triangles", "ring_candidates", "point_to_surface_d2", "SurfaceHit"]
 
 
 def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -91,19 +94,72 @@ def vertex_faces(faces: np.ndarray, num_vertices: int) -> np.ndarray:
 
 
 def candidate_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, k: int = 2,
-                        vf: np.ndarray | None = None) -> np.ndarray:
+                        vf: np.ndarray | None = None, width: int | None = None) -> np.ndarray:
     """Candidate triangles of each point: those around its ``k`` nearest vertices (the closest
     triangle of a body mesh with near-uniform triangles is almost always among them).
 
     Args:
         points: ``(N, 3)``; vertices: ``(V, 3)`` one posed mesh; faces ``(F, 3)``;
         vf: :func:`vertex_faces` of ``faces`` (computed when not given).
+        width: keep each point's distinct candidates, padded (by repeating its first) or cut
+            to ``width`` columns; ``None`` keeps all ``k * m`` (repeats included).
     Returns:
-        ``(N, k * m)`` int64 triangle indices.
+        ``(N, width or k * m)`` int64 triangle indices.
     """
     vf = vertex_faces(faces, len(vertices)) if vf is None else vf  # faces may be None with vf
     _, nn = cKDTree(vertices).query(points, k=k)
-    return vf[nn.reshape(len(points), k)].reshape(len(points), -1)
+    cand = vf[nn.reshape(len(points), k)].reshape(len(points), -1)
+    if width is None:
+        return cand
+    # distinct per row: sort, push repeats to the end, keep the first ``width``
+    c = np.sort(cand, 1)
+    big = np.iinfo(np.int64).max
+    c[:, 1:][c[:, 1:] == c[:, :-1]] = big
+    c = np.sort(c, 1)[:, :width]
+    if c.shape[1] < width:
+        c = np.concatenate([c, np.full((len(c), width - c.shape[1]), big)], 1)
+    return np.where(c == big, c[:, :1], c)
+
+
+def ring_triangles(vertices: np.ndarray, faces: np.ndarray, width: int = 16) -> np.ndarray:
+    """``(V, width)`` each vertex's candidate triangles: those around it and around its
+    neighbours (its two-ring), the ``width`` whose centroids are nearest to it on the mesh
+    ``vertices`` ``(V, 3)`` (a rest mesh: the table holds for every pose), padded by repeating
+    the nearest. With it a point's candidates need one nearest-vertex query
+    (:func:`ring_candidates`) and no per-point sorting."""
+    f = np.asarray(faces, np.int64)
+    V = len(vertices)
+    vf = vertex_faces(f, V)                                   # (V, m) padded
+    nb = f[vf].reshape(V, -1)                                 # the 1-ring's vertices (with repeats)
+    two = vf[nb].reshape(V, -1)                               # triangles around them
+    cen = np.asarray(vertices, np.float64)[f].mean(1)
+    d = np.linalg.norm(cen[two] - np.asarray(vertices, np.float64)[:, None], axis=-1)
+    # distinct per row, nearest first
+    order = np.lexsort((d, two), axis=1)
+    t, dd = np.take_along_axis(two, order, 1), np.take_along_axis(d, order, 1)
+    dup = np.zeros_like(t, bool)
+    dup[:, 1:] = t[:, 1:] == t[:, :-1]
+    dd = np.where(dup, np.inf, dd)
+    keep = np.argsort(dd, axis=1, kind="stable")[:, :width]
+    t, dd = np.take_along_axis(t, keep, 1), np.take_along_axis(dd, keep, 1)
+    return np.where(np.isfinite(dd), t, t[:, :1])
+
+
+def ring_candidates(points: np.ndarray, vertices: np.ndarray, table: np.ndarray) -> np.ndarray:
+    """``(N, width)`` candidate triangles of ``points`` ``(N, 3)`` on the posed mesh ``vertices``:
+    the :func:`ring_triangles` ``table`` row of each point's nearest vertex."""
+    _, nn = cKDTree(vertices).query(points, k=1)
+    return table[nn]
+
+
+class SurfaceHit(NamedTuple):
+    """:func:`point_to_surface_d2`'s answer: ``d2 (B, N)`` m^2 (differentiable), ``closest (B, N,
+    3)`` (differentiable), ``outside (B, N)`` bool: the point lies on the outer side of its
+    closest triangle (counter-clockwise triangles facing out, as a body model's are)."""
+
+    d2: torch.Tensor
+    closest: torch.Tensor
+    outside: torch.Tensor
 
 
 def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: torch.Tensor,
@@ -121,7 +177,7 @@ def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: tor
         faces: ``(F, 3)`` long.
         cand: ``(B, N, k)`` long candidate triangles (:func:`candidate_triangles`).
     Returns:
-        ``(d2 (B, N), closest (B, N, 3))``.
+        :class:`SurfaceHit` ``(d2, closest, outside)``.
     """
     B, N, k = cand.shape
     if points.dim() == 2:
@@ -135,8 +191,11 @@ def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: tor
         tri = cand.gather(-1, best).squeeze(-1)                                 # (B, N)
         c0 = corners.gather(2, best[..., None, None].expand(B, N, 1, 3, 3)).squeeze(2)
         vw = triangle_barycentrics(points.detach(), c0[..., 0, :], c0[..., 1, :], c0[..., 2, :])
+        normal = torch.linalg.cross(c0[..., 1, :] - c0[..., 0, :], c0[..., 2, :] - c0[..., 0, :])
+        q0 = c0[..., 0, :] + (c0[..., 1, :] - c0[..., 0, :]) * vw[..., :1] + (c0[..., 2, :] - c0[..., 0, :]) * vw[..., 1:]
+        outside = ((points.detach() - q0) * normal).sum(-1) > 0
     f = faces[tri]                                                              # (B, N, 3)
     a, b, c = (vertices[bidx[..., 0], f[..., i]] for i in range(3))
     qb = a + (b - a) * vw[..., :1] + (c - a) * vw[..., 1:]
     d2 = ((qb - points) ** 2).sum(-1)
-    return d2, qb
+    return SurfaceHit(d2, qb, outside)
