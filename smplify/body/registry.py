@@ -15,7 +15,7 @@ import torch
 from smplify.body.base import BodyModel
 from smplify.errors import ConfigError
 
-__all__ = ["load_body_model", "clear_body_model_cache", "hands_face_spec"]
+__all__ = ["load_body_model", "clear_body_model_cache", "hands_face_spec", "base_spec"]
 
 _MODELS: dict[tuple[str, str], BodyModel] = {}
 _LOCK = threading.Lock()
@@ -61,6 +61,12 @@ def hands_face_spec(spec: str) -> str:
     """The model spec to use when hands or face are fitted: ``"anny"`` -> ``"anny-hands-face"``;
     other specs as they are (an SMPL-X file already has fingers and a face)."""
     return "anny-hands-face" if spec.strip().lower() == "anny" else spec
+
+
+def base_spec(spec: str) -> str:
+    """The body model a hands-face model extends: ``"anny-hands-face"`` -> ``"anny"`` (its first
+    joints and its shape are anny's); other specs as they are."""
+    return "anny" if spec.strip().lower() == "anny-hands-face" else spec
 
 
 def clear_body_model_cache() -> None:
