@@ -72,8 +72,8 @@ def read_keypoint_array(path: str | os.PathLike, layout: str, kind: str | None =
     if kind == "npy":
         try:
             arr = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as e:
-            raise KeypointFormatError(f"{path}: not a readable .npy array ({e})") from None
+        except Exception as e:  # noqa: BLE001 -- a corrupt header raises OSError, ValueError, EOFError, TokenError...
+            raise KeypointFormatError(f"{path}: not a readable .npy array ({type(e).__name__}: {e})") from None
         if not np.issubdtype(arr.dtype, np.number):
             raise KeypointFormatError(f"{path}: array of dtype {arr.dtype}, expected numbers")
         if arr.ndim == 2:

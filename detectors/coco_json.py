@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from smplify.detectors.base import Detector, sort_people, note_unusable
-from smplify.detectors.json_util import as_triplets, confidence_floor, image_key, load_json
+from smplify.detectors.json_util import as_triplets, confidence_floor, image_key, load_json, malformed
 from smplify.errors import ConfigError, KeypointFormatError
 from smplify.keypoints import Keypoints2D, get_layout
 
@@ -64,6 +64,12 @@ class CocoJsonReader(Detector):
         self.path = Path(path)
         self.min_conf = float(min_conf)
         data = load_json(self.path)
+        with malformed(self.path, "COCO keypoints file"):
+            self._index(data, layout)
+        self._cache: dict[str, list[Keypoints2D]] = {}
+
+    def _index(self, data, layout: str | None) -> None:
+        """Index the parsed document's annotations by image name (see :meth:`match`)."""
         if not isinstance(data, dict) or not isinstance(data.get("annotations"), list) \
                 or not isinstance(data.get("images"), list):
             raise KeypointFormatError(f"{self.path}: not a COCO keypoints file (expected an object with "
@@ -95,7 +101,6 @@ class CocoJsonReader(Detector):
             if name is None:
                 continue
             self._by_name[name].append(a)
-        self._cache: dict[str, list[Keypoints2D]] = {}
 
     @staticmethod
     def _keypoint_order(categories) -> np.ndarray | None:
@@ -176,7 +181,8 @@ class CocoJsonReader(Detector):
             return []
         if key not in self._cache:
             entries = self._by_name.get(key, [])
-            people = [p for p in (self._person(a) for a in entries) if p is not None]
+            with malformed(self.path, "COCO keypoints file"):
+                people = [p for p in (self._person(a) for a in entries) if p is not None]
             self._cache[key] = (sort_people(people), len(entries) - len(people))
         people, dropped = self._cache[key]
         note_unusable(dropped)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -10,7 +11,7 @@ import numpy as np
 
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError
 
-__all__ = ["load_json", "as_triplets", "image_key", "require_image_path", "confidence_floor"]
+__all__ = ["load_json", "malformed", "as_triplets", "image_key", "require_image_path", "confidence_floor"]
 
 
 def load_json(path: str | os.PathLike):
@@ -33,6 +34,25 @@ def load_json(path: str | os.PathLike):
         raise KeypointFormatError(
             f"{p} is not valid JSON: line {e.lineno}, column {e.colno}: {e.msg}; fix or regenerate the file"
         ) from None
+    except (ValueError, RecursionError) as e:  # an integer of over 4300 digits; nesting deeper than ~1000
+        raise KeypointFormatError(f"{p}: JSON the parser refuses ({type(e).__name__}: {e}); "
+                                  f"fix or regenerate the file") from None
+
+
+# Wrong types deep inside a file that parses (a number where a list belongs, a string for a layout,
+# a list as a frame id) surface as these; the readers check what they can name and this catches the rest.
+_MALFORMED = (TypeError, ValueError, KeyError, IndexError, AttributeError, RecursionError, OverflowError)
+
+
+@contextlib.contextmanager
+def malformed(path: str | os.PathLike, what: str):
+    """Turn a type or value error while reading ``path`` into one :class:`KeypointFormatError`
+    naming the file (``what``: the format, e.g. "COCO keypoints file")."""
+    try:
+        yield
+    except _MALFORMED as e:
+        raise KeypointFormatError(f"{path}: malformed {what} ({type(e).__name__}: {str(e)[:120]}); "
+                                  f"fix or regenerate the file") from None
 
 
 def as_triplets(values, k: int, *, path: str | os.PathLike, what: str) -> tuple[np.ndarray, np.ndarray]:

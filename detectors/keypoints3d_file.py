@@ -35,6 +35,7 @@ import numpy as np
 from smplify.errors import InputFileError, KeypointFormatError, LayoutError
 from smplify.keypoints import Keypoints2D, Keypoints3D, get_layout
 from smplify.keypoints.points3d import FRAMES
+from smplify.detectors.json_util import malformed
 
 __all__ = ["Keypoints3DEntry", "Keypoints3DFile", "read_keypoints3d", "attach_points3d", "FORMAT_NAME"]
 
@@ -97,6 +98,8 @@ def _entry(path, layout: str, frame: str, scale: float, xyz, conf, bbox, where: 
 
 
 def _settings(path, layout, frame, units) -> tuple[str, str, float]:
+    if not isinstance(layout, str) or not isinstance(frame, str) or not isinstance(units, str):
+        _fail(path, "layout, frame and units must be strings")
     try:
         lay = get_layout(layout).name
     except LayoutError as e:
@@ -120,6 +123,12 @@ def _read_json(path: Path) -> Keypoints3DFile:
                     f"see smplify.detectors.keypoints3d_file for the format")
     if "layout" not in doc:
         _fail(path, 'has no "layout" (the layout name of its points, e.g. "h36m17")')
+    with malformed(path, "3D keypoint file"):
+        return _entries(path, doc)
+
+
+def _entries(path: Path, doc: dict) -> Keypoints3DFile:
+    """The people of a parsed 3D keypoint JSON document."""
     lay, frame, scale = _settings(path, doc["layout"], doc.get("frame", "unknown"), doc.get("units", "m"))
     by_key, by_index = {}, []
     for key in sorted(doc["images"]):
@@ -143,9 +152,11 @@ def _read_npy(path: Path, layout, frame, units) -> Keypoints3DFile:
     lay, frame, scale = _settings(path, layout, frame, units)
     try:
         arr = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as e:
-        raise InputFileError(f"cannot read 3D keypoint file {str(path)!r}: {e}") from None
+    except Exception as e:  # noqa: BLE001 -- a corrupt header raises OSError, ValueError, EOFError, TokenError...
+        raise InputFileError(f"cannot read 3D keypoint file {str(path)!r}: {type(e).__name__}: {e}") from None
     k = len(get_layout(lay))
+    if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        _fail(path, f"holds an array of dtype {arr.dtype}, expected numbers")
     if arr.ndim < 2 or arr.ndim > 4 or arr.shape[-2:] not in ((k, 3), (k, 4)):
         _fail(path, f"has shape {list(arr.shape)}; layout {lay} needs (K, 3|4), (P, K, 3|4) or "
                     f"(F, P, K, 3|4) with K = {k}")

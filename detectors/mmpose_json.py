@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from smplify.detectors.base import Detector, sort_people, note_unusable
-from smplify.detectors.json_util import confidence_floor, load_json, require_image_path
+from smplify.detectors.json_util import confidence_floor, load_json, malformed, require_image_path
 from smplify.errors import ConfigError, InputFileError, KeypointFormatError, LayoutError
 from smplify.keypoints import Keypoints2D, get_layout
 
@@ -127,37 +127,44 @@ class MMPoseJsonReader(Detector):
         """``(payload, dataset layout)``: payload is a list of instances or a dict frame_id -> list."""
         if f not in self._cache:
             data = load_json(f)
-            lay = None
-            if isinstance(data, dict):
-                meta = data.get("meta_info") or {}
-                ds = str(meta.get("dataset_name", "")).lower() if isinstance(meta, dict) else ""
-                lay = DATASET_LAYOUTS.get(ds)
-                if "instance_info" in data:
-                    data = data["instance_info"]
-                elif "instances" in data:
-                    data = data["instances"]
-                elif "predictions" in data:  # MMPoseInferencer results dict: batches of instance lists
-                    preds = data["predictions"]
-                    data = preds[0] if isinstance(preds, list) and len(preds) == 1 else preds
-                else:
-                    raise KeypointFormatError(f"{f}: not an MMPose prediction file (expected a list of instances, "
-                                              f"or an object with 'instance_info' or 'instances')")
-            if isinstance(data, list) and data and isinstance(data[0], dict) and "frame_id" in data[0]:
-                frames = {}
-                for e in data:
-                    if not isinstance(e, dict) or "frame_id" not in e:
-                        raise KeypointFormatError(f"{f}: instance_info mixes frames and instances")
-                    frames[int(e["frame_id"])] = e.get("instances", [])
-                data = frames
-            elif isinstance(data, list) and data and all(isinstance(e, list) for e in data):
-                data = dict(enumerate(data))  # a list of per-frame instance lists, frame 0 first
-            elif not isinstance(data, list):
-                raise KeypointFormatError(f"{f}: not an MMPose prediction file (expected a list of instances)")
-            self._cache[f] = (data, lay)
+            with malformed(f, "MMPose prediction file"):
+                self._cache[f] = self._index(f, data)
         return self._cache[f]
 
+    @staticmethod
+    def _index(f: Path, data):
+        """``(payload, dataset layout)`` of a parsed document (see :meth:`_load`)."""
+        lay = None
+        if isinstance(data, dict):
+            meta = data.get("meta_info") or {}
+            ds = str(meta.get("dataset_name", "")).lower() if isinstance(meta, dict) else ""
+            lay = DATASET_LAYOUTS.get(ds)
+            if "instance_info" in data:
+                data = data["instance_info"]
+            elif "instances" in data:
+                data = data["instances"]
+            elif "predictions" in data:  # MMPoseInferencer results dict: batches of instance lists
+                preds = data["predictions"]
+                data = preds[0] if isinstance(preds, list) and len(preds) == 1 else preds
+            else:
+                raise KeypointFormatError(f"{f}: not an MMPose prediction file (expected a list of instances, "
+                                          f"or an object with 'instance_info' or 'instances')")
+        if isinstance(data, list) and data and isinstance(data[0], dict) and "frame_id" in data[0]:
+            frames = {}
+            for e in data:
+                if not isinstance(e, dict) or "frame_id" not in e:
+                    raise KeypointFormatError(f"{f}: instance_info mixes frames and instances")
+                frames[int(e["frame_id"])] = e.get("instances", [])
+            data = frames
+        elif isinstance(data, list) and data and all(isinstance(e, list) for e in data):
+            data = dict(enumerate(data))  # a list of per-frame instance lists, frame 0 first
+        elif not isinstance(data, list):
+            raise KeypointFormatError(f"{f}: not an MMPose prediction file (expected a list of instances)")
+        return data, lay
+
     def _parse(self, instances, dataset_layout, source) -> list[Keypoints2D]:
-        people = parse_mmpose_instances(instances, self._layout or dataset_layout, source, min_conf=self.min_conf)
+        with malformed(source, "MMPose prediction file"):
+            people = parse_mmpose_instances(instances, self._layout or dataset_layout, source, min_conf=self.min_conf)
         if people:
             self.layout = people[0].layout
         return people

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from smplify.detectors.base import Detector, sort_people, note_unusable
-from smplify.detectors.json_util import image_key, load_json
+from smplify.detectors.json_util import image_key, load_json, malformed
 from smplify.errors import ConfigError, KeypointFormatError
 from smplify.keypoints import Keypoints2D
 
@@ -39,24 +39,25 @@ class MpiiJsonReader(Detector):
         if not isinstance(data, list):
             raise KeypointFormatError(f"{self.path}: not an MPII-style file (expected a list of "
                                       f"{{image, joints, joints_vis}} objects)")
-        self._by_name: dict[str, list[Keypoints2D]] = {}
-        self._unusable: dict[str, int] = {}  # image key -> entries with no labelled joint
-        for i, e in enumerate(data):
-            if not isinstance(e, dict) or "image" not in e or "joints" not in e:
-                raise KeypointFormatError(f"{self.path}: entry {i} lacks 'image' or 'joints'")
-            try:
-                xy = np.asarray(e["joints"], dtype=np.float32)
-                vis = np.asarray(e.get("joints_vis", np.ones(len(xy))), dtype=np.float32).reshape(-1)
-            except (TypeError, ValueError):
-                raise KeypointFormatError(f"{self.path}: entry {i} has non-numeric joints") from None
-            if xy.shape != (16, 2) or vis.shape != (16,):
-                raise KeypointFormatError(f"{self.path}: entry {i} has joints of shape {xy.shape} and joints_vis "
-                                          f"of {vis.shape}, expected (16, 2) and (16,)")
-            conf = ((vis > 0) & (xy >= 0).all(axis=1)).astype(np.float32)
-            if conf.any():
-                self._by_name.setdefault(image_key(e["image"]), []).append(Keypoints2D("mpii16", xy, conf))
-            else:
-                self._unusable[image_key(e["image"])] = self._unusable.get(image_key(e["image"]), 0) + 1
+        with malformed(self.path, "MPII-style keypoint file"):
+            self._by_name: dict[str, list[Keypoints2D]] = {}
+            self._unusable: dict[str, int] = {}  # image key -> entries with no labelled joint
+            for i, e in enumerate(data):
+                if not isinstance(e, dict) or "image" not in e or "joints" not in e:
+                    raise KeypointFormatError(f"{self.path}: entry {i} lacks 'image' or 'joints'")
+                try:
+                    xy = np.asarray(e["joints"], dtype=np.float32)
+                    vis = np.asarray(e.get("joints_vis", np.ones(len(xy))), dtype=np.float32).reshape(-1)
+                except (TypeError, ValueError):
+                    raise KeypointFormatError(f"{self.path}: entry {i} has non-numeric joints") from None
+                if xy.shape != (16, 2) or vis.shape != (16,):
+                    raise KeypointFormatError(f"{self.path}: entry {i} has joints of shape {xy.shape} and joints_vis "
+                                              f"of {vis.shape}, expected (16, 2) and (16,)")
+                conf = ((vis > 0) & (xy >= 0).all(axis=1)).astype(np.float32)
+                if conf.any():
+                    self._by_name.setdefault(image_key(e["image"]), []).append(Keypoints2D("mpii16", xy, conf))
+                else:
+                    self._unusable[image_key(e["image"])] = self._unusable.get(image_key(e["image"]), 0) + 1
 
     def detect(self, image: np.ndarray | None = None, *, image_path: str | None = None) -> list[Keypoints2D]:
         if image_path is None:

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from smplify.detectors.base import Detector, sort_people, note_unusable
-from smplify.detectors.json_util import as_triplets, confidence_floor, load_json, require_image_path
+from smplify.detectors.json_util import as_triplets, confidence_floor, load_json, malformed, require_image_path
 from smplify.errors import InputFileError, KeypointFormatError, LayoutError
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
@@ -98,6 +98,9 @@ def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float 
         if not isinstance(person, dict):
             raise KeypointFormatError(f"{path}: people[{i}] must be an object, found {type(person).__name__}")
         pose = person.get("pose_keypoints_2d") or []
+        if not isinstance(pose, list):
+            raise KeypointFormatError(f"{path}: people[{i}].pose_keypoints_2d must be a list of numbers, "
+                                      f"found {type(pose).__name__}")
         if len(pose) % 3 != 0 or len(pose) // 3 not in (*_POSE_LAYOUTS, 0):
             raise KeypointFormatError(
                 f"{path}: people[{i}].pose_keypoints_2d has {len(pose)} values, expected 75 "
@@ -148,7 +151,9 @@ def parse_openpose(data, path: str | os.PathLike = "<json>", *, min_conf: float 
 
 def read_openpose_json(path: str | os.PathLike, *, min_conf: float = 0.0, native: bool = True) -> list[Keypoints2D]:
     """Read one OpenPose JSON file (see :func:`parse_openpose`)."""
-    return parse_openpose(load_json(path), path, min_conf=min_conf, native=native)
+    data = load_json(path)
+    with malformed(path, "OpenPose JSON file"):
+        return parse_openpose(data, path, min_conf=min_conf, native=native)
 
 
 class OpenPoseJsonReader(Detector):

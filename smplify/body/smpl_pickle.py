@@ -63,6 +63,11 @@ class ChumpyStub:
         return to_array(value)
 
 
+# The largest dense matrix a sparse record may expand to: SMPL-X's J_regressor is 55 x 10475 (~0.6 M);
+# a corrupt shape must not allocate gigabytes.
+_MAX_DENSE = 50_000_000
+
+
 class SparseStub:
     """Inert record of a pickled SciPy sparse matrix; :meth:`toarray` rebuilds it densely."""
 
@@ -81,15 +86,20 @@ class SparseStub:
         shape = st.get("_shape", st.get("shape"))
         if shape is None:
             raise ValueError("sparse matrix without a shape")
-        shape = tuple(int(s) for s in shape)
-        data = np.asarray(st["data"], dtype=np.float64)
-        if self.fmt in ("csc", "csr"):
-            cls = sp.csc_matrix if self.fmt == "csc" else sp.csr_matrix
-            mat = cls((data, np.asarray(st["indices"]), np.asarray(st["indptr"])), shape=shape)
-        else:
-            coords = st.get("coords") or (st["row"], st["col"])
-            mat = sp.coo_matrix((data, (np.asarray(coords[0]), np.asarray(coords[1]))), shape=shape)
-        return np.asarray(mat.toarray())
+        try:
+            shape = tuple(int(s) for s in shape)
+            if len(shape) != 2 or min(shape) < 0 or shape[0] * shape[1] > _MAX_DENSE:
+                raise ValueError(f"sparse matrix of shape {shape}")
+            data = np.asarray(st["data"], dtype=np.float64)
+            if self.fmt in ("csc", "csr"):
+                cls = sp.csc_matrix if self.fmt == "csc" else sp.csr_matrix
+                mat = cls((data, np.asarray(st["indices"]), np.asarray(st["indptr"])), shape=shape)
+            else:
+                coords = st.get("coords") or (st["row"], st["col"])
+                mat = sp.coo_matrix((data, (np.asarray(coords[0]), np.asarray(coords[1]))), shape=shape)
+            return np.asarray(mat.toarray())
+        except (KeyError, TypeError, IndexError, OverflowError) as e:  # a corrupt record: say so as ValueError
+            raise ValueError(f"corrupt sparse matrix ({type(e).__name__}: {e})") from None
 
 
 def _sparse_class(fmt: str) -> type:

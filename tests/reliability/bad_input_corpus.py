@@ -107,6 +107,21 @@ def _coco(vis=2, file_name="good.jpg", n=17) -> dict:
             "categories": [{"id": 1, "name": "person"}]}
 
 
+def _coco_with(**fields) -> dict:
+    doc = _coco()
+    doc["annotations"][0].update(fields)
+    return doc
+
+
+def _sparse_pickle_without_indices() -> bytes:
+    """A model pickle whose J_regressor is a SciPy sparse record missing its 'indices'."""
+    import scipy.sparse as sp
+
+    reg = sp.csc_matrix(np.eye(3, 6))
+    del reg.indices
+    return pickle.dumps({"J_regressor": reg, "v_template": np.zeros((6, 3))}, protocol=2)
+
+
 def _mpii(vis=1, joints=None) -> list:
     j = joints if joints is not None else [[float(x), float(y)] for x, y in COCO17[[16, 14, 12, 11, 13, 15, 0, 0, 1,
                                                                                     2, 10, 8, 6, 5, 7, 9]]]
@@ -252,6 +267,20 @@ def cases() -> list[Case]:
         Case("openpose_all_nan", _kp("k.json", {"people": [{"pose_keypoints_2d": [float("nan")] * 75}]}), U, "k.json"),
         Case("openpose_all_conf0", _kp("k.json", {"people": [{"pose_keypoints_2d": _body25(conf=0.0)}]}), U, "k.json"),
         Case("openpose_no_people", _kp("k.json", {"people": []}), O, has_person=False),
+        # found by tests/benchmarks/bench_fuzz.py: wrong types inside files that parse, corrupt headers
+        Case("openpose_pose_is_bool", _kp("k.json", {"people": [{"pose_keypoints_2d": True}]}), K, "k.json"),
+        Case("openpose_huge_integer", _kp("k.json", '{"people": [' + "9" * 5000 + "]}"), K, "k.json"),
+        Case("openpose_nested_too_deep", _kp("k.json", "[" * 100000 + "]" * 100000), K, "k.json"),
+        Case("coco_categories_number", _kp("c.json", {**_coco(), "categories": 1.5}), K, "c.json"),
+        Case("coco_keypoints_dict", _kp("c.json", _coco_with(keypoints={"a": 1})), K, "c.json"),
+        Case("mmpose_score_string", _kp("m.json", [{**_mmpose()[0], "bbox_score": "high"}]), K, "m.json"),
+        Case("mmpose_score_empty", _kp("m.json", [{**_mmpose()[0], "bbox_score": []}]), K, "m.json"),
+        Case("mmpose_frame_id_null", _kp("m.json", {"instance_info": [{"frame_id": None, "instances": []}]}),
+             K, "m.json"),
+        Case("npy_header_unterminated", _kp("k.npy", b"\x93NUMPY\x01\x00\x10\x00{'descr': (\n  ", "coco17"),
+             K, "k.npy"),
+        Case("npy_header_eof", _kp("k.npy", b"\x93NUMPY\x01\x00\x46\x00", "coco17"), K, "k.npy"),
+        Case("model_sparse_without_indices", _model("m.pkl", _sparse_pickle_without_indices()), M, "m.pkl"),
         # COCO JSON
         Case("coco_good", _kp("c.json", _coco()), O),
         Case("coco_wrong_length", _kp("c.json", _coco(n=10)), K, "c.json"),
@@ -311,4 +340,33 @@ def cases() -> list[Case]:
         Case("scan_stl_junk", _scan("s.stl", b"\x00" * 10), I, "s.stl"),
         Case("depth_png_three_channels", _scan("d.png", png16), I, "d.png"),
         Case("depth_png_no_intrinsics", _scan("d.png", depth), I, "d.png"),
+    ]
+
+
+# 3D keypoint files (read through the API's ``points3d=``; no CLI flag reads them): each is
+# ``(name, file name, bytes, expected error class)``. Found by tests/benchmarks/bench_fuzz.py.
+def _kp3d(**fields) -> bytes:
+    doc = {"format": "smplify-keypoints3d", "layout": "h36m17", "frame": "camera", "units": "m",
+           "images": {"good.jpg": [{"xyz": [[0.0, 0.1 * j, 3.0] for j in range(17)]}]}}
+    doc.update(fields)
+    return json.dumps(doc).encode()
+
+
+def _structured_npy() -> bytes:
+    import io
+
+    buf = io.BytesIO()
+    np.save(buf, np.zeros((1, 17, 4), dtype=[("f0", "<f4")]))
+    return buf.getvalue()
+
+
+def points3d_cases() -> list[tuple[str, str, bytes, type]]:
+    K, I = E.KeypointFormatError, E.InputFileError
+    return [
+        ("kp3d_layout_number", "p.json", _kp3d(layout=17), K),
+        ("kp3d_frame_list", "p.json", _kp3d(frame=["camera"]), K),
+        ("kp3d_xyz_strings", "p.json", _kp3d(images={"good.jpg": [{"xyz": [["a", "b", "c"]] * 17}]}), K),
+        ("kp3d_conf_strings", "p.json", _kp3d(images={"good.jpg": [{"xyz": [[0, 0, 1]] * 17, "conf": ["x"] * 17}]}), K),
+        ("kp3d_npy_structured_dtype", "p.npy", _structured_npy(), K),
+        ("kp3d_npy_header_eof", "p.npy", b"\x93NUMPY\x01\x00\x46\x00", I),
     ]

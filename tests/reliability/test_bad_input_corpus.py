@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from smplify.cli.main import COMMANDS, main
-from bad_input_corpus import cases
+from bad_input_corpus import cases, points3d_cases
 
 CASES = cases()
 # The documented exit statuses (README "Exit codes"), written out: a changed status fails here.
@@ -103,3 +103,16 @@ def test_case_lands_in_its_declared_class(case, tmp_path, capsys, raised, monkey
         assert isinstance(errs[-1], case.expect), f"{case.name}: {type(errs[-1]).__name__}: {errs[-1]}"
     assert not [p for p in _files(out) if p.name in ("result.json", "result.npz", "summary.json")], \
         f"{case.name}: partial output {sorted(map(str, _files(out)))[:5]}"
+
+
+@pytest.mark.parametrize("case", points3d_cases(), ids=lambda c: c[0])
+def test_a_bad_3d_keypoint_file_raises_one_error_naming_it(tmp_path, case):
+    from smplify.detectors.keypoints3d_file import read_keypoints3d
+    from smplify.errors import SmplifyError
+
+    name, file_name, data, expect = case
+    (tmp_path / file_name).write_bytes(data)
+    with pytest.raises(SmplifyError) as info:
+        read_keypoints3d(tmp_path / file_name, layout="h36m17")
+    assert type(info.value) is expect, info.value
+    assert file_name in str(info.value) and "\n" not in str(info.value)
