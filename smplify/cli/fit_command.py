@@ -65,13 +65,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from smplify.cli.video_args import run_video_inputs, wants_video
+    from smplify.util.out_lock import out_lock
 
-    if wants_video(args):  # video files, quoted globs, .txt frame lists, folders with --sequence
-        if getattr(args, "mask", None):
-            raise ConfigError("--mask works on images only for now (video frames keep no masks); "
-                              "fit the frames as images, or drop --mask")
-        return run_video_inputs(args)
-    return run_photos(args)
+    video = wants_video(args)  # video files, quoted globs, .txt frame lists, folders with --sequence
+    if video and getattr(args, "mask", None):
+        raise ConfigError("--mask works on images only for now (video frames keep no masks); "
+                          "fit the frames as images, or drop --mask")
+    with out_lock(args.out):  # a second run on this --out stops here (see smplify/util/out_lock.py)
+        return run_video_inputs(args) if video else run_photos(args)
 
 
 def run_photos(args: argparse.Namespace) -> int:

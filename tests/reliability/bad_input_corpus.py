@@ -113,12 +113,16 @@ def _coco_with(**fields) -> dict:
     return doc
 
 
-def _sparse_pickle_without_indices() -> bytes:
-    """A model pickle whose J_regressor is a SciPy sparse record missing its 'indices'."""
+def _sparse_pickle_without_indices(bad_index: int | None = None) -> bytes:
+    """A model pickle whose J_regressor is a SciPy sparse record missing its 'indices' (or, with
+    ``bad_index``, holding that out-of-range row index: SciPy's toarray() segfaults on it)."""
     import scipy.sparse as sp
 
     reg = sp.csc_matrix(np.eye(3, 6))
-    del reg.indices
+    if bad_index is None:
+        del reg.indices
+    else:
+        reg.indices[:] = bad_index
     return pickle.dumps({"J_regressor": reg, "v_template": np.zeros((6, 3))}, protocol=2)
 
 
@@ -281,6 +285,7 @@ def cases() -> list[Case]:
              K, "k.npy"),
         Case("npy_header_eof", _kp("k.npy", b"\x93NUMPY\x01\x00\x46\x00", "coco17"), K, "k.npy"),
         Case("model_sparse_without_indices", _model("m.pkl", _sparse_pickle_without_indices()), M, "m.pkl"),
+        Case("model_sparse_indices_out_of_range", _model("m.pkl", _sparse_pickle_without_indices(10 ** 6)), M, "m.pkl"),
         # COCO JSON
         Case("coco_good", _kp("c.json", _coco()), O),
         Case("coco_wrong_length", _kp("c.json", _coco(n=10)), K, "c.json"),
