@@ -94,11 +94,11 @@ class SparseStub:
             if self.fmt in ("csc", "csr"):
                 cls = sp.csc_matrix if self.fmt == "csc" else sp.csr_matrix
                 mat = cls((data, np.asarray(st["indices"]), np.asarray(st["indptr"])), shape=shape)
-            else:
+                # SciPy trusts indices/indptr given this way: out-of-range ones segfault toarray().
+                mat.check_format(full_check=True)
+            else:  # coo_matrix checks its row and column indices against the shape itself
                 coords = st.get("coords") or (st["row"], st["col"])
                 mat = sp.coo_matrix((data, (np.asarray(coords[0]), np.asarray(coords[1]))), shape=shape)
-            # SciPy trusts indices/indptr given this way: out-of-range ones segfault toarray().
-            mat.check_format(full_check=True)
             return np.asarray(mat.toarray())
         except (KeyError, TypeError, IndexError, OverflowError) as e:  # a corrupt record: say so as ValueError
             raise ValueError(f"corrupt sparse matrix ({type(e).__name__}: {e})") from None
