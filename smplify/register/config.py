@@ -116,6 +116,9 @@ class RegisterConfig:
             file's path (:mod:`smplify.register.landmarks`).
         detail: ``"off"`` or ``"offsets"`` (SMPL+D).
         yaw_starts: orientations about the up axis tried at once (without trusted landmarks).
+        start_poses, start_keep: the yaw starts are made from this many corpus poses (the mean,
+            then k-means centres: arms raised, reaching, ...), each placed by upright ICP at every
+            yaw; the ``start_keep`` of lowest ICP residual are fitted.
         retrieved: corpus poses retrieved by the landmarks as starts (besides the mean pose).
         trust_landmarks, trust_cm: landmarks are trusted (the yaw starts skipped) when at least
             ``trust_landmarks`` of them are fitted within ``trust_cm`` (weighted mean) by the
@@ -140,6 +143,8 @@ class RegisterConfig:
     landmarks: str = "auto"
     detail: str = "off"
     yaw_starts: int = 4
+    start_poses: int = 6
+    start_keep: int = 8
     retrieved: int = 4
     trust_landmarks: int = 12
     trust_cm: float = 6.0

@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from smplify.fitting.visibility import visible_from
 
-__all__ = ["yaw_starts", "similarity_icp", "procrustes", "height_for_scale"]
+__all__ = ["yaw_starts", "similarity_icp", "procrustes", "height_for_scale", "yaw_similarity"]
 
 
 def yaw_starts(n: int) -> torch.Tensor:
@@ -39,13 +39,35 @@ def procrustes(src: np.ndarray, dst: np.ndarray, weight: np.ndarray) -> tuple[np
     return R[0].numpy(), t[0].numpy(), float(s[0])
 
 
+def yaw_similarity(src: np.ndarray, dst: np.ndarray, w: np.ndarray,
+                   scaling: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(R (H, 3, 3), t (H, 3), s (H,))`` minimising ``sum w |s R src + t - dst|^2`` over turns
+    ``R`` about +y only (weighted Umeyama in the ground plane), for ``src``, ``dst`` ``(H, P, 3)``,
+    ``w`` ``(H, P)``. A scan's up axis is known, and a full rotation let the closest-point pairs
+    tip the body over (a start 50-140 degrees from the scan's facing after 15 iterations)."""
+    wn = w / np.maximum(w.sum(1, keepdims=True), 1e-12)
+    cs, cd = np.einsum("hp,hpk->hk", wn, src), np.einsum("hp,hpk->hk", wn, dst)
+    p, d = src - cs[:, None], dst - cd[:, None]
+    a = np.einsum("hp,hp->h", wn, d[..., 0] * p[..., 0] + d[..., 2] * p[..., 2])
+    b = np.einsum("hp,hp->h", wn, d[..., 0] * p[..., 2] - d[..., 2] * p[..., 0])
+    th = np.arctan2(b, a)
+    c, sn = np.cos(th), np.sin(th)
+    R = np.zeros((len(th), 3, 3))
+    R[:, 0, 0], R[:, 0, 2], R[:, 1, 1], R[:, 2, 0], R[:, 2, 2] = c, sn, 1.0, -sn, c
+    s = np.ones(len(th))
+    if scaling:
+        rp = np.einsum("hij,hpj->hpi", R, p)
+        s = np.einsum("hp,hp->h", wn, (d * rp).sum(-1)) / np.maximum(np.einsum("hp,hp->h", wn, (p * p).sum(-1)), 1e-12)
+    return R, cd - s[:, None] * np.einsum("hij,hj->hi", R, cs), s
+
+
 def _trim(d: np.ndarray, keep: float) -> np.ndarray:
     return (d <= np.quantile(d, keep)).astype(np.float64) if len(d) else d
 
 
 def similarity_icp(model: np.ndarray, model_normals: np.ndarray, scan: np.ndarray, R0: np.ndarray,
                    *, viewpoint: np.ndarray | None = None, iters: int = 15, keep: float = 0.85,
-                   scaling: bool = True, t0: np.ndarray | None = None,
+                   scaling: bool = True, upright: bool = False, t0: np.ndarray | None = None,
                    s0: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Align ``model`` points to ``scan`` from ``H`` starting rotations.
 
@@ -53,7 +75,8 @@ def similarity_icp(model: np.ndarray, model_normals: np.ndarray, scan: np.ndarra
         model: ``(M, 3)`` model points (model frame, metres). model_normals: ``(M, 3)``.
         scan: ``(N, 3)`` scan points. R0: ``(H, 3, 3)`` starting rotations.
         viewpoint: sensor position of a single-view scan, or ``None``.
-        scaling: estimate a scale (else 1). t0, s0: ``(H, 3)``, ``(H,)`` starts (default: the
+        scaling: estimate a scale (else 1). upright: turn about +y only (:func:`yaw_similarity`).
+            t0, s0: ``(H, 3)``, ``(H,)`` starts (default: the
             centroids matched, scale 1).
     Returns:
         ``(R (H, 3, 3), t (H, 3), s (H,), rms (H,))`` with ``scan ~ s R model + t``; ``rms`` the
@@ -80,6 +103,13 @@ def similarity_icp(model: np.ndarray, model_normals: np.ndarray, scan: np.ndarra
             dst.append(np.concatenate([scan[j], scan]))
             wts.append(np.concatenate([w_m / max(w_m.sum(), 1), w_s / max(w_s.sum(), 1)]))
             rms[h] = math.sqrt(0.5 * ((w_m * d_m ** 2).sum() / max(w_m.sum(), 1) + (w_s * d_s ** 2).sum() / max(w_s.sum(), 1)))
+        if upright:
+            R, t, sn = yaw_similarity(np.stack(src), np.stack(dst), np.stack(wts), scaling)
+            s = sn.clip(0.5, 2.0) if scaling else s
+            if scaling:  # t for the clipped scale
+                t = t + (sn - s)[:, None] * np.einsum("hij,hj->hi", R, np.einsum("hp,hpk->hk", np.stack(wts), np.stack(src))
+                                                       / np.stack(wts).sum(1)[:, None])
+            continue
         src_t, dst_t, w_t = (torch.as_tensor(np.stack(a)) for a in (src, dst, wts))
         if scaling:
             Rn, tn, sn = roma.rigid_points_registration(src_t, dst_t, w_t, compute_scaling=True)

@@ -2,8 +2,11 @@
 
 Starts (:func:`yaw_hypotheses`, :func:`landmark_hypotheses`):
 
-- ``yaw_starts`` turns about the up axis of the corpus' mean pose, each placed by similarity ICP
-  (:mod:`smplify.register.init_icp`; the ICP's scale sets the body's height);
+- ``yaw_starts`` turns about the up axis of ``start_poses`` corpus poses (the mean pose alone
+  ended facing away on arms-raised scans), each placed by upright similarity ICP
+  (:mod:`smplify.register.init_icp`; the ICP's scale sets the body's height), the
+  ``start_keep`` of lowest ICP residual fitted (the residual picks the pose, the fit's energy
+  the facing);
 - with landmarks, the corpus poses that best match them (:mod:`smplify.register.retrieval3d`)
   and the mean pose, each at its landmark alignment, then fitted to the landmarks alone
   (``RegisterConfig.landmark_stages``: no mesh, a few milliseconds an evaluation).
@@ -23,7 +26,7 @@ import roma
 import torch
 
 from smplify.fitting.problem import interleave
-from smplify.fitting.terms import mean_pose
+from smplify.fitting.terms import mean_pose, pose_inits
 from smplify.register.fit import StageLog, fit_hypotheses, stage_config
 from smplify.register.perturb import perturb_search
 from smplify.register.init_icp import height_for_scale, procrustes, similarity_icp, yaw_starts
@@ -61,35 +64,46 @@ def _init(pose, shapes, R, transl) -> dict:
 
 
 def yaw_hypotheses(body, points: np.ndarray, viewpoint, yaw_n: int, icp_points: int = 1500,
-                   seed: int = 0) -> tuple[dict, list[str]]:
-    """``yaw_n`` starts from the mean pose at turns about the up axis, placed by similarity ICP.
+                   seed: int = 0, poses: int = 1, keep: int = 0, upright: bool = True,
+                   icp_iters: int = 15) -> tuple[dict, list[str]]:
+    """Starts from ``poses`` corpus poses (:func:`pose_inits`: the mean, then k-means centres) at
+    ``yaw_n`` turns about the up axis each, placed by similarity ICP; the ``keep`` (0 = all) of
+    lowest ICP residual go on, placed again at the height their ICP scale gives.
 
     Args:
         points: ``(N, 3)`` scan samples (registration frame). viewpoint: sensor position or ``None``.
+        upright: the ICP turns about +y only (the scan's up is known).
     Returns:
         ``({"pose" (H, J-1, 3), "shape" (H, S), "global_orient" (H, 3), "transl" (H, 3)}, names)``.
     """
-    pose0 = mean_pose(body)
+    P = pose_inits(body, poses, seed) if poses > 1 else mean_pose(body)[None]
     shape0 = body.shape_default.float()[None]
-    out = _rest_body(body, shape0, pose0[None])
     idx = model_subset(body.num_vertices, icp_points, seed).numpy()
     faces = body.faces.numpy()
-    V0 = out.vertices[0].double().numpy()
-    N0 = vertex_normals(V0.astype(np.float32), faces).astype(np.float64)
     R0 = yaw_starts(yaw_n).double().numpy()
-    names = [f"yaw{int(round(360 * k / yaw_n))}" for k in range(yaw_n)]
-    R, t, s, _ = similarity_icp(V0[idx], N0[idx], points, R0, viewpoint=viewpoint)
-    shapes = torch.stack([height_for_scale(body, shape0[0], float(si)) for si in s])
-    out_h = _rest_body(body, shapes, pose0[None])  # the rescaled bodies: placed again, without scale
+    found = []  # (rms, pose index, yaw index, R, t, s)
+    for k in range(len(P)):
+        V0 = _rest_body(body, shape0, P[k][None]).vertices[0].double().numpy()
+        N0 = vertex_normals(V0.astype(np.float32), faces).astype(np.float64)
+        R, t, s, rms = similarity_icp(V0[idx], N0[idx], points, R0, viewpoint=viewpoint, upright=upright,
+                                      iters=icp_iters)
+        found += [(float(rms[h]), k, h, R[h], t[h], float(s[h])) for h in range(yaw_n)]
+    found.sort(key=lambda f: f[0])
+    found = found[:keep] if keep else sorted(found, key=lambda f: (f[1], f[2]))
+    names = [(f"pose{f[1]}_" if len(P) > 1 else "") + f"yaw{int(round(360 * f[2] / yaw_n))}" for f in found]
+    shapes = torch.stack([height_for_scale(body, shape0[0], f[5]) for f in found])
+    pose = torch.stack([P[f[1]] for f in found])
+    out_h = _rest_body(body, shapes, pose)  # the rescaled bodies: placed again, without scale
     R2, t2 = [], []
-    for h in range(len(R)):
+    for h, f in enumerate(found):
         Vh = out_h.vertices[h].double().numpy()
-        Rh, th, _, _ = similarity_icp(Vh[idx], N0[idx], points, R[h][None], viewpoint=viewpoint, iters=5,
-                                      scaling=False, t0=t[h][None])
+        Nh = vertex_normals(Vh.astype(np.float32), faces).astype(np.float64)
+        Rh, th, _, _ = similarity_icp(Vh[idx], Nh[idx], points, f[3][None], viewpoint=viewpoint, iters=5,
+                                      scaling=False, upright=upright, t0=f[4][None])
         R2.append(Rh[0])
         t2.append(th[0])
     R2, t2 = np.stack(R2), np.stack(t2)
-    return _init(pose0, shapes, R2, _transl(R2, t2, out_h.joints[:, 0].double().numpy())), names
+    return _init(pose, shapes, R2, _transl(R2, t2, out_h.joints[:, 0].double().numpy())), names
 
 
 def landmark_hypotheses(body, landmarks, retrieved: int) -> tuple[dict, list[str]] | None:
@@ -141,7 +155,8 @@ def search(body, rows: dict, samples, viewpoint, landmarks, cfg, fitcfg, priors)
         trusted = (landmarks.count >= cfg.trust_landmarks and
                    landmark_residual_cm(body, prob.init, landmarks) <= cfg.trust_cm)
     if not trusted:
-        init, ynames = yaw_hypotheses(body, samples.fit_points, viewpoint, cfg.yaw_starts, seed=cfg.seed)
+        init, ynames = yaw_hypotheses(body, samples.fit_points, viewpoint, cfg.yaw_starts, seed=cfg.seed,
+                                      poses=cfg.start_poses, keep=cfg.start_keep)
         yprob = scan_problem(rows, init)
         if lm is None:
             prob, names = yprob, ynames
