@@ -286,7 +286,8 @@ class AnnyBody(BodyModel):
         if vertices:
             heads = self._rest_heads(c)
             verts = self.skin(G, joints - (G @ heads.unsqueeze(-1)).squeeze(-1), c, rest_offsets)
-        return BodyOutput(joints=joints, keypoints=kp, vertices=verts, layout=name, keypoint_valid=valid)
+        return BodyOutput(joints=joints, keypoints=kp, vertices=verts, layout=name, keypoint_valid=valid,
+                          skinning=(G, c))
 
     def skin(self, G: torch.Tensor, t: torch.Tensor, coeffs: torch.Tensor,
              rest_offsets: torch.Tensor | None = None) -> torch.Tensor:

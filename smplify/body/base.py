@@ -31,6 +31,9 @@ class BodyOutput:
         layout: the layout name of ``keypoints``, or ``None``.
         keypoint_valid: ``(K,)`` bool, which keypoints of ``layout`` the model really regresses
             (others are zeros and must get zero weight), or ``None``.
+        skinning: what the model skins its mesh with, for posing a few vertices without the
+            rest (:mod:`smplify.fitting.surface_points`): anny's ``(G (B, J, 3, 3) bone
+            rotations, shape coefficients (B, C))``, or ``None``.
     """
 
     joints: torch.Tensor
@@ -38,6 +41,7 @@ class BodyOutput:
     vertices: torch.Tensor | None = None
     layout: str | None = None
     keypoint_valid: torch.Tensor | None = None
+    skinning: tuple | None = None
 
 
 class BodyModel(torch.nn.Module, abc.ABC):

@@ -9,6 +9,7 @@ joints with it.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 
@@ -23,6 +24,7 @@ from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_key
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
+from smplify.fitting.silhouette_rows import image_targets, silhouettes
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
 __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_layout", "prepare_problem",
@@ -30,16 +32,19 @@ __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_
 
 #: The search of an image fit, after :func:`~smplify.fitting.search.starts` (see
 #: :mod:`smplify.fitting.search`).
-IMAGE_STEPS = (search.retrieval, search.camera, search.early_stages, search.depth_search, search.limb_flips,
-               search.late_stages, search.final_flips, search.polish)
+IMAGE_STEPS = (search.retrieval, search.camera, silhouettes, search.early_stages, search.depth_search,
+               search.limb_flips, search.late_stages, search.final_flips, search.polish)
 
 
 def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
-                 fit_layout: str | None = None, *, priors: PriorSet | None = None) -> Selection:
+                 fit_layout: str | None = None, *, priors: PriorSet | None = None,
+                 masks: Sequence | None = None) -> Selection:
     """Fit ``P`` people (each with its own camera) under every hypothesis in one batch
     (:data:`IMAGE_STEPS`) and keep each person's lowest-energy one. People must have enough
-    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``)."""
-    s = Search(body, cfg, priors, people, cameras, fit_layout or choose_fit_layout(body, people[0].layout))
+    keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``);
+    ``masks``: per person a :class:`~smplify.fitting.silhouette_rows.SilhouetteTarget` or ``None``
+    (default: each person's own ``mask``, without occluders)."""
+    s = Search(body, cfg, priors, people, cameras, fit_layout or choose_fit_layout(body, people[0].layout), masks)
     h = search.starts(s)
     for step in IMAGE_STEPS:
         h = step(s, h)
@@ -106,6 +111,7 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     priors = build_priors(body, cfg.priors)
     results: list[list[PersonFit | None]] = [[None] * len(people) for people, _, _ in items]
     groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
+    targets = [image_targets(people, (cam.height, cam.width)) for people, cam, _ in items]
     for m, (people, _, _) in enumerate(items):
         in_layout = people[0].layout if people else "coco17"
         for i, kp in enumerate(people):
@@ -121,7 +127,8 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     for (fl, in_layout), idxs in groups.items():
         people = [items[m][0][i] for m, i in idxs]
         cams = [items[m][1] for m, _ in idxs]
-        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors)
+        sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors,
+                               masks=[targets[m][0][i] for m, i in idxs])
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()
@@ -132,10 +139,20 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
                 diagnostics[m][i] = {"hyp_energy": sel_fit.hyp_energy[j].numpy(),
                                      "hyp_facing": sel_fit.hyp_facing[j].numpy(), "best": int(sel_fit.best[j])}
         timings["outputs"] = timings.get("outputs", 0.0) + time.perf_counter() - t0
+    for m, (_, notes) in enumerate(targets):
+        results[m] = [_mask_note(r, why) for r, why in zip(results[m], notes)]
     timings["total"] = time.perf_counter() - t_start
     return [FitResult(cam, model_spec, tuple(body.joint_names), tuple(body.shape_names),
                       people[0].layout if people else "coco17", tuple(res), image_path, None, dict(timings))
             for (people, cam, image_path), res in zip(items, results)]
+
+
+def _mask_note(fit: PersonFit, why: str | None) -> PersonFit:
+    """``fit`` with a warning that its mask was not used, and why (``why`` ``None``: as it is)."""
+    if why is None:
+        return fit
+    q = dataclasses.replace(fit.quality, warnings=(*fit.quality.warnings, f"silhouette term off: {why}"))
+    return dataclasses.replace(fit, quality=q)
 
 
 def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str) -> list[PersonFit]:

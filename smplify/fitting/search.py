@@ -54,11 +54,14 @@ def facing_direction(global_orient: torch.Tensor) -> torch.Tensor:
 
 class Search:
     """What the steps of one search share: the body, the settings (and the camera-less copy
-    the fits after the camera stage use), the built terms, the people and the timings."""
+    the fits after the camera stage use), the built terms, the people (and their silhouette
+    targets, :mod:`smplify.fitting.silhouette_rows`) and the timings."""
 
     def __init__(self, body, cfg: FitConfig, priors: PriorSet | None = None,
-                 people: Sequence[Keypoints2D] = (), cameras: Sequence[Camera] = (), layout: str | None = None):
+                 people: Sequence[Keypoints2D] = (), cameras: Sequence[Camera] = (), layout: str | None = None,
+                 masks: Sequence | None = None):
         self.body, self.cfg, self.people, self.cameras, self.layout = body, cfg, list(people), list(cameras), layout
+        self.masks = None if masks is None else list(masks)  # per person: SilhouetteTarget or None
         self.priors = priors if priors is not None else build_priors(body, cfg.priors)
         self.no_cam = cfg.without_camera()
         self.timings: dict = {}

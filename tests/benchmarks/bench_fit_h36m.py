@@ -33,6 +33,9 @@ points (swing) and its turn about itself (twist, against the corpus' 1st-99th pe
 ``--priors-dir DIR`` fits with the prior files in DIR (e.g. a GMM retrained with another EM seed
 by ``python -m smplify.priors train gmm --seed 3 --out-dir DIR``; the files DIR lacks are the
 shipped ones), as ``bench_prior_seeds.py`` does for each seed; ``--json`` writes the figures.
+``--masks blazepose`` gives every fit (ground-truth and detected 2D) the person's mask from the
+bundled detector, undistorted like the 2D (Human3.6M has no annotated masks), so that the
+silhouette term weighs in.
 """
 
 from __future__ import annotations
@@ -79,6 +82,32 @@ def undistort(uv: np.ndarray, cam: dict) -> np.ndarray:
     for _ in range(50):
         xn = xn + (xd - _distort(xn, k, p))
     return xn * f + c
+
+
+def undistort_image_map(img: np.ndarray, cam: dict) -> np.ndarray:
+    """An ``(H, W)`` float map of the distorted image resampled at the pinhole pixels (the inverse
+    of :func:`undistort` for images: each pinhole pixel reads where the lens put it)."""
+    import cv2
+
+    H, W = img.shape[:2]
+    f, c = cam["f"][:, 0], cam["c"][:, 0]
+    xs, ys = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+    xn = (np.stack([xs.ravel(), ys.ravel()], 1) - c) / f
+    src = _distort(xn, cam["k"].ravel(), cam["p"].ravel()) * f + c - 0.5
+    mx, my = (src[:, k].reshape(H, W).astype(np.float32) for k in (0, 1))
+    return cv2.remap(img.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+
+def blazepose_mask(detector, img: np.ndarray, cam: dict | None):
+    """The first person's ``roi+selfie`` mask from ``detector`` (undistorted like the 2D unless
+    ``cam`` is ``None``), or ``None``."""
+    from smplify.keypoints import PersonMask
+
+    people = detector.detect(img)
+    if not people or people[0].mask is None:
+        return None
+    m = people[0].mask
+    return m if cam is None else PersonMask.from_full(undistort_image_map(m.full(), cam), m.source)
 
 
 def use_priors_dir(folder: Path) -> Path:
@@ -132,6 +161,9 @@ def main(argv=None) -> int:
     ap.add_argument("--priors-dir", type=Path, default=None, metavar="DIR",
                     help="prior files to fit with instead of the shipped ones (missing files: the shipped)")
     ap.add_argument("--json", type=Path, default=None, metavar="PATH", help="also write the figures here")
+    ap.add_argument("--masks", choices=("none", "blazepose"), default="none",
+                    help="give every fit the person's BlazePose mask (roi+selfie, undistorted like the 2D), "
+                         "for the silhouette term")
     ap.add_argument("--keep-distortion", action="store_true",
                     help="fit the 2D as given, without removing the lens distortion (the figures before 2026-12-18)")
     args = ap.parse_args(argv)
@@ -174,6 +206,11 @@ def main(argv=None) -> int:
             runs.append((f"{args.detector} 2D", det, offsets[0], 0))
         except Exception as e:  # noqa: BLE001
             print(f"detector {args.detector!r} unavailable: {e}")
+    mask_det, masks = None, {}
+    if args.masks == "blazepose":
+        from smplify.detectors.blazepose import BlazePoseDetector
+
+        mask_det = BlazePoseDetector(num_threads=1, masks="roi+selfie")
     print(f"H36M benchmark: {len(d['imgname'])} frames, PA-MPJPE on 12 limb joints, true intrinsics, "
           f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} yaws + "
           f"{cfg.hypotheses.retrieved} retrieved starts")
@@ -212,6 +249,10 @@ def main(argv=None) -> int:
                     kp = people[0]
                     people = [Keypoints2D(kp.layout, undistort(np.asarray(kp.xy, np.float64), c), kp.conf,
                                           bbox=kp.bbox, score=kp.score)]
+            if mask_det is not None:
+                if i not in masks:
+                    masks[i] = blazepose_mask(mask_det, img, None if args.keep_distortion else c)
+                people = [people[0].with_mask(masks[i])]
             t0 = time.perf_counter()
             res = fit_keypoints(people, cam, model=body, config=cfg, image_path=str(path))
             dt = time.perf_counter() - t0

@@ -15,12 +15,14 @@ from smplify.fitting.terms.gravity import Gravity
 from smplify.fitting.terms.pose_prior import PosePrior, l2_pose_energy
 from smplify.fitting.terms.reprojection import Reprojection, geman_mcclure, reprojection_energy
 from smplify.fitting.terms.shape_prior import ShapePriorTerm
+from smplify.fitting.terms.silhouette import Silhouette
 from smplify.fitting.terms.smoothness import Smoothness
 
 __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet", "build_priors",
            "mean_pose", "pose_inits", "BUILTIN_TERMS"]
 
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
-BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness)
+BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
+                 Silhouette)
 for _t in BUILTIN_TERMS:
     register(_t)

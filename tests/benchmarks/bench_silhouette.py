@@ -1,0 +1,262 @@
+"""The silhouette term: fitted bodies against COCO's annotated person masks, with and without it.
+
+    python tests/benchmarks/bench_silhouette.py [--coco] [--synthetic N] [--speed N] [--cli N]
+        [--draw DIR] [--set PATH=VALUE ...]
+
+- ``--coco`` (needs ``../shared``; evaluation-only photos, 14 annotated people): the bundled
+  detector's people and masks (``masks="roi+selfie"``) fitted with the term and without it (its
+  weights 0, same keypoints, same masks); per annotated person, the IoU of the fitted body's
+  visible silhouette (all fitted people rendered together, the nearest wins) with the annotated
+  polygon (people matched as in ``bench_masks.py``, by keypoint OKS; a person not detected counts
+  0), the median over the 14, and the same for the masks themselves.
+- ``--synthetic N``: N anny bodies of corpus poses with random shapes, rendered; their keypoints
+  and rendered silhouettes fitted with and without the term: the IoU with the rendered
+  silhouette, the mean vertex error (mm, after removing the translation) and PA-MPJPE.
+- ``--speed N``: the skier (``samples/skier.jpg``) fitted N times with and without the term,
+  interleaved, in one process: the median ratio of the times and the split by stage.
+- ``--cli N``: ``smplify fit samples/skier.jpg --mask auto`` as a user runs it (a fresh process
+  each), with and without the term (``--set`` of its weights to 0), interleaved: the median wall
+  times and their ratio.
+
+``--draw DIR`` writes overlays of the COCO fits (never commit drawings of evaluation images; the
+skier may be shown). Ratios within one run are the figures to compare: the host is shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[2]
+SHARED = ROOT / ".." / "shared"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def without_term(cfg):
+    """``cfg`` with the silhouette term's weight 0 in every stage."""
+    return cfg.replace(stages=tuple(s.with_weights(silhouette=0.0) for s in cfg.stages))
+
+
+def visible_silhouettes(body, result) -> list[np.ndarray | None]:
+    """Per person of ``result``, the ``(H, W)`` bool pixels where their fitted body is the nearest
+    surface (all fitted people rendered together), ``None`` for people not fitted."""
+    from smplify.camera import project_points
+    from smplify.render.software_renderer import rasterize
+
+    cam = result.camera
+    faces = body.faces.numpy()
+    uvs, zs, fs, owner = [], [], [], []
+    fitted = [p for p in result.people if p.ok]
+    for i, p in enumerate(fitted):
+        with torch.no_grad():
+            v = body(**{k: torch.as_tensor(x)[None] for k, x in p.params().items()}, vertices=True).vertices[0]
+        uvs.append(project_points(v, cam.K_tensor()).double().numpy())
+        zs.append(v[:, 2].double().numpy())
+        fs.append(faces + i * len(v))
+        owner.append(np.full(len(faces), i))
+    out: list[np.ndarray | None] = [None] * len(result.people)
+    if not fitted:
+        return out
+    frag = rasterize(np.concatenate(uvs), np.concatenate(zs), np.concatenate(fs), cam.width, cam.height)
+    label = np.full((cam.height, cam.width), -1, np.int64)
+    label[frag.ys, frag.xs] = np.concatenate(owner)[frag.face]
+    j = 0
+    for i, p in enumerate(result.people):
+        if p.ok:
+            out[i] = label == j
+            j += 1
+    return out
+
+
+def iou(a: np.ndarray | None, b: np.ndarray) -> float:
+    if a is None:
+        return 0.0
+    u = int((a | b).sum())
+    return float((a & b).sum()) / u if u else 0.0
+
+
+def coco(args, body, cfgs: dict) -> dict:
+    """IoU per annotated person for each configuration of ``cfgs`` (name -> FitConfig)."""
+    from bench_masks import match, polygon_mask
+
+    from smplify.camera import resolve_camera
+    from smplify.detectors.blazepose import BlazePoseDetector
+    from smplify.fitting.fitter import fit_people
+
+    folder = SHARED / "data" / "images" / "coco"
+    d = json.loads((folder / "test_coco.json").read_text())
+    det = BlazePoseDetector(num_threads=1, masks="roi+selfie")
+    ious = {name: [] for name in ("mask", *cfgs)}
+    for im in d["images"]:
+        img = cv2.imread(str(folder / im["file_name"]))
+        H, W = img.shape[:2]
+        anns = [a for a in d["annotations"] if a["image_id"] == im["id"]]
+        gts = [polygon_mask(a["segmentation"], (H, W)) for a in anns]
+        people = det.detect(img)
+        m = match(people, anns, gts)
+        cam = resolve_camera(W, H)[0]
+        sils = {}
+        for name, cfg in cfgs.items():
+            res = fit_people(body, people, cam, cfg)
+            sils[name] = visible_silhouettes(body, res)
+            if args.draw is not None:
+                draw(img, sils[name], gts, args.draw / f"sil_{Path(im['file_name']).stem}_{name}.png")
+        for i in range(len(anns)):
+            j = m.get(i)
+            ious["mask"].append(0.0 if j is None or people[j].mask is None else people[j].mask.iou(gts[i]))
+            for name in cfgs:
+                ious[name].append(0.0 if j is None else iou(sils[name][j], gts[i]))
+    print(f"COCO: fitted silhouettes vs the annotated polygons, {len(ious['mask'])} people "
+          f"(a person not detected counts 0)")
+    for name, v in ious.items():
+        print(f"  {name:<12} IoU median {np.median(v):.3f} mean {np.mean(v):.3f}  per person {np.round(v, 2).tolist()}")
+    return ious
+
+
+def draw(img: np.ndarray, sils: list, gts: list, path: Path) -> None:
+    """The fitted silhouettes tinted over the image, the annotated outlines in white."""
+    out = img.copy()
+    colours = [(0, 140, 255), (255, 120, 0), (60, 200, 60), (200, 60, 200), (0, 220, 220)]
+    for i, s in enumerate(sils):
+        if s is not None:
+            out[s] = (0.45 * out[s] + 0.55 * np.array(colours[i % len(colours)])).astype(np.uint8)
+    for g in gts:
+        contours, _ = cv2.findContours(g.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(out, contours, -1, (255, 255, 255), 1)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), out)
+
+
+def synthetic(args, body, cfg_on, cfg_off) -> None:
+    """Rendered bodies of known pose and shape: their keypoints and silhouettes fitted."""
+    import bench_fit_synthetic as syn
+
+    from smplify.fitting.fitter import fit_people
+    from smplify.keypoints import Keypoints2D, PersonMask
+    from smplify.render.software_renderer import rasterize
+
+    sc = syn.make_scenes(body, args.synthetic, 7)
+    faces = body.faces.numpy()
+    stats = {"term": [], "no term": []}
+    for i, cam in enumerate(sc["cams"]):
+        truth = {k: sc[k][i:i + 1] for k in ("pose", "shape", "global_orient", "transl")}
+        with torch.no_grad():
+            v_true = body(**truth, vertices=True).vertices[0].numpy()
+        uv = v_true[:, :2] / v_true[:, 2:] * [cam.fx, cam.fy] + [cam.cx, cam.cy]
+        frag = rasterize(uv.astype(np.float64), v_true[:, 2].astype(np.float64), faces, cam.width, cam.height)
+        sil = np.zeros((cam.height, cam.width), bool)
+        sil[frag.ys, frag.xs] = True
+        kp = Keypoints2D("coco17_feet", sc["xy"][i], np.ones(23, np.float32)).with_mask(PersonMask.from_full(sil))
+        for name, cfg in (("term", cfg_on), ("no term", cfg_off)):
+            res = fit_people(body, [kp], cam, cfg)
+            p = res.people[0]
+            with torch.no_grad():
+                out = body(**{k: torch.as_tensor(x)[None] for k, x in p.params().items()}, vertices=True,
+                           layout="coco17_feet")
+            fit3d, v = out.keypoints[0].numpy(), out.vertices[0].numpy()
+            pa = np.linalg.norm(syn.procrustes(fit3d, sc["xyz"][i]) - sc["xyz"][i], axis=-1).mean() * 1000
+            v = v - v.mean(0) + v_true.mean(0)
+            stats[name].append((iou(visible_silhouettes(body, res)[0], sil), pa,
+                                np.linalg.norm(v - v_true, axis=-1).mean() * 1000))
+    print(f"synthetic: {args.synthetic} rendered anny bodies (corpus test poses, sampled shapes), their "
+          f"coco17_feet keypoints and rendered silhouettes")
+    for name, v in stats.items():
+        a = np.asarray(v)
+        print(f"  {name:<8} IoU median {np.median(a[:, 0]):.3f}  PA-MPJPE mean {a[:, 1].mean():.1f} mm  "
+              f"vertex error (centred) mean {a[:, 2].mean():.1f} mm")
+
+
+def speed(args, body, cfg_on, cfg_off) -> None:
+    """The skier fitted with and without the term, interleaved."""
+    from smplify.camera import resolve_camera
+    from smplify.detectors.blazepose import BlazePoseDetector
+    from smplify.fitting.fitter import fit_people
+    from smplify.util.images import read_image
+
+    img = read_image(ROOT / "samples" / "skier.jpg")
+    people = BlazePoseDetector(num_threads=1, masks="roi+selfie").detect(img)[:1]
+    cam = resolve_camera(img.shape[1], img.shape[0])[0]
+    for c in (cfg_on, cfg_off):
+        fit_people(body, people, cam, c)  # warm-up
+    runs = {"on": [], "off": []}
+    for _ in range(args.speed):
+        for name, c in (("on", cfg_on), ("off", cfg_off)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = fit_people(body, people, cam, c)
+            t = dict(r.timings)
+            t["wall"], t["cpu"] = time.perf_counter() - t0, time.process_time() - c0
+            runs[name].append(t)
+    ratio = statistics.median(a["cpu"] / b["cpu"] for a, b in zip(runs["on"], runs["off"]))
+    print(f"speed: the skier, {args.speed} interleaved pairs, 1 thread: CPU time with the term x{ratio:.3f} "
+          f"of without (median of the pairs' ratios)")
+    for name, rs in runs.items():
+        keys = [k for k in rs[0] if k not in ("total", "outputs")]
+        split = ", ".join(f"{k} {statistics.median(r.get(k, 0.0) for r in rs):.3f}" for k in keys)
+        print(f"  {name:<4} {split}")
+
+
+def cli(args) -> None:
+    """``smplify fit samples/skier.jpg --mask auto`` in fresh processes, with and without the term."""
+    off = []
+    from smplify.fitting.config import FitConfig
+
+    for i, s in enumerate(FitConfig().stages):
+        if s.weights.get("silhouette", 0.0) > 0:
+            off += ["--set", f"stages.{i}.weights.silhouette=0"]
+    exe = [sys.executable, "-m", "smplify", "fit", str(ROOT / "samples" / "skier.jpg"), "--mask", "auto"]
+    times = {"on": [], "off": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(args.cli + 1):
+            for name, extra in (("on", []), ("off", off)):
+                t0 = time.perf_counter()
+                subprocess.run(exe + ["--out", f"{tmp}/{name}{k}"] + extra, check=True, capture_output=True)
+                if k:  # the first pair warms the disk caches
+                    times[name].append(time.perf_counter() - t0)
+    on, offm = statistics.median(times["on"]), statistics.median(times["off"])
+    print(f"CLI: smplify fit skier.jpg --mask auto, {args.cli} interleaved pairs of fresh processes: "
+          f"median {on:.2f} s with the term, {offm:.2f} s without (x{on / offm:.3f})")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--coco", action="store_true")
+    ap.add_argument("--synthetic", type=int, default=0, metavar="N")
+    ap.add_argument("--speed", type=int, default=0, metavar="N")
+    ap.add_argument("--cli", type=int, default=0, metavar="N")
+    ap.add_argument("--draw", type=Path, default=None)
+    ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    from smplify.body.registry import load_body_model
+    from smplify.fitting.config import FitConfig, apply_overrides
+
+    body = load_body_model("anny")
+    cfg_on = apply_overrides(FitConfig(), args.set)
+    cfg_off = without_term(cfg_on)
+    if args.coco:
+        if not (SHARED / "data" / "images" / "coco" / "test_coco.json").is_file():
+            print("skipped --coco: ../shared not found")
+        else:
+            coco(args, body, {"term": cfg_on, "no term": cfg_off})
+    if args.synthetic:
+        synthetic(args, body, cfg_on, cfg_off)
+    if args.speed:
+        speed(args, body, cfg_on, cfg_off)
+    if args.cli:
+        cli(args)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
