@@ -1,15 +1,17 @@
-"""Mesh files (OBJ, PLY, GLB) through trimesh, placed where the person is.
+"""Mesh files (OBJ, PLY, GLB), placed where the person is.
 
-Coordinates: by default the vertices are exactly the fit's camera-space vertices, translation
+OBJ and PLY: by default the vertices are exactly the fit's camera-space vertices, translation
 included, in OpenCV camera axes (x right, y down, z forward into the scene, metres; the camera is
-at the origin). Several people written this way stand in the same places as in the photo.
+at the origin), as in ``result.npz``. Several people written this way stand in the same places
+as in the photo. With ``world=True`` they are turned 180 degrees about x: x right, y up, z
+towards the viewer (camera still at the origin looking down -z), which Blender's importers expect.
 
-With ``world=True`` they are turned 180 degrees about x: x right, y up, z towards the viewer (the
-OpenGL / glTF convention, camera still at the origin looking down -z). Blender's glTF and OBJ
-importers expect y-up files and turn them into its z-up world, so the people stand upright there.
+GLB follows glTF, whose axes are always +Y up (:mod:`smplify.io.gltf`): the same 180 degree turn,
+so the people open head-up in every glTF viewer, with unit vertex normals and a material of the
+person's colour.
 
-OBJ files carry positions, normals and faces (no colours, for the widest compatibility); PLY and
-GLB also carry the person's colour as vertex colours.
+OBJ files carry positions, normals and faces (no colours, for the widest compatibility); PLY also
+carries the person's colour as vertex colours (through trimesh).
 """
 
 from __future__ import annotations
@@ -21,42 +23,53 @@ from typing import Sequence
 import numpy as np
 
 from smplify.errors import ConfigError, OutputError
-from smplify.io.atomic import atomic_write_bytes
+from smplify.util.atomic import atomic_write_bytes
 
 __all__ = ["write_mesh", "write_person_meshes", "camera_to_world", "MESH_SUFFIXES"]
 
 MESH_SUFFIXES = (".obj", ".ply", ".glb")
-#: Camera (OpenCV) -> y-up "world" axes: a 180 degree rotation about x.
-CV_TO_YUP = np.diag([1.0, -1.0, -1.0])
 
 
 def camera_to_world(vertices: np.ndarray) -> np.ndarray:
-    """``(V, 3)`` OpenCV camera coordinates -> y-up (x right, y up, z towards the viewer)."""
-    return (np.asarray(vertices, np.float64) @ CV_TO_YUP.T).astype(np.float32)
+    """``(V, 3)`` OpenCV camera coordinates -> y-up (x right, y up, z towards the viewer), the
+    axes of glTF (:func:`smplify.io.gltf.camera_to_gltf`)."""
+    from smplify.io.gltf import camera_to_gltf
+
+    return camera_to_gltf(vertices)
 
 
-def _obj_bytes(v: np.ndarray, f: np.ndarray) -> bytes:
+_FACE_LINES: dict[tuple[int, int], str] = {}
+
+
+def _face_lines(f: np.ndarray) -> str:
+    """The OBJ ``f`` lines of ``faces``: the same for every person of a body model, so formatted once."""
+    key = (len(f), hash(f.tobytes()))
+    if key not in _FACE_LINES:
+        ff = np.repeat(f + 1, 2, axis=1)
+        _FACE_LINES.clear()
+        _FACE_LINES[key] = ("f %d//%d %d//%d %d//%d\n" * len(f)) % tuple(ff.ravel().tolist())
+    return _FACE_LINES[key]
+
+
+def _obj_bytes(v: np.ndarray, f: np.ndarray, n: np.ndarray) -> bytes:
     """Wavefront OBJ with positions (1e-8 m), vertex normals and faces (5x faster than trimesh's)."""
-    from smplify.render.scene import vertex_normals
-
-    n = vertex_normals(v, f).astype(np.float64)
-    ff = np.repeat(f + 1, 2, axis=1)
+    n = np.asarray(n, np.float64)
     return "".join([
         "# smplify mesh: metres, OpenCV camera axes (x right, y down, z forward) unless written with\n"
         "# --world (x right, y up, z towards the viewer)\n",
         ("v %.8f %.8f %.8f\n" * len(v)) % tuple(v.ravel().tolist()),
         ("vn %.6f %.6f %.6f\n" * len(n)) % tuple(n.ravel().tolist()),
-        ("f %d//%d %d//%d %d//%d\n" * len(f)) % tuple(ff.ravel().tolist()),
+        _face_lines(np.asarray(f, np.int64)),
     ]).encode()
 
 
-def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, suffix: str,
+def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, suffix: str,
                 color: tuple[float, float, float] | None) -> bytes:
+    if suffix == ".obj":
+        return _obj_bytes(np.asarray(vertices, np.float64), np.asarray(faces, np.int64), normals)
     import trimesh
     from trimesh.exchange.ply import export_ply
 
-    if suffix == ".obj":
-        return _obj_bytes(np.asarray(vertices, np.float64), np.asarray(faces, np.int64))
     m = trimesh.Trimesh(vertices=np.asarray(vertices, np.float64), faces=np.asarray(faces, np.int64),
                         process=False, validate=False)
     if color is not None:
@@ -64,21 +77,20 @@ def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, suffix: str,
         m.visual.vertex_colors = np.tile(rgba, (len(m.vertices), 1))
     if suffix == ".ply":
         return export_ply(m, encoding="binary", vertex_normal=True)
-    if suffix == ".glb":
-        return m.export(file_type="glb")
     raise ConfigError(f"unknown mesh format {suffix!r}: use one of {', '.join(MESH_SUFFIXES)}")
 
 
 def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, *, world: bool = False,
-               color: tuple[float, float, float] | None = None) -> Path:
+               color: tuple[float, float, float] | None = None, normals: np.ndarray | None = None) -> Path:
     """Write one mesh; the format comes from the suffix (``.obj``, ``.ply``, ``.glb``).
 
     Args:
         path: output file.
         vertices: ``(V, 3)`` camera-space vertices, metres, OpenCV axes (translation included).
         faces: ``(F, 3)`` triangle indices.
-        world: write y-up axes (see the module docstring).
-        color: RGB in [0, 1] for PLY/GLB vertex colours, or ``None``.
+        world: OBJ/PLY in y-up axes (see the module docstring); GLB is always glTF's y-up.
+        color: RGB in [0, 1]: PLY vertex colours, GLB material; or ``None``.
+        normals: ``(V, 3)`` camera-space unit vertex normals, or ``None`` (computed from the faces).
     Returns:
         ``Path(path)``.
 
@@ -89,9 +101,19 @@ def write_mesh(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray,
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise ConfigError(f"unknown mesh format {suffix!r} for {str(path)!r}: use one of {', '.join(MESH_SUFFIXES)}")
-    v = camera_to_world(vertices) if world else np.asarray(vertices, np.float32)
+    if normals is None:
+        from smplify.render.scene import vertex_normals
+
+        normals = vertex_normals(vertices, faces)
     try:
-        data = _mesh_bytes(v, faces, suffix, color)
+        if suffix == ".glb":
+            from smplify.io.gltf import camera_to_gltf, glb_bytes
+
+            # a rotation turns the normals as it turns the positions
+            data = glb_bytes(camera_to_gltf(vertices), faces, camera_to_gltf(normals), color, path.stem)
+        else:
+            v, n = (camera_to_world(vertices), camera_to_world(normals)) if world else (vertices, normals)
+            data = _mesh_bytes(np.asarray(v, np.float32), faces, n, suffix, color)
     except (ValueError, TypeError) as e:
         raise OutputError(f"cannot export mesh {str(path)!r}: {e}") from e
     return atomic_write_bytes(path, data)
@@ -113,10 +135,13 @@ def write_person_meshes(out_dir: str | os.PathLike, vertices: Sequence[np.ndarra
     Returns:
         ``{file name: path}``.
     """
+    from smplify.render.scene import vertex_normals
+
     out: dict[str, Path] = {}
     for k, (i, v) in enumerate(zip(person_index, vertices)):
+        normals = vertex_normals(v, faces)  # once per person for all its formats
         for fmt in formats:
             name = f"person_{i}.{fmt}"
             out[name] = write_mesh(Path(out_dir) / name, v, faces, world=world,
-                                   color=None if colors is None else colors[k])
+                                   color=None if colors is None else colors[k], normals=normals)
     return out

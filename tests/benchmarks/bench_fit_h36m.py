@@ -248,7 +248,7 @@ def main(argv=None) -> int:
                 if not args.keep_distortion:
                     kp = people[0]
                     people = [Keypoints2D(kp.layout, undistort(np.asarray(kp.xy, np.float64), c), kp.conf,
-                                          bbox=kp.bbox, score=kp.score)]
+                                          bbox=kp.bbox, score=kp.score, points3d=kp.points3d)]
             if mask_det is not None:
                 if i not in masks:
                     masks[i] = blazepose_mask(mask_det, img, None if args.keep_distortion else c)
