@@ -1,0 +1,157 @@
+"""The silhouette term on rendered anny bodies, where the truth is known: it is lowest at the
+rendered body and falls as a body approaches it, its gradients are finite and lead there, the
+posed surface subset is the full mesh's, and a person without a usable mask fits without it
+(with a warning) exactly as with no mask."""
+
+import numpy as np
+import pytest
+import torch
+
+from smplify.camera import Camera, project_points
+from smplify.fitting.silhouette_rows import SilhouetteTarget, image_targets, silhouette_rows
+from smplify.fitting.surface_points import posed_surface, surface_ids
+from smplify.fitting.terms.silhouette import SURFACE_SAMPLES, image_normals, silhouette_energy
+from smplify.keypoints import Keypoints2D, PersonMask
+
+CAM = Camera(900.0, 900.0, 320.0, 320.0, 640, 640)
+
+
+@pytest.fixture(scope="module")
+def body():
+    from smplify.body.registry import load_body_model
+
+    return load_body_model("anny")
+
+
+def _params(body, arm=0.0, dx=0.0, shape=0.0):
+    """An upright body 3 m in front of the camera (``+y`` down); ``arm`` radians of the left arm's raise,
+    ``dx`` metres to the side, ``shape`` added to every shape coefficient."""
+    p = body.zero_params(1)
+    p["transl"] = torch.tensor([[dx, 0.0, 3.0]])
+    p["global_orient"] = torch.tensor([[np.pi, 0.0, 0.0]])
+    p["shape"] = p["shape"] + shape
+    j = list(body.joint_names).index("LeftArm")
+    p["pose"][0, j - 1, 2] = arm
+    return p
+
+
+def _render(body, p) -> tuple[np.ndarray, Keypoints2D]:
+    """The ``(H, W)`` bool silhouette of the body ``p`` under :data:`CAM`, and its coco17 keypoints."""
+    from smplify.render.software_renderer import rasterize
+
+    with torch.no_grad():
+        out = body(**p, vertices=True, layout="coco17")
+    K = CAM.K_tensor()
+    uv = project_points(out.vertices[0], K).double().numpy()
+    frag = rasterize(uv, out.vertices[0, :, 2].double().numpy(), body.faces.numpy(), CAM.width, CAM.height)
+    sil = np.zeros((CAM.height, CAM.width), bool)
+    sil[frag.ys, frag.xs] = True
+    kp = project_points(out.keypoints[0], K).numpy()
+    return sil, Keypoints2D("coco17", kp, np.ones(len(kp), np.float32))
+
+
+def _energy(body, p, rows, scale):
+    """``(1,)`` the term's energy (weight 1) of the body ``p`` against ``rows``."""
+    ids = surface_ids(body, SURFACE_SAMPLES)
+    out = body(**p)
+    pts, n = posed_surface(body, p, out, ids)
+    K = CAM.K_tensor()[None]
+    data = {**rows, "K": K, "scale": torch.tensor([scale])}
+    return silhouette_energy(project_points(pts, K), image_normals(pts, n, K), data)
+
+
+@pytest.fixture(scope="module")
+def scene(body):
+    truth = _params(body, arm=1.0)
+    sil, kp = _render(body, truth)
+    kp = kp.with_mask(PersonMask.from_full(sil.astype(np.float32), "render"))
+    rows = silhouette_rows([SilhouetteTarget(kp.mask)], [kp])
+    scale = float(np.ptp(kp.xy, axis=0).max())
+    return truth, rows, scale, kp
+
+
+def test_the_energy_falls_as_the_body_matches_the_mask(body, scene):
+    _, rows, scale, _ = scene
+    with torch.no_grad():
+        e = [float(_energy(body, _params(body, arm=a), rows, scale)) for a in (0.0, 0.35, 0.7, 1.0)]
+        wide = float(_energy(body, _params(body, arm=1.0, shape=0.8), rows, scale))
+        moved = float(_energy(body, _params(body, arm=1.0, dx=0.08), rows, scale))
+    assert e[0] > e[1] > e[2] > e[3], e
+    assert e[3] < 0.1 * e[0]
+    assert wide > 2 * e[3] and moved > 2 * e[3], (wide, moved, e[3])
+
+
+def test_a_body_inside_the_mask_must_cover_it(body, scene):
+    import cv2
+
+    truth, rows, scale, kp = scene
+    fat = cv2.dilate(kp.mask.full().astype(np.uint8), np.ones((21, 21), np.uint8)).astype(np.float32)
+    wider = silhouette_rows([SilhouetteTarget(PersonMask.from_full(fat))], [kp])     # 10 px all round
+    with torch.no_grad():
+        assert float(_energy(body, truth, wider, scale)) > 3 * float(_energy(body, truth, rows, scale))
+
+
+def test_the_gradients_are_finite_and_lead_to_the_mask(body, scene):
+    _, rows, scale, _ = scene
+    p = _params(body, arm=1.0, dx=0.06)
+    p["transl"].requires_grad_(True)
+    p["pose"].requires_grad_(True)
+    e = _energy(body, p, rows, scale)
+    e.sum().backward()
+    for g in (p["transl"].grad, p["pose"].grad):
+        assert torch.isfinite(g).all()
+    assert float(p["transl"].grad[0, 0]) > 0          # moving back towards x = 0 lowers it
+    with torch.no_grad():
+        step = {**p, "transl": p["transl"] - 1e-4 * p["transl"].grad / p["transl"].grad.norm()}
+        assert float(_energy(body, step, rows, scale)) < float(e)
+
+
+def test_occluders_excuse_what_they_hide(body, scene):
+    truth, _, scale, kp = scene
+    half = np.zeros((CAM.height, CAM.width), bool)
+    half[:, CAM.width // 2:] = True                    # someone in front, over the right half
+    plain = silhouette_rows([SilhouetteTarget(kp.mask)], [kp])
+    hidden = silhouette_rows([SilhouetteTarget(kp.mask, half)], [kp])
+    with torch.no_grad():
+        moved = _params(body, arm=1.0, dx=0.15)         # to the right: into the occluded half
+        assert float(_energy(body, moved, hidden, scale)) < 0.7 * float(_energy(body, moved, plain, scale))
+
+
+def test_the_surface_subset_is_the_posed_mesh(body):
+    p = _params(body, arm=0.7, shape=0.3)
+    p["pose"][0, 3] = torch.tensor([0.3, -0.2, 0.1])
+    ids = surface_ids(body, 64)
+    with torch.no_grad():
+        full = body(**p, vertices=True)
+        pts, n = posed_surface(body, p, full, ids)
+        pts2, _ = posed_surface(body, p, type(full)(joints=full.joints, keypoints=full.keypoints), ids)
+    assert torch.allclose(pts[0], full.vertices[0, ids], atol=1e-5)
+    assert torch.allclose(pts2, pts, atol=1e-5)                 # without the forward's skinning too
+    assert torch.allclose(n.norm(dim=-1), torch.ones(1, 64), atol=1e-4)
+
+
+def test_unusable_masks_are_named_and_left_out(scene):
+    *_, kp = scene
+    small = PersonMask.from_full(np.ones((100, 100), np.float32))
+    empty = PersonMask.from_full(np.zeros((CAM.height, CAM.width), np.float32))
+    people = [kp, kp.with_mask(small), kp.with_mask(empty), kp.with_mask(None)]
+    targets, notes = image_targets(people, (CAM.height, CAM.width))
+    assert [t is not None for t in targets] == [True, False, False, False]
+    assert notes[0] is None and notes[3] is None
+    assert "100x100" in notes[1] and "640x640" in notes[1] and "empty" in notes[2]
+    assert targets[0].occluders is None                 # the others have no usable mask
+    assert silhouette_rows([None, None], people[:2]) is None
+
+
+def test_a_fit_without_a_usable_mask_is_the_fit_without_one(body, scene):
+    from smplify.fitting.config import FitConfig, HypothesesConfig, PriorConfig
+    from smplify.fitting.fitter import fit_people
+
+    *_, kp = scene
+    fast = FitConfig(priors=PriorConfig(pose_prior="l2", capsules=False), hypotheses=HypothesesConfig((0.0,)))
+    plain = fit_people(body, [kp.with_mask(None)], CAM, fast).people[0]
+    bad = fit_people(body, [kp.with_mask(PersonMask.from_full(np.ones((10, 10), np.float32)))], CAM, fast).people[0]
+    assert any("silhouette term off" in w and "10x10" in w for w in bad.quality.warnings)
+    assert not any("silhouette" in w for w in plain.quality.warnings)
+    for k, v in plain.params().items():
+        assert np.array_equal(np.asarray(v), np.asarray(bad.params()[k])), k
