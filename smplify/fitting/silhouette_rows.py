@@ -32,7 +32,7 @@ import torch
 from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
-           "silhouettes", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS"]
+           "silhouettes", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
 GRID = 128
@@ -201,6 +201,8 @@ def silhouettes(s, h):
     """The search step that adds the silhouette rows of ``s.masks`` (one :class:`SilhouetteTarget`
     or ``None`` per person; by default each person's own mask without occluders) to every
     hypothesis, so that the silhouette term can weigh in (a no-op when nobody has a mask)."""
+    if not any(st.weights.get("silhouette", 0.0) > 0 for st in s.cfg.stages):
+        return h
     targets = getattr(s, "masks", None)
     if targets is None:
         targets = [None if p.mask is None or mask_problem(p.mask, (c.height, c.width)) else SilhouetteTarget(p.mask)
@@ -213,3 +215,9 @@ def silhouettes(s, h):
     per = h.problem.batch // h.people
     return dataclasses.replace(h, problem=h.problem.with_data(**{k: v.repeat_interleave(per, 0) for k, v in rows.items()}))
 
+
+
+def without_silhouette(cfg):
+    """``cfg`` (a :class:`~smplify.fitting.config.FitConfig`) with the silhouette term's weight 0 in
+    every stage: masks, where people have them, are then only outputs."""
+    return cfg.replace(stages=tuple(st.with_weights(silhouette=0.0) for st in cfg.stages))

@@ -1,22 +1,24 @@
 """The silhouette term: fitted bodies against COCO's annotated person masks, with and without it.
 
     python tests/benchmarks/bench_silhouette.py [--coco] [--synthetic N] [--speed N] [--cli N]
-        [--draw DIR] [--set PATH=VALUE ...]
+        [--weights W,W] [--draw DIR] [--set PATH=VALUE ...]
 
 - ``--coco`` (needs ``../shared``; evaluation-only photos, 14 annotated people): the bundled
   detector's people and masks (``masks="roi+selfie"``) fitted with the term and without it (its
   weights 0, same keypoints, same masks); per annotated person, the IoU of the fitted body's
   visible silhouette (all fitted people rendered together, the nearest wins) with the annotated
   polygon (people matched as in ``bench_masks.py``, by keypoint OKS; a person not detected counts
-  0), the median over the 14, and the same for the masks themselves.
+  0), the median over the 14, and the same for the masks themselves; ``--weights W,W`` adds
+  fits with the term at other weights.
 - ``--synthetic N``: N anny bodies of corpus poses with random shapes, rendered; their keypoints
   and rendered silhouettes fitted with and without the term: the IoU with the rendered
   silhouette, the mean vertex error (mm, after removing the translation) and PA-MPJPE.
-- ``--speed N``: the skier (``samples/skier.jpg``) fitted N times with and without the term,
-  interleaved, in one process: the median ratio of the times and the split by stage.
-- ``--cli N``: ``smplify fit samples/skier.jpg --mask auto`` as a user runs it (a fresh process
-  each), with and without the term (``--set`` of its weights to 0), interleaved: the median wall
-  times and their ratio.
+- ``--speed N``: the skier (``samples/skier.jpg``) fitted N times with the term, with its mask but
+  the term off, and without a mask, interleaved, in one process: CPU seconds per fit, their
+  ratios to no mask, and the split by stage.
+- ``--cli N``: ``smplify fit samples/skier.jpg`` as a user runs it (a fresh process each): without
+  a mask, with ``--mask auto`` and with ``--mask auto --no-silhouette``, interleaved: the median
+  wall times and their ratios to no mask.
 
 ``--draw DIR`` writes overlays of the COCO fits (never commit drawings of evaluation images; the
 skier may be shown). Ratios within one run are the figures to compare: the host is shared.
@@ -45,7 +47,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 def without_term(cfg):
     """``cfg`` with the silhouette term's weight 0 in every stage."""
-    return cfg.replace(stages=tuple(s.with_weights(silhouette=0.0) for s in cfg.stages))
+    from smplify.fitting.silhouette_rows import without_silhouette
+
+    return without_silhouette(cfg)
 
 
 def visible_silhouettes(body, result) -> list[np.ndarray | None]:
@@ -187,45 +191,46 @@ def speed(args, body, cfg_on, cfg_off) -> None:
     img = read_image(ROOT / "samples" / "skier.jpg")
     people = BlazePoseDetector(num_threads=1, masks="roi+selfie").detect(img)[:1]
     cam = resolve_camera(img.shape[1], img.shape[0])[0]
-    for c in (cfg_on, cfg_off):
-        fit_people(body, people, cam, c)  # warm-up
-    runs = {"on": [], "off": []}
+    bare = [p.with_mask(None) for p in people]
+    variants = {"term": (people, cfg_on), "no term": (people, cfg_off), "no mask": (bare, cfg_on)}
+    for ps, c in variants.values():
+        fit_people(body, ps, cam, c)  # warm-up
+    runs = {name: [] for name in variants}
     for _ in range(args.speed):
-        for name, c in (("on", cfg_on), ("off", cfg_off)):
+        for name, (ps, c) in variants.items():
             t0, c0 = time.perf_counter(), time.process_time()
-            r = fit_people(body, people, cam, c)
+            r = fit_people(body, ps, cam, c)
             t = dict(r.timings)
             t["wall"], t["cpu"] = time.perf_counter() - t0, time.process_time() - c0
             runs[name].append(t)
-    ratio = statistics.median(a["cpu"] / b["cpu"] for a, b in zip(runs["on"], runs["off"]))
-    print(f"speed: the skier, {args.speed} interleaved pairs, 1 thread: CPU time with the term x{ratio:.3f} "
-          f"of without (median of the pairs' ratios)")
+    print(f"speed: the skier, {args.speed} interleaved rounds, 1 thread (CPU s per fit, median; ratio: median "
+          f"of the rounds' ratios to no mask):")
+    for name, rs in runs.items():
+        ratio = statistics.median(a["cpu"] / b["cpu"] for a, b in zip(rs, runs["no mask"]))
+        print(f"  {name:<8} {statistics.median(r['cpu'] for r in rs):.3f} s  x{ratio:.3f}")
     for name, rs in runs.items():
         keys = [k for k in rs[0] if k not in ("total", "outputs")]
         split = ", ".join(f"{k} {statistics.median(r.get(k, 0.0) for r in rs):.3f}" for k in keys)
-        print(f"  {name:<4} {split}")
+        print(f"  {name:<8} {split}")
 
 
 def cli(args) -> None:
-    """``smplify fit samples/skier.jpg --mask auto`` in fresh processes, with and without the term."""
-    off = []
-    from smplify.fitting.config import FitConfig
-
-    for i, s in enumerate(FitConfig().stages):
-        if s.weights.get("silhouette", 0.0) > 0:
-            off += ["--set", f"stages.{i}.weights.silhouette=0"]
-    exe = [sys.executable, "-m", "smplify", "fit", str(ROOT / "samples" / "skier.jpg"), "--mask", "auto"]
-    times = {"on": [], "off": []}
+    """``smplify fit samples/skier.jpg`` in fresh processes: without a mask, with ``--mask auto``
+    (the term on), and with ``--mask auto --no-silhouette``, interleaved."""
+    exe = [str(Path(sys.executable).with_name("smplify")), "fit", str(ROOT / "samples" / "skier.jpg")]
+    runs = {"no mask": [], "mask, term": ["--mask", "auto"], "mask, no term": ["--mask", "auto", "--no-silhouette"]}
+    times = {name: [] for name in runs}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.cli + 1):
-            for name, extra in (("on", []), ("off", off)):
+            for name, extra in runs.items():
                 t0 = time.perf_counter()
-                subprocess.run(exe + ["--out", f"{tmp}/{name}{k}"] + extra, check=True, capture_output=True)
-                if k:  # the first pair warms the disk caches
+                subprocess.run(exe + ["--out", f"{tmp}/{k}{len(extra)}"] + extra, check=True, capture_output=True)
+                if k:  # the first round warms the disk caches
                     times[name].append(time.perf_counter() - t0)
-    on, offm = statistics.median(times["on"]), statistics.median(times["off"])
-    print(f"CLI: smplify fit skier.jpg --mask auto, {args.cli} interleaved pairs of fresh processes: "
-          f"median {on:.2f} s with the term, {offm:.2f} s without (x{on / offm:.3f})")
+    base = statistics.median(times["no mask"])
+    print(f"CLI: smplify fit skier.jpg, {args.cli} interleaved rounds of fresh processes (median wall s):")
+    for name, ts in times.items():
+        print(f"  {name:<14} {statistics.median(ts):.2f} s  (x{statistics.median(ts) / base:.3f} of no mask)")
 
 
 def main(argv=None) -> int:
@@ -234,6 +239,8 @@ def main(argv=None) -> int:
     ap.add_argument("--synthetic", type=int, default=0, metavar="N")
     ap.add_argument("--speed", type=int, default=0, metavar="N")
     ap.add_argument("--cli", type=int, default=0, metavar="N")
+    ap.add_argument("--weights", type=lambda t: [float(v) for v in t.split(",")], default=[], metavar="W,W",
+                    help="with --coco: also fit with the term at these weights (in the stages that weight it)")
     ap.add_argument("--draw", type=Path, default=None)
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     args = ap.parse_args(argv)
@@ -248,7 +255,12 @@ def main(argv=None) -> int:
         if not (SHARED / "data" / "images" / "coco" / "test_coco.json").is_file():
             print("skipped --coco: ../shared not found")
         else:
-            coco(args, body, {"term": cfg_on, "no term": cfg_off})
+            cfgs = {"term": cfg_on, "no term": cfg_off}
+            for w in args.weights:
+                cfgs[f"w={w:g}"] = cfg_on.replace(stages=tuple(
+                    st.with_weights(silhouette=w) if st.weights.get("silhouette", 0.0) > 0 else st
+                    for st in cfg_on.stages))
+            coco(args, body, cfgs)
     if args.synthetic:
         synthetic(args, body, cfg_on, cfg_off)
     if args.speed:

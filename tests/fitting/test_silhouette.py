@@ -106,6 +106,21 @@ def test_the_gradients_are_finite_and_lead_to_the_mask(body, scene):
         assert float(_energy(body, step, rows, scale)) < float(e)
 
 
+def test_a_person_without_a_mask_costs_nothing_beside_one_with(body, scene):
+    _, _, scale, kp = scene
+    rows = silhouette_rows([SilhouetteTarget(kp.mask), None], [kp, kp])
+    p = {k: v.repeat(2, *[1] * (v.dim() - 1)).clone() for k, v in _params(body, arm=0.5).items()}
+    p["transl"].requires_grad_(True)
+    out = body(**p)
+    pts, n = posed_surface(body, p, out, surface_ids(body, SURFACE_SAMPLES))
+    K = CAM.K_tensor()[None].expand(2, 3, 3)
+    e = silhouette_energy(project_points(pts, K), image_normals(pts, n, K),
+                          {**rows, "K": K, "scale": torch.tensor([scale, scale])})
+    e.sum().backward()
+    assert float(e[0].detach()) > 0 and float(e[1].detach()) == 0
+    assert torch.isfinite(p["transl"].grad).all() and float(p["transl"].grad[1].abs().max()) == 0
+
+
 def test_occluders_excuse_what_they_hide(body, scene):
     truth, _, scale, kp = scene
     half = np.zeros((CAM.height, CAM.width), bool)
@@ -155,3 +170,17 @@ def test_a_fit_without_a_usable_mask_is_the_fit_without_one(body, scene):
     assert not any("silhouette" in w for w in plain.quality.warnings)
     for k, v in plain.params().items():
         assert np.array_equal(np.asarray(v), np.asarray(bad.params()[k])), k
+
+
+def test_the_term_weighs_in_late_unless_switched_off():
+    import argparse
+
+    from smplify.cli.fit_flags import add_fit_arguments, config_from_args
+    from smplify.fitting.config import FitConfig
+
+    ap = argparse.ArgumentParser()
+    add_fit_arguments(ap)
+    w = [st.weights.get("silhouette", 0.0) for st in config_from_args(ap.parse_args([])).stages]
+    assert w[-1] > 0 and w[0] == 0 and w == [st.weights.get("silhouette", 0.0) for st in FitConfig().stages]
+    off = config_from_args(ap.parse_args(["--no-silhouette"]))
+    assert all(st.weights.get("silhouette", 0.0) == 0 for st in off.stages)

@@ -52,7 +52,9 @@ ROBUST = geman_mcclure
 def _inside_px(uv: torch.Tensor, dt: torch.Tensor, box: torch.Tensor) -> torch.Tensor:
     """``(B, N)`` pixels from ``uv (B, N, 2)`` to where the body may be (0 there), from the signed
     distances ``dt (B, G, G)`` over ``box (B, 3)`` (``x0, y0, side``)."""
-    x0y0, side = box[:, None, :2], box[:, None, 2:3]
+    # a problem without a mask has a zero box: at least a pixel, so that its (zero-weighted)
+    # energy and gradients stay finite beside the others of a batch
+    x0y0, side = box[:, None, :2], box[:, None, 2:3].clamp_min(1.0)
     g = (uv - x0y0) / side * 2.0 - 1.0                                # grid_sample's [-1, 1]
     d = F.grid_sample(dt[:, None], g[:, :, None, :], mode="bilinear", padding_mode="border",
                       align_corners=False)[:, 0, :, 0]
