@@ -64,8 +64,9 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
                         "the body is sized to it, which fixes its depth)")
     g.add_argument("--floor", action="store_true",
                    help="refit everyone with their lowest points on one floor per image (people on one floor)")
-    g.add_argument("--no-silhouette", action="store_true",
-                   help="fit without the silhouette term where people have masks (--mask still writes mask.png)")
+    g.add_argument("--silhouette", action="store_true",
+                   help="also fit people with a mask (--mask) to their silhouette: the fitted silhouettes "
+                        "match better, the 3D pose can get worse (docs/tuning.md, \"Silhouette\")")
     add_people_arguments(parser)
 
 
@@ -161,10 +162,10 @@ def config_from_args(args: argparse.Namespace):
         from smplify.fitting.floor import with_floor
 
         cfg = with_floor(cfg, 4.0)  # docs/tuning.md, "3D cue, height, floor"
-    if getattr(args, "no_silhouette", False):
-        from smplify.fitting.silhouette_rows import without_silhouette
+    if getattr(args, "silhouette", False):
+        from smplify.fitting.silhouette_rows import with_silhouette
 
-        cfg = without_silhouette(cfg)
+        cfg = with_silhouette(cfg)
     return cfg
 
 

@@ -84,10 +84,6 @@ class StageConfig:
         return dataclasses.replace(self, weights={**self.weights, **weights})
 
 
-#: The silhouette term's weight in the late stages (it weighs in only for people with a mask):
-#: bench_silhouette.py.
-SILHOUETTE_WEIGHT = 1000.0
-
 #: The annealing schedule: weights by bench_fit_h36m.py --jitter 5 (over EM seeds), iteration caps
 #: by bench_fit_synthetic.py.
 DEFAULT_STAGES: tuple[StageConfig, ...] = (
@@ -98,7 +94,7 @@ DEFAULT_STAGES: tuple[StageConfig, ...] = (
     StageConfig("stage3", weights={"pose_prior": 3.0, "shape_prior": 2.0, "bending": 3.0, "capsules": 0.1,
                                    "gravity": 1.0}, hands=0.5, face=0.5, max_iters=15),
     StageConfig("stage4", weights={"pose_prior": 1.0, "shape_prior": 1.0, "bending": 1.0, "capsules": 0.1,
-                                   "gravity": 1.0, "silhouette": SILHOUETTE_WEIGHT}, hands=1.0, face=1.0, max_iters=30),
+                                   "gravity": 1.0}, hands=1.0, face=1.0, max_iters=30),
 )
 
 

@@ -25,7 +25,7 @@ from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_key
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
-from smplify.fitting.silhouette_rows import image_targets, silhouettes
+from smplify.fitting.silhouette_rows import image_targets, silhouette_on, silhouettes
 from smplify.fitting.terms.height import depth_sd
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
@@ -115,7 +115,8 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     priors = build_priors(body, cfg.priors)
     results: list[list[PersonFit | None]] = [[None] * len(people) for people, _, _ in items]
     groups: dict[tuple[str, str], list[tuple[int, int]]] = {}
-    targets = [image_targets(people, (cam.height, cam.width)) for people, cam, _ in items]
+    targets = [image_targets(people, (cam.height, cam.width)) if silhouette_on(cfg) else
+               ([None] * len(people), [None] * len(people)) for people, cam, _ in items]
     for m, (people, _, _) in enumerate(items):
         in_layout = people[0].layout if people else "coco17"
         for i, kp in enumerate(people):
@@ -151,9 +152,9 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
             for (people, cam, image_path), res in zip(items, results)]
 
 
-def _mask_note(fit: PersonFit, why: str | None) -> PersonFit:
+def _mask_note(fit: PersonFit | None, why: str | None) -> PersonFit | None:
     """``fit`` with a warning that its mask was not used, and why (``why`` ``None``: as it is)."""
-    if why is None:
+    if why is None or fit is None:
         return fit
     q = dataclasses.replace(fit.quality, warnings=(*fit.quality.warnings, f"silhouette term off: {why}"))
     return dataclasses.replace(fit, quality=q)

@@ -32,7 +32,8 @@ import torch
 from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
-           "silhouettes", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS"]
+           "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS",
+           "SILHOUETTE_WEIGHT"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
 GRID = 128
@@ -51,6 +52,9 @@ ALLOWED_PROB = 0.25
 #: keypoints show (a thin arm held out, a foot beyond the segmented crop) does not push it away.
 BONE_CONF = 0.5
 BONE_WIDTH = 0.06
+#: The term's weight in the last stage when it is asked for (:func:`with_silhouette`,
+#: ``--silhouette``): docs/tuning.md, "Silhouette".
+SILHOUETTE_WEIGHT = 1000.0
 #: A mask with fewer pixels above 0.5 than this is treated as empty.
 MIN_MASK_PIXELS = 50
 _MARGIN = 0.15      # the grid's margin around the person, in units of their box's longer side
@@ -201,7 +205,7 @@ def silhouettes(s, h):
     """The search step that adds the silhouette rows of ``s.masks`` (one :class:`SilhouetteTarget`
     or ``None`` per person; by default each person's own mask without occluders) to every
     hypothesis, so that the silhouette term can weigh in (a no-op when nobody has a mask)."""
-    if not any(st.weights.get("silhouette", 0.0) > 0 for st in s.cfg.stages):
+    if not silhouette_on(s.cfg):
         return h
     targets = getattr(s, "masks", None)
     if targets is None:
@@ -217,7 +221,21 @@ def silhouettes(s, h):
 
 
 
+
+def silhouette_on(cfg) -> bool:
+    """Whether any stage of ``cfg`` weights the silhouette term."""
+    return any(st.weights.get("silhouette", 0.0) > 0 for st in cfg.stages)
+
+
+def with_silhouette(cfg, weight: float | None = None):
+    """``cfg`` (a :class:`~smplify.fitting.config.FitConfig`) with the silhouette term in its last
+    stage at ``weight`` (default :data:`SILHOUETTE_WEIGHT`): people with a
+    usable mask are then fitted to it too. Off by default: it raises the fitted silhouettes' IoU
+    but costs 3D accuracy (docs/tuning.md, "Silhouette")."""
+    w = SILHOUETTE_WEIGHT if weight is None else float(weight)
+    return cfg.replace(stages=(*cfg.stages[:-1], cfg.stages[-1].with_weights(silhouette=w)))
+
+
 def without_silhouette(cfg):
-    """``cfg`` (a :class:`~smplify.fitting.config.FitConfig`) with the silhouette term's weight 0 in
-    every stage: masks, where people have them, are then only outputs."""
+    """``cfg`` with the silhouette term's weight 0 in every stage: masks are then only outputs."""
     return cfg.replace(stages=tuple(st.with_weights(silhouette=0.0) for st in cfg.stages))

@@ -17,7 +17,7 @@
   the term off, and without a mask, interleaved, in one process: CPU seconds per fit, their
   ratios to no mask, and the split by stage.
 - ``--cli N``: ``smplify fit samples/skier.jpg`` as a user runs it (a fresh process each): without
-  a mask, with ``--mask auto`` and with ``--mask auto --no-silhouette``, interleaved: the median
+  a mask, with ``--mask auto --silhouette`` and with ``--mask auto``, interleaved: the median
   wall times and their ratios to no mask.
 
 ``--draw DIR`` writes overlays of the COCO fits (never commit drawings of evaluation images; the
@@ -215,10 +215,10 @@ def speed(args, body, cfg_on, cfg_off) -> None:
 
 
 def cli(args) -> None:
-    """``smplify fit samples/skier.jpg`` in fresh processes: without a mask, with ``--mask auto``
-    (the term on), and with ``--mask auto --no-silhouette``, interleaved."""
+    """``smplify fit samples/skier.jpg`` in fresh processes: without a mask, with ``--mask auto
+    --silhouette`` and with ``--mask auto`` (the term off), interleaved."""
     exe = [str(Path(sys.executable).with_name("smplify")), "fit", str(ROOT / "samples" / "skier.jpg")]
-    runs = {"no mask": [], "mask, term": ["--mask", "auto"], "mask, no term": ["--mask", "auto", "--no-silhouette"]}
+    runs = {"no mask": [], "mask, term": ["--mask", "auto", "--silhouette"], "mask, no term": ["--mask", "auto"]}
     times = {name: [] for name in runs}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.cli + 1):
@@ -249,7 +249,9 @@ def main(argv=None) -> int:
     from smplify.fitting.config import FitConfig, apply_overrides
 
     body = load_body_model("anny")
-    cfg_on = apply_overrides(FitConfig(), args.set)
+    from smplify.fitting.silhouette_rows import with_silhouette
+
+    cfg_on = with_silhouette(apply_overrides(FitConfig(), args.set))
     cfg_off = without_term(cfg_on)
     if args.coco:
         if not (SHARED / "data" / "images" / "coco" / "test_coco.json").is_file():

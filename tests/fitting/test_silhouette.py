@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from smplify.camera import Camera, project_points
-from smplify.fitting.silhouette_rows import SilhouetteTarget, image_targets, silhouette_rows
+from smplify.fitting.silhouette_rows import SilhouetteTarget, image_targets, silhouette_rows, with_silhouette
 from smplify.fitting.surface_points import posed_surface, surface_ids
 from smplify.fitting.terms.silhouette import SURFACE_SAMPLES, image_normals, silhouette_energy
 from smplify.keypoints import Keypoints2D, PersonMask
@@ -163,7 +163,8 @@ def test_a_fit_without_a_usable_mask_is_the_fit_without_one(body, scene):
     from smplify.fitting.fitter import fit_people
 
     *_, kp = scene
-    fast = FitConfig(priors=PriorConfig(pose_prior="l2", capsules=False), hypotheses=HypothesesConfig((0.0,)))
+    fast = with_silhouette(FitConfig(priors=PriorConfig(pose_prior="l2", capsules=False),
+                                     hypotheses=HypothesesConfig((0.0,))))
     plain = fit_people(body, [kp.with_mask(None)], CAM, fast).people[0]
     bad = fit_people(body, [kp.with_mask(PersonMask.from_full(np.ones((10, 10), np.float32)))], CAM, fast).people[0]
     assert any("silhouette term off" in w and "10x10" in w for w in bad.quality.warnings)
@@ -172,7 +173,7 @@ def test_a_fit_without_a_usable_mask_is_the_fit_without_one(body, scene):
         assert np.array_equal(np.asarray(v), np.asarray(bad.params()[k])), k
 
 
-def test_the_term_weighs_in_late_unless_switched_off():
+def test_the_term_is_asked_for_and_weighs_in_last():
     import argparse
 
     from smplify.cli.fit_flags import add_fit_arguments, config_from_args
@@ -180,7 +181,7 @@ def test_the_term_weighs_in_late_unless_switched_off():
 
     ap = argparse.ArgumentParser()
     add_fit_arguments(ap)
-    w = [st.weights.get("silhouette", 0.0) for st in config_from_args(ap.parse_args([])).stages]
-    assert w[-1] > 0 and w[0] == 0 and w == [st.weights.get("silhouette", 0.0) for st in FitConfig().stages]
-    off = config_from_args(ap.parse_args(["--no-silhouette"]))
-    assert all(st.weights.get("silhouette", 0.0) == 0 for st in off.stages)
+    for cfg in (FitConfig(), config_from_args(ap.parse_args([]))):
+        assert all(st.weights.get("silhouette", 0.0) == 0 for st in cfg.stages)
+    w = [st.weights.get("silhouette", 0.0) for st in config_from_args(ap.parse_args(["--silhouette"])).stages]
+    assert w[-1] > 0 and not any(w[:-1])
