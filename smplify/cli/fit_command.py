@@ -66,6 +66,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from smplify.cli.video_args import run_video_inputs, wants_video
 
+    if getattr(args, "silhouette", False) and not getattr(args, "mask", None):
+        raise ConfigError("--silhouette fits people to their masks; give --mask auto or --mask FILE_OR_DIR too")
     if wants_video(args):  # video files, quoted globs, .txt frame lists, folders with --sequence
         if getattr(args, "mask", None):
             raise ConfigError("--mask works on images only for now (video frames keep no masks); "

@@ -8,7 +8,8 @@ import pytest
 import torch
 
 from smplify.camera import Camera, project_points
-from smplify.fitting.silhouette_rows import SilhouetteTarget, image_targets, silhouette_rows, with_silhouette
+from smplify.fitting.silhouette_rows import (SilhouetteTarget, image_targets, silhouette_rows, with_silhouette,
+                                            without_silhouette)
 from smplify.fitting.surface_points import posed_surface, surface_ids
 from smplify.fitting.terms.silhouette import SURFACE_SAMPLES, image_normals, silhouette_energy
 from smplify.keypoints import Keypoints2D, PersonMask
@@ -171,6 +172,9 @@ def test_a_fit_without_a_usable_mask_is_the_fit_without_one(body, scene):
     assert not any("silhouette" in w for w in plain.quality.warnings)
     for k, v in plain.params().items():
         assert np.array_equal(np.asarray(v), np.asarray(bad.params()[k])), k
+    off = fit_people(body, [kp.with_mask(PersonMask.from_full(np.ones((10, 10), np.float32)))], CAM,
+                     without_silhouette(fast)).people[0]
+    assert not any("silhouette" in w for w in off.quality.warnings)      # not asked for: nothing to say
 
 
 def test_the_term_is_asked_for_and_weighs_in_last():
