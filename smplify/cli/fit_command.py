@@ -67,6 +67,8 @@ def run(args: argparse.Namespace) -> int:
     from smplify.cli.video_args import run_video_inputs, wants_video
     from smplify.util.out_lock import out_lock
 
+    if getattr(args, "silhouette", False) and not getattr(args, "mask", None):
+        raise ConfigError("--silhouette fits people to their masks; give --mask auto or --mask FILE_OR_DIR too")
     video = wants_video(args)  # video files, quoted globs, .txt frame lists, folders with --sequence
     if video and getattr(args, "mask", None):
         raise ConfigError("--mask works on images only for now (video frames keep no masks); "

@@ -27,6 +27,7 @@ from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_key
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
+from smplify.fitting.silhouette_rows import image_targets, silhouette_on, silhouettes
 from smplify.fitting.terms.height import depth_sd
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
@@ -35,18 +36,20 @@ __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_
 
 #: The search of an image fit, after :func:`~smplify.fitting.search.starts` (see
 #: :mod:`smplify.fitting.search`).
-IMAGE_STEPS = (search.retrieval, search.camera, search.early_stages, search.depth_search, search.limb_flips,
-               search.late_stages, search.final_flips, floor_step, search.polish)
+IMAGE_STEPS = (search.retrieval, search.camera, silhouettes, search.early_stages, search.depth_search,
+               search.limb_flips, search.late_stages, search.final_flips, floor_step, search.polish)
 
 
 def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,
                  fit_layout: str | None = None, *, priors: PriorSet | None = None,
-                 images: Sequence[int] | None = None) -> Selection:
+                 images: Sequence[int] | None = None, masks: Sequence | None = None) -> Selection:
     """Fit ``P`` people (each with its own camera) under every hypothesis in one batch
     (:data:`IMAGE_STEPS`) and keep each person's lowest-energy one. People must have enough
     keypoints; ``priors``: the terms built for ``body`` (built from ``cfg.priors`` if ``None``);
-    ``images``: each person's image index (people of one image share a floor; default: all one)."""
-    s = Search(body, cfg, priors, people, cameras, fit_layout or choose_fit_layout(body, people[0].layout))
+    ``images``: each person's image index (people of one image share a floor; default: all one);
+    ``masks``: per person a :class:`~smplify.fitting.silhouette_rows.SilhouetteTarget` or ``None``
+    (default: each person's own ``mask``, without occluders)."""
+    s = Search(body, cfg, priors, people, cameras, fit_layout or choose_fit_layout(body, people[0].layout), masks)
     s.images = list(images) if images is not None else [0] * len(people)
     h = search.starts(s)
     for step in IMAGE_STEPS:
@@ -122,6 +125,8 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     results: list[list[PersonFit | None]] = [[None] * len(people) for people, _, _ in items]
     groups: dict[tuple, list[tuple[int, int]]] = {}
     plans = [_image_plan(body, people, cfg, model_spec) for people, _, _ in items]
+    targets = [image_targets(people, (cam.height, cam.width)) if silhouette_on(cfg) else
+               ([None] * len(people), [None] * len(people)) for people, cam, _ in items]
     for m, (people, _, _) in enumerate(items):
         in_layout = people[0].layout if people else "coco17"
         for i, kp in enumerate(people):
@@ -138,10 +143,12 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
         people = [items[m][0][i] for m, i in idxs]
         cams = [items[m][1] for m, _ in idxs]
         if plan is None:
-            sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, images=[m for m, _ in idxs])
+            sel_fit = fit_selected(body, people, cams, cfg, fl, priors=priors, images=[m for m, _ in idxs],
+                                   masks=[targets[m][0][i] for m, i in idxs])
         else:
             sel_fit = hands_face.fit_selected_hands_face(body, plan, people, cams, cfg, priors,
-                                                         images=[m for m, _ in idxs], steps=IMAGE_STEPS)
+                                                         images=[m for m, _ in idxs], steps=IMAGE_STEPS,
+                                                         masks=[targets[m][0][i] for m, i in idxs])
         for k, v in sel_fit.timings.items():
             timings[k] = timings.get(k, 0.0) + v
         t0 = time.perf_counter()
@@ -153,6 +160,8 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
                 diagnostics[m][i] = {"hyp_energy": sel_fit.hyp_energy[j].numpy(),
                                      "hyp_facing": sel_fit.hyp_facing[j].numpy(), "best": int(sel_fit.best[j])}
         timings["outputs"] = timings.get("outputs", 0.0) + time.perf_counter() - t0
+    for m, (_, notes) in enumerate(targets):
+        results[m] = [_mask_note(r, why) for r, why in zip(results[m], notes)]
     timings["total"] = time.perf_counter() - t_start
     out = []
     for (people, cam, image_path), res, plan in zip(items, results, plans):
@@ -161,6 +170,14 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
                              people[0].layout if people else "coco17", tuple(res), image_path, None, dict(timings),
                              face_unit_names=tuple(getattr(b, "face_unit_names", ()))))
     return out
+
+
+def _mask_note(fit: PersonFit | None, why: str | None) -> PersonFit | None:
+    """``fit`` with a warning that its mask was not used, and why (``why`` ``None``: as it is)."""
+    if why is None or fit is None:
+        return fit
+    q = dataclasses.replace(fit.quality, warnings=(*fit.quality.warnings, f"silhouette term off: {why}"))
+    return dataclasses.replace(fit, quality=q)
 
 
 def _person_fits(body, sel_fit: Selection, people, cams, fl: str, in_layout: str) -> list[PersonFit]:

@@ -215,12 +215,14 @@ def body_view(stage):
 
 def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D], cameras, cfg,
                             priors: PriorSet | None = None, images: Sequence[int] | None = None, *,
-                            steps: Sequence = ()) -> Selection:
+                            steps: Sequence = (), masks: Sequence | None = None) -> Selection:
     """:func:`smplify.fitting.fitter.fit_selected` in SMPLify-X mode (see the module doc): ``P``
     people, each with its camera, in one batch; the selection holds the plan's body's
     parameters (``face_units`` included where it has them); ``images``: as for ``fit_selected``;
-    ``steps``: the body's search (:data:`smplify.fitting.fitter.IMAGE_STEPS`)."""
-    s = Search(p.search_body, cfg, priors if p.search_body is body else None, people, cameras, p.body_layout)
+    ``steps``: the body's search (:data:`smplify.fitting.fitter.IMAGE_STEPS`); ``masks``: as for
+    ``fit_selected``."""
+    s = Search(p.search_body, cfg, priors if p.search_body is body else None, people, cameras, p.body_layout,
+               masks)
     s.images = list(images) if images is not None else [0] * len(people)
     h = search.starts(s)
     for step in steps:

@@ -23,6 +23,7 @@ from smplify.fitting.terms.reprojection import Reprojection, geman_mcclure, repr
 from smplify.fitting.terms.scan_landmarks import ScanLandmarks
 from smplify.fitting.terms.scan_to_model import ScanToModel
 from smplify.fitting.terms.shape_prior import ShapePriorTerm
+from smplify.fitting.terms.silhouette import Silhouette
 from smplify.fitting.terms.smoothness import Smoothness
 
 __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet", "build_priors",
@@ -31,6 +32,6 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
 BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
                  BoneDirections, Height, Floor, ScanToModel, ModelToScan, ScanLandmarks,
-                 HandPriorTerm, FacePriorTerm)
+                 HandPriorTerm, FacePriorTerm, Silhouette)
 for _t in BUILTIN_TERMS:
     register(_t)
