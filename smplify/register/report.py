@@ -73,7 +73,7 @@ def report_picture(scan: Scan, fit_vertices: np.ndarray, faces: np.ndarray, resi
     """
     from smplify.render.renderer import get_renderer
 
-    r = renderer or get_renderer("auto")
+    r = renderer or get_renderer("software")  # as the photo outputs: no GL probe (1.5 s a process)
     sv, sf = scan_render_mesh(scan)
     W, H = int(size * 0.75), size
     pts = np.concatenate([scan.points, fit_vertices])
