@@ -201,6 +201,7 @@ class BlazePoseDetector(Detector):
             self._faces = FaceLandmarker(num_threads)
         self._anchors = ssd_anchors()
         self.last_timing: dict[str, float] = {}
+        self.next_rois: list[Roi] = []
 
     def enable_masks(self, source: str | None) -> None:
         """Switch the person masks on (``"roi"``, ``"roi+selfie"``) or off (``None``)."""
@@ -286,37 +287,53 @@ class BlazePoseDetector(Detector):
             return None
         return best
 
+    def _tracked(self, rgb: np.ndarray, roi: Roi) -> LandmarkPass | None:
+        if not (roi.size > 4.0 and math.isfinite(roi.size)):
+            return None
+        best = self.landmarks(rgb, roi)
+        return best if best.presence >= self.min_presence else None
+
     # -- protocol ---------------------------------------------------------------------------
 
-    def detect(self, image: np.ndarray, *, image_path: str | None = None) -> list[Keypoints2D]:
+    def detect(self, image: np.ndarray, *, image_path: str | None = None,
+               rois: list[Roi] | None = None) -> list[Keypoints2D]:
         """Everyone's keypoints in one image.
 
         Args:
             image: ``(H, W, 3)`` uint8 BGR, as ``cv2.imread`` returns (grayscale and BGRA are
                 converted; float images are read as 0-1 when their maximum is <= 1, else 0-255).
             image_path: unused (the protocol passes it for annotation readers).
+            rois: tracking mode (mediapipe's, for video): the landmark model runs on these body
+                ROIs (e.g. :attr:`next_rois` of the previous frame) and the person detector not
+                at all; a person whose presence falls below ``min_presence`` is dropped.
         Returns:
             one :class:`Keypoints2D` per person (layout :attr:`layout`, pixels), sorted by box
-            area, largest first; ``[]`` when nobody is found.
+            area, largest first; ``[]`` when nobody is found. :attr:`next_rois` then holds each
+            returned person's body ROI for the next frame (from its alignment points 33, 34).
         """
         t0 = time.perf_counter()
+        self.next_rois = []
         bgr = _as_bgr(image)
         if bgr.shape[0] < 8 or bgr.shape[1] < 8:
             return []
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        det_kps, det_scores = self.detect_people(rgb)
+        if rois is None:
+            det_kps, det_scores = self.detect_people(rgb)
+        else:
+            det_kps, det_scores = np.zeros((0, 4, 2), np.float32), np.ones(len(rois), np.float32)
         t1 = time.perf_counter()
         people = []
-        for kp, score in zip(det_kps, det_scores):
-            if _already_found(kp, people):
+        for i, score in enumerate(det_scores):
+            if rois is None and _already_found(det_kps[i], people):
                 continue
-            res = self._person(rgb, kp)
+            res = self._person(rgb, det_kps[i]) if rois is None else self._tracked(rgb, rois[i])
             if res is not None:
                 people.append((res.xy[:33], res.conf[:33], res.presence, float(score), res))
         t2 = time.perf_counter()
         people = self._dedupe(people)
         people.sort(key=lambda p: -_area(_box(p[0])))
         people = people[: self.max_people]
+        self.next_rois = [roi_from_alignment(p[4].xy[33], p[4].xy[34], expand=1.25) for p in people]
         out = []
         t_hands = t_face = 0.0
         for xy, conf, presence, _score, lp in people:

@@ -38,7 +38,8 @@ def wants_video(args: argparse.Namespace) -> bool:
 
 
 def add_video_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--sequence --every --start --end --window --workers --ray --no-overlay --overlay-scale``."""
+    """``--sequence --every --start --end --window --workers --ray --no-overlay --overlay-scale
+    --detect-every``."""
     g = parser.add_argument_group("videos (a video file, a frame folder, a quoted glob or a .txt list of frames)")
     g.add_argument("--sequence", action="store_true",
                    help="fit a folder of images as the frames of one video (tracking, smooth motion)")
@@ -53,6 +54,10 @@ def add_video_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--no-overlay", action="store_true", help="do not write overlay.mp4")
     g.add_argument("--overlay-scale", type=float, default=0.5, metavar="S",
                    help="overlay.mp4 size relative to the video (default 0.5)")
+    g.add_argument("--detect-every", type=int, default=10, metavar="N",
+                   help="BlazePose's person detector on every N-th frame and where a person is lost; "
+                        "between, each person is found from the last frame's landmarks (default 10; "
+                        "1: every frame)")
 
 
 def _kwargs(args: argparse.Namespace) -> dict:
@@ -67,7 +72,7 @@ def _kwargs(args: argparse.Namespace) -> dict:
             "ranking": ranking_from_args(args),
             "overlay": not args.no_overlay, "overlay_scale": args.overlay_scale,
             "renderer": getattr(args, "renderer", None) or OutputOptions.renderer,
-            "video_codec": getattr(args, "video_codec", None) or "auto"}
+            "video_codec": getattr(args, "video_codec", None) or "auto", "detect_every": args.detect_every}
 
 
 def run_video_inputs(args: argparse.Namespace) -> int:

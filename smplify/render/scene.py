@@ -112,9 +112,11 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
     fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
-    n = np.zeros_like(v)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
+    # each face's normal summed into its three corners: bincount is ~10x faster than np.add.at
+    # (the overlay video computes this for every person of every frame)
+    idx = f.reshape(-1)
+    fn3 = np.repeat(fn, 3, axis=0)
+    n = np.stack([np.bincount(idx, weights=fn3[:, c], minlength=len(v)) for c in range(3)], axis=1)
     length = np.linalg.norm(n, axis=1, keepdims=True)
     out = np.where(length > 1e-20, n / np.maximum(length, 1e-20), np.array([0.0, 0.0, -1.0]))
     return out.astype(np.float32)

@@ -51,7 +51,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
               fov: float | None = None, intrinsics: str | None = None, config=None, sequence=None,
               tracker=None, ranking=None, overlay: bool = True, overlay_scale: float = 0.5,
               renderer: str = "software", video_codec: str = "auto", progress: bool = True,
-              fps: float = 30.0, detector_options: dict | None = None) -> dict:
+              fps: float = 30.0, detector_options: dict | None = None, detect_every: int = 10) -> dict:
     """Detect, rank, track and fit every person of a video; write the outputs under ``out_dir``.
 
     Args:
@@ -61,6 +61,10 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
         detector: a detector spec (``"blazepose"``, see ``smplify detectors``) or an object with
             ``detect(image_bgr, image_path=None) -> list[Keypoints2D]``; ``detector_options``:
             keyword options of ``create_detector`` for a spec.
+        detect_every: a detector with a tracking mode (BlazePose) runs its person detector on
+            every ``detect_every``-th frame and where a track is lost; the other frames find each
+            person from the previous frame's landmarks (:mod:`smplify.video.tracked_detection`);
+            1 detects every frame whole.
         model: body spec (``"anny"``, ``"smpl:PATH"``, ...) or a body model.
         every, start, end: frame selection (see :class:`~smplify.video.inputs.FrameSource`).
         window: frames per fitting window.
@@ -86,7 +90,7 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
     _check_overlay_scale(overlay, overlay_scale)
     src = FrameSource(source, every=every, start=start, end=end, fps=fps)
     job, det_name = _job(src, detector, detector_options, model, camera, focal, fov, intrinsics, config, sequence,
-                         tracker, ranking, window)
+                         tracker, ranking, window, detect_every)
     out = ensure_output_dir(out_dir)  # after the inputs and settings are checked: no empty folder for a bad video
     _check_settings(out, _fingerprint(src, job, det_name, tracker))
     n_win = (len(src) + job.sequence.window - 1) // job.sequence.window
@@ -116,7 +120,7 @@ def _check_overlay_scale(overlay: bool, scale: float) -> None:
 
 
 def _job(src, detector, detector_options, model, camera, focal, fov, intrinsics, config, sequence, tracker,
-         ranking, window):
+         ranking, window, detect_every: int = 1):
     """The run's :class:`~smplify.video.window.WindowJob` and the detector (name) it reads frames with."""
     from smplify.body.registry import load_body_model
     from smplify.camera import resolve_camera
@@ -131,7 +135,7 @@ def _job(src, detector, detector_options, model, camera, focal, fov, intrinsics,
                                      intrinsics=intrinsics, image=None)
     cfg = config or FitConfig()
     seq = dataclasses.replace(sequence or SequenceConfig(), window=int(window))
-    det, det_name = _detector(detector, detector_options)
+    det, det_name = _detector(detector, detector_options, detect_every)
     body = load_body_model(model) if isinstance(model, str) else model
     spec = model if isinstance(model, str) else getattr(model, "name", "custom")
     job = WindowJob(body, spec, cam, cam_source, cfg, seq, build_priors(body, cfg.priors), ranking or RankingConfig(),
@@ -139,12 +143,20 @@ def _job(src, detector, detector_options, model, camera, focal, fov, intrinsics,
     return job, det_name
 
 
-def _detector(detector, options: dict | None):
+def _detector(detector, options: dict | None, detect_every: int = 1):
+    from smplify.video.tracked_detection import TrackedDetector, supports_tracking
+
+    if int(detect_every) < 1:
+        raise ConfigError(f"detect_every {detect_every} must be >= 1 (1: the person detector on every frame)")
     if detector is None or isinstance(detector, str):
         from smplify.photos.detect import detector_beside_fitting
 
-        return detector_beside_fitting(detector or "blazepose", options), str(detector or "blazepose")
-    return detector, getattr(detector, "name", type(detector).__name__)
+        det, name = detector_beside_fitting(detector or "blazepose", options), str(detector or "blazepose")
+    else:
+        det, name = detector, getattr(detector, "name", type(detector).__name__)
+    if int(detect_every) > 1 and supports_tracking(det):
+        det = TrackedDetector(det, every=int(detect_every))
+    return det, name
 
 
 def _fingerprint(src: FrameSource, job, detector_name: str, tracker) -> dict:
