@@ -296,7 +296,7 @@ class BlazePoseDetector(Detector):
     # -- protocol ---------------------------------------------------------------------------
 
     def detect(self, image: np.ndarray, *, image_path: str | None = None,
-               rois: list[Roi] | None = None) -> list[Keypoints2D]:
+               rois: list[Roi] | None = None, search: bool = False) -> list[Keypoints2D]:
         """Everyone's keypoints in one image.
 
         Args:
@@ -304,8 +304,10 @@ class BlazePoseDetector(Detector):
                 converted; float images are read as 0-1 when their maximum is <= 1, else 0-255).
             image_path: unused (the protocol passes it for annotation readers).
             rois: tracking mode (mediapipe's, for video): the landmark model runs on these body
-                ROIs (e.g. :attr:`next_rois` of the previous frame) and the person detector not
-                at all; a person whose presence falls below ``min_presence`` is dropped.
+                ROIs (e.g. :attr:`next_rois` of the previous frame); a person whose presence falls
+                below ``min_presence`` is dropped. The person detector does not run unless
+                ``search``, which also looks for people the ROIs do not hold (a detection on a
+                tracked person is skipped, so a tracked person keeps the ROI it is followed by).
         Returns:
             one :class:`Keypoints2D` per person (layout :attr:`layout`, pixels), sorted by box
             area, largest first; ``[]`` when nobody is found. :attr:`next_rois` then holds each
@@ -317,16 +319,19 @@ class BlazePoseDetector(Detector):
         if bgr.shape[0] < 8 or bgr.shape[1] < 8:
             return []
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        if rois is None:
+        det_kps, det_scores = np.zeros((0, 4, 2), np.float32), np.zeros((0,), np.float32)
+        if rois is None or search:
             det_kps, det_scores = self.detect_people(rgb)
-        else:
-            det_kps, det_scores = np.zeros((0, 4, 2), np.float32), np.ones(len(rois), np.float32)
         t1 = time.perf_counter()
         people = []
-        for i, score in enumerate(det_scores):
-            if rois is None and _already_found(det_kps[i], people):
+        for roi in rois or []:
+            res = self._tracked(rgb, roi)
+            if res is not None:
+                people.append((res.xy[:33], res.conf[:33], res.presence, 1.0, res))
+        for kp, score in zip(det_kps, det_scores):
+            if _already_found(kp, people):
                 continue
-            res = self._person(rgb, det_kps[i]) if rois is None else self._tracked(rgb, rois[i])
+            res = self._person(rgb, kp)
             if res is not None:
                 people.append((res.xy[:33], res.conf[:33], res.presence, float(score), res))
         t2 = time.perf_counter()

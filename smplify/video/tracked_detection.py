@@ -5,7 +5,8 @@ from the landmarks of the previous frame (the detector's ``next_rois``) and the 
 with its tiling the largest part of BlazePose's cost, runs only on a full-detection frame: the
 first one, every ``every``-th one (people who walked in are found there), and any frame where a
 tracked person's presence dropped (the lost track is searched for at once) or nobody is
-tracked. Photos never use this: each is detected whole.
+tracked. On those frames the people still tracked keep their ROIs; the detector only adds
+people. Photos never use this: each is detected whole.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ __all__ = ["TrackedDetector", "supports_tracking"]
 
 
 def supports_tracking(detector) -> bool:
-    """Whether ``detector.detect`` takes ``rois=`` and gives ``next_rois`` (BlazePose does)."""
+    """Whether ``detector.detect`` takes ``rois=`` and ``search=`` and gives ``next_rois`` (BlazePose does)."""
     return hasattr(detector, "next_rois") and hasattr(detector, "detect_people")
 
 
@@ -43,13 +44,14 @@ class TrackedDetector:
         """The frame's people (as the wrapped detector's ``detect``)."""
         det = self.detector
         if self._rois and self._since_full < self.every:
-            n_tracked = len(self._rois)
             people = det.detect(image, image_path=image_path, rois=self._rois)
-            if len(people) >= n_tracked:
+            if len(people) >= len(self._rois):
                 self._since_full += 1
                 self._rois = list(det.next_rois)
                 return people
-        people = det.detect(image, image_path=image_path)
+        # the people still tracked keep their ROIs (a switch to the detector's ROI would move
+        # their landmarks: more jitter); the detector adds the others
+        people = det.detect(image, image_path=image_path, rois=self._rois or None, search=True)
         self.full_detections += 1
         self._since_full = 1
         self._rois = list(det.next_rois)

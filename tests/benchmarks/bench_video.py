@@ -18,6 +18,8 @@ reprojection error in px over the detected keypoints (conf > 0.05) the fit used.
 
     python tests/benchmarks/bench_video.py                    # both clips, per-frame on 60 frames
     python tests/benchmarks/bench_video.py --clips single --per-frame-frames 100
+    python tests/benchmarks/bench_video.py --clips single --per-frame-frames 0 --e2e-frames 0 \
+        --max-people 10 --detect-every 1,10     # the CLI's detector, tracking mode against none
 """
 
 from __future__ import annotations
@@ -52,16 +54,19 @@ class CachedDetector:
         return out
 
 
-def detect_all(path: Path, max_people: int, cache: Path) -> tuple[list, float]:
+def detect_all(path: Path, max_people: int, cache: Path, every: int = 1) -> tuple[list, float]:
+    """Every frame's people; ``every`` > 1: in the video path's tracking mode (TrackedDetector)."""
     import cv2
 
     from smplify.detectors.registry import create_detector
+    from smplify.video.tracked_detection import TrackedDetector
 
-    f = cache / f"{path.stem}_kp{max_people}.pkl"
+    f = cache / f"{path.stem}_kp{max_people}{f'_every{every}' if every > 1 else ''}.pkl"
     if f.exists():
         d = pickle.loads(f.read_bytes())
         return d["people"], d["s_per_frame"]
     det = create_detector("blazepose", max_people=max_people)
+    det = TrackedDetector(det, every) if every > 1 else det
     cap = cv2.VideoCapture(str(path))
     people, t = [], 0.0
     while True:
@@ -143,6 +148,11 @@ def main() -> int:
     ap.add_argument("--per-frame-frames", type=int, default=60, help="frames fitted one by one (slow)")
     ap.add_argument("--window", type=int, default=20)
     ap.add_argument("--e2e-frames", type=int, default=40, help="frames of the end-to-end runs (real BlazePose)")
+    ap.add_argument("--detect-every", default="1",
+                    help="comma list: the sequence fit on keypoints detected in tracking mode with each "
+                         "(1: the person detector on every frame)")
+    ap.add_argument("--max-people", type=int, default=None, help="BlazePose max_people for every clip "
+                    "(default: 1 for single, 4 for two; the CLI's is 10)")
     ap.add_argument("--cache", default=os.path.join(tempfile.gettempdir(), "smplify_bench_video"))
     args = ap.parse_args()
     import torch
@@ -159,6 +169,7 @@ def main() -> int:
     cache = Path(args.cache)
     for name in args.clips.split(","):
         path, maxp = CLIPS[name]
+        maxp = args.max_people or maxp
         if not path.exists():
             print(f"{name}: {path} not found, skipped")
             continue
@@ -172,20 +183,24 @@ def main() -> int:
         n_pf = min(args.per_frame_frames, len(people))
         print(f"\n== {name}: {path.name}, {len(people)} frames {W}x{H}; BlazePose {1 / s_det:.2f} frames/s "
               f"(max_people={maxp})")
-        with tempfile.TemporaryDirectory() as td:
-            out = Path(td) / "seq"
-            s = fit_video(path, out, detector=CachedDetector(people), model=body, window=args.window, config=cfg,
-                          overlay=False, progress=False)
-            jit_all, err_all = sequence_metrics(out)
-            jit_n, err_n = sequence_metrics(out, n_pf)
-            print(f"sequence : fit {s['fit_fps']:6.2f} frames/s wall, {s['fit_fps_cpu']:6.2f} per CPU-s | "
-                  f"all {len(people)} frames: jitter {jit_all:6.2f} mm/frame^2, 2D median {err_all:5.2f} px | "
-                  f"first {n_pf}: jitter {jit_n:6.2f}, 2D {err_n:5.2f} px | tracks {sorted(s['tracks'])}")
-        pf = per_frame(body, people, cam, cfg, n_pf)
-        print(f"per-frame: fit {pf['fit_fps']:6.2f} frames/s wall, {pf['fit_fps_cpu']:6.2f} per CPU-s | "
-              f"first {n_pf}: jitter {pf['jitter']:6.2f} mm/frame^2, 2D median {pf['err2d']:5.2f} px")
-        print(f"sequence vs per-frame (first {n_pf} frames): jitter / {pf['jitter'] / jit_n:.1f}, "
-              f"2D error x {err_n / pf['err2d']:.3f}, fitting speed x {s['fit_fps_cpu'] / pf['fit_fps_cpu']:.0f}")
+        for every in [int(e) for e in args.detect_every.split(",")]:
+            kp_seq, s_seq = (people, s_det) if every == 1 else detect_all(path, maxp, cache, every)
+            with tempfile.TemporaryDirectory() as td:
+                out = Path(td) / "seq"
+                s = fit_video(path, out, detector=CachedDetector(kp_seq), model=body, window=args.window, config=cfg,
+                              overlay=False, progress=False)
+                jit_all, err_all = sequence_metrics(out)
+                jit_n, err_n = sequence_metrics(out, n_pf)
+                print(f"sequence (detect every {every}, BlazePose {1 / s_seq:.2f} frames/s): "
+                      f"fit {s['fit_fps']:6.2f} frames/s wall, {s['fit_fps_cpu']:6.2f} per CPU-s | "
+                      f"all {len(people)} frames: jitter {jit_all:6.2f} mm/frame^2, 2D median {err_all:5.2f} px | "
+                      f"first {n_pf}: jitter {jit_n:6.2f}, 2D {err_n:5.2f} px | tracks {sorted(s['tracks'])}")
+        if n_pf:
+            pf = per_frame(body, people, cam, cfg, n_pf)
+            print(f"per-frame: fit {pf['fit_fps']:6.2f} frames/s wall, {pf['fit_fps_cpu']:6.2f} per CPU-s | "
+                  f"first {n_pf}: jitter {pf['jitter']:6.2f} mm/frame^2, 2D median {pf['err2d']:5.2f} px")
+            print(f"sequence vs per-frame (first {n_pf} frames): jitter / {pf['jitter'] / jit_n:.1f}, "
+                  f"2D error x {err_n / pf['err2d']:.3f}, fitting speed x {s['fit_fps_cpu'] / pf['fit_fps_cpu']:.0f}")
         if args.e2e_frames > 0:
             n = args.e2e_frames
             for ov in (False, True):
@@ -197,8 +212,9 @@ def main() -> int:
                                   model=body, window=args.window, end=n, config=cfg, overlay=ov, progress=False)
                     dt = time.perf_counter() - t0
                 print(f"end to end ({n} frames, BlazePose, overlay {'on' if ov else 'off'}): {n / dt:.2f} frames/s")
-        print(f"per-frame end to end (estimate: decode+detect then per-frame fit): "
-              f"{1 / (s_det + 1 / pf['fit_fps']):.2f} frames/s")
+        if n_pf:
+            print(f"per-frame end to end (estimate: decode+detect then per-frame fit): "
+                  f"{1 / (s_det + 1 / pf['fit_fps']):.2f} frames/s")
     return 0
 
 

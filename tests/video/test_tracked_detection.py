@@ -21,13 +21,15 @@ class FakeDetector:
         self.n_people, self.tracked = n_people, tracked or (lambda rois: len(rois))
         self.calls: list[str] = []
         self.next_rois: list = []
+        self.search_rois: list = []
 
     def detect_people(self, rgb):  # pragma: no cover - presence marks the tracking protocol
         raise AssertionError
 
-    def detect(self, image, image_path=None, rois=None):
-        if rois is None:
+    def detect(self, image, image_path=None, rois=None, search=False):
+        if rois is None or search:
             self.calls.append("full")
+            self.search_rois.append(rois)
             n = self.n_people
         else:
             self.calls.append("rois")
@@ -50,6 +52,8 @@ def test_detector_runs_every_k_frames_only():
     assert det.calls == ["full", "rois", "rois", "rois", "rois", "full", "rois", "rois", "rois", "rois",
                          "full", "rois"]
     assert t.full_detections == 3
+    # the people tracked keep their ROIs on a full-detection frame (the detector only adds people)
+    assert det.search_rois == [None, [("roi", 0), ("roi", 1)], [("roi", 0), ("roi", 1)]]
     assert all(len(o) == 2 for o in out)
 
 
