@@ -106,3 +106,15 @@ def test_blazepose_tracking_follows_the_people_without_the_person_detector():
             assert min(d) < 0.02 * img.shape[0]
         assert len(tracked) >= 2
     assert len(calls) == t.full_detections == 1
+
+
+def test_fit_video_wraps_tracking_detectors_only_and_refuses_detect_every_below_one():
+    from smplify.errors import ConfigError
+    from smplify.video.run import _detector
+
+    det, _ = _detector(FakeDetector(), None, 10)
+    assert isinstance(det, TrackedDetector) and det.every == 10
+    det, _ = _detector(FakeDetector(), None, 1)
+    assert isinstance(det, FakeDetector)
+    with pytest.raises(ConfigError, match="detect_every"):
+        _detector(FakeDetector(), None, 0)
