@@ -147,7 +147,7 @@ def _detector(detector, options: dict | None, detect_every: int = 1):
     from smplify.video.tracked_detection import TrackedDetector, supports_tracking
 
     if int(detect_every) < 1:
-        raise ConfigError(f"detect_every {detect_every} must be >= 1 (1: the person detector on every frame)")
+        raise ConfigError(f"--detect-every {detect_every} must be >= 1 (1: the person detector on every frame)")
     if detector is None or isinstance(detector, str):
         from smplify.photos.detect import detector_beside_fitting
 

@@ -116,5 +116,5 @@ def test_fit_video_wraps_tracking_detectors_only_and_refuses_detect_every_below_
     assert isinstance(det, TrackedDetector) and det.every == 10
     det, _ = _detector(FakeDetector(), None, 1)
     assert isinstance(det, FakeDetector)
-    with pytest.raises(ConfigError, match="detect_every"):
+    with pytest.raises(ConfigError, match="detect-every"):
         _detector(FakeDetector(), None, 0)
