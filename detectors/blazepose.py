@@ -201,6 +201,7 @@ class BlazePoseDetector(Detector):
             self._faces = FaceLandmarker(num_threads)
         self._anchors = ssd_anchors()
         self.last_timing: dict[str, float] = {}
+        self.next_rois: list[Roi] = []
 
     def enable_masks(self, source: str | None) -> None:
         """Switch the person masks on (``"roi"``, ``"roi+selfie"``) or off (``None``)."""
@@ -286,27 +287,47 @@ class BlazePoseDetector(Detector):
             return None
         return best
 
+    def _tracked(self, rgb: np.ndarray, roi: Roi) -> LandmarkPass | None:
+        if not (roi.size > 4.0 and math.isfinite(roi.size)):
+            return None
+        best = self.landmarks(rgb, roi)
+        return best if best.presence >= self.min_presence else None
+
     # -- protocol ---------------------------------------------------------------------------
 
-    def detect(self, image: np.ndarray, *, image_path: str | None = None) -> list[Keypoints2D]:
+    def detect(self, image: np.ndarray, *, image_path: str | None = None,
+               rois: list[Roi] | None = None, search: bool = False) -> list[Keypoints2D]:
         """Everyone's keypoints in one image.
 
         Args:
             image: ``(H, W, 3)`` uint8 BGR, as ``cv2.imread`` returns (grayscale and BGRA are
                 converted; float images are read as 0-1 when their maximum is <= 1, else 0-255).
             image_path: unused (the protocol passes it for annotation readers).
+            rois: tracking mode (mediapipe's, for video): the landmark model runs on these body
+                ROIs (e.g. :attr:`next_rois` of the previous frame); a person whose presence falls
+                below ``min_presence`` is dropped. The person detector does not run unless
+                ``search``, which also looks for people the ROIs do not hold (a detection on a
+                tracked person is skipped, so a tracked person keeps the ROI it is followed by).
         Returns:
             one :class:`Keypoints2D` per person (layout :attr:`layout`, pixels), sorted by box
-            area, largest first; ``[]`` when nobody is found.
+            area, largest first; ``[]`` when nobody is found. :attr:`next_rois` then holds each
+            returned person's body ROI for the next frame (from its alignment points 33, 34).
         """
         t0 = time.perf_counter()
+        self.next_rois = []
         bgr = _as_bgr(image)
         if bgr.shape[0] < 8 or bgr.shape[1] < 8:
             return []
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        det_kps, det_scores = self.detect_people(rgb)
+        det_kps, det_scores = np.zeros((0, 4, 2), np.float32), np.zeros((0,), np.float32)
+        if rois is None or search:
+            det_kps, det_scores = self.detect_people(rgb)
         t1 = time.perf_counter()
         people = []
+        for roi in rois or []:
+            res = self._tracked(rgb, roi)
+            if res is not None:
+                people.append((res.xy[:33], res.conf[:33], res.presence, 1.0, res))
         for kp, score in zip(det_kps, det_scores):
             if _already_found(kp, people):
                 continue
@@ -317,6 +338,7 @@ class BlazePoseDetector(Detector):
         people = self._dedupe(people)
         people.sort(key=lambda p: -_area(_box(p[0])))
         people = people[: self.max_people]
+        self.next_rois = [roi_from_alignment(p[4].xy[33], p[4].xy[34], expand=1.25) for p in people]
         out = []
         t_hands = t_face = 0.0
         for xy, conf, presence, _score, lp in people:
