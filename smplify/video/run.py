@@ -156,6 +156,7 @@ def _detector(detector, options: dict | None, detect_every: int = 1):
         det, name = detector, getattr(detector, "name", type(detector).__name__)
     if int(detect_every) > 1 and supports_tracking(det):
         det = TrackedDetector(det, every=int(detect_every))
+        name += f", person detector every {int(detect_every)} frames"  # in the resume fingerprint
     return det, name
 
 
