@@ -18,6 +18,7 @@ succeeds (written to a temporary file beside it, then ``os.replace``).
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import sys
 import tempfile
@@ -26,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from smplify.errors import ConfigError, OutputError, ShapeError
-from smplify.util.atomic import sweep_stale_temps, temp_prefix
+from smplify.util.atomic import sweep_stale_temps, temp_prefix, write_error
 
 __all__ = ["VideoWriter", "BROWSER_CODECS", "AUTO_CODECS"]
 
@@ -146,13 +147,31 @@ class VideoWriter:
             return None
         self._writer.release()
         self._writer = None
+        self._check_readable()
         try:
             os.chmod(self._tmp, 0o644)  # mkstemp makes 0600; a video is as readable as the other outputs
             os.replace(self._tmp, self.path)
             sweep_stale_temps(self.path)
         except OSError as e:
-            raise OutputError(f"cannot write video {str(self.path)!r} ({e.strerror or e})") from None
+            raise write_error(self.path, e) from None
         return self.path
+
+    def _check_readable(self) -> None:
+        """OpenCV's encoder drops frames it cannot write (a full disk) with only a warning and then
+        leaves a file without its index: open it again before it replaces ``path``."""
+        import cv2
+
+        cap = cv2.VideoCapture(str(self._tmp))
+        ok = cap.isOpened() and cap.read()[0]
+        cap.release()
+        if ok:
+            return
+        self._tmp.unlink(missing_ok=True)
+        st = os.statvfs(self.path.parent)
+        if st.f_bavail * st.f_frsize < 1 << 20:
+            raise write_error(self.path, OSError(errno.ENOSPC, os.strerror(errno.ENOSPC)))
+        raise OutputError(f"cannot write video {str(self.path)!r}: the encoder left an unreadable file "
+                          f"({self.frames} frames written); check the output folder's disk")
 
     def abort(self) -> None:
         """Drop the partial file (the target is left as it was)."""

@@ -13,6 +13,7 @@ new one. Every output writer of smplify goes through these helpers.
 from __future__ import annotations
 
 import contextlib
+import errno
 import io
 import os
 import tempfile
@@ -22,7 +23,7 @@ from typing import Iterator
 
 from smplify.errors import OutputError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_save_npz",
+__all__ = ["write_error", "atomic_path", "atomic_write_bytes", "atomic_write_text", "atomic_save_npz",
            "atomic_torch_save", "ensure_output_dir", "temp_prefix", "sweep_stale_temps"]
 
 
@@ -39,6 +40,19 @@ def temp_prefix(path: Path) -> str:
     """The name start of ``path``'s temporary files: ``.<stem>.<pid>.``, so that a later run can
     tell the leftovers of a killed process (:func:`sweep_stale_temps`) from a live writer's file."""
     return f".{path.stem}.{os.getpid()}."
+
+
+_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+
+def write_error(path: Path, e: OSError, hint: str = "check the output folder exists and is writable") -> OutputError:
+    """The one-line :class:`OutputError` for a failed write of ``path``. A full disk (or quota) names
+    the folder, since freeing space there (or another ``--out``) is the fix, not anything about the file."""
+    path = Path(path)
+    if e.errno in _FULL:
+        return OutputError(f"no space left in output folder {str(path.parent)!r} (writing {path.name!r}: "
+                           f"{e.strerror or e}); free space there or choose another --out")
+    return OutputError(f"cannot write {str(path)!r} ({e.strerror or e}); {hint}")
 
 
 def _alive(pid: int) -> bool:
@@ -108,19 +122,20 @@ def atomic_path(path: str | os.PathLike, *, parents: bool = False) -> Iterator[P
                                    dir=path.parent)
         os.close(fd)
     except OSError as e:
-        raise OutputError(f"cannot write {str(path)!r} ({e.strerror or e}); "
-                          f"check the output folder exists and is writable") from None
+        raise write_error(path, e) from None
     tmp_path = Path(tmp)
     try:
         yield tmp_path
         with contextlib.suppress(OSError):  # mkstemp makes 0600 files; give the usual permissions
             os.chmod(tmp_path, _FILE_MODE)
         os.replace(tmp_path, path)
-        sweep_stale_temps(path)
-    except BaseException:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             tmp_path.unlink()
+        if isinstance(e, OSError) and (e.errno in _FULL or e.filename == str(tmp_path)):
+            raise write_error(path, e) from None  # a full disk in the caller's writer, or the replace
         raise
+    sweep_stale_temps(path)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, parents: bool = False) -> Path:
@@ -133,7 +148,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes, *, parents: bool = 
                 f.flush()
                 os.fsync(f.fileno())
         except OSError as e:
-            raise OutputError(f"cannot write {str(path)!r} ({e.strerror or e})") from None
+            raise write_error(path, e) from None
     return path
 
 

@@ -98,9 +98,11 @@ def fit_video(source, out_dir, *, detector=None, model="anny", every: int = 1, s
         errors = _fit_windows(out, src, job, det_name, done, n_win, states, errors, ovl, clock, progress)
         if ovl is not None:
             _close_overlay(ovl, src, progress)
-    except KeyboardInterrupt:
+    except BaseException as e:  # a kill, a full disk: no temporary overlay is left behind
         if ovl is not None:
             ovl.abort()
+        if not isinstance(e, KeyboardInterrupt):
+            raise
         vout.write_json(out / "errors.json", errors)
         print(f"smplify: interrupted after {clock.frames} frames of this run; rerun the same command to continue",
               file=sys.stderr)
