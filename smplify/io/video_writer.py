@@ -147,7 +147,8 @@ class VideoWriter:
             return None
         self._writer.release()
         self._writer = None
-        self._check_readable()
+        if self.frames:
+            self._check_readable()
         try:
             os.chmod(self._tmp, 0o644)  # mkstemp makes 0600; a video is as readable as the other outputs
             os.replace(self._tmp, self.path)
