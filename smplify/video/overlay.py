@@ -117,6 +117,7 @@ class OverlayWriter:
 
         fps, body, camera, opts, codec = self._args
         size = self._size
+        ended = False  # _END taken: an error from here on (the file's close, e.g. a full disk) must not wait for another
         try:
             r = get_renderer(opts.renderer)
             with VideoWriter(self.path, fps, size, codec=codec) as writer:
@@ -125,12 +126,13 @@ class OverlayWriter:
                     self.frames += 1
                     if self.progress is not None:
                         self.progress(1)
+                ended = True
                 if self._aborted:
                     raise KeyboardInterrupt  # leaves the writer without a file
         except BaseException as e:  # noqa: BLE001 - raised in the run's thread by add() / close()
             if not self._aborted:
                 self._error = e
-                while self._q.get() is not _END:  # let the run's add() calls finish
+                while not ended and self._q.get() is not _END:  # let the run's add() calls finish
                     pass
 
     def close(self) -> Path:

@@ -142,3 +142,33 @@ def test_video_run_on_a_full_disk_then_a_rerun_finishes_it(tmp_path, monkeypatch
     assert s["windows"] == 2 and s["windows_resumed"] == 1 and s["fitted_frames_this_run"] == 4
     assert _leftovers(out) == [] and (out / "track_0.npz").is_file()
     assert (out / "overlay.mp4").is_file() == overlay
+
+
+def test_an_overlay_whose_file_cannot_be_finished_reports_it_instead_of_hanging(tmp_path, monkeypatch):
+    """The encoder's close failing after the last frame (a full disk) is raised by close(), which
+    must not wait for a second end-of-frames marker."""
+    import threading
+
+    from smplify.camera import Camera
+    from smplify.io import video_writer
+    from smplify.video.overlay import OverlayWriter
+
+    def full(self, *exc):
+        raise OutputError(f"no space left in output folder {str(tmp_path)!r}")
+
+    monkeypatch.setattr(video_writer.VideoWriter, "__exit__", full)
+    ovl = OverlayWriter(tmp_path / "overlay.mp4", 10.0, None, Camera.from_fov(64, 48, 55.0), scale=1.0)
+    ovl.add(0, None, [])
+    box = {}
+    t = threading.Thread(target=_close, args=(ovl, box), daemon=True)
+    t.start()
+    t.join(timeout=30)
+    assert not t.is_alive(), "close() hung after the encoder failed"
+    assert "no space left" in str(box.get("error"))
+
+
+def _close(ovl, box):
+    try:
+        ovl.close()
+    except OutputError as e:
+        box["error"] = e
