@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smplify.io.atomic import atomic_path, atomic_save_npz, atomic_write_bytes, atomic_write_text, ensure_output_dir
+from smplify.io.atomic import atomic_save_npz, atomic_write_bytes, atomic_write_text, ensure_output_dir
 from smplify.register.result import RegistrationResult
 from smplify.register.scan import Scan
 
@@ -58,8 +58,6 @@ def write_registration(out_dir, result: RegistrationResult, scan: Scan, faces: n
         names["residuals"] = "residuals.npz"
         atomic_save_npz(out / "residuals.npz", res)
     if report:
-        import cv2
-
         from smplify.register.report import report_picture
 
         m = result.metrics
@@ -72,8 +70,9 @@ def write_registration(out_dir, result: RegistrationResult, scan: Scan, faces: n
         f2s = fit_to_scan_mm(verts, scan.points)
         f2s[f2s > 50.0] = np.nan   # no scan data there (a hole, the far side of a depth scan)
         img = report_picture(scan, verts, faces, f2s, np.asarray(result.facing), title)
-        with atomic_path(out / "report.png") as tmp:
-            cv2.imwrite(str(tmp), img)
+        from smplify.io.outputs import write_png
+
+        write_png(out / "report.png", img)  # encoded in memory, written atomically (a full disk: one error)
         names["report"] = "report.png"
     names["result"] = "result.json"
     result.outputs = dict(names)
