@@ -15,7 +15,6 @@ from typing import NamedTuple
 
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
 __all__ = ["closest_point_on_triangles", "triangle_barycentrics", "vertex_faces", "candidate_triangles",
            "ring_triangles", "ring_candidates", "point_to_surface_d2", "SurfaceHit"]
@@ -107,6 +106,8 @@ def candidate_triangles(points: np.ndarray, vertices: np.ndarray, faces: np.ndar
         ``(N, width or k * m)`` int64 triangle indices.
     """
     vf = vertex_faces(faces, len(vertices)) if vf is None else vf  # faces may be None with vf
+    from scipy.spatial import cKDTree  # imported on use: photo fits never need it (0.4 s a process)
+
     _, nn = cKDTree(vertices).query(points, k=k)
     cand = vf[nn.reshape(len(points), k)].reshape(len(points), -1)
     if width is None:
@@ -148,6 +149,8 @@ def ring_triangles(vertices: np.ndarray, faces: np.ndarray, width: int = 16) -> 
 def ring_candidates(points: np.ndarray, vertices: np.ndarray, table: np.ndarray) -> np.ndarray:
     """``(N, width)`` candidate triangles of ``points`` ``(N, 3)`` on the posed mesh ``vertices``:
     the :func:`ring_triangles` ``table`` row of each point's nearest vertex."""
+    from scipy.spatial import cKDTree
+
     _, nn = cKDTree(vertices).query(points, k=1)
     return table[nn]
 

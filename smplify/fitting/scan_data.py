@@ -32,11 +32,15 @@ candidate triangles; the plane of the nearest sample), so the optimiser sees a s
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import torch
-from scipy.spatial import cKDTree
 
 from smplify.fitting.model_cache import per_model
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 __all__ = ["init_vertices", "scan_trees", "body_ring_triangles", "used_points", "used_model"]
 
@@ -64,6 +68,8 @@ def scan_trees(data) -> dict[int, tuple[cKDTree, int]]:
     out = {}
     for b, f in enumerate(frames):
         if f not in out:
+            from scipy.spatial import cKDTree  # scipy.spatial's import (0.4 s): only where scans are fitted
+
             out[f] = (cKDTree(data["scan_dense"][b].numpy()), b)
     return out
 
