@@ -261,18 +261,25 @@ class Prefetcher(Ahead):
         detector: an object with ``detect(image_bgr, image_path=...) -> list[Keypoints2D]``, or
             ``None`` (frames come out without ``people``).
         depth: queue length (frames decoded ahead).
+        reset_at: frame indices before which the detector's ``reset()`` runs, if it has one (a
+            video's window starts: each window detected alike whether the run resumed or not).
 
     A detection failure (any exception from the detector) marks the frame with ``error``.
     Use as a context manager, or call :meth:`close`, so the thread stops when the consumer does.
     """
 
-    def __init__(self, frames: Iterator[Frame], detector=None, depth: int = 8) -> None:
+    def __init__(self, frames: Iterator[Frame], detector=None, depth: int = 8,
+                 reset_at: frozenset[int] = frozenset()) -> None:
         self._frames = frames
         self._detector = detector
+        self._reset_at = reset_at  # frame indices where a tracking detector forgets its people
         super().__init__(self._detected, depth=depth, name="smplify-prefetch")
 
     def _detected(self) -> Iterator[Frame]:
+        reset = getattr(self._detector, "reset", None)
         for fr in self._frames:
+            if fr.index in self._reset_at and reset is not None:
+                reset()
             if fr.image is not None and self._detector is not None:
                 try:
                     fr.people = list(self._detector.detect(fr.image, image_path=fr.path))

@@ -240,7 +240,8 @@ def _fit_windows(out, src, job, det_name, done, n_win, states, errors, ovl, cloc
     W = job.sequence.window
     steps = src.indices
     bar = _bar(len(steps), done * W, src.name, progress)
-    prefetch = Prefetcher(src.frames(skip_before=steps[done * W]), job.detector, depth=2 * W)
+    prefetch = Prefetcher(src.frames(skip_before=steps[done * W]), job.detector, depth=2 * W,
+                          reset_at=frozenset(steps[::W]))
     try:
         it = iter(prefetch)
         with torch_threads(job.config.threads):

@@ -40,6 +40,11 @@ class TrackedDetector:
         self._rois: list = []
         self._since_full = 0
 
+    def reset(self) -> None:
+        """Forget the tracked people: the next frame runs the person detector. A video run resets
+        at each window's first frame, so that a resumed run detects what an uninterrupted one did."""
+        self._rois, self._since_full = [], 0
+
     def detect(self, image, image_path=None) -> list:
         """The frame's people (as the wrapped detector's ``detect``)."""
         det = self.detector

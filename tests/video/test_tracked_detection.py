@@ -118,3 +118,22 @@ def test_fit_video_wraps_tracking_detectors_only_and_refuses_detect_every_below_
     assert isinstance(det, FakeDetector)
     with pytest.raises(ConfigError, match="detect-every"):
         _detector(FakeDetector(), None, 0)
+
+
+def test_each_window_starts_from_a_full_detection_so_a_resumed_run_detects_alike():
+    """The prefetcher resets the tracking at the window starts it is given: frames 0-7 in
+    windows of 4 detect the same whether the run starts at frame 0 or resumes at frame 4."""
+    from smplify.video.inputs import Frame, Prefetcher
+
+    def calls(start):
+        det = FakeDetector()
+        t = TrackedDetector(det, every=10)
+        frames = (Frame(i, np.zeros((4, 4, 3), np.uint8)) for i in range(start, 8))
+        with Prefetcher(frames, t, depth=2, reset_at=frozenset({0, 4})) as p:
+            for _ in p:
+                pass
+        return det.calls
+
+    whole, resumed = calls(0), calls(4)
+    assert whole == ["full", "rois", "rois", "rois", "full", "rois", "rois", "rois"]
+    assert whole[4:] == resumed
