@@ -208,21 +208,20 @@ def _with_masks(source: Callable, mask: str | None) -> Callable:
 def _with_points3d(source: Callable, points3d) -> Callable:
     """``source`` whose people carry the 3D points ``points3d`` (a file path or a read file) holds
     for each image (people without an entry keep theirs)."""
-    from smplify.detectors.keypoints3d_file import Keypoints3DFile
+    from smplify.detectors.keypoints3d_file import Keypoints3DFile, read_keypoints3d
 
-    read: dict = {}
+    read: dict = {}  # a path is read once per 2D layout (an NPY file takes the people's)
 
     def with_3d(image, path):
         people = list(source(image, path))
         if not people:
             return people
-        if isinstance(points3d, Keypoints3DFile):
-            f = points3d
-        elif people[0].layout not in read:
-            from smplify.detectors.keypoints3d_file import read_keypoints3d
-
-            read[people[0].layout] = read_keypoints3d(points3d, layout=people[0].layout, frame="camera_axes")
-        f = read.get(people[0].layout, points3d)
+        f = points3d
+        if not isinstance(points3d, Keypoints3DFile):
+            layout = people[0].layout
+            if layout not in read:
+                read[layout] = read_keypoints3d(points3d, layout=layout, frame="camera_axes")
+            f = read[layout]
         return _attach_points3d(people, f, path)
 
     return with_3d

@@ -13,7 +13,6 @@ open). Needs root (``mount -t tmpfs``); prints why and stops otherwise.
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
 import subprocess
 import sys
@@ -21,9 +20,10 @@ import tempfile
 from pathlib import Path
 
 import cv2
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "reliability"))
+from unreadable import unreadable_files  # noqa: E402
 SMPLIFY = str(Path(sys.executable).with_name("smplify"))
 PHOTO = ["--hypotheses", "1", "--retrieved", "0", "--max-iters", "3", "--pose-prior", "l2"]
 VIDEO = [str(ROOT / "samples" / "pose2sim_single_person.mp4"), "--end", "8", "--window", "4", "--max-iters", "3"]
@@ -38,19 +38,7 @@ def _broken(out: Path) -> list[str]:
         if ".tmp" in p.name or p.name.startswith("."):
             bad.append(p.name)
             continue
-        try:
-            if p.suffix == ".json":
-                json.loads(p.read_text())
-            elif p.suffix == ".npz":
-                with np.load(p, allow_pickle=False) as z:
-                    [z[k] for k in z.files]
-            elif p.suffix == ".mp4" and not cv2.VideoCapture(str(p)).read()[0]:
-                raise ValueError
-            elif p.suffix == ".png" and cv2.imread(str(p)) is None:
-                raise ValueError
-        except (ValueError, OSError, EOFError):
-            bad.append(p.name)
-    return bad
+    return bad + [p.name for p in unreadable_files(out, media=True)]
 
 
 def _fill(mnt: Path, free_kib: int) -> None:

@@ -39,6 +39,8 @@ import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "tests" / "reliability"))
+from unreadable import unreadable_files  # noqa: E402
 # What describes one process, not the output: timings, and how much of the work a resumed run did.
 _RUN_KEYS = {"timings", "seconds", "windows_resumed", "fitted_frames_this_run", "fit_seconds",
              "fit_cpu_seconds", "fit_fps", "fit_fps_cpu", "fps", "overlay"}
@@ -84,17 +86,7 @@ def snapshot(out: Path) -> dict[str, object]:
 
 def _torn(out: Path) -> list[str]:
     """The JSON documents that do not parse and the ``.npz`` files that do not load under ``out``."""
-    bad = []
-    for p in sorted(out.rglob("*")):
-        try:
-            if p.suffix == ".json":
-                json.loads(p.read_text())
-            elif p.suffix == ".npz":
-                with np.load(p, allow_pickle=False) as z:
-                    [z[k] for k in z.files]
-        except (ValueError, OSError, EOFError):
-            bad.append(str(p))
-    return bad
+    return [str(p) for p in unreadable_files(out)]
 
 
 def _kill_after(cmd: list[str], delay: float) -> bool:

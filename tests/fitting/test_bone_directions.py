@@ -116,3 +116,21 @@ def test_a_users_3d_file_reaches_the_people(tmp_path):
     assert got[0].points3d is not None and got[0].points3d.source == "file"
     assert np.allclose(got[0].points3d.xyz, xyz, atol=1e-5)
     assert _attach_points3d(people, f, "other.jpg")[0].points3d is None
+
+
+def test_people_source_attaches_a_users_3d_file_per_image(tmp_path):
+    """``api.people_source(points3d=FILE)`` (the batched photo path): the file is read once and
+    each image's people get that image's entries; an image it does not list keeps none."""
+    import json
+
+    from smplify.api import people_source
+
+    xyz = np.random.default_rng(1).normal(size=(17, 3)).round(3).tolist()
+    f = tmp_path / "lifted.json"
+    f.write_text(json.dumps({"format": "smplify-keypoints3d", "version": 1, "layout": "coco17", "frame": "camera_axes",
+                             "units": "m", "images": {"photo.jpg": [{"xyz": xyz}]}}))
+    source = people_source(keypoints=[Keypoints2D("coco17", np.zeros((17, 2)), np.ones(17))], points3d=f)()
+    img = np.zeros((4, 4, 3), np.uint8)
+    got = source(img, "/some/where/photo.jpg")
+    assert got[0].points3d is not None and np.allclose(got[0].points3d.xyz, xyz, atol=1e-5)
+    assert source(img, "/some/where/other.jpg")[0].points3d is None

@@ -5,7 +5,6 @@
 from __future__ import annotations
 
 import errno
-import json
 import sys
 from pathlib import Path
 
@@ -17,6 +16,8 @@ from smplify.errors import OutputError
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests" / "video"))
+sys.path.insert(0, str(ROOT / "tests" / "reliability"))
+from unreadable import unreadable_files  # noqa: E402
 
 
 def _disk_fills_after(monkeypatch, n_files: int) -> None:
@@ -55,17 +56,7 @@ def _leftovers(out: Path) -> list[str]:
 
 
 def _unloadable(out: Path) -> list[str]:
-    bad = []
-    for p in out.rglob("*"):
-        try:
-            if p.suffix == ".json":
-                json.loads(p.read_text())
-            elif p.suffix == ".npz":
-                with np.load(p, allow_pickle=False) as z:
-                    [z[k] for k in z.files]
-        except (ValueError, OSError, EOFError):
-            bad.append(p.name)
-    return bad
+    return [p.name for p in unreadable_files(out)]
 
 
 def test_enospc_mid_write_keeps_the_old_file_and_names_the_folder(tmp_path, monkeypatch):
