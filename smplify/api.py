@@ -260,7 +260,8 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
                detector_options: dict | None = None, source=None, model="anny", camera: Camera | None = None,
                focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
                config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 32,
-               batch_images: int = 16, heights: Sequence[float | None] | None = None, points3d=None):
+               batch_images: int = 16, heights: Sequence[float | None] | None = None, points3d=None,
+               mask: str | None = None, silhouette: bool = False):
     """Fit bodies to the people of many photos, several images per batch; yields
     :class:`~smplify.photos.batch.ImageFit` per image, in order (a bad image carries its ``error``).
 
@@ -276,8 +277,14 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
     from smplify.photos.batch import fit_photos
 
     given = keypoints is not None or source is not None
+    if silhouette:
+        from smplify.fitting.config import FitConfig
+        from smplify.fitting.silhouette_rows import with_silhouette
+
+        config = with_silhouette(config if config is not None else FitConfig())
+        mask = mask or ("auto" if keypoints is None else None)
     if source is None:
-        source = people_source(keypoints=keypoints, layout=layout, detector=detector, points3d=points3d,
+        source = people_source(keypoints=keypoints, layout=layout, detector=detector, points3d=points3d, mask=mask,
                                detector_options=detector_options_for(
                                    model, detector, detector_options, hands=config is None or config.hands,
                                    face=config is None or config.face is not False))
@@ -291,7 +298,8 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
               model="anny", camera: Camera | None = None, focal: float | None = None,
               fov: float | None = None, intrinsics: str | None = None,
               config: FitConfig | None = None, ranking: RankingConfig | None = None,
-              heights: Sequence[float | None] | None = None, points3d=None) -> FitResult:
+              heights: Sequence[float | None] | None = None, points3d=None, mask: str | None = None,
+              silhouette: bool = False) -> FitResult:
     """Fit bodies to the people in a photo.
 
     Args:
@@ -316,6 +324,11 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
             :mod:`smplify.detectors.keypoints3d_file`; NPY files are read as ``camera_axes`` metres
             in the 2D people's layout) or a read :class:`~smplify.detectors.keypoints3d_file.Keypoints3DFile`.
             Its entries for this image replace the detector's own 3D points.
+        mask: the people's masks: ``"auto"`` (the detector's), or a PNG file or folder (see
+            :func:`people_source`).
+        silhouette: also fit each person's mask (the silhouette stage,
+            :func:`smplify.fitting.silhouette_rows.with_silhouette`, added to ``config``); without
+            ``mask``, a detector's own masks (``"auto"``). Off by default (docs/tuning.md, "Silhouette").
     Returns:
         :class:`FitResult` (``timings`` includes ``"detect"``).
     Raises:
@@ -325,7 +338,7 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
         raise ConfigError(f"fit_image needs a path or an (H, W, 3) array, got {type(image_or_path).__name__}")
     (fit,) = fit_images([image_or_path], keypoints=keypoints, layout=layout, detector=detector, model=model,
                         camera=camera, focal=focal, fov=fov, intrinsics=intrinsics, config=config, ranking=ranking,
-                        heights=heights, points3d=points3d)
+                        heights=heights, points3d=points3d, mask=mask, silhouette=silhouette)
     if fit.error is not None:
         raise fit.error
     return fit.result

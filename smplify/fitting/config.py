@@ -368,6 +368,9 @@ class FitConfig:
             names it); ``"off"``: the given body alone, whatever it is.
         hands_face_stages: in SMPLify-X mode, the stages run on the hands-face body after the
             body's search (:data:`HANDS_FACE_STAGES`).
+        silhouette_stages: stages run on each person's winner after the search, for the
+            silhouette term (:func:`smplify.fitting.silhouette_rows.with_silhouette`; none by
+            default).
         hands_face_keep: each person's hypotheses (of lowest energy at the end of the body's
             search) that go on to those stages; of them, the one of lowest body energy wins.
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
@@ -392,6 +395,7 @@ class FitConfig:
     hands_face_model: str = "auto"
     hands_face_stages: tuple[StageConfig, ...] = HANDS_FACE_STAGES
     hands_face_keep: int = 1
+    silhouette_stages: tuple[StageConfig, ...] = ()
     init_pose: str = "mean"  # bench_fit_synthetic.py
     threads: int = 1  # bench_fit_speed.py on a busy 2-core host
     fixed_shape: tuple[str, ...] | None = None

@@ -32,7 +32,7 @@ import torch
 from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
-           "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS",
+           "silhouettes", "silhouette_stage", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS",
            "SILHOUETTE_WEIGHT"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
@@ -52,9 +52,12 @@ ALLOWED_PROB = 0.25
 #: keypoints show (a thin arm held out, a foot beyond the segmented crop) does not push it away.
 BONE_CONF = 0.5
 BONE_WIDTH = 0.06
-#: The term's weight in the last stage when it is asked for (:func:`with_silhouette`,
+#: The term's weight in the silhouette stage when it is asked for (:func:`with_silhouette`,
 #: ``--silhouette``): docs/tuning.md, "Silhouette".
-SILHOUETTE_WEIGHT = 1000.0
+SILHOUETTE_WEIGHT = 300.0
+#: The parameter blocks the silhouette stage moves, and its iterations at most.
+SILHOUETTE_OPTIMIZE = ("pose", "shape", "global_orient", "transl")
+SILHOUETTE_ITERS = 30
 #: A mask with fewer pixels above 0.5 than this is treated as empty.
 MIN_MASK_PIXELS = 50
 _MARGIN = 0.15      # the grid's margin around the person, in units of their box's longer side
@@ -223,19 +226,46 @@ def silhouettes(s, h):
 
 
 def silhouette_on(cfg) -> bool:
-    """Whether any stage of ``cfg`` weights the silhouette term."""
-    return any(st.weights.get("silhouette", 0.0) > 0 for st in cfg.stages)
+    """Whether any stage of ``cfg`` (its search's or its silhouette stages) weights the silhouette term."""
+    return any(st.weights.get("silhouette", 0.0) > 0 for st in (*cfg.stages, *cfg.silhouette_stages))
 
 
-def with_silhouette(cfg, weight: float | None = None):
-    """``cfg`` (a :class:`~smplify.fitting.config.FitConfig`) with the silhouette term in its last
-    stage at ``weight`` (default :data:`SILHOUETTE_WEIGHT`): people with a
-    usable mask are then fitted to it too. Off by default: it raises the fitted silhouettes' IoU
-    but costs 3D accuracy (docs/tuning.md, "Silhouette")."""
+def silhouette_stage(s, h):
+    """The search step that fits each person's winner through ``s.cfg.silhouette_stages`` (a
+    no-op without them, or when nobody has silhouette rows). The winners' energies of the search
+    are kept, so the ranking of the hypotheses is the search's own."""
+    stages = s.cfg.silhouette_stages
+    on = h.problem.data.get("sil_on")
+    if not stages or on is None or not bool((on > 0).any()) or h.problem.group_size != 1:
+        return h
+    from smplify.fitting.core import fit_batch
+
+    t0 = time.perf_counter()
+    sel = h.winners()
+    sub = h.problem.take(sel, {k: v[sel] for k, v in h.params.items()})
+    out = fit_batch(s.body, sub, s.no_cam, s.priors, stages=stages)
+    s.timings["silhouette_stage"] = time.perf_counter() - t0
+    params = {k: v.clone() for k, v in h.params.items()}
+    for k in params:
+        params[k][sel] = out.params[k]
+    return dataclasses.replace(h, problem=h.problem.with_init(params))
+
+
+def with_silhouette(cfg, weight: float | None = None, optimize: tuple[str, ...] | None = None):
+    """``cfg`` (a :class:`~smplify.fitting.config.FitConfig`) with a silhouette stage after its
+    search (:func:`silhouette_stage`): the last stage's weights and the silhouette term at
+    ``weight`` (default :data:`SILHOUETTE_WEIGHT`), the parameter blocks ``optimize`` free (default
+    :data:`SILHOUETTE_OPTIMIZE`). People with a usable mask are then fitted to it too. Off by
+    default (docs/tuning.md, "Silhouette")."""
     w = SILHOUETTE_WEIGHT if weight is None else float(weight)
-    return cfg.replace(stages=(*cfg.stages[:-1], cfg.stages[-1].with_weights(silhouette=w)))
+    last = cfg.stages[-1]
+    stage = dataclasses.replace(last, name="silhouette", weights={**last.weights, "silhouette": w},
+                                optimize=SILHOUETTE_OPTIMIZE if optimize is None else tuple(optimize),
+                                max_iters=SILHOUETTE_ITERS)
+    return cfg.replace(silhouette_stages=(stage,))
 
 
 def without_silhouette(cfg):
-    """``cfg`` with the silhouette term's weight 0 in every stage: masks are then only outputs."""
-    return cfg.replace(stages=tuple(st.with_weights(silhouette=0.0) for st in cfg.stages))
+    """``cfg`` with the silhouette term's weight 0 in every stage and no silhouette stage: masks
+    are then only outputs."""
+    return cfg.replace(stages=tuple(st.with_weights(silhouette=0.0) for st in cfg.stages), silhouette_stages=())

@@ -35,7 +35,7 @@ by ``python -m smplify.priors train gmm --seed 3 --out-dir DIR``; the files DIR 
 shipped ones), as ``bench_prior_seeds.py`` does for each seed; ``--json`` writes the figures.
 ``--masks blazepose`` gives every fit (ground-truth and detected 2D) the person's mask from the
 bundled detector, undistorted like the 2D (Human3.6M has no annotated masks), and fits with the
-silhouette term (``with_silhouette``; ``--set stages.3.weights.silhouette=W`` for another weight).
+silhouette term (``with_silhouette``; ``--set silhouette_stages.0.weights.silhouette=W`` for another weight).
 """
 
 from __future__ import annotations
@@ -186,6 +186,10 @@ def main(argv=None) -> int:
         cfg = cfg.replace(priors=dataclasses.replace(cfg.priors, pose_prior=args.pose_prior))
     if args.hypotheses:
         cfg = cfg.replace(hypotheses=HypothesesConfig(tuple(360.0 * i / args.hypotheses for i in range(args.hypotheses))))
+    if args.masks == "blazepose":
+        from smplify.fitting.silhouette_rows import with_silhouette
+
+        cfg = with_silhouette(cfg)  # before --set, which may change its stage
     if args.set:
         from smplify.fitting.config import apply_overrides
 
@@ -210,10 +214,7 @@ def main(argv=None) -> int:
     if args.masks == "blazepose":
         from smplify.detectors.blazepose import BlazePoseDetector
 
-        from smplify.fitting.silhouette_rows import with_silhouette
-
         mask_det = BlazePoseDetector(num_threads=1, masks="roi+selfie")
-        cfg = with_silhouette(cfg) if cfg.stages[-1].weights.get("silhouette", 0.0) <= 0 else cfg
     print(f"H36M benchmark: {len(d['imgname'])} frames, PA-MPJPE on 12 limb joints, true intrinsics, "
           f"pose prior {cfg.priors.pose_prior}, {len(cfg.hypotheses.yaws_deg)} yaws + "
           f"{cfg.hypotheses.retrieved} retrieved starts")

@@ -251,7 +251,7 @@ def main(argv=None) -> int:
     body = load_body_model("anny")
     from smplify.fitting.silhouette_rows import with_silhouette
 
-    cfg_on = with_silhouette(apply_overrides(FitConfig(), args.set))
+    cfg_on = apply_overrides(with_silhouette(FitConfig()), args.set)
     cfg_off = without_term(cfg_on)
     if args.coco:
         if not (SHARED / "data" / "images" / "coco" / "test_coco.json").is_file():
@@ -259,9 +259,8 @@ def main(argv=None) -> int:
         else:
             cfgs = {"term": cfg_on, "no term": cfg_off}
             for w in args.weights:
-                cfgs[f"w={w:g}"] = cfg_on.replace(stages=tuple(
-                    st.with_weights(silhouette=w) if st.weights.get("silhouette", 0.0) > 0 else st
-                    for st in cfg_on.stages))
+                cfgs[f"w={w:g}"] = cfg_on.replace(silhouette_stages=tuple(
+                    st.with_weights(silhouette=w) for st in cfg_on.silhouette_stages))
             coco(args, body, cfgs)
     if args.synthetic:
         synthetic(args, body, cfg_on, cfg_off)

@@ -177,7 +177,7 @@ def test_a_fit_without_a_usable_mask_is_the_fit_without_one(body, scene):
     assert not any("silhouette" in w for w in off.quality.warnings)      # not asked for: nothing to say
 
 
-def test_the_term_is_asked_for_and_weighs_in_last():
+def test_the_term_is_asked_for_and_weighs_in_its_own_stage():
     import argparse
 
     from smplify.cli.fit_flags import add_fit_arguments, config_from_args
@@ -187,5 +187,39 @@ def test_the_term_is_asked_for_and_weighs_in_last():
     add_fit_arguments(ap)
     for cfg in (FitConfig(), config_from_args(ap.parse_args([]))):
         assert all(st.weights.get("silhouette", 0.0) == 0 for st in cfg.stages)
-    w = [st.weights.get("silhouette", 0.0) for st in config_from_args(ap.parse_args(["--silhouette"])).stages]
-    assert w[-1] > 0 and not any(w[:-1])
+        assert cfg.silhouette_stages == ()
+    cfg = config_from_args(ap.parse_args(["--silhouette"]))
+    assert all(st.weights.get("silhouette", 0.0) == 0 for st in cfg.stages)   # the search is the plain one
+    (st,) = cfg.silhouette_stages
+    assert st.weights["silhouette"] > 0 and "shape" in st.optimize and "pose" in st.optimize
+    assert without_silhouette(cfg).silhouette_stages == ()
+
+
+def _fitted_iou(body, fit, mask: np.ndarray) -> float:
+    with torch.no_grad():
+        p = {k: torch.as_tensor(v)[None] for k, v in fit.params().items()}
+    sil, _ = _render(body, p)
+    return float((sil & mask).sum() / (sil | mask).sum())
+
+
+def test_the_silhouette_stage_refits_the_winner_towards_the_mask(body, scene):
+    """The stage runs after the search on the winner only: the search's hypotheses and their
+    ranking are those of the fit without it, and the winner's silhouette moves towards the mask."""
+    from smplify.fitting.config import FitConfig, HypothesesConfig, PriorConfig
+    from smplify.fitting.fitter import fit_people
+
+    *_, kp = scene
+    sil, _ = _render(body, _params(body, arm=1.0, shape=0.4))        # the mask of a fuller body
+    kp = kp.with_mask(PersonMask.from_full(sil.astype(np.float32), "render"))
+    fast = FitConfig(priors=PriorConfig(pose_prior="l2", capsules=False), hypotheses=HypothesesConfig((0.0, 180.0)))
+    d_on, d_off = {}, {}
+    on = fit_people(body, [kp], CAM, with_silhouette(fast), diagnostics=d_on).people[0]
+    off = fit_people(body, [kp], CAM, fast, diagnostics=d_off).people[0]
+    assert d_on[0]["best"] == d_off[0]["best"]
+    assert np.array_equal(d_on[0]["hyp_energy"], d_off[0]["hyp_energy"])
+    assert not np.array_equal(on.params()["pose"], off.params()["pose"])
+    mask = kp.mask.binary()
+    ious = [_fitted_iou(body, p, mask) for p in (on, off)]
+    assert ious[0] > ious[1], ious
+
+

@@ -17,9 +17,10 @@ robustified by Geman-McClure at :data:`SIGMA` (mask errors -- a bag, a ski, a ne
 and averaged over the points, so the energy is about the same for a mask of any size:
 ``weight * (mean_s rho(d_in) + COVER * mean_m rho(d_cover))``. The rows are made by
 :mod:`smplify.fitting.silhouette_rows`; a problem with ``sil_on`` 0 (no usable mask) costs 0,
-and a stage sits the term out when no problem of the fit has a mask. Its weight, cost and
-accuracy are in ``docs/tuning.md`` ("Silhouette"); a soft rasteriser has not been measured
-against it.
+and a stage sits the term out when no problem of the fit has a mask. It weighs in a stage of
+its own after the search (:func:`smplify.fitting.silhouette_rows.with_silhouette`). Its weight,
+cost and accuracy, and a soft rasteriser measured against it, are in ``docs/tuning.md``
+("Silhouette").
 """
 
 from __future__ import annotations
