@@ -27,7 +27,7 @@ from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_key
 from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
-from smplify.fitting.silhouette_rows import image_targets, silhouette_on, silhouette_stage, silhouettes
+from smplify.fitting.silhouette_rows import image_targets, silhouette_on, silhouettes
 from smplify.fitting.terms.height import depth_sd
 from smplify.keypoints import Keypoints2D, convert_layout, get_layout
 
@@ -38,7 +38,7 @@ __all__ = ["fit_people", "fit_images", "fit_selected", "Selection", "choose_fit_
 #: :mod:`smplify.fitting.search`).
 IMAGE_STEPS = (search.retrieval, search.camera, silhouettes, search.early_stages, search.depth_search,
                search.limb_flips, search.late_stages, search.final_flips, floor_step, search.polish,
-               silhouette_stage)
+               search.silhouette_stage)
 
 
 def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera], cfg: FitConfig,

@@ -329,6 +329,25 @@ def polish(s: Search, h: Hypotheses) -> Hypotheses:
     return dataclasses.replace(h, problem=h.problem.with_init(params), energy=energy, iterations=None)
 
 
+def silhouette_stage(s: Search, h: Hypotheses) -> Hypotheses:
+    """The search step that fits each person's winner through ``s.cfg.silhouette_stages`` (a
+    no-op without them, or when nobody has silhouette rows). The winners' energies of the search
+    are kept, so the ranking of the hypotheses is the search's own."""
+    stages = s.cfg.silhouette_stages
+    on = h.problem.data.get("sil_on")
+    if not stages or on is None or not bool((on > 0).any()) or h.problem.group_size != 1:
+        return h
+    t0 = time.perf_counter()
+    sel = h.winners()
+    sub = h.problem.take(sel, {k: v[sel] for k, v in h.params.items()})
+    out = fit_batch(s.body, sub, s.no_cam, s.priors, stages=stages)
+    s.timings["silhouette_stage"] = time.perf_counter() - t0
+    params = {k: v.clone() for k, v in h.params.items()}
+    for k in params:
+        params[k][sel] = out.params[k]
+    return dataclasses.replace(h, problem=h.problem.with_init(params))
+
+
 def selection(s: Search, h: Hypotheses) -> Selection:
     """The search's result: each person's winner, and what the hypotheses ended at."""
     P, H = h.people, h.per_person

@@ -32,7 +32,7 @@ import torch
 from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
-           "silhouettes", "silhouette_stage", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS",
+           "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS",
            "SILHOUETTE_WEIGHT"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
@@ -230,30 +230,9 @@ def silhouette_on(cfg) -> bool:
     return any(st.weights.get("silhouette", 0.0) > 0 for st in (*cfg.stages, *cfg.silhouette_stages))
 
 
-def silhouette_stage(s, h):
-    """The search step that fits each person's winner through ``s.cfg.silhouette_stages`` (a
-    no-op without them, or when nobody has silhouette rows). The winners' energies of the search
-    are kept, so the ranking of the hypotheses is the search's own."""
-    stages = s.cfg.silhouette_stages
-    on = h.problem.data.get("sil_on")
-    if not stages or on is None or not bool((on > 0).any()) or h.problem.group_size != 1:
-        return h
-    from smplify.fitting.core import fit_batch
-
-    t0 = time.perf_counter()
-    sel = h.winners()
-    sub = h.problem.take(sel, {k: v[sel] for k, v in h.params.items()})
-    out = fit_batch(s.body, sub, s.no_cam, s.priors, stages=stages)
-    s.timings["silhouette_stage"] = time.perf_counter() - t0
-    params = {k: v.clone() for k, v in h.params.items()}
-    for k in params:
-        params[k][sel] = out.params[k]
-    return dataclasses.replace(h, problem=h.problem.with_init(params))
-
-
 def with_silhouette(cfg, weight: float | None = None, optimize: tuple[str, ...] | None = None):
     """``cfg`` (a :class:`~smplify.fitting.config.FitConfig`) with a silhouette stage after its
-    search (:func:`silhouette_stage`): the last stage's weights and the silhouette term at
+    search (:func:`smplify.fitting.search.silhouette_stage`): the last stage's weights and the silhouette term at
     ``weight`` (default :data:`SILHOUETTE_WEIGHT`), the parameter blocks ``optimize`` free (default
     :data:`SILHOUETTE_OPTIMIZE`). People with a usable mask are then fitted to it too. Off by
     default (docs/tuning.md, "Silhouette")."""
