@@ -69,8 +69,8 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--floor", action="store_true",
                    help="refit everyone with their lowest points on one floor per image (people on one floor)")
     g.add_argument("--silhouette", action="store_true",
-                   help="also fit people with a mask (--mask) to their silhouette: the fitted silhouettes "
-                        "match better, the 3D pose can get worse (docs/tuning.md, \"Silhouette\")")
+                   help="also fit people with a mask (--mask) to their silhouette, in a stage after the "
+                        "keypoints' search: the fitted silhouettes match better (docs/tuning.md, \"Silhouette\")")
     add_people_arguments(parser)
 
 

@@ -29,6 +29,19 @@ def test_fit_image_fits_the_skier():
     assert 2.0 < float(p.transl[2]) < 20.0
 
 
+def test_fit_image_silhouette_fits_the_detectors_mask_after_the_search():
+    """``silhouette=True`` takes the detector's masks and refits the winner to them; the mask
+    alone (``mask="auto"``) leaves the fit as it is without one."""
+    path = ROOT / "samples" / "skier.jpg"
+    plain, masked = smplify.fit_image(path), smplify.fit_image(path, mask="auto")
+    on = smplify.fit_image(path, silhouette=True)
+    assert on.people[0].keypoints2d.mask is not None and "silhouette_stage" in on.timings
+    assert "silhouette_stage" not in masked.timings
+    for k, v in plain.people[0].params().items():
+        assert np.array_equal(np.asarray(v), np.asarray(masked.people[0].params()[k])), k
+    assert not np.array_equal(on.people[0].params()["pose"], plain.people[0].params()["pose"])
+
+
 @pytest.fixture(scope="module")
 def smpl_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("smpl") / "model.npz"
