@@ -340,6 +340,10 @@ def silhouette_stage(s: Search, h: Hypotheses) -> Hypotheses:
     t0 = time.perf_counter()
     sel = h.winners()
     sub = h.problem.take(sel, {k: v[sel] for k, v in h.params.items()})
+    if any(st.weights.get("joint_anchor", 0.0) > 0 for st in stages):
+        with torch.no_grad():
+            joints = s.body(*(sub.init[k] for k in ("pose", "shape", "global_orient", "transl"))).joints
+        sub = sub.with_data(anchor_joints=joints)
     out = fit_batch(s.body, sub, s.no_cam, s.priors, stages=stages)
     s.timings["silhouette_stage"] = time.perf_counter() - t0
     params = {k: v.clone() for k, v in h.params.items()}

@@ -55,6 +55,10 @@ BONE_WIDTH = 0.06
 #: The term's weight in the silhouette stage when it is asked for (:func:`with_silhouette`,
 #: ``--silhouette``): docs/tuning.md, "Silhouette".
 SILHOUETTE_WEIGHT = 300.0
+#: The silhouette stage's joint anchor (:class:`~smplify.fitting.terms.joint_anchor.JointAnchor`):
+#: the joints stay near the search's, so the mask moves the shape and the limbs' twist more than
+#: their depth (docs/tuning.md, "Silhouette").
+ANCHOR_WEIGHT = 1.0
 #: The parameter blocks the silhouette stage moves, and its iterations at most.
 SILHOUETTE_OPTIMIZE = ("pose", "shape", "global_orient", "transl")
 SILHOUETTE_ITERS = 30
@@ -232,13 +236,15 @@ def silhouette_on(cfg) -> bool:
 
 def with_silhouette(cfg, weight: float | None = None, optimize: tuple[str, ...] | None = None):
     """``cfg`` (a :class:`~smplify.fitting.config.FitConfig`) with a silhouette stage after its
-    search (:func:`smplify.fitting.search.silhouette_stage`): the last stage's weights and the silhouette term at
-    ``weight`` (default :data:`SILHOUETTE_WEIGHT`), the parameter blocks ``optimize`` free (default
+    search (:func:`smplify.fitting.search.silhouette_stage`): the last stage's weights, the joints
+    anchored at :data:`ANCHOR_WEIGHT` and the silhouette term at ``weight`` (default
+    :data:`SILHOUETTE_WEIGHT`), the parameter blocks ``optimize`` free (default
     :data:`SILHOUETTE_OPTIMIZE`). People with a usable mask are then fitted to it too. Off by
     default (docs/tuning.md, "Silhouette")."""
     w = SILHOUETTE_WEIGHT if weight is None else float(weight)
     last = cfg.stages[-1]
-    stage = dataclasses.replace(last, name="silhouette", weights={**last.weights, "silhouette": w},
+    stage = dataclasses.replace(last, name="silhouette",
+                                weights={**last.weights, "silhouette": w, "joint_anchor": ANCHOR_WEIGHT},
                                 optimize=SILHOUETTE_OPTIMIZE if optimize is None else tuple(optimize),
                                 max_iters=SILHOUETTE_ITERS)
     return cfg.replace(silhouette_stages=(stage,))

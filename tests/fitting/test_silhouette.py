@@ -223,3 +223,28 @@ def test_the_silhouette_stage_refits_the_winner_towards_the_mask(body, scene):
     assert ious[0] > ious[1], ious
 
 
+
+
+def test_the_joint_anchor_holds_the_joints_but_not_the_body_as_a_whole(body):
+    """Zero at the anchor and wherever the body is moved as a whole; it grows as a limb moves away
+    from where the anchor put it, and its gradient turns the limb back."""
+    from types import SimpleNamespace
+
+    from smplify.fitting.terms.joint_anchor import JointAnchor
+
+    p0 = _params(body, arm=0.5)
+    with torch.no_grad():
+        anchor = body(**p0).joints
+
+    def energy(p):
+        return JointAnchor().energy(SimpleNamespace(out=body(**p), data={"anchor_joints": anchor}), 1.0)
+
+    assert float(energy(p0)) < 1e-8
+    assert float(energy(_params(body, arm=0.5, dx=0.4))) < 1e-6
+    e = [float(energy(_params(body, arm=a))) for a in (0.5, 0.6, 0.8)]
+    assert 0.0 <= e[0] < e[1] < e[2]
+    p = _params(body, arm=0.8)
+    p["pose"].requires_grad_(True)
+    energy(p).sum().backward()
+    j = list(body.joint_names).index("LeftArm")
+    assert float(p["pose"].grad[0, j - 1, 2]) > 0

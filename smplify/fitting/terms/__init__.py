@@ -17,6 +17,7 @@ from smplify.fitting.terms.floor import Floor
 from smplify.fitting.terms.gravity import Gravity
 from smplify.fitting.terms.hand_prior import HandPriorTerm
 from smplify.fitting.terms.height import Height
+from smplify.fitting.terms.joint_anchor import JointAnchor
 from smplify.fitting.terms.model_to_scan import ModelToScan
 from smplify.fitting.terms.pose_prior import PosePrior, l2_pose_energy
 from smplify.fitting.terms.reprojection import Reprojection, geman_mcclure, reprojection_energy
@@ -32,6 +33,6 @@ __all__ = ["geman_mcclure", "reprojection_energy", "l2_pose_energy", "PriorSet",
 #: the built-in terms, in the order of the sum (the order the defaults were tuned with).
 BUILTIN_TERMS = (Reprojection, DepthAnchor, PosePrior, ShapePriorTerm, Bending, Capsules, Gravity, Smoothness,
                  BoneDirections, Height, Floor, ScanToModel, ModelToScan, ScanLandmarks,
-                 HandPriorTerm, FacePriorTerm, Silhouette)
+                 HandPriorTerm, FacePriorTerm, Silhouette, JointAnchor)
 for _t in BUILTIN_TERMS:
     register(_t)
