@@ -11,7 +11,7 @@ without hands or face). A COCO-18 body with hands or face is placed into the BOD
 by joint name (``mid_hip`` is the midpoint of the hips, the feet are missing).
 
 Files written by ``smplify detect`` also carry the detector's own keypoints
-(``native_layout`` + ``native_keypoints_2d``, see :mod:`smplify.detectors.openpose_writer`);
+(``native_layout`` + ``native_keypoints_2d``, see :mod:`smplify.io.openpose_writer`);
 with ``native=True`` (the default) those are returned instead, so nothing is lost by the
 conversion to BODY_25. Plain OpenPose files have no such fields and read as described above.
 

@@ -49,7 +49,7 @@ BUILTIN_DETECTORS: dict[str, tuple[str, str]] = {
 
 # scheme -> (import path, one-line description, needs a layout)
 FILE_SCHEMES: dict[str, tuple[str, str, bool]] = {
-    "onnx": ("smplify.detectors.onnx_model:create_onnx_detector",
+    "onnx": ("smplify.detectors.onnx_factory:create_onnx_detector",
              "your ONNX pose model: RTMPose (SimCC), ViTPose/HRNet (heatmaps) or YOLO-pose", False),
     "openpose": ("smplify.detectors.openpose_json:OpenPoseJsonReader",
                  "OpenPose JSON (BODY_25 / COCO-18, hands, face): one <stem>_keypoints.json per image, or a folder",

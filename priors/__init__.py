@@ -21,7 +21,7 @@ __all__ = [
 ]
 
 _LAZY = {
-    "load_pose_prior": "smplify.priors.pose_prior",
+    "load_pose_prior": "smplify.priors.load_prior",
     "GMMPosePrior": "smplify.priors.gmm",
     "VAEPosePrior": "smplify.priors.vae",
     "load_corpus": "smplify.priors.corpus",

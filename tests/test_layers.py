@@ -42,20 +42,9 @@ RANK = {pkg: i for i, tier in enumerate(TIERS) for pkg in tier}
 APART = {("fitting", "detectors"), ("detectors", "fitting")}
 
 #: (importing module, imported module) edges still to be moved, and by which change.
-KNOWN = {
-    # the OpenPose writer moved into smplify.io; detectors/openpose_writer.py re-exports it for
-    # code that imports the old name
-    ("smplify.detectors.openpose_writer", "smplify.io.openpose_writer"),
-}
-#: Circles still to be broken, each by the edge a factory function imports its subclasses with:
-#: the priors' load_pose_prior and the detectors' ONNX loader (listed edge by edge, so that no new
-#: circle joins them unseen).
-KNOWN_CIRCLE_EDGES = {
-    ("smplify.priors.pose_prior", "smplify.priors.gmm"),
-    ("smplify.priors.pose_prior", "smplify.priors.vae"),
-    ("smplify.detectors.onnx_model", "smplify.detectors.onnx_bottomup"),
-    ("smplify.detectors.onnx_model", "smplify.detectors.onnx_topdown"),
-}
+KNOWN: set[tuple[str, str]] = set()
+#: Circles still to be broken, listed edge by edge so that no new circle joins them unseen.
+KNOWN_CIRCLE_EDGES: set[tuple[str, str]] = set()
 
 
 def _modules() -> dict[str, Path]:

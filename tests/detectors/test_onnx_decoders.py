@@ -7,7 +7,8 @@ onnx = pytest.importorskip("onnx")
 from onnx import TensorProto, helper, numpy_helper  # noqa: E402
 
 from smplify.detectors.onnx_bottomup import decode_yolo_pose, letterbox  # noqa: E402
-from smplify.detectors.onnx_model import OnnxModel, create_onnx_detector, resolve_config  # noqa: E402
+from smplify.detectors.onnx_factory import create_onnx_detector  # noqa: E402
+from smplify.detectors.onnx_model import OnnxModel, resolve_config  # noqa: E402
 from smplify.detectors.onnx_topdown import box_to_affine, decode_heatmaps, decode_simcc  # noqa: E402
 from smplify.detectors.registry import create_detector  # noqa: E402
 from smplify.errors import ConfigError, ModelFileError  # noqa: E402

@@ -149,7 +149,7 @@ def _heatmap_with_3d(path, metadata, out3d_name="keypoints3d", shape3d=(1, 17, 3
 
 
 def test_onnx_model_3d_output_is_carried(tmp_path):
-    from smplify.detectors.onnx_model import create_onnx_detector
+    from smplify.detectors.onnx_factory import create_onnx_detector
 
     pts = _heatmap_with_3d(tmp_path / "m.onnx", {"points3d_frame": "camera_axes", "points3d_units": "mm"})
     det = create_onnx_detector(tmp_path / "m.onnx", box_provider="image")
@@ -161,7 +161,7 @@ def test_onnx_model_3d_output_is_carried(tmp_path):
 
 
 def test_onnx_model_without_3d_output_carries_none(tmp_path):
-    from smplify.detectors.onnx_model import create_onnx_detector
+    from smplify.detectors.onnx_factory import create_onnx_detector
 
     _heatmap_with_3d(tmp_path / "m.onnx", {}, out3d_name="extra")
     people = create_onnx_detector(tmp_path / "m.onnx", box_provider="image").detect(np.zeros((256, 192, 3), np.uint8))
@@ -174,7 +174,7 @@ def test_onnx_model_without_3d_output_carries_none(tmp_path):
     ({"points3d_units": "ft"}, "points3d_units"),
 ])
 def test_onnx_3d_metadata_errors(tmp_path, metadata, match):
-    from smplify.detectors.onnx_model import create_onnx_detector
+    from smplify.detectors.onnx_factory import create_onnx_detector
     from smplify.errors import ConfigError
 
     _heatmap_with_3d(tmp_path / "m.onnx", metadata)
@@ -183,7 +183,7 @@ def test_onnx_3d_metadata_errors(tmp_path, metadata, match):
 
 
 def test_onnx_3d_output_of_the_wrong_shape(tmp_path):
-    from smplify.detectors.onnx_model import create_onnx_detector
+    from smplify.detectors.onnx_factory import create_onnx_detector
     from smplify.errors import ConfigError
 
     _heatmap_with_3d(tmp_path / "m.onnx", {}, shape3d=(1, 16, 3))

@@ -12,7 +12,8 @@ import torch
 from smplify.errors import ConfigError, ModelFileError, ShapeError
 from smplify.priors.gmm import GMMPosePrior, fit_gmm, load_smplify_gmm
 from smplify.priors.mocap import CMU_MB_BONES
-from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, load_pose_prior
+from smplify.priors.load_prior import load_pose_prior
+from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB
 
 DATA = Path(__file__).resolve().parents[2] / "priors" / "data"
 

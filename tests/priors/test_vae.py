@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from smplify.errors import ModelFileError, ShapeError
-from smplify.priors.pose_prior import load_pose_prior
+from smplify.priors.load_prior import load_pose_prior
 from smplify.priors.vae import VAEPosePrior
 
 

@@ -48,7 +48,8 @@ def _load(kind: str, body, *, auto: bool):
     """The learned prior module ``kind`` for ``body``, frozen; ``None`` when ``auto`` and none is
     shipped for its rig."""
     try:
-        from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB, load_pose_prior
+        from smplify.priors.load_prior import load_pose_prior
+        from smplify.priors.pose_prior import PRIOR_JOINTS_CMU_MB
     except ImportError as e:
         raise ModelFileError(f"pose prior {kind!r} is not available in this build ({e}); "
                              "use --pose-prior l2 or none") from None
