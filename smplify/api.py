@@ -270,7 +270,7 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
     :func:`fit_image`; ``ranking`` (default :class:`~smplify.keypoints.ranking.RankingConfig`)
     orders and filters detected people (given keypoints keep their order unless ``ranking`` is
     given), ``source`` is a :func:`people_source` built before (it replaces ``keypoints``,
-    ``layout``, ``detector``, its options and ``points3d``); ``heights`` go to every image's
+    ``layout``, ``detector``, its options, ``points3d`` and ``mask``); ``heights`` go to every image's
     first people (after the ranking); a batch is fitted once it holds ``batch_people``
     people or ``batch_images`` images (1: image by image).
     """

@@ -32,8 +32,9 @@ import torch
 from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
-           "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES", "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS",
-           "SILHOUETTE_WEIGHT"]
+           "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES",
+           "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS", "SILHOUETTE_WEIGHT", "SILHOUETTE_OPTIMIZE",
+           "SILHOUETTE_ITERS", "ANCHOR_WEIGHT"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
 GRID = 128
