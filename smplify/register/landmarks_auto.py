@@ -33,7 +33,9 @@ def _detector():
     if _DETECTOR is None:
         from smplify.detectors.blazepose import BlazePoseDetector
 
-        _DETECTOR = BlazePoseDetector(max_people=1, refine=True)
+        # one onnxruntime thread, as the fit's one torch thread: on a busy 2-core host a second
+        # thread's spin-waits cost CPU seconds and gain no wall time on 300x400 renders
+        _DETECTOR = BlazePoseDetector(max_people=1, refine=True, num_threads=1)
     return _DETECTOR
 
 
@@ -44,11 +46,15 @@ class AutoLandmarks(Landmarks):
 
 
 def render_views(scan: Scan, n_views: int, renderer=None):
-    """``[(bgr uint8 (H, W, 3), camera, R, eye)]`` renders of the scan around its up axis."""
+    """``[(bgr uint8 (H, W, 3), camera, R, eye)]`` renders of the scan around its up axis.
+
+    The software renderer by default: 6 views of a 15k-splat cloud take it about 0.3 s CPU,
+    where pyrender costs 1-1.5 s more in a fresh process (its import and the OpenGL probe), and
+    the detector's landmarks on its pictures were no worse (docs/tuning.md)."""
     from smplify.render.renderer import get_renderer
     from smplify.render.scene import RenderScene, SceneMesh
 
-    r = renderer or get_renderer("auto")
+    r = renderer or get_renderer("software")
     verts, faces = scan_render_mesh(scan)
     out = []
     for cam, R, eye in ring_cameras(scan.points, n_views):

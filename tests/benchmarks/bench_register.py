@@ -150,6 +150,7 @@ def bench_inverter(body, n, seed):
     from smplify.body import anny_cache as ac
 
     _, model = ac._load_anny(verbose=False)
+    model = model.to(torch.float32)      # the inverter builds float32 tensors (torch.eye) into the pose
     inv = __import__("anny").AnnyInverter(model)
     R = ac.ANNY_TO_MODEL
     subjects, _ = ss.test_subjects(body, n, seed)
