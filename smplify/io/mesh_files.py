@@ -52,15 +52,16 @@ def _face_lines(f: np.ndarray) -> str:
 
 
 def _obj_bytes(v: np.ndarray, f: np.ndarray, n: np.ndarray) -> bytes:
-    """Wavefront OBJ with positions (1e-8 m), vertex normals and faces (5x faster than trimesh's)."""
-    n = np.asarray(n, np.float64)
-    return "".join([
-        "# smplify mesh: metres, OpenCV camera axes (x right, y down, z forward) unless written with\n"
-        "# --world (x right, y up, z towards the viewer)\n",
-        ("v %.8f %.8f %.8f\n" * len(v)) % tuple(v.ravel().tolist()),
-        ("vn %.6f %.6f %.6f\n" * len(n)) % tuple(n.ravel().tolist()),
-        _face_lines(np.asarray(f, np.int64)),
-    ]).encode()
+    """Wavefront OBJ with positions (1e-8 m), vertex normals and faces (numbers formatted by numpy)."""
+    from smplify.io.fixed_text import fixed_lines
+
+    return b"".join([
+        b"# smplify mesh: metres, OpenCV camera axes (x right, y down, z forward) unless written with\n"
+        b"# --world (x right, y up, z towards the viewer)\n",
+        fixed_lines("v", v, 8),
+        fixed_lines("vn", n, 6),
+        _face_lines(np.asarray(f, np.int64)).encode(),
+    ])
 
 
 def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, suffix: str,
