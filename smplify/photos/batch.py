@@ -11,9 +11,12 @@ an image that cannot be read or fitted comes out with its ``error`` and the othe
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -159,13 +162,49 @@ def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, mode
 
     items = list(items)
     cfg = config or FitConfig()
+    workers = fit_workers(cfg, batch_images)
     with Ahead(lambda: _prepared(items, make_source, dict(camera_kw or {}), ranking, heights), depth=depth,
-               name="smplify-photos") as ahead:
+               name="smplify-photos") as ahead, _torch_threads(cfg), \
+            ThreadPoolExecutor(max_workers=workers, thread_name_prefix="smplify-fit") as pool:
         body = load_body_model(model) if isinstance(model, str) else model  # while the thread detects
         spec = model if isinstance(model, str) else getattr(model, "name", "custom")
+        pending: deque = deque()
         while True:  # batches by count, not by timing: the same inputs give the same batches and fits
             group = ahead.take(batch_images, fits=lambda g: sum(len(r.people) for r in g) < batch_people)
+            if group:
+                pending.append((group, pool.submit(_fit_group, body, group, cfg, spec)))
+            while pending and (not group or len(pending) >= workers or pending[0][1].done()):
+                done, job = pending.popleft()
+                job.result()
+                yield from (r.fit for r in done)
             if not group:
                 return
-            _fit_group(body, group, cfg, spec)
-            yield from (r.fit for r in group)
+
+
+def fit_workers(cfg, batch_images: int) -> int:
+    """Batches fitted at once: two on a multi-core machine when each fit runs on one torch thread.
+
+    A batched fit on one thread leaves the second core to the detection and the writing, which
+    need about half of what the fits do; a second batch fitted beside the first uses the rest
+    (torch releases the GIL in its kernels; every batch is still its own tensor problem, so the
+    fits are bit for bit those of one worker). ``batch_images`` 1 stays one image after another.
+    """
+    import os
+
+    return 2 if batch_images > 1 and cfg.threads == 1 and (os.cpu_count() or 1) >= 2 else 1
+
+
+@contextlib.contextmanager
+def _torch_threads(cfg):
+    """``cfg.threads`` set once for every worker (each fit's own set-and-restore is then a no-op,
+    so that two workers cannot restore each other's setting mid-fit)."""
+    import torch
+
+    old = torch.get_num_threads()
+    if cfg.threads > 0:
+        torch.set_num_threads(cfg.threads)
+    try:
+        yield
+    finally:
+        if cfg.threads > 0:
+            torch.set_num_threads(old)

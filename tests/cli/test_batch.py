@@ -57,3 +57,29 @@ def test_batched_fits_equal_one_by_one(tmp_path):
             assert q["keypoints2d_input"]["xy"] == p["keypoints2d_input"]["xy"]  # the same person, same order
             e1, e2 = p["quality"]["reproj_median_px"], q["quality"]["reproj_median_px"]
             assert e2 < 1.5 * e1 + 1.0 and e1 < 1.5 * e2 + 1.0, (stem, e1, e2)
+
+
+def test_two_fitting_workers_give_one_workers_fits(tmp_path, monkeypatch):
+    """Batches fitted two at a time come out in input order with the numbers of one worker."""
+    from smplify.fitting.config import FitConfig
+    from smplify.photos import batch
+
+    assert batch.fit_workers(FitConfig(), 16) == (2 if (__import__("os").cpu_count() or 1) >= 2 else 1)
+    assert batch.fit_workers(FitConfig(), 1) == 1 and batch.fit_workers(FitConfig(threads=2), 16) == 1
+    kp, photos = tmp_path / "kp", tmp_path / "photos"
+    kp.mkdir()
+    photos.mkdir()
+    scenes = {f"p{i}": [BASE * (0.6 + 0.1 * i) + [20 * i, 10 * i]] for i in range(4)}
+    for stem, people in scenes.items():
+        cv2.imwrite(str(photos / f"{stem}.jpg"), np.full((480, 640, 3), 128, np.uint8))
+        (kp / f"{stem}_keypoints.json").write_text(json.dumps(_openpose(people)))
+    docs = {}
+    for run, workers in (("two", 2), ("one", 1)):
+        monkeypatch.setattr(batch, "fit_workers", lambda cfg, n, w=workers: w)
+        out = tmp_path / run
+        assert main([str(photos), "--keypoints", str(kp), "--out", str(out), "--batch", "1", *FAST]) == 0
+        docs[run] = {s: json.loads((out / s / "result.json").read_text()) for s in scenes}
+    for stem in scenes:
+        two, one = docs["two"][stem]["people"], docs["one"][stem]["people"]
+        assert [p["pose"] for p in two] == [p["pose"] for p in one] and [p["transl"] for p in two] == [p["transl"] for p in one]
+        assert two[0]["keypoints2d_input"]["xy"] == one[0]["keypoints2d_input"]["xy"]  # each image its own people
