@@ -2,10 +2,11 @@
 
 Pipeline: an :class:`~smplify.util.ahead.Ahead` thread builds the people source (the detector's
 sessions load there), then reads each image, resolves its camera, finds and ranks its people
-(:func:`smplify.keypoints.ranking.rank_people`). Meanwhile the consumer's thread loads the body
-model; then the people of several images are fitted as one tensor problem
+(:func:`smplify.keypoints.ranking.rank_people`), two images at a time. Meanwhile the consumer's
+thread loads the body model; then the people of several images are fitted as one tensor problem
 (:func:`smplify.fitting.fitter.fit_images`: each problem has its own line search and stopping
-test, so every result equals the image's own fit to rounding). Results come out in input order;
+test, so every result equals the image's own fit to rounding), two batches at once where
+:func:`fit_workers` allows. Results come out in input order;
 an image that cannot be read or fitted comes out with its ``error`` and the others go on.
 """
 
@@ -104,10 +105,22 @@ def _prepare(item, source: PeopleSource, camera_kw: dict, ranking: RankingConfig
 
 
 def _prepared(items: Sequence, make_source: Callable[[], PeopleSource], camera_kw: dict,
-              ranking: RankingConfig | None, heights=None) -> Iterator[_Ready]:
+              ranking: RankingConfig | None, heights=None, workers: int = 2) -> Iterator[_Ready]:
+    """The images prepared ``workers`` at a time, in input order.
+
+    Two at once so that the first batches fill twice as fast while the second core has no fit
+    yet (onnxruntime's sessions release the GIL and may run concurrently; each image's people
+    depend on that image alone, so the order of the work changes nothing).
+    """
     source = make_source()
-    for item in items:
-        yield _prepare(item, source, camera_kw, ranking, heights)
+    with ThreadPoolExecutor(max_workers=workers, thread_name_prefix="smplify-detect") as pool:
+        window: deque = deque()
+        for item in items:
+            window.append(pool.submit(_prepare, item, source, camera_kw, ranking, heights))
+            if len(window) > workers:
+                yield window.popleft().result()
+        while window:
+            yield window.popleft().result()
 
 
 def _fit_group(body, group: list[_Ready], cfg, model_spec: str) -> None:
