@@ -31,6 +31,7 @@ import argparse
 import json
 import os
 import re
+import resource
 import shutil
 import statistics
 import subprocess
@@ -68,13 +69,22 @@ def smplify_cmd(root: Path) -> list[str]:
 
 def run(cmd: list[str], env: dict | None = None) -> tuple[float, str]:
     """Wall seconds and stderr of one process (raises when it fails); the stderr gets a last line
-    ``spawned at T`` (this process's time.perf_counter, the same monotonic clock as the child's)."""
+    ``spawned at T`` (this process's time.perf_counter, the same monotonic clock as the child's)
+    and ``cpu S`` (the child's user + system CPU seconds)."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     p = subprocess.run(cmd, capture_output=True, text=True, env=env)
     dt = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd[-6:])} failed ({p.returncode}): {p.stderr.strip()[-400:]}")
-    return dt, p.stderr + f"\nspawned at {t0:.3f}"
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return dt, p.stderr + f"\nspawned at {t0:.3f}\ncpu {cpu:.3f}"
+
+
+def cpu_s(stderr: str) -> float:
+    """The ``cpu S`` line that :func:`run` appends."""
+    return float(re.findall(r"\ncpu ([0-9.]+)", stderr)[-1])
 
 
 def split(stderr: str) -> dict[str, float]:
@@ -191,7 +201,9 @@ def bench_folder(this: list[str], base: list[str] | None, repeats: int, tmp: Pat
         cmds["base"] = [*base, str(d), "--out", str(tmp / "f_base"), *common]
     res = interleave(cmds, repeats)
     rate = {k: n / med([w for w, _ in r]) for k, r in res.items()}
+    cpu = {k: med([cpu_s(e) for _, e in r]) / n for k, r in res.items()}
     print(f"folder of {n} photos, --no-render ({load()}): " + ", ".join(f"{k} {v:.2f} photos/s" for k, v in rate.items())
+          + " (CPU-s a photo: " + ", ".join(f"{k} {v:.2f}" for k, v in cpu.items()) + ")"
           + f"; batched / one by one x{rate['batched'] / rate['one by one']:.2f}"
           + (f", batched / base x{rate['batched'] / rate['base']:.2f}" if base else ""))
 
