@@ -2,8 +2,13 @@
 
 - **Sub-blocks**: ``hand_pose``, the rows of ``pose`` of the hand bones
   (:attr:`~smplify.body.anny_hands_face.AnnyHandsFace.hand_joint_names`) and of the wrists
-  they hang from. A stage that frees ``hand_pose`` but not ``pose`` moves the hands alone
-  (``StageConfig.optimize``).
+  they hang from; ``head_pose``, the rows of the head and the neck bones it hangs from
+  (:data:`HEAD_BONES`, bodies with face units). A stage that frees a sub-block but not ``pose``
+  moves those bones alone (``StageConfig.optimize``). The face stage frees ``head_pose`` with the
+  face units: the head the body's search leaves is a few degrees and millimetres off, and with
+  it held the face units take up the difference (synthetic faces at 1-1.5 m, face units fitted
+  by least squares on the fitted body: Pearson r 0.65 with the head held, 0.76 with these rows
+  free, 0.86 on the true body; docs/tuning.md).
 - **Scales** (a diagonal preconditioner): the batched L-BFGS starts every problem with one scalar
   curvature for all its variables. A finger bone moves its keypoints a few centimetres per
   radian where a shoulder moves them half a metre, and a face unit moves its points a few
@@ -12,14 +17,20 @@
   barely moves them in a stage's iterations (a synthetic hand, 30 iterations: 25 degrees of
   finger error left, 17 after 200). The optimiser therefore sees ``raw = value / scale`` for
   them, with ``OptimizerConfig.finger_scale`` and ``face_unit_scale``; the body's variables
-  keep scale 1 (body-only fits are unchanged).
+  keep scale 1 (body-only fits are unchanged). One scale serves all face units: the face
+  prior's curvature (weight 1) outweighs their data's, so they differ little among themselves
+  (a scale per unit from its largest vertex displacement, ``jawOpen`` 39 mm against
+  ``browInnerUp`` 5 mm, fitted worse: synthetic faces at 1-1.5 m, r 0.60 against 0.66).
 """
 
 from __future__ import annotations
 
 import torch
 
-__all__ = ["block_scales", "sub_blocks", "hand_rows"]
+__all__ = ["HEAD_BONES", "block_scales", "sub_blocks", "hand_rows", "head_rows"]
+
+#: The bones of ``head_pose``: the head and the neck it hangs from (``cmu_mb`` names).
+HEAD_BONES = ("Neck", "Neck1", "Head")
 
 
 def hand_rows(body, wrists: bool = False) -> list[int]:
@@ -37,11 +48,21 @@ def hand_rows(body, wrists: bool = False) -> list[int]:
     return rows
 
 
-def sub_blocks(body) -> dict[str, tuple[str, torch.Tensor]]:
-    """Block -> ``(sub-block name, rows)`` of the sub-blocks ``body`` has (``pose`` ->
-    ``hand_pose``: the hand bones and the wrists)."""
-    rows = hand_rows(body, wrists=True)
-    return {"pose": ("hand_pose", torch.tensor(rows, dtype=torch.long))} if rows else {}
+def head_rows(body) -> list[int]:
+    """Rows of ``pose`` of :data:`HEAD_BONES` for a body with face units; ``[]`` otherwise."""
+    if not getattr(body, "face_unit_names", None):
+        return []
+    names = list(body.joint_names[1:])
+    return [names.index(n) for n in HEAD_BONES if n in names]
+
+
+def sub_blocks(body) -> dict[str, tuple[tuple[str, torch.Tensor], ...]]:
+    """Block -> its sub-blocks ``((name, rows), ...)`` that ``body`` has (``pose`` ->
+    ``hand_pose``: the hand bones and the wrists; ``head_pose``: the head and neck)."""
+    subs = tuple((name, torch.tensor(rows, dtype=torch.long))
+                 for name, rows in (("hand_pose", hand_rows(body, wrists=True)), ("head_pose", head_rows(body)))
+                 if rows)
+    return {"pose": subs} if subs else {}
 
 
 def block_scales(body, cfg) -> dict[str, torch.Tensor]:

@@ -55,9 +55,13 @@ class StageConfig:
         torso_only: the data term on the torso keypoints only (the camera stage).
         optimize: parameter blocks this stage frees (others stay fixed):
             any of ``"pose"``, ``"shape"``, ``"global_orient"``, ``"transl"``, ``"face_units"``
-            (bodies with face units) and ``"hand_pose"`` (bodies with fingers: the hand bones'
-            and the wrists' rows of ``pose``, freed alone when ``"pose"`` is not).
+            (bodies with face units), ``"hand_pose"`` (bodies with fingers: the hand bones'
+            and the wrists' rows of ``pose``, freed alone when ``"pose"`` is not) and
+            ``"head_pose"`` (bodies with face units: the head's and neck's rows, likewise).
         max_iters: L-BFGS iterations at most (the stage ends earlier when it converges).
+        ftol: this stage's ``OptimizerConfig.ftol`` (``None``: that one). A stage that frees a
+            few small blocks (the fingers and the face) sees their decrease against the whole
+            energy, the held body's included, so the shared ``ftol`` stops it early.
     """
 
     name: str
@@ -67,20 +71,23 @@ class StageConfig:
     torso_only: bool = False
     optimize: tuple[str, ...] = ("pose", "shape", "global_orient", "transl", "face_units")
     max_iters: int = 40
+    ftol: float | None = None
 
     def __post_init__(self) -> None:
         weights = {**DEFAULT_WEIGHTS, **dict(self.weights)}
         check_weights(weights, f"stage {self.name!r}")
         object.__setattr__(self, "weights", Weights(weights))
-        bad = set(self.optimize) - {"pose", "shape", "global_orient", "transl", "face_units", "hand_pose"}
+        bad = set(self.optimize) - {"pose", "shape", "global_orient", "transl", "face_units", "hand_pose", "head_pose"}
         if bad:
             raise ConfigError(f"stage {self.name!r}: unknown parameter blocks {sorted(bad)}; "
-                              "use pose, shape, global_orient, transl, face_units, hand_pose")
+                              "use pose, shape, global_orient, transl, face_units, hand_pose, head_pose")
         for f in ("hands", "face"):
             if getattr(self, f) < 0:
                 raise ConfigError(f"stage {self.name!r}: weight {f}={getattr(self, f)} must be >= 0")
         if self.max_iters < 1:
             raise ConfigError(f"stage {self.name!r}: max_iters={self.max_iters} must be >= 1")
+        if self.ftol is not None and not self.ftol > 0:
+            raise ConfigError(f"stage {self.name!r}: ftol={self.ftol} must be > 0")
 
     def with_weights(self, **weights: float) -> "StageConfig":
         """A copy with these terms' weights set (the others kept)."""
@@ -106,8 +113,9 @@ DEFAULT_STAGES: tuple[StageConfig, ...] = (
 #: the body held where its search left it; then everything together, the hand and face points
 #: with their own weights, robust scales and priors. bench_fit_hands_face.py.
 HANDS_FACE_STAGES: tuple[StageConfig, ...] = (
-    StageConfig("hands_face", weights={"shape_prior": 0.0, "bending": 0.0, "hand_prior": 10.0, "face_prior": 1.0},
-                hands=1.0, face=1.0, optimize=("hand_pose", "face_units"), max_iters=30),
+    StageConfig("hands_face", weights={"pose_prior": 0.0, "shape_prior": 0.0, "bending": 0.0, "hand_prior": 10.0,
+                                       "face_prior": 1.0},
+                hands=1.0, face=1.0, optimize=("hand_pose", "head_pose", "face_units"), max_iters=60, ftol=1e-5),
     StageConfig("whole_body", weights={"capsules": 0.1, "gravity": 1.0, "hand_prior": 10.0, "face_prior": 1.0},
                 hands=1.0, face=1.0, max_iters=30),
 )

@@ -103,7 +103,7 @@ class _Params:
         if "face_units" in init:
             self.raw["face_units"] = init["face_units"].float().clone()
         self.blocks = tuple(n for n in BLOCKS if n in self.raw)
-        # sub-blocks a stage may free alone: block -> (sub-block name, rows)
+        # sub-blocks a stage may free alone: block -> ((sub-block name, rows), ...)
         self.sub_of = {} if latent else sub_blocks(body)
         # the optimiser's variables are value / scale (smplify.fitting.blocks)
         self.scales = {k: v for k, v in (block_scales(body, cfg) if cfg else {}).items()
@@ -119,18 +119,23 @@ class _Params:
 
     def _parts(self, free) -> list[tuple[str, torch.Tensor | None]]:
         """What ``x`` holds, in order: ``(block, None)`` for a free block, ``(block, rows)`` for a
-        free sub-block (``hand_pose``: the hand bones' rows of ``pose``) of a block held fixed."""
+        free sub-block (``hand_pose``: the hand bones' rows of ``pose``) of a block held fixed;
+        several free sub-blocks of one block: the union of their rows."""
         out = []
         for n in self.blocks:
             if n in free:
                 out.append((n, None))
-            elif n in self.sub_of and self.sub_of[n][0] in free:
-                out.append((n, self.sub_of[n][1]))
+                continue
+            rows = [r for sub, r in self.sub_of.get(n, ()) if sub in free]
+            if len(rows) == 1:
+                out.append((n, rows[0]))
+            elif rows:
+                out.append((n, torch.unique(torch.cat(rows))))
         return out
 
     def free(self, optimize) -> tuple[str, ...]:
         """The blocks and sub-blocks of ``optimize`` this problem has."""
-        names = (*self.blocks, *(sub for sub, _ in self.sub_of.values()))
+        names = (*self.blocks, *(sub for subs in self.sub_of.values() for sub, _ in subs))
         return tuple(n for n in names if n in optimize)
 
     def pack(self, free) -> torch.Tensor:
@@ -297,7 +302,8 @@ def fit_batch(body, prob: FitProblem, cfg: FitConfig, priors: PriorSet, *,
         free = P.free(stage.optimize)
         fn = energy_and_grad(_stage_energy(body, P, stage, cfg, free))
         x0 = P.pack(free)
-        x, f, st = lbfgs_batched(fn, x0, max_iters=stage.max_iters, history=oc.history, ftol=oc.ftol,
+        x, f, st = lbfgs_batched(fn, x0, max_iters=stage.max_iters, history=oc.history,
+                                 ftol=oc.ftol if stage.ftol is None else stage.ftol,
                                  gtol=oc.gtol, max_linesearch=oc.max_linesearch, max_step=oc.max_step,
                                  min_iters=oc.min_iters, ftol_iters=oc.ftol_iters)
         P.unpack_into_raw(x, free)

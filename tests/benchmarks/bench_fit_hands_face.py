@@ -74,7 +74,7 @@ def make_scenes(hf, prior, n: int, seed: int, dist: tuple[float, float], layout:
         out = hf(pose, shape, go, transl, layout=layout, face_units=fu)
         body = hf(pose, shape, go, transl, layout="coco17_feet")
     K = torch.stack([c.K_tensor() for c in cams])
-    return {"pose": pose, "shape": shape, "face_units": fu, "cams": cams, "layout": layout,
+    return {"pose": pose, "shape": shape, "face_units": fu, "orient": go, "transl": transl, "cams": cams, "layout": layout,
             "xy": project_points(out.keypoints, K).numpy(), "xyz": body.keypoints.numpy(),
             "valid": out.keypoint_valid.numpy().astype(bool), "rng": rng}
 
@@ -112,13 +112,15 @@ def run(args) -> None:
         bxy, bconf = convert_layout(xy, conf, args.layout, bl)
         body_kp = Keypoints2D(bl, bxy.astype(np.float32), bconf.astype(np.float32))
         order = (0, 1) if i % 2 == 0 else (1, 0)
-        for which in order:
+        for which in (order if not args.skip_body else (0,)):
             t0 = time.perf_counter()
             res = fit_people(hf, [full], sc["cams"][i], cfg) if which == 0 else fit_people(anny, [body_kp], sc["cams"][i], cfg)
             (t_full if which == 0 else t_body).append(time.perf_counter() - t0)
             p = res.people[0]
             gt = sc["xyz"][i]
             err = np.linalg.norm(procrustes(_body_joints(anny, p), gt) - gt, axis=-1).mean() * 1000
+            if args.skip_body:
+                pa_body.append(np.nan); t_body.append(np.nan)
             if which == 1:
                 pa_body.append(err)
                 continue
@@ -159,6 +161,7 @@ def main(argv=None) -> int:
     ap.add_argument("--dist", type=lambda s: tuple(float(v) for v in s.split(",")), default=(2.0, 3.0),
                     help="camera distance range, metres (lo,hi)")
     ap.add_argument("--layout", default="blazepose33_hands_face468")
+    ap.add_argument("--skip-body", action="store_true", help="fit only body+hands+face (no body-only figures)")
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override (both fits)")
     run(ap.parse_args(argv))

@@ -140,3 +140,34 @@ def test_without_hand_or_face_points_the_stages_are_skipped(bodies):
     ref = fit_people(anny, [body_kp], cam, cfg).people[0]
     np.testing.assert_array_equal(p.pose[:30], ref.pose)
     np.testing.assert_array_equal(p.shape, ref.shape)
+
+
+def test_the_face_stage_frees_the_head_and_neck_alone(bodies):
+    from smplify.fitting.blocks import HEAD_BONES, sub_blocks
+    from smplify.fitting.config import HANDS_FACE_STAGES
+
+    anny, hf = bodies
+    assert sub_blocks(anny) == {}  # body-only fits: nothing new to free
+    subs = dict(sub_blocks(hf)["pose"])
+    names = list(hf.joint_names[1:])
+    assert sorted(subs["head_pose"].tolist()) == sorted(names.index(n) for n in HEAD_BONES)
+    assert "head_pose" in HANDS_FACE_STAGES[0].optimize and "pose" not in HANDS_FACE_STAGES[0].optimize
+    assert HANDS_FACE_STAGES[0].weights["pose_prior"] == 0.0
+
+
+def test_the_face_stage_moves_the_hands_head_and_face_only(bodies, fitted):
+    """Stage ``hands_face`` frees two sub-blocks of ``pose``: the hand rows and the head rows
+    change, every other body row stays where the body's search left it."""
+    from smplify.fitting.blocks import hand_rows, head_rows
+    from smplify.fitting.config import HANDS_FACE_STAGES
+
+    _, hf = bodies
+    _, _, _, cam, kp, cfg, _ = fitted
+    bare = fit_people(hf, [kp], cam, cfg.replace(hands_face_stages=())).people[0]
+    one = fit_people(hf, [kp], cam, cfg.replace(hands_face_stages=HANDS_FACE_STAGES[:1])).people[0]
+    head, hands = head_rows(hf), hand_rows(hf, wrists=True)
+    rest = [r for r in range(len(bare.pose)) if r not in head + hands]
+    np.testing.assert_array_equal(one.pose[rest], bare.pose[rest])
+    np.testing.assert_array_equal(one.global_orient, bare.global_orient)
+    assert np.abs(one.pose[head] - bare.pose[head]).max() > 1e-4
+    assert np.abs(one.pose[hands] - bare.pose[hands]).max() > 1e-3

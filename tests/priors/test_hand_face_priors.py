@@ -66,3 +66,18 @@ def test_face_prior():
     assert fp(torch.tensor([[0.5, 0.0, 0.0]])).item() == pytest.approx(0.25)
     assert fp(torch.tensor([[1.5, 0.0, 0.0]])).item() > 20       # outside the unit's range
     assert fp(torch.tensor([[0.0, 0.4, 0.0]]), symmetry=1.0).item() == pytest.approx(0.16 + 0.16)
+
+
+def test_face_prior_holds_the_units_a_2d_face_cannot_show(model):
+    from smplify.priors.face_prior import SHOWN_UNITS
+
+    names = model.face_unit_names
+    assert set(SHOWN_UNITS) <= set(names) and "mouthClose" not in SHOWN_UNITS and "tongueOut" not in SHOWN_UNITS
+    fp = FacePrior(names)
+    u = torch.zeros(2, len(names))
+    u[0, names.index("jawOpen")] = 0.5
+    u[1, names.index("mouthClose")] = 0.5   # undoes jawOpen's lips: held at neutral
+    e = fp(u)
+    assert e[0].item() == pytest.approx(0.25)
+    assert e[1].item() == pytest.approx(100 * 0.25)
+    assert FacePrior(names, shown=None)(u)[1].item() == pytest.approx(0.25)
