@@ -26,6 +26,16 @@ hand, the axis-angle components are these three angles.
 "Modeling the constraints of human hand motion", HUMO 2000), a quadratic penalty on the
 difference.
 
+**Hinges**: the PIP, DIP and thumb IP joints are hinges (flexion only; their ab/adduction is
+passive laxity, AAOS 1965), and no finger joint turns about its own bone's axis actively. Hand
+keypoints (joint centres and tips) do not see a phalanx's twist at all, and a hinge's
+ab/adduction only as a sideways shift of a few pixels, so without a pull these axes take up the
+points' noise: :meth:`HandPrior.hinge`, the squared twist of every bone and the squared
+ab/adduction of the hinges, pulls them to 0 (within the limits; the limits stay the walls).
+Synthetic hands at 2-3 m with 1.5 px noise, the body at the truth, fingers fitted by least
+squares: 15.0 degrees of finger error with limits + coupling, 12.1 with the twist pull, 9.5
+with twist and hinge ab/adduction (docs/tuning.md).
+
 All energies are ``(B,)``, in radians squared, summed over both hands.
 """
 
@@ -89,6 +99,10 @@ class HandPrior(torch.nn.Module):
         pairs = [(pos[p], pos[d]) for p, d in _pip_dip_pairs() if p in pos and d in pos]
         self.register_buffer("pip", torch.tensor([p for p, _ in pairs]), persistent=False)
         self.register_buffer("dip", torch.tensor([d for _, d in pairs]), persistent=False)
+        hinge = torch.zeros(len(names), 3)
+        hinge[:, 1] = 1.0  # twist, every bone
+        hinge[:, 2] = torch.tensor([LIMITS_DEG[n] in (_HINGE_PIP, _HINGE_DIP, _THUMB_IP) for n in names], dtype=torch.float32)
+        self.register_buffer("hinge_mask", hinge, persistent=False)
         self.joint_names = tuple(names)
 
     def local(self, pose: torch.Tensor) -> torch.Tensor:
@@ -107,6 +121,15 @@ class HandPrior(torch.nn.Module):
         q = self.local(pose)[..., 0]
         return ((q[:, self.dip] - DIP_PIP_RATIO * q[:, self.pip]) ** 2).sum(1)
 
-    def forward(self, pose: torch.Tensor, limits: float = 1.0, coupling: float = 1.0) -> torch.Tensor:
-        """``(B,)`` ``limits * limits(pose) + coupling * coupling(pose)``; ``pose (B, J-1, 3)``."""
-        return limits * self.limits(pose) + coupling * self.coupling(pose)
+    def hinge(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B,)`` squared twist of every finger bone plus squared ab/adduction of the hinge
+        joints (PIP, DIP, thumb IP), radians^2."""
+        q = self.local(pose)
+        return (q * q * self.hinge_mask.to(q.dtype)).sum((1, 2))
+
+    def forward(self, pose: torch.Tensor, limits: float = 1.0, coupling: float = 1.0,
+                hinge: float = 0.0) -> torch.Tensor:
+        """``(B,)`` ``limits * limits(pose) + coupling * coupling(pose) + hinge * hinge(pose)``;
+        ``pose (B, J-1, 3)``."""
+        e = limits * self.limits(pose) + coupling * self.coupling(pose)
+        return e + hinge * self.hinge(pose) if hinge else e

@@ -325,6 +325,9 @@ class PriorConfig:
             :mod:`smplify.fitting.terms.hand_prior`) on bodies with fingers; it replaces the
             pose prior's pull to rest on the hand bones.
         hand_coupling: the coupling's weight relative to the limits within that prior.
+        hand_hinge: the weight of its pull of the fingers' twist and the hinge joints'
+            ab/adduction to 0 (:meth:`smplify.priors.hand_prior.HandPrior.hinge`), relative to the
+            limits.
         face_prior: use the weak face-unit prior (:mod:`smplify.fitting.terms.face_prior`) on
             bodies with face units.
     """
@@ -341,6 +344,7 @@ class PriorConfig:
     gravity_fade_deg: tuple[float, float] = (60.0, 90.0)  # bench_fit_synthetic.py --roll 90
     hand_prior: bool = True
     hand_coupling: float = 1.0
+    hand_hinge: float = 1.0
     face_prior: bool = True
 
     def __post_init__(self) -> None:
@@ -353,8 +357,8 @@ class PriorConfig:
         a, b = self.gravity_fade_deg
         if not 0 <= a <= b <= 180:
             raise ConfigError(f"gravity_fade_deg {self.gravity_fade_deg}: need 0 <= a <= b <= 180 degrees")
-        if not self.hand_coupling >= 0:
-            raise ConfigError(f"hand_coupling={self.hand_coupling} must be >= 0")
+        if not (self.hand_coupling >= 0 and self.hand_hinge >= 0):
+            raise ConfigError(f"hand_coupling={self.hand_coupling} and hand_hinge={self.hand_hinge} must be >= 0")
         if self.gravity_sharpness <= 0 or self.gravity_pitch_sd_deg < 0 or self.gravity_roll_sd_deg < 0:
             raise ConfigError(f"gravity prior: sharpness {self.gravity_sharpness} must be > 0 and the pitch / "
                               f"roll deviations ({self.gravity_pitch_sd_deg}, {self.gravity_roll_sd_deg}) >= 0")

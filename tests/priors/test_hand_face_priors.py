@@ -81,3 +81,23 @@ def test_face_prior_holds_the_units_a_2d_face_cannot_show(model):
     assert e[0].item() == pytest.approx(0.25)
     assert e[1].item() == pytest.approx(100 * 0.25)
     assert FacePrior(names, shown=None)(u)[1].item() == pytest.approx(0.25)
+
+
+def test_hinge_pulls_twist_and_hinge_abduction_not_flexion(model, prior):
+    import roma  # noqa: F401
+
+    def local_pose(bone, axis, deg):
+        pose = torch.zeros(1, model.num_pose_joints, 3)
+        i = prior.joint_names.index(bone)
+        v = torch.zeros(3)
+        v[axis] = math.radians(deg)
+        pose[0, prior.rows[i]] = prior.frames_t[i].T @ v
+        return pose
+
+    r5 = math.radians(5) ** 2
+    assert prior.hinge(local_pose("finger3-2.L", 0, 60.0)).item() == pytest.approx(0.0, abs=1e-10)  # flexion free
+    assert prior.hinge(local_pose("finger3-2.L", 1, 5.0)).item() == pytest.approx(r5, rel=1e-3)     # twist
+    assert prior.hinge(local_pose("finger3-2.L", 2, 5.0)).item() == pytest.approx(r5, rel=1e-3)     # PIP: a hinge
+    assert prior.hinge(local_pose("finger3-1.L", 2, 5.0)).item() == pytest.approx(0.0, abs=1e-10)  # MCP spreads
+    pose = local_pose("finger3-2.L", 1, 5.0)
+    assert prior(pose, 1.0, 1.0, 2.0).item() == pytest.approx(prior(pose).item() + 2 * r5, rel=1e-3)

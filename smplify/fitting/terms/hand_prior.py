@@ -22,12 +22,13 @@ def has_fingers(body) -> bool:
 
 
 class HandPriorTerm(Term):
-    """``weight * (limits(pose) + PriorConfig.hand_coupling * coupling(pose))``."""
+    """``weight * (limits(pose) + PriorConfig.hand_coupling * coupling(pose) + PriorConfig.hand_hinge *
+    hinge(pose))``."""
 
     name = "hand_prior"
 
-    def __init__(self, prior=None, coupling: float = 1.0):
-        self.prior, self.coupling = prior, coupling
+    def __init__(self, prior=None, coupling: float = 1.0, hinge: float = 0.0):
+        self.prior, self.coupling, self.hinge = prior, coupling, hinge
 
     def build(self, body, cfg):
         if not cfg.hand_prior:
@@ -39,7 +40,8 @@ class HandPriorTerm(Term):
         prior = HandPrior(body)
         if len(prior.joint_names) == 0:
             return None, "off (none of the body's bones has finger limits)"
-        return HandPriorTerm(prior, cfg.hand_coupling), f"limits + coupling x{cfg.hand_coupling:g}"
+        return (HandPriorTerm(prior, cfg.hand_coupling, cfg.hand_hinge),
+                f"limits + coupling x{cfg.hand_coupling:g} + hinges x{cfg.hand_hinge:g}")
 
     def energy(self, ev, weight):
-        return scaled(weight, self.prior(ev.params["pose"], 1.0, self.coupling))
+        return scaled(weight, self.prior(ev.params["pose"], 1.0, self.coupling, self.hinge))
