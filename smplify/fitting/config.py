@@ -115,7 +115,7 @@ DEFAULT_STAGES: tuple[StageConfig, ...] = (
 HANDS_FACE_STAGES: tuple[StageConfig, ...] = (
     StageConfig("hands_face", weights={"pose_prior": 0.0, "shape_prior": 0.0, "bending": 0.0, "hand_prior": 10.0,
                                        "face_prior": 1.0},
-                hands=1.0, face=1.0, optimize=("hand_pose", "head_pose", "face_units"), max_iters=60, ftol=1e-5),
+                hands=1.0, face=1.0, optimize=("hand_pose", "head_pose", "face_units"), max_iters=40, ftol=1e-5),
     StageConfig("whole_body", weights={"capsules": 0.1, "gravity": 1.0, "hand_prior": 10.0, "face_prior": 1.0},
                 hands=1.0, face=1.0, max_iters=30),
 )
