@@ -7,8 +7,8 @@
   moves those bones alone (``StageConfig.optimize``). The face stage frees ``head_pose`` with the
   face units: the head the body's search leaves is a few degrees and millimetres off, and with
   it held the face units take up the difference (synthetic faces at 1-1.5 m, face units fitted
-  by least squares on the fitted body: Pearson r 0.65 with the head held, 0.76 with these rows
-  free, 0.86 on the true body; docs/tuning.md).
+  by least squares on the fitted body: Pearson r 0.66 with the head held, 0.76 with these rows
+  free, 0.85 on the true body; bench_face_oracle.py).
 - **Scales** (a diagonal preconditioner): the batched L-BFGS starts every problem with one scalar
   curvature for all its variables. A finger bone moves its keypoints a few centimetres per
   radian where a shoulder moves them half a metre, and a face unit moves its points a few

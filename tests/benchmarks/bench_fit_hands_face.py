@@ -1,7 +1,7 @@
 """SMPLify-X mode through the real fitter on synthetic anny: fingers, face units, body, time.
 
     python tests/benchmarks/bench_fit_hands_face.py [--n 24] [--noise 1.5] [--dist 2,3]
-        [--layout blazepose33_hands_face468] [--set PATH=VALUE ...]
+        [--layout blazepose33_hands_face468] [--set PATH=VALUE ...] [--skip-body]
 
 Scenes: test-split corpus body poses, random adult shapes (``bench_fit_synthetic``), finger
 poses and face units as ``bench_hands_face`` draws them (fingers within the hand prior's

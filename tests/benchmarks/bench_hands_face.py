@@ -206,7 +206,7 @@ def main() -> None:
     torch.set_num_threads(1)
     m = load_body_model("anny-hands-face")
     body = load_body_model("anny")
-    HP, FP = HandPrior(m), FacePrior(m.face_unit_names)
+    HP, FP = HandPrior(m), FacePrior(m.face_unit_names, shown=None)  # all 52 units free, as measured
     variants = {"all priors": {}, "no limits": {"w_limits": 0.0}, "no coupling": {"w_coupling": 0.0},
                 "no face prior": {"w_face": 0.0}, "no priors": {"w_limits": 0.0, "w_coupling": 0.0, "w_face": 0.0}}
     res = {k: ([], []) for k in variants}

@@ -84,8 +84,6 @@ def test_face_prior_holds_the_units_a_2d_face_cannot_show(model):
 
 
 def test_hinge_pulls_twist_and_hinge_abduction_not_flexion(model, prior):
-    import roma  # noqa: F401
-
     def local_pose(bone, axis, deg):
         pose = torch.zeros(1, model.num_pose_joints, 3)
         i = prior.joint_names.index(bone)
