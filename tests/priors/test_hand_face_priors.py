@@ -66,3 +66,36 @@ def test_face_prior():
     assert fp(torch.tensor([[0.5, 0.0, 0.0]])).item() == pytest.approx(0.25)
     assert fp(torch.tensor([[1.5, 0.0, 0.0]])).item() > 20       # outside the unit's range
     assert fp(torch.tensor([[0.0, 0.4, 0.0]]), symmetry=1.0).item() == pytest.approx(0.16 + 0.16)
+
+
+def test_face_prior_holds_the_units_a_2d_face_cannot_show(model):
+    from smplify.priors.face_prior import SHOWN_UNITS
+
+    names = model.face_unit_names
+    assert set(SHOWN_UNITS) <= set(names) and "mouthClose" not in SHOWN_UNITS and "tongueOut" not in SHOWN_UNITS
+    fp = FacePrior(names)
+    u = torch.zeros(2, len(names))
+    u[0, names.index("jawOpen")] = 0.5
+    u[1, names.index("mouthClose")] = 0.5   # undoes jawOpen's lips: held at neutral
+    e = fp(u)
+    assert e[0].item() == pytest.approx(0.25)
+    assert e[1].item() == pytest.approx(100 * 0.25)
+    assert FacePrior(names, shown=None)(u)[1].item() == pytest.approx(0.25)
+
+
+def test_hinge_pulls_twist_and_hinge_abduction_not_flexion(model, prior):
+    def local_pose(bone, axis, deg):
+        pose = torch.zeros(1, model.num_pose_joints, 3)
+        i = prior.joint_names.index(bone)
+        v = torch.zeros(3)
+        v[axis] = math.radians(deg)
+        pose[0, prior.rows[i]] = prior.frames_t[i].T @ v
+        return pose
+
+    r5 = math.radians(5) ** 2
+    assert prior.hinge(local_pose("finger3-2.L", 0, 60.0)).item() == pytest.approx(0.0, abs=1e-10)  # flexion free
+    assert prior.hinge(local_pose("finger3-2.L", 1, 5.0)).item() == pytest.approx(r5, rel=1e-3)     # twist
+    assert prior.hinge(local_pose("finger3-2.L", 2, 5.0)).item() == pytest.approx(r5, rel=1e-3)     # PIP: a hinge
+    assert prior.hinge(local_pose("finger3-1.L", 2, 5.0)).item() == pytest.approx(0.0, abs=1e-10)  # MCP spreads
+    pose = local_pose("finger3-2.L", 1, 5.0)
+    assert prior(pose, 1.0, 1.0, 2.0).item() == pytest.approx(prior(pose).item() + 2 * r5, rel=1e-3)
