@@ -24,7 +24,7 @@ from smplify.fitting.config import FitConfig
 from smplify.fitting.floor import floor as floor_step
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import choose_fit_layout, prepare_problem, rest_keypoints
-from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit
+from smplify.fitting.quality import NOT_ENOUGH_KEYPOINTS, assess_fit, usable_keypoints
 from smplify.fitting.result import FitQuality, FitResult, PersonFit
 from smplify.fitting.search import Search, Selection, facing_direction
 from smplify.fitting.silhouette_rows import image_targets, silhouette_on, silhouettes
@@ -58,9 +58,9 @@ def fit_selected(body, people: Sequence[Keypoints2D], cameras: Sequence[Camera],
     return search.selection(s, h)
 
 
-def _not_enough(kp: Keypoints2D, n: int, need: int) -> PersonFit:
+def _not_enough(kp: Keypoints2D, n: int, need: int, why: str = "") -> PersonFit:
     q = FitQuality(float("nan"), float("nan"), float("nan"), n, (),
-                   (f"{NOT_ENOUGH_KEYPOINTS}: {n} usable, need at least {need}",))
+                   (f"{NOT_ENOUGH_KEYPOINTS}: {n} usable, need at least {need}" + (f"; {why}" if why else ""),))
     return PersonFit(False, kp, q, track_id=kp.track_id)
 
 
@@ -128,15 +128,16 @@ def _fit(body, items, cfg, model_spec, t_start, diagnostics) -> list[FitResult]:
     plans = [_image_plan(body, people, cfg, model_spec) for people, _, _ in items]
     targets = [image_targets(people, (cam.height, cam.width)) if silhouette_on(cfg) else
                ([None] * len(people), [None] * len(people)) for people, cam, _ in items]
-    for m, (people, _, _) in enumerate(items):
+    for m, (people, cam, _) in enumerate(items):
         in_layout = people[0].layout if people else "coco17"
         for i, kp in enumerate(people):
             fl = plans[m].body_layout if plans[m] else choose_fit_layout(body, kp.layout)
             valid, _ = rest_keypoints(plans[m].search_body if plans[m] else body, fl)
-            _, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
-            n = int(((conf >= cfg.data.min_conf) & valid.numpy()).sum())
+            xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, fl)
+            n, why = usable_keypoints(np.asarray(xy), (np.asarray(conf) >= cfg.data.min_conf) & valid.numpy(),
+                                      (cam.width, cam.height))
             if n < cfg.data.min_keypoints:
-                results[m][i] = _not_enough(kp, n, cfg.data.min_keypoints)
+                results[m][i] = _not_enough(kp, n, cfg.data.min_keypoints, why)
             else:
                 groups.setdefault((fl, in_layout, plans[m]), []).append((m, i))
     timings: dict = {}

@@ -6,9 +6,42 @@ import numpy as np
 
 from smplify.fitting.result import FitQuality
 
-__all__ = ["assess_fit", "NOT_ENOUGH_KEYPOINTS"]
+__all__ = ["assess_fit", "usable_keypoints", "NOT_ENOUGH_KEYPOINTS"]
 
 NOT_ENOUGH_KEYPOINTS = "not enough keypoints"
+
+#: Keypoints whose bounding box is smaller than this (pixels, its diagonal) carry no pose: identical
+#: points, or a whole person inside one pixel.
+MIN_SPREAD_PX = 2.0
+
+
+def usable_keypoints(xy: np.ndarray, conf_ok: np.ndarray, image_size: tuple[int, int]) -> tuple[int, str]:
+    """How many keypoints a person can be fitted from, and why it is fewer than the confident ones.
+
+    Args:
+        xy: ``(K, 2)`` keypoints, pixels; conf_ok: ``(K,)`` bool, confident and valid for the model.
+        image_size: ``(W, H)`` pixels.
+
+    Returns:
+        ``(n, why)``: points count only within one image size of the image's edges (a body 1e7 px
+        away, or thousands of px outside, is not in this picture); ``n`` is 0 when the counted
+        points span under :data:`MIN_SPREAD_PX` (no pose to fit). ``why`` is ``""`` or the reason.
+    """
+    w, h = float(image_size[0]), float(image_size[1])
+    finite = np.isfinite(xy).all(1)
+    ok = conf_ok & finite
+    near = ok & (xy[:, 0] >= -w) & (xy[:, 0] <= 2 * w) & (xy[:, 1] >= -h) & (xy[:, 1] <= 2 * h)
+    n = int(near.sum())
+    if n < int(ok.sum()):
+        why = f"{int(ok.sum()) - n} confident keypoints lie over one image size outside the image"
+    else:
+        why = ""
+    if n:
+        pts = xy[near]
+        if float(np.hypot(*(pts.max(0) - pts.min(0)))) < MIN_SPREAD_PX:
+            return 0, f"the keypoints span under {MIN_SPREAD_PX:g} px (identical points)"
+    return n, why
+
 
 _LOWER = ("left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel", "right_heel",
           "left_big_toe", "right_big_toe")

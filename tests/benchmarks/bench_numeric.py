@@ -5,10 +5,10 @@ batches, with the CLI's quick settings (``--hypotheses 1 --retrieved 0 --max-ite
 --pose-prior l2``) so 1,000 fits take minutes on a laptop. Inputs, cycling through these kinds:
 
 - ``plausible``: a standing COCO-17 person, scaled, moved and jittered, random confidences;
-- ``identical``: every point at one pixel; ``collinear``: points on one line;
-- ``huge``: coordinates of 1e7 px; ``tiny_image``: a 1x1 image, points inside it;
+- ``identical``: every point at one pixel (not fitted: ``ok`` false); ``collinear``: points on one line;
+- ``huge``: coordinates of 1e7 px; ``tiny_image``: a 1x1 image, points inside it (both ``ok`` false);
 - ``few``: two or three usable points (too few to fit: ``ok`` false);
-- ``outside``: points far outside the image, negative included; ``nan_mix``: half NaN/inf;
+- ``outside``: points far outside the image, negative included (``ok`` false); ``nan_mix``: half NaN/inf;
 - ``low_conf``: confidences of 1e-6; ``random``: uniform noise over the image.
 
 Every number of every ``result.json`` document (quality fields included) and every array of the

@@ -290,3 +290,18 @@ def test_rigid_camera_stage_matches_the_body_model(body, kind, tmp_path, monkeyp
     for (f1, g1), (f2, g2) in zip(res[True], res[False]):
         g1, g2 = g1(), g2()  # energy_and_grad's gradients come lazily
         assert torch.allclose(f1, f2, rtol=1e-4, atol=1e-4) and torch.allclose(g1, g2, rtol=1e-3, atol=1e-3)
+
+
+def test_points_in_one_pixel_or_far_outside_the_image_are_not_fitted(body):
+    """Identical points carry no pose, and a body 1e7 px away is not in the picture: both come out
+    ``ok=False`` with the reason, while a person reaching past the image's edge is still fitted."""
+    cam = Camera.from_fov(640, 480)
+    rng = np.random.default_rng(1)
+    person = rng.uniform(200, 400, (17, 2))
+    same = Keypoints2D("coco17", np.tile([[320.0, 240.0]], (17, 1)), np.ones(17))
+    far = Keypoints2D("coco17", person * 1e7 / 640, np.ones(17))
+    off_edge = Keypoints2D("coco17", person + [300.0, 0.0], np.ones(17))   # half of it past x = 640
+    res = fit_people(body, [same, far, off_edge], cam, FAST)
+    assert not res.people[0].ok and any("identical points" in w for w in res.people[0].quality.warnings)
+    assert not res.people[1].ok and any("outside the image" in w for w in res.people[1].quality.warnings)
+    assert res.people[2].ok
