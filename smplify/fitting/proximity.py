@@ -126,24 +126,32 @@ def ring_triangles(vertices: np.ndarray, faces: np.ndarray, width: int = 16) -> 
     """``(V, width)`` each vertex's candidate triangles: those around it and around its
     neighbours (its two-ring), the ``width`` whose centroids are nearest to it on the mesh
     ``vertices`` ``(V, 3)`` (a rest mesh: the table holds for every pose), padded by repeating
-    the nearest. With it a point's candidates need one nearest-vertex query
-    (:func:`ring_candidates`) and no per-point sorting."""
+    the nearest; equal distances go to the lower triangle index. With it a point's candidates
+    need one nearest-vertex query (:func:`ring_candidates`) and no per-point sorting.
+
+    The two-ring is the pattern of a sparse product (vertex-triangle incidences): each
+    triangle once per row, no dense ``(V, m^2)`` table to sort. A vertex in no triangle takes
+    triangle 0 as its own (as :func:`vertex_faces` does)."""
+    from scipy import sparse
+
     f = np.asarray(faces, np.int64)
-    V = len(vertices)
-    vf = vertex_faces(f, V)                                   # (V, m) padded
-    nb = f[vf].reshape(V, -1)                                 # the 1-ring's vertices (with repeats)
-    two = vf[nb].reshape(V, -1)                               # triangles around them
-    cen = np.asarray(vertices, np.float64)[f].mean(1)
-    d = np.linalg.norm(cen[two] - np.asarray(vertices, np.float64)[:, None], axis=-1)
-    # distinct per row, nearest first
-    order = np.lexsort((d, two), axis=1)
-    t, dd = np.take_along_axis(two, order, 1), np.take_along_axis(d, order, 1)
-    dup = np.zeros_like(t, bool)
-    dup[:, 1:] = t[:, 1:] == t[:, :-1]
-    dd = np.where(dup, np.inf, dd)
-    keep = np.argsort(dd, axis=1, kind="stable")[:, :width]
-    t, dd = np.take_along_axis(t, keep, 1), np.take_along_axis(dd, keep, 1)
-    return np.where(np.isfinite(dd), t, t[:, :1])
+    x = np.asarray(vertices, np.float64)
+    V, F = len(x), len(f)
+    inc = sparse.csr_matrix((np.ones(3 * F), (f.ravel(), np.repeat(np.arange(F), 3))), shape=(V, F))
+    lonely = np.flatnonzero(np.diff(inc.indptr) == 0)
+    around = inc + sparse.csr_matrix((np.ones(len(lonely)), (lonely, np.zeros(len(lonely), np.int64))),
+                                     shape=(V, F))
+    ring = ((around @ inc.T) @ inc).tocsr()
+    ring.sort_indices()
+    rows = np.repeat(np.arange(V), np.diff(ring.indptr))
+    tri = ring.indices.astype(np.int64)
+    d = np.linalg.norm(x[f].mean(1)[tri] - x[rows], axis=-1)
+    order = np.lexsort((tri, d, rows))                      # per row: nearest first, then index
+    pos = np.arange(len(order)) - ring.indptr[rows]
+    keep = pos < width
+    out = np.full((V, width), -1, np.int64)
+    out[rows[keep], pos[keep]] = tri[order][keep]
+    return np.where(out >= 0, out, out[:, :1])
 
 
 def ring_candidates(points: np.ndarray, vertices: np.ndarray, table: np.ndarray) -> np.ndarray:
