@@ -92,3 +92,20 @@ def test_ring_candidates_find_the_exact_distance_on_a_body_like_mesh():
     cand = torch.tensor(ring_candidates(pts, m.vertices, table))[None]
     d2 = point_to_surface_d2(torch.tensor(pts), torch.tensor(m.vertices)[None], torch.tensor(m.faces), cand).d2
     assert np.abs(np.sqrt(d2[0].numpy()) - _exact(m, pts)).max() < 1e-6
+
+
+def test_ring_triangles_are_the_two_ring_nearest_first():
+    # definition by brute force: triangles touching a vertex of a triangle around v, distinct,
+    # by centroid distance, ties to the lower index; an isolated vertex takes triangle 0's ring
+    m = trimesh.creation.icosphere(2)
+    verts = np.vstack([m.vertices, [[2.0, 0, 0]]])
+    faces = np.asarray(m.faces)
+    cen = verts[faces].mean(1)
+    table = ring_triangles(verts, faces, 16)
+    for v in (0, 7, 100, len(verts) - 1):
+        around = np.flatnonzero((faces == v).any(1)) if v < len(m.vertices) else [0]
+        ring = sorted({t for a in around for u in faces[a] for t in np.flatnonzero((faces == u).any(1))})
+        d = np.linalg.norm(cen[ring] - verts[v], axis=1)
+        want = [ring[i] for i in np.lexsort((ring, d))][:16]
+        want += [want[0]] * (16 - len(want))
+        assert table[v].tolist() == want
