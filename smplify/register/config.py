@@ -90,11 +90,14 @@ def default_landmark_stages() -> tuple[ScanStage, ...]:
 def default_stages() -> tuple[ScanStage, ...]:
     """The schedule tuned on the synthetic benchmark (docs/tuning.md, "Scan registration"):
     every start briefly at a 10 cm Geman-McClure scale with correspondences found at every
-    evaluation (on half the samples: the choice of start needs no more), the best one down to 1 cm, fitted under the clothes at the end."""
+    evaluation (on half the samples: the choice of start needs no more), the best one down to 1 cm, fitted under the clothes at the end.
+    The 5 cm stage is the long one: it is where the arms and hands reach the scan (at 2 cm and
+    under, a limb a few centimetres off no longer feels it), and it was still descending after 20
+    and 40 iterations."""
     return (
         ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=15, keep=1, weights=_w(0.5, 0.1, 1.0), live=True,
                   points=1500, model_points=1200),
-        ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=1, iters=20, weights=_w(0.3, 0.1, 1.0), live=True),
+        ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=1, iters=60, weights=_w(0.3, 0.1, 1.0), live=True),
         ScanStage("body", _BODY, sigma_cm=2.0, rounds=1, iters=25, weights=_w(0.1, 0.05, 0.5), live=True),
         ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3), live=True,
                   outside_weight=0.2, inside_weight=0.2),

@@ -125,3 +125,12 @@ def test_scan_error_is_a_smplify_error():
     from smplify.errors import SmplifyError
 
     assert issubclass(ScanError, SmplifyError) and issubclass(NotAPersonError, SmplifyError)
+
+
+def test_default_schedule_is_longest_at_the_5cm_scale_on_every_point():
+    # bench_register.py: the arms and hands reach the scan at 5 cm (60 iterations, all samples);
+    # 20 or 40 iterations there, or 60 on a 1500-point subset, left full-scan v2v 1-2 mm worse
+    st = {s.name: s for s in default_stages()}
+    coarse = st["coarse"]
+    assert coarse.sigma_cm == 5.0 and coarse.points == 0 and coarse.model_points == 0
+    assert coarse.iters >= 60 and coarse.iters == max(s.iters for s in st.values())
