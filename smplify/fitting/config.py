@@ -385,6 +385,8 @@ class FitConfig:
             default).
         hands_face_keep: each person's hypotheses (of lowest energy at the end of the body's
             search) that go on to those stages; of them, the one of lowest body energy wins.
+        face_solve_iters: after those stages, Gauss-Newton steps on the face units and the head's
+            rows, the body held (:mod:`smplify.fitting.face_solve`; 0: none).
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;
@@ -407,6 +409,7 @@ class FitConfig:
     hands_face_model: str = "auto"
     hands_face_stages: tuple[StageConfig, ...] = HANDS_FACE_STAGES
     hands_face_keep: int = 1
+    face_solve_iters: int = 4  # bench_fit_hands_face.py; smplify.fitting.face_solve
     silhouette_stages: tuple[StageConfig, ...] = ()
     init_pose: str = "mean"  # bench_fit_synthetic.py
     threads: int = 1  # bench_fit_speed.py on a busy 2-core host

@@ -34,6 +34,7 @@ fit; and the 12 hypotheses of stage 3 would pay for the larger model.
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -42,6 +43,7 @@ import torch
 from smplify.errors import ConfigError
 from smplify.fitting import search
 from smplify.fitting.core import stage_energy
+from smplify.fitting.face_solve import solve_face
 from smplify.fitting.init import part_classes
 from smplify.fitting.model_cache import per_model
 from smplify.fitting.objective import PriorSet, build_priors
@@ -207,6 +209,22 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
     return s2, dataclasses.replace(h, problem=prob)  # energy: the body search's until a stage runs
 
 
+def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan) -> Hypotheses:
+    """``h`` with its face units and head rows solved on the face points
+    (:func:`smplify.fitting.face_solve.solve_face`, ``FitConfig.face_solve_iters`` steps), the
+    units the face prior holds left as they are."""
+    cfg = s.cfg
+    if cfg.face_solve_iters <= 0 or 2 not in p.classes or "face_units" not in h.params:
+        return h
+    t0 = time.perf_counter()
+    from smplify.priors.face_prior import SHOWN_UNITS
+
+    free = torch.tensor([n in SHOWN_UNITS for n in p.body.face_unit_names])
+    params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters)
+    s.timings["face_solve"] = time.perf_counter() - t0
+    return dataclasses.replace(h, problem=h.problem.with_init(params))
+
+
 def body_view(stage):
     """``stage`` as the body sees it: its weights without the hand and face points and priors
     (what the hypotheses that went on are ranked by)."""
@@ -233,6 +251,7 @@ def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D
     if not has_points(p, people, cfg):  # nothing to fit them to: fingers at rest, face neutral
         return search.selection(s2, h)
     h = search.fit_stages(s2, h, cfg.hands_face_stages)
+    h = _solve_face(s2, h, p)
     if h.per_person > 1:
         E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(s2.cfg.hands_face_stages[-1]))
         h = dataclasses.replace(h, energy=E.view(h.people, -1))
