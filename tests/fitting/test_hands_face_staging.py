@@ -96,7 +96,7 @@ def test_fingers_and_face_units_are_fitted_after_the_body(fitted):
     names = res.face_unit_names
     assert p.face_units.shape == (len(names),)
     assert p.face_units[names.index("jawOpen")] > 0.35
-    assert p.face_units[names.index("eyeBlinkLeft")] > 0.05  # 0.6: 2D shows a blink weakly (0.12)
+    assert p.face_units[names.index("eyeBlinkLeft")] > 0.3  # 0.6: 0.46 (0.12 without the face solve)
     # the units no point shows stay near neutral (the face prior)
     rest = [i for i, n in enumerate(names) if not n.startswith(("jaw", "eyeBlink", "mouth"))]
     assert np.median(np.abs(p.face_units[rest])) < 0.1
@@ -107,10 +107,10 @@ def test_fingers_and_face_units_are_fitted_after_the_body(fitted):
 
 def test_hand_and_face_points_fit_better_than_the_body_alone(bodies, fitted):
     """The 2D error of the hand and face points: the staged fit against the same fit without
-    its hands and face stages (fingers at rest, face neutral)."""
+    its hands and face stages and face solve (fingers at rest, face neutral)."""
     _, hf = bodies
     _, _, _, cam, kp, cfg, res = fitted
-    bare = fit_people(hf, [kp], cam, cfg.replace(hands_face_stages=()))
+    bare = fit_people(hf, [kp], cam, cfg.replace(hands_face_stages=(), face_solve_iters=0))
     cls = part_classes(_joints(kp.layout))
     err = {}
     for r, name in ((res, "staged"), (bare, "bare")):
@@ -118,6 +118,17 @@ def test_hand_and_face_points_fit_better_than_the_body_alone(bodies, fitted):
         err[name] = {c: float(np.median(e[cls == c])) for c in (1, 2)}
     assert err["staged"][1] < 0.6 * err["bare"][1] and err["staged"][2] < 0.8 * err["bare"][2], err
     assert not np.any(bare.people[0].face_units)
+
+
+def test_the_face_solve_brings_the_units_closer(bodies, fitted):
+    """The Gauss-Newton face solve after the stages (FitConfig.face_solve_iters) against the
+    same fit without it: the largest unit error (a blink here) falls from 0.48 to 0.14."""
+    _, hf = bodies
+    _, _, fu, cam, kp, cfg, res = fitted
+    without = fit_people(hf, [kp], cam, cfg.replace(face_solve_iters=0)).people[0]
+    err = lambda p: float(np.abs(p.face_units - fu[0].numpy()).max())  # noqa: E731
+    assert err(res.people[0]) < 0.5 * err(without), (err(res.people[0]), err(without))
+    assert "face_solve" in res.timings
 
 
 def _joints(layout):
