@@ -22,7 +22,7 @@ from __future__ import annotations
 import torch
 
 from smplify.camera import project_points
-from smplify.fitting.blocks import head_rows
+from smplify.fitting.blocks import HEAD_BONES, head_rows
 
 __all__ = ["solve_face"]
 
@@ -47,7 +47,8 @@ def _pixels(body, params, rows, units, dx, layout):
     return out.keypoints.view(B, 1 + n, -1, 3), pose, fu
 
 
-def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0) -> dict:
+def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0,
+               head_ridge: float = 10.0, bones: tuple[str, ...] = HEAD_BONES) -> dict:
     """``prob.init`` with ``face_units`` and the head rows of ``pose`` refitted (see the module doc).
 
     Args:
@@ -57,21 +58,26 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
         cfg: the :class:`~smplify.fitting.config.FitConfig` (``data.face_sigma``, percent of ``scale``).
         free_units: ``(E,)`` bool, the units solved (the others stay as they are).
         iters: Gauss-Newton steps.
-        ridge: damping in px^2 per unit^2 (and per radian^2 of the head rows), per face point.
+        ridge: damping in px^2 per unit^2, per face point.
+        head_ridge: the same per radian^2 of the head rows (10: with 1 the neck took up the
+            face's error and the body's head points moved, PA-MPJPE +0.4 mm at 2-3 m).
+        bones: the head bones solved (of :data:`~smplify.fitting.blocks.HEAD_BONES`; ``()``: the units alone).
     Returns:
         the parameters, ``prob.init``'s with ``pose`` and ``face_units`` replaced.
     """
     params = {k: v.detach().clone() for k, v in prob.init.items()}
-    rows = head_rows(body)
+    names = list(body.joint_names[1:])
+    rows = [r for r in head_rows(body) if names[r] in bones]
     d = prob.data
     face = (d["joint_class"] == 2) & (d["conf"] > 0)  # (B, K)
-    if not rows or "face_units" not in params or not bool(face.any()):
+    if not head_rows(body) or "face_units" not in params or not bool(face.any()):
         return params
     units = torch.nonzero(free_units).flatten()
     nh, nu = 3 * len(rows), len(units)
     dx = torch.diag(torch.cat([torch.full((nh,), _EPS_HEAD), torch.full((nu,), _EPS_UNIT)]))
     sigma = (cfg.data.face_sigma / 100.0 * d["scale"]).view(-1, 1)  # (B, 1) px
     n_face = face.sum(-1).clamp_min(1).float().view(-1, 1, 1)
+    diag = torch.cat([torch.full((nh,), float(head_ridge)), torch.full((nu,), float(ridge))])
     with torch.no_grad():
         for _ in range(iters):
             X, _, _ = _pixels(body, params, rows, units, dx, prob.layout)
@@ -88,7 +94,7 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
             free = torch.ones(B, nh + nu, dtype=torch.bool)
             u_now = params["face_units"][:, units]
             for _ in range(2):  # units at a wall that the step pushes further out leave the solve
-                Af = A * (free[:, :, None] & free[:, None, :]) + torch.diag_embed(ridge + 1e3 * (~free).float())
+                Af = A * (free[:, :, None] & free[:, None, :]) + torch.diag_embed(diag + 1e3 * (~free).float())
                 step = -torch.linalg.solve(Af, (g * free)[..., None])[..., 0]
                 out = (u_now + step[:, nh:] < 0) & (u_now <= 0) | (u_now + step[:, nh:] > 1) & (u_now >= 1)
                 if not bool(out.any()):

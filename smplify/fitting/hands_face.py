@@ -22,6 +22,10 @@ alone first (the body held), then everything together, the hand and face points 
 weights and robust scales (:mod:`smplify.fitting.terms.reprojection`) and priors
 (:mod:`smplify.fitting.terms.hand_prior`, :mod:`smplify.fitting.terms.face_prior`), as
 SMPLify-X's last stages do.
+After each of those stages, the face units the face prior leaves free and the head's rows are
+solved by Gauss-Newton on the face points, the rest of the body held
+(:mod:`smplify.fitting.face_solve`, ``FitConfig.face_solve_iters``): the stages' L-BFGS stops far
+from that least squares, and the next stage starts from it.
 
 Why after the search and not in its late stages: with the hands and face fitted in stages 3
 and 4 and the final limb flips on every hypothesis, the body came out worse than a body-only fit
@@ -221,7 +225,7 @@ def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan) -> Hypotheses:
 
     free = torch.tensor([n in SHOWN_UNITS for n in p.body.face_unit_names])
     params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters)
-    s.timings["face_solve"] = time.perf_counter() - t0
+    s.timings["face_solve"] = s.timings.get("face_solve", 0.0) + time.perf_counter() - t0
     return dataclasses.replace(h, problem=h.problem.with_init(params))
 
 
@@ -250,8 +254,10 @@ def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D
     s2, h = switch(s, h, p, build_priors(p.body, cfg.priors))
     if not has_points(p, people, cfg):  # nothing to fit them to: fingers at rest, face neutral
         return search.selection(s2, h)
-    h = search.fit_stages(s2, h, cfg.hands_face_stages)
-    h = _solve_face(s2, h, p)
+    for stage in cfg.hands_face_stages:  # the face solved after each stage: the next starts from it
+        h = _solve_face(s2, search.fit_stages(s2, h, (stage,)), p)
+    if not cfg.hands_face_stages:
+        h = _solve_face(s2, h, p)
     if h.per_person > 1:
         E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(s2.cfg.hands_face_stages[-1]))
         h = dataclasses.replace(h, energy=E.view(h.people, -1))
