@@ -385,8 +385,9 @@ class FitConfig:
             default).
         hands_face_keep: each person's hypotheses (of lowest energy at the end of the body's
             search) that go on to those stages; of them, the one of lowest body energy wins.
-        face_solve_iters: after those stages, Gauss-Newton steps on the face units and the head's
-            rows, the body held (:mod:`smplify.fitting.face_solve`; 0: none).
+        face_solve_iters: after each of those stages, Gauss-Newton steps on the face units, the
+            head's rows and the shape, the rest of the body held (:mod:`smplify.fitting.face_solve`;
+            0: none).
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;

@@ -1,19 +1,23 @@
-"""The face units and the head's pose solved by Gauss-Newton on the face points, the body held.
+"""The face units, the head's pose and the shape solved by Gauss-Newton on the face points.
 
 Why not more L-BFGS: the face stage's batched L-BFGS (40 iterations) stops far from the least
-squares the face points allow (synthetic faces at 1-1.5 m, units fitted on the fitter's body:
-Pearson r 0.63 in the fitter, 0.72 after 300 iterations, 0.74 at convergence). The face units
-are blend shapes added before skinning, so with the pose held the face points are an affine
-function of them, and the head and neck rows (:data:`smplify.fitting.blocks.HEAD_BONES`) are 9
-more unknowns: a Gauss-Newton step on those ``9 + E`` unknowns needs one batched forward pass of
-``1 + 9 + E`` bodies per problem (finite differences) and a small linear solve, and converges in
-a few steps. More freedom for the head (the spine, the shape, the translation, a free scale of
-the face) makes it worse: the face's size and depth trade with the units (least squares on the
-true body with a free similarity of the face: r 0.73 against 0.89).
+squares the face points allow (synthetic faces at 1-1.5 m: Pearson r of the units 0.63 in the
+fitter, 0.72 after 300 iterations). The face units are blend shapes added before skinning, so
+with the pose held the face points are an affine function of them; the head and neck rows
+(:data:`smplify.fitting.blocks.HEAD_BONES`, 9 values) and the shape (15 for anny) are the other
+unknowns. A Gauss-Newton step on them needs one batched forward pass of ``1 + n`` bodies per
+problem (finite differences) and an ``n x n`` solve, and converges in a few steps.
+
+Why the shape: the face's proportions follow it (age, gender, weight...), and a face drawn on
+the body's shape makes the units take up the difference (least squares on the fitter's body at
+1-1.5 m: r 0.74 with the head free, 0.78 with the shape too; through the fitter 0.78 -> 0.87,
+bench_fit_hands_face.py). Why not more: the spine, the translation, or a free scale of the face
+trade the face's size and depth with the units (r 0.72, 0.70, 0.70).
 
 The energy: the face points' squared pixel error, each weighted by its confidence and the
 Geman-McClure weight of the reprojection term at the face's scale (iteratively reweighted, so an
-outlier costs what it costs there), plus a ridge on the unit and head steps; units outside
+outlier costs what it costs there), plus a ridge on the steps (the head rows' stronger: with
+the same one the neck took up the face's error and moved the body's head points); units outside
 ``[0, 1]`` are clamped and those held at a wall leave the solve.
 """
 
@@ -26,80 +30,109 @@ from smplify.fitting.blocks import HEAD_BONES, head_rows
 
 __all__ = ["solve_face"]
 
-#: Finite-difference steps: head rotation (radians) and face unit (the points are affine in it).
-_EPS_HEAD, _EPS_UNIT = 1e-3, 0.1
+#: Finite-difference steps: head rotation (radians), face unit (the points are affine in it), shape.
+_EPS_HEAD, _EPS_UNIT, _EPS_SHAPE = 1e-3, 0.1, 1e-2
 
 
-def _pixels(body, params, rows, units, dx, layout):
+def _pixels(body, params, rows, units, shapes, dx, layout, K):
     """``(B, 1 + n, K, 2)`` pixels of the problems and of their ``n`` one-variable steps ``dx``
-    (``(n, 9 + E)`` rows: head rows' rotation deltas, then the free units' deltas)."""
-    B = params["pose"].shape[0]
-    n = dx.shape[0]
-    nh = 3 * len(rows)
-    steps = torch.cat([dx.new_zeros(1, dx.shape[1]), dx])  # (1 + n, 9 + E)
+    (``(n, n)`` rows: the head rows' rotation deltas, the free units', the free shape values')."""
+    B, n = params["pose"].shape[0], dx.shape[0]
+    nh, nu = 3 * len(rows), len(units)
+    steps = torch.cat([dx.new_zeros(1, n), dx])[None]  # (1, 1 + n, n)
     pose = params["pose"][:, None].repeat(1, 1 + n, 1, 1)
-    pose[:, :, rows] = pose[:, :, rows] + steps[None, :, :nh].reshape(1, 1 + n, len(rows), 3)
+    pose[:, :, rows] += steps[..., :nh].reshape(1, 1 + n, len(rows), 3)
     fu = params["face_units"][:, None].repeat(1, 1 + n, 1)
-    fu[:, :, units] = fu[:, :, units] + steps[None, :, nh:]
-    rep = lambda k: params[k][:, None].expand(B, 1 + n, *params[k].shape[1:]).reshape(B * (1 + n), *params[k].shape[1:])  # noqa: E731
-    out = body(pose.reshape(B * (1 + n), *pose.shape[2:]), rep("shape"), rep("global_orient"), rep("transl"),
-               layout=layout, face_units=fu.reshape(B * (1 + n), -1))
-    return out.keypoints.view(B, 1 + n, -1, 3), pose, fu
+    fu[:, :, units] += steps[..., nh:nh + nu]
+    sh = params["shape"][:, None].repeat(1, 1 + n, 1)
+    sh[:, :, shapes] += steps[..., nh + nu:]
+    flat = lambda t: t.reshape(B * (1 + n), *t.shape[2:])  # noqa: E731
+    rep = lambda k: flat(params[k][:, None].expand(B, 1 + n, *params[k].shape[1:]))  # noqa: E731
+    out = body(flat(pose), flat(sh), rep("global_orient"), rep("transl"), layout=layout, face_units=flat(fu))
+    Ks = K[:, None].expand(B, 1 + n, 3, 3).reshape(B * (1 + n), 3, 3)
+    return project_points(out.keypoints, Ks).view(B, 1 + n, -1, 2)
+
+
+def _free_shape(body, prob, cfg) -> list[int]:
+    """Shape values the solve frees: none where a unit's problems share one shape (a video
+    window), and none that the fit holds (``FitConfig.fixed_shape``)."""
+    if prob.share_shape:
+        return []
+    held = cfg.fixed_shape if cfg.fixed_shape is not None else tuple(getattr(body, "default_fixed_shape", ()))
+    return [i for i, n in enumerate(body.shape_names) if n not in held]
+
+
+def _step(A, g, u, nh: int, diag):
+    """``(B, n)`` Gauss-Newton step ``-(A + diag)^-1 g``; a unit (variables ``nh : nh + E``, now
+    ``u``) at a wall that the step pushes further out leaves the solve (clamped after)."""
+    B, n = g.shape
+    nu = u.shape[1]
+    free = torch.ones(B, n, dtype=torch.bool)
+    for _ in range(2):
+        Af = A * (free[:, :, None] & free[:, None, :]) + torch.diag_embed(diag + 1e3 * (~free).float())
+        step = -torch.linalg.solve(Af, (g * free)[..., None])[..., 0]
+        su = step[:, nh:nh + nu]
+        out = (u + su < 0) & (u <= 0) | (u + su > 1) & (u >= 1)
+        if not bool(out.any()):
+            break
+        free[:, nh:nh + nu] &= ~out
+    return step
 
 
 def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0,
-               head_ridge: float = 10.0, bones: tuple[str, ...] = HEAD_BONES) -> dict:
-    """``prob.init`` with ``face_units`` and the head rows of ``pose`` refitted (see the module doc).
+               head_ridge: float = 10.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES) -> dict:
+    """``prob.init`` with ``face_units``, the head rows of ``pose`` and ``shape`` refitted (see the
+    module doc).
 
     Args:
         body: a body with face units (``face_units (B, E)`` in ``prob.init``).
         prob: a hands-face :class:`~smplify.fitting.problem.FitProblem` (``target (B, K, 2)``
             pixels, ``conf (B, K)``, ``joint_class (B, K)``, ``K (B, 3, 3)``, ``scale (B,)`` px).
-        cfg: the :class:`~smplify.fitting.config.FitConfig` (``data.face_sigma``, percent of ``scale``).
+        cfg: the :class:`~smplify.fitting.config.FitConfig` (``data.face_sigma``, percent of
+            ``scale``; ``fixed_shape``).
         free_units: ``(E,)`` bool, the units solved (the others stay as they are).
         iters: Gauss-Newton steps.
         ridge: damping in px^2 per unit^2, per face point.
         head_ridge: the same per radian^2 of the head rows (10: with 1 the neck took up the
             face's error and the body's head points moved, PA-MPJPE +0.4 mm at 2-3 m).
-        bones: the head bones solved (of :data:`~smplify.fitting.blocks.HEAD_BONES`; ``()``: the units alone).
+        shape_ridge: the same per shape value^2; ``None``: the shape held.
+        bones: the head bones solved (of :data:`~smplify.fitting.blocks.HEAD_BONES`; ``()``: none).
     Returns:
-        the parameters, ``prob.init``'s with ``pose`` and ``face_units`` replaced.
+        the parameters, ``prob.init``'s with ``pose``, ``face_units`` and ``shape`` replaced.
     """
     params = {k: v.detach().clone() for k, v in prob.init.items()}
-    names = list(body.joint_names[1:])
-    rows = [r for r in head_rows(body) if names[r] in bones]
     d = prob.data
     face = (d["joint_class"] == 2) & (d["conf"] > 0)  # (B, K)
     if not head_rows(body) or "face_units" not in params or not bool(face.any()):
         return params
+    names = list(body.joint_names[1:])
+    rows = [r for r in head_rows(body) if names[r] in bones]
     units = torch.nonzero(free_units).flatten()
-    nh, nu = 3 * len(rows), len(units)
-    dx = torch.diag(torch.cat([torch.full((nh,), _EPS_HEAD), torch.full((nu,), _EPS_UNIT)]))
-    sigma = (cfg.data.face_sigma / 100.0 * d["scale"]).view(-1, 1)  # (B, 1) px
-    n_face = face.sum(-1).clamp_min(1).float().view(-1, 1, 1)
-    diag = torch.cat([torch.full((nh,), float(head_ridge)), torch.full((nu,), float(ridge))])
+    shapes = _free_shape(body, prob, cfg) if shape_ridge is not None else []
+    nh, nu, ns = 3 * len(rows), len(units), len(shapes)
+    eps = torch.cat([torch.full((nh,), _EPS_HEAD), torch.full((nu,), _EPS_UNIT), torch.full((ns,), _EPS_SHAPE)])
+    diag = torch.cat([torch.full((nh,), float(head_ridge)), torch.full((nu,), float(ridge)),
+                      torch.full((ns,), float(shape_ridge or 0.0))])
+    n_face = face.sum(-1).clamp_min(1).float().view(-1, 1)
+    # every point as the reprojection term weighs it (the face's n points count as
+    # data.face_points), per face point; the body's and hands' tie the shape to them
+    part = d["part_sigma"] if "part_sigma" in d else torch.full_like(d["conf"], cfg.data.face_sigma)
+    sigma = part / 100.0 * d["scale"].view(-1, 1)  # (B, K) px
+    base = d["conf"] * torch.where(face, 1.0, n_face / cfg.data.face_points) * (d["conf"] > 0)
+    if not ns:
+        base = base * face  # without the shape, only the face points see the unknowns' steps
     with torch.no_grad():
         for _ in range(iters):
-            X, _, _ = _pixels(body, params, rows, units, dx, prob.layout)
-            B, N = X.shape[:2]
-            Ks = d["K"][:, None].expand(B, N, 3, 3).reshape(B * N, 3, 3)
-            uv = project_points(X.reshape(B * N, -1, 3), Ks).view(B, N, -1, 2)
+            uv = _pixels(body, params, rows, units, shapes, torch.diag(eps), prob.layout, d["K"])
             r = uv[:, 0] - d["target"]  # (B, K, 2)
-            J = (uv[:, 1:] - uv[:, :1]) / dx.diagonal().view(1, -1, 1, 1)  # (B, n, K, 2)
-            r2 = (r ** 2).sum(-1)
-            w = d["conf"] * face * (sigma ** 2 / (sigma ** 2 + r2)) ** 2  # Geman-McClure IRLS weight
+            J = (uv[:, 1:] - uv[:, :1]) / eps.view(1, -1, 1, 1)  # (B, n, K, 2)
+            w = base * (sigma ** 2 / (sigma ** 2 + (r ** 2).sum(-1))) ** 2  # Geman-McClure IRLS weight
             Jw = J * w[:, None, :, None]
-            A = torch.einsum("bikc,bjkc->bij", Jw, J) / n_face
-            g = torch.einsum("bikc,bkc->bi", Jw, r) / n_face[:, 0]
-            free = torch.ones(B, nh + nu, dtype=torch.bool)
-            u_now = params["face_units"][:, units]
-            for _ in range(2):  # units at a wall that the step pushes further out leave the solve
-                Af = A * (free[:, :, None] & free[:, None, :]) + torch.diag_embed(diag + 1e3 * (~free).float())
-                step = -torch.linalg.solve(Af, (g * free)[..., None])[..., 0]
-                out = (u_now + step[:, nh:] < 0) & (u_now <= 0) | (u_now + step[:, nh:] > 1) & (u_now >= 1)
-                if not bool(out.any()):
-                    break
-                free[:, nh:] &= ~out
-            params["pose"][:, rows] += step[:, :nh].view(B, len(rows), 3)
-            params["face_units"][:, units] = (u_now + step[:, nh:]).clamp(0.0, 1.0)
+            A = torch.einsum("bikc,bjkc->bij", Jw, J) / n_face[..., None]
+            g = torch.einsum("bikc,bkc->bi", Jw, r) / n_face
+            u = params["face_units"][:, units]
+            step = _step(A, g, u, nh, diag)
+            params["pose"][:, rows] += step[:, :nh].view(-1, len(rows), 3)
+            params["face_units"][:, units] = (u + step[:, nh:nh + nu]).clamp(0.0, 1.0)
+            params["shape"][:, shapes] += step[:, nh + nu:]
     return params

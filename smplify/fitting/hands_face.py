@@ -22,8 +22,8 @@ alone first (the body held), then everything together, the hand and face points 
 weights and robust scales (:mod:`smplify.fitting.terms.reprojection`) and priors
 (:mod:`smplify.fitting.terms.hand_prior`, :mod:`smplify.fitting.terms.face_prior`), as
 SMPLify-X's last stages do.
-After each of those stages, the face units the face prior leaves free and the head's rows are
-solved by Gauss-Newton on the face points, the rest of the body held
+After each of those stages, the face units the face prior leaves free, the head's rows and the
+shape are solved by Gauss-Newton on the face points, the rest of the body held
 (:mod:`smplify.fitting.face_solve`, ``FitConfig.face_solve_iters``): the stages' L-BFGS stops far
 from that least squares, and the next stage starts from it.
 
@@ -214,7 +214,7 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
 
 
 def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan) -> Hypotheses:
-    """``h`` with its face units and head rows solved on the face points
+    """``h`` with its face units, head rows and shape solved on the face points
     (:func:`smplify.fitting.face_solve.solve_face`, ``FitConfig.face_solve_iters`` steps), the
     units the face prior holds left as they are."""
     cfg = s.cfg

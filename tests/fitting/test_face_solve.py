@@ -86,3 +86,21 @@ def test_no_face_points_no_change(scene):
     got = solve_face(hf, blind, FitConfig(), torch.ones(len(hf.face_unit_names), dtype=torch.bool))
     for k, v in prob.init.items():
         assert torch.equal(got[k], v)
+
+
+def test_the_shape_is_solved_unless_the_problems_share_one(scene):
+    """The face's proportions follow the shape: a shape off at the start comes closer to the
+    truth, except in problems that share one shape (a video window), where it is held."""
+    hf, prob, truth, _ = scene
+    init = dict(prob.init)
+    init["shape"] = truth["shape"] + 0.1
+    off = FitProblem(prob.layout, prob.data, init)
+    free = torch.ones(len(hf.face_unit_names), dtype=torch.bool)
+    got = solve_face(hf, off, FitConfig(), free)
+    err = (got["shape"] - truth["shape"]).abs()
+    age = hf.shape_names.index("age")  # what a face shows best (0.1 -> 0.03; others barely move)
+    assert float(err[:, age].max()) < 0.05 and float(err.max()) < 0.12
+    shared = FitProblem(prob.layout, prob.data, init, 2, True)
+    assert torch.equal(solve_face(hf, shared, FitConfig(), free)["shape"], init["shape"])
+    held = solve_face(hf, off, FitConfig(), free, shape_ridge=None)
+    assert torch.equal(held["shape"], init["shape"])
