@@ -388,6 +388,8 @@ class FitConfig:
         face_solve_iters: after each of those stages, Gauss-Newton steps on the face units, the
             head's rows and the shape, the rest of the body held (:mod:`smplify.fitting.face_solve`;
             0: none).
+        face_solve_shape: whether that solve frees the shape (1-1.5 m: face r 0.80 against 0.78;
+            2-3 m: body PA-MPJPE 34.1 against 33.7 mm).
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;
@@ -411,6 +413,7 @@ class FitConfig:
     hands_face_stages: tuple[StageConfig, ...] = HANDS_FACE_STAGES
     hands_face_keep: int = 1
     face_solve_iters: int = 4  # bench_fit_hands_face.py; smplify.fitting.face_solve
+    face_solve_shape: bool = True  # docs/tuning.md, hands and face
     silhouette_stages: tuple[StageConfig, ...] = ()
     init_pose: str = "mean"  # bench_fit_synthetic.py
     threads: int = 1  # bench_fit_speed.py on a busy 2-core host

@@ -10,15 +10,18 @@ problem (finite differences) and an ``n x n`` solve, and converges in a few step
 
 Why the shape: the face's proportions follow it (age, gender, weight...), and a face drawn on
 the body's shape makes the units take up the difference (least squares on the fitter's body at
-1-1.5 m: r 0.74 with the head free, 0.78 with the shape too; through the fitter 0.78 -> 0.87,
-bench_fit_hands_face.py). Why not more: the spine, the translation, or a free scale of the face
+1-1.5 m: r 0.74 with the head free, 0.78 with the shape too; through the fitter, n=24, 0.78 ->
+0.80, bench_fit_hands_face.py; ``FitConfig.face_solve_shape``). Why not more: the spine, the translation, or a free scale of the face
 trade the face's size and depth with the units (r 0.72, 0.70, 0.70).
 
-The energy: the face points' squared pixel error, each weighted by its confidence and the
-Geman-McClure weight of the reprojection term at the face's scale (iteratively reweighted, so an
-outlier costs what it costs there), plus a ridge on the steps (the head rows' stronger: with
-the same one the neck took up the face's error and moved the body's head points); units outside
-``[0, 1]`` are clamped and those held at a wall leave the solve.
+The energy: every point's squared pixel error, weighted as the reprojection term weighs it (its
+confidence; the face's points together as ``data.face_points``; iteratively reweighted by the
+Geman-McClure weight at its part's scale, so an outlier costs what it costs there), plus a ridge
+on the steps. The body's and the hands' points tie the shape to them: with the face's alone the
+shape followed the face, the hands moved off their points (median 8.9 px against 1.7 at 2-3 m)
+and the body's PA-MPJPE rose 0.8 mm. The head rows' ridge is the stronger: with the units' the
+neck took up the face's error. Units outside ``[0, 1]`` are clamped and those held at a wall
+leave the solve.
 """
 
 from __future__ import annotations

@@ -224,7 +224,8 @@ def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan) -> Hypotheses:
     from smplify.priors.face_prior import SHOWN_UNITS
 
     free = torch.tensor([n in SHOWN_UNITS for n in p.body.face_unit_names])
-    params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters)
+    params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters,
+                        shape_ridge=100.0 if cfg.face_solve_shape else None)
     s.timings["face_solve"] = s.timings.get("face_solve", 0.0) + time.perf_counter() - t0
     return dataclasses.replace(h, problem=h.problem.with_init(params))
 
