@@ -22,6 +22,10 @@ alone first (the body held), then everything together, the hand and face points 
 weights and robust scales (:mod:`smplify.fitting.terms.reprojection`) and priors
 (:mod:`smplify.fitting.terms.hand_prior`, :mod:`smplify.fitting.terms.face_prior`), as
 SMPLify-X's last stages do.
+After each of those stages, the face units the face prior leaves free, the head's rows and the
+shape are solved by Gauss-Newton on the face points, the rest of the body held
+(:mod:`smplify.fitting.face_solve`, ``FitConfig.face_solve_iters``): the stages' L-BFGS stops far
+from that least squares, and the next stage starts from it.
 
 Why after the search and not in its late stages: with the hands and face fitted in stages 3
 and 4 and the final limb flips on every hypothesis, the body came out worse than a body-only fit
@@ -34,6 +38,7 @@ fit; and the 12 hypotheses of stage 3 would pay for the larger model.
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -42,6 +47,7 @@ import torch
 from smplify.errors import ConfigError
 from smplify.fitting import search
 from smplify.fitting.core import stage_energy
+from smplify.fitting.face_solve import solve_face
 from smplify.fitting.init import part_classes
 from smplify.fitting.model_cache import per_model
 from smplify.fitting.objective import PriorSet, build_priors
@@ -207,6 +213,23 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
     return s2, dataclasses.replace(h, problem=prob)  # energy: the body search's until a stage runs
 
 
+def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan) -> Hypotheses:
+    """``h`` with its face units, head rows and shape solved on the face points
+    (:func:`smplify.fitting.face_solve.solve_face`, ``FitConfig.face_solve_iters`` steps), the
+    units the face prior holds left as they are."""
+    cfg = s.cfg
+    if cfg.face_solve_iters <= 0 or 2 not in p.classes or "face_units" not in h.params:
+        return h
+    t0 = time.perf_counter()
+    from smplify.priors.face_prior import SHOWN_UNITS
+
+    free = torch.tensor([n in SHOWN_UNITS for n in p.body.face_unit_names])
+    params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters,
+                        shape_ridge=100.0 if cfg.face_solve_shape else None)
+    s.timings["face_solve"] = s.timings.get("face_solve", 0.0) + time.perf_counter() - t0
+    return dataclasses.replace(h, problem=h.problem.with_init(params))
+
+
 def body_view(stage):
     """``stage`` as the body sees it: its weights without the hand and face points and priors
     (what the hypotheses that went on are ranked by)."""
@@ -232,7 +255,10 @@ def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D
     s2, h = switch(s, h, p, build_priors(p.body, cfg.priors))
     if not has_points(p, people, cfg):  # nothing to fit them to: fingers at rest, face neutral
         return search.selection(s2, h)
-    h = search.fit_stages(s2, h, cfg.hands_face_stages)
+    for stage in cfg.hands_face_stages:  # the face solved after each stage: the next starts from it
+        h = _solve_face(s2, search.fit_stages(s2, h, (stage,)), p)
+    if not cfg.hands_face_stages:
+        h = _solve_face(s2, h, p)
     if h.per_person > 1:
         E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(s2.cfg.hands_face_stages[-1]))
         h = dataclasses.replace(h, energy=E.view(h.people, -1))
