@@ -11,7 +11,8 @@ problem (finite differences) and an ``n x n`` solve, and converges in a few step
 Why the shape: the face's proportions follow it (age, gender, weight...), and a face drawn on
 the body's shape makes the units take up the difference (least squares on the fitter's body at
 1-1.5 m: r 0.74 with the head free, 0.78 with the shape too; through the fitter, n=24, 0.78 ->
-0.80, bench_fit_hands_face.py; ``FitConfig.face_solve_shape``). Why not more: the spine, the translation, or a free scale of the face
+0.80, bench_fit_hands_face.py; ``FitConfig.face_solve_shape``). The caller frees it only where a
+body stage follows the solve (:mod:`smplify.fitting.hands_face`). Why not more: the spine, the translation, or a free scale of the face
 trade the face's size and depth with the units (r 0.72, 0.70, 0.70).
 
 The energy: every point's squared pixel error, weighted as the reprojection term weighs it (its
@@ -83,7 +84,7 @@ def _step(A, g, u, nh: int, diag):
 
 
 def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0,
-               head_ridge: float = 10.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES) -> dict:
+               head_ridge: float = 30.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES) -> dict:
     """``prob.init`` with ``face_units``, the head rows of ``pose`` and ``shape`` refitted (see the
     module doc).
 
@@ -96,8 +97,9 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
         free_units: ``(E,)`` bool, the units solved (the others stay as they are).
         iters: Gauss-Newton steps.
         ridge: damping in px^2 per unit^2, per face point.
-        head_ridge: the same per radian^2 of the head rows (10: with 1 the neck took up the
-            face's error and the body's head points moved, PA-MPJPE +0.4 mm at 2-3 m).
+        head_ridge: the same per radian^2 of the head rows (with 1 the neck took up the
+            face's error and the body's head points moved, PA-MPJPE +0.4 mm at 2-3 m; 30 against
+            10: 33.2 against 33.9 mm at 2-3 m, face r 0.62 / 0.64, bench_fit_hands_face.py).
         shape_ridge: the same per shape value^2; ``None``: the shape held.
         bones: the head bones solved (of :data:`~smplify.fitting.blocks.HEAD_BONES`; ``()``: none).
     Returns:

@@ -213,8 +213,8 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
     return s2, dataclasses.replace(h, problem=prob)  # energy: the body search's until a stage runs
 
 
-def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan) -> Hypotheses:
-    """``h`` with its face units, head rows and shape solved on the face points
+def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan, shape: bool) -> Hypotheses:
+    """``h`` with its face units, head rows and (``shape``) shape solved on the face points
     (:func:`smplify.fitting.face_solve.solve_face`, ``FitConfig.face_solve_iters`` steps), the
     units the face prior holds left as they are."""
     cfg = s.cfg
@@ -225,7 +225,7 @@ def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan) -> Hypotheses:
 
     free = torch.tensor([n in SHOWN_UNITS for n in p.body.face_unit_names])
     params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters,
-                        shape_ridge=100.0 if cfg.face_solve_shape else None)
+                        shape_ridge=100.0 if shape else None)
     s.timings["face_solve"] = s.timings.get("face_solve", 0.0) + time.perf_counter() - t0
     return dataclasses.replace(h, problem=h.problem.with_init(params))
 
@@ -255,10 +255,14 @@ def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D
     s2, h = switch(s, h, p, build_priors(p.body, cfg.priors))
     if not has_points(p, people, cfg):  # nothing to fit them to: fingers at rest, face neutral
         return search.selection(s2, h)
-    for stage in cfg.hands_face_stages:  # the face solved after each stage: the next starts from it
-        h = _solve_face(s2, search.fit_stages(s2, h, (stage,)), p)
-    if not cfg.hands_face_stages:
-        h = _solve_face(s2, h, p)
+    # the face solved after each stage: the next starts from it. The shape is freed only in the
+    # solves a stage follows, so that the body's stage fits the body to it (freed in the last
+    # too, 2-3 m: body PA-MPJPE 34.1 against 33.2 mm; docs/tuning.md, hands and face)
+    stages = cfg.hands_face_stages
+    for i, stage in enumerate(stages):
+        h = _solve_face(s2, search.fit_stages(s2, h, (stage,)), p, cfg.face_solve_shape and i < len(stages) - 1)
+    if not stages:
+        h = _solve_face(s2, h, p, False)
     if h.per_person > 1:
         E = stage_energy(s2.body, h.problem, s2.no_cam, s2.priors, body_view(s2.cfg.hands_face_stages[-1]))
         h = dataclasses.replace(h, energy=E.view(h.people, -1))
