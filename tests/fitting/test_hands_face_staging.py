@@ -182,3 +182,21 @@ def test_the_face_stage_moves_the_hands_head_and_face_only(bodies, fitted):
     np.testing.assert_array_equal(one.global_orient, bare.global_orient)
     assert np.abs(one.pose[head] - bare.pose[head]).max() > 1e-4
     assert np.abs(one.pose[hands] - bare.pose[hands]).max() > 1e-3
+
+
+def test_the_shape_is_solved_only_where_a_body_stage_follows(bodies, monkeypatch):
+    """The face solve after the last stage holds the shape (freed there, the body's PA-MPJPE at
+    2-3 m rose 0.9 mm: nothing refits the body to it); the earlier solves free it."""
+    import smplify.fitting.hands_face as hfm
+
+    _, hf = bodies
+    _, _, _, cam, kp = _scene(hf)
+    ridges, solve = [], hfm.solve_face
+    monkeypatch.setattr(hfm, "solve_face", lambda *a, **k: ridges.append(k.get("shape_ridge")) or solve(*a, **k))
+    cfg = apply_overrides(FitConfig(), FAST)
+    fit_people(hf, [kp], cam, cfg)
+    assert len(cfg.hands_face_stages) >= 2 and len(ridges) == len(cfg.hands_face_stages)
+    assert ridges[-1] is None and all(r is not None for r in ridges[:-1])
+    ridges.clear()
+    fit_people(hf, [kp], cam, cfg.replace(face_solve_shape=False))
+    assert ridges and all(r is None for r in ridges)
