@@ -389,8 +389,8 @@ class FitConfig:
             head's rows and the shape, the rest of the body held (:mod:`smplify.fitting.face_solve`;
             0: none).
         face_solve_shape: whether the solves that a stage follows (not the last) free the shape
-            (n=24, 1-1.5 m: face r 0.80 against 0.78; 2-3 m: body PA-MPJPE 33.2 against 33.3 mm
-            body-only).
+            (n=24, 1-1.5 m: face r 0.80 against 0.77 held; 2-3 m: body PA-MPJPE 33.2 / 33.3 mm
+            held, 33.3 body-only).
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;
