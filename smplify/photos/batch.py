@@ -12,8 +12,8 @@ an image that cannot be read or fitted comes out with its ``error`` and the othe
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
+import os
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -25,6 +25,7 @@ from smplify.errors import SmplifyError
 from smplify.keypoints import Keypoints2D
 from smplify.keypoints.ranking import RankingConfig, rank_people
 from smplify.util.ahead import Ahead
+from smplify.util.threads import torch_threads
 
 __all__ = ["ImageFit", "PeopleSource", "fit_photos"]
 
@@ -176,8 +177,10 @@ def fit_photos(items: Iterable, make_source: Callable[[], PeopleSource], *, mode
     items = list(items)
     cfg = config or FitConfig()
     workers = fit_workers(cfg, batch_images)
+    # torch's threads set once for every worker: each fit's own set-and-restore is then a no-op,
+    # so two workers cannot restore each other's setting mid-fit
     with Ahead(lambda: _prepared(items, make_source, dict(camera_kw or {}), ranking, heights), depth=depth,
-               name="smplify-photos") as ahead, _torch_threads(cfg), \
+               name="smplify-photos") as ahead, torch_threads(cfg.threads), \
             ThreadPoolExecutor(max_workers=workers, thread_name_prefix="smplify-fit") as pool:
         body = load_body_model(model) if isinstance(model, str) else model  # while the thread detects
         spec = model if isinstance(model, str) else getattr(model, "name", "custom")
@@ -202,22 +205,4 @@ def fit_workers(cfg, batch_images: int) -> int:
     (torch releases the GIL in its kernels; every batch is still its own tensor problem, so the
     fits are bit for bit those of one worker). ``batch_images`` 1 stays one image after another.
     """
-    import os
-
     return 2 if batch_images > 1 and cfg.threads == 1 and (os.cpu_count() or 1) >= 2 else 1
-
-
-@contextlib.contextmanager
-def _torch_threads(cfg):
-    """``cfg.threads`` set once for every worker (each fit's own set-and-restore is then a no-op,
-    so that two workers cannot restore each other's setting mid-fit)."""
-    import torch
-
-    old = torch.get_num_threads()
-    if cfg.threads > 0:
-        torch.set_num_threads(cfg.threads)
-    try:
-        yield
-    finally:
-        if cfg.threads > 0:
-            torch.set_num_threads(old)

@@ -18,6 +18,7 @@ from smplify.register.inputs import read_scan
 from smplify.register.pipeline import get_landmarks, register_loaded
 from smplify.register.result import RegistrationResult
 from smplify.register.scan import Scan
+from smplify.util.threads import torch_threads
 
 __all__ = ["register_scan"]
 
@@ -65,10 +66,7 @@ def register_scan(scan: str | os.PathLike | Scan, *, out: str | os.PathLike | No
         scan = read_scan(Path(scan), units=units, up=up, intrinsics=intrinsics, depth_unit=depth_unit)
     warnings = list(scan.warnings)
     timings["read"] = time.perf_counter() - t0
-    old = torch.get_num_threads()
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    try:
+    with torch_threads(cfg.threads):
         model = load_body_model(cfg.body)
         t = time.perf_counter()
         lm = get_landmarks(scan, cfg.landmarks, warnings)
@@ -86,6 +84,4 @@ def register_scan(scan: str | os.PathLike | Scan, *, out: str | os.PathLike | No
             write_registration(out, result, scan, model.faces.numpy(), colors=colors, report=report,
                                rest_vertices=_rest_vertices(model, result.params["shape"])
                                if result.offsets is not None else None)
-    finally:
-        torch.set_num_threads(old)
     return result

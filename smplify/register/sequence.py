@@ -30,6 +30,7 @@ from smplify.register.sampling import sample_scan
 from smplify.register.scan import Scan
 from smplify.register.scan_problem import frame_rows, scan_problem
 from smplify.register.search import model_subset
+from smplify.util.threads import torch_threads
 
 __all__ = ["register_sequence", "list_sequence", "SequenceResult"]
 
@@ -83,10 +84,7 @@ def register_sequence(scans: Sequence, *, config: RegisterConfig | None = None, 
     if len(frames) < 2:
         raise InputFileError("a sequence needs at least two scans")
     body = load_body_model(cfg.body)
-    old = torch.get_num_threads()
-    if cfg.threads:
-        torch.set_num_threads(cfg.threads)
-    try:
+    with torch_threads(cfg.threads):
         warn: list = []
         lm = get_landmarks(frames[0], cfg.landmarks, warn)
         first = register_loaded(body, frames[0], dataclasses.replace(cfg, detail="off"), lm, {}, warn)
@@ -116,8 +114,6 @@ def register_sequence(scans: Sequence, *, config: RegisterConfig | None = None, 
             fin = {k: v.clone() for k, v in prob.init.items()}
         with torch.no_grad():
             verts = body(fin["pose"], fin["shape"], fin["global_orient"], fin["transl"], vertices=True).vertices.numpy()
-    finally:
-        torch.set_num_threads(old)
     params = {k: v.numpy() for k, v in fin.items()}
     if smooth:
         params["shape"] = params["shape"][0]
