@@ -34,7 +34,7 @@ from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
            "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES",
            "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS", "SILHOUETTE_WEIGHT", "SILHOUETTE_OPTIMIZE",
-           "SILHOUETTE_ITERS", "ANCHOR_WEIGHT"]
+           "SILHOUETTE_ITERS", "ANCHOR_WEIGHT", "BUILD_NAMES", "BUILD_VALUES", "build_candidates"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
 GRID = 128
@@ -63,6 +63,13 @@ ANCHOR_WEIGHT = 1.0
 #: The parameter blocks the silhouette stage moves, and its iterations at most.
 SILHOUETTE_OPTIMIZE = ("pose", "shape", "global_orient", "transl")
 SILHOUETTE_ITERS = 30
+#: The shape parameters that make a body thicker at the same skeleton (anny's phenotypes), and the
+#: values the silhouette stage tries for each before it refits (:func:`build_candidates`): the
+#: term's gradient barely moves them (their blendshapes change the outline by a pixel or two,
+#: less than the mask's own errors), while clothed people are wider than the default body at
+#: every one of the annotated COCO people (docs/tuning.md, "Silhouette").
+BUILD_NAMES = ("muscle", "weight")
+BUILD_VALUES = (0.75, 1.0)
 #: A mask with fewer pixels above 0.5 than this is treated as empty.
 MIN_MASK_PIXELS = 50
 _MARGIN = 0.15      # the grid's margin around the person, in units of their box's longer side
@@ -228,6 +235,21 @@ def silhouettes(s, h):
     return dataclasses.replace(h, problem=h.problem.with_data(**{k: v.repeat_interleave(per, 0) for k, v in rows.items()}))
 
 
+
+
+def build_candidates(body, shape: torch.Tensor) -> torch.Tensor:
+    """``(P * C, S)`` each of the ``P`` shapes ``shape (P, S)`` with every combination of its own
+    value and :data:`BUILD_VALUES` for each of :data:`BUILD_NAMES` (``C`` of them, its own shape
+    first); ``(P, S)`` unchanged for a body without those parameters."""
+    idx = [body.shape_names.index(n) for n in BUILD_NAMES if n in body.shape_names]
+    if not idx:
+        return shape
+    grid = torch.cartesian_prod(*[torch.tensor((float("nan"), *BUILD_VALUES), dtype=shape.dtype)] * len(idx))
+    grid = grid.view(-1, len(idx))                                             # (C, k), nan: own value
+    out = shape[:, None].repeat(1, len(grid), 1)                               # (P, C, S)
+    own = out[:, :, idx]
+    out[:, :, idx] = torch.where(torch.isnan(grid), own, grid.expand_as(own))
+    return out.reshape(-1, shape.shape[1])
 
 
 def silhouette_on(cfg) -> bool:

@@ -115,12 +115,18 @@ def coco(args, body, cfgs: dict) -> dict:
             res = fit_people(body, people, cam, cfg)
             sils[name] = visible_silhouettes(body, res)
             if args.draw is not None:
-                draw(img, sils[name], gts, args.draw / f"sil_{Path(im['file_name']).stem}_{name}.png")
+                draw(img, sils[name], gts, args.draw / f"sil_{Path(im['file_name']).stem}_{name}.png",
+                     [None if p.mask is None else p.mask.binary() for p in people])
         for i in range(len(anns)):
             j = m.get(i)
             ious["mask"].append(0.0 if j is None or people[j].mask is None else people[j].mask.iou(gts[i]))
             for name in cfgs:
                 ious[name].append(0.0 if j is None else iou(sils[name][j], gts[i]))
+                if args.detail and j is not None and sils[name][j] is not None:
+                    s, g, mk = sils[name][j], gts[i], people[j].mask.binary()
+                    print(f"  {im['id']} ann {i} {name:<8} IoU {iou(s, g):.2f}  vs mask {iou(s, mk):.2f}  "
+                          f"fit/ann area {s.sum() / g.sum():.2f}  ann covered {(s & g).sum() / g.sum():.2f}  "
+                          f"fit inside ann {(s & g).sum() / max(s.sum(), 1):.2f}  mask/ann area {mk.sum() / g.sum():.2f}")
     print(f"COCO: fitted silhouettes vs the annotated polygons, {len(ious['mask'])} people "
           f"(a person not detected counts 0)")
     for name, v in ious.items():
@@ -128,16 +134,22 @@ def coco(args, body, cfgs: dict) -> dict:
     return ious
 
 
-def draw(img: np.ndarray, sils: list, gts: list, path: Path) -> None:
-    """The fitted silhouettes tinted over the image, the annotated outlines in white."""
+def draw(img: np.ndarray, sils: list, gts: list, path: Path, masks: list | None = None) -> None:
+    """The fitted silhouettes tinted over the image, the annotated outlines in white, the
+    detector's masks' outlines in yellow; twice the image's size."""
     out = img.copy()
-    colours = [(0, 140, 255), (255, 120, 0), (60, 200, 60), (200, 60, 200), (0, 220, 220)]
+    colours = [(255, 200, 0), (255, 0, 200), (60, 200, 60), (0, 0, 255), (255, 120, 0)]
     for i, s in enumerate(sils):
         if s is not None:
             out[s] = (0.45 * out[s] + 0.55 * np.array(colours[i % len(colours)])).astype(np.uint8)
     for g in gts:
         contours, _ = cv2.findContours(g.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         cv2.drawContours(out, contours, -1, (255, 255, 255), 1)
+    for m in masks or []:
+        if m is not None:
+            contours, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            cv2.drawContours(out, contours, -1, (0, 230, 255), 1)
+    out = cv2.resize(out, None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST)
     path.parent.mkdir(parents=True, exist_ok=True)
     cv2.imwrite(str(path), out)
 
@@ -242,6 +254,7 @@ def main(argv=None) -> int:
     ap.add_argument("--weights", type=lambda t: [float(v) for v in t.split(",")], default=[], metavar="W,W",
                     help="with --coco: also fit with the term at these weights (in the stages that weight it)")
     ap.add_argument("--draw", type=Path, default=None)
+    ap.add_argument("--detail", action="store_true", help="with --coco: per person, the fit against the mask and the annotation")
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)

@@ -122,8 +122,11 @@ class Silhouette(Term):
     def prepare(self, stage, cfg, prob, free):
         # Evaluations that only score candidates (free == (): hundreds of limb-flip combinations
         # at once) go without it: the ones picked are refitted with it, and compared after that.
+        # The silhouette stage's own scoring of its few build candidates is the exception.
         on = prob.data.get("sil_on")
-        return None if not free or on is None or not bool((on > 0).any()) else {}
+        if on is None or not bool((on > 0).any()):
+            return None
+        return {} if free or stage.name == "silhouette" else None
 
     def energy(self, ev, weight):
         pts, normals = posed_surface(self.body, ev.params, ev.out, self.ids)
