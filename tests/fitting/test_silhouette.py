@@ -248,3 +248,42 @@ def test_the_joint_anchor_holds_the_joints_but_not_the_body_as_a_whole(body):
     energy(p).sum().backward()
     j = list(body.joint_names).index("LeftArm")
     assert float(p["pose"].grad[0, j - 1, 2]) > 0
+
+
+def test_build_candidates_cover_the_build_grid_own_shape_first(body):
+    from smplify.fitting.silhouette_rows import BUILD_NAMES, BUILD_VALUES, build_candidates
+
+    shape = body.zero_params(2)["shape"] + torch.tensor([[0.1], [-0.1]])
+    out = build_candidates(body, shape)
+    C = (len(BUILD_VALUES) + 1) ** len(BUILD_NAMES)
+    assert out.shape == (2 * C, shape.shape[1])
+    assert torch.equal(out[0], shape[0]) and torch.equal(out[C], shape[1])
+    idx = [body.shape_names.index(n) for n in BUILD_NAMES]
+    others = [i for i in range(shape.shape[1]) if i not in idx]
+    assert torch.equal(out[:C][:, others], shape[:1, others].expand(C, -1))
+    seen = {tuple(round(float(v), 4) for v in row[idx]) for row in out[:C]}
+    assert len(seen) == C and (1.0, 1.0) in seen
+
+
+def _build_fit(body, kp, mask_params):
+    from smplify.fitting.config import FitConfig, HypothesesConfig, PriorConfig
+    from smplify.fitting.fitter import fit_people
+
+    sil, _ = _render(body, mask_params)
+    kp = kp.with_mask(PersonMask.from_full(sil.astype(np.float32), "render"))
+    fast = FitConfig(priors=PriorConfig(pose_prior="l2", capsules=False), hypotheses=HypothesesConfig((0.0, 180.0)))
+    fit = fit_people(body, [kp], CAM, with_silhouette(fast)).people[0]
+    return np.array([fit.shape[body.shape_names.index(n)] for n in ("muscle", "weight")])
+
+
+def test_the_silhouette_stage_gives_a_heavier_mask_a_heavier_build(body, scene):
+    """A mask rendered from a body of the same skeleton at full muscle and weight is fitted with a
+    heavier build than the same body's default-build mask (the term's gradient alone does not move them)."""
+    *_, kp = scene
+    heavy = _params(body, arm=1.0)
+    for n in ("muscle", "weight"):
+        heavy["shape"][0, body.shape_names.index(n)] = 1.0
+    b_heavy = _build_fit(body, kp, heavy)
+    b_plain = _build_fit(body, kp, _params(body, arm=1.0))
+    assert b_heavy.min() > 0.7, b_heavy
+    assert b_plain.max() < 0.7, b_plain
