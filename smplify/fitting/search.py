@@ -35,6 +35,7 @@ from smplify.fitting.init import initial_translation, oriented_rotvec
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import FitProblem, interleave, prepare_problem
 from smplify.fitting.retrieval import corpus_bank, mean_pose, pose_inits, retrieve_starts
+from smplify.fitting.silhouette_rows import best_build
 from smplify.keypoints import Keypoints2D
 
 __all__ = ["Search", "Hypotheses", "Selection", "starts", "retrieval", "camera", "fit_stages", "early_stages",
@@ -344,31 +345,13 @@ def silhouette_stage(s: Search, h: Hypotheses) -> Hypotheses:
         with torch.no_grad():
             joints = s.body(*(sub.init[k] for k in ("pose", "shape", "global_orient", "transl"))).joints
         sub = sub.with_data(anchor_joints=joints)
-    sub = _thickest_start(s, sub, stages[0])
+    sub = best_build(s.body, sub, lambda c: stage_energy(s.body, c, s.no_cam, s.priors, stages[0]))
     out = fit_batch(s.body, sub, s.no_cam, s.priors, stages=stages)
     s.timings["silhouette_stage"] = time.perf_counter() - t0
     params = {k: v.clone() for k, v in h.params.items()}
     for k in params:
         params[k][sel] = out.params[k]
     return dataclasses.replace(h, problem=h.problem.with_init(params))
-
-
-def _thickest_start(s: Search, sub: FitProblem, stage: StageConfig) -> FitProblem:
-    """``sub`` (one unit per person) started from the best-scoring of its shape's build
-    candidates (:func:`~smplify.fitting.silhouette_rows.build_candidates`) under ``stage``'s
-    weights, the silhouette term included; the rest of the parameters unchanged."""
-    from smplify.fitting.silhouette_rows import build_candidates
-
-    P = sub.batch
-    shapes = build_candidates(s.body, sub.init["shape"])
-    C = shapes.shape[0] // P
-    if C == 1:
-        return sub
-    rows = torch.arange(P).repeat_interleave(C)
-    cand = sub.take(rows, {**{k: v[rows] for k, v in sub.init.items()}, "shape": shapes})
-    best = ranked(stage_energy(s.body, cand, s.no_cam, s.priors, stage)).view(P, C).argmin(1)
-    pick = torch.arange(P) * C + best
-    return sub.with_init({**sub.init, "shape": shapes[pick]})
 
 
 def selection(s: Search, h: Hypotheses) -> Selection:

@@ -34,7 +34,7 @@ from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
            "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES",
            "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS", "SILHOUETTE_WEIGHT", "SILHOUETTE_OPTIMIZE",
-           "SILHOUETTE_ITERS", "ANCHOR_WEIGHT", "BUILD_NAMES", "BUILD_VALUES", "build_candidates"]
+           "SILHOUETTE_ITERS", "ANCHOR_WEIGHT", "BUILD_NAMES", "BUILD_VALUES", "build_candidates", "best_build"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
 GRID = 128
@@ -252,6 +252,23 @@ def build_candidates(body, shape: torch.Tensor) -> torch.Tensor:
     return out.reshape(-1, shape.shape[1])
 
 
+def best_build(body, prob, score):
+    """``prob`` (a :class:`~smplify.fitting.problem.FitProblem` of one unit per person) started
+    from the lowest-energy of its shape's :func:`build_candidates`, its other starting
+    parameters unchanged; ``score(candidates) -> (U,)`` their energies (the silhouette stage's
+    :func:`~smplify.fitting.core.stage_energy`, the term included: see
+    :class:`~smplify.fitting.terms.silhouette.Silhouette`)."""
+    P = prob.batch
+    shapes = build_candidates(body, prob.init["shape"])
+    C = shapes.shape[0] // P
+    if C == 1:
+        return prob
+    rows = torch.arange(P).repeat_interleave(C)
+    e = score(prob.take(rows, {**{k: v[rows] for k, v in prob.init.items()}, "shape": shapes}))
+    e = torch.where(torch.isfinite(e), e, torch.full_like(e, float("inf"))).view(P, C)
+    return prob.with_init({**prob.init, "shape": shapes[torch.arange(P) * C + e.argmin(1)]})
+
+
 def silhouette_on(cfg) -> bool:
     """Whether any stage of ``cfg`` (its search's or its silhouette stages) weights the silhouette term."""
     return any(st.weights.get("silhouette", 0.0) > 0 for st in (*cfg.stages, *cfg.silhouette_stages))
@@ -262,7 +279,8 @@ def with_silhouette(cfg, weight: float | None = None, optimize: tuple[str, ...] 
     search (:func:`smplify.fitting.search.silhouette_stage`): the last stage's weights, the joints
     anchored at :data:`ANCHOR_WEIGHT` and the silhouette term at ``weight`` (default
     :data:`SILHOUETTE_WEIGHT`), the parameter blocks ``optimize`` free (default
-    :data:`SILHOUETTE_OPTIMIZE`). People with a usable mask are then fitted to it too. Off by
+    :data:`SILHOUETTE_OPTIMIZE`), each person started from their best build
+    (:func:`best_build`). People with a usable mask are then fitted to it too. Off by
     default (docs/tuning.md, "Silhouette")."""
     w = SILHOUETTE_WEIGHT if weight is None else float(weight)
     last = cfg.stages[-1]
