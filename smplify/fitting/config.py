@@ -391,6 +391,10 @@ class FitConfig:
         face_solve_shape: whether the solves that a stage follows (not the last) free the shape
             (n=24, 1-1.5 m: face r 0.80 against 0.77 held; 2-3 m: body PA-MPJPE 33.2 / 33.3 mm
             held, 33.3 body-only).
+        face_identity_ridge: in the last solve, the face's own shape offset (a nuisance the
+            units are solved with, not applied to the body: the body's shape cannot give every
+            face its proportions), its ridge per shape value^2 and px^2 per face point; ``None``:
+            none (n=24 x 2 seeds, 1-1.5 m: face r 0.87 against 0.81; docs/tuning.md).
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;
@@ -415,6 +419,7 @@ class FitConfig:
     hands_face_keep: int = 1
     face_solve_iters: int = 4  # bench_fit_hands_face.py; smplify.fitting.face_solve
     face_solve_shape: bool = True  # docs/tuning.md, hands and face
+    face_identity_ridge: float | None = 1.0  # smplify.fitting.face_solve
     silhouette_stages: tuple[StageConfig, ...] = ()
     init_pose: str = "mean"  # bench_fit_synthetic.py
     threads: int = 1  # bench_fit_speed.py on a busy 2-core host

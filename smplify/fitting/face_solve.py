@@ -84,7 +84,8 @@ def _step(A, g, u, nh: int, diag):
 
 
 def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0,
-               head_ridge: float = 30.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES) -> dict:
+               head_ridge: float = 30.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES,
+               unit_prior: float = 0.0, head_anchor: float = 0.0, identity_ridge: float | None = None) -> dict:
     """``prob.init`` with ``face_units``, the head rows of ``pose`` and ``shape`` refitted (see the
     module doc).
 
@@ -113,11 +114,13 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
     names = list(body.joint_names[1:])
     rows = [r for r in head_rows(body) if names[r] in bones]
     units = torch.nonzero(free_units).flatten()
-    shapes = _free_shape(body, prob, cfg) if shape_ridge is not None else []
-    nh, nu, ns = 3 * len(rows), len(units), len(shapes)
-    eps = torch.cat([torch.full((nh,), _EPS_HEAD), torch.full((nu,), _EPS_UNIT), torch.full((ns,), _EPS_SHAPE)])
+    fd = _free_shape(body, prob, cfg) if shape_ridge is not None or identity_ridge is not None else []
+    shapes = fd if shape_ridge is not None else []
+    nh, nu, ns, nf = 3 * len(rows), len(units), len(shapes), len(fd)
+    ni = nf if identity_ridge is not None else 0
+    eps = torch.cat([torch.full((nh,), _EPS_HEAD), torch.full((nu,), _EPS_UNIT), torch.full((nf,), _EPS_SHAPE)])
     diag = torch.cat([torch.full((nh,), float(head_ridge)), torch.full((nu,), float(ridge)),
-                      torch.full((ns,), float(shape_ridge or 0.0))])
+                      torch.full((ns,), float(shape_ridge or 0.0)), torch.zeros(ni)])
     n_face = face.sum(-1).clamp_min(1).float().view(-1, 1)
     # every point as the reprojection term weighs it (the face's n points count as
     # data.face_points), per face point; the body's and hands' tie the shape to them
@@ -126,18 +129,35 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
     base = d["conf"] * torch.where(face, 1.0, n_face / cfg.data.face_points) * (d["conf"] > 0)
     if not ns:
         base = base * face  # without the shape, only the face points see the unknowns' steps
+    pose0 = params["pose"][:, rows].clone()
+    B = face.shape[0]
+    delta = face.new_zeros(B, ni, dtype=torch.float32)  # the face's own shape offset (nuisance)
+    fm = face[:, None, :, None].float()
     with torch.no_grad():
         for _ in range(iters):
-            uv = _pixels(body, params, rows, units, shapes, torch.diag(eps), prob.layout, d["K"])
+            uv = _pixels(body, params, rows, units, fd, torch.diag(eps), prob.layout, d["K"])
             r = uv[:, 0] - d["target"]  # (B, K, 2)
-            J = (uv[:, 1:] - uv[:, :1]) / eps.view(1, -1, 1, 1)  # (B, n, K, 2)
+            J = (uv[:, 1:] - uv[:, :1]) / eps.view(1, -1, 1, 1)  # (B, nh + nu + nf, K, 2)
+            Jsh = J[:, nh + nu:]
+            if ni:
+                r = r + torch.einsum("bs,bskc->bkc", delta, Jsh * fm)
+                J = torch.cat([J[:, :nh + nu + ns], Jsh * fm], 1)
+            else:
+                J = J[:, :nh + nu + ns]
             w = base * (sigma ** 2 / (sigma ** 2 + (r ** 2).sum(-1))) ** 2  # Geman-McClure IRLS weight
             Jw = J * w[:, None, :, None]
             A = torch.einsum("bikc,bjkc->bij", Jw, J) / n_face[..., None]
             g = torch.einsum("bikc,bkc->bi", Jw, r) / n_face
             u = params["face_units"][:, units]
+            prior = torch.cat([torch.full((nh,), float(head_anchor)), torch.full((nu,), float(unit_prior)),
+                               torch.zeros(ns), torch.full((ni,), float(identity_ridge or 0.0))])
+            if bool((prior > 0).any()):
+                x = torch.cat([(params["pose"][:, rows] - pose0).reshape(-1, nh), u, u.new_zeros(B, ns), delta], 1)
+                A = A + torch.diag(prior)
+                g = g + prior * x
             step = _step(A, g, u, nh, diag)
             params["pose"][:, rows] += step[:, :nh].view(-1, len(rows), 3)
             params["face_units"][:, units] = (u + step[:, nh:nh + nu]).clamp(0.0, 1.0)
-            params["shape"][:, shapes] += step[:, nh + nu:]
+            params["shape"][:, shapes] += step[:, nh + nu:nh + nu + ns]
+            delta = delta + step[:, nh + nu + ns:]
     return params

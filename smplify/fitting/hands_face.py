@@ -225,7 +225,8 @@ def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan, shape: bool) -> Hypo
 
     free = torch.tensor([n in SHOWN_UNITS for n in p.body.face_unit_names])
     params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters,
-                        shape_ridge=100.0 if shape else None)
+                        shape_ridge=100.0 if shape else None,
+                        identity_ridge=None if shape else cfg.face_identity_ridge)
     s.timings["face_solve"] = s.timings.get("face_solve", 0.0) + time.perf_counter() - t0
     return dataclasses.replace(h, problem=h.problem.with_init(params))
 
@@ -251,7 +252,10 @@ def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D
     for step in steps:
         h = step(s, h)
     rows = search.lowest_per_person(h.energy, min(cfg.hands_face_keep, h.per_person))
-    h = dataclasses.replace(h.take(rows, {k: v[rows] for k, v in h.params.items()}), before_flips=None)
+    # the kept hypotheses' energies with them: without a hand or face point no stage rescores
+    # them, and the selection pairs each energy with its hypothesis
+    h = h.take(rows, {k: v[rows] for k, v in h.params.items()}, energy=h.energy.reshape(-1)[rows].view(h.people, -1),
+               before_flips=None)
     s2, h = switch(s, h, p, build_priors(p.body, cfg.priors))
     if not has_points(p, people, cfg):  # nothing to fit them to: fingers at rest, face neutral
         return search.selection(s2, h)
