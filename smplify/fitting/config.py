@@ -395,6 +395,10 @@ class FitConfig:
             units are solved with, not applied to the body: the body's shape cannot give every
             face its proportions), its ridge per shape value^2 and px^2 per face point; ``None``:
             none (n=24 x 2 seeds, 1-1.5 m: face r 0.87 against 0.81; docs/tuning.md).
+        face_identity_min_px: that offset only for faces spanning this many pixels or more; on
+            smaller ones no unit moves a point by more than a detector's noise, and the points'
+            fit is what is left to have (COCO-WholeBody faces of 21-29 px: face error 6.9 %
+            of the box with the offset, 4.7 % without).
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;
@@ -420,6 +424,7 @@ class FitConfig:
     face_solve_iters: int = 4  # bench_fit_hands_face.py; smplify.fitting.face_solve
     face_solve_shape: bool = True  # docs/tuning.md, hands and face
     face_identity_ridge: float | None = 1.0  # smplify.fitting.face_solve
+    face_identity_min_px: float = 40.0  # docs/tuning.md, hands and face
     silhouette_stages: tuple[StageConfig, ...] = ()
     init_pose: str = "mean"  # bench_fit_synthetic.py
     threads: int = 1  # bench_fit_speed.py on a busy 2-core host

@@ -66,6 +66,15 @@ def _free_shape(body, prob, cfg) -> list[int]:
     return [i for i, n in enumerate(body.shape_names) if n not in held]
 
 
+def _extent(target: torch.Tensor, face: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` the larger side in px of the box of each problem's face points (``target (B, K, 2)``
+    px, ``face (B, K)`` bool; 0 without face points)."""
+    inf = torch.tensor(float("inf"))
+    lo = torch.where(face[..., None], target, inf).amin(1)
+    hi = torch.where(face[..., None], target, -inf).amax(1)
+    return torch.where(face.any(1), (hi - lo).amax(-1), torch.zeros(()))
+
+
 def _step(A, g, u, nh: int, diag):
     """``(B, n)`` Gauss-Newton step ``-(A + diag)^-1 g``; a unit (variables ``nh : nh + E``, now
     ``u``) at a wall that the step pushes further out leaves the solve (clamped after)."""
@@ -85,7 +94,8 @@ def _step(A, g, u, nh: int, diag):
 
 def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0,
                head_ridge: float = 30.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES,
-               unit_prior: float = 0.0, head_anchor: float = 0.0, identity_ridge: float | None = None) -> dict:
+               unit_prior: float = 0.0, head_anchor: float = 0.0, identity_ridge: float | None = None,
+               identity_min_px: float = 0.0) -> dict:
     """``prob.init`` with ``face_units``, the head rows of ``pose`` and ``shape`` refitted (see the
     module doc).
 
@@ -132,7 +142,9 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
     pose0 = params["pose"][:, rows].clone()
     B = face.shape[0]
     delta = face.new_zeros(B, ni, dtype=torch.float32)  # the face's own shape offset (nuisance)
-    fm = face[:, None, :, None].float()
+    # the offset only for faces of identity_min_px and more (their extent in the image)
+    big = _extent(d["target"], face) >= identity_min_px  # (B,)
+    fm = (face & big[:, None])[:, None, :, None].float()
     with torch.no_grad():
         for _ in range(iters):
             uv = _pixels(body, params, rows, units, fd, torch.diag(eps), prob.layout, d["K"])

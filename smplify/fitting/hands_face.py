@@ -226,7 +226,8 @@ def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan, shape: bool) -> Hypo
     free = torch.tensor([n in SHOWN_UNITS for n in p.body.face_unit_names])
     params = solve_face(p.body, h.problem, cfg, free, cfg.face_solve_iters,
                         shape_ridge=100.0 if shape else None,
-                        identity_ridge=None if shape else cfg.face_identity_ridge)
+                        identity_ridge=None if shape else cfg.face_identity_ridge,
+                        identity_min_px=cfg.face_identity_min_px)
     s.timings["face_solve"] = s.timings.get("face_solve", 0.0) + time.perf_counter() - t0
     return dataclasses.replace(h, problem=h.problem.with_init(params))
 

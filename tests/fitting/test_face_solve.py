@@ -104,3 +104,22 @@ def test_the_shape_is_solved_unless_the_problems_share_one(scene):
     assert torch.equal(solve_face(hf, shared, FitConfig(), free)["shape"], init["shape"])
     held = solve_face(hf, off, FitConfig(), free, shape_ridge=None)
     assert torch.equal(held["shape"], init["shape"])
+
+
+def test_the_face_own_shape_offset_frees_the_units_from_the_body_shape(scene):
+    """A body whose shape is off draws the face with the wrong proportions; held, the units take
+    up the difference. With the face's own shape offset (``identity_ridge``) they come closer to
+    the truth, and neither the body's shape nor its other rows move."""
+    hf, prob, truth, rows = scene
+    init = dict(prob.init)
+    init["shape"] = truth["shape"].clone()
+    init["shape"][:, hf.shape_names.index("age")] += 0.15
+    off = FitProblem(prob.layout, prob.data, init)
+    free = torch.ones(len(hf.face_unit_names), dtype=torch.bool)
+    held = solve_face(hf, off, FitConfig(), free, iters=8, shape_ridge=None)
+    own = solve_face(hf, off, FitConfig(), free, iters=8, shape_ridge=None, identity_ridge=1.0)
+    err = lambda p: float((p["face_units"] - truth["face_units"]).abs().mean())  # noqa: E731
+    assert err(own) < 0.7 * err(held)
+    assert torch.equal(own["shape"], init["shape"])
+    others = [r for r in range(truth["pose"].shape[1]) if r not in rows]
+    assert torch.equal(own["pose"][:, others], init["pose"][:, others])

@@ -153,6 +153,19 @@ def test_without_hand_or_face_points_the_stages_are_skipped(bodies):
     np.testing.assert_array_equal(p.shape, ref.shape)
 
 
+def test_without_hand_or_face_points_several_hypotheses_keep_their_energies(bodies):
+    """A video's reference fit: body points only, two yaw hypotheses, one kept. The selection pairs
+    each kept hypothesis with its own energy (it raised an IndexError when the body search's
+    energies of every hypothesis went on with the kept ones)."""
+    _, hf = bodies
+    _, _, _, cam, kp = _scene(hf)
+    xy, conf = convert_layout(kp.xy, kp.conf, kp.layout, "coco17")
+    body_kp = Keypoints2D("coco17", xy.astype(np.float32), conf.astype(np.float32))
+    cfg = apply_overrides(FitConfig(), [*FAST[2:], "hypotheses.yaws_deg=0.0,180.0", "hypotheses.keep_yaws=2"])
+    p = fit_people(hf, [body_kp], cam, cfg).people[0]
+    assert p.ok and not np.any(p.face_units)
+
+
 def test_the_face_stage_frees_the_head_and_neck_alone(bodies):
     from smplify.fitting.blocks import HEAD_BONES, sub_blocks
     from smplify.fitting.config import HANDS_FACE_STAGES
