@@ -94,8 +94,7 @@ def _step(A, g, u, nh: int, diag):
 
 def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0,
                head_ridge: float = 30.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES,
-               unit_prior: float = 0.0, head_anchor: float = 0.0, identity_ridge: float | None = None,
-               identity_min_px: float = 0.0) -> dict:
+               identity_ridge: float | None = None, identity_min_px: float = 0.0) -> dict:
     """``prob.init`` with ``face_units``, the head rows of ``pose`` and ``shape`` refitted (see the
     module doc).
 
@@ -124,6 +123,10 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
     names = list(body.joint_names[1:])
     rows = [r for r in head_rows(body) if names[r] in bones]
     units = torch.nonzero(free_units).flatten()
+    # the face's own shape offset only for faces of identity_min_px and more (their extent in the image)
+    big = _extent(d["target"], face) >= identity_min_px  # (B,)
+    if not bool(big.any()):
+        identity_ridge = None
     fd = _free_shape(body, prob, cfg) if shape_ridge is not None or identity_ridge is not None else []
     shapes = fd if shape_ridge is not None else []
     nh, nu, ns, nf = 3 * len(rows), len(units), len(shapes), len(fd)
@@ -139,18 +142,20 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
     base = d["conf"] * torch.where(face, 1.0, n_face / cfg.data.face_points) * (d["conf"] > 0)
     if not ns:
         base = base * face  # without the shape, only the face points see the unknowns' steps
-    pose0 = params["pose"][:, rows].clone()
     B = face.shape[0]
-    delta = face.new_zeros(B, ni, dtype=torch.float32)  # the face's own shape offset (nuisance)
-    # the offset only for faces of identity_min_px and more (their extent in the image)
-    big = _extent(d["target"], face) >= identity_min_px  # (B,)
+    delta = d["target"].new_zeros(B, ni)  # the face's own shape offset: a nuisance, never applied to the body
     fm = (face & big[:, None])[:, None, :, None].float()
+    Jsh = None
     with torch.no_grad():
         for _ in range(iters):
-            uv = _pixels(body, params, rows, units, fd, torch.diag(eps), prob.layout, d["K"])
+            # with the shape held its columns (the offset's) are taken once: they change little
+            cols = fd if ns or Jsh is None else []
+            n = nh + nu + len(cols)
+            uv = _pixels(body, params, rows, units, cols, torch.diag(eps[:n]), prob.layout, d["K"])
             r = uv[:, 0] - d["target"]  # (B, K, 2)
-            J = (uv[:, 1:] - uv[:, :1]) / eps.view(1, -1, 1, 1)  # (B, nh + nu + nf, K, 2)
-            Jsh = J[:, nh + nu:]
+            J = (uv[:, 1:] - uv[:, :1]) / eps[:n].view(1, -1, 1, 1)  # (B, n, K, 2)
+            if cols:
+                Jsh = J[:, nh + nu:]
             if ni:
                 r = r + torch.einsum("bs,bskc->bkc", delta, Jsh * fm)
                 J = torch.cat([J[:, :nh + nu + ns], Jsh * fm], 1)
@@ -161,12 +166,9 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
             A = torch.einsum("bikc,bjkc->bij", Jw, J) / n_face[..., None]
             g = torch.einsum("bikc,bkc->bi", Jw, r) / n_face
             u = params["face_units"][:, units]
-            prior = torch.cat([torch.full((nh,), float(head_anchor)), torch.full((nu,), float(unit_prior)),
-                               torch.zeros(ns), torch.full((ni,), float(identity_ridge or 0.0))])
-            if bool((prior > 0).any()):
-                x = torch.cat([(params["pose"][:, rows] - pose0).reshape(-1, nh), u, u.new_zeros(B, ns), delta], 1)
-                A = A + torch.diag(prior)
-                g = g + prior * x
+            if ni:  # the offset's ridge is on its value (a prior), the others' on their steps
+                A[:, nh + nu + ns:, nh + nu + ns:] += identity_ridge * torch.eye(ni)
+                g[:, nh + nu + ns:] += identity_ridge * delta
             step = _step(A, g, u, nh, diag)
             params["pose"][:, rows] += step[:, :nh].view(-1, len(rows), 3)
             params["face_units"][:, units] = (u + step[:, nh:nh + nu]).clamp(0.0, 1.0)

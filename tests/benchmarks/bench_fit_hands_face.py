@@ -19,7 +19,7 @@ Each scene is fitted by ``smplify.fitting.fitter.fit_people`` twice, alternately
 
 Prints: finger joint angle error (geodesic, the 30 finger joints of both hands, median over
 joints and people, degrees) against the truth and against flat fingers (what a body-only fit
-has); face-unit Pearson r per visible unit (over the people) and their mean; body PA-MPJPE of
+has); the face's size in px; face-unit Pearson r per visible unit (over the people) and their mean; body PA-MPJPE of
 both fits (``coco17_feet`` points, mm); the 2D error of the hand and face points (median px);
 seconds per fit of each and their median ratio (pairs fitted back to back).
 """
@@ -104,6 +104,7 @@ def run(args) -> None:
     bl = body_layout(anny, args.layout)
     cls = part_classes(get_layout(args.layout).joints)
     fit_pose, fit_fu, pa, pa_body, e_hand, e_face, t_full, t_body = [], [], [], [], [], [], [], []
+    face_px = [np.ptp(sc["xy"][i][cls == 2], axis=0).max() for i in range(args.n)] if (cls == 2).any() else [np.nan]
     models = set()
     for i in range(args.n):
         xy = (sc["xy"][i] + sc["rng"].normal(0, args.noise, sc["xy"][i].shape)).astype(np.float32)
@@ -143,6 +144,8 @@ def run(args) -> None:
     ratio = statistics.median(a / b for a, b in zip(t_full, t_body))
     print(f"{args.n} people, {args.layout}, noise {args.noise} px, {args.dist[0]}-{args.dist[1]} m; "
           f"fitted by {', '.join(sorted(models))}; settings {args.set or 'default'}")
+    print(f"face size (larger side of its points' box), median {np.median(face_px):.0f} px "
+          f"({np.min(face_px):.0f}-{np.max(face_px):.0f})")
     print(f"finger angle error, median: {fe:.1f} deg (flat fingers: {flat:.1f} deg)")
     print(f"face-unit r, mean of {len(rs)}: {np.mean(list(rs.values())):.3f}; "
           + ", ".join(f"{u} {v:.2f}" for u, v in rs.items()))
