@@ -65,8 +65,14 @@ def _kwargs(args: argparse.Namespace) -> dict:
     from smplify.cli.fit_flags import config_from_args, ranking_from_args
     from smplify.io.options import OutputOptions
 
-    return {"detector": getattr(args, "detector", None) or "blazepose", "detector_options": detector_options(args),
-            "model": getattr(args, "model", "anny"), "every": args.every, "start": args.start, "end": args.end,
+    from smplify.api import detector_options_for
+
+    det, model = getattr(args, "detector", None) or "blazepose", getattr(args, "model", "anny")
+    # as for photos: BlazePose finds the hands and the face mesh for a model with fingers and a face
+    opts = detector_options_for(model, det, detector_options(args), hands=not getattr(args, "no_hands", False),
+                                face=not getattr(args, "no_face", False))
+    return {"detector": det, "detector_options": opts,
+            "model": model, "every": args.every, "start": args.start, "end": args.end,
             "window": args.window, "focal": getattr(args, "focal", None), "fov": getattr(args, "fov", None),
             "intrinsics": getattr(args, "intrinsics", None), "config": config_from_args(args),
             "ranking": ranking_from_args(args),

@@ -108,6 +108,7 @@ class _Params:
         # the optimiser's variables are value / scale (smplify.fitting.blocks)
         self.scales = {k: v for k, v in (block_scales(body, cfg) if cfg else {}).items()
                        if not (latent and k == "pose")}
+        self.scales = {k: v for k, v in self.scales.items() if k in self.raw}  # face_units: only when given
         for n, sc in self.scales.items():
             self.raw[n] = self.raw[n] / sc
 

@@ -23,6 +23,17 @@ shape followed the face, the hands moved off their points (median 8.9 px against
 and the body's PA-MPJPE rose 0.8 mm. The head rows' ridge is the stronger: with the units' the
 neck took up the face's error. Units outside ``[0, 1]`` are clamped and those held at a wall
 leave the solve.
+
+Why the face's own shape offset (``identity_ridge``, in the last solve, where the shape is held):
+anny's shape is one for the body and the face, so a body fitted to its points draws the face
+with proportions a little off, and the units take the difference up (synthetic faces at 1-1.5 m:
+r 0.80 on the fitter's body, 0.89 on the true one; neither the true shape nor the true head
+alone closes the gap, the fitted body is consistent only as a whole). The units are solved with
+a shape offset that moves the face points alone (the shape's columns of the Jacobian, on the
+face points; a ridge on its value) and is then dropped: the body keeps its shape, and the face
+points fit less tightly (median 3.5 px against 0.8 of a 180 px face) for units nearer the truth
+(r 0.86-0.87 against 0.80-0.81, ``bench_fit_hands_face.py``). Only on faces of
+``identity_min_px`` and more: on smaller ones the points' fit is all there is to have.
 """
 
 from __future__ import annotations
@@ -112,6 +123,9 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
             10: 33.2 against 33.9 mm at 2-3 m, face r 0.62 / 0.64, bench_fit_hands_face.py).
         shape_ridge: the same per shape value^2; ``None``: the shape held.
         bones: the head bones solved (of :data:`~smplify.fitting.blocks.HEAD_BONES`; ``()``: none).
+        identity_ridge: the face's own shape offset's ridge, px^2 per shape value^2 per face
+            point; ``None``: none.
+        identity_min_px: the offset only for problems whose face points span this many px.
     Returns:
         the parameters, ``prob.init``'s with ``pose``, ``face_units`` and ``shape`` replaced.
     """

@@ -4,7 +4,8 @@ A detector returns everyone it found, in its own order. :func:`rank_people` puts
 photo is about first and leaves out what is not a person to fit:
 
 - **score** = landmark confidence x fraction of the body inside the image x prominence, where
-  the confidence is the mean of the person's keypoint confidences, the fraction inside counts the
+  the confidence is the mean of the person's body keypoint confidences (hand and face points
+  left out), the fraction inside counts the
   keypoints that lie within the image (a detector's landmark model places the whole body, also
   the parts beyond the frame), and the prominence is the area of the box of the keypoints
   inside the image over the image's area (a photo's subject is framed large; without it a
@@ -77,6 +78,23 @@ def _inside(xy: np.ndarray, width: int, height: int) -> np.ndarray:
     return (xy[:, 0] >= 0) & (xy[:, 0] < width) & (xy[:, 1] >= 0) & (xy[:, 1] < height)
 
 
+_PART_WORDS = ("thumb", "index", "middle", "ring", "pinky", "hand_root")
+
+
+def body_confidence(kp: Keypoints2D) -> float:
+    """The mean confidence of ``kp``'s body points: the hand points (``left_thumb1``...,
+    ``*_hand_root``) and face points (``face*``, ``mp_face*``) a detector adds are left out, so
+    that a face it did not find (a person seen from behind, a pixelated face) does not make the
+    body's points look faint."""
+    from smplify.keypoints import get_layout
+
+    names = get_layout(kp.layout).joints
+    part = np.array([n.startswith(("face", "mp_face")) or (n.endswith("hand_root") or n[-1:].isdigit())
+                     and any(w in n for w in _PART_WORDS) for n in names], bool)
+    conf = kp.conf if len(names) != len(kp.conf) or part.all() else kp.conf[~part]
+    return float(conf.mean())
+
+
 def person_score(kp: Keypoints2D, width: int, height: int) -> tuple[float, float]:
     """``(score, fraction inside)`` of one person in a ``width`` x ``height`` image (see the module)."""
     present = kp.conf > 0
@@ -89,7 +107,7 @@ def person_score(kp: Keypoints2D, width: int, height: int) -> tuple[float, float
         return 0.0, frac
     w, h = vis.max(0) - vis.min(0)
     prominence = float(max(w, 1.0) * max(h, 1.0) / (width * height))
-    return float(kp.conf.mean()) * frac * prominence, frac
+    return body_confidence(kp) * frac * prominence, frac
 
 
 def _area(box: np.ndarray) -> float:
@@ -135,8 +153,8 @@ def rank_people(people: Sequence[Keypoints2D], width: int, height: int,
             dropped.append((i, kp, f"mostly outside the image ({frac:.0%} of the body inside)"))
         elif n_conf < cfg.min_landmarks:
             dropped.append((i, kp, f"too few confident keypoints ({n_conf}, need {cfg.min_landmarks})"))
-        elif float(kp.conf.mean()) < cfg.min_confidence:
-            dropped.append((i, kp, f"keypoints too faint (mean confidence {kp.conf.mean():.2f})"))
+        elif body_confidence(kp) < cfg.min_confidence:
+            dropped.append((i, kp, f"keypoints too faint (mean confidence {body_confidence(kp):.2f})"))
         else:
             scored.append((score, i, kp))
     scored.sort(key=lambda t: (-t[0], t[1]))

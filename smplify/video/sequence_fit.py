@@ -294,8 +294,11 @@ def _warm_start(ref_params: dict, c_ref: np.ndarray, prob, det: np.ndarray, near
     def each(k):
         return torch.as_tensor(np.repeat(np.asarray(ref_params[k], np.float32)[None], M, 0))
 
-    return {"pose": each("pose"), "shape": each("shape"), "global_orient": each("global_orient"),
-            "transl": torch.as_tensor(np.stack(init_t))}
+    out = {"pose": each("pose"), "shape": each("shape"), "global_orient": each("global_orient"),
+           "transl": torch.as_tensor(np.stack(init_t))}
+    if ref_params.get("face_units") is not None:  # a hands-face body's reference fit (SMPLify-X mode)
+        out["face_units"] = each("face_units")
+    return out
 
 
 def _rest_valid(body, layout: str) -> np.ndarray:
