@@ -108,3 +108,19 @@ def _iou(a, b) -> float:
     ih = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
     union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - iw * ih
     return float(iw * ih / max(union, 1e-6))
+
+
+def test_a_face_or_hands_not_found_do_not_make_the_body_faint():
+    """BlazePose with hands and face gives 543 points; a face it did not find (a person seen from
+    behind) leaves 468 of them at confidence 0. The body's points decide the confidence."""
+    names = get_layout("blazepose33_hands_face468").joints
+    body = _person(100, 40, 300, 460)
+    xy = np.zeros((len(names), 2))
+    xy[:17] = body.xy
+    xy[17:] = body.xy.mean(0)
+    conf = np.zeros(len(names))
+    conf[:33] = 0.9
+    p = Keypoints2D("blazepose33_hands_face468", xy, conf, score=0.95)
+    ranked = rank_people([p], W, H)
+    assert ranked.people == [p]
+    assert person_score(p, W, H)[0] == pytest.approx(person_score(body, W, H)[0], rel=1e-5)

@@ -98,3 +98,20 @@ def test_windows_share_one_shape_and_chain(walk):
     uv = xyz[..., :2] / xyz[..., 2:] * cam.fx + np.array([cam.cx, cam.cy])
     err = np.linalg.norm(uv[[0, 2, 3]] - np.stack([people[i].xy for i in (4, 6, 7)]), axis=-1)
     assert np.median(err) < 6.0
+
+
+def test_a_hands_face_body_fits_windows_with_its_face_units(walk):
+    """``--model anny-hands-face`` on a video: the window starts from the reference fit (SMPLify-X
+    mode, face units included) and fits with them (a KeyError on ``face_units`` before)."""
+    from smplify.body.registry import load_body_model
+
+    _, people, cam = walk
+    hf = load_body_model("anny-hands-face")
+    cfg, seq = synth.fast_configs()
+    seq = SequenceConfig(window=4, shape_frames=4, first_stages=seq.first_stages, stages=seq.stages)
+    w = fit_track_window(hf, people[:4], [0, 1, 2, 3], cam, cfg, seq, None)
+    assert w.params["pose"].shape == (4, hf.num_pose_joints, 3)
+    assert w.params["face_units"].shape == (4, len(hf.face_unit_names))
+    # no face points: near neutral (the window's stages free every block, and the body's nose,
+    # eyes and ears lie on the face's mesh: a few hundredths here)
+    assert np.abs(w.params["face_units"]).max() < 0.1
