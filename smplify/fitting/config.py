@@ -394,11 +394,12 @@ class FitConfig:
         face_identity_ridge: in the last solve, the face's own shape offset (a nuisance the
             units are solved with, not applied to the body: the body's shape cannot give every
             face its proportions), its ridge per shape value^2 and px^2 per face point; ``None``:
-            none (n=24 x 2 seeds, 1-1.5 m: face r 0.87 against 0.81; docs/tuning.md).
+            none (n=24, seeds 0 and 1, 1-1.5 m: face r 0.857 / 0.870 against 0.800 / 0.814; 2-3 m:
+            0.70 against 0.62; docs/tuning.md).
         face_identity_min_px: that offset only for faces spanning this many pixels or more; on
             smaller ones no unit moves a point by more than a detector's noise, and the points'
             fit is what is left to have (COCO-WholeBody faces of 21-29 px: face error 6.9 %
-            of the box with the offset, 4.7 % without).
+            of the box with the offset, 4.7 % without); ``inf``: never.
         init_pose: ``"mean"`` (start from the pose corpus' mean pose) or ``"rest"``.
         fixed_shape: names of shape parameters (the body model's ``shape_names``) held at their
             starting value (the model's default, or a video track's shape) instead of fitted;

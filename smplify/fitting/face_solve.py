@@ -31,7 +31,7 @@ r 0.80 on the fitter's body, 0.89 on the true one; neither the true shape nor th
 alone closes the gap, the fitted body is consistent only as a whole). The units are solved with
 a shape offset that moves the face points alone (the shape's columns of the Jacobian, on the
 face points; a ridge on its value) and is then dropped: the body keeps its shape, and the face
-points fit less tightly (median 3.5 px against 0.8 of a 180 px face) for units nearer the truth
+points fit less tightly (median 3.7 px against 0.8 of a 200 px face) for units nearer the truth
 (r 0.86-0.87 against 0.80-0.81, ``bench_fit_hands_face.py``). Only on faces of
 ``identity_min_px`` and more: on smaller ones the points' fit is all there is to have.
 """
