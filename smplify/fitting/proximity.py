@@ -20,21 +20,30 @@ __all__ = ["closest_point_on_triangles", "triangle_barycentrics", "vertex_faces"
            "ring_triangles", "ring_candidates", "point_to_surface_d2", "SurfaceHit"]
 
 
-def _dot(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    return (a * b).sum(-1)
+def _dot(a, b) -> torch.Tensor:
+    """``a . b`` of two vectors given as their ``(x, y, z)`` component tensors (summed in that
+    order: the same floats as ``(a * b).sum(-1)`` at about a quarter of its cost, a reduction over
+    a last dimension of 3 being slow)."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-def triangle_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-    """Barycentric weights ``(..., 2)`` ``(v, w)`` of the point of triangle ``abc`` closest to ``p``
-    (the point is ``a + v (b - a) + w (c - a)``), elementwise over any batch shape ``(..., 3)``.
+def _sub(a, b) -> tuple:
+    return a[0] - b[0], a[1] - b[1], a[2] - b[2]
 
-    Degenerate (zero-area) triangles give a point of one of their edges or corners, never NaN.
-    """
-    ab, ac, ap = b - a, c - a, p - a
+
+def _select(mask: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    """``torch.where(mask, x, y)`` for finite ``x``, ``y``, as a ``lerp`` by the mask's 0 / 1
+    (exact then: ``y + 0 (x - y)`` and ``x - (x - y) 0``), about 20x faster on the CPU."""
+    return torch.lerp(y, x, mask.to(x.dtype))
+
+
+def _barycentrics(p, a, b, c) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`triangle_barycentrics` on ``(x, y, z)`` component tensors (broadcasting): ``(v, w)``."""
+    ab, ac, ap = _sub(b, a), _sub(c, a), _sub(p, a)
     d1, d2 = _dot(ab, ap), _dot(ac, ap)
-    bp = p - b
+    bp = _sub(p, b)
     d3, d4 = _dot(ab, bp), _dot(ac, bp)
-    cp = p - c
+    cp = _sub(p, c)
     d5, d6 = _dot(ab, cp), _dot(ac, cp)
     va = d3 * d6 - d5 * d4
     vb = d5 * d2 - d1 * d6
@@ -42,7 +51,7 @@ def triangle_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: 
     eps = 1e-20
 
     def safe(den):
-        return torch.where(den.abs() < eps, torch.full_like(den, eps), den)
+        return _select(den.abs() < eps, torch.full_like(den, eps), den)
 
     # interior first, overwritten by the Voronoi regions that apply: edges, then corners, which win
     denom = safe(va + vb + vc)
@@ -51,7 +60,7 @@ def triangle_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: 
 
     def put(mask, vv, ww):
         nonlocal v, w
-        v, w = torch.where(mask, vv, v), torch.where(mask, ww, w)
+        v, w = _select(mask, vv, v), _select(mask, ww, w)
 
     t_bc = ((d4 - d3) / safe((d4 - d3) + (d5 - d6))).clamp(0, 1)
     put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), 1 - t_bc, t_bc)
@@ -62,6 +71,17 @@ def triangle_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: 
     put((d6 >= 0) & (d5 <= d6), zero, one)
     put((d3 >= 0) & (d4 <= d3), one, zero)
     put((d1 <= 0) & (d2 <= 0), zero, zero)
+    return v, w
+
+
+def triangle_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+    """Barycentric weights ``(..., 2)`` ``(v, w)`` of the point of triangle ``abc`` closest to ``p``
+    (the point is ``a + v (b - a) + w (c - a)``), elementwise over any batch shape ``(..., 3)``.
+
+    Degenerate (zero-area) triangles give a point of one of their edges or corners, never NaN.
+    """
+    shape = torch.broadcast_shapes(p.shape, a.shape, b.shape, c.shape)
+    v, w = _barycentrics(*(x.expand(shape).unbind(-1) for x in (p, a, b, c)))
     return torch.stack([v, w], -1)
 
 
@@ -173,6 +193,33 @@ class SurfaceHit(NamedTuple):
     outside: torch.Tensor
 
 
+def _closest_candidate(points: torch.Tensor, vertices: torch.Tensor, faces: torch.Tensor,
+                       cand: torch.Tensor, chunk: int = 1 << 17) -> torch.Tensor:
+    """``(B, N, 1)`` the column of ``cand`` ``(B, N, k)`` holding each point's closest triangle
+    (the first of equals). Coordinates component by component (``(3, B, n, k)`` gathered with one
+    ``index_select``), so every elementwise operation runs on contiguous memory, in blocks of
+    about ``chunk`` point-triangle pairs that stay in the CPU's cache (the operations are
+    memory-bound: x1.6 over one block of 8 x 3000 x 16 pairs)."""
+    B, N, k = cand.shape
+    V = vertices.shape[1]
+    comp = vertices.permute(2, 0, 1).reshape(3, B * V)
+    corners = faces.T.contiguous()
+    offset = (torch.arange(B, device=cand.device) * V)[:, None]
+    step = max(1, chunk // max(B * k, 1))
+    out = []
+    for s in range(0, N, step):
+        c = cand[:, s:s + step]
+        n = c.shape[1]
+        corner = corners.index_select(1, c.reshape(-1)).view(3, B, n * k) + offset   # into comp
+        g = comp.index_select(1, corner.reshape(-1)).view(3, 3, B, n, k)   # (xyz, corner, B, n, k)
+        a, b, c3 = g.unbind(1)
+        p = points[:, s:s + step].permute(2, 0, 1)[..., None].expand(3, B, n, k).contiguous()
+        v, w = _barycentrics(p, a, b, c3)
+        d2 = sum((a[i] + (b[i] - a[i]) * v + (c3[i] - a[i]) * w - p[i]) ** 2 for i in range(3))
+        out.append(d2.argmin(-1, keepdim=True))
+    return torch.cat(out, 1) if out else torch.zeros(B, 0, 1, dtype=torch.long)
+
+
 def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: torch.Tensor,
                         cand: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Squared distance of each point to the closest of its candidate triangles.
@@ -195,12 +242,9 @@ def point_to_surface_d2(points: torch.Tensor, vertices: torch.Tensor, faces: tor
         points = points.expand(B, N, 3)
     bidx = torch.arange(B, device=vertices.device)[:, None, None]
     with torch.no_grad():
-        corners = vertices.detach()[bidx, faces[cand.reshape(B, -1)]].view(B, N, k, 3, 3)
-        p = points.detach()[:, :, None, :].expand(B, N, k, 3)
-        q = closest_point_on_triangles(p, corners[..., 0, :], corners[..., 1, :], corners[..., 2, :])
-        best = ((q - p) ** 2).sum(-1).argmin(-1, keepdim=True)                  # (B, N, 1)
+        best = _closest_candidate(points.detach(), vertices.detach(), faces, cand)  # (B, N, 1)
         tri = cand.gather(-1, best).squeeze(-1)                                 # (B, N)
-        c0 = corners.gather(2, best[..., None, None].expand(B, N, 1, 3, 3)).squeeze(2)
+        c0 = vertices.detach()[bidx, faces[tri]]                                # (B, N, 3, 3)
         vw = triangle_barycentrics(points.detach(), c0[..., 0, :], c0[..., 1, :], c0[..., 2, :])
         normal = torch.linalg.cross(c0[..., 1, :] - c0[..., 0, :], c0[..., 2, :] - c0[..., 0, :])
         q0 = c0[..., 0, :] + (c0[..., 1, :] - c0[..., 0, :]) * vw[..., :1] + (c0[..., 2, :] - c0[..., 0, :]) * vw[..., 1:]

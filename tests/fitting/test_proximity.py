@@ -109,3 +109,23 @@ def test_ring_triangles_are_the_two_ring_nearest_first():
         want = [ring[i] for i in np.lexsort((ring, d))][:16]
         want += [want[0]] * (16 - len(want))
         assert table[v].tolist() == want
+
+
+def test_candidate_search_in_blocks_finds_each_points_closest_triangle():
+    # the search runs in blocks of pairs (cache-sized); a block boundary must not change the answer
+    from smplify.fitting.proximity import _closest_candidate
+
+    m = trimesh.creation.icosphere(3)
+    rng = np.random.default_rng(5)
+    v = torch.tensor(m.vertices)[None].repeat(2, 1, 1)
+    v[1] *= 1.2
+    pts = torch.tensor(rng.normal(size=(2, 301, 3)))
+    f = torch.tensor(m.faces)
+    cand = torch.stack([torch.tensor(candidate_triangles(pts[b].numpy(), v[b].numpy(), m.faces, k=2, width=10))
+                        for b in range(2)])
+    corners = v[torch.arange(2)[:, None, None, None], f[cand]]                 # (2, N, k, 3, 3)
+    q = closest_point_on_triangles(pts[:, :, None], corners[..., 0, :], corners[..., 1, :], corners[..., 2, :])
+    d2 = ((q - pts[:, :, None]) ** 2).sum(-1)
+    whole = _closest_candidate(pts, v, f, cand, chunk=10 ** 9)
+    assert torch.equal(d2.gather(-1, whole), d2.min(-1, keepdim=True).values)
+    assert torch.equal(_closest_candidate(pts, v, f, cand, chunk=7 * 2 * 10), whole)   # 7 points a block
