@@ -14,8 +14,13 @@ seconds per scan with the host's load average (the host is shared: compare withi
 correspondences) also registered by ``anny.AnnyInverter``, v2v to the undressed truth.
 ``--sequence``: 30 frames of one test-split clip as sparse clouds, one shape: the sequence fit
 (one shape + smoothness) against frame-by-frame tracking, at their surface errors.
+``--base REV`` (with ``--cli``): subject 0's ``smplify register`` processes of each type
+interleaved with those of revision ``REV`` (a git worktree, as ``bench_cli.py --base``),
+``--repeats`` each: median CPU seconds, the split from ``result.json``'s timings, and how far
+the two revisions' fits are apart (the same numbers out, or not).
 
     python tests/benchmarks/bench_register.py --n 4 --inverter --sequence
+    python tests/benchmarks/bench_register.py --n 1 --cli --base main --repeats 3
 """
 
 from __future__ import annotations
@@ -83,7 +88,40 @@ def cli_seconds(path, kw, out) -> tuple[float, float]:
     return time.perf_counter() - t0, (c1.ru_utime + c1.ru_stime) - (c0.ru_utime + c0.ru_stime)
 
 
-def bench_scans(body, n, seed, kinds, folder, cli=False):
+def cli_versus(path, kw, folder, base_root, repeats: int) -> None:
+    """Subject 0's ``smplify register`` processes of this checkout and of ``base_root``,
+    interleaved: CPU seconds (median), the wall split of ``result.json``, and the fits' gap."""
+    import json
+    import statistics
+
+    import bench_cli as bc
+
+    flags = ["--detail", "offsets"] + [a for k, v in kw.items() for a in (f"--{k}", str(v))]
+    roots = {"this": bc.ROOT, "base": base_root}
+    cmds = {n: [*bc.smplify_cmd(r), "register", str(path), "--out", str(folder / f"vs_{n}"), *flags]
+            for n, r in roots.items()}
+    cpu, split, loads = {n: [] for n in cmds}, {n: [] for n in cmds}, []
+    for r in range(repeats):
+        for n in list(cmds)[r % 2:] + list(cmds)[: r % 2]:
+            _, err = bc.run(cmds[n])
+            cpu[n].append(bc.cpu_s(err))
+            split[n].append(json.loads((folder / f"vs_{n}" / "result.json").read_text())["timings"])
+            loads.append(os.getloadavg()[0])
+    res = {n: json.loads((folder / f"vs_{n}" / "result.json").read_text()) for n in cmds}
+    gap = max(float(np.abs(np.asarray(res["this"]["params"][k]) - np.asarray(res["base"]["params"][k])).max())
+              for k in res["this"]["params"])
+    for n in cmds:
+        parts = {k: statistics.median(t[k] for t in split[n]) for k in split[n][0]}
+        m = res[n]["metrics"]
+        print(f"    {n}: CPU {statistics.median(cpu[n]):.2f} s (median of {repeats}: "
+              f"{' / '.join(f'{c:.1f}' for c in cpu[n])}), wall split "
+              + ", ".join(f"{k} {v:.2f}" for k, v in parts.items())
+              + f"; s2f {m['scan_to_fit']['mean']} / with D {m.get('scan_to_fit_detail', {}).get('mean')} mm", flush=True)
+    print(f"    this / base CPU x{statistics.median(cpu['this']) / statistics.median(cpu['base']):.2f}; "
+          f"largest parameter difference {gap:.2g}; load {min(loads):.1f}-{max(loads):.1f}", flush=True)
+
+
+def bench_scans(body, n, seed, kinds, folder, cli=False, base_root=None, repeats=3, skip_fits=False):
     from smplify import register_scan
     from smplify.errors import SmplifyError
     from smplify.register.inputs import read_scan
@@ -100,6 +138,11 @@ def bench_scans(body, n, seed, kinds, folder, cli=False):
                       torch.tensor(s.global_orient)[None].float(), torch.tensor(s.transl)[None].float()).joints[0]
             jt = truth_in_scan_frame(type("S", (), {"vertices": jt.detach().double().numpy()})(), cam, scan.rotation)
             ft = body_facing(body, jt)
+            if skip_fits:
+                if i == 0 and cli and base_root is not None:
+                    print(f"  {kind:6s} subject {i}: smplify register processes, this checkout against the base")
+                    cli_versus(path, kw, folder, base_root, repeats)
+                continue
             t0, c0 = time.perf_counter(), time.process_time()
             try:
                 r = register_scan(path, detail="offsets", report=False, **kw)
@@ -123,7 +166,10 @@ def bench_scans(body, n, seed, kinds, folder, cli=False):
             print(f"  {kind:6s} subject {i}: v2v {x['v2v']:.1f} mm (no landmarks {x['v2v0']:.1f}), scan-to-fit "
                   f"{x['s2f']:.1f} / with D {x['s2fD']:.1f} mm, facing {x['face']:.0f} deg (no landmarks "
                   f"{x['face0']:.0f}), {dt:.1f} s ({cpu:.1f} s CPU) at load {x['load']:.1f}", flush=True)
-            if i == 0 and cli:
+            if i == 0 and cli and base_root is not None:
+                print(f"  {kind:6s} subject {i}: smplify register processes, this checkout against the base", flush=True)
+                cli_versus(path, kw, folder, base_root, repeats)
+            elif i == 0 and cli:
                 x["cli"] = cli_seconds(path, kw, folder / f"out_{kind}")
                 print(f"  {kind:6s} subject {i}: smplify register process {x['cli'][0]:.1f} s wall, "
                       f"{x['cli'][1]:.1f} s CPU (imports, landmarks, fit, detail, files, report)", flush=True)
@@ -214,6 +260,9 @@ def main() -> None:
     ap.add_argument("--inverter", action="store_true")
     ap.add_argument("--sequence", action="store_true")
     ap.add_argument("--cli", action="store_true", help="also time one smplify register process per scan type")
+    ap.add_argument("--base", default=None, help="with --cli: a git revision whose processes are interleaved")
+    ap.add_argument("--repeats", type=int, default=3, help="with --base: processes of each revision per type")
+    ap.add_argument("--skip-fits", action="store_true", help="with --base: only the processes, no in-process fits")
     args = ap.parse_args()
     os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
     from smplify.body import load_body_model
@@ -223,8 +272,23 @@ def main() -> None:
           f"load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     kinds = [k for k in args.types.split(",") if k]
     with tempfile.TemporaryDirectory() as tmp:
-        if kinds:
-            summarise(bench_scans(body, args.n, args.seed, kinds, Path(tmp), args.cli))
+        base_root = None
+        if args.base:
+            import bench_cli as bc
+
+            base_root = bc.checkout(args.base, Path(tmp))
+        try:
+            if kinds:
+                summarise(bench_scans(body, args.n, args.seed, kinds, Path(tmp), args.cli, base_root, args.repeats,
+                                      args.skip_fits))
+        finally:
+            if base_root is not None:
+                import subprocess
+
+                subprocess.run(["git", "-C", str(Path(__file__).resolve().parents[2]), "worktree", "remove",
+                                "--force", str(base_root)], capture_output=True)
+                subprocess.run(["git", "-C", str(Path(__file__).resolve().parents[2]), "worktree", "prune"],
+                               capture_output=True)
     if args.inverter:
         bench_inverter(body, args.n, args.seed)
     if args.sequence:
