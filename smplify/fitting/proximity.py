@@ -80,8 +80,8 @@ def triangle_barycentrics(p: torch.Tensor, a: torch.Tensor, b: torch.Tensor, c: 
 
     Degenerate (zero-area) triangles give a point of one of their edges or corners, never NaN.
     """
-    shape = torch.broadcast_shapes(p.shape, a.shape, b.shape, c.shape)
-    v, w = _barycentrics(*(x.expand(shape).unbind(-1) for x in (p, a, b, c)))
+    # broadcast_tensors, not broadcast_shapes: the latter imports sympy on first use (about 1 s)
+    v, w = _barycentrics(*(x.unbind(-1) for x in torch.broadcast_tensors(p, a, b, c)))
     return torch.stack([v, w], -1)
 
 
@@ -179,7 +179,9 @@ def ring_candidates(points: np.ndarray, vertices: np.ndarray, table: np.ndarray)
     the :func:`ring_triangles` ``table`` row of each point's nearest vertex."""
     from scipy.spatial import cKDTree
 
-    _, nn = cKDTree(vertices).query(points, k=1)
+    # an unbalanced tree of 32-point leaves builds faster and finds the same nearest vertices
+    # (3.3 against 4.5 ms for anny's 13,718 vertices and 3000 points)
+    _, nn = cKDTree(vertices, leafsize=32, balanced_tree=False, compact_nodes=False).query(points, k=1)
     return table[nn]
 
 

@@ -24,8 +24,8 @@ __all__ = ["uniform_laplacian", "coupling_energy", "laplacian_energy"]
 _CM2 = 100.0 * 100.0
 
 
-def uniform_laplacian(faces: np.ndarray, num_vertices: int) -> torch.Tensor:
-    """``(V, V)`` sparse (COO) float32 ``I - A / deg`` of the mesh's edge graph (scipy-built)."""
+def uniform_laplacian(faces: np.ndarray, num_vertices: int) -> sp.csr_matrix:
+    """``(V, V)`` sparse float32 ``I - A / deg`` of the mesh's edge graph (scipy CSR)."""
     f = np.asarray(faces, np.int64)
     i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
@@ -33,10 +33,23 @@ def uniform_laplacian(faces: np.ndarray, num_vertices: int) -> torch.Tensor:
     A.data[:] = 1.0                       # each edge once, whatever its number of faces
     deg = np.asarray(A.sum(1)).ravel()
     inv = np.where(deg > 0, 1.0 / np.maximum(deg, 1), 0.0)
-    L = (sp.eye(num_vertices) - sp.diags(inv) @ A).tocoo()
-    idx = torch.from_numpy(np.vstack([L.row, L.col]).astype(np.int64))
-    return torch.sparse_coo_tensor(idx, torch.from_numpy(L.data.astype(np.float32)),
-                                   (num_vertices, num_vertices), check_invariants=False).coalesce()
+    L = (sp.eye(num_vertices) - sp.diags(inv) @ A).tocsr().astype(np.float32)
+    L.sort_indices()
+    return L
+
+
+class _SparseProduct(torch.autograd.Function):
+    """``L @ X`` for a fixed scipy matrix ``L`` ``(V, V)`` and ``X`` ``(V, C)``: scipy's CSR
+    product (its backward ``L^T @ G``, a CSC view), about 10x faster than torch's sparse ``mm`` on the CPU."""
+
+    @staticmethod
+    def forward(ctx, x, L):
+        ctx.L = L
+        return torch.from_numpy(np.ascontiguousarray(L @ x.detach().numpy()))
+
+    @staticmethod
+    def backward(ctx, g):
+        return torch.from_numpy(np.ascontiguousarray(ctx.L.T @ g.numpy())), None
 
 
 def coupling_energy(offsets: torch.Tensor) -> torch.Tensor:
@@ -44,9 +57,10 @@ def coupling_energy(offsets: torch.Tensor) -> torch.Tensor:
     return (offsets * offsets).sum(-1).mean(-1) * _CM2
 
 
-def laplacian_energy(offsets: torch.Tensor, laplacian: torch.Tensor) -> torch.Tensor:
-    """``mean_v |(L D)_v|^2`` in cm^2: ``(B, V, 3) -> (B,)``; ``laplacian`` ``(V, V)`` sparse."""
+def laplacian_energy(offsets: torch.Tensor, laplacian: sp.csr_matrix) -> torch.Tensor:
+    """``mean_v |(L D)_v|^2`` in cm^2: ``(B, V, 3) -> (B,)``; ``laplacian`` ``(V, V)``
+    (:func:`uniform_laplacian`)."""
     B, V, _ = offsets.shape
-    flat = offsets.permute(1, 0, 2).reshape(V, B * 3)
-    ld = torch.sparse.mm(laplacian, flat).reshape(V, B, 3).permute(1, 0, 2)
+    flat = offsets.permute(1, 0, 2).reshape(V, B * 3).to(torch.float32)
+    ld = _SparseProduct.apply(flat, laplacian).to(offsets.dtype).reshape(V, B, 3).permute(1, 0, 2)
     return (ld * ld).sum(-1).mean(-1) * _CM2
