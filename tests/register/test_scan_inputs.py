@@ -56,6 +56,13 @@ def test_text_formats_and_colours(tmp_path):
     (tmp_path / "c.pts").write_text("\n".join(lines))
     s = read_scan(tmp_path / "c.pts", up="+y")
     assert np.allclose(s.colors[0], [0, 1, 0]) and len(s.points) == len(pts)
+    # comma-separated: its first row is a point, not a PTS count line
+    (tmp_path / "k.xyz").write_text("\n".join(f"{x},{y},{z}" for x, y, z in pts))
+    s = read_scan(tmp_path / "k.xyz", up="+y", units="m")
+    assert len(s.points) == len(pts) and np.allclose(s.to_input(s.points), pts, atol=1e-9)
+    # ragged rows: every row's first columns (the general reader)
+    (tmp_path / "r.xyz").write_text("\n".join(f"{x} {y} {z}" + (" 1 2 3" if i % 2 else "") for i, (x, y, z) in enumerate(pts)))
+    assert len(read_scan(tmp_path / "r.xyz", up="+y").points) == len(pts)
 
 
 def test_mesh_with_degenerate_faces(tmp_path):
