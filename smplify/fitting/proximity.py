@@ -58,12 +58,14 @@ def _barycentrics(p, a, b, c) -> tuple[torch.Tensor, torch.Tensor]:
     v, w = vb / denom, vc / denom
     zero, one = torch.zeros_like(v), torch.ones_like(v)
 
-    def put(mask, vv, ww):
+    def put(mask, vv, ww):  # torch.where(mask, vv, v) as _select, the mask converted once
         nonlocal v, w
-        v, w = _select(mask, vv, v), _select(mask, ww, w)
+        m = mask.to(v.dtype)
+        v, w = torch.lerp(v, vv, m), torch.lerp(w, ww, m)
 
-    t_bc = ((d4 - d3) / safe((d4 - d3) + (d5 - d6))).clamp(0, 1)
-    put((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), 1 - t_bc, t_bc)
+    e43, e56 = d4 - d3, d5 - d6
+    t_bc = (e43 / safe(e43 + e56)).clamp(0, 1)
+    put((va <= 0) & (e43 >= 0) & (e56 >= 0), 1 - t_bc, t_bc)
     t_ac = (d2 / safe(d2 - d6)).clamp(0, 1)
     put((vb <= 0) & (d2 >= 0) & (d6 <= 0), zero, t_ac)
     t_ab = (d1 / safe(d1 - d3)).clamp(0, 1)
