@@ -35,9 +35,20 @@ def splat_mesh(points: np.ndarray, normals: np.ndarray, half: float) -> tuple[np
 
 
 def scan_render_mesh(scan: Scan, max_points: int = 15000) -> tuple[np.ndarray, np.ndarray]:
-    """``(vertices (V, 3), faces (F, 3))`` to draw ``scan`` with."""
+    """``(vertices (V, 3), faces (F, 3))`` to draw ``scan`` with; a cloud's splats are kept on the
+    scan for its next picture (the landmark views, then the report: 0.05-0.1 s each), until its
+    points or normals are replaced (turned over)."""
     if scan.is_mesh:
         return scan.points, scan.faces
+    kept = getattr(scan, "_splats", None)
+    if kept is not None and kept[0] is scan.points and kept[1] is scan.normals and kept[2] == max_points:
+        return kept[3]
+    out = _splats(scan, max_points)
+    scan._splats = (scan.points, scan.normals, max_points, out)
+    return out
+
+
+def _splats(scan: Scan, max_points: int) -> tuple[np.ndarray, np.ndarray]:
     pts = scan.points
     idx = np.arange(len(pts))
     voxel = 0.004
