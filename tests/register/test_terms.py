@@ -49,3 +49,15 @@ def test_laplacian_zero_for_constant_offsets_and_coupling_counts_them():
     rough = torch.zeros_like(const)
     rough[0, ::2] = 0.01
     assert laplacian_energy(rough, L).item() > 0.1
+
+
+def test_laplacian_gradient_is_two_lt_l_d():
+    # L = I - A / deg is not symmetric, so a backward through L instead of L^T is wrong
+    m = trimesh.creation.cone(0.3, 0.8, sections=9)           # uneven degrees
+    V = len(m.vertices)
+    L = uniform_laplacian(m.faces, V)
+    d = (0.01 * torch.randn(2, V, 3, generator=torch.Generator().manual_seed(0))).requires_grad_(True)
+    g, = torch.autograd.grad(laplacian_energy(d, L).sum(), d)
+    Ld = np.stack([L @ d[b].detach().numpy() for b in range(2)])
+    want = np.stack([2 * (L.T @ Ld[b]) for b in range(2)]) * 1e4 / V
+    assert np.allclose(g.numpy(), want, rtol=1e-4, atol=1e-6)
