@@ -90,7 +90,8 @@ def cli_seconds(path, kw, out) -> tuple[float, float]:
 
 def cli_versus(path, kw, folder, base_root, repeats: int) -> None:
     """Subject 0's ``smplify register`` processes of this checkout and of ``base_root``,
-    interleaved: CPU seconds (median), the wall split of ``result.json``, and the fits' gap."""
+    interleaved: CPU seconds (median), the wall split of ``result.json`` (``outside``: the
+    process's wall time beyond ``total``: start-up, imports, files, report), the fits' gap."""
     import json
     import statistics
 
@@ -103,9 +104,11 @@ def cli_versus(path, kw, folder, base_root, repeats: int) -> None:
     cpu, split, loads = {n: [] for n in cmds}, {n: [] for n in cmds}, []
     for r in range(repeats):
         for n in list(cmds)[r % 2:] + list(cmds)[: r % 2]:
-            _, err = bc.run(cmds[n])
+            wall, err = bc.run(cmds[n])
             cpu[n].append(bc.cpu_s(err))
-            split[n].append(json.loads((folder / f"vs_{n}" / "result.json").read_text())["timings"])
+            t = json.loads((folder / f"vs_{n}" / "result.json").read_text())["timings"]
+            # outside register_scan's own clock: start-up, imports, files and report
+            split[n].append({**t, "process": wall, "outside": wall - t["total"]})
             loads.append(os.getloadavg()[0])
     res = {n: json.loads((folder / f"vs_{n}" / "result.json").read_text()) for n in cmds}
     gap = max(float(np.abs(np.asarray(res["this"]["params"][k]) - np.asarray(res["base"]["params"][k])).max())
