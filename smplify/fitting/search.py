@@ -35,6 +35,7 @@ from smplify.fitting.init import initial_translation, oriented_rotvec
 from smplify.fitting.objective import PriorSet, build_priors
 from smplify.fitting.problem import FitProblem, interleave, prepare_problem
 from smplify.fitting.retrieval import corpus_bank, mean_pose, pose_inits, retrieve_starts
+from smplify.fitting.silhouette_rows import best_build
 from smplify.keypoints import Keypoints2D
 
 __all__ = ["Search", "Hypotheses", "Selection", "starts", "retrieval", "camera", "fit_stages", "early_stages",
@@ -344,6 +345,7 @@ def silhouette_stage(s: Search, h: Hypotheses) -> Hypotheses:
         with torch.no_grad():
             joints = s.body(*(sub.init[k] for k in ("pose", "shape", "global_orient", "transl"))).joints
         sub = sub.with_data(anchor_joints=joints)
+    sub = best_build(s.body, sub, lambda c: stage_energy(s.body, c, s.no_cam, s.priors, stages[0]))
     out = fit_batch(s.body, sub, s.no_cam, s.priors, stages=stages)
     s.timings["silhouette_stage"] = time.perf_counter() - t0
     params = {k: v.clone() for k, v in h.params.items()}

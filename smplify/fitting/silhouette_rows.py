@@ -34,7 +34,7 @@ from smplify.keypoints import Keypoints2D, PersonMask, get_layout
 __all__ = ["SilhouetteTarget", "mask_problem", "image_targets", "target_rows", "silhouette_rows",
            "silhouettes", "silhouette_on", "with_silhouette", "without_silhouette", "GRID", "MASK_SAMPLES",
            "SURFACE_SAMPLES", "COVER_SURFACE_SAMPLES", "MIN_MASK_PIXELS", "SILHOUETTE_WEIGHT", "SILHOUETTE_OPTIMIZE",
-           "SILHOUETTE_ITERS", "ANCHOR_WEIGHT"]
+           "SILHOUETTE_ITERS", "ANCHOR_WEIGHT", "BUILD_NAMES", "BUILD_VALUES", "build_candidates", "best_build"]
 
 #: Cells per side of the distance grid (a 300 px person's grid cells are about 3.5 px).
 GRID = 128
@@ -63,6 +63,13 @@ ANCHOR_WEIGHT = 1.0
 #: The parameter blocks the silhouette stage moves, and its iterations at most.
 SILHOUETTE_OPTIMIZE = ("pose", "shape", "global_orient", "transl")
 SILHOUETTE_ITERS = 30
+#: The shape parameters that make a body thicker at the same skeleton (anny's phenotypes), and the
+#: values the silhouette stage tries for each before it refits (:func:`build_candidates`): the
+#: term's gradient barely moves them (their blendshapes change the outline by a pixel or two,
+#: less than the mask's own errors), while clothed people are wider than the default body at
+#: every one of the annotated COCO people (docs/tuning.md, "Silhouette").
+BUILD_NAMES = ("muscle", "weight")
+BUILD_VALUES = (0.75, 1.0)
 #: A mask with fewer pixels above 0.5 than this is treated as empty.
 MIN_MASK_PIXELS = 50
 _MARGIN = 0.15      # the grid's margin around the person, in units of their box's longer side
@@ -230,6 +237,38 @@ def silhouettes(s, h):
 
 
 
+def build_candidates(body, shape: torch.Tensor) -> torch.Tensor:
+    """``(P * C, S)`` each of the ``P`` shapes ``shape (P, S)`` with every combination of its own
+    value and :data:`BUILD_VALUES` for each of :data:`BUILD_NAMES` (``C`` of them, its own shape
+    first); ``(P, S)`` unchanged for a body without those parameters."""
+    idx = [body.shape_names.index(n) for n in BUILD_NAMES if n in body.shape_names]
+    if not idx:
+        return shape
+    grid = torch.cartesian_prod(*[torch.tensor((float("nan"), *BUILD_VALUES), dtype=shape.dtype)] * len(idx))
+    grid = grid.view(-1, len(idx))                                             # (C, k), nan: own value
+    out = shape[:, None].repeat(1, len(grid), 1)                               # (P, C, S)
+    own = out[:, :, idx]
+    out[:, :, idx] = torch.where(torch.isnan(grid), own, grid.expand_as(own))
+    return out.reshape(-1, shape.shape[1])
+
+
+def best_build(body, prob, score):
+    """``prob`` (a :class:`~smplify.fitting.problem.FitProblem` of one unit per person) started
+    from the lowest-energy of its shape's :func:`build_candidates`, its other starting
+    parameters unchanged; ``score(candidates) -> (U,)`` their energies (the silhouette stage's
+    :func:`~smplify.fitting.core.stage_energy`, the term included: see
+    :class:`~smplify.fitting.terms.silhouette.Silhouette`)."""
+    P = prob.batch
+    shapes = build_candidates(body, prob.init["shape"])
+    C = shapes.shape[0] // P
+    if C == 1:
+        return prob
+    rows = torch.arange(P).repeat_interleave(C)
+    e = score(prob.take(rows, {**{k: v[rows] for k, v in prob.init.items()}, "shape": shapes}))
+    e = torch.where(torch.isfinite(e), e, torch.full_like(e, float("inf"))).view(P, C)
+    return prob.with_init({**prob.init, "shape": shapes[torch.arange(P) * C + e.argmin(1)]})
+
+
 def silhouette_on(cfg) -> bool:
     """Whether any stage of ``cfg`` (its search's or its silhouette stages) weights the silhouette term."""
     return any(st.weights.get("silhouette", 0.0) > 0 for st in (*cfg.stages, *cfg.silhouette_stages))
@@ -240,7 +279,8 @@ def with_silhouette(cfg, weight: float | None = None, optimize: tuple[str, ...] 
     search (:func:`smplify.fitting.search.silhouette_stage`): the last stage's weights, the joints
     anchored at :data:`ANCHOR_WEIGHT` and the silhouette term at ``weight`` (default
     :data:`SILHOUETTE_WEIGHT`), the parameter blocks ``optimize`` free (default
-    :data:`SILHOUETTE_OPTIMIZE`). People with a usable mask are then fitted to it too. Off by
+    :data:`SILHOUETTE_OPTIMIZE`), each person started from their best build
+    (:func:`best_build`). People with a usable mask are then fitted to it too. Off by
     default (docs/tuning.md, "Silhouette")."""
     w = SILHOUETTE_WEIGHT if weight is None else float(weight)
     last = cfg.stages[-1]
