@@ -1,4 +1,4 @@
-"""PLY (binary) with per-vertex colours and normals, through trimesh.
+"""PLY (binary) with per-vertex colours and normals (:mod:`smplify.io.ply_bytes`).
 
 Axes as :mod:`smplify.io.mesh_files` writes them (OpenCV camera axes, or y-up with ``world``).
 Colours are the image's, per vertex (``red green blue alpha`` uchar properties), which
@@ -22,14 +22,12 @@ __all__ = ["write_colored_ply"]
 def write_colored_ply(path: str | os.PathLike, vertices: np.ndarray, faces: np.ndarray, colors_rgb: np.ndarray,
                       *, world: bool = False) -> Path:
     """Write ``(V, 3)`` camera-space vertices, ``(F, 3)`` faces and ``(V, 3)`` uint8 RGB colours."""
-    import trimesh
-    from trimesh.exchange.ply import export_ply
+    from smplify.io.ply_bytes import ply_bytes
+    from smplify.render.scene import vertex_normals
 
     v = camera_to_world(vertices) if world else np.asarray(vertices, np.float32)
     c = np.asarray(colors_rgb, np.uint8)
     if c.shape != (len(v), 3):
         raise OutputError(f"cannot write {str(path)!r}: colours {c.shape} for {len(v)} vertices")
-    m = trimesh.Trimesh(vertices=np.asarray(v, np.float64), faces=np.asarray(faces, np.int64),
-                        vertex_colors=np.concatenate([c, np.full((len(c), 1), 255, np.uint8)], 1),
-                        process=False, validate=False)
-    return atomic_write_bytes(path, export_ply(m, encoding="binary", vertex_normal=True))
+    rgba = np.concatenate([c, np.full((len(c), 1), 255, np.uint8)], 1)
+    return atomic_write_bytes(path, ply_bytes(v, faces, vertex_normals(v, faces), rgba))

@@ -11,7 +11,7 @@ so the people open head-up in every glTF viewer, with unit vertex normals and a 
 person's colour.
 
 OBJ files carry positions, normals and faces (no colours, for the widest compatibility); PLY also
-carries the person's colour as vertex colours (through trimesh).
+carries the person's colour as vertex colours (:mod:`smplify.io.ply_bytes`).
 """
 
 from __future__ import annotations
@@ -68,16 +68,12 @@ def _mesh_bytes(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, su
                 color: tuple[float, float, float] | None) -> bytes:
     if suffix == ".obj":
         return _obj_bytes(np.asarray(vertices, np.float64), np.asarray(faces, np.int64), normals)
-    import trimesh
-    from trimesh.exchange.ply import export_ply
-
-    m = trimesh.Trimesh(vertices=np.asarray(vertices, np.float64), faces=np.asarray(faces, np.int64),
-                        process=False, validate=False)
-    if color is not None:
-        rgba = np.array([*(int(round(255 * c)) for c in color), 255], np.uint8)
-        m.visual.vertex_colors = np.tile(rgba, (len(m.vertices), 1))
     if suffix == ".ply":
-        return export_ply(m, encoding="binary", vertex_normal=True)
+        from smplify.io.ply_bytes import ply_bytes
+
+        rgb = (0.35, 0.55, 0.95) if color is None else color
+        rgba = np.tile(np.array([*(int(round(255 * c)) for c in rgb), 255], np.uint8), (len(vertices), 1))
+        return ply_bytes(vertices, faces, normals, rgba)
     raise ConfigError(f"unknown mesh format {suffix!r}: use one of {', '.join(MESH_SUFFIXES)}")
 
 

@@ -27,14 +27,13 @@ __all__ = ["write_colored_ply", "write_registration"]
 
 def write_colored_ply(path: Path, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None,
                       default=(0.35, 0.55, 0.95)) -> Path:
-    """Binary PLY with per-vertex colours (RGB in [0, 1]; ``None``: one colour)."""
-    import trimesh
-    from trimesh.exchange.ply import export_ply
+    """Binary PLY with normals and per-vertex colours (RGB in [0, 1]; ``None``: one colour)."""
+    from smplify.io.ply_bytes import ply_bytes
+    from smplify.render.scene import vertex_normals
 
-    m = trimesh.Trimesh(np.asarray(vertices, np.float64), np.asarray(faces, np.int64), process=False, validate=False)
     c = np.tile(np.asarray(default), (len(vertices), 1)) if colors is None else np.asarray(colors)
-    m.visual.vertex_colors = np.concatenate([np.round(255 * np.clip(c, 0, 1)), np.full((len(c), 1), 255)], 1).astype(np.uint8)
-    return atomic_write_bytes(path, export_ply(m, encoding="binary", vertex_normal=True))
+    rgba = np.concatenate([np.round(255 * np.clip(c, 0, 1)), np.full((len(c), 1), 255)], 1).astype(np.uint8)
+    return atomic_write_bytes(path, ply_bytes(vertices, faces, vertex_normals(vertices, faces), rgba))
 
 
 def write_registration(out_dir, result: RegistrationResult, scan: Scan, faces: np.ndarray, *,
