@@ -17,7 +17,10 @@
   barely moves them in a stage's iterations (a synthetic hand, 30 iterations: 25 degrees of
   finger error left, 17 after 200). The optimiser therefore sees ``raw = value / scale`` for
   them, with ``OptimizerConfig.finger_scale`` and ``face_unit_scale``; the body's variables
-  keep scale 1 (body-only fits are unchanged). One scale serves all face units: the face
+  keep scale 1 (body-only fits are unchanged). ``OptimizerConfig.shape_scale`` does the same for the
+  shape (1 for images; a scan registration raises it: a shape unit moves the surface a few
+  centimetres where a shoulder's radian moves it half a metre, and at scale 1 anny's local
+  proportions stayed within 0.1 of 0 on the scan benchmark's subjects, whose truth spans +-0.7). One scale serves all face units: the face
   prior's curvature (weight 1) outweighs their data's, so they differ little among themselves
   (a scale per unit from its largest vertex displacement, ``jawOpen`` 39 mm against
   ``browInnerUp`` 5 mm, fitted worse: synthetic faces at 1-1.5 m, r 0.60 against 0.66).
@@ -67,7 +70,7 @@ def sub_blocks(body) -> dict[str, tuple[tuple[str, torch.Tensor], ...]]:
 
 def block_scales(body, cfg) -> dict[str, torch.Tensor]:
     """Block name -> scale broadcasting against one problem's block (``pose``: ``(J-1, 1)``;
-    ``face_units``: ``(E,)``), only for blocks with a scale other than 1."""
+    ``shape``: ``(S,)``; ``face_units``: ``(E,)``), only for blocks with a scale other than 1."""
     oc = cfg.optimizer
     out = {}
     rows = hand_rows(body)
@@ -75,6 +78,8 @@ def block_scales(body, cfg) -> dict[str, torch.Tensor]:
         s = torch.ones(len(body.joint_names) - 1, 1)
         s[rows] = oc.finger_scale
         out["pose"] = s
+    if oc.shape_scale != 1.0:
+        out["shape"] = torch.full((len(body.shape_names),), float(oc.shape_scale))
     if getattr(body, "face_unit_names", None) and oc.face_unit_scale != 1.0:
         out["face_units"] = torch.full((len(body.face_unit_names),), float(oc.face_unit_scale))
     return out

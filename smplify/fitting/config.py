@@ -281,6 +281,8 @@ class OptimizerConfig:
             face units in these units (a diagonal preconditioner,
             :mod:`smplify.fitting.blocks`): their keypoints move far less per unit
             than the body's do.
+        shape_scale: the same for the shape (1: image fits; scan registration sets its own,
+            :class:`smplify.register.config.RegisterConfig`).
     """
 
     history: int = 10
@@ -293,11 +295,12 @@ class OptimizerConfig:
     polish_iters: int = 0  # bench_fit_speed.py (the 1 s target); smplify --converge: 100
     finger_scale: float = 10.0
     face_unit_scale: float = 10.0
+    shape_scale: float = 1.0
 
     def __post_init__(self) -> None:
-        if not (self.finger_scale > 0 and self.face_unit_scale > 0):
-            raise ConfigError(f"finger_scale={self.finger_scale} and face_unit_scale={self.face_unit_scale} "
-                              "must be > 0")
+        if not (self.finger_scale > 0 and self.face_unit_scale > 0 and self.shape_scale > 0):
+            raise ConfigError(f"finger_scale={self.finger_scale}, face_unit_scale={self.face_unit_scale} and "
+                              f"shape_scale={self.shape_scale} must be > 0")
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,10 @@ class ScanStage:
             against those outside it, in the model-to-scan term. Below 1 the body is fitted under
             the clothes (once it is close: far from the scan every point is "outside"); 1 and 1
             give a symmetric fit, which puts the body at the clothes' surface.
+        face_landmarks: weight of the face landmarks (BlazePose's 11 head points) against the
+            body's. Below 1 once the facing is settled: the triangulated face points sit 4-7 cm
+            (median) from the body's own, the body's 2.5-3.5 (docs/tuning.md), and at full weight
+            they turn the head away from the scan's.
         keep: hypotheses kept after the stage (lowest energy), 0 = all.
         weights: term name -> weight.
     """
@@ -57,10 +61,13 @@ class ScanStage:
     model_points: int = 0
     outside_weight: float = 1.0
     inside_weight: float = 1.0
+    face_landmarks: float = 1.0
 
     def __post_init__(self) -> None:
         if isinstance(self.weights, dict):
             object.__setattr__(self, "weights", tuple(self.weights.items()))
+        if not 0 <= self.face_landmarks <= 1:
+            raise ConfigError(f"stage {self.name!r}: face_landmarks must be in [0, 1], got {self.face_landmarks}")
         for n in ("outside_weight", "inside_weight"):
             if not 0 < getattr(self, n) <= 1:
                 raise ConfigError(f"stage {self.name!r}: {n} must be in (0, 1], got {getattr(self, n)}")
@@ -93,14 +100,17 @@ def default_stages() -> tuple[ScanStage, ...]:
     evaluation (on half the samples: the choice of start needs no more), the best one down to 1 cm, fitted under the clothes at the end.
     The 5 cm stage is the long one: it is where the arms and hands reach the scan (at 2 cm and
     under, a limb a few centimetres off no longer feels it), and it was still descending after 20
-    and 40 iterations."""
+    and 40 iterations. After the orient stage the face landmarks weigh 0.2: the facing is
+    settled, and the triangulated face points are too far from the body's to place the head."""
     return (
         ScanStage("orient", _BODY, sigma_cm=10.0, rounds=1, iters=15, keep=1, weights=_w(0.5, 0.1, 1.0), live=True,
                   points=1500, model_points=1200),
-        ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=1, iters=60, weights=_w(0.3, 0.1, 1.0), live=True),
-        ScanStage("body", _BODY, sigma_cm=2.0, rounds=1, iters=25, weights=_w(0.1, 0.05, 0.5), live=True),
+        ScanStage("coarse", _BODY, sigma_cm=5.0, rounds=1, iters=60, weights=_w(0.3, 0.1, 1.0), live=True,
+                  face_landmarks=0.2),
+        ScanStage("body", _BODY, sigma_cm=2.0, rounds=1, iters=25, weights=_w(0.1, 0.05, 0.5), live=True,
+                  face_landmarks=0.2),
         ScanStage("fine", _BODY, sigma_cm=1.0, rounds=1, iters=30, weights=_w(0.02, 0.03, 0.3), live=True,
-                  outside_weight=0.2, inside_weight=0.2),
+                  outside_weight=0.2, inside_weight=0.2, face_landmarks=0.2),
     )
 
 
@@ -131,7 +141,8 @@ class RegisterConfig:
             better variants kept; ``()`` turns the search off.
         fit_points, dense_points: scan samples of the scan-to-model and model-to-scan terms.
         model_points: model vertices of the model-to-scan term.
-        optimizer: the L-BFGS settings of the body stages.
+        optimizer: the L-BFGS settings of the body stages; the shape moves in units of
+            ``shape_scale`` (:mod:`smplify.fitting.blocks`): at 1 the local proportions barely left 0.
         landmark_stages, stages, detail_stages: the schedule (:mod:`smplify.register.search`).
         priors: which priors (the gravity and capsule priors are for images and stay off).
         not_a_person_frac: a fit leaving more than this fraction of the scan over
@@ -158,7 +169,7 @@ class RegisterConfig:
     dense_points: int = 12000
     model_points: int = 2500
     optimizer: OptimizerConfig = dataclasses.field(
-        default_factory=lambda: OptimizerConfig(ftol=1e-5, max_step=0.05, min_iters=3, ftol_iters=2))
+        default_factory=lambda: OptimizerConfig(ftol=1e-5, max_step=0.05, min_iters=3, ftol_iters=2, shape_scale=4.0))
     landmark_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_landmark_stages)
     stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_stages)
     detail_stages: tuple[ScanStage, ...] = dataclasses.field(default_factory=default_detail_stages)

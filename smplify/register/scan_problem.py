@@ -19,6 +19,8 @@ __all__ = ["LANDMARK_LAYOUT", "frame_rows", "scan_problem", "with_round"]
 
 #: the layout of 3D landmarks (the bundled detector's, so automatic landmarks need no mapping)
 LANDMARK_LAYOUT = "blazepose33"
+#: its face points (nose, eyes, ears, mouth), weighted by ``ScanStage.face_landmarks``
+FACE_LANDMARKS = slice(0, 11)
 
 
 def _pad(arrays: Sequence[np.ndarray], repeat: bool) -> tuple[torch.Tensor, torch.Tensor]:
@@ -63,7 +65,7 @@ def frame_rows(samples: Sequence, viewpoints: Sequence, landmarks: Sequence | No
             if x is not None:
                 lm[t] = torch.as_tensor(x.points, dtype=torch.float32)
                 lw[t] = torch.as_tensor(x.weight, dtype=torch.float32)
-        rows |= {"scan_landmarks": lm, "scan_landmark_weight": lw}
+        rows |= {"scan_landmarks": lm, "scan_landmark_weight": lw, "scan_landmark_base": lw.clone()}
     return rows
 
 
@@ -84,13 +86,18 @@ def scan_problem(rows: dict, init: dict, frames: int = 1) -> FitProblem:
 
 def with_round(prob: FitProblem, stage) -> FitProblem:
     """``prob`` with the round rows of the scan ``stage`` (:class:`~smplify.register.config.ScanStage`):
-    its Geman-McClure scale, side weights and whether correspondences are found once or at
-    every evaluation."""
+    its Geman-McClure scale, side weights, face landmark weight and whether correspondences are
+    found once or at every evaluation."""
     B = prob.batch
     N, M = prob.data["scan_points"].shape[1], prob.data["scan_model_index"].shape[1]
     n = min(stage.points, N) if stage.points > 0 else N
     m = min(stage.model_points, M) if stage.model_points > 0 else M
-    return prob.with_data(scan_sigma_cm=torch.full((B,), float(stage.sigma_cm)),
+    extra = {}
+    if "scan_landmark_base" in prob.data:
+        w = prob.data["scan_landmark_base"].clone()
+        w[:, FACE_LANDMARKS] *= float(stage.face_landmarks)
+        extra["scan_landmark_weight"] = w
+    return prob.with_data(**extra, scan_sigma_cm=torch.full((B,), float(stage.sigma_cm)),
                           scan_point_count=torch.full((B,), n), scan_model_count=torch.full((B,), m),
                           scan_live=torch.full((B,), bool(stage.live)),
                           scan_outside_weight=torch.full((B,), float(stage.outside_weight)),
