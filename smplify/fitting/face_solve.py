@@ -23,6 +23,17 @@ shape followed the face, the hands moved off their points (median 8.9 px against
 and the body's PA-MPJPE rose 0.8 mm. The head rows' ridge is the stronger: with the units' the
 neck took up the face's error. Units outside ``[0, 1]`` are clamped and those held at a wall
 leave the solve.
+
+Why the face's own shape offset (``identity_ridge``, in the last solve, where the shape is held):
+anny's shape is one for the body and the face, so a body fitted to its points draws the face
+with proportions a little off, and the units take the difference up (synthetic faces at 1-1.5 m:
+r 0.80 on the fitter's body, 0.89 on the true one; neither the true shape nor the true head
+alone closes the gap, the fitted body is consistent only as a whole). The units are solved with
+a shape offset that moves the face points alone (the shape's columns of the Jacobian, on the
+face points; a ridge on its value) and is then dropped: the body keeps its shape, and the face
+points fit less tightly (median 3.7 px against 0.8 of a 200 px face) for units nearer the truth
+(r 0.86-0.87 against 0.80-0.81, ``bench_fit_hands_face.py``). Only on faces of
+``identity_min_px`` and more: on smaller ones the points' fit is all there is to have.
 """
 
 from __future__ import annotations
@@ -66,6 +77,15 @@ def _free_shape(body, prob, cfg) -> list[int]:
     return [i for i, n in enumerate(body.shape_names) if n not in held]
 
 
+def _extent(target: torch.Tensor, face: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` the larger side in px of the box of each problem's face points (``target (B, K, 2)``
+    px, ``face (B, K)`` bool; 0 without face points)."""
+    inf = torch.tensor(float("inf"))
+    lo = torch.where(face[..., None], target, inf).amin(1)
+    hi = torch.where(face[..., None], target, -inf).amax(1)
+    return torch.where(face.any(1), (hi - lo).amax(-1), torch.zeros(()))
+
+
 def _step(A, g, u, nh: int, diag):
     """``(B, n)`` Gauss-Newton step ``-(A + diag)^-1 g``; a unit (variables ``nh : nh + E``, now
     ``u``) at a wall that the step pushes further out leaves the solve (clamped after)."""
@@ -84,7 +104,8 @@ def _step(A, g, u, nh: int, diag):
 
 
 def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge: float = 1.0,
-               head_ridge: float = 30.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES) -> dict:
+               head_ridge: float = 30.0, shape_ridge: float | None = 100.0, bones: tuple[str, ...] = HEAD_BONES,
+               identity_ridge: float | None = None, identity_min_px: float = 0.0) -> dict:
     """``prob.init`` with ``face_units``, the head rows of ``pose`` and ``shape`` refitted (see the
     module doc).
 
@@ -102,6 +123,9 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
             10: 33.2 against 33.9 mm at 2-3 m, face r 0.62 / 0.64, bench_fit_hands_face.py).
         shape_ridge: the same per shape value^2; ``None``: the shape held.
         bones: the head bones solved (of :data:`~smplify.fitting.blocks.HEAD_BONES`; ``()``: none).
+        identity_ridge: the face's own shape offset's ridge, px^2 per shape value^2 per face
+            point; ``None``: none.
+        identity_min_px: the offset only for problems whose face points span this many px.
     Returns:
         the parameters, ``prob.init``'s with ``pose``, ``face_units`` and ``shape`` replaced.
     """
@@ -113,11 +137,17 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
     names = list(body.joint_names[1:])
     rows = [r for r in head_rows(body) if names[r] in bones]
     units = torch.nonzero(free_units).flatten()
-    shapes = _free_shape(body, prob, cfg) if shape_ridge is not None else []
-    nh, nu, ns = 3 * len(rows), len(units), len(shapes)
-    eps = torch.cat([torch.full((nh,), _EPS_HEAD), torch.full((nu,), _EPS_UNIT), torch.full((ns,), _EPS_SHAPE)])
+    # the face's own shape offset only for faces of identity_min_px and more (their extent in the image)
+    big = _extent(d["target"], face) >= identity_min_px  # (B,)
+    if not bool(big.any()):
+        identity_ridge = None
+    fd = _free_shape(body, prob, cfg) if shape_ridge is not None or identity_ridge is not None else []
+    shapes = fd if shape_ridge is not None else []
+    nh, nu, ns, nf = 3 * len(rows), len(units), len(shapes), len(fd)
+    ni = nf if identity_ridge is not None else 0
+    eps = torch.cat([torch.full((nh,), _EPS_HEAD), torch.full((nu,), _EPS_UNIT), torch.full((nf,), _EPS_SHAPE)])
     diag = torch.cat([torch.full((nh,), float(head_ridge)), torch.full((nu,), float(ridge)),
-                      torch.full((ns,), float(shape_ridge or 0.0))])
+                      torch.full((ns,), float(shape_ridge or 0.0)), torch.zeros(ni)])
     n_face = face.sum(-1).clamp_min(1).float().view(-1, 1)
     # every point as the reprojection term weighs it (the face's n points count as
     # data.face_points), per face point; the body's and hands' tie the shape to them
@@ -126,18 +156,36 @@ def solve_face(body, prob, cfg, free_units: torch.Tensor, iters: int = 4, ridge:
     base = d["conf"] * torch.where(face, 1.0, n_face / cfg.data.face_points) * (d["conf"] > 0)
     if not ns:
         base = base * face  # without the shape, only the face points see the unknowns' steps
+    B = face.shape[0]
+    delta = d["target"].new_zeros(B, ni)  # the face's own shape offset: a nuisance, never applied to the body
+    fm = (face & big[:, None])[:, None, :, None].float()
+    Jsh = None
     with torch.no_grad():
         for _ in range(iters):
-            uv = _pixels(body, params, rows, units, shapes, torch.diag(eps), prob.layout, d["K"])
+            # with the shape held its columns (the offset's) are taken once: they change little
+            cols = fd if ns or Jsh is None else []
+            n = nh + nu + len(cols)
+            uv = _pixels(body, params, rows, units, cols, torch.diag(eps[:n]), prob.layout, d["K"])
             r = uv[:, 0] - d["target"]  # (B, K, 2)
-            J = (uv[:, 1:] - uv[:, :1]) / eps.view(1, -1, 1, 1)  # (B, n, K, 2)
+            J = (uv[:, 1:] - uv[:, :1]) / eps[:n].view(1, -1, 1, 1)  # (B, n, K, 2)
+            if cols:
+                Jsh = J[:, nh + nu:]
+            if ni:
+                r = r + torch.einsum("bs,bskc->bkc", delta, Jsh * fm)
+                J = torch.cat([J[:, :nh + nu + ns], Jsh * fm], 1)
+            else:
+                J = J[:, :nh + nu + ns]
             w = base * (sigma ** 2 / (sigma ** 2 + (r ** 2).sum(-1))) ** 2  # Geman-McClure IRLS weight
             Jw = J * w[:, None, :, None]
             A = torch.einsum("bikc,bjkc->bij", Jw, J) / n_face[..., None]
             g = torch.einsum("bikc,bkc->bi", Jw, r) / n_face
             u = params["face_units"][:, units]
+            if ni:  # the offset's ridge is on its value (a prior), the others' on their steps
+                A[:, nh + nu + ns:, nh + nu + ns:] += identity_ridge * torch.eye(ni)
+                g[:, nh + nu + ns:] += identity_ridge * delta
             step = _step(A, g, u, nh, diag)
             params["pose"][:, rows] += step[:, :nh].view(-1, len(rows), 3)
             params["face_units"][:, units] = (u + step[:, nh:nh + nu]).clamp(0.0, 1.0)
-            params["shape"][:, shapes] += step[:, nh + nu:]
+            params["shape"][:, shapes] += step[:, nh + nu:nh + nu + ns]
+            delta = delta + step[:, nh + nu + ns:]
     return params
