@@ -105,6 +105,19 @@ class HandPrior(torch.nn.Module):
         self.register_buffer("hinge_mask", hinge, persistent=False)
         self.joint_names = tuple(names)
 
+    def curled(self, pose: torch.Tensor, flex_deg: float) -> torch.Tensor:
+        """``pose`` ``(B, J-1, 3)`` with ``flex_deg`` of flexion at every finger MCP and PIP and the
+        thumb's MCP and IP, the DIPs at :data:`DIP_PIP_RATIO` of it; the other axes of those bones,
+        and the palm and the thumb's CMC, as ``pose`` has them."""
+        kinds = [LIMITS_DEG[n] for n in self.joint_names]
+        f = torch.tensor([1.0 if k in (_FINGER_MCP, _HINGE_PIP, _THUMB_MCP, _THUMB_IP) else
+                          DIP_PIP_RATIO if k == _HINGE_DIP else 0.0 for k in kinds], dtype=pose.dtype)
+        local = self.local(pose)
+        local[..., 0] = torch.where(f > 0, f * math.radians(flex_deg), local[..., 0])
+        out = pose.clone()
+        out[:, self.rows] = (self.frames_t.transpose(-1, -2).to(pose.dtype) @ local.unsqueeze(-1)).squeeze(-1)
+        return out
+
     def local(self, pose: torch.Tensor) -> torch.Tensor:
         """``(B, N, 3)`` the finger bones' rotations in their own axes (flexion, twist, abduction)."""
         p = pose.index_select(1, self.rows)

@@ -385,6 +385,11 @@ class FitConfig:
             default).
         hands_face_keep: each person's hypotheses (of lowest energy at the end of the body's
             search) that go on to those stages; of them, the one of lowest body energy wins.
+        finger_start_deg: in SMPLify-X mode, the flexion the fingers of a hand with points start
+            the hands stage from (:meth:`smplify.priors.hand_prior.HandPrior.curled`; 0: flat).
+            Flat is where a finger bent towards the palm and one bent away project alike, and
+            flexed fingers were fitted bent backwards (n=24, seeds 0-2, 2-3 / 1-1.5 m: finger
+            error 8.8-9.4 / 7.6-8.5 deg against 11.2-13.4 / 9.9-15.5 flat).
         face_solve_iters: after each of those stages, Gauss-Newton steps on the face units, the
             head's rows and the shape, the rest of the body held (:mod:`smplify.fitting.face_solve`;
             0: none).
@@ -422,6 +427,7 @@ class FitConfig:
     hands_face_model: str = "auto"
     hands_face_stages: tuple[StageConfig, ...] = HANDS_FACE_STAGES
     hands_face_keep: int = 1
+    finger_start_deg: float = 25.0  # bench_fit_hands_face.py; docs/tuning.md, hands and face
     face_solve_iters: int = 4  # bench_fit_hands_face.py; smplify.fitting.face_solve
     face_solve_shape: bool = True  # docs/tuning.md, hands and face
     face_identity_ridge: float | None = 1.0  # smplify.fitting.face_solve

@@ -213,6 +213,37 @@ def switch(s: Search, h: Hypotheses, p: HandsFacePlan, priors: PriorSet | None =
     return s2, dataclasses.replace(h, problem=prob)  # energy: the body search's until a stage runs
 
 
+def _curl_fingers(p: HandsFacePlan, h: Hypotheses, cfg) -> Hypotheses:
+    """``h`` with the fingers of each hand that has :data:`MIN_POINTS` usable points curled by
+    ``cfg.finger_start_deg`` (:meth:`smplify.priors.hand_prior.HandPrior.curled`); a hand without
+    them keeps the pose the body's search gave it (nothing would move it)."""
+    from smplify.fitting.terms.hand_prior import has_fingers
+
+    if not cfg.finger_start_deg or 1 not in p.classes or not has_fingers(p.body):
+        return h
+    cache = per_model(p.body)
+    key = ("finger_sides", p.layout)
+    if key not in cache:
+        from smplify.priors.hand_prior import HandPrior
+
+        prior = HandPrior(p.body)
+        joints = get_layout(p.layout).joints
+        cls = part_classes(joints)
+        sides = [(prior.rows[torch.tensor([n in bones for n in prior.joint_names])],
+                  torch.tensor([c == 1 and n.startswith(side) for c, n in zip(cls, joints)]))
+                 for side, bones in p.body.hand_joint_names.items()]
+        cache[key] = prior, sides
+    prior, sides = cache[key]
+    pose = h.params["pose"]
+    curled = prior.curled(pose, cfg.finger_start_deg)
+    out = pose.clone()
+    conf = h.problem.data["conf"]
+    for rows, kp in sides:
+        who = torch.nonzero((conf[:, kp] > 0).sum(1) >= MIN_POINTS).flatten()
+        out[who[:, None], rows[None]] = curled[who[:, None], rows[None]]
+    return dataclasses.replace(h, problem=h.problem.with_init({**h.params, "pose": out}))
+
+
 def _solve_face(s: Search, h: Hypotheses, p: HandsFacePlan, shape: bool) -> Hypotheses:
     """``h`` with its face units, head rows and (``shape``) shape solved on the face points
     (:func:`smplify.fitting.face_solve.solve_face`, ``FitConfig.face_solve_iters`` steps), the
@@ -263,7 +294,11 @@ def fit_selected_hands_face(body, p: HandsFacePlan, people: Sequence[Keypoints2D
     # the face solved after each stage: the next starts from it. The shape is freed only in the
     # solves a stage follows, so that the body's stage fits the body to it (freed in the last
     # too, 2-3 m: body PA-MPJPE 34.1 against 33.2 mm; docs/tuning.md, hands and face)
+    # the fingers start curled: flat, they sit where bending towards the palm and away from it
+    # project alike, and a flexed finger was fitted bent backwards (docs/tuning.md)
     stages = cfg.hands_face_stages
+    if stages:
+        h = _curl_fingers(p, h, cfg)
     for i, stage in enumerate(stages):
         h = _solve_face(s2, search.fit_stages(s2, h, (stage,)), p, cfg.face_solve_shape and i < len(stages) - 1)
     if not stages:

@@ -103,6 +103,7 @@ def run(args) -> None:
     cfg = apply_overrides(FitConfig(), args.set)
     bl = body_layout(anny, args.layout)
     cls = part_classes(get_layout(args.layout).joints)
+    fit_rest = []
     fit_pose, fit_fu, pa, pa_body, e_hand, e_face, t_full, t_body = [], [], [], [], [], [], [], []
     face_px = [np.ptp(sc["xy"][i][cls == 2], axis=0).max() for i in range(args.n)] if (cls == 2).any() else [np.nan]
     models = set()
@@ -130,6 +131,7 @@ def run(args) -> None:
             pose = np.zeros((hf.num_pose_joints, 3), np.float32)
             pose[:len(p.pose)] = p.pose
             fit_pose.append(pose)
+            fit_rest.append((p.shape, p.global_orient, p.transl))
             fit_fu.append(p.face_units if p.face_units is not None else np.zeros(len(hf.face_unit_names)))
             d = np.linalg.norm(p.keypoints2d_fit - sc["xy"][i], axis=-1)
             e_hand.append(np.median(d[cls == 1]) if (cls == 1).any() else np.nan)
@@ -142,6 +144,11 @@ def run(args) -> None:
     flat = finger_error_deg(prior, torch.zeros_like(pose), sc["pose"])
     rs = face_r(hf, fu, sc["face_units"])
     ratio = statistics.median(a / b for a, b in zip(t_full, t_body))
+    if args.dump:
+        np.savez(args.dump, fit_pose=pose.numpy(), true_pose=sc["pose"].numpy(), orient=sc["orient"].numpy(),
+                 transl=sc["transl"].numpy(), shape=sc["shape"].numpy(), xy=sc["xy"],
+                 fit_shape=np.stack([r[0] for r in fit_rest]), fit_orient=np.stack([r[1] for r in fit_rest]),
+                 fit_transl=np.stack([r[2] for r in fit_rest]), K=np.stack([c.K_tensor().numpy() for c in sc["cams"]]), valid=sc["valid"], pa=np.array(pa))
     print(f"{args.n} people, {args.layout}, noise {args.noise} px, {args.dist[0]}-{args.dist[1]} m; "
           f"fitted by {', '.join(sorted(models))}; settings {args.set or 'default'}")
     print(f"face size (larger side of its points' box), median {np.median(face_px):.0f} px "
@@ -165,6 +172,8 @@ def main(argv=None) -> int:
                     help="camera distance range, metres (lo,hi)")
     ap.add_argument("--layout", default="blazepose33_hands_face468")
     ap.add_argument("--skip-body", action="store_true", help="fit only body+hands+face (no body-only figures)")
+    ap.add_argument("--dump", default=None, metavar="NPZ",
+                    help="save the fitted and true poses per person (for per-joint analysis)")
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override (both fits)")
     run(ap.parse_args(argv))

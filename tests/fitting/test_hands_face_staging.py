@@ -213,3 +213,29 @@ def test_the_shape_is_solved_only_where_a_body_stage_follows(bodies, monkeypatch
     ridges.clear()
     fit_people(hf, [kp], cam, cfg.replace(face_solve_shape=False))
     assert ridges and all(r is None for r in ridges)
+
+
+def test_the_hands_stage_starts_from_curled_fingers_where_a_hand_has_points(bodies, monkeypatch):
+    """FitConfig.finger_start_deg: the hands stage starts each hand with points curled (flat,
+    a finger bends towards the palm or away from it alike in 2D, and the fit took the backward
+    bend); a hand without points keeps what the body's search gave it (nothing would move it)."""
+    import smplify.fitting.hands_face as hfm
+
+    _, hf = bodies
+    prior, _, _, cam, kp = _scene(hf)
+    names = _joints(kp.layout)
+    conf = kp.conf.copy()
+    conf[[i for i, n in enumerate(names) if n.startswith("left") and part_classes([n])[0] == 1]] = 0.0
+    kp = Keypoints2D(kp.layout, kp.xy, conf)
+    starts, fit_stages = [], hfm.search.fit_stages
+    monkeypatch.setattr(hfm.search, "fit_stages",
+                        lambda s, h, *a: (s.body is hf and starts.append(h.params["pose"].clone())) or fit_stages(s, h, *a))
+    cfg = apply_overrides(FitConfig(), FAST).replace(finger_start_deg=20.0)
+    res = fit_people(hf, [kp], cam, cfg)
+    flex = torch.rad2deg(prior.local(starts[0]))[0, :, 0]
+    right = [i for i, n in enumerate(prior.joint_names) if n in hf.hand_joint_names["right"] and "-2." in n]
+    left = [i for i, n in enumerate(prior.joint_names) if n in hf.hand_joint_names["left"]]
+    assert len(right) == 5 and flex[right].tolist() == pytest.approx([20.0] * len(right), abs=1e-3)
+    new = [i for i in left if prior.rows[i] >= 30]  # the bones the body's search does not have
+    assert flex[new].abs().max().item() < 1e-6
+    assert np.abs(res.people[0].pose[prior.rows[new]]).max() < 0.02  # radians; curled: 0.35

@@ -99,3 +99,24 @@ def test_hinge_pulls_twist_and_hinge_abduction_not_flexion(model, prior):
     assert prior.hinge(local_pose("finger3-1.L", 2, 5.0)).item() == pytest.approx(0.0, abs=1e-10)  # MCP spreads
     pose = local_pose("finger3-2.L", 1, 5.0)
     assert prior(pose, 1.0, 1.0, 2.0).item() == pytest.approx(prior(pose).item() + 2 * r5, rel=1e-3)
+
+
+def test_curled_hand_is_a_flexion_inside_the_limits(model, prior):
+    """:meth:`HandPrior.curled` (the hands stage's start): the finger MCPs and PIPs and the thumb's
+    MCP and IP at the given flexion, the DIPs at 2/3 of it; from rest, no limit, coupling or
+    hinge energy."""
+    pose = prior.curled(torch.zeros(1, model.num_pose_joints, 3), 20.0)
+    local = torch.rad2deg(prior.local(pose))[0]
+    names = prior.joint_names
+    for bone, want in (("finger3-1.L", 20.0), ("finger3-2.R", 20.0), ("finger3-3.L", 20.0 * DIP_PIP_RATIO),
+                       ("finger1-2.R", 20.0), ("finger1-3.L", 20.0), ("LThumb", 0.0), ("RightFingerBase", 0.0)):
+        assert local[names.index(bone), 0].item() == pytest.approx(want, abs=1e-3), bone
+    assert local[:, 1:].abs().max().item() < 1e-3
+    assert prior(pose, 1.0, 1.0, 1.0).item() == pytest.approx(0.0, abs=1e-8)
+    # the palm, the thumb's CMC and the curled bones' other axes keep the pose they are given
+    start = _flex(model, prior, "LThumb", 10.0)
+    i = prior.joint_names.index("finger3-1.L")
+    start[0, prior.rows[i]] = prior.frames_t[i].T @ torch.tensor([0.0, 0.0, math.radians(15)])
+    local = torch.rad2deg(prior.local(prior.curled(start, 20.0)))[0]
+    assert local[names.index("LThumb"), 0].item() == pytest.approx(10.0, abs=1e-3)
+    assert local[i].tolist() == pytest.approx([20.0, 0.0, 15.0], abs=1e-3)
