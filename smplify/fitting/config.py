@@ -117,7 +117,7 @@ HANDS_FACE_STAGES: tuple[StageConfig, ...] = (
                                        "face_prior": 1.0},
                 hands=1.0, face=1.0, optimize=("hand_pose", "head_pose", "face_units"), max_iters=40, ftol=1e-5),
     StageConfig("whole_body", weights={"capsules": 0.1, "gravity": 1.0, "hand_prior": 10.0, "face_prior": 1.0},
-                hands=1.0, face=1.0, max_iters=30),
+                hands=1.0, face=1.0, max_iters=26),  # 26: what curled fingers add (docs/tuning.md)
 )
 
 
