@@ -1,7 +1,7 @@
 """SMPLify-X mode through the real fitter on synthetic anny: fingers, face units, body, time.
 
     python tests/benchmarks/bench_fit_hands_face.py [--n 24] [--noise 1.5] [--dist 2,3]
-        [--layout blazepose33_hands_face468] [--set PATH=VALUE ...] [--skip-body]
+        [--layout blazepose33_hands_face468] [--set PATH=VALUE ...] [--skip-body] [--dump NPZ]
 
 Scenes: test-split corpus body poses, random adult shapes (``bench_fit_synthetic``), finger
 poses and face units as ``bench_hands_face`` draws them (fingers within the hand prior's
@@ -21,7 +21,9 @@ Prints: finger joint angle error (geodesic, the 30 finger joints of both hands, 
 joints and people, degrees) against the truth and against flat fingers (what a body-only fit
 has); the face's size in px; face-unit Pearson r per visible unit (over the people) and their mean; body PA-MPJPE of
 both fits (``coco17_feet`` points, mm); the 2D error of the hand and face points (median px);
-seconds per fit of each and their median ratio (pairs fitted back to back).
+seconds per fit of each and their median ratio (pairs fitted back to back). ``--dump``: the
+fitted and true poses, shapes, orientations, translations and cameras per person, for per-joint
+and per-person analysis (docs/tuning.md, hands and face).
 """
 
 from __future__ import annotations
