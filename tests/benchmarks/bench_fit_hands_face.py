@@ -1,7 +1,7 @@
 """SMPLify-X mode through the real fitter on synthetic anny: fingers, face units, body, time.
 
     python tests/benchmarks/bench_fit_hands_face.py [--n 24] [--noise 1.5] [--dist 2,3]
-        [--layout blazepose33_hands_face468] [--set PATH=VALUE ...] [--skip-body]
+        [--layout blazepose33_hands_face468] [--set PATH=VALUE ...] [--skip-body] [--dump NPZ]
 
 Scenes: test-split corpus body poses, random adult shapes (``bench_fit_synthetic``), finger
 poses and face units as ``bench_hands_face`` draws them (fingers within the hand prior's
@@ -21,7 +21,9 @@ Prints: finger joint angle error (geodesic, the 30 finger joints of both hands, 
 joints and people, degrees) against the truth and against flat fingers (what a body-only fit
 has); the face's size in px; face-unit Pearson r per visible unit (over the people) and their mean; body PA-MPJPE of
 both fits (``coco17_feet`` points, mm); the 2D error of the hand and face points (median px);
-seconds per fit of each and their median ratio (pairs fitted back to back).
+seconds per fit of each and their median ratio (pairs fitted back to back). ``--dump``: the
+fitted and true poses, shapes, orientations, translations and cameras per person, for per-joint
+and per-person analysis (docs/tuning.md, hands and face).
 """
 
 from __future__ import annotations
@@ -103,6 +105,7 @@ def run(args) -> None:
     cfg = apply_overrides(FitConfig(), args.set)
     bl = body_layout(anny, args.layout)
     cls = part_classes(get_layout(args.layout).joints)
+    fit_rest = []
     fit_pose, fit_fu, pa, pa_body, e_hand, e_face, t_full, t_body = [], [], [], [], [], [], [], []
     face_px = [np.ptp(sc["xy"][i][cls == 2], axis=0).max() for i in range(args.n)] if (cls == 2).any() else [np.nan]
     models = set()
@@ -130,6 +133,7 @@ def run(args) -> None:
             pose = np.zeros((hf.num_pose_joints, 3), np.float32)
             pose[:len(p.pose)] = p.pose
             fit_pose.append(pose)
+            fit_rest.append((p.shape, p.global_orient, p.transl))
             fit_fu.append(p.face_units if p.face_units is not None else np.zeros(len(hf.face_unit_names)))
             d = np.linalg.norm(p.keypoints2d_fit - sc["xy"][i], axis=-1)
             e_hand.append(np.median(d[cls == 1]) if (cls == 1).any() else np.nan)
@@ -142,6 +146,11 @@ def run(args) -> None:
     flat = finger_error_deg(prior, torch.zeros_like(pose), sc["pose"])
     rs = face_r(hf, fu, sc["face_units"])
     ratio = statistics.median(a / b for a, b in zip(t_full, t_body))
+    if args.dump:
+        np.savez(args.dump, fit_pose=pose.numpy(), true_pose=sc["pose"].numpy(), orient=sc["orient"].numpy(),
+                 transl=sc["transl"].numpy(), shape=sc["shape"].numpy(), xy=sc["xy"],
+                 fit_shape=np.stack([r[0] for r in fit_rest]), fit_orient=np.stack([r[1] for r in fit_rest]),
+                 fit_transl=np.stack([r[2] for r in fit_rest]), K=np.stack([c.K_tensor().numpy() for c in sc["cams"]]), valid=sc["valid"], pa=np.array(pa))
     print(f"{args.n} people, {args.layout}, noise {args.noise} px, {args.dist[0]}-{args.dist[1]} m; "
           f"fitted by {', '.join(sorted(models))}; settings {args.set or 'default'}")
     print(f"face size (larger side of its points' box), median {np.median(face_px):.0f} px "
@@ -165,6 +174,8 @@ def main(argv=None) -> int:
                     help="camera distance range, metres (lo,hi)")
     ap.add_argument("--layout", default="blazepose33_hands_face468")
     ap.add_argument("--skip-body", action="store_true", help="fit only body+hands+face (no body-only figures)")
+    ap.add_argument("--dump", default=None, metavar="NPZ",
+                    help="save the fitted and true poses per person (for per-joint analysis)")
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                     help="FitConfig override (both fits)")
     run(ap.parse_args(argv))
