@@ -4,7 +4,8 @@ BlazePose on each picture, triangulate (:mod:`smplify.register.triangulate`).
 This gives the rigid search a semantically right start where closest-point ICP has none (a
 front and a back are alike to ICP). The labelling is made consistent across views, then settled
 as a whole by the body's own chirality: with +y up, the body's left (left minus right shoulder)
-is ``up x front`` where the front is the nose's side of the ears. Points that end far from the
+is ``up x front`` where the front is the nose's side of the ears and the toes' side of the
+heels. Points that end far from the
 scan's surface are dropped. When the triangulated head is below the ankles the scan's up axis
 was estimated upside down; :func:`detect_landmarks` says so and the caller turns the scan.
 """
@@ -67,19 +68,38 @@ def render_views(scan: Scan, n_views: int, renderer=None):
     return out
 
 
-def _chirality_flip(X: np.ndarray) -> bool:
-    """True when the labelling is mirrored: the body's left is not ``up x front``."""
+def _horizontal_unit(v: np.ndarray) -> np.ndarray | None:
+    v = np.array(v, np.float64)
+    v[1] = 0.0
+    n = np.linalg.norm(v)
+    return v / n if np.isfinite(v).all() and n > 1e-6 else None
+
+
+def _front(X: np.ndarray) -> np.ndarray | None:
+    """``(3,)`` the body's horizontal front from labelling-free cues (they point the same way
+    whichever side is called left), or ``None``: the sum of the unit directions ears -> nose
+    and, per foot, heel -> toe. The nose alone is not enough: on a single-view depth scan
+    seen from the front one ear is hidden and the other triangulates beside the head, so the
+    nose-ears direction can end 80-120 degrees off (3 of 8 bench depth scans were mirrored by
+    it) while the feet still point forward."""
     idx = {n: i for i, n in enumerate(_N)}
-    ls, rs = X[idx["left_shoulder"]], X[idx["right_shoulder"]]
-    nose = X[idx["nose"]]
-    ears = [X[idx["left_ear"]], X[idx["right_ear"]]]
-    ears = [e for e in ears if np.isfinite(e).all()]
-    if not (np.isfinite(ls).all() and np.isfinite(rs).all() and np.isfinite(nose).all() and ears):
+    ears = [X[idx[k]] for k in ("left_ear", "right_ear") if np.isfinite(X[idx[k]]).all()]
+    cues = [X[idx["nose"]] - np.mean(ears, 0)] if ears else []
+    cues += [X[idx[f"{s}_foot_index"]] - X[idx[f"{s}_heel"]] for s in ("left", "right")]
+    units = [u for u in map(_horizontal_unit, cues) if u is not None]
+    return _horizontal_unit(np.sum(units, 0)) if units else None
+
+
+def _chirality_flip(X: np.ndarray) -> bool:
+    """True when the labelling is mirrored: the body's left (left minus right shoulders and
+    hips) is not ``up x front``."""
+    idx = {n: i for i, n in enumerate(_N)}
+    sides = [X[idx[f"left_{p}"]] - X[idx[f"right_{p}"]] for p in ("shoulder", "hip")]
+    sides = [d for d in sides if np.isfinite(d).all()]
+    front = _front(X)
+    if front is None or not sides:
         return False
-    front = nose - np.mean(ears, 0)
-    front[1] = 0.0
-    left = ls - rs
-    return float(np.cross([0.0, 1.0, 0.0], front) @ left) < 0
+    return float(np.cross([0.0, 1.0, 0.0], front) @ np.sum(sides, 0)) < 0
 
 
 def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
