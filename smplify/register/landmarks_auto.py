@@ -3,9 +3,9 @@ BlazePose on each picture, triangulate (:mod:`smplify.register.triangulate`).
 
 This gives the rigid search a semantically right start where closest-point ICP has none (a
 front and a back are alike to ICP). The labelling is made consistent across views, then settled
-as a whole by the body's own chirality: with +y up, the body's left (left minus right shoulder)
-is ``up x front`` where the front is the nose's side of the ears and the toes' side of the
-heels. Points that end far from the
+as a whole by the body's own chirality: with +y up, the body's left (left minus right shoulders
+and hips) is ``up x front``, where the front is the nose's side of the ears and the toes' side
+of the heels (:func:`_front`). Points that end far from the
 scan's surface are dropped. When the triangulated head is below the ankles the scan's up axis
 was estimated upside down; :func:`detect_landmarks` says so and the caller turns the scan.
 """
