@@ -17,39 +17,15 @@ import numpy as np
 import roma
 import torch
 
+# the name classes live with the layouts (the people ranking needs them too)
+from smplify.keypoints.parts import keypoint_classes, part_classes
+
 __all__ = ["yaw_rotvec", "oriented_rotvec", "torso_roll", "body_axis_angle", "facing_rotvec", "estimate_depth",
            "initial_translation", "TORSO_JOINTS", "keypoint_classes", "part_classes"]
 
 #: Keypoints of the camera stage (SMPLify fits the camera on the torso first).
 TORSO_JOINTS = ("left_shoulder", "right_shoulder", "left_hip", "right_hip", "neck", "mid_hip",
                 "pelvis", "thorax")
-
-_HAND_WORDS = ("thumb", "index", "middle", "ring", "pinky", "hand_root")
-
-
-def keypoint_classes(names) -> np.ndarray:
-    """``(K,)`` int: 0 body, 1 hand (finger points), 2 face (``face*`` points and mediapipe's
-    face mesh, ``mp_face*``). BlazePose's ``*_foot_index`` count as hand points here (the body
-    fit's stages were tuned so); the hands and face stages use
-    :func:`part_classes`."""
-    out = np.zeros(len(names), np.int64)
-    for i, n in enumerate(names):
-        if n.startswith(("face", "mp_face")):
-            out[i] = 2
-        elif any(w in n for w in _HAND_WORDS) and "knuckle" not in n:
-            out[i] = 1
-    return out
-
-
-
-def part_classes(names) -> np.ndarray:
-    """``(K,)`` int: 0 body, 1 finger points, 2 face points, as the hands and face stages weight
-    them: :func:`keypoint_classes` with the feet's ``*_foot_index`` and the
-    knuckles counted as body points (a BlazePose foot point is no finger)."""
-    cls = keypoint_classes(names)
-    body = np.array([n.endswith(("knuckle", "foot_index")) for n in names], bool)
-    return np.where(body, 0, cls)
-
 
 def yaw_rotvec(yaw_rad: float | torch.Tensor) -> torch.Tensor:
     """Axis-angle ``(..., 3)`` of ``Rx(pi) @ Ry(yaw)``: the body facing the camera, turned by ``yaw``.

@@ -78,19 +78,16 @@ def _inside(xy: np.ndarray, width: int, height: int) -> np.ndarray:
     return (xy[:, 0] >= 0) & (xy[:, 0] < width) & (xy[:, 1] >= 0) & (xy[:, 1] < height)
 
 
-_PART_WORDS = ("thumb", "index", "middle", "ring", "pinky", "hand_root")
-
-
 def body_confidence(kp: Keypoints2D) -> float:
     """The mean confidence of ``kp``'s body points: the hand points (``left_thumb1``...,
     ``*_hand_root``) and face points (``face*``, ``mp_face*``) a detector adds are left out, so
     that a face it did not find (a person seen from behind, a pixelated face) does not make the
     body's points look faint."""
     from smplify.keypoints import get_layout
+    from smplify.keypoints.parts import part_classes
 
     names = get_layout(kp.layout).joints
-    part = np.array([n.startswith(("face", "mp_face")) or (n.endswith("hand_root") or n[-1:].isdigit())
-                     and any(w in n for w in _PART_WORDS) for n in names], bool)
+    part = part_classes(names) != 0
     conf = kp.conf if len(names) != len(kp.conf) or part.all() else kp.conf[~part]
     return float(conf.mean())
 
