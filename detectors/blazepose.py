@@ -9,8 +9,10 @@ Pipeline per image (numpy + OpenCV + onnxruntime; models from ``smplify.detector
    rotated body ROI from the mid-hip point and the full-body scale point, expanded 1.25x;
 3. landmark model (``pose_landmark_full.onnx``) on the 256x256 affine crop; landmarks refined
    from its heatmap (7x7 window, as mediapipe) and mapped back to image pixels;
-4. optionally (``refine=True``) a second landmark pass on the ROI the first pass's own
-   alignment landmarks give (what mediapipe does on the next video frame);
+4. with ``tta`` (default ``"second"``) more landmark passes on the person: on the ROI the
+   first pass's own alignment landmarks give (what mediapipe does on the next video frame)
+   and/or on the mirrored crop, combined per point (:mod:`smplify.detectors.blazepose_tta`);
+   ``refine=True`` instead replaces the first pass by the second;
 5. duplicates (two detections of one person) removed, people sorted by box area, largest first;
 6. optionally (``hands=True``) 21 points per hand from ``hand_landmark_full.onnx`` on crops
    around each wrist (:mod:`smplify.detectors.hands`);
@@ -35,6 +37,7 @@ import numpy as np
 from smplify.detectors.blazepose_anchors import box_iou, decode_detections, ssd_anchors, weighted_nms
 from smplify.detectors.base import Detector
 from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment, world_to_camera_axes
+from smplify.detectors.blazepose_tta import TTA_MODES, combine_passes, mirror_back
 from smplify.detectors.bundled_models import load_bundled_model
 from smplify.errors import ConfigError, InputFileError, LayoutError, ModelFileError
 from smplify.keypoints import Keypoints2D, Keypoints3D
@@ -138,7 +141,14 @@ class BlazePoseDetector(Detector):
         face: also run the face mesh model (:mod:`smplify.detectors.faces`); the layout gets
             ``"_face468"`` appended (468 more points, :mod:`smplify.keypoints.face468`).
         num_threads: onnxruntime intra-op threads (0 = onnxruntime's default).
-        refine: run the landmark model a second time on the ROI its first pass gives.
+        refine: run the landmark model a second time on the ROI its first pass gives and keep
+            only that pass (worse than ``tta="second"`` on COCO, see docs/tuning.md).
+        tta: more landmark passes per detected person, combined with the first:
+            ``"second"`` (default; the ROI from the first pass's alignment points), ``"flip"``
+            (the mirrored crop), ``"flip+second"``, ``"none"`` (one pass, mediapipe's single
+            image mode). Where the passes disagree a point's confidence drops
+            (:func:`smplify.detectors.blazepose_tta.combine_passes`). Tracking (``rois``) runs
+            one pass.
         min_presence: drop people whose landmark-model pose presence is below this.
         tiling: where the person detector looks. 0: the whole image letterboxed to 224x224 (as
             mediapipe; finds about one person). 1: also square tiles of the image's short side
@@ -159,7 +169,7 @@ class BlazePoseDetector(Detector):
     def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.3,
                  hands: bool = False, num_threads: int = 0, refine: bool = False,
                  min_presence: float = 0.75, tiling: int | None = None, masks: str | None = None,
-                 face: bool = False, hand_search: str = "palm") -> None:
+                 face: bool = False, hand_search: str = "palm", tta: str = "second") -> None:
         if model in _NOT_BUNDLED:
             raise ModelFileError(
                 f"BlazePose landmark model {model!r} is not bundled: mediapipe 0.10.21's wheel ships "
@@ -176,6 +186,9 @@ class BlazePoseDetector(Detector):
         self.min_presence = float(min_presence)
         self.hands = bool(hands)
         self.refine = bool(refine)
+        if tta not in TTA_MODES:
+            raise ConfigError(f"BlazePose tta must be one of {TTA_MODES}, got {tta!r}")
+        self.tta = tta
         self.tiling = (2 if self.max_people > 1 else 0) if tiling is None else int(tiling)
         if self.tiling not in (0, 1, 2):
             raise ConfigError(f"BlazePose tiling must be 0, 1 or 2, got {tiling}")
@@ -213,7 +226,7 @@ class BlazePoseDetector(Detector):
 
     def __repr__(self) -> str:
         return (f"BlazePoseDetector(model={self.model!r}, max_people={self.max_people}, "
-                f"min_score={self.min_score}, hands={self.hands}, face={self.face}, refine={self.refine}, "
+                f"min_score={self.min_score}, hands={self.hands}, face={self.face}, refine={self.refine}, tta={self.tta!r}, "
                 f"tiling={self.tiling}, masks={self.masks!r})")
 
     # -- stages -----------------------------------------------------------------------------
@@ -259,17 +272,27 @@ class BlazePoseDetector(Detector):
             keep.append(i)
         return kps[keep].astype(np.float32), scores[keep].astype(np.float32)
 
-    def landmarks(self, rgb: np.ndarray, roi: Roi) -> LandmarkPass:
-        """Landmark model on one ROI (see :class:`LandmarkPass`)."""
+    def landmarks(self, rgb: np.ndarray, roi: Roi, *, mirrored: bool = False) -> LandmarkPass:
+        """Landmark model on one ROI (see :class:`LandmarkPass`).
+
+        ``mirrored``: on the horizontally mirrored crop, the outputs mirrored back (left and
+        right swapped, :func:`~smplify.detectors.blazepose_tta.mirror_back`); its
+        ``features`` are then ``{}`` (the segmentation head reads unmirrored ones).
+        """
         x = crop(rgb, roi, _LM_N, border="replicate").astype(np.float32) * (1.0 / 255.0)
-        lm, flag, heat, world, *features = self._lm.run(self._lm_fetch, {self._lm.get_inputs()[0].name: x[None]})
+        fetch = self._lm_fetch[:4] if mirrored else self._lm_fetch
+        if mirrored:
+            x = np.ascontiguousarray(x[:, ::-1])
+        lm, flag, heat, world, *features = self._lm.run(fetch, {self._lm.get_inputs()[0].name: x[None]})
         raw = lm.reshape(39, 5)
-        uv = raw[:, :2] / _LM_N
-        uv = _refine_from_heatmap(uv, heat[0])
+        uv = _refine_from_heatmap(raw[:, :2] / _LM_N, heat[0])
         conf = _sigmoid(raw[:, 3]) * _sigmoid(raw[:, 4])
+        world = world.reshape(39, 3)
+        if mirrored:
+            uv, conf, world = mirror_back(uv, conf, world)
         xy = crop_to_image(uv * _LM_N, roi, _LM_N)
         return LandmarkPass(xy.astype(np.float32), conf.astype(np.float32), float(flag.reshape(-1)[0]),
-                            world_to_camera_axes(world.reshape(39, 3), roi.rotation), roi,
+                            world_to_camera_axes(world, roi.rotation), roi,
                             dict(zip(self._lm_feature_names, features)))
 
     def _person(self, rgb: np.ndarray, det_kp: np.ndarray) -> LandmarkPass | None:
@@ -277,6 +300,8 @@ class BlazePoseDetector(Detector):
         if not (roi.size > 4.0 and math.isfinite(roi.size)):
             return None
         best = self.landmarks(rgb, roi)
+        if self.tta != "none" and not self.refine and best.presence >= self.min_presence:
+            return self._augmented(rgb, best)
         if self.refine and best.presence >= self.min_presence:
             roi2 = roi_from_alignment(best.xy[33], best.xy[34], expand=1.25)
             if roi2.size > 4.0 and math.isfinite(roi2.size):
@@ -286,6 +311,20 @@ class BlazePoseDetector(Detector):
         if best.presence < self.min_presence:
             return None
         return best
+
+    def _augmented(self, rgb: np.ndarray, first: LandmarkPass) -> LandmarkPass:
+        """``first`` combined with the passes ``tta`` names (presence: the first pass's)."""
+        passes = [first]
+        if "flip" in self.tta:
+            passes.append(self.landmarks(rgb, first.roi, mirrored=True))
+        if "second" in self.tta:
+            base = combine_passes(passes)
+            roi2 = roi_from_alignment(base.xy[33], base.xy[34], expand=1.25)
+            if roi2.size > 4.0 and math.isfinite(roi2.size):
+                passes.append(self.landmarks(rgb, roi2))
+                if "flip" in self.tta:
+                    passes.append(self.landmarks(rgb, roi2, mirrored=True))
+        return combine_passes(passes)
 
     def _tracked(self, rgb: np.ndarray, roi: Roi) -> LandmarkPass | None:
         if not (roi.size > 4.0 and math.isfinite(roi.size)):

@@ -208,6 +208,8 @@ def main(argv=None) -> int:
                     help="npz from tests/benchmarks/mediapipe_reference.py: compare to mediapipe")
     ap.add_argument("--video-setting", default="multi, tiling 2 (default)",
                     help="setting for the video checks")
+    ap.add_argument("--settings", default=None, help="comma-separated parts of setting names to run (default: all)")
+    ap.add_argument("--no-extras", action="store_true", help="skip the hands, mediapipe and video checks")
     args = ap.parse_args(argv)
     data = SHARED / "data"
     if not (data / "images" / "coco" / "test_coco.json").is_file():
@@ -220,10 +222,15 @@ def main(argv=None) -> int:
         "single (max_people=1)": dict(max_people=1),
         "multi, tiling 0": dict(tiling=0),
         "multi, tiling 1": dict(tiling=1),
+        "multi, tiling 2, tta none": dict(tta="none"),
         "multi, tiling 2 (default)": dict(),
+        "multi, tiling 2, tta flip": dict(tta="flip"),
+        "multi, tiling 2, flip+second": dict(tta="flip+second"),
         "multi, tiling 2, refine": dict(refine=True),
         "multi, tiling 2, score 0.5": dict(min_score=0.5),
     }
+    if args.settings:
+        settings = {k: v for k, v in settings.items() if any(w in k for w in args.settings.split(","))}
     print(f"BlazePose (full) on onnxruntime, {args.threads} thread(s); "
           f"COCO: {sum(len(p) for _, p in coco)} people / {len(coco)} images, "
           f"MPII: {sum(len(p) for _, p in mpii)} people / {len(mpii)} images")
@@ -236,6 +243,12 @@ def main(argv=None) -> int:
             pck, mo, ms, n = evaluate(det, items, names, sig, args.draw, tag)
             v, a = pck["vis200"], pck["all"]
             print(f"{name:28s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms[0]:7.1f} {ms[1]:7.1f}")
+        h36m = h36m_errors(det, data / "h36m")
+        if h36m:
+            print(f"{name:28s} h36m  limb joints' 2D error, mean / max px per frame: "
+                  + ", ".join(f"{m:.1f} / {x:.1f}" for m, x in h36m))
+    if args.no_extras:
+        return 0
     if args.mediapipe_ref is not None:
         compare_to_mediapipe(args.mediapipe_ref, args.threads)
     hdet = BlazePoseDetector(num_threads=args.threads, hands=True)
@@ -255,6 +268,32 @@ def main(argv=None) -> int:
         if args.draw is not None:
             _draw(frame, people, [], (), args.draw / f"video_{Path(rel).stem}_{idx}.png")
     return 0
+
+
+#: Human3.6M's 12 limb joints (``test_h36m_body3d.npz`` ``part`` rows) by BlazePose name
+H36M_LIMBS = {1: "right_hip", 2: "right_knee", 3: "right_ankle", 4: "left_hip", 5: "left_knee", 6: "left_ankle",
+              11: "left_shoulder", 12: "left_elbow", 13: "left_wrist", 14: "right_shoulder", 15: "right_elbow",
+              16: "right_wrist"}
+
+
+def h36m_errors(det: BlazePoseDetector, folder: Path) -> list[tuple[float, float]]:
+    """Per shared Human3.6M frame, the first person's limb joints' 2D error against the given 2D
+    (image px, lens distortion kept on both): ``(mean, max)``; ``[]`` without the frames. The
+    H36M hips are joint centres, BlazePose's are not: a few px of the error are that."""
+    f = folder / "test_h36m_body3d.npz"
+    if not f.is_file():
+        return []
+    d = np.load(f)
+    out = []
+    for name, part in zip(d["imgname"], d["part"]):
+        people = det.detect(cv2.imread(str(folder / name)))
+        if not people:
+            out.append((float("nan"), float("nan")))
+            continue
+        xy = to_eval_layout(people[0], list(H36M_LIMBS.values()))
+        e = np.linalg.norm(xy - part[list(H36M_LIMBS), :2], axis=1)
+        out.append((float(e.mean()), float(e.max())))
+    return out
 
 
 def _mpii_sigmas() -> np.ndarray:

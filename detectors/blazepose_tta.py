@@ -1,0 +1,102 @@
+"""Test-time augmentation of the BlazePose landmark model: mirrored crops, and passes combined.
+
+A pass on the horizontally mirrored crop sees a person with left and right swapped: its points
+are mirrored back in the crop (``u -> 1 - u``), their names swapped (:data:`FLIP_PERM`), and its
+world landmarks' x negated. Several passes on one person (the detector's ROI, its mirror, the ROI
+the first pass's own alignment points give) are combined per point by a confidence-weighted
+mean; where the passes disagree the point's confidence falls (:func:`combine_passes`), so the
+fit's robust reprojection trusts it less.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smplify.keypoints.layouts import BLAZEPOSE33
+
+__all__ = ["FLIP_PERM", "TTA_MODES", "mirror_back", "combine_passes", "spread_confidence"]
+
+#: ``tta`` settings of :class:`~smplify.detectors.blazepose.BlazePoseDetector`: ``"none"`` one
+#: pass; ``"second"`` also a pass on the ROI from the first pass's alignment points (mediapipe's
+#: tracking ROI); ``"flip"`` also the mirrored crop; ``"flip+second"`` both (the second pass
+#: from the combined first two, itself mirrored too).
+TTA_MODES = ("none", "second", "flip", "flip+second")
+
+#: a point whose passes disagree by this fraction of the person's box diagonal (RMS) keeps
+#: exp(-1/2) of its confidence (see :func:`spread_confidence`)
+SPREAD_SCALE = 0.1
+
+
+def _flip_perm() -> np.ndarray:
+    names = list(BLAZEPOSE33)
+
+    def other(n: str) -> str:
+        for a, b in (("left_", "right_"), ("right_", "left_"), ("_left", "_right"), ("_right", "_left")):
+            if a in n:
+                return n.replace(a, b)
+        return n
+
+    # 33..38: the model's alignment points (body centre, scale points), not sided
+    return np.array([names.index(other(n)) for n in names] + list(range(33, 39)))
+
+
+#: ``(39,)`` index of each landmark's mirror image (left <-> right; the rest themselves)
+FLIP_PERM = _flip_perm()
+
+
+def mirror_back(uv: np.ndarray, conf: np.ndarray, world: np.ndarray):
+    """A mirrored crop's outputs in the unmirrored crop's terms.
+
+    Args:
+        uv: ``(39, 2)`` crop-normalised points (0..1) of the pass on the mirrored crop.
+        conf: ``(39,)`` their confidences.
+        world: ``(39, 3)`` world landmarks in the (mirrored) crop's axes, metres.
+    Returns:
+        ``(uv, conf, world)`` mirrored back and with left and right swapped.
+    """
+    uv = np.asarray(uv, np.float64).copy()
+    world = np.asarray(world, np.float32).copy()
+    uv[:, 0] = 1.0 - uv[:, 0]
+    world[:, 0] = -world[:, 0]
+    return uv[FLIP_PERM], np.asarray(conf)[FLIP_PERM], world[FLIP_PERM]
+
+
+def spread_confidence(xy: np.ndarray, conf: np.ndarray):
+    """Per-point mean, spread and confidence of ``P`` passes.
+
+    Args:
+        xy: ``(P, K, 2)`` image pixels; conf: ``(P, K)`` in [0, 1].
+    Returns:
+        ``(mean (K, 2) px, spread (K,) px, conf (K,))``: the confidence-weighted mean; the
+        weighted RMS distance of the passes to it; the mean confidence times
+        ``exp(-1/2 (spread / (SPREAD_SCALE x diag))^2)``, diag the mean's box diagonal over the
+        first 33 points.
+    """
+    w = np.asarray(conf, np.float64) + 1e-3
+    xy = np.asarray(xy, np.float64)
+    mean = (xy * w[..., None]).sum(0) / w.sum(0)[:, None]
+    spread = np.sqrt((w * ((xy - mean) ** 2).sum(-1)).sum(0) / w.sum(0))
+    ext = np.ptp(mean[:33], axis=0)
+    diag = max(float(np.hypot(ext[0], ext[1])), 1e-6)
+    out = np.asarray(conf, np.float64).mean(0) * np.exp(-0.5 * (spread / (SPREAD_SCALE * diag)) ** 2)
+    return mean, spread, out
+
+
+def combine_passes(passes: list):
+    """One :class:`~smplify.detectors.blazepose.LandmarkPass` from several on one person.
+
+    Points and world landmarks: the confidence-weighted means; confidences: those of
+    :func:`spread_confidence`; presence, ROI and the segmentation features: the first pass's
+    (the one the person detector's ROI gave, so masks and presence read as without
+    augmentation).
+    """
+    first = passes[0]
+    if len(passes) == 1:
+        return first
+    xy = np.stack([p.xy for p in passes])
+    conf = np.stack([p.conf for p in passes])
+    mean, _, c = spread_confidence(xy, conf)
+    w = conf + 1e-3
+    world = (np.stack([p.world for p in passes]) * w[..., None]).sum(0) / w.sum(0)[:, None]
+    return first._replace(xy=mean.astype(np.float32), conf=c.astype(np.float32),
+                          world=world.astype(np.float32))
