@@ -37,7 +37,7 @@ import numpy as np
 from smplify.detectors.blazepose_anchors import box_iou, decode_detections, ssd_anchors, weighted_nms
 from smplify.detectors.base import Detector
 from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment, world_to_camera_axes
-from smplify.detectors.blazepose_tta import TTA_MODES, combine_passes, mirror_back
+from smplify.detectors.blazepose_tta import SECOND_EXPAND, TTA_MODES, agreeing, combine_passes, mirror_back
 from smplify.detectors.bundled_models import load_bundled_model
 from smplify.errors import ConfigError, InputFileError, LayoutError, ModelFileError
 from smplify.keypoints import Keypoints2D, Keypoints3D
@@ -144,11 +144,13 @@ class BlazePoseDetector(Detector):
         refine: run the landmark model a second time on the ROI its first pass gives and keep
             only that pass (worse than ``tta="second"`` on COCO, see docs/tuning.md).
         tta: more landmark passes per detected person, combined with the first:
-            ``"second"`` (default; the ROI from the first pass's alignment points), ``"flip"``
+            ``"second"`` (default; the ROI from the first pass's alignment points, wider than
+            the first: ``SECOND_EXPAND``), ``"flip"``
             (the mirrored crop), ``"flip+second"``, ``"none"`` (one pass, mediapipe's single
             image mode). Where the passes disagree a point's confidence drops
-            (:func:`smplify.detectors.blazepose_tta.combine_passes`). Tracking (``rois``) runs
-            one pass.
+            (:func:`smplify.detectors.blazepose_tta.combine_passes`); a pass that reads another
+            body (:func:`~smplify.detectors.blazepose_tta.agreeing`) is left out. Tracking
+            (``rois``) runs one pass.
         min_presence: drop people whose landmark-model pose presence is below this.
         tiling: where the person detector looks. 0: the whole image letterboxed to 224x224 (as
             mediapipe; finds about one person). 1: also square tiles of the image's short side
@@ -319,12 +321,12 @@ class BlazePoseDetector(Detector):
             passes.append(self.landmarks(rgb, first.roi, mirrored=True))
         if "second" in self.tta:
             base = combine_passes(passes)
-            roi2 = roi_from_alignment(base.xy[33], base.xy[34], expand=1.25)
+            roi2 = roi_from_alignment(base.xy[33], base.xy[34], expand=SECOND_EXPAND)
             if roi2.size > 4.0 and math.isfinite(roi2.size):
                 passes.append(self.landmarks(rgb, roi2))
                 if "flip" in self.tta:
                     passes.append(self.landmarks(rgb, roi2, mirrored=True))
-        return combine_passes(passes)
+        return combine_passes(agreeing(passes))
 
     def _tracked(self, rgb: np.ndarray, roi: Roi) -> LandmarkPass | None:
         if not (roi.size > 4.0 and math.isfinite(roi.size)):

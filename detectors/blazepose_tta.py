@@ -14,13 +14,23 @@ import numpy as np
 
 from smplify.keypoints.layouts import BLAZEPOSE33
 
-__all__ = ["FLIP_PERM", "TTA_MODES", "mirror_back", "combine_passes", "spread_confidence"]
+__all__ = ["FLIP_PERM", "TTA_MODES", "SECOND_EXPAND", "AGREE_FRAC", "mirror_back", "agreeing", "combine_passes",
+           "spread_confidence"]
 
 #: ``tta`` settings of :class:`~smplify.detectors.blazepose.BlazePoseDetector`: ``"none"`` one
 #: pass; ``"second"`` also a pass on the ROI from the first pass's alignment points (mediapipe's
 #: tracking ROI); ``"flip"`` also the mirrored crop; ``"flip+second"`` both (the second pass
 #: from the combined first two, itself mirrored too).
 TTA_MODES = ("none", "second", "flip", "flip+second")
+
+#: the second pass's ROI: the first pass's alignment points' circle times this (the first's:
+#: 1.25, mediapipe's). Wider gives the model the limbs the first crop cut or squeezed (a raised
+#: leg: Human3.6M S5's ankle 102 -> 34 px off); see docs/tuning.md "Detector".
+SECOND_EXPAND = 1.5
+
+#: a pass joins the first only when the median distance of their 33 points is under this
+#: fraction of the first's box diagonal: a wider crop can lock onto a neighbour in a crowd
+AGREE_FRAC = 0.05
 
 #: a point whose passes disagree by this fraction of the person's box diagonal (RMS) keeps
 #: exp(-1/2) of its confidence (see :func:`spread_confidence`)
@@ -59,6 +69,15 @@ def mirror_back(uv: np.ndarray, conf: np.ndarray, world: np.ndarray):
     uv[:, 0] = 1.0 - uv[:, 0]
     world[:, 0] = -world[:, 0]
     return uv[FLIP_PERM], np.asarray(conf)[FLIP_PERM], world[FLIP_PERM]
+
+
+def agreeing(passes: list) -> list:
+    """``passes`` without those whose 33 points lie, at the median, further than
+    ``AGREE_FRAC`` x the first pass's box diagonal from the first's (the first is always kept)."""
+    first = passes[0].xy[:33]
+    ext = np.ptp(first, axis=0)
+    tol = AGREE_FRAC * float(np.hypot(ext[0], ext[1]))
+    return [passes[0]] + [p for p in passes[1:] if float(np.median(np.linalg.norm(p.xy[:33] - first, axis=1))) < tol]
 
 
 def spread_confidence(xy: np.ndarray, conf: np.ndarray):

@@ -114,7 +114,7 @@ def h36m(args, body) -> None:
     from smplify.detectors.registry import create_detector
     from smplify.keypoints import Keypoints2D
 
-    det = create_detector("blazepose")
+    det = create_detector("blazepose", **_tta(args))
     mp = dict(np.load(args.mediapipe)) if args.mediapipe else {}
     frames = list(_h36m_frames())
     people = {}
@@ -174,6 +174,10 @@ def h36m(args, body) -> None:
     _summary("mediapipe world", mp_rows)
 
 
+def _tta(args) -> dict:
+    return {} if args.tta is None else {"tta": args.tta}
+
+
 #: coco17 limb bones (upper and lower arms and legs) for the clip's depth signs
 COCO_LIMBS = [(5, 7), (7, 9), (6, 8), (8, 10), (11, 13), (13, 15), (12, 14), (14, 16)]
 
@@ -193,7 +197,7 @@ def clip(args, body) -> None:
     if not path.exists():
         print(f"clip: {path} not found, skipped")
         return
-    people, _ = detect_all(path, 1, args.cache)
+    people, _ = detect_all(path, 1, args.cache, **_tta(args))
     cap = cv2.VideoCapture(str(path))
     W, H = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
     cap.release()
@@ -246,7 +250,7 @@ def photos(args, body) -> None:
     if not (data / "coco" / "test_coco.json").is_file():
         print("photos: not found, skipped")
         return
-    det = create_detector("blazepose")
+    det = create_detector("blazepose", **_tta(args))
     coco_names = get_layout("coco17").joints
     cfg = _config(args, args.cue_weights[0])
     for tag, items, names, sig in (("COCO", load_coco(data / "coco"), coco_names, COCO_SIGMAS),
@@ -288,6 +292,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     ap.add_argument("--verbose", action="store_true")
     ap.add_argument("--clip", type=int, default=0, metavar="N", help="also fit every N-th frame of the pose2sim clip")
+    ap.add_argument("--tta", default=None, help="the bundled detector's tta (none, second, flip, flip+second; "
+                    "default: the detector's); the clip's detections are cached per setting")
     ap.add_argument("--no-h36m", action="store_true", help="skip the Human3.6M frames")
     ap.add_argument("--photos", action="store_true", help="also the COCO / MPII photos' 2D error")
     ap.add_argument("--cache", type=Path, default=Path(tempfile.gettempdir()) / "smplify_bench_e2e")

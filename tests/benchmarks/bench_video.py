@@ -54,18 +54,20 @@ class CachedDetector:
         return out
 
 
-def detect_all(path: Path, max_people: int, cache: Path, every: int = 1) -> tuple[list, float]:
-    """Every frame's people; ``every`` > 1: in the video path's tracking mode (TrackedDetector)."""
+def detect_all(path: Path, max_people: int, cache: Path, every: int = 1, **options) -> tuple[list, float]:
+    """Every frame's people; ``every`` > 1: in the video path's tracking mode (TrackedDetector);
+    ``options``: the detector's (e.g. ``tta="none"``), cached apart."""
     import cv2
 
     from smplify.detectors.registry import create_detector
     from smplify.video.tracked_detection import TrackedDetector
 
-    f = cache / f"{path.stem}_kp{max_people}{f'_every{every}' if every > 1 else ''}.pkl"
+    opts = "".join(f"_{k}-{v}" for k, v in sorted(options.items())).replace("+", "")
+    f = cache / f"{path.stem}_kp{max_people}{f'_every{every}' if every > 1 else ''}{opts}.pkl"
     if f.exists():
         d = pickle.loads(f.read_bytes())
         return d["people"], d["s_per_frame"]
-    det = create_detector("blazepose", max_people=max_people)
+    det = create_detector("blazepose", max_people=max_people, **options)
     det = TrackedDetector(det, every) if every > 1 else det
     cap = cv2.VideoCapture(str(path))
     people, t = [], 0.0
