@@ -62,6 +62,9 @@ def add_detector_arguments(parser: argparse.ArgumentParser) -> None:
                    help="ONNX models: per-channel std in 0-255 pixel units")
     g.add_argument("--hands", action="store_true", default=None,
                    help="BlazePose: also find 21 keypoints per hand (layout blazepose33_hands)")
+    g.add_argument("--detector-tta", choices=("none", "second", "flip", "flip+second"), default=None,
+                   help="BlazePose: more landmark passes per person, combined (default second: a wider crop "
+                        "from the first pass's points; flip+second adds mirrored crops, slower; none: one pass)")
     g.add_argument("--detector-format", choices=("simcc", "heatmap", "heatmap_udp", "yolo_pose"),
                    default=None, help="ONNX models: output decoding (default: from metadata or the output shapes; "
                                       "heatmap_udp for ViTPose)")
@@ -80,6 +83,10 @@ def detector_options(args: argparse.Namespace) -> dict:
     if options and not (spec.lower().startswith("onnx:") or spec.lower().endswith(".onnx")):
         raise ConfigError(f"--detector-{next(iter(options)).replace('_', '-')} applies to onnx: detectors only, "
                           f"not {spec!r}")
+    if getattr(args, "detector_tta", None) is not None:
+        if spec.lower() != "blazepose":
+            raise ConfigError(f"--detector-tta applies to the bundled blazepose detector only, not {spec!r}")
+        options["tta"] = args.detector_tta
     if getattr(args, "hands", None) is not None:
         options["hands"] = args.hands
     if getattr(args, "detector_layout", None) is not None:

@@ -119,3 +119,16 @@ def test_tta_settings(skier_pass):
         d = np.linalg.norm(p.xy - one.xy, axis=1)
         assert np.median(d) < 0.03 * diag and 0 < d.max(), tta
         assert p.score == pytest.approx(one.score)
+
+
+def test_detector_tta_flag_reaches_the_detector_and_is_refused_elsewhere():
+    import argparse
+
+    from smplify.cli.detect_command import add_detector_arguments, detector_options
+
+    ap = argparse.ArgumentParser()
+    add_detector_arguments(ap)
+    assert detector_options(ap.parse_args(["--detector-tta", "flip+second"])) == {"tta": "flip+second"}
+    assert "tta" not in detector_options(ap.parse_args([]))
+    with pytest.raises(ConfigError, match="--detector-tta"):
+        detector_options(ap.parse_args(["--detector", "coco:a.json", "--detector-tta", "none"]))
