@@ -15,6 +15,7 @@ import numpy as np
 from smplify.keypoints.layouts import BLAZEPOSE33
 
 __all__ = ["FLIP_PERM", "TTA_MODES", "SECOND_EXPAND", "AGREE_FRAC", "mirror_back", "agreeing", "combine_passes",
+           "extra_pass_weights",
            "spread_confidence"]
 
 #: ``tta`` settings of :class:`~smplify.detectors.blazepose.BlazePoseDetector`: ``"none"`` one
@@ -31,6 +32,9 @@ SECOND_EXPAND = 1.5
 #: a pass joins the first only when the median distance of their 33 points is under this
 #: fraction of the first's box diagonal: a wider crop can lock onto a neighbour in a crowd
 AGREE_FRAC = 0.05
+
+#: see :func:`extra_pass_weights`
+EXTRA_WEIGHT, EXTRA_SCALE = 0.25, 0.05
 
 #: a point whose passes disagree by this fraction of the person's box diagonal (RMS) keeps
 #: exp(-1/2) of its confidence (see :func:`spread_confidence`)
@@ -104,7 +108,8 @@ def spread_confidence(xy: np.ndarray, conf: np.ndarray):
 def combine_passes(passes: list):
     """One :class:`~smplify.detectors.blazepose.LandmarkPass` from several on one person.
 
-    Points and world landmarks: the confidence-weighted means; confidences: those of
+    Points and world landmarks: the means weighted by confidence x :func:`extra_pass_weights`;
+    confidences: those of
     :func:`spread_confidence`; presence, ROI and the segmentation features: the first pass's
     (the one the person detector's ROI gave, so masks and presence read as without
     augmentation).
@@ -114,8 +119,26 @@ def combine_passes(passes: list):
         return first
     xy = np.stack([p.xy for p in passes])
     conf = np.stack([p.conf for p in passes])
-    mean, _, c = spread_confidence(xy, conf)
-    w = conf + 1e-3
+    _, _, c = spread_confidence(xy, conf)
+    w = (conf + 1e-3) * extra_pass_weights(xy)
+    mean = (xy * w[..., None]).sum(0) / w.sum(0)[:, None]
     world = (np.stack([p.world for p in passes]) * w[..., None]).sum(0) / w.sum(0)[:, None]
     return first._replace(xy=mean.astype(np.float32), conf=c.astype(np.float32),
                           world=world.astype(np.float32))
+
+
+def extra_pass_weights(xy: np.ndarray) -> np.ndarray:
+    """``(P, K)`` weight of each pass's point in the mean, against the first pass's.
+
+    The first pass (the person detector's ROI) weighs 1; another pass's point weighs
+    ``EXTRA_WEIGHT`` where it agrees with the first's, rising to 1 as they part by more than
+    ``EXTRA_SCALE`` x the first's box diagonal: the tight first crop is the sharper where both
+    read the same point, the wider one mends where the first cut or misread a limb.
+    ``xy``: ``(P, K, 2)`` image pixels.
+    """
+    ext = np.ptp(xy[0, :33], axis=0)
+    diag = max(float(np.hypot(ext[0], ext[1])), 1e-6)
+    d = np.linalg.norm(xy - xy[0], axis=-1) / (EXTRA_SCALE * diag)
+    w = EXTRA_WEIGHT + (1.0 - EXTRA_WEIGHT) * (1.0 - np.exp(-0.5 * d ** 2))
+    w[0] = 1.0
+    return w

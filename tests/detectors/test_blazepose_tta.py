@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from smplify.detectors.blazepose_roi import roi_from_alignment
-from smplify.detectors.blazepose_tta import (FLIP_PERM, agreeing, combine_passes, mirror_back,
-                                             spread_confidence)
+from smplify.detectors.blazepose_tta import (EXTRA_WEIGHT, FLIP_PERM, agreeing, combine_passes,
+                                             extra_pass_weights, mirror_back, spread_confidence)
 from smplify.errors import ConfigError
 from smplify.keypoints.layouts import BLAZEPOSE33
 
@@ -75,7 +75,9 @@ def test_agreeing_drops_a_pass_on_another_body_and_combine_keeps_the_first_roi()
     kept = agreeing([_pass(a), near, far])
     assert len(kept) == 2 and kept[1] is near
     out = combine_passes(kept)
-    assert np.allclose(out.xy, a + 1.0, atol=1e-3)
+    # where the passes agree the first (tighter) one leads the mean
+    shift = np.linalg.norm(out.xy - a, axis=1)
+    assert (shift > 0.2 * np.hypot(2, 2)).all() and (shift < 0.35 * np.hypot(2, 2)).all()
     assert out.roi == kept[0].roi and out.features == {"f": 1} and out.presence == 0.99
 
 
@@ -132,3 +134,13 @@ def test_detector_tta_flag_reaches_the_detector_and_is_refused_elsewhere():
     assert "tta" not in detector_options(ap.parse_args([]))
     with pytest.raises(ConfigError, match="--detector-tta"):
         detector_options(ap.parse_args(["--detector", "coco:a.json", "--detector-tta", "none"]))
+
+
+def test_extra_pass_weights_rise_where_the_passes_part():
+    rng = np.random.default_rng(3)
+    a = rng.uniform(0, 200, (39, 2))
+    b = a.copy()
+    b[4] += 40.0  # ~0.2 of the box diagonal
+    w = extra_pass_weights(np.stack([a, b]))
+    assert (w[0] == 1.0).all()
+    assert w[1, 0] == pytest.approx(EXTRA_WEIGHT) and w[1, 4] > 0.95
