@@ -145,9 +145,8 @@ class BlazePoseDetector(Detector):
             only that pass (worse than ``tta="second"`` on COCO, see docs/tuning.md).
         tta: more landmark passes per detected person, combined with the first:
             ``"second"`` (default; the ROI from the first pass's alignment points, wider than
-            the first: ``SECOND_EXPAND``), ``"flip"``
-            (the mirrored crop), ``"flip+second"``, ``"none"`` (one pass, mediapipe's single
-            image mode). Where the passes disagree a point's confidence drops
+            the first: ``SECOND_EXPAND``), ``"flip"`` (the mirrored crop), ``"flip+second"``,
+            ``"none"`` (one pass, mediapipe's single-image mode). Where the passes disagree a point's confidence drops
             (:func:`smplify.detectors.blazepose_tta.combine_passes`); a pass that reads another
             body (:func:`~smplify.detectors.blazepose_tta.agreeing`) is left out. Tracking
             (``rois``) runs one pass.
@@ -228,8 +227,8 @@ class BlazePoseDetector(Detector):
 
     def __repr__(self) -> str:
         return (f"BlazePoseDetector(model={self.model!r}, max_people={self.max_people}, "
-                f"min_score={self.min_score}, hands={self.hands}, face={self.face}, refine={self.refine}, tta={self.tta!r}, "
-                f"tiling={self.tiling}, masks={self.masks!r})")
+                f"min_score={self.min_score}, hands={self.hands}, face={self.face}, refine={self.refine}, "
+                f"tta={self.tta!r}, tiling={self.tiling}, masks={self.masks!r})")
 
     # -- stages -----------------------------------------------------------------------------
 

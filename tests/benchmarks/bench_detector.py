@@ -1,6 +1,6 @@
 """Benchmark of the bundled BlazePose detector against COCO / MPII ground truth.
 
-    python tests/benchmarks/bench_detector.py [--draw DIR] [--threads N]
+    python tests/benchmarks/bench_detector.py [--draw DIR] [--threads N] [--settings "tta none,default"] [--no-extras]
 
 Needs ``../shared`` (evaluation-only images; skips with a message without it). Prints, per
 setting (multi-person with/without the second landmark pass, single person):
@@ -12,6 +12,8 @@ setting (multi-person with/without the second landmark pass, single person):
   box of the labelled joints.
 - mean OKS (COCO's sigmas; area = the annotation's ``area``, MPII: the joints' box area) over GT
   people; a missed person counts 0.
+- Human3.6M (the 4 shared frames): the first person's 12 limb joints' 2D error against the
+  given 2D, mean / max px per frame (``tta`` settings: how many landmark passes per person).
 - ms per image (after a warm-up; the detector's own wall time on this CPU with ``--threads``,
   and its CPU time, which the other jobs on a shared machine disturb less).
 
