@@ -6,7 +6,7 @@ import torch
 import trimesh
 
 from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
-from smplify.fitting.terms.model_to_scan import model_to_scan_energy
+from smplify.fitting.terms.model_to_scan import model_to_scan_energy, nearest_samples
 from smplify.fitting.terms.scan_landmarks import landmark_energy
 from smplify.fitting.terms.scan_to_model import scan_to_model_energy
 
@@ -31,6 +31,32 @@ def test_model_to_scan_point_to_plane_slides():
     plane = model_to_scan_energy(p, t, 5.0, normals=n, tangential=0.0)
     point = model_to_scan_energy(p, t, 5.0)
     assert plane.item() == 0.0 and point.item() > 0.5
+
+
+def test_nearest_samples_skip_unseen_points_without_changing_the_energy():
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(0)
+    dense = rng.normal(size=(500, 3)).astype(np.float32)
+    normals = rng.normal(size=(500, 3)).astype(np.float32)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    pts = rng.normal(size=(60, 3)).astype(np.float32)
+    w = (rng.random(60) < 0.5).astype(np.float32)
+    tree = cKDTree(dense)
+    tg, nm = nearest_samples(tree, dense, normals, pts, w)
+    j = tree.query(pts)[1]
+    on = w > 0
+    assert np.array_equal(tg[on], dense[j][on]) and np.array_equal(nm[on], normals[j][on])
+    assert np.array_equal(tg[~on], pts[~on]) and not nm[~on].any()     # unseen: not searched
+    t = lambda a: torch.from_numpy(a)[None]
+    x = t(pts).requires_grad_()
+    e_all = model_to_scan_energy(x, t(dense[j]), 2.0, t(w), t(normals[j]), inside_weight=0.3)
+    g_all, = torch.autograd.grad(e_all.sum(), x)
+    e = model_to_scan_energy(x, t(tg), 2.0, t(w), t(nm), inside_weight=0.3)
+    g, = torch.autograd.grad(e.sum(), x)
+    assert torch.equal(e, e_all) and torch.equal(g, g_all)
+    tg1, _ = nearest_samples(tree, dense, normals, pts, np.ones(60, np.float32))
+    assert np.array_equal(tg1, dense[j])
 
 
 def test_landmarks_weighted():

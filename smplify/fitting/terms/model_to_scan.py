@@ -25,7 +25,7 @@ from smplify.fitting.terms.scan_to_model import CM, _per_row, wmean
 from smplify.fitting.visibility import visible_from
 from smplify.render.scene import vertex_normals
 
-__all__ = ["ModelToScan", "model_to_scan_energy", "pair_model_points"]
+__all__ = ["ModelToScan", "model_to_scan_energy", "nearest_samples", "pair_model_points"]
 
 
 def model_to_scan_energy(model_points: torch.Tensor, targets: torch.Tensor, sigma_cm,
@@ -58,6 +58,24 @@ def model_to_scan_energy(model_points: torch.Tensor, targets: torch.Tensor, sigm
     return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), _per_row(sigma_cm, r[..., 0])), weight)
 
 
+def nearest_samples(tree, dense: np.ndarray, normals: np.ndarray, points: np.ndarray,
+                    weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest dense samples ``(M, 3)`` and their normals of the model points ``points``
+    ``(M, 3)`` (metres) from ``tree`` (a cKDTree of ``dense`` ``(Nd, 3)``). Only points of
+    non-zero ``weight`` ``(M,)`` are searched: those a single-view sensor does not see lie far
+    from its data, where a KD-tree query costs most, and count nothing. They get themselves as
+    target and a zero normal (a zero residual, so their weight-0 terms stay exactly 0)."""
+    if weight.all():
+        j = tree.query(points)[1]
+        return dense[j], normals[j]
+    tg, nm = points.astype(np.float32, copy=True), np.zeros(points.shape, np.float32)
+    on = np.flatnonzero(weight)
+    if len(on):
+        j = tree.query(points[on])[1]
+        tg[on], nm[on] = dense[j], normals[j]
+    return tg, nm
+
+
 def pair_model_points(V: np.ndarray, data, faces: np.ndarray, trees: dict, idx: np.ndarray | None = None) -> dict:
     """The round's pairs of the model points ``idx`` ``(B, M)`` (default: the data's
     ``scan_model_index``) of the meshes ``V`` ``(B, V, 3)``: ``scan_model_targets``,
@@ -71,12 +89,11 @@ def pair_model_points(V: np.ndarray, data, faces: np.ndarray, trees: dict, idx: 
     for b in range(B):
         tree, row = trees[int(d["scan_frame"][b])]
         mp = V[b][idx[b]]
-        j = tree.query(mp)[1]
-        tg[b] = d["scan_dense"][row].numpy()[j]
-        nm[b] = d["scan_dense_normals"][row].numpy()[j]
         if np.isfinite(view[b]).all():
             n = vertex_normals(V[b], faces)
             w[b] = visible_from(V[b].astype(np.float64), n, view[b].astype(np.float64))[idx[b]]
+        tg[b], nm[b] = nearest_samples(tree, d["scan_dense"][row].numpy(), d["scan_dense_normals"][row].numpy(),
+                                       mp, w[b])
     return {"scan_model_targets": torch.from_numpy(tg), "scan_model_normals": torch.from_numpy(nm),
             "scan_model_weight": torch.from_numpy(w)}
 
@@ -106,10 +123,11 @@ class ModelToScan(Term):
         """Nearest dense samples and their normals of the model points ``mp`` ``(A, M, 3)``."""
         q = mp.detach().numpy()
         tg, nm = np.zeros(q.shape, np.float32), np.zeros(q.shape, np.float32)
+        w = d["scan_model_weight"].numpy()
         for a, f in enumerate(d["scan_frame"].tolist()):
-            tree, row = self._trees[f]
-            j = tree.query(q[a])[1]
-            tg[a], nm[a] = d["scan_dense"][a].numpy()[j], d["scan_dense_normals"][a].numpy()[j]
+            tree, _ = self._trees[f]
+            tg[a], nm[a] = nearest_samples(tree, d["scan_dense"][a].numpy(), d["scan_dense_normals"][a].numpy(),
+                                           q[a], w[a])
         return torch.from_numpy(tg), torch.from_numpy(nm)
 
     def energy(self, ev, weight):
