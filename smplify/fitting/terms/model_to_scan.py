@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from smplify.fitting.live_pairs import LIVE_TOL, LivePairs
 from smplify.fitting.objective import Term
 from smplify.fitting.scan_data import init_vertices, scan_trees, used_model
 from smplify.fitting.terms.reprojection import geman_mcclure
@@ -105,14 +106,16 @@ class ModelToScan(Term):
     needs = frozenset({"vertices", "scan_dense", "scan_dense_normals", "scan_frame", "scan_viewpoint",
                        "scan_model_index", "scan_sigma_cm", "scan_inside_weight", "scan_live"})
 
-    def __init__(self, body=None, tangential: float = 0.2):
+    def __init__(self, body=None, tangential: float = 0.2, live_tol: float = LIVE_TOL):
         self.body, self.tangential = body, tangential
         self._trees: dict = {}
+        self._live = LivePairs(live_tol)
 
     def build(self, body, priors):
-        return ModelToScan(body, self.tangential), "on"
+        return ModelToScan(body, self.tangential, self._live.tol), "on"
 
     def prepare(self, stage, cfg, prob, free):
+        self._live.reset()
         # the round's KD-trees, also for the live evaluations of this round (the fit that
         # prepared them evaluates next)
         self._trees = scan_trees(prob.data)
@@ -121,13 +124,18 @@ class ModelToScan(Term):
 
     def _live_targets(self, d, mp: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Nearest dense samples and their normals of the model points ``mp`` ``(A, M, 3)``."""
-        q = mp.detach().numpy()
-        tg, nm = np.zeros(q.shape, np.float32), np.zeros(q.shape, np.float32)
-        w = d["scan_model_weight"].numpy()
-        for a, f in enumerate(d["scan_frame"].tolist()):
-            tree, _ = self._trees[f]
-            tg[a], nm[a] = nearest_samples(tree, d["scan_dense"][a].numpy(), d["scan_dense_normals"][a].numpy(),
-                                           q[a], w[a])
+        q, w = mp.detach().numpy(), d["scan_model_weight"].numpy()
+        frames = d["scan_frame"].tolist()
+
+        def pair(rows):
+            tg, nm = np.zeros((len(rows), *q.shape[1:]), np.float32), np.zeros((len(rows), *q.shape[1:]), np.float32)
+            for i, a in enumerate(rows):
+                tree, _ = self._trees[frames[a]]
+                tg[i], nm[i] = nearest_samples(tree, d["scan_dense"][a].numpy(), d["scan_dense_normals"][a].numpy(),
+                                               q[a], w[a])
+            return tg, nm
+
+        tg, nm = self._live.get(q, tuple(frames), pair)   # kept while the points barely move
         return torch.from_numpy(tg), torch.from_numpy(nm)
 
     def energy(self, ev, weight):

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from smplify.fitting.live_pairs import LIVE_TOL, LivePairs
 from smplify.fitting.objective import Term
 from smplify.fitting.proximity import point_to_surface_d2, ring_candidates
 from smplify.fitting.scan_data import body_ring_triangles, init_vertices, used_points
@@ -86,13 +87,15 @@ class ScanToModel(Term):
     needs = frozenset({"vertices", "scan_points", "scan_point_weight", "scan_sigma_cm", "scan_outside_weight",
                        "scan_live"})
 
-    def __init__(self, body=None, width: int = 16):
+    def __init__(self, body=None, width: int = 16, live_tol: float = LIVE_TOL):
         self.body, self.width = body, width
+        self._live = LivePairs(live_tol)
 
     def build(self, body, priors):
-        return ScanToModel(body, self.width), "on"
+        return ScanToModel(body, self.width, self._live.tol), "on"
 
     def prepare(self, stage, cfg, prob, free):
+        self._live.reset()
         pts, _ = used_points(prob.data)
         return {"scan_candidates": find_candidates(init_vertices(self.body, prob).numpy(), pts.numpy(),
                                                    body_ring_triangles(self.body, self.width))}
@@ -101,7 +104,10 @@ class ScanToModel(Term):
         d = ev.data
         pts, pw = used_points(d)
         cand = d["scan_candidates"]
-        if bool(d["scan_live"][0]):  # candidates of the bodies being evaluated
-            cand = find_candidates(ev.out.vertices.detach().numpy(), pts.numpy(), body_ring_triangles(self.body, self.width))
+        if bool(d["scan_live"][0]):  # candidates of the bodies being evaluated (kept while they barely move)
+            v, p = ev.out.vertices.detach().numpy(), pts.numpy()
+            table = body_ring_triangles(self.body, self.width)
+            cand = torch.from_numpy(self._live.get(v, tuple(d["scan_frame"].tolist()),
+                                                   lambda r: (find_candidates(v[r], p[r], table).numpy(),))[0])
         hit = point_to_surface_d2(pts, ev.out.vertices, self.body.faces, cand)
         return weight * scan_to_model_energy(hit.d2, d["scan_sigma_cm"], pw, hit.outside, d["scan_outside_weight"])
