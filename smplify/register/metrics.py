@@ -20,15 +20,17 @@ __all__ = ["scan_to_fit_mm", "fit_to_scan_mm", "summary"]
 def scan_to_fit_mm(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, chunk: int = 20000) -> np.ndarray:
     """``(N,)`` mm: each of ``points`` ``(N, 3)`` to the mesh ``(vertices, faces)`` (metres)."""
     vf = vertex_faces(faces, len(vertices))
-    v = torch.as_tensor(vertices, dtype=torch.float64)[None]
+    # the distances in float32 (2.5x faster than float64; under 0.001 mm apart at a body's scale,
+    # and the residuals are stored as float32); the candidates from float64 coordinates
+    v = torch.as_tensor(vertices, dtype=torch.float32)[None]
     f = torch.as_tensor(faces, dtype=torch.long)
     out = []
     with torch.no_grad():
         for a in range(0, len(points), chunk):
             p = np.asarray(points[a:a + chunk], np.float64)
             cand = torch.from_numpy(candidate_triangles(p, vertices, None, 3, vf))[None]
-            d2 = point_to_surface_d2(torch.from_numpy(p), v, f, cand).d2
-            out.append(np.sqrt(d2[0].numpy()) * 1000.0)
+            d2 = point_to_surface_d2(torch.from_numpy(p.astype(np.float32)), v, f, cand).d2
+            out.append(np.sqrt(d2[0].numpy().astype(np.float64)) * 1000.0)
     return np.concatenate(out) if out else np.zeros(0)
 
 

@@ -87,3 +87,18 @@ def test_laplacian_gradient_is_two_lt_l_d():
     Ld = np.stack([L @ d[b].detach().numpy() for b in range(2)])
     want = np.stack([2 * (L.T @ Ld[b]) for b in range(2)]) * 1e4 / V
     assert np.allclose(g.numpy(), want, rtol=1e-4, atol=1e-6)
+
+
+
+def test_scan_to_fit_mm_is_the_exact_point_to_surface_distance():
+    from smplify.register.metrics import scan_to_fit_mm
+
+    h = np.array([0.2, 0.5, 0.1])                 # a box's half extents, metres
+    box = trimesh.creation.box(extents=2 * h)
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-0.6, 0.6, size=(600, 3))
+    q = np.abs(pts) - h
+    want = np.where((q > 0).any(1), np.linalg.norm(np.maximum(q, 0), axis=1), -q.max(1)) * 1000.0
+    shift = np.array([0.3, 1.0, -0.4])            # away from the origin, as a scan in metres
+    got = scan_to_fit_mm(pts + shift, box.vertices + shift, box.faces)
+    assert np.abs(got - want).max() < 0.01        # mm
