@@ -80,10 +80,12 @@ def body_ring_triangles(body, width: int = 16) -> np.ndarray:
     key = ("ring_triangles", width)
     if key not in cache:
         from smplify.fitting.proximity import ring_triangles
+        from smplify.fitting.table_cache import cached_table
 
         with torch.no_grad():
             v = body(**body.zero_params(1), vertices=True).vertices[0].double().numpy()
-        cache[key] = ring_triangles(v, body.faces.numpy(), width)
+        f = body.faces.numpy()
+        cache[key] = cached_table("ring_triangles", (v, f), (width,), lambda: ring_triangles(v, f, width))
     return cache[key]
 
 
