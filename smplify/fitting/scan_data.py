@@ -15,8 +15,9 @@ rows hold the scan (registration frame: metres, +y up), one row per problem:
 - ``scan_sigma_cm (B,)``: the Geman-McClure scale of both terms this round, cm;
 - ``scan_point_count (B,)``, ``scan_model_count (B,)`` long: the round uses the first that many
   scan points and model points (a coarse round needs fewer; the samples are in random order);
-- ``scan_live (B,)`` bool: this round's correspondences are found at every evaluation, on the
-  bodies being evaluated (large motions: the start of a registration), rather than once;
+- ``scan_live (B,)`` bool: this round's correspondences are found on the bodies being
+  evaluated, again once a body has moved (large motions: the start of a registration;
+  :mod:`~smplify.fitting.live_pairs`), rather than once;
 - ``scan_outside_weight (B,)``: the weight of scan points outside the body (clothing, hair: the
   body lies under them) relative to those inside it; ``scan_inside_weight (B,)``: likewise of
   model points inside the scan (under clothing) relative to those outside it;
@@ -24,7 +25,7 @@ rows hold the scan (registration frame: metres, +y up), one row per problem:
   keypoint layout (:class:`~smplify.fitting.terms.scan_landmarks.ScanLandmarks`).
 
 Correspondences are found once per round from the bodies at the problem's ``init`` (the caller
-runs each round as its own fit; a ``scan_live`` round refreshes them at every evaluation): candidate triangles for every scan point, the nearest scan
+runs each round as its own fit; a ``scan_live`` round refreshes them as the bodies move, :mod:`~smplify.fitting.live_pairs`): candidate triangles for every scan point, the nearest scan
 sample and its normal for every model point, which model points a single-view sensor sees. The
 distances themselves are exact functions of the parameters within a round (the closest of the
 candidate triangles; the plane of the nearest sample), so the optimiser sees a smooth energy.

@@ -9,8 +9,9 @@ part, so a point slides along the scan's surface instead of sticking to one samp
 inside the scan (under clothing) counts ``scan_inside_weight`` times (see
 :mod:`~smplify.fitting.terms.scan_to_model`). Centimetres, Geman-McClure, a weighted mean
 times 100, as the scan-to-model term. Without it the model could shrink into the data or
-leave parts of the scan unexplained. In a ``scan_live`` round every evaluation pairs the
-points of the bodies it evaluates instead (with the round's visibility).
+leave parts of the scan unexplained. In a ``scan_live`` round the points of the bodies being
+evaluated are paired instead (with the round's visibility), again once they have moved
+(:mod:`~smplify.fitting.live_pairs`). Points the sensor does not see are not searched.
 """
 
 from __future__ import annotations

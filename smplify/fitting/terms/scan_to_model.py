@@ -12,7 +12,8 @@ than one inside it), where a symmetric term inflates it to the clothes.
 
 Data rows: :mod:`smplify.fitting.scan_data`; each round finds every point's candidate
 triangles (around its nearest vertices of the bodies at the problem's ``init``), or, in a
-``scan_live`` round, every evaluation does on the bodies it evaluates.
+``scan_live`` round, an evaluation does on the bodies it evaluates once they have moved
+(:mod:`~smplify.fitting.live_pairs`).
 """
 
 from __future__ import annotations
