@@ -6,7 +6,7 @@ import torch
 import trimesh
 
 from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
-from smplify.fitting.terms.model_to_scan import model_to_scan_energy
+from smplify.fitting.terms.model_to_scan import model_to_scan_energy, nearest_samples
 from smplify.fitting.terms.scan_landmarks import landmark_energy
 from smplify.fitting.terms.scan_to_model import scan_to_model_energy
 
@@ -31,6 +31,32 @@ def test_model_to_scan_point_to_plane_slides():
     plane = model_to_scan_energy(p, t, 5.0, normals=n, tangential=0.0)
     point = model_to_scan_energy(p, t, 5.0)
     assert plane.item() == 0.0 and point.item() > 0.5
+
+
+def test_nearest_samples_skip_unseen_points_without_changing_the_energy():
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(0)
+    dense = rng.normal(size=(500, 3)).astype(np.float32)
+    normals = rng.normal(size=(500, 3)).astype(np.float32)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    pts = rng.normal(size=(60, 3)).astype(np.float32)
+    w = (rng.random(60) < 0.5).astype(np.float32)
+    tree = cKDTree(dense)
+    tg, nm = nearest_samples(tree, dense, normals, pts, w)
+    j = tree.query(pts)[1]
+    on = w > 0
+    assert np.array_equal(tg[on], dense[j][on]) and np.array_equal(nm[on], normals[j][on])
+    assert np.array_equal(tg[~on], pts[~on]) and not nm[~on].any()     # unseen: not searched
+    t = lambda a: torch.from_numpy(a)[None]
+    x = t(pts).requires_grad_()
+    e_all = model_to_scan_energy(x, t(dense[j]), 2.0, t(w), t(normals[j]), inside_weight=0.3)
+    g_all, = torch.autograd.grad(e_all.sum(), x)
+    e = model_to_scan_energy(x, t(tg), 2.0, t(w), t(nm), inside_weight=0.3)
+    g, = torch.autograd.grad(e.sum(), x)
+    assert torch.equal(e, e_all) and torch.equal(g, g_all)
+    tg1, _ = nearest_samples(tree, dense, normals, pts, np.ones(60, np.float32))
+    assert np.array_equal(tg1, dense[j])
 
 
 def test_landmarks_weighted():
@@ -61,3 +87,18 @@ def test_laplacian_gradient_is_two_lt_l_d():
     Ld = np.stack([L @ d[b].detach().numpy() for b in range(2)])
     want = np.stack([2 * (L.T @ Ld[b]) for b in range(2)]) * 1e4 / V
     assert np.allclose(g.numpy(), want, rtol=1e-4, atol=1e-6)
+
+
+
+def test_scan_to_fit_mm_is_the_exact_point_to_surface_distance():
+    from smplify.register.metrics import scan_to_fit_mm
+
+    h = np.array([0.2, 0.5, 0.1])                 # a box's half extents, metres
+    box = trimesh.creation.box(extents=2 * h)
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-0.6, 0.6, size=(600, 3))
+    q = np.abs(pts) - h
+    want = np.where((q > 0).any(1), np.linalg.norm(np.maximum(q, 0), axis=1), -q.max(1)) * 1000.0
+    shift = np.array([0.3, 1.0, -0.4])            # away from the origin, as a scan in metres
+    got = scan_to_fit_mm(pts + shift, box.vertices + shift, box.faces)
+    assert np.abs(got - want).max() < 0.01        # mm

@@ -9,8 +9,9 @@ part, so a point slides along the scan's surface instead of sticking to one samp
 inside the scan (under clothing) counts ``scan_inside_weight`` times (see
 :mod:`~smplify.fitting.terms.scan_to_model`). Centimetres, Geman-McClure, a weighted mean
 times 100, as the scan-to-model term. Without it the model could shrink into the data or
-leave parts of the scan unexplained. In a ``scan_live`` round every evaluation pairs the
-points of the bodies it evaluates instead (with the round's visibility).
+leave parts of the scan unexplained. In a ``scan_live`` round the points of the bodies being
+evaluated are paired instead (with the round's visibility), again once they have moved
+(:mod:`~smplify.fitting.live_pairs`). Points the sensor does not see are not searched.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from smplify.fitting.live_pairs import LIVE_TOL, LivePairs
 from smplify.fitting.objective import Term
 from smplify.fitting.scan_data import init_vertices, scan_trees, used_model
 from smplify.fitting.terms.reprojection import geman_mcclure
@@ -25,7 +27,7 @@ from smplify.fitting.terms.scan_to_model import CM, _per_row, wmean
 from smplify.fitting.visibility import visible_from
 from smplify.render.scene import vertex_normals
 
-__all__ = ["ModelToScan", "model_to_scan_energy", "pair_model_points"]
+__all__ = ["ModelToScan", "model_to_scan_energy", "nearest_samples", "pair_model_points"]
 
 
 def model_to_scan_energy(model_points: torch.Tensor, targets: torch.Tensor, sigma_cm,
@@ -58,6 +60,24 @@ def model_to_scan_energy(model_points: torch.Tensor, targets: torch.Tensor, sigm
     return 100.0 * wmean(geman_mcclure(d2 * (CM * CM), _per_row(sigma_cm, r[..., 0])), weight)
 
 
+def nearest_samples(tree, dense: np.ndarray, normals: np.ndarray, points: np.ndarray,
+                    weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest dense samples ``(M, 3)`` and their normals of the model points ``points``
+    ``(M, 3)`` (metres) from ``tree`` (a cKDTree of ``dense`` ``(Nd, 3)``). Only points of
+    non-zero ``weight`` ``(M,)`` are searched: those a single-view sensor does not see lie far
+    from its data, where a KD-tree query costs most, and count nothing. They get themselves as
+    target and a zero normal (a zero residual, so their weight-0 terms stay exactly 0)."""
+    if weight.all():
+        j = tree.query(points)[1]
+        return dense[j], normals[j]
+    tg, nm = points.astype(np.float32, copy=True), np.zeros(points.shape, np.float32)
+    on = np.flatnonzero(weight)
+    if len(on):
+        j = tree.query(points[on])[1]
+        tg[on], nm[on] = dense[j], normals[j]
+    return tg, nm
+
+
 def pair_model_points(V: np.ndarray, data, faces: np.ndarray, trees: dict, idx: np.ndarray | None = None) -> dict:
     """The round's pairs of the model points ``idx`` ``(B, M)`` (default: the data's
     ``scan_model_index``) of the meshes ``V`` ``(B, V, 3)``: ``scan_model_targets``,
@@ -71,12 +91,11 @@ def pair_model_points(V: np.ndarray, data, faces: np.ndarray, trees: dict, idx: 
     for b in range(B):
         tree, row = trees[int(d["scan_frame"][b])]
         mp = V[b][idx[b]]
-        j = tree.query(mp)[1]
-        tg[b] = d["scan_dense"][row].numpy()[j]
-        nm[b] = d["scan_dense_normals"][row].numpy()[j]
         if np.isfinite(view[b]).all():
             n = vertex_normals(V[b], faces)
             w[b] = visible_from(V[b].astype(np.float64), n, view[b].astype(np.float64))[idx[b]]
+        tg[b], nm[b] = nearest_samples(tree, d["scan_dense"][row].numpy(), d["scan_dense_normals"][row].numpy(),
+                                       mp, w[b])
     return {"scan_model_targets": torch.from_numpy(tg), "scan_model_normals": torch.from_numpy(nm),
             "scan_model_weight": torch.from_numpy(w)}
 
@@ -88,14 +107,16 @@ class ModelToScan(Term):
     needs = frozenset({"vertices", "scan_dense", "scan_dense_normals", "scan_frame", "scan_viewpoint",
                        "scan_model_index", "scan_sigma_cm", "scan_inside_weight", "scan_live"})
 
-    def __init__(self, body=None, tangential: float = 0.2):
+    def __init__(self, body=None, tangential: float = 0.2, live_tol: float = LIVE_TOL):
         self.body, self.tangential = body, tangential
         self._trees: dict = {}
+        self._live = LivePairs(live_tol)
 
     def build(self, body, priors):
-        return ModelToScan(body, self.tangential), "on"
+        return ModelToScan(body, self.tangential, self._live.tol), "on"
 
     def prepare(self, stage, cfg, prob, free):
+        self._live.reset()
         # the round's KD-trees, also for the live evaluations of this round (the fit that
         # prepared them evaluates next)
         self._trees = scan_trees(prob.data)
@@ -104,12 +125,18 @@ class ModelToScan(Term):
 
     def _live_targets(self, d, mp: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Nearest dense samples and their normals of the model points ``mp`` ``(A, M, 3)``."""
-        q = mp.detach().numpy()
-        tg, nm = np.zeros(q.shape, np.float32), np.zeros(q.shape, np.float32)
-        for a, f in enumerate(d["scan_frame"].tolist()):
-            tree, row = self._trees[f]
-            j = tree.query(q[a])[1]
-            tg[a], nm[a] = d["scan_dense"][a].numpy()[j], d["scan_dense_normals"][a].numpy()[j]
+        q, w = mp.detach().numpy(), d["scan_model_weight"].numpy()
+        frames = d["scan_frame"].tolist()
+
+        def pair(rows):
+            tg, nm = np.zeros((len(rows), *q.shape[1:]), np.float32), np.zeros((len(rows), *q.shape[1:]), np.float32)
+            for i, a in enumerate(rows):
+                tree, _ = self._trees[frames[a]]
+                tg[i], nm[i] = nearest_samples(tree, d["scan_dense"][a].numpy(), d["scan_dense_normals"][a].numpy(),
+                                               q[a], w[a])
+            return tg, nm
+
+        tg, nm = self._live.get(q, tuple(frames), pair)   # kept while the points barely move
         return torch.from_numpy(tg), torch.from_numpy(nm)
 
     def energy(self, ev, weight):
