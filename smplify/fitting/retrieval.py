@@ -14,6 +14,9 @@ centres of it (:func:`pose_inits`). Without a corpus for the body, rest poses st
 from __future__ import annotations
 
 import math
+import re
+
+import numpy as np
 
 import torch
 
@@ -92,15 +95,32 @@ def corpus_bank(body, layout: str, max_poses: int = 6000, seed: int = 0):
     if len(poses) > max_poses:
         g = torch.Generator().manual_seed(seed)
         poses = poses[torch.randperm(len(poses), generator=g)[:max_poses]]
-    kps = []
-    with torch.no_grad():
-        for chunk in poses.split(1024):
-            p = body.zero_params(len(chunk))
-            out = body(chunk, p["shape"], p["global_orient"], p["transl"], layout=layout)
-            kps.append(out.keypoints)
-    kp = torch.cat(kps)
+    kp = _bank_keypoints(body, poses, layout)
     cache[key] = (poses, kp - kp.mean(1, keepdim=True))
     return cache[key]
+
+
+def _bank_keypoints(body, poses: torch.Tensor, layout: str) -> torch.Tensor:
+    """``(N, K, 3)`` rest-shape keypoints of ``poses`` (N, J-1, 3), metres, model frame.
+
+    Posing the 6000 corpus poses costs about 0.35 s of CPU, the same in every process, so the
+    result is kept on disk (:func:`~smplify.fitting.table_cache.cached_table`). Its key holds the
+    poses and the keypoints of four of them posed now: another model, joint set or layout poses
+    them differently and gets its own file, so a stale file is never read."""
+    from smplify.fitting.table_cache import cached_table
+
+    def pose(chunk: torch.Tensor) -> torch.Tensor:
+        p = body.zero_params(len(chunk))
+        return body(chunk, p["shape"], p["global_orient"], p["transl"], layout=layout).keypoints
+
+    def compute() -> np.ndarray:
+        with torch.no_grad():
+            return torch.cat([pose(c) for c in poses.split(1024)]).numpy()
+
+    with torch.no_grad():
+        probe = pose(poses[:4]).numpy()
+    name = "corpus_bank-" + re.sub(r"[^A-Za-z0-9_-]", "_", f"{body.name}-{layout}")
+    return torch.from_numpy(cached_table(name, (poses.numpy(), probe), (), compute))
 
 
 def retrieve_starts(bank, xy: torch.Tensor, conf: torch.Tensor, n: int, num_yaws: int = 12,

@@ -458,3 +458,28 @@ def test_winners_stopped_at_the_cap_are_polished_to_convergence(body):
     prob = on.problem.take(torch.tensor([b]), {k: v[:1] for k, v in on.params.items()})
     e = stage_energy(body, prob, cfg.without_camera(), build_priors(body, cfg.priors), cfg.stages[-1])
     assert float(e[0]) == pytest.approx(e_on, rel=1e-3)  # float32, shape through its logit
+
+
+def test_corpus_bank_from_disk_is_the_computed_one(body, tmp_path, monkeypatch):
+    """The bank's keypoints are kept on disk between processes: a second process (here the
+    per-model cache cleared) reads the same floats, and another layout gets its own file."""
+    from smplify.fitting import retrieval
+    from smplify.fitting.model_cache import per_model
+
+    monkeypatch.setenv("SMPLIFY_CACHE_DIR", str(tmp_path))
+    for k in [k for k in per_model(body) if k[0] == "corpus_bank"]:
+        per_model(body).pop(k)
+    a = retrieval.corpus_bank(body, "coco17_feet", max_poses=200, seed=3)
+    if a is None:
+        pytest.skip("no pose corpus")
+    files = list((tmp_path / "tables").glob("corpus_bank-*"))
+    assert len(files) == 1
+    per_model(body).pop(("corpus_bank", "coco17_feet", 200, 3))
+    b = retrieval.corpus_bank(body, "coco17_feet", max_poses=200, seed=3)
+    assert torch.equal(a[0], b[0]) and torch.equal(a[1], b[1])
+    retrieval.corpus_bank(body, "blazepose33", max_poses=200, seed=3)
+    assert len(list((tmp_path / "tables").glob("corpus_bank-*"))) == 2
+    files[0].write_bytes(b"garbage")                    # a damaged file: computed again
+    per_model(body).pop(("corpus_bank", "coco17_feet", 200, 3))
+    c = retrieval.corpus_bank(body, "coco17_feet", max_poses=200, seed=3)
+    assert torch.equal(a[1], c[1])
