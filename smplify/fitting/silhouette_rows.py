@@ -180,8 +180,10 @@ def _signed_distance(region: np.ndarray) -> np.ndarray:
     return np.where(region, 0.5 - inside, outside - 0.5).astype(np.float32)
 
 
-def target_rows(target: SilhouetteTarget, person: Keypoints2D, min_conf: float = 0.05) -> dict[str, np.ndarray]:
-    """One person's rows (see the module docstring) from their target and keypoints (pixels)."""
+def target_rows(target: SilhouetteTarget, person: Keypoints2D, min_conf: float = 0.05,
+                mask_samples: int = MASK_SAMPLES) -> dict[str, np.ndarray]:
+    """One person's rows (see the module docstring) from their target and keypoints (pixels), with
+    ``mask_samples`` mask pixels to cover."""
     import cv2
 
     mask = target.mask
@@ -196,10 +198,10 @@ def target_rows(target: SilhouetteTarget, person: Keypoints2D, min_conf: float =
         crop = cv2.resize(crop.astype(np.float32), (n, n), interpolation=cv2.INTER_AREA) > 0.5
         f = n / side
     grid = cv2.resize(_signed_distance(crop) / f, (GRID, GRID), interpolation=cv2.INTER_AREA)
-    pts = _mask_samples(mask, MASK_SAMPLES)
-    ptw = np.zeros(MASK_SAMPLES, np.float32)
+    pts = _mask_samples(mask, mask_samples)
+    ptw = np.zeros(mask_samples, np.float32)
     ptw[:len(pts)] = 1.0
-    pts = np.concatenate([pts, np.zeros((MASK_SAMPLES - len(pts), 2), np.float32)])
+    pts = np.concatenate([pts, np.zeros((mask_samples - len(pts), 2), np.float32)])
     return {"sil_dt": grid, "sil_box": np.array([x0, y0, side], np.float32), "sil_pts": pts, "sil_ptw": ptw,
             "sil_on": np.float32(1.0)}
 

@@ -3,7 +3,7 @@
 Term names (the weights of :class:`ScanStage`): the registered terms ``scan_to_model``,
 ``model_to_scan``, ``scan_landmarks`` (3D landmarks), ``pose_prior``, ``bending``,
 ``shape_prior`` and ``smoothness`` (sequences) of :mod:`smplify.fitting.terms`, and
-``coupling``, ``laplacian`` (:mod:`smplify.register.offset_terms`, the detail stage). A term a
+``coupling``, ``laplacian`` (:mod:`smplify.fitting.offset_terms`, the detail stage). A term a
 stage does not name has weight 0 there.
 """
 

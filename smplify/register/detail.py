@@ -4,7 +4,7 @@ With the body's parameters fixed, linear blend skinning is linear in the rest po
 posed offset mesh is ``base + A_v D_v`` with ``A_v`` ``(3, 3)`` each vertex's blended bone
 rotation, read off three forwards of unit offsets (any body model, no access to its skinning
 weights needed). Each evaluation is then a batched matrix product plus the scan terms, the
-coupling and the Laplacian (:mod:`smplify.register.offset_terms`), weighted by name as in the
+coupling and the Laplacian (:mod:`smplify.fitting.offset_terms`), weighted by name as in the
 body stages. ``D`` lives in the rest pose, so the offset mesh re-poses with the body.
 """
 
@@ -18,7 +18,7 @@ from smplify.fitting.proximity import point_to_surface_d2
 from smplify.fitting.scan_data import body_ring_triangles, scan_trees
 from smplify.fitting.terms.model_to_scan import model_to_scan_energy, pair_model_points
 from smplify.fitting.terms.scan_to_model import find_candidates, scan_to_model_energy
-from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
+from smplify.fitting.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
 
 __all__ = ["skinning_jacobian", "fit_offsets"]
 

@@ -52,9 +52,10 @@ def without_term(cfg):
     return without_silhouette(cfg)
 
 
-def visible_silhouettes(body, result) -> list[np.ndarray | None]:
+def visible_silhouettes(body, result, vertices: list | None = None) -> list[np.ndarray | None]:
     """Per person of ``result``, the ``(H, W)`` bool pixels where their fitted body is the nearest
-    surface (all fitted people rendered together), ``None`` for people not fitted."""
+    surface (all fitted people rendered together), ``None`` for people not fitted; ``vertices``
+    (per person ``(V, 3)`` or ``None``) replaces their bodies' meshes (the clothing layer's)."""
     from smplify.camera import project_points
     from smplify.render.software_renderer import rasterize
 
@@ -63,8 +64,12 @@ def visible_silhouettes(body, result) -> list[np.ndarray | None]:
     uvs, zs, fs, owner = [], [], [], []
     fitted = [p for p in result.people if p.ok]
     for i, p in enumerate(fitted):
-        with torch.no_grad():
-            v = body(**{k: torch.as_tensor(x)[None] for k, x in p.params().items()}, vertices=True).vertices[0]
+        k = result.people.index(p)
+        if vertices is not None and vertices[k] is not None:
+            v = torch.as_tensor(vertices[k])
+        else:
+            with torch.no_grad():
+                v = body(**{k: torch.as_tensor(x)[None] for k, x in p.params().items()}, vertices=True).vertices[0]
         uvs.append(project_points(v, cam.K_tensor()).double().numpy())
         zs.append(v[:, 2].double().numpy())
         fs.append(faces + i * len(v))

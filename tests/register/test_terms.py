@@ -5,7 +5,7 @@ import pytest
 import torch
 import trimesh
 
-from smplify.register.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
+from smplify.fitting.offset_terms import coupling_energy, laplacian_energy, uniform_laplacian
 from smplify.fitting.terms.model_to_scan import model_to_scan_energy
 from smplify.fitting.terms.scan_landmarks import landmark_energy
 from smplify.fitting.terms.scan_to_model import scan_to_model_energy

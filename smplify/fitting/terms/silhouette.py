@@ -95,14 +95,15 @@ def image_normals(points: torch.Tensor, normals: torch.Tensor, K: torch.Tensor) 
 
 
 def silhouette_energy(uv: torch.Tensor, n2: torch.Tensor, data, sigma: float = SIGMA,
-                      cover: float = COVER) -> torch.Tensor:
+                      cover: float = COVER, cover_points: int = COVER_POINTS) -> torch.Tensor:
     """``(B,)`` the term's energy at weight 1 for the projected surface points ``uv (B, N, 2)``
     (pixels), their normals' image directions ``n2 (B, N, 2)`` (:func:`image_normals`) and the
-    problems' rows ``data`` (``sil_*``, ``scale``; see the module docstring)."""
+    problems' rows ``data`` (``sil_*``, ``scale``; see the module docstring); the mask samples
+    look for their nearest among the first ``cover_points`` points."""
     pct = (100.0 / data["scale"])[:, None]
     e_in = ROBUST((_inside_px(uv, data["sil_dt"], data["sil_box"]) * pct) ** 2, sigma).mean(-1)
     w = data["sil_ptw"]
-    rc = ROBUST((_cover_px(uv[:, :COVER_POINTS], n2[:, :COVER_POINTS], data["sil_pts"]) * pct) ** 2, sigma)
+    rc = ROBUST((_cover_px(uv[:, :cover_points], n2[:, :cover_points], data["sil_pts"]) * pct) ** 2, sigma)
     e_cover = (w * rc).sum(-1) / w.sum(-1).clamp_min(1.0)
     return data["sil_on"] * (e_in + cover * e_cover)
 

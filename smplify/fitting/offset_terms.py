@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 import torch
 
-__all__ = ["uniform_laplacian", "coupling_energy", "laplacian_energy"]
+__all__ = ["uniform_laplacian", "coupling_energy", "laplacian_energy", "sparse_product"]
 
 _CM2 = 100.0 * 100.0
 
@@ -50,6 +50,11 @@ class _SparseProduct(torch.autograd.Function):
     @staticmethod
     def backward(ctx, g):
         return torch.from_numpy(np.ascontiguousarray(ctx.L.T @ g.numpy())), None
+
+
+def sparse_product(matrix: sp.csr_matrix, x: torch.Tensor) -> torch.Tensor:
+    """``matrix @ x`` with its gradient: ``matrix`` ``(R, V)`` fixed scipy CSR, ``x`` ``(V, C)`` float32."""
+    return _SparseProduct.apply(x, matrix)
 
 
 def coupling_energy(offsets: torch.Tensor) -> torch.Tensor:
