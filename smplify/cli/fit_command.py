@@ -69,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
 
     if getattr(args, "silhouette", False) and not getattr(args, "mask", None):
         raise ConfigError("--silhouette fits people to their masks; give --mask auto or --mask FILE_OR_DIR too")
+    if getattr(args, "clothing", False) and not getattr(args, "mask", None):
+        raise ConfigError("--clothing fits a layer to the people's masks; give --mask auto or --mask FILE_OR_DIR too")
     video = wants_video(args)  # video files, quoted globs, .txt frame lists, folders with --sequence
     if video and getattr(args, "mask", None):
         raise ConfigError("--mask works on images only for now (video frames keep no masks); "
@@ -137,6 +139,10 @@ def _write(fit, out_dir: Path, args: argparse.Namespace, opts, report) -> dict:
 
         paths["mask.png"] = write_mask_png(out_dir / "mask.png", [p.keypoints2d for p in result.people],
                                            fit.image.shape[:2])
+    if getattr(args, "clothing", False):
+        from smplify.io.clothing_outputs import write_clothing_outputs
+
+        paths.update(write_clothing_outputs(result, fit.image, out_dir, load_body_model(args.model), opts))
     return paths
 
 

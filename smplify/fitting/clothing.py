@@ -41,11 +41,11 @@ from smplify.fitting.surface_points import farthest_points
 from smplify.fitting.terms.silhouette import image_normals, silhouette_energy
 from smplify.keypoints import Keypoints2D
 
-__all__ = ["ClothingLayer", "fit_clothing", "held_weights", "clothed_vertices", "CLOTH_ITERS", "SILHOUETTE",
+__all__ = ["ClothingLayer", "fit_clothing", "clothe_people", "held_weights", "clothed_vertices", "CLOTH_ITERS", "SILHOUETTE",
            "COUPLING", "LAPLACIAN", "HOLD", "SMOOTH_STEPS", "COVER_VERTICES", "MASK_SAMPLES", "HELD_PARTS"]
 
 #: L-BFGS iterations of the layer's fit.
-CLOTH_ITERS = 40
+CLOTH_ITERS = 20
 #: Weights of the silhouette part (percent of the person's size, robust, see the term), the
 #: coupling and the Laplacian (both cm^2, means over the vertices).
 SILHOUETTE = 1.0
@@ -217,3 +217,21 @@ def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoi
         verts = P0 + d[:, None] * n
     return ClothingLayer(offsets=D.numpy(), normal_offsets=d.numpy(), vertices=verts.numpy(),
                          seconds=time.perf_counter() - t0)
+
+
+def clothe_people(body, result) -> list[ClothingLayer | None]:
+    """Per person of ``result`` (a :class:`~smplify.fitting.result.FitResult`), their clothing layer
+    fitted to the mask their keypoints carry (``--mask``), ``None`` for people not fitted or without
+    a usable mask (:func:`~smplify.fitting.silhouette_rows.mask_problem`)."""
+    from smplify.fitting.silhouette_rows import mask_problem
+
+    cam = result.camera
+    out: list[ClothingLayer | None] = []
+    for p in result.people:
+        kp = p.keypoints2d
+        mask = getattr(kp, "mask", None)
+        if not p.ok or mask is None or mask_problem(mask, (cam.height, cam.width)):
+            out.append(None)
+            continue
+        out.append(fit_clothing(body, p.params(), cam.K_tensor().numpy(), SilhouetteTarget(mask), kp))
+    return out
