@@ -212,7 +212,7 @@ def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoi
     if iters > 0:
         opt.step(closure)
     with torch.no_grad():
-        d = offsets_of(z)
+        d = offsets_of(z.detach())
         D = d[:, None] * rest_dir
         verts = P0 + d[:, None] * n
     return ClothingLayer(offsets=D.numpy(), normal_offsets=d.numpy(), vertices=verts.numpy(),

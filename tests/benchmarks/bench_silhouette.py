@@ -1,7 +1,7 @@
 """The silhouette term: fitted bodies against COCO's annotated person masks, with and without it.
 
-    python tests/benchmarks/bench_silhouette.py [--coco] [--synthetic N] [--speed N] [--cli N]
-        [--weights W,W] [--draw DIR] [--set PATH=VALUE ...]
+    python tests/benchmarks/bench_silhouette.py [--coco] [--synthetic N [--dressed]] [--clothing]
+        [--speed N] [--cli N] [--weights W,W] [--draw DIR] [--set PATH=VALUE ...]
 
 - ``--coco`` (needs ``../shared``; evaluation-only photos, 14 annotated people): the bundled
   detector's people and masks (``masks="roi+selfie"``) fitted with the term and without it (its
@@ -10,9 +10,13 @@
   polygon (people matched as in ``bench_masks.py``, by keypoint OKS; a person not detected counts
   0), the median over the 14, and the same for the masks themselves; ``--weights W,W`` adds
   fits with the term at other weights.
+- ``--clothing``: with ``--coco`` / ``--synthetic``, each fit's clothing layer too
+  (:mod:`smplify.fitting.clothing`, the body held): the clothed silhouette's IoU beside the
+  body's (``NAME+clothing``), and the layer's seconds per person.
 - ``--synthetic N``: N anny bodies of corpus poses with random shapes, rendered; their keypoints
   and rendered silhouettes fitted with and without the term: the IoU with the rendered
-  silhouette, the mean vertex error (mm, after removing the translation) and PA-MPJPE.
+  silhouette, the mean vertex error (mm, after removing the translation) and PA-MPJPE;
+  ``--dressed`` renders them wearing random smooth offsets of 1-4 cm (a garment the layer should find).
 - ``--speed N``: the skier (``samples/skier.jpg``) fitted N times with the term, with its mask but
   the term off, and without a mask, interleaved, in one process: CPU seconds per fit, their
   ratios to no mask, and the split by stage.
@@ -106,7 +110,9 @@ def coco(args, body, cfgs: dict) -> dict:
     folder = SHARED / "data" / "images" / "coco"
     d = json.loads((folder / "test_coco.json").read_text())
     det = BlazePoseDetector(num_threads=1, masks="roi+selfie")
-    ious = {name: [] for name in ("mask", *cfgs)}
+    names = [n for c in cfgs for n in ((c, f"{c}+clothing") if args.clothing else (c,))]
+    ious = {name: [] for name in ("mask", *names)}
+    seconds: list[float] = []
     for im in d["images"]:
         img = cv2.imread(str(folder / im["file_name"]))
         H, W = img.shape[:2]
@@ -119,13 +125,20 @@ def coco(args, body, cfgs: dict) -> dict:
         for name, cfg in cfgs.items():
             res = fit_people(body, people, cam, cfg)
             sils[name] = visible_silhouettes(body, res)
+            if args.clothing:
+                layers = clothing_layers(body, res, seconds)
+                sils[f"{name}+clothing"] = visible_silhouettes(
+                    body, res, [None if c is None else c.vertices for c in layers])
+                if args.draw is not None and name == "term":
+                    draw(img, sils[f"{name}+clothing"], gts, args.draw / f"sil_{Path(im['file_name']).stem}_clothing.png",
+                         [None if p.mask is None else p.mask.binary() for p in people])
             if args.draw is not None:
                 draw(img, sils[name], gts, args.draw / f"sil_{Path(im['file_name']).stem}_{name}.png",
                      [None if p.mask is None else p.mask.binary() for p in people])
         for i in range(len(anns)):
             j = m.get(i)
             ious["mask"].append(0.0 if j is None or people[j].mask is None else people[j].mask.iou(gts[i]))
-            for name in cfgs:
+            for name in names:
                 ious[name].append(0.0 if j is None else iou(sils[name][j], gts[i]))
                 if args.detail and j is not None and sils[name][j] is not None:
                     s, g, mk = sils[name][j], gts[i], people[j].mask.binary()
@@ -134,6 +147,9 @@ def coco(args, body, cfgs: dict) -> dict:
                           f"fit inside ann {(s & g).sum() / max(s.sum(), 1):.2f}  mask/ann area {mk.sum() / g.sum():.2f}")
     print(f"COCO: fitted silhouettes vs the annotated polygons, {len(ious['mask'])} people "
           f"(a person not detected counts 0)")
+    if seconds:
+        print(f"  clothing layer: {statistics.median(seconds):.2f} s per person (median wall, in-process, "
+              f"{len(seconds)} layers)")
     for name, v in ious.items():
         print(f"  {name:<12} IoU median {np.median(v):.3f} mean {np.mean(v):.3f}  per person {np.round(v, 2).tolist()}")
     return ious
@@ -159,6 +175,34 @@ def draw(img: np.ndarray, sils: list, gts: list, path: Path, masks: list | None 
     cv2.imwrite(str(path), out)
 
 
+def clothing_layers(body, result, seconds: list | None = None) -> list:
+    """Per person of ``result``, their clothing layer fitted to their mask (or ``None``); each
+    layer's wall seconds appended to ``seconds``."""
+    from smplify.fitting.clothing import clothe_people
+
+    layers = clothe_people(body, result)
+    if seconds is not None:
+        seconds.extend(c.seconds for c in layers if c is not None)
+    return layers
+
+
+def dressed_offsets(body, rng) -> torch.Tensor:
+    """``(1, V, 3)`` rest-pose offsets of a random garment: 1-4 cm along the rest normals, smooth
+    (neighbour-averaged noise), held on the hands and the face as the layer holds them."""
+    from smplify.fitting.clothing import _graph, _normals, held_weights
+    from smplify.fitting.offset_terms import sparse_product
+
+    _, S, _ = _graph(body)
+    d = torch.as_tensor(rng.uniform(0.0, 1.0, (body.num_vertices, 1)), dtype=torch.float32)
+    for _ in range(40):
+        d = sparse_product(S, d)
+    d = (d - d.min()) / (d.max() - d.min()).clamp_min(1e-6)
+    d = (0.01 + 0.03 * d[:, 0]) * (held_weights(body) == 1.0)
+    with torch.no_grad():
+        rest = body(**body.zero_params(1), vertices=True).vertices
+    return (d[:, None] * _normals(rest, body.faces)[0])[None]
+
+
 def synthetic(args, body, cfg_on, cfg_off) -> None:
     """Rendered bodies of known pose and shape: their keypoints and silhouettes fitted."""
     import bench_fit_synthetic as syn
@@ -172,8 +216,9 @@ def synthetic(args, body, cfg_on, cfg_off) -> None:
     stats = {"term": [], "no term": []}
     for i, cam in enumerate(sc["cams"]):
         truth = {k: sc[k][i:i + 1] for k in ("pose", "shape", "global_orient", "transl")}
+        dressed = dressed_offsets(body, np.random.default_rng(i)) if args.dressed else None
         with torch.no_grad():
-            v_true = body(**truth, vertices=True).vertices[0].numpy()
+            v_true = body(**truth, vertices=True, rest_offsets=dressed).vertices[0].numpy()
         uv = v_true[:, :2] / v_true[:, 2:] * [cam.fx, cam.fy] + [cam.cx, cam.cy]
         frag = rasterize(uv.astype(np.float64), v_true[:, 2].astype(np.float64), faces, cam.width, cam.height)
         sil = np.zeros((cam.height, cam.width), bool)
@@ -190,8 +235,13 @@ def synthetic(args, body, cfg_on, cfg_off) -> None:
             v = v - v.mean(0) + v_true.mean(0)
             stats[name].append((iou(visible_silhouettes(body, res)[0], sil), pa,
                                 np.linalg.norm(v - v_true, axis=-1).mean() * 1000))
-    print(f"synthetic: {args.synthetic} rendered anny bodies (corpus test poses, sampled shapes), their "
-          f"coco17_feet keypoints and rendered silhouettes")
+            if args.clothing:
+                layer = clothing_layers(body, res)[0]
+                stats.setdefault(f"{name}+clothing", []).append(
+                    (iou(visible_silhouettes(body, res, [layer.vertices])[0], sil), pa, float("nan")))
+    print(f"synthetic: {args.synthetic} rendered anny bodies (corpus test poses, sampled shapes"
+          f"{', dressed: 1-4 cm smooth offsets' if args.dressed else ''}), their coco17_feet keypoints and "
+          f"rendered silhouettes")
     for name, v in stats.items():
         a = np.asarray(v)
         print(f"  {name:<8} IoU median {np.median(a[:, 0]):.3f}  PA-MPJPE mean {a[:, 1].mean():.1f} mm  "
@@ -260,6 +310,10 @@ def main(argv=None) -> int:
                     help="with --coco: also fit with the term at these weights (in the stages that weight it)")
     ap.add_argument("--draw", type=Path, default=None)
     ap.add_argument("--detail", action="store_true", help="with --coco: per person, the fit against the mask and the annotation")
+    ap.add_argument("--clothing", action="store_true",
+                    help="with --coco / --synthetic: also the clothing layer fitted on each fit (smplify.fitting.clothing)")
+    ap.add_argument("--dressed", action="store_true",
+                    help="with --synthetic: the rendered bodies wear random smooth offsets (a garment)")
     ap.add_argument("--set", action="append", default=[], metavar="PATH=VALUE")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
