@@ -8,7 +8,8 @@ the clothes. The rest-pose offsets ``D_v = d_v R_v^-1 n_v`` (``R_v`` the vertex'
 skinning matrix) are what ``body(..., rest_offsets=D)`` re-poses; linear blend skinning is
 linear in them, so the clothed mesh is exactly ``P0 + d n``.
 
-The energy, minimised over ``d`` by L-BFGS (:data:`CLOTH_ITERS` iterations):
+The energy, minimised over ``d`` by L-BFGS (:func:`~smplify.fitting.optimizer.lbfgs_batched`,
+:data:`CLOTH_ITERS` iterations):
 
 - the silhouette term's distance transforms both ways
   (:func:`smplify.fitting.terms.silhouette.silhouette_energy`) on all vertices, the mask
@@ -35,6 +36,7 @@ import torch
 
 from smplify.camera import project_points
 from smplify.fitting.model_cache import per_model
+from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
 from smplify.fitting.offset_terms import coupling_energy, laplacian_energy, sparse_product, uniform_laplacian
 from smplify.fitting.silhouette_rows import SilhouetteTarget, target_rows
 from smplify.fitting.surface_points import farthest_points
@@ -51,6 +53,8 @@ CLOTH_ITERS = 20
 SILHOUETTE = 1.0
 COUPLING = 0.05
 LAPLACIAN = 5.0
+#: The optimiser's first (steepest-descent) step at most, metres of the free variable.
+MAX_STEP = 0.02
 #: Coupling multiplier on the held vertices (:func:`held_weights`).
 HOLD = 100.0
 #: Neighbour averagings between the free variable and the offsets.
@@ -185,34 +189,27 @@ def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoi
     rows["scale"] = torch.tensor([max(float(np.ptp(xy[:, 0])), float(np.ptp(xy[:, 1])), 20.0) if len(xy) >= 2
                                   else 100.0])
     Po, no = P0[order][None], n[order][None]
-    z = torch.zeros(body.num_vertices, 1, requires_grad=True)
 
-    def offsets_of(z):
+    def offsets_of(z):                                                        # (V, 1) -> (V,)
         d = z
         for _ in range(SMOOTH_STEPS):
             d = sparse_product(S, d)
         return d[:, 0]
 
-    def energy():
-        d = offsets_of(z)
+    def energy(x, idx):
+        d = offsets_of(x.T)
         pts = Po + d[order][None, :, None] * no
         e_sil = silhouette_energy(project_points(pts, K), image_normals(pts, no, K), rows, cover_points=COVER_VERTICES)
         D = (d[:, None] * rest_dir)[None]
         return (w["silhouette"] * e_sil + w["coupling"] * coupling_energy(D * hold.sqrt()[None, :, None])
-                + w["laplacian"] * laplacian_energy(D, L))[0]
+                + w["laplacian"] * laplacian_energy(D, L))
 
-    opt = torch.optim.LBFGS([z], lr=1.0, max_iter=iters, line_search_fn="strong_wolfe", history_size=10)
-
-    def closure():
-        opt.zero_grad()
-        e = energy()
-        e.backward()
-        return e
-
+    z = torch.zeros(1, body.num_vertices)
     if iters > 0:
-        opt.step(closure)
+        z = lbfgs_batched(energy_and_grad(energy), z, max_iters=iters, max_step=MAX_STEP)[0]
+    z = z.T
     with torch.no_grad():
-        d = offsets_of(z.detach())
+        d = offsets_of(z)
         D = d[:, None] * rest_dir
         verts = P0 + d[:, None] * n
     return ClothingLayer(offsets=D.numpy(), normal_offsets=d.numpy(), vertices=verts.numpy(),

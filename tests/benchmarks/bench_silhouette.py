@@ -21,8 +21,9 @@
   the term off, and without a mask, interleaved, in one process: CPU seconds per fit, their
   ratios to no mask, and the split by stage.
 - ``--cli N``: ``smplify fit samples/skier.jpg`` as a user runs it (a fresh process each): without
-  a mask, with ``--mask auto --silhouette`` and with ``--mask auto``, interleaved: the median
-  wall times and their ratios to no mask.
+  a mask, with ``--mask auto --silhouette`` and with ``--mask auto`` (and with ``--clothing`` too,
+  whose ``result.npz`` is compared with the term's), interleaved: the median wall times and their
+  ratios to no mask.
 
 ``--draw DIR`` writes overlays of the COCO fits (never commit drawings of evaluation images; the
 skier may be shown). Ratios within one run are the figures to compare: the host is shared.
@@ -286,6 +287,8 @@ def cli(args) -> None:
     --silhouette`` and with ``--mask auto`` (the term off), interleaved."""
     exe = [str(Path(sys.executable).with_name("smplify")), "fit", str(ROOT / "samples" / "skier.jpg")]
     runs = {"no mask": [], "mask, term": ["--mask", "auto", "--silhouette"], "mask, no term": ["--mask", "auto"]}
+    if args.clothing:
+        runs["term, clothing"] = ["--mask", "auto", "--silhouette", "--clothing"]
     times = {name: [] for name in runs}
     with tempfile.TemporaryDirectory() as tmp:
         for k in range(args.cli + 1):
@@ -294,6 +297,10 @@ def cli(args) -> None:
                 subprocess.run(exe + ["--out", f"{tmp}/{k}{len(extra)}"] + extra, check=True, capture_output=True)
                 if k:  # the first round warms the disk caches
                     times[name].append(time.perf_counter() - t0)
+        if args.clothing:  # the layer holds the body: the body result is the same file's numbers
+            a, b = (np.load(f"{tmp}/{args.cli}{n}/skier/result.npz") for n in (3, 4))
+            same = all(np.array_equal(a[key], b[key]) for key in a.files)
+            print(f"  result.npz with --clothing identical to without: {same}")
     base = statistics.median(times["no mask"])
     print(f"CLI: smplify fit skier.jpg, {args.cli} interleaved rounds of fresh processes (median wall s):")
     for name, ts in times.items():
