@@ -142,7 +142,9 @@ def _write(fit, out_dir: Path, args: argparse.Namespace, opts, report) -> dict:
     if getattr(args, "clothing", False):
         from smplify.io.clothing_outputs import write_clothing_outputs
 
+        t0 = time.perf_counter()
         paths.update(write_clothing_outputs(result, fit.image, out_dir, load_body_model(args.model), opts))
+        report.io["clothing"] = report.io.get("clothing", 0.0) + time.perf_counter() - t0
     return paths
 
 
@@ -217,7 +219,9 @@ class _Report:
             total = time.perf_counter() - self.t_main
             print(f"smplify: timings: start-up {self.t_first_fit or 0.0:.3f} s (main() to the first fit), "
                   f"detect {self.detect:.3f} s, fit {self.fit:.3f} s, write {self.io.get('write', 0.0):.3f} s, "
-                  f"render {self.io.get('render', 0.0):.3f} s, total {total:.3f} s (from main() at "
+                  f"render {self.io.get('render', 0.0):.3f} s, "
+                  + (f"clothing {self.io['clothing']:.3f} s, " if "clothing" in self.io else "")
+                  + f"total {total:.3f} s (from main() at "
                   f"{self.t_main:.3f} s of time.perf_counter)", file=sys.stderr)
         if self.fails:
             print(f"smplify: {self.fails} of {self.n} images failed; the others were written to {self.args.out}",

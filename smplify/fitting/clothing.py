@@ -219,7 +219,9 @@ def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoi
 def clothe_people(body, result) -> list[ClothingLayer | None]:
     """Per person of ``result`` (a :class:`~smplify.fitting.result.FitResult`), their clothing layer
     fitted to the mask their keypoints carry (``--mask``), ``None`` for people not fitted or without
-    a usable mask (:func:`~smplify.fitting.silhouette_rows.mask_problem`)."""
+    a usable mask (:func:`~smplify.fitting.silhouette_rows.mask_problem`). Each layer sees its own
+    mask only: with the other people's allowed too (where the person may be hidden, as the
+    silhouette term's targets), the COCO median was 0.768 against 0.770 (docs/tuning.md, "Silhouette")."""
     from smplify.fitting.silhouette_rows import mask_problem
 
     cam = result.camera

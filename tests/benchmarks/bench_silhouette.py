@@ -238,8 +238,10 @@ def synthetic(args, body, cfg_on, cfg_off) -> None:
                                 np.linalg.norm(v - v_true, axis=-1).mean() * 1000))
             if args.clothing:
                 layer = clothing_layers(body, res)[0]
+                vc = layer.vertices - layer.vertices.mean(0) + v_true.mean(0)
                 stats.setdefault(f"{name}+clothing", []).append(
-                    (iou(visible_silhouettes(body, res, [layer.vertices])[0], sil), pa, float("nan")))
+                    (iou(visible_silhouettes(body, res, [layer.vertices])[0], sil), pa,
+                     np.linalg.norm(vc - v_true, axis=-1).mean() * 1000))
     print(f"synthetic: {args.synthetic} rendered anny bodies (corpus test poses, sampled shapes"
           f"{', dressed: 1-4 cm smooth offsets' if args.dressed else ''}), their coco17_feet keypoints and "
           f"rendered silhouettes")
