@@ -42,9 +42,10 @@ from smplify.fitting.silhouette_rows import SilhouetteTarget, target_rows
 from smplify.fitting.surface_points import farthest_points
 from smplify.fitting.terms.silhouette import image_normals, silhouette_energy
 from smplify.keypoints import Keypoints2D
+from smplify.util.threads import torch_threads
 
 __all__ = ["ClothingLayer", "fit_clothing", "clothe_people", "held_weights", "clothed_vertices", "CLOTH_ITERS", "SILHOUETTE",
-           "COUPLING", "LAPLACIAN", "HOLD", "SMOOTH_STEPS", "COVER_VERTICES", "MASK_SAMPLES", "HELD_PARTS"]
+           "COUPLING", "LAPLACIAN", "HOLD", "SMOOTH_STEPS", "THREADS", "MAX_STEP", "COVER_VERTICES", "MASK_SAMPLES", "HELD_PARTS"]
 
 #: L-BFGS iterations of the layer's fit.
 CLOTH_ITERS = 20
@@ -62,6 +63,9 @@ SMOOTH_STEPS = 10
 #: Vertices the mask samples look for their nearest among (farthest-point order), and mask samples.
 COVER_VERTICES = 2048
 MASK_SAMPLES = 1024
+#: torch CPU threads of a layer's fit: the CLI fits layers in its writer thread, where torch's
+#: default (every core) took 4-10 s per skier on a busy 2-core host against 1 s with one thread.
+THREADS = 1
 #: Body parts held near zero (with the front of the head, the face).
 HELD_PARTS = ("left_hand", "right_hand")
 
@@ -163,7 +167,8 @@ def clothed_vertices(body, params: dict[str, torch.Tensor], offsets: torch.Tenso
 
 
 def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoints2D,
-                 iters: int = CLOTH_ITERS, weights: dict[str, float] | None = None) -> ClothingLayer:
+                 iters: int = CLOTH_ITERS, weights: dict[str, float] | None = None,
+                 threads: int = THREADS) -> ClothingLayer:
     """Fit one person's clothing layer to ``target`` (their mask, see the module docstring).
 
     Args:
@@ -174,7 +179,13 @@ def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoi
         person: their 2D keypoints (pixels; the mask's grid spans them too).
         iters: L-BFGS iterations.
         weights: ``silhouette``, ``coupling``, ``laplacian`` overriding the module's defaults.
+        threads: torch CPU threads of the fit (0: torch's own setting).
     """
+    with torch_threads(threads):
+        return _fit_clothing(body, params, K, target, person, iters, weights)
+
+
+def _fit_clothing(body, params, K, target, person, iters, weights) -> ClothingLayer:
     t0 = time.perf_counter()
     w = {"silhouette": SILHOUETTE, "coupling": COUPLING, "laplacian": LAPLACIAN, **(weights or {})}
     p = {k: torch.as_tensor(np.asarray(v), dtype=torch.float32).reshape(1, *np.shape(v)) for k, v in params.items()}
