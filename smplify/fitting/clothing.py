@@ -48,7 +48,7 @@ __all__ = ["ClothingLayer", "fit_clothing", "clothe_people", "held_weights", "cl
            "COUPLING", "LAPLACIAN", "HOLD", "SMOOTH_STEPS", "THREADS", "MAX_STEP", "COVER_VERTICES", "MASK_SAMPLES", "HELD_PARTS"]
 
 #: L-BFGS iterations of the layer's fit.
-CLOTH_ITERS = 20
+CLOTH_ITERS = 10
 #: Weights of the silhouette part (percent of the person's size, robust, see the term), the
 #: coupling and the Laplacian (both cm^2, means over the vertices).
 SILHOUETTE = 1.0
@@ -167,7 +167,7 @@ def clothed_vertices(body, params: dict[str, torch.Tensor], offsets: torch.Tenso
 
 
 def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoints2D,
-                 iters: int = CLOTH_ITERS, weights: dict[str, float] | None = None,
+                 iters: int | None = None, weights: dict[str, float] | None = None,
                  threads: int = THREADS) -> ClothingLayer:
     """Fit one person's clothing layer to ``target`` (their mask, see the module docstring).
 
@@ -177,12 +177,12 @@ def fit_clothing(body, params: dict, K, target: SilhouetteTarget, person: Keypoi
         K: ``(3, 3)`` intrinsics of the image, pixels.
         target: the person's mask (:class:`~smplify.fitting.silhouette_rows.SilhouetteTarget`).
         person: their 2D keypoints (pixels; the mask's grid spans them too).
-        iters: L-BFGS iterations.
+        iters: L-BFGS iterations (default :data:`CLOTH_ITERS`).
         weights: ``silhouette``, ``coupling``, ``laplacian`` overriding the module's defaults.
         threads: torch CPU threads of the fit (0: torch's own setting).
     """
     with torch_threads(threads):
-        return _fit_clothing(body, params, K, target, person, iters, weights)
+        return _fit_clothing(body, params, K, target, person, CLOTH_ITERS if iters is None else int(iters), weights)
 
 
 def _fit_clothing(body, params, K, target, person, iters, weights) -> ClothingLayer:
