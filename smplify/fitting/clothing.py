@@ -35,6 +35,7 @@ import scipy.sparse as sp
 import torch
 
 from smplify.camera import project_points
+from smplify.errors import LayoutError
 from smplify.fitting.model_cache import per_model
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
 from smplify.fitting.offset_terms import coupling_energy, laplacian_energy, sparse_product, uniform_laplacian
@@ -116,7 +117,7 @@ def _front(body, v: torch.Tensor) -> torch.Tensor:
     try:
         with torch.no_grad():
             return body(**body.zero_params(1), layout="coco17").keypoints[0, 0]
-    except Exception:  # a model without COCO keypoints: +z is the front of the models we ship
+    except LayoutError:  # a model without COCO keypoints: +z is the front of the models we ship
         return v[v[:, 2].argmax()]
 
 
