@@ -69,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
 
     if getattr(args, "silhouette", False) and not getattr(args, "mask", None):
         raise ConfigError("--silhouette fits people to their masks; give --mask auto or --mask FILE_OR_DIR too")
+    if getattr(args, "clothing", False) and not getattr(args, "mask", None):
+        raise ConfigError("--clothing fits a layer to the people's masks; give --mask auto or --mask FILE_OR_DIR too")
     video = wants_video(args)  # video files, quoted globs, .txt frame lists, folders with --sequence
     if video and getattr(args, "mask", None):
         raise ConfigError("--mask works on images only for now (video frames keep no masks); "
@@ -137,6 +139,12 @@ def _write(fit, out_dir: Path, args: argparse.Namespace, opts, report) -> dict:
 
         paths["mask.png"] = write_mask_png(out_dir / "mask.png", [p.keypoints2d for p in result.people],
                                            fit.image.shape[:2])
+    if getattr(args, "clothing", False):
+        from smplify.io.clothing_outputs import write_clothing_outputs
+
+        t0 = time.perf_counter()
+        paths.update(write_clothing_outputs(result, fit.image, out_dir, load_body_model(args.model), opts))
+        report.io["clothing"] = report.io.get("clothing", 0.0) + time.perf_counter() - t0
     return paths
 
 
@@ -211,7 +219,9 @@ class _Report:
             total = time.perf_counter() - self.t_main
             print(f"smplify: timings: start-up {self.t_first_fit or 0.0:.3f} s (main() to the first fit), "
                   f"detect {self.detect:.3f} s, fit {self.fit:.3f} s, write {self.io.get('write', 0.0):.3f} s, "
-                  f"render {self.io.get('render', 0.0):.3f} s, total {total:.3f} s (from main() at "
+                  f"render {self.io.get('render', 0.0):.3f} s, "
+                  + (f"clothing {self.io['clothing']:.3f} s, " if "clothing" in self.io else "")
+                  + f"total {total:.3f} s (from main() at "
                   f"{self.t_main:.3f} s of time.perf_counter)", file=sys.stderr)
         if self.fails:
             print(f"smplify: {self.fails} of {self.n} images failed; the others were written to {self.args.out}",
