@@ -1,8 +1,9 @@
 """Settings of a scan registration: the search, the stages and their term weights by name.
 
 Term names (the weights of :class:`ScanStage`): the registered terms ``scan_to_model``,
-``model_to_scan``, ``scan_landmarks`` (3D landmarks), ``pose_prior``, ``bending``,
-``shape_prior`` and ``smoothness`` (sequences) of :mod:`smplify.fitting.terms`, and
+``model_to_scan``, ``scan_landmarks`` (3D landmarks), ``scan_bone_directions`` (a single-view
+scan's limbs as the detector guesses them), ``pose_prior``, ``bending``, ``shape_prior``
+and ``smoothness`` (sequences) of :mod:`smplify.fitting.terms`, and
 ``coupling``, ``laplacian`` (:mod:`smplify.register.offset_terms`, the detail stage). A term a
 stage does not name has weight 0 there.
 """
@@ -17,7 +18,7 @@ from smplify.fitting.config import OptimizerConfig, PriorConfig
 __all__ = ["ScanStage", "RegisterConfig", "TERM_NAMES", "DETAIL_MODES", "LANDMARK_MODES"]
 
 TERM_NAMES = ("scan_to_model", "model_to_scan", "scan_landmarks", "pose_prior", "bending", "shape_prior",
-              "coupling", "laplacian", "smoothness")
+              "coupling", "laplacian", "smoothness", "scan_bone_directions")
 DETAIL_MODES = ("off", "offsets")
 LANDMARK_MODES = ("auto", "off")
 
@@ -84,8 +85,10 @@ _BODY = ("pose", "shape", "global_orient", "transl")
 
 
 def _w(landmarks: float, pose: float, shape: float) -> dict:
+    # scan_bone_directions: the detector's guess for a single-view scan's limbs (only depth
+    # scans carry it; 0.3 / 1 / 3 measured, docs/tuning.md)
     return {"scan_to_model": 1.0, "model_to_scan": 1.0, "scan_landmarks": landmarks, "pose_prior": pose,
-            "bending": 1.0, "shape_prior": shape}
+            "bending": 1.0, "shape_prior": shape, "scan_bone_directions": 1.0}
 
 
 def default_landmark_stages() -> tuple[ScanStage, ...]:

@@ -51,13 +51,16 @@ def fit_config(cfg, fixed_shape: tuple[str, ...] = ()) -> FitConfig:
                      fixed_shape=tuple(fixed_shape), threads=0)
 
 
-def stage_config(stage, landmarks: bool) -> StageConfig:
+def stage_config(stage, landmarks: bool, bones: bool = False) -> StageConfig:
     """The :class:`~smplify.fitting.config.StageConfig` of a scan stage's round (every weight
-    it does not name off; the landmark term off without landmarks)."""
+    it does not name off; the landmark term off without landmarks, the bone-direction term
+    without a bone cue)."""
     w = {"reprojection": 0.0, "pose_prior": 0.0, "shape_prior": 0.0, "bending": 0.0}
     w |= {k: v for k, v in stage.weights if k not in ("coupling", "laplacian")}
     if not landmarks:
         w["scan_landmarks"] = 0.0
+    if not bones:
+        w["scan_bone_directions"] = 0.0
     return StageConfig(stage.name, weights=w, optimize=tuple(stage.optimize), max_iters=stage.iters)
 
 
@@ -79,7 +82,7 @@ def fit_hypotheses(body, prob: FitProblem, stages: Sequence, cfg: FitConfig, pri
     energy = torch.zeros(U)
     for stage in stages:
         t0 = time.perf_counter()
-        sc = stage_config(stage, lm)
+        sc = stage_config(stage, lm, "scan_bone_dir" in prob.data)
         iters = 0
         for _ in range(stage.rounds):
             h = fit_stages(search, Hypotheses(with_round(h.problem, stage), people=1), (sc,))

@@ -38,12 +38,17 @@ class Landmarks:
         weight: ``(33,)`` in [0, 1] (0 = missing).
         source: ``"file:PATH"`` or ``"auto"``.
         views: for automatic landmarks, the number of rendered views each point was seen in.
+        bone_dir, bone_conf: ``(E, 3)`` unit limb-bone directions and ``(E,)`` confidences of
+            the detector's guess from a single-view scan's sensor side (:mod:`smplify.register.bone_cue`),
+            or ``None``.
     """
 
     points: np.ndarray
     weight: np.ndarray
     source: str
     views: np.ndarray | None = None
+    bone_dir: np.ndarray | None = None
+    bone_conf: np.ndarray | None = None
 
     @property
     def count(self) -> int:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from smplify.register.bone_cue import bone_cue, sensor_camera
 from smplify.register.landmarks import LANDMARK_NAMES, MIN_LANDMARKS, Landmarks
 from smplify.register.render_mesh import ring_cameras, scan_render_mesh, to_camera
 from smplify.register.scan import Scan
@@ -46,8 +47,9 @@ class AutoLandmarks(Landmarks):
     upside_down: bool = False
 
 
-def render_views(scan: Scan, n_views: int, renderer=None):
-    """``[(bgr uint8 (H, W, 3), camera, R, eye)]`` renders of the scan around its up axis.
+def render_views(scan: Scan, n_views: int, renderer=None, sensor: bool = False):
+    """``[(bgr uint8 (H, W, 3), camera, R, eye)]`` renders of the scan around its up axis, and
+    with ``sensor`` one more from its sensor's side (single-view scans: :mod:`smplify.register.bone_cue`).
 
     The software renderer by default: 6 views of a 15k-splat cloud take it about 0.3 s CPU,
     where pyrender costs 1-1.5 s more in a fresh process (its import and the OpenGL probe), and
@@ -57,8 +59,11 @@ def render_views(scan: Scan, n_views: int, renderer=None):
 
     r = renderer or get_renderer("software")
     verts, faces = scan_render_mesh(scan)
+    cams = ring_cameras(scan.points, n_views)
+    if sensor and scan.viewpoint is not None:
+        cams.append((cams[0][0], *sensor_camera(scan.points, scan.viewpoint, cams[0][2])))
     out = []
-    for cam, R, eye in ring_cameras(scan.points, n_views):
+    for cam, R, eye in cams:
         scene = RenderScene((SceneMesh(to_camera(verts, R, eye), faces, (0.78, 0.74, 0.70)),), cam,
                             light_dir=(-0.2, -0.4, -0.9), ambient=0.3)
         o = r.render(scene)
@@ -106,7 +111,9 @@ def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
                      max_surface_dist: float = 0.12) -> AutoLandmarks | None:
     """Automatic landmarks of ``scan``, or ``None`` when the detector finds no person in at
     least two views (a non-human object, a scan too sparse to look like a body)."""
-    views = render_views(scan, n_views)
+    views = render_views(scan, n_views, sensor=True)
+    sensor_view = views[n_views:]
+    views = views[:n_views]
     det = _detector()
     uv = np.zeros((n_views, len(_N), 2))
     conf = np.zeros((n_views, len(_N)))
@@ -133,7 +140,14 @@ def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
         ok = ok[FLIP]
     w = np.where(ok, np.clip(nv / 3.0, 0.0, 1.0), 0.0)
     lm = AutoLandmarks(np.nan_to_num(X), w, "auto", views=nv)
+    for img, cam, R, eye in sensor_view:
+        people = det.detect(img)
+        cue = bone_cue(people[0], cam.K(), R, eye, np.where(ok[:, None], X, np.nan), FLIP) if people else None
+        if cue is not None:
+            lm.bone_dir, lm.bone_conf = cue
     head = [X[i] for i in (_N.index("nose"), _N.index("left_shoulder"), _N.index("right_shoulder")) if ok[i]]
     feet = [X[i] for i in (_N.index("left_ankle"), _N.index("right_ankle")) if ok[i]]
     lm.upside_down = bool(head and feet and np.mean([p[1] for p in head]) < np.mean([p[1] for p in feet]))
+    if lm.upside_down:  # the caller turns the points over, not the cue's directions
+        lm.bone_dir = lm.bone_conf = None
     return lm

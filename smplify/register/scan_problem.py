@@ -66,6 +66,14 @@ def frame_rows(samples: Sequence, viewpoints: Sequence, landmarks: Sequence | No
                 lm[t] = torch.as_tensor(x.points, dtype=torch.float32)
                 lw[t] = torch.as_tensor(x.weight, dtype=torch.float32)
         rows |= {"scan_landmarks": lm, "scan_landmark_weight": lw, "scan_landmark_base": lw.clone()}
+        cues = [x if x is not None and x.bone_dir is not None else None for x in landmarks]
+        if any(c is not None for c in cues):
+            E = next(c for c in cues if c is not None).bone_dir.shape[0]
+            bd, bc = torch.zeros(T, E, 3), torch.zeros(T, E)
+            for t, c in enumerate(cues):
+                if c is not None:
+                    bd[t], bc[t] = torch.as_tensor(c.bone_dir), torch.as_tensor(c.bone_conf)
+            rows |= {"scan_bone_dir": bd, "scan_bone_conf": bc}
     return rows
 
 
