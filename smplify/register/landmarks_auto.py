@@ -6,7 +6,7 @@ front and a back are alike to ICP). The labelling is made consistent across view
 as a whole by the body's own chirality: with +y up, the body's left (left minus right shoulders
 and hips) is ``up x front``, where the front is the nose's side of the ears and the toes' side
 of the heels (:func:`_front`). Points that end far from the
-scan's surface are dropped. When the triangulated head is below the ankles the scan's up axis
+scan's surface are dropped, and the face's points, which lie on the skin, are put on it. When the triangulated head is below the ankles the scan's up axis
 was estimated upside down; :func:`detect_landmarks` says so and the caller turns the scan.
 """
 
@@ -19,9 +19,10 @@ from smplify.register.bone_cue import bone_cue, sensor_camera
 from smplify.register.landmarks import LANDMARK_NAMES, MIN_LANDMARKS, Landmarks
 from smplify.register.render_mesh import ring_cameras, scan_render_mesh, to_camera
 from smplify.register.scan import Scan
+from smplify.register.scan_problem import FACE_LANDMARKS
 from smplify.register.triangulate import projection_matrix, triangulate_views
 
-__all__ = ["detect_landmarks", "render_views", "FLIP", "AutoLandmarks"]
+__all__ = ["detect_landmarks", "render_views", "vet_on_scan", "FLIP", "AutoLandmarks"]
 
 _N = LANDMARK_NAMES
 #: each BlazePose-33 point's left/right partner (itself on the midline)
@@ -107,10 +108,29 @@ def _chirality_flip(X: np.ndarray) -> bool:
     return float(np.cross([0.0, 1.0, 0.0], front) @ np.sum(sides, 0)) < 0
 
 
+def vet_on_scan(X: np.ndarray, points: np.ndarray, max_surface_dist: float,
+                face_snap: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(X (33, 3), ok (33,))``: triangulated points ``X`` (NaN where missing) against the
+    scan's ``points (N, 3)``: those over ``max_surface_dist`` from it dropped (NaN), the face's
+    within ``face_snap`` of it moved onto its nearest point. The face points lie on the skin;
+    triangulated, they float 1-4 cm off it (docs/tuning.md), a body joint lies inside it."""
+    X = np.array(X, np.float64)
+    ok = np.isfinite(X).all(1)
+    if ok.any():
+        d, j = cKDTree(points).query(np.where(ok[:, None], X, 0.0))
+        ok &= d < max_surface_dist
+        snap = ok & (np.arange(len(X)) < FACE_LANDMARKS.stop) & (d < face_snap)
+        X[snap] = points[j[snap]]
+    X[~ok] = np.nan
+    return X, ok
+
+
 def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
-                     max_surface_dist: float = 0.12) -> AutoLandmarks | None:
+                     max_surface_dist: float = 0.12, face_snap: float = 0.05) -> AutoLandmarks | None:
     """Automatic landmarks of ``scan``, or ``None`` when the detector finds no person in at
-    least two views (a non-human object, a scan too sparse to look like a body)."""
+    least two views (a non-human object, a scan too sparse to look like a body). Points over
+    ``max_surface_dist`` (m) from the scan are dropped; face points within ``face_snap`` of it
+    are moved onto its nearest point."""
     views = render_views(scan, n_views, sensor=True)
     sensor_view = views[n_views:]
     views = views[:n_views]
@@ -127,11 +147,7 @@ def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
     P = np.stack([projection_matrix(cam.K(), R, eye) for _img, cam, R, eye in views])
     H = views[0][1].height
     X, nv, _ = triangulate_views(P[seen], uv[seen], conf[seen], FLIP, max_err_frac * H)
-    ok = np.isfinite(X).all(1)
-    if ok.any():
-        d, _ = cKDTree(scan.points).query(np.where(ok[:, None], X, 0.0))
-        ok &= d < max_surface_dist
-    X[~ok] = np.nan
+    X, ok = vet_on_scan(X, scan.points, max_surface_dist, face_snap)
     if ok.sum() < MIN_LANDMARKS:
         return None
     if _chirality_flip(X):

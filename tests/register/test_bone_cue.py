@@ -98,3 +98,4 @@ def test_rows_and_weight_only_where_a_scan_carries_the_cue():
     st = default_stages()[1]
     assert stage_config(st, True, True).weights["scan_bone_directions"] > 0
     assert stage_config(st, True, False).weights["scan_bone_directions"] == 0.0
+
