@@ -6,7 +6,7 @@ front and a back are alike to ICP). The labelling is made consistent across view
 as a whole by the body's own chirality: with +y up, the body's left (left minus right shoulders
 and hips) is ``up x front``, where the front is the nose's side of the ears and the toes' side
 of the heels (:func:`_front`). Points that end far from the
-scan's surface are dropped, and the face's points, which lie on the skin, are put on it. When the triangulated head is below the ankles the scan's up axis
+scan's surface are dropped, and those on the skin (the face's, the knuckles') are put on it. When the triangulated head is below the ankles the scan's up axis
 was estimated upside down; :func:`detect_landmarks` says so and the caller turns the scan.
 """
 
@@ -29,6 +29,9 @@ _N = LANDMARK_NAMES
 FLIP = np.array([_N.index(n.replace("left", "#").replace("right", "left").replace("#", "right")) for n in _N])
 
 _DETECTOR = None
+#: the points on the skin: the face's and the hands' knuckles (pinky, index, thumb), not the joints
+_FACE = np.arange(len(_N)) < FACE_LANDMARKS.stop
+_ON_SKIN = np.isin(np.arange(len(_N)), np.r_[np.arange(FACE_LANDMARKS.stop), np.arange(17, 23)])
 
 
 def _detector():
@@ -109,17 +112,19 @@ def _chirality_flip(X: np.ndarray) -> bool:
 
 
 def vet_on_scan(X: np.ndarray, points: np.ndarray, max_surface_dist: float,
-                face_snap: float) -> tuple[np.ndarray, np.ndarray]:
+                face_snap: float, knuckles: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """``(X (33, 3), ok (33,))``: triangulated points ``X`` (NaN where missing) against the
     scan's ``points (N, 3)``: those over ``max_surface_dist`` from it dropped (NaN), the face's
-    within ``face_snap`` of it moved onto its nearest point. The face points lie on the skin;
-    triangulated, they float 1-4 cm off it (docs/tuning.md), a body joint lies inside it."""
+    and the knuckles' within ``face_snap`` of it moved onto its nearest point. Those lie on the
+    skin; triangulated, the face's float 1-4 cm off it (docs/tuning.md); a body joint lies inside.
+    ``knuckles=False`` for single-view scans: a hidden hand's nearest scan point is another
+    part's (the depth v2v lost 1.3 mm with them)."""
     X = np.array(X, np.float64)
     ok = np.isfinite(X).all(1)
     if ok.any():
         d, j = cKDTree(points).query(np.where(ok[:, None], X, 0.0))
         ok &= d < max_surface_dist
-        snap = ok & (np.arange(len(X)) < FACE_LANDMARKS.stop) & (d < face_snap)
+        snap = ok & (_ON_SKIN if knuckles else _FACE) & (d < face_snap)
         X[snap] = points[j[snap]]
     X[~ok] = np.nan
     return X, ok
@@ -129,8 +134,8 @@ def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
                      max_surface_dist: float = 0.12, face_snap: float = 0.05) -> AutoLandmarks | None:
     """Automatic landmarks of ``scan``, or ``None`` when the detector finds no person in at
     least two views (a non-human object, a scan too sparse to look like a body). Points over
-    ``max_surface_dist`` (m) from the scan are dropped; face points within ``face_snap`` of it
-    are moved onto its nearest point."""
+    ``max_surface_dist`` (m) from the scan are dropped; face and knuckle points within
+    ``face_snap`` of it are moved onto its nearest point (:func:`vet_on_scan`)."""
     views = render_views(scan, n_views, sensor=True)
     sensor_view = views[n_views:]
     views = views[:n_views]
@@ -147,7 +152,7 @@ def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
     P = np.stack([projection_matrix(cam.K(), R, eye) for _img, cam, R, eye in views])
     H = views[0][1].height
     X, nv, _ = triangulate_views(P[seen], uv[seen], conf[seen], FLIP, max_err_frac * H)
-    X, ok = vet_on_scan(X, scan.points, max_surface_dist, face_snap)
+    X, ok = vet_on_scan(X, scan.points, max_surface_dist, face_snap, knuckles=scan.viewpoint is None)
     if ok.sum() < MIN_LANDMARKS:
         return None
     if _chirality_flip(X):
