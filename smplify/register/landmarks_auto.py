@@ -6,7 +6,7 @@ front and a back are alike to ICP). The labelling is made consistent across view
 as a whole by the body's own chirality: with +y up, the body's left (left minus right shoulders
 and hips) is ``up x front``, where the front is the nose's side of the ears and the toes' side
 of the heels (:func:`_front`). Points that end far from the
-scan's surface are dropped. When the triangulated head is below the ankles the scan's up axis
+scan's surface are dropped, and those on the skin (the face's, the knuckles') are put on it. When the triangulated head is below the ankles the scan's up axis
 was estimated upside down; :func:`detect_landmarks` says so and the caller turns the scan.
 """
 
@@ -15,18 +15,23 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from smplify.register.bone_cue import bone_cue, sensor_camera
 from smplify.register.landmarks import LANDMARK_NAMES, MIN_LANDMARKS, Landmarks
 from smplify.register.render_mesh import ring_cameras, scan_render_mesh, to_camera
 from smplify.register.scan import Scan
+from smplify.register.scan_problem import FACE_LANDMARKS
 from smplify.register.triangulate import projection_matrix, triangulate_views
 
-__all__ = ["detect_landmarks", "render_views", "FLIP", "AutoLandmarks"]
+__all__ = ["detect_landmarks", "render_views", "vet_on_scan", "FLIP", "AutoLandmarks"]
 
 _N = LANDMARK_NAMES
 #: each BlazePose-33 point's left/right partner (itself on the midline)
 FLIP = np.array([_N.index(n.replace("left", "#").replace("right", "left").replace("#", "right")) for n in _N])
 
 _DETECTOR = None
+#: the points on the skin: the face's and the hands' knuckles (pinky, index, thumb), not the joints
+_FACE = np.arange(len(_N)) < FACE_LANDMARKS.stop
+_ON_SKIN = np.isin(np.arange(len(_N)), np.r_[np.arange(FACE_LANDMARKS.stop), np.arange(17, 23)])
 
 
 def _detector():
@@ -46,8 +51,9 @@ class AutoLandmarks(Landmarks):
     upside_down: bool = False
 
 
-def render_views(scan: Scan, n_views: int, renderer=None):
-    """``[(bgr uint8 (H, W, 3), camera, R, eye)]`` renders of the scan around its up axis.
+def render_views(scan: Scan, n_views: int, renderer=None, sensor: bool = False):
+    """``[(bgr uint8 (H, W, 3), camera, R, eye)]`` renders of the scan around its up axis, and
+    with ``sensor`` one more from its sensor's side (single-view scans: :mod:`smplify.register.bone_cue`).
 
     The software renderer by default: 6 views of a 15k-splat cloud take it about 0.3 s CPU,
     where pyrender costs 1-1.5 s more in a fresh process (its import and the OpenGL probe), and
@@ -57,8 +63,11 @@ def render_views(scan: Scan, n_views: int, renderer=None):
 
     r = renderer or get_renderer("software")
     verts, faces = scan_render_mesh(scan)
+    cams = ring_cameras(scan.points, n_views)
+    if sensor and scan.viewpoint is not None:
+        cams.append((cams[0][0], *sensor_camera(scan.points, scan.viewpoint, cams[0][2])))
     out = []
-    for cam, R, eye in ring_cameras(scan.points, n_views):
+    for cam, R, eye in cams:
         scene = RenderScene((SceneMesh(to_camera(verts, R, eye), faces, (0.78, 0.74, 0.70)),), cam,
                             light_dir=(-0.2, -0.4, -0.9), ambient=0.3)
         o = r.render(scene)
@@ -102,11 +111,34 @@ def _chirality_flip(X: np.ndarray) -> bool:
     return float(np.cross([0.0, 1.0, 0.0], front) @ np.sum(sides, 0)) < 0
 
 
+def vet_on_scan(X: np.ndarray, points: np.ndarray, max_surface_dist: float,
+                face_snap: float, knuckles: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """``(X (33, 3), ok (33,))``: triangulated points ``X`` (NaN where missing) against the
+    scan's ``points (N, 3)``: those over ``max_surface_dist`` from it dropped (NaN), the face's
+    and the knuckles' within ``face_snap`` of it moved onto its nearest point. Those lie on the
+    skin; triangulated, the face's float 1-4 cm off it (docs/tuning.md); a body joint lies inside.
+    ``knuckles=False`` for single-view scans: a hidden hand's nearest scan point is another
+    part's (the depth v2v lost 1.3 mm with them)."""
+    X = np.array(X, np.float64)
+    ok = np.isfinite(X).all(1)
+    if ok.any():
+        d, j = cKDTree(points).query(np.where(ok[:, None], X, 0.0))
+        ok &= d < max_surface_dist
+        snap = ok & (_ON_SKIN if knuckles else _FACE) & (d < face_snap)
+        X[snap] = points[j[snap]]
+    X[~ok] = np.nan
+    return X, ok
+
+
 def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
-                     max_surface_dist: float = 0.12) -> AutoLandmarks | None:
+                     max_surface_dist: float = 0.12, face_snap: float = 0.05) -> AutoLandmarks | None:
     """Automatic landmarks of ``scan``, or ``None`` when the detector finds no person in at
-    least two views (a non-human object, a scan too sparse to look like a body)."""
-    views = render_views(scan, n_views)
+    least two views (a non-human object, a scan too sparse to look like a body). Points over
+    ``max_surface_dist`` (m) from the scan are dropped; face and knuckle points within
+    ``face_snap`` of it are moved onto its nearest point (:func:`vet_on_scan`)."""
+    views = render_views(scan, n_views, sensor=True)
+    sensor_view = views[n_views:]
+    views = views[:n_views]
     det = _detector()
     uv = np.zeros((n_views, len(_N), 2))
     conf = np.zeros((n_views, len(_N)))
@@ -120,11 +152,7 @@ def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
     P = np.stack([projection_matrix(cam.K(), R, eye) for _img, cam, R, eye in views])
     H = views[0][1].height
     X, nv, _ = triangulate_views(P[seen], uv[seen], conf[seen], FLIP, max_err_frac * H)
-    ok = np.isfinite(X).all(1)
-    if ok.any():
-        d, _ = cKDTree(scan.points).query(np.where(ok[:, None], X, 0.0))
-        ok &= d < max_surface_dist
-    X[~ok] = np.nan
+    X, ok = vet_on_scan(X, scan.points, max_surface_dist, face_snap, knuckles=scan.viewpoint is None)
     if ok.sum() < MIN_LANDMARKS:
         return None
     if _chirality_flip(X):
@@ -133,7 +161,14 @@ def detect_landmarks(scan: Scan, n_views: int = 6, max_err_frac: float = 0.04,
         ok = ok[FLIP]
     w = np.where(ok, np.clip(nv / 3.0, 0.0, 1.0), 0.0)
     lm = AutoLandmarks(np.nan_to_num(X), w, "auto", views=nv)
+    for img, cam, R, eye in sensor_view:
+        people = det.detect(img)
+        cue = bone_cue(people[0], cam.K(), R, eye, np.where(ok[:, None], X, np.nan), FLIP) if people else None
+        if cue is not None:
+            lm.bone_dir, lm.bone_conf = cue
     head = [X[i] for i in (_N.index("nose"), _N.index("left_shoulder"), _N.index("right_shoulder")) if ok[i]]
     feet = [X[i] for i in (_N.index("left_ankle"), _N.index("right_ankle")) if ok[i]]
     lm.upside_down = bool(head and feet and np.mean([p[1] for p in head]) < np.mean([p[1] for p in feet]))
+    if lm.upside_down:  # the caller turns the points over, not the cue's directions
+        lm.bone_dir = lm.bone_conf = None
     return lm
