@@ -7,7 +7,8 @@ search's trials and late iterations move a body by well under a millimetre, wher
 do not change or barely do, so each row keeps the pairs of the vertices it was last paired at
 until one of its points has moved more than ``tol`` metres from them. The energy stays an exact
 function of the parameters between refreshes (the closest of the candidate triangles, the plane
-of the paired sample), as in a round that is not live.
+of the paired sample), as in a round that is not live. The registration's default tolerance
+is 0 (:data:`LIVE_TOL`): every evaluation pairs again, because the refreshes cost accuracy.
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ import numpy as np
 
 __all__ = ["LIVE_TOL", "LivePairs"]
 
-# metres a point may move before its row is paired again (docs/tuning.md, "Time of a
-# `smplify register` process")
-LIVE_TOL = 0.005
+# metres a point may move before its row is paired again: 0, pairs found at every evaluation.
+# 5 mm saved about 0.3 s CPU a scan but cost 1.4 mm of v2v on the full scans and 1.5 on the
+# sparse clouds over 8 bodies (the pairs that jump at a refresh upset L-BFGS's curvature pairs;
+# docs/tuning.md, "Time of a `smplify register` process")
+LIVE_TOL = 0.0
 
 
 class LivePairs:
