@@ -16,6 +16,7 @@ or for a person without a usable cue).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -25,7 +26,7 @@ import torch
 from smplify.fitting.objective import Term, scaled
 from smplify.keypoints import get_layout
 
-__all__ = ["BoneDirections", "CUE_BONES", "TORSO_BONES", "cue_rows", "ray_rotation", "bone_index"]
+__all__ = ["BoneDirections", "CUE_BONES", "TORSO_BONES", "cue_rows", "ray_rotation", "bone_index", "bone_ends"]
 
 #: Bones (joint-name pairs, parent end first) the cue compares: the limbs' long bones and feet,
 #: and the torso's four sides (which carry the body's own turn and lean).
@@ -60,6 +61,14 @@ def bone_index(layout: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ib.append(lay.index(b) if has else 0)
         ok.append(has)
     return np.array(ia), np.array(ib), np.array(ok)
+
+
+@functools.lru_cache(maxsize=None)
+def bone_ends(layout: str) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(E,)`` keypoint indices of :data:`CUE_BONES`' start and end points in ``layout``, as
+    tensors (cached: the terms index with them at every evaluation)."""
+    ia, ib, _ = bone_index(layout)
+    return torch.as_tensor(ia), torch.as_tensor(ib)
 
 
 def ray_rotation(K: np.ndarray, uv: np.ndarray) -> np.ndarray:
@@ -123,9 +132,6 @@ class BoneDirections(Term):
     name = "bone_directions"
     needs = frozenset({"cue_dir", "cue_conf"})
 
-    def __init__(self):
-        self._index: dict[str, tuple[torch.Tensor, torch.Tensor]] = {}
-
     def prepare(self, stage, cfg, prob, free):
         if "cue_dir" not in prob.data:
             return None
@@ -135,14 +141,8 @@ class BoneDirections(Term):
             conf = conf * torso
         return {"cue_weight": conf}
 
-    def _ends(self, layout: str) -> tuple[torch.Tensor, torch.Tensor]:
-        if layout not in self._index:
-            ia, ib, _ = bone_index(layout)
-            self._index[layout] = (torch.as_tensor(ia), torch.as_tensor(ib))
-        return self._index[layout]
-
     def energy(self, ev, weight):
-        ia, ib = self._ends(ev.out.layout)
+        ia, ib = bone_ends(ev.out.layout)
         kp = ev.out.keypoints
         m = torch.nn.functional.normalize(kp[:, ib] - kp[:, ia], dim=-1, eps=1e-6)
         dz = m[..., 2] - ev.data["cue_dir"][..., 2]

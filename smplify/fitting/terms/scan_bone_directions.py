@@ -23,7 +23,7 @@ import math
 import torch
 
 from smplify.fitting.objective import Term, scaled
-from smplify.fitting.terms.bone_directions import bone_index
+from smplify.fitting.terms.bone_directions import bone_ends
 
 __all__ = ["ScanBoneDirections", "SCALE_DEG"]
 
@@ -38,18 +38,9 @@ class ScanBoneDirections(Term):
     name = "scan_bone_directions"
     needs = frozenset({"scan_bone_dir", "scan_bone_conf"})
 
-    def __init__(self):
-        self._index: dict[str, tuple[torch.Tensor, torch.Tensor]] = {}
-
-    def _ends(self, layout: str) -> tuple[torch.Tensor, torch.Tensor]:
-        if layout not in self._index:
-            ia, ib, _ = bone_index(layout)
-            self._index[layout] = (torch.as_tensor(ia), torch.as_tensor(ib))
-        return self._index[layout]
-
     def energy(self, ev, weight):
         q = ev.data["scan_bone_dir"]
-        ia, ib = self._ends(ev.out.layout)
+        ia, ib = bone_ends(ev.out.layout)
         ia, ib = ia[:q.shape[1]], ib[:q.shape[1]]    # the first E bones of CUE_BONES
         kp = ev.out.keypoints
         m = torch.nn.functional.normalize(kp[:, ib] - kp[:, ia], dim=-1, eps=1e-6)
