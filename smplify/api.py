@@ -261,7 +261,7 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
                focal: float | None = None, fov: float | None = None, intrinsics: str | None = None,
                config: FitConfig | None = None, ranking: RankingConfig | None = None, batch_people: int = 32,
                batch_images: int = 16, heights: Sequence[float | None] | None = None, points3d=None,
-               mask: str | None = None, silhouette: bool = False):
+               mask: str | None = None, silhouette: bool = False, clothing: bool = False):
     """Fit bodies to the people of many photos, several images per batch; yields
     :class:`~smplify.photos.batch.ImageFit` per image, in order (a bad image carries its ``error``).
 
@@ -283,6 +283,13 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
 
         config = with_silhouette(config if config is not None else FitConfig())
         mask = mask or ("auto" if keypoints is None else None)
+    if clothing:
+        mask = mask or ("auto" if keypoints is None else None)
+        own = not isinstance(keypoints, (str, os.PathLike)) and any(getattr(k, "mask", None) is not None
+                                                                    for k in keypoints or ())
+        if mask is None and source is None and not own:
+            raise ConfigError("clothing=True fits a layer to the people's masks; give mask='auto' (the detector's) "
+                              "or mask=FILE_OR_DIR with the keypoints")
     if source is None:
         source = people_source(keypoints=keypoints, layout=layout, detector=detector, points3d=points3d, mask=mask,
                                detector_options=detector_options_for(
@@ -290,8 +297,26 @@ def fit_images(images, *, keypoints=None, layout: str | None = None, detector: s
                                    face=config is None or config.face is not False))
     rank = ranking if ranking is not None or given else RankingConfig()
     cam_kw = {"camera": camera, "focal": focal, "fov": fov, "intrinsics": intrinsics}
-    yield from fit_photos(images, source, model=model, config=config, camera_kw=cam_kw, ranking=rank,
-                          batch_people=batch_people, batch_images=batch_images, heights=heights)
+    fits = fit_photos(images, source, model=model, config=config, camera_kw=cam_kw, ranking=rank,
+                      batch_people=batch_people, batch_images=batch_images, heights=heights)
+    yield from (_clothed(fits, model) if clothing else fits)
+
+
+def _clothed(fits, model):
+    """``fits`` with each result's people carrying their clothing layers (``PersonFit.clothing``)."""
+    from smplify.fitting.clothing import with_clothing
+
+    body = None
+    for fit in fits:
+        if fit.result is not None:
+            body = body or _body(model)[0]
+            if getattr(body, "name", None) != fit.result.body_model:
+                from smplify.body.registry import hands_face_spec, load_body_model
+
+                if hands_face_spec(body.name) == fit.result.body_model:  # SMPLify-X mode fitted the hands-face body
+                    body = load_body_model(fit.result.body_model)
+            fit.result = with_clothing(body, fit.result)
+        yield fit
 
 
 def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detector: str = "blazepose",
@@ -299,7 +324,7 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
               fov: float | None = None, intrinsics: str | None = None,
               config: FitConfig | None = None, ranking: RankingConfig | None = None,
               heights: Sequence[float | None] | None = None, points3d=None, mask: str | None = None,
-              silhouette: bool = False) -> FitResult:
+              silhouette: bool = False, clothing: bool = False) -> FitResult:
     """Fit bodies to the people in a photo.
 
     Args:
@@ -329,6 +354,12 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
         silhouette: also fit each person's mask (the silhouette stage,
             :func:`smplify.fitting.silhouette_rows.with_silhouette`, added to ``config``); without
             ``mask``, a detector's own masks (``"auto"``). Off by default (docs/tuning.md, "Silhouette").
+        clothing: also fit each masked person's clothing layer, the body held (the body result is
+            the same as without): ``person.clothing`` is a :class:`~smplify.fitting.clothing.ClothingLayer`
+            (``vertices (V, 3)`` camera frame and ``offsets (V, 3)`` rest pose, metres), ``None`` for
+            a person without a usable mask. Without ``mask``, a detector's own masks (``"auto"``);
+            given ``keypoints`` need ``mask`` or masks of their own (``Keypoints2D.with_mask``),
+            else ``ConfigError``.
     Returns:
         :class:`FitResult` (``timings`` includes ``"detect"``).
     Raises:
@@ -338,7 +369,7 @@ def fit_image(image_or_path, *, keypoints=None, layout: str | None = None, detec
         raise ConfigError(f"fit_image needs a path or an (H, W, 3) array, got {type(image_or_path).__name__}")
     (fit,) = fit_images([image_or_path], keypoints=keypoints, layout=layout, detector=detector, model=model,
                         camera=camera, focal=focal, fov=fov, intrinsics=intrinsics, config=config, ranking=ranking,
-                        heights=heights, points3d=points3d, mask=mask, silhouette=silhouette)
+                        heights=heights, points3d=points3d, mask=mask, silhouette=silhouette, clothing=clothing)
     if fit.error is not None:
         raise fit.error
     return fit.result

@@ -67,11 +67,15 @@ def run(args: argparse.Namespace) -> int:
     from smplify.cli.video_args import run_video_inputs, wants_video
     from smplify.util.out_lock import out_lock
 
+    video = wants_video(args)  # video files, quoted globs, .txt frame lists, folders with --sequence
+    for flag in ("clothing", "silhouette"):  # before the --mask advice, which a video could not follow
+        if video and getattr(args, flag, False):
+            raise ConfigError(f"--{flag} works on images only for now (video frames keep no masks); "
+                              f"fit the frames as images (a folder without --sequence), or drop --{flag}")
     if getattr(args, "silhouette", False) and not getattr(args, "mask", None):
         raise ConfigError("--silhouette fits people to their masks; give --mask auto or --mask FILE_OR_DIR too")
     if getattr(args, "clothing", False) and not getattr(args, "mask", None):
         raise ConfigError("--clothing fits a layer to the people's masks; give --mask auto or --mask FILE_OR_DIR too")
-    video = wants_video(args)  # video files, quoted globs, .txt frame lists, folders with --sequence
     if video and getattr(args, "mask", None):
         raise ConfigError("--mask works on images only for now (video frames keep no masks); "
                           "fit the frames as images, or drop --mask")

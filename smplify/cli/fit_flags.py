@@ -73,7 +73,8 @@ def add_fit_arguments(parser: argparse.ArgumentParser) -> None:
                         "keypoints' search: the fitted silhouettes match better (docs/tuning.md, \"Silhouette\")")
     g.add_argument("--clothing", action="store_true",
                    help="also fit a clothing layer to each person's mask (--mask), the body held: writes "
-                        "person_<i>_clothed.ply, person_<i>_clothing.npz and overlay_clothed.png / side_clothed.png "
+                        "person_<i>_clothed.<--mesh-format>, person_<i>_clothing.npz and "
+                        "overlay_clothed.png / side_clothed.png "
                         "(the body result stays the undressed body; docs/tuning.md, \"Silhouette\")")
     add_people_arguments(parser)
 

@@ -45,7 +45,7 @@ from smplify.fitting.terms.silhouette import image_normals, silhouette_energy
 from smplify.keypoints import Keypoints2D
 from smplify.util.threads import torch_threads
 
-__all__ = ["ClothingLayer", "fit_clothing", "clothe_people", "held_weights", "clothed_vertices", "CLOTH_ITERS", "SILHOUETTE",
+__all__ = ["ClothingLayer", "fit_clothing", "clothe_people", "with_clothing", "held_weights", "clothed_vertices", "CLOTH_ITERS", "SILHOUETTE",
            "COUPLING", "LAPLACIAN", "HOLD", "SMOOTH_STEPS", "THREADS", "MAX_STEP", "COVER_VERTICES", "MASK_SAMPLES", "HELD_PARTS"]
 
 #: L-BFGS iterations of the layer's fit.
@@ -73,13 +73,15 @@ HELD_PARTS = ("left_hand", "right_hand")
 
 @dataclasses.dataclass(frozen=True)
 class ClothingLayer:
-    """One person's clothing layer.
+    """One person's clothing layer (``PersonFit.clothing``), the body's topology (``V`` its vertices).
 
     Attributes:
-        offsets: ``(V, 3)`` rest-pose offsets, metres (``body(..., rest_offsets=offsets[None])``).
-        normal_offsets: ``(V,)`` metres along the posed normals (positive outward).
-        vertices: ``(V, 3)`` the clothed mesh, camera frame, metres.
-        seconds: wall seconds of the layer's fit.
+        offsets: ``(V, 3)`` float32 rest-pose offsets, metres, model frame: ``body(**person.params(),
+            rest_offsets=offsets[None])`` re-poses the clothed body (:func:`clothed_vertices`).
+        normal_offsets: ``(V,)`` float32 metres along the posed vertex normals (positive outward).
+        vertices: ``(V, 3)`` float32 the clothed mesh, OpenCV camera frame, metres (as the body's
+            vertices); ``None`` when read back without a body model (``load_result(vertices=False)``).
+        seconds: wall seconds of the layer's fit (NaN when read back from a file).
     """
 
     offsets: np.ndarray
@@ -239,6 +241,9 @@ def clothe_people(body, result) -> list[ClothingLayer | None]:
     cam = result.camera
     out: list[ClothingLayer | None] = []
     for p in result.people:
+        if p.clothing is not None:  # fitted already (``with_clothing``): the same layer
+            out.append(p.clothing)
+            continue
         kp = p.keypoints2d
         mask = getattr(kp, "mask", None)
         if not p.ok or mask is None or mask_problem(mask, (cam.height, cam.width)):
@@ -246,3 +251,11 @@ def clothe_people(body, result) -> list[ClothingLayer | None]:
             continue
         out.append(fit_clothing(body, p.params(), cam.K_tensor().numpy(), SilhouetteTarget(mask), kp))
     return out
+
+
+def with_clothing(body, result):
+    """``result`` with each person's ``clothing`` set (:func:`clothe_people`; ``None`` where they have
+    no usable mask). The body result is untouched: the layer holds the fitted parameters."""
+    layers = clothe_people(body, result)
+    people = tuple(dataclasses.replace(p, clothing=c) for p, c in zip(result.people, layers))
+    return dataclasses.replace(result, people=people)

@@ -107,6 +107,8 @@ class PersonFit:
         track_id: identity across frames, or ``None``.
         face_units: ``(E,)`` the face-unit weights of a body with face units (the hands-face
             anny, SMPLify-X mode), else ``None``.
+        clothing: the person's :class:`~smplify.fitting.clothing.ClothingLayer` (``clothing=True``
+            / ``--clothing``, a usable mask), else ``None``; not part of ``result.json``.
     """
 
     ok: bool
@@ -122,6 +124,7 @@ class PersonFit:
     keypoints2d_fit: np.ndarray | None = None
     track_id: int | None = None
     face_units: np.ndarray | None = None
+    clothing: object | None = None
 
     def params(self) -> dict[str, np.ndarray]:
         """``{"pose", "shape", "global_orient", "transl"}`` arrays, and ``"face_units"`` for a

@@ -1,12 +1,14 @@
 """The clothing layer's files of one fitted image (``smplify fit --mask auto --clothing``).
 
 Per person with a usable mask (:func:`smplify.fitting.clothing.clothe_people`): the clothed mesh
-``person_<i>_clothed.ply`` (the body's faces, its vertices moved by the layer; y-up with
-``--world``) and ``person_<i>_clothing.npz`` (``offsets (V, 3)``: the rest-pose offsets, metres,
-that ``body(**params, rest_offsets=offsets[None])`` re-poses; ``normal_offsets (V,)``: metres along
+``person_<i>_clothed.<fmt>`` in each ``--mesh-format`` (obj / glb / ply as the body's; the body's
+faces, its vertices moved by the layer; y-up with ``--world``) and, always,
+``person_<i>_clothing.npz`` (``offsets (V, 3)``: the rest-pose offsets, metres, that
+``body(**params, rest_offsets=offsets[None])`` re-poses; ``normal_offsets (V,)``: metres along
 the posed normals). With the overlay / side view asked for, ``overlay_clothed.png`` and
 ``side_clothed.png`` draw the clothed meshes (people without a layer as their bodies). The body
 result (``result.json``, ``person_<i>.*``, ``overlay.png``) is the undressed body, unchanged.
+:func:`read_clothing` (through :func:`smplify.io.load_result`) reads the npz files back.
 """
 
 from __future__ import annotations
@@ -17,20 +19,23 @@ from pathlib import Path
 
 import numpy as np
 
-from smplify.fitting.clothing import clothe_people
 from smplify.fitting.result import FitResult
 from smplify.io.mesh_files import write_mesh
 from smplify.io.options import OutputOptions
 from smplify.io.result_files import result_vertices
 from smplify.util.atomic import atomic_write_bytes
 
-__all__ = ["write_clothing_outputs"]
+__all__ = ["write_clothing_outputs", "read_clothing", "CLOTHING_NPZ"]
+
+#: The re-poseable file of person ``i``'s layer, beside ``result.json``.
+CLOTHING_NPZ = "person_{}_clothing.npz"
 
 
 def write_clothing_outputs(result: FitResult, image_bgr: np.ndarray | None, out_dir: str | os.PathLike, body,
                            options: OutputOptions | None = None) -> dict[str, Path]:
     """Fit and write the clothing layers of ``result``'s people (see the module docstring); returns
     ``{file name: path}`` (empty when nobody has a usable mask)."""
+    from smplify.fitting.clothing import clothe_people
     from smplify.io.outputs import render_result_views, write_png
     from smplify.render.colors import person_color
 
@@ -44,12 +49,13 @@ def write_clothing_outputs(result: FitResult, image_bgr: np.ndarray | None, out_
             continue
         p = result.people[i]
         col = person_color(p.track_id if p.track_id is not None else i, opts.colors)
-        paths[f"person_{i}_clothed.ply"] = write_mesh(out / f"person_{i}_clothed.ply", layer.vertices, faces,
-                                                      world=opts.world, color=col)
+        for fmt in opts.mesh_formats:
+            name = f"person_{i}_clothed.{fmt}"
+            paths[name] = write_mesh(out / name, layer.vertices, faces, world=opts.world, color=col)
         buf = io.BytesIO()
         np.savez_compressed(buf, offsets=layer.offsets.astype(np.float32),
                             normal_offsets=layer.normal_offsets.astype(np.float32))
-        paths[f"person_{i}_clothing.npz"] = atomic_write_bytes(out / f"person_{i}_clothing.npz", buf.getvalue())
+        paths[CLOTHING_NPZ.format(i)] = atomic_write_bytes(out / CLOTHING_NPZ.format(i), buf.getvalue())
     views = tuple(v for v in ("overlay", "side") if v in opts.views)
     if paths and views:
         ok_idx = [i for i, p in enumerate(result.people) if p.ok]
@@ -65,3 +71,38 @@ def _views(opts: OutputOptions, views: tuple[str, ...]) -> OutputOptions:
     import dataclasses
 
     return dataclasses.replace(opts, views=views)
+
+
+def read_clothing(folder: str | os.PathLike, result: FitResult, body=None) -> FitResult:
+    """``result`` with the layers of ``folder``'s ``person_<i>_clothing.npz`` files on its people
+    (``PersonFit.clothing``, ``seconds`` NaN); ``vertices`` re-posed with ``body``, ``None`` without one.
+
+    Raises:
+        InputFileError: a layer file that does not decode, or is not the body's size.
+    """
+    import dataclasses
+
+    import torch
+
+    from smplify.errors import InputFileError
+    from smplify.fitting.clothing import ClothingLayer, clothed_vertices
+
+    people = list(result.people)
+    for i, p in enumerate(people):
+        f = Path(folder) / CLOTHING_NPZ.format(i)
+        if not p.ok or not f.exists():
+            continue
+        try:
+            with np.load(f, allow_pickle=False) as z:
+                off, d = z["offsets"].astype(np.float32), z["normal_offsets"].astype(np.float32)
+        except (OSError, KeyError, ValueError) as e:
+            raise InputFileError(f"cannot read {str(f)!r} ({e}); delete it to read the body result alone") from None
+        if off.shape != (len(d), 3) or (body is not None and len(d) != body.num_vertices):
+            raise InputFileError(f"{str(f)!r} holds {len(d)} offsets, not one per vertex of the body "
+                                 f"model; delete it to read the body result alone")
+        verts = None
+        if body is not None:
+            p_t = {k: torch.as_tensor(v)[None] for k, v in p.params().items()}
+            verts = clothed_vertices(body, p_t, torch.as_tensor(off)).numpy()
+        people[i] = dataclasses.replace(p, clothing=ClothingLayer(off, d, verts, float("nan")))
+    return dataclasses.replace(result, people=tuple(people))

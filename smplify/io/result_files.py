@@ -144,7 +144,9 @@ def load_result(path: str | os.PathLike, *, body=None, vertices: bool = True
             ``load_body_model(result.body_model)``).
         vertices: rebuild the meshes (``False``: return ``None`` for them, no body model needed).
     Returns:
-        ``(result, verts)``: the :class:`FitResult` and, per fitted person (``ok``, in
+        ``(result, verts)``: the :class:`FitResult` (its people's ``clothing`` read from the
+        ``person_<i>_clothing.npz`` files of ``--clothing``, see
+        :func:`smplify.io.clothing_outputs.read_clothing`) and, per fitted person (``ok``, in
         ``result.people`` order), ``(V, 3)`` float32 camera-space vertices in metres.
 
     Raises:
@@ -162,13 +164,15 @@ def load_result(path: str | os.PathLike, *, body=None, vertices: bool = True
                              f"give a result.json written by smplify") from None
     if npath.exists():
         result = _with_npz_params(result, npath)
+    from smplify.io.clothing_outputs import read_clothing  # person_<i>_clothing.npz beside it (--clothing)
+
     if not vertices:
-        return result, None
+        return read_clothing(jpath.parent, result), None
     if body is None:
         from smplify.body.registry import load_body_model
 
         body = load_body_model(result.body_model)
-    return result, result_vertices(result, body)
+    return read_clothing(jpath.parent, result, body), result_vertices(result, body)
 
 
 def _with_npz_params(result: FitResult, npath: Path) -> FitResult:

@@ -14,3 +14,16 @@ def test_mask_flags_without_a_mask_are_a_one_line_error(tmp_path, capsys, flag):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and flag in err[0] and "--mask auto" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("flag", ["--silhouette", "--clothing"])
+@pytest.mark.parametrize("mask", [[], ["--mask", "auto"]])
+def test_mask_flags_on_a_video_are_one_line_naming_the_fix(tmp_path, capsys, flag, mask):
+    from pathlib import Path
+
+    video = Path(__file__).resolve().parents[2] / "samples" / "pose2sim_single_person.mp4"
+    assert main([str(video), flag, *mask, "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and flag in err[0] and "images only" in err[0] and f"drop {flag}" in err[0]
+    assert "give --mask" not in err[0]          # not advice that a video cannot follow
+    assert not (tmp_path / "o").exists()

@@ -1,6 +1,6 @@
-"""The clothing layer's files: a clothed PLY that opens in trimesh with the body's topology,
-rest-pose offsets that re-pose to it, the clothed overlay when asked, and nothing for a person
-without a mask."""
+"""The clothing layer's files: a clothed mesh in each ``--mesh-format`` that opens in trimesh with
+the body's topology, rest-pose offsets that re-pose to it (and always written), the clothed overlay
+when asked, nothing for a person without a mask, and ``load_result`` reading the layers back."""
 
 import dataclasses
 
@@ -55,7 +55,8 @@ def test_the_clothed_files_open_and_repose(body, tmp_path):
 
     result, p = _result(body, True)
     img = np.full((CAM.height, CAM.width, 3), 200, np.uint8)
-    paths = write_clothing_outputs(result, img, tmp_path, body, OutputOptions(views=("overlay", "side")))
+    paths = write_clothing_outputs(result, img, tmp_path, body, OutputOptions(views=("overlay", "side"),
+                                                                              mesh_formats=("ply",)))
     assert set(paths) == {"person_0_clothed.ply", "person_0_clothing.npz", "overlay_clothed.png", "side_clothed.png"}
     mesh = trimesh.load(paths["person_0_clothed.ply"], process=False)
     assert mesh.vertices.shape == (body.num_vertices, 3) and len(mesh.faces) == len(body.faces)
@@ -73,3 +74,57 @@ def test_a_person_without_a_mask_gets_no_files(body, tmp_path):
     result, _ = _result(body, False)
     assert write_clothing_outputs(result, None, tmp_path, body, OutputOptions()) == {}
     assert not any(tmp_path.iterdir())
+
+
+@pytest.fixture(scope="module")
+def dressed(body):
+    """The masked result with its people's layers fitted once (``with_clothing``)."""
+    from smplify.fitting.clothing import with_clothing
+
+    result, p = _result(body, True)
+    with torch.no_grad():
+        kp3 = body(**p, layout="coco17").keypoints[0]
+    uv = project_points(kp3, CAM.K_tensor()).numpy()
+    kp3 = kp3.numpy()
+    person = dataclasses.replace(result.people[0], keypoints3d=kp3, keypoints3d_valid=np.ones(len(kp3), bool),
+                                 keypoints3d_coco17=kp3, keypoints2d_fit=uv)  # a writable result.json
+    return with_clothing(body, dataclasses.replace(result, people=(person,)))
+
+
+@pytest.mark.parametrize("formats", [("obj", "glb"), ("glb",), ()])
+def test_the_clothed_mesh_follows_the_mesh_formats(body, dressed, tmp_path, formats):
+    import trimesh
+
+    from smplify.io.clothing_outputs import write_clothing_outputs
+
+    paths = write_clothing_outputs(dressed, None, tmp_path, body, OutputOptions(views=(), mesh_formats=formats))
+    assert set(paths) == {f"person_0_clothed.{f}" for f in formats} | {"person_0_clothing.npz"}
+    layer = dressed.people[0].clothing
+    for f in formats:
+        mesh = trimesh.load(paths[f"person_0_clothed.{f}"], process=False, force="mesh")
+        assert mesh.vertices.shape == (body.num_vertices, 3) and len(mesh.faces) == len(body.faces)
+        if f == "obj":  # camera frame as the body's OBJ (GLB is glTF's y-up)
+            assert np.abs(mesh.vertices - layer.vertices).max() < 1e-5
+
+
+def test_load_result_reads_the_layers_back(body, dressed, tmp_path):
+    from smplify.errors import InputFileError
+    from smplify.io import load_result
+    from smplify.io.clothing_outputs import write_clothing_outputs
+    from smplify.io.outputs import write_fit_outputs
+
+    write_fit_outputs(dressed, None, tmp_path, body=body, options=OutputOptions(views=(), mesh_formats=()))
+    bare, _ = load_result(tmp_path, body=body)
+    assert bare.people[0].clothing is None           # no layer written, none read
+    write_clothing_outputs(dressed, None, tmp_path, body, OutputOptions(views=(), mesh_formats=()))
+    back, verts = load_result(tmp_path, body=body)
+    layer, got = dressed.people[0].clothing, back.people[0].clothing
+    assert np.array_equal(got.offsets, layer.offsets) and np.array_equal(got.normal_offsets, layer.normal_offsets)
+    assert np.abs(got.vertices - layer.vertices).max() < 1e-4
+    assert np.abs(got.vertices - verts[0]).max() > 0.005   # the clothed mesh, not the body's
+    light, none = load_result(tmp_path, vertices=False)
+    assert none is None and light.people[0].clothing.vertices is None
+    assert np.array_equal(light.people[0].clothing.offsets, layer.offsets)
+    (tmp_path / "person_0_clothing.npz").write_bytes(b"not an npz")
+    with pytest.raises(InputFileError, match="person_0_clothing.npz"):
+        load_result(tmp_path, body=body)
