@@ -146,7 +146,7 @@ def load_result(path: str | os.PathLike, *, body=None, vertices: bool = True
     Returns:
         ``(result, verts)``: the :class:`FitResult` (its people's ``clothing`` read from the
         ``person_<i>_clothing.npz`` files of ``--clothing``, see
-        :func:`smplify.io.clothing_outputs.read_clothing`) and, per fitted person (``ok``, in
+        :func:`smplify.io.clothing_files.read_clothing`) and, per fitted person (``ok``, in
         ``result.people`` order), ``(V, 3)`` float32 camera-space vertices in metres.
 
     Raises:
@@ -164,7 +164,7 @@ def load_result(path: str | os.PathLike, *, body=None, vertices: bool = True
                              f"give a result.json written by smplify") from None
     if npath.exists():
         result = _with_npz_params(result, npath)
-    from smplify.io.clothing_outputs import read_clothing  # person_<i>_clothing.npz beside it (--clothing)
+    from smplify.io.clothing_files import read_clothing  # person_<i>_clothing.npz beside it (--clothing)
 
     if not vertices:
         return read_clothing(jpath.parent, result), None
