@@ -37,7 +37,8 @@ import numpy as np
 from smplify.detectors.blazepose_anchors import box_iou, decode_detections, ssd_anchors, weighted_nms
 from smplify.detectors.base import Detector
 from smplify.detectors.blazepose_roi import Roi, crop, crop_to_image, roi_from_alignment, world_to_camera_axes
-from smplify.detectors.blazepose_tta import SECOND_EXPAND, TTA_MODES, agreeing, combine_passes, mirror_back
+from smplify.detectors.blazepose_tta import (SECOND_EXPAND, TTA_MODES, agreeing, combine_passes, mirror_back,
+                                             second_pass_refutes)
 from smplify.detectors.bundled_models import load_bundled_model
 from smplify.errors import ConfigError, InputFileError, LayoutError, ModelFileError
 from smplify.keypoints import Keypoints2D, Keypoints3D
@@ -151,6 +152,10 @@ class BlazePoseDetector(Detector):
             body (:func:`~smplify.detectors.blazepose_tta.agreeing`) is left out. Tracking
             (``rois``) runs one pass.
         min_presence: drop people whose landmark-model pose presence is below this.
+        refute: with a second pass (``tta``), drop a person whose second, wider pass reads
+            something else and doubts there is a person
+            (:func:`~smplify.detectors.blazepose_tta.second_pass_refutes`): the person
+            detector's false people on a limb of someone else or on objects.
         tiling: where the person detector looks. 0: the whole image letterboxed to 224x224 (as
             mediapipe; finds about one person). 1: also square tiles of the image's short side
             (landscape/portrait images). 2: also tiles of 0.6 x the short side (small people;
@@ -170,7 +175,8 @@ class BlazePoseDetector(Detector):
     def __init__(self, model: str = "full", *, max_people: int = 10, min_score: float = 0.3,
                  hands: bool = False, num_threads: int = 0, refine: bool = False,
                  min_presence: float = 0.75, tiling: int | None = None, masks: str | None = None,
-                 face: bool = False, hand_search: str = "palm", tta: str = "second") -> None:
+                 face: bool = False, hand_search: str = "palm", tta: str = "second",
+                 refute: bool = True) -> None:
         if model in _NOT_BUNDLED:
             raise ModelFileError(
                 f"BlazePose landmark model {model!r} is not bundled: mediapipe 0.10.21's wheel ships "
@@ -190,6 +196,7 @@ class BlazePoseDetector(Detector):
         if tta not in TTA_MODES:
             raise ConfigError(f"BlazePose tta must be one of {TTA_MODES}, got {tta!r}")
         self.tta = tta
+        self.refute = bool(refute)
         self.tiling = (2 if self.max_people > 1 else 0) if tiling is None else int(tiling)
         if self.tiling not in (0, 1, 2):
             raise ConfigError(f"BlazePose tiling must be 0, 1 or 2, got {tiling}")
@@ -228,7 +235,7 @@ class BlazePoseDetector(Detector):
     def __repr__(self) -> str:
         return (f"BlazePoseDetector(model={self.model!r}, max_people={self.max_people}, "
                 f"min_score={self.min_score}, hands={self.hands}, face={self.face}, refine={self.refine}, "
-                f"tta={self.tta!r}, tiling={self.tiling}, masks={self.masks!r})")
+                f"tta={self.tta!r}, refute={self.refute}, tiling={self.tiling}, masks={self.masks!r})")
 
     # -- stages -----------------------------------------------------------------------------
 
@@ -313,8 +320,9 @@ class BlazePoseDetector(Detector):
             return None
         return best
 
-    def _augmented(self, rgb: np.ndarray, first: LandmarkPass) -> LandmarkPass:
-        """``first`` combined with the passes ``tta`` names (presence: the first pass's)."""
+    def _augmented(self, rgb: np.ndarray, first: LandmarkPass) -> LandmarkPass | None:
+        """``first`` combined with the passes ``tta`` names (presence: the first pass's);
+        ``None`` when ``refute`` and the second pass refutes the person."""
         passes = [first]
         if "flip" in self.tta:
             passes.append(self.landmarks(rgb, first.roi, mirrored=True))
@@ -323,6 +331,8 @@ class BlazePoseDetector(Detector):
             roi2 = roi_from_alignment(base.xy[33], base.xy[34], expand=SECOND_EXPAND)
             if roi2.size > 4.0 and math.isfinite(roi2.size):
                 passes.append(self.landmarks(rgb, roi2))
+                if self.refute and second_pass_refutes(first, passes[-1]):
+                    return None
                 if "flip" in self.tta:
                     passes.append(self.landmarks(rgb, roi2, mirrored=True))
         return combine_passes(agreeing(passes))

@@ -14,7 +14,8 @@ import numpy as np
 
 from smplify.keypoints.layouts import BLAZEPOSE33
 
-__all__ = ["FLIP_PERM", "TTA_MODES", "SECOND_EXPAND", "AGREE_FRAC", "mirror_back", "agreeing", "combine_passes",
+__all__ = ["FLIP_PERM", "TTA_MODES", "SECOND_EXPAND", "AGREE_FRAC", "SECOND_PRESENCE", "mirror_back", "agreeing",
+           "combine_passes", "second_pass_refutes",
            "extra_pass_weights",
            "spread_confidence"]
 
@@ -32,6 +33,10 @@ SECOND_EXPAND = 1.5
 #: a pass joins the first only when the median distance of their 33 points is under this
 #: fraction of the first's box diagonal: a wider crop can lock onto a neighbour in a crowd
 AGREE_FRAC = 0.05
+
+#: see :func:`second_pass_refutes`: a wider look that neither agrees with the first pass nor
+#: finds a person at this pose presence or more refutes the person (docs/tuning.md "Detector")
+SECOND_PRESENCE = 0.98
 
 #: see :func:`extra_pass_weights`
 EXTRA_WEIGHT, EXTRA_SCALE = 0.25, 0.05
@@ -82,6 +87,28 @@ def agreeing(passes: list) -> list:
     ext = np.ptp(first, axis=0)
     tol = AGREE_FRAC * float(np.hypot(ext[0], ext[1]))
     return [passes[0]] + [p for p in passes[1:] if float(np.median(np.linalg.norm(p.xy[:33] - first, axis=1))) < tol]
+
+
+def _median_gap(a, b) -> float:
+    """Median distance of two passes' 33 points over ``a``'s box diagonal."""
+    ext = np.ptp(a.xy[:33], axis=0)
+    diag = max(float(np.hypot(ext[0], ext[1])), 1e-6)
+    return float(np.median(np.linalg.norm(b.xy[:33] - a.xy[:33], axis=1))) / diag
+
+
+def second_pass_refutes(first, second) -> bool:
+    """Whether the wider second pass says the first pass's person is a false one.
+
+    A false person (the person detector's box on a limb of someone else, on furniture, on a
+    truck's grille) is read by the first, tight crop as a body; in the x ``SECOND_EXPAND`` wider
+    crop the landmark model reads something else (its median point further than ``AGREE_FRAC``
+    x the first's box diagonal, the gate of :func:`agreeing`) and is less sure there is a person
+    at all (pose presence under ``SECOND_PRESENCE``). A real person's wider look either agrees
+    or stays sure (a neighbour it locks onto is a person): on the shared COCO / MPII / Human3.6M
+    photos the real people's second passes that disagreed kept presence >= 0.998, the false
+    people's fell to 0.24-0.93.
+    """
+    return second.presence < SECOND_PRESENCE and _median_gap(first, second) >= AGREE_FRAC
 
 
 def spread_confidence(xy: np.ndarray, conf: np.ndarray):

@@ -17,6 +17,10 @@ setting (multi-person with/without the second landmark pass, single person):
 - ms per image (after a warm-up; the detector's own wall time on this CPU with ``--threads``,
   and its CPU time, which the other jobs on a shared machine disturb less).
 
+- false people: detections that are no annotated person's (:func:`false_people`; in brackets
+  those on unannotated people: COCO crowds and small people, MPII's :data:`MPII_UNANNOTATED`),
+  and on Human3.6M the people beyond the one each frame shows.
+
 Detections are matched to GT people by Hungarian assignment on 1 - OKS. It also checks that two
 people are found in pose2sim ``multi_person_cam01.mp4`` frame 0 and sports2d ``two_people.mp4``
 frame 60. ``--draw DIR`` writes the skeletons as PNGs (never commit drawings of evaluation images).
@@ -62,7 +66,8 @@ def load_coco(folder: Path):
         k = np.asarray(a["keypoints"], float).reshape(17, 3)
         x, y, w, h = a["bbox"]
         by_img[a["image_id"]][1].append({"xy": k[:, :2], "v": k[:, 2], "area": a["area"],
-                                         "box_h": h, "diag": float(np.hypot(w, h))})
+                                         "box_h": h, "diag": float(np.hypot(w, h)),
+                                         "box": np.array([x, y, x + w, y + h])})
     return [(folder / f, people) for f, people in by_img.values()]
 
 
@@ -79,8 +84,64 @@ def load_mpii(folder: Path):
         w, h = np.ptp(p[:, 0]), np.ptp(p[:, 1])
         by_img.setdefault(a["image"], []).append({
             "xy": j[idx], "v": 2 * v[idx], "area": float(w * h), "box_h": float(h),
-            "diag": float(np.hypot(w, h))})
+            "diag": float(np.hypot(w, h)), "box": np.r_[p.min(0), p.max(0)]})
     return [(folder / f, people) for f, people in by_img.items()]
+
+
+#: people in the shared MPII photos that the MPII file does not annotate (it labels one person
+#: per photo), boxes (x0, y0, x1, y1 px) read off the images: a detection on them is not false
+MPII_UNANNOTATED = {"005808361.jpg": [(330, 140, 630, 850), (-200, 530, 80, 700)],
+                    "052475643.jpg": [(460, 120, 600, 440)]}
+
+
+def unlabelled_regions(folder: Path) -> dict[str, list[np.ndarray]]:
+    """Per photo, the boxes of people no keypoints annotate: COCO's crowd regions and its
+    people without keypoints (too small), MPII's :data:`MPII_UNANNOTATED`."""
+    out: dict[str, list[np.ndarray]] = {}
+    if (folder / "test_coco.json").is_file():
+        d = json.loads((folder / "test_coco.json").read_text())
+        files = {im["id"]: im["file_name"] for im in d["images"]}
+        for a in d["annotations"]:
+            if a.get("num_keypoints", 0) == 0 or a.get("iscrowd", 0):
+                x, y, w, h = a["bbox"]
+                out.setdefault(files[a["image_id"]], []).append(np.array([x, y, x + w, y + h]))
+    for name, boxes in MPII_UNANNOTATED.items():
+        out.setdefault(name, []).extend(np.array(b, float) for b in boxes)
+    return out
+
+
+def _box_iou(a: np.ndarray, b: np.ndarray) -> float:
+    inter = max(min(a[2], b[2]) - max(a[0], b[0]), 0) * max(min(a[3], b[3]) - max(a[1], b[1]), 0)
+    union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
+    return float(inter / max(union, 1e-6))
+
+
+def false_people(preds, boxes, gts, sigmas, unlabelled) -> tuple[int, int]:
+    """``(false, unlabelled)`` detections in one photo.
+
+    A detection is a GT person's (one each, Hungarian on 1 - OKS) when their OKS > 0.1 or
+    their box IoU > 0.3; one that is nobody's but lies half inside an ``unlabelled`` box
+    (crowd, unannotated person) counts as unlabelled, the rest as false (a second detection of
+    one GT person is false too). ``preds``: eval-layout points per detection; ``boxes``: their
+    (x0, y0, x1, y1) boxes over all 33 points.
+    """
+    cost = np.ones((len(gts), max(len(preds), 1)))
+    for i, g in enumerate(gts):
+        for j, (pr, b) in enumerate(zip(preds, boxes)):
+            o = oks(pr, g["xy"], g["v"] > 0, g["area"], sigmas)
+            if o > 0.1 or _box_iou(b, g["box"]) > 0.3:
+                cost[i, j] = 1.0 - o
+    rows, cols = linear_sum_assignment(cost) if preds else (np.zeros(0, int), np.zeros(0, int))
+    matched = {c for r, c in zip(rows, cols) if cost[r, c] < 1.0}
+    false = unl = 0
+    for j, b in enumerate(boxes):
+        if j in matched:
+            continue
+        area = max((b[2] - b[0]) * (b[3] - b[1]), 1e-6)
+        inside = any(max(min(b[2], u[2]) - max(b[0], u[0]), 0) * max(min(b[3], u[3]) - max(b[1], u[1]), 0)
+                     > 0.5 * area for u in unlabelled)
+        unl, false = unl + inside, false + (not inside)
+    return false, unl
 
 
 def to_eval_layout(kp, names):
@@ -89,8 +150,11 @@ def to_eval_layout(kp, names):
     return xy
 
 
-def evaluate(det: BlazePoseDetector, items, names, sigmas, draw: Path | None, tag: str):
+def evaluate(det: BlazePoseDetector, items, names, sigmas, draw: Path | None, tag: str, unlabelled=None):
+    """PCK / OKS / ms per image (see the module doc), and ``[false, unlabelled]`` detections
+    (:func:`false_people`) over the photos."""
     hits = {"vis200": [0, 0], "all": [0, 0]}
+    nfalse = [0, 0]
     oks_all, times = [], []
     for path, gts in items:
         img = cv2.imread(str(path))
@@ -99,6 +163,8 @@ def evaluate(det: BlazePoseDetector, items, names, sigmas, draw: Path | None, ta
         people = det.detect(img)
         times.append((1e3 * (time.perf_counter() - t), 1e3 * (time.process_time() - c)))
         preds = [to_eval_layout(p, names) for p in people]
+        f, u = false_people(preds, [p.bbox for p in people], gts, sigmas, (unlabelled or {}).get(path.name, []))
+        nfalse[0] += f; nfalse[1] += u
         cost = np.ones((len(gts), max(len(preds), 1)))
         for i, g in enumerate(gts):
             for j, pr in enumerate(preds):
@@ -117,7 +183,7 @@ def evaluate(det: BlazePoseDetector, items, names, sigmas, draw: Path | None, ta
         if draw is not None:
             _draw(img, people, gts, names, draw / f"{tag}_{path.stem}.png")
     pck = {k: (h / n if n else float("nan"), n) for k, (h, n) in hits.items()}
-    return pck, float(np.mean(oks_all)), np.mean(times, axis=0), len(oks_all)
+    return pck, float(np.mean(oks_all)), np.mean(times, axis=0), len(oks_all), nfalse
 
 
 def _draw(img, people, gts, names, out: Path):
@@ -226,6 +292,7 @@ def main(argv=None) -> int:
         "multi, tiling 1": dict(tiling=1),
         "multi, tiling 2, tta none": dict(tta="none"),
         "multi, tiling 2 (default)": dict(),
+        "multi, tiling 2, no refute": dict(refute=False),
         "multi, tiling 2, tta flip": dict(tta="flip"),
         "multi, tiling 2, flip+second": dict(tta="flip+second"),
         "multi, tiling 2, refine": dict(refine=True),
@@ -236,19 +303,24 @@ def main(argv=None) -> int:
     print(f"BlazePose (full) on onnxruntime, {args.threads} thread(s); "
           f"COCO: {sum(len(p) for _, p in coco)} people / {len(coco)} images, "
           f"MPII: {sum(len(p) for _, p in mpii)} people / {len(mpii)} images")
-    print(f"{'setting':28s} {'set':5s} {'PCK@0.1 vis>200px':>18s} {'PCK@0.1 all':>12s} {'OKS':>6s} {'ms/img':>7s} {'cpu ms':>7s}")
+    print(f"{'setting':28s} {'set':5s} {'PCK@0.1 vis>200px':>18s} {'PCK@0.1 all':>12s} {'OKS':>6s} {'ms/img':>7s} {'cpu ms':>7s}"
+          f" {'false (unlab.)':>14s}")
+    unl = {**unlabelled_regions(data / "images" / "coco"), **unlabelled_regions(data / "images" / "mpii")}
     for name, kw in settings.items():
         det = BlazePoseDetector(num_threads=args.threads, **kw)
         for set_name, items, names, sig in (("coco", coco, coco_names, COCO_SIGMAS),
                                             ("mpii", mpii, MPII_LIMBS, _mpii_sigmas())):
             tag = name.replace(",", "").replace(" ", "_") + "_" + set_name
-            pck, mo, ms, n = evaluate(det, items, names, sig, args.draw, tag)
+            pck, mo, ms, n, nf = evaluate(det, items, names, sig, args.draw, tag, unl)
             v, a = pck["vis200"], pck["all"]
-            print(f"{name:28s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms[0]:7.1f} {ms[1]:7.1f}")
-        h36m = h36m_errors(det, data / "h36m")
+            print(f"{name:28s} {set_name:5s} {v[0]:11.3f} ({v[1]:3d}) {a[0]:6.3f} ({a[1]:3d}) {mo:6.3f} {ms[0]:7.1f} {ms[1]:7.1f}"
+                  f" {nf[0]:7d} ({nf[1]:d})")
+        counts: list[int] = []
+        h36m = h36m_errors(det, data / "h36m", counts)
         if h36m:
             print(f"{name:28s} h36m  limb joints' 2D error, mean / max px per frame: "
-                  + ", ".join(f"{m:.1f} / {x:.1f}" for m, x in h36m))
+                  + ", ".join(f"{m:.1f} / {x:.1f}" for m, x in h36m)
+                  + f"; people per frame {counts} (1 each: {sum(max(c - 1, 0) for c in counts)} false)")
     if args.no_extras:
         return 0
     if args.mediapipe_ref is not None:
@@ -278,10 +350,11 @@ H36M_LIMBS = {1: "right_hip", 2: "right_knee", 3: "right_ankle", 4: "left_hip", 
               16: "right_wrist"}
 
 
-def h36m_errors(det: BlazePoseDetector, folder: Path) -> list[tuple[float, float]]:
+def h36m_errors(det: BlazePoseDetector, folder: Path, counts: list | None = None) -> list[tuple[float, float]]:
     """Per shared Human3.6M frame, the first person's limb joints' 2D error against the given 2D
     (image px, lens distortion kept on both): ``(mean, max)``; ``[]`` without the frames. The
-    H36M hips are joint centres, BlazePose's are not: a few px of the error are that."""
+    H36M hips are joint centres, BlazePose's are not: a few px of the error are that.
+    ``counts`` (a list) gets the number of people found per frame (each shows one person)."""
     f = folder / "test_h36m_body3d.npz"
     if not f.is_file():
         return []
@@ -289,6 +362,8 @@ def h36m_errors(det: BlazePoseDetector, folder: Path) -> list[tuple[float, float
     out = []
     for name, part in zip(d["imgname"], d["part"]):
         people = det.detect(cv2.imread(str(folder / name)))
+        if counts is not None:
+            counts.append(len(people))
         if not people:
             out.append((float("nan"), float("nan")))
             continue
