@@ -10,8 +10,8 @@ inside the scan (under clothing) counts ``scan_inside_weight`` times (see
 :mod:`~smplify.fitting.terms.scan_to_model`). Centimetres, Geman-McClure, a weighted mean
 times 100, as the scan-to-model term. Without it the model could shrink into the data or
 leave parts of the scan unexplained. In a ``scan_live`` round the points of the bodies being
-evaluated are paired instead (with the round's visibility), again once they have moved
-(:mod:`~smplify.fitting.live_pairs`). Points the sensor does not see are not searched.
+evaluated are paired instead (with the round's visibility), at every evaluation or once they
+have moved ``live_tol`` metres (:mod:`~smplify.fitting.live_pairs`; 0 by default). Points the sensor does not see are not searched.
 """
 
 from __future__ import annotations
@@ -136,7 +136,7 @@ class ModelToScan(Term):
                                                q[a], w[a])
             return tg, nm
 
-        tg, nm = self._live.get(q, tuple(frames), pair)   # kept while the points barely move
+        tg, nm = self._live.get(q, tuple(frames), pair)   # kept while the points move < live_tol
         return torch.from_numpy(tg), torch.from_numpy(nm)
 
     def energy(self, ev, weight):

@@ -12,8 +12,8 @@ than one inside it), where a symmetric term inflates it to the clothes.
 
 Data rows: :mod:`smplify.fitting.scan_data`; each round finds every point's candidate
 triangles (around its nearest vertices of the bodies at the problem's ``init``), or, in a
-``scan_live`` round, an evaluation does on the bodies it evaluates once they have moved
-(:mod:`~smplify.fitting.live_pairs`).
+``scan_live`` round, every evaluation does on the bodies it evaluates (or once they have moved
+``live_tol`` metres, :mod:`~smplify.fitting.live_pairs`; 0 by default).
 """
 
 from __future__ import annotations
@@ -105,7 +105,7 @@ class ScanToModel(Term):
         d = ev.data
         pts, pw = used_points(d)
         cand = d["scan_candidates"]
-        if bool(d["scan_live"][0]):  # candidates of the bodies being evaluated (kept while they barely move)
+        if bool(d["scan_live"][0]):  # candidates of the bodies being evaluated (kept while they move < live_tol)
             v, p = ev.out.vertices.detach().numpy(), pts.numpy()
             table = body_ring_triangles(self.body, self.width)
             cand = torch.from_numpy(self._live.get(v, tuple(d["scan_frame"].tolist()),
