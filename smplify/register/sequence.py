@@ -1,7 +1,8 @@
 """Sequences of scans (point-cloud or depth video, a folder of scans): one shape per sequence.
 
 :func:`register_sequence`: the first frame is registered like a single scan (every start,
-landmarks); each next frame starts from the previous frame's fit with the shape held (tracking);
+landmarks); each next frame starts from the previous frame's fit, with its own landmarks
+(tracking; the shape held when the sequence shares one);
 then all frames are refined together as one problem, one shared shape, with the registered
 ``smoothness`` term (:mod:`smplify.fitting.terms.smoothness`: the keypoints' accelerations).
 ``smooth=False`` gives the frame-by-frame tracking alone (each frame its own shape, no temporal
@@ -59,10 +60,29 @@ def list_sequence(folder: str | os.PathLike) -> list[Path]:
 
 
 def _track_stages(cfg: RegisterConfig) -> tuple[ScanStage, ...]:
-    fine = cfg.stages[-1]
-    w = {k: v for k, v in fine.weights if k != "scan_landmarks"}
-    return (ScanStage("track", _BODY, sigma_cm=3.0, rounds=1, iters=15, weights=w),
-            ScanStage("track_fine", _BODY, sigma_cm=fine.sigma_cm, rounds=1, iters=15, weights=w))
+    """Short stages from the previous frame's fit with the single-scan schedule's coarse, body
+    and fine weights (the landmarks among them; the term sits out a frame without landmarks),
+    closest points found at every evaluation."""
+    coarse, body, fine = cfg.stages[-3], cfg.stages[-2], cfg.stages[-1]
+    return tuple(dataclasses.replace(st, name=f"track_{st.name}", optimize=_BODY, iters=n, keep=0)
+                 for st, n in ((coarse, 20), (body, 15), (fine, 10)))
+
+
+def _frame_landmarks(frames: list, first, mode: str, warnings: list) -> list:
+    """Per frame its landmarks: the first frame's as registered; with automatic landmarks every
+    other frame detects its own (about 0.7 s CPU a frame). A track started from the previous
+    fit alone, at the fine stage's weights, drifted off the body while staying over the cloud
+    (the benchmark's 30-frame sparse walk: 12 mm v2v at frame 4, 99 mm at frame 30); with each
+    frame's landmarks weighed as the coarse and body stages weigh them (:func:`_track_stages`)
+    it stays at 12-34 mm (docs/tuning.md)."""
+    out = [first]
+    for f in frames[1:]:
+        lm, notes = None, []
+        if mode == "auto":
+            lm = get_landmarks(f, mode, notes)
+        out.append(lm)
+        warnings.extend(n for n in notes if n not in warnings)
+    return out
 
 
 def register_sequence(scans: Sequence, *, config: RegisterConfig | None = None, units: str | None = None,
@@ -91,8 +111,9 @@ def register_sequence(scans: Sequence, *, config: RegisterConfig | None = None, 
         priors = build_priors(body, cfg.priors)
         samples = [sample_scan(f, cfg.fit_points, cfg.dense_points, cfg.seed) for f in frames]
         midx = model_subset(body.num_vertices, cfg.model_points, cfg.seed)
-        rows = [frame_rows([s], [f.viewpoint], None, midx)
-                for s, f in zip(samples, frames)]
+        lms = _frame_landmarks(frames, lm, cfg.landmarks, warn)
+        rows = [frame_rows([s], [f.viewpoint], [x], midx)
+                for s, f, x in zip(samples, frames, lms)]
         track_cfg = fit_config(cfg, fixed_shape=tuple(body.shape_names) if smooth else ())
         p = {k: torch.as_tensor(v)[None].float() for k, v in first.params.items() if k != "offsets"}
         track = [dict(p)]
@@ -104,12 +125,12 @@ def register_sequence(scans: Sequence, *, config: RegisterConfig | None = None, 
         fin = {k: torch.cat([tr[k] for tr in track]) for k in ("pose", "shape", "global_orient", "transl")}
         if smooth:
             fin["shape"] = track[0]["shape"].expand(T, -1).clone()
-            seq_rows = frame_rows(samples, [f.viewpoint for f in frames], None, midx)
+            seq_rows = frame_rows(samples, [f.viewpoint for f in frames], lms, midx)
             prob = scan_problem(seq_rows, fin, frames=T).with_data(**smoothness_data(T, (1.0, 0.0, 0.0, 0.0), None))
             fine = cfg.stages[-1]
             stage = ScanStage("sequence", _BODY, sigma_cm=fine.sigma_cm, rounds=1, iters=refine_iters,
-                              weights={**{k: v for k, v in fine.weights if k != "scan_landmarks"},
-                                       "smoothness": smoothness})
+                              weights={**dict(fine.weights), "smoothness": smoothness},
+                              face_landmarks=fine.face_landmarks)
             prob, _, _, _ = fit_hypotheses(body, prob, (stage,), fit_config(cfg), priors)
             fin = {k: v.clone() for k, v in prob.init.items()}
         with torch.no_grad():

@@ -90,3 +90,21 @@ def test_a_sequence_needs_two_scans(walk):
     _, scans, _ = walk
     with pytest.raises(InputFileError, match="at least two"):
         register_sequence(scans[:1], config=_quick())
+
+
+def test_tracking_refinds_its_landmarks_and_pairs_every_frame(monkeypatch):
+    """A track started from the previous frame's fit alone drifted off the body (v2v 12 -> 99 mm
+    over the benchmark's 30-frame walk): every frame detects its own landmarks, and the track's
+    stages weigh them as the single-scan coarse and body stages do, with live closest points."""
+    import smplify.register.sequence as seq
+
+    cfg = RegisterConfig()
+    stages = seq._track_stages(cfg)
+    assert [s.name for s in stages] == ["track_coarse", "track_body", "track_fine"]
+    assert all(s.live and s.keep == 0 for s in stages)
+    assert dict(stages[0].weights)["scan_landmarks"] == dict(cfg.stages[-3].weights)["scan_landmarks"] > 0.1
+    calls = []
+    monkeypatch.setattr(seq, "get_landmarks", lambda f, mode, notes: calls.append(f) or f"lm{f}")
+    assert seq._frame_landmarks([0, 1, 2], "first", "auto", []) == ["first", "lm1", "lm2"]
+    assert calls == [1, 2]
+    assert seq._frame_landmarks([0, 1], "first", "off", []) == ["first", None]
