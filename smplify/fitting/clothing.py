@@ -40,7 +40,7 @@ from smplify.fitting.model_cache import per_model
 from smplify.fitting.optimizer import energy_and_grad, lbfgs_batched
 from smplify.fitting.offset_terms import coupling_energy, laplacian_energy, sparse_product, uniform_laplacian
 from smplify.fitting.silhouette_rows import SilhouetteTarget, target_rows
-from smplify.fitting.surface_points import farthest_points
+from smplify.fitting.surface_points import farthest_points, vertex_normals
 from smplify.fitting.terms.silhouette import image_normals, silhouette_energy
 from smplify.keypoints import Keypoints2D
 from smplify.util.threads import torch_threads
@@ -105,7 +105,7 @@ def held_weights(body) -> torch.Tensor:
             with torch.no_grad():
                 v = body(**body.zero_params(1), vertices=True).vertices[0]
             head = part == names.index("head")
-            n = _normals(v[None], body.faces)[0]
+            n = vertex_normals(v[None], body.faces)[0]
             c = v[head].mean(0)
             front = torch.nn.functional.normalize(_front(body, v) - c, dim=0)
             held |= head & ((n * front).sum(-1) > 0.3) & (((v - c) * front).sum(-1) > 0)
@@ -121,12 +121,6 @@ def _front(body, v: torch.Tensor) -> torch.Tensor:
             return body(**body.zero_params(1), layout="coco17").keypoints[0, 0]
     except LayoutError:  # a model without COCO keypoints: +z is the front of the models we ship
         return v[v[:, 2].argmax()]
-
-
-def _normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
-    from smplify.fitting.surface_points import _normals as normals
-
-    return normals(vertices, faces)
 
 
 def _graph(body) -> tuple[sp.csr_matrix, sp.csr_matrix, torch.Tensor]:
@@ -193,7 +187,7 @@ def _fit_clothing(body, params, K, target, person, iters, weights) -> ClothingLa
     w = {"silhouette": SILHOUETTE, "coupling": COUPLING, "laplacian": LAPLACIAN, **(weights or {})}
     p = {k: torch.as_tensor(np.asarray(v), dtype=torch.float32).reshape(1, *np.shape(v)) for k, v in params.items()}
     P0, R = _posed_frame(body, p)
-    n = _normals(P0[None], body.faces)[0]
+    n = vertex_normals(P0[None], body.faces)[0]
     rest_dir = torch.linalg.solve(R, n.unsqueeze(-1)).squeeze(-1)              # D_v = d_v * rest_dir_v
     L, S, order = _graph(body)
     hold = held_weights(body)

@@ -24,7 +24,7 @@ import torch
 from smplify.body.tree_kinematics import TreePlan, tree_kinematics
 from smplify.fitting.model_cache import per_model
 
-__all__ = ["surface_ids", "posed_surface", "farthest_points"]
+__all__ = ["surface_ids", "posed_surface", "farthest_points", "vertex_normals"]
 
 
 def farthest_points(points: np.ndarray, n: int, start: int = 0) -> np.ndarray:
@@ -46,7 +46,7 @@ def farthest_points(points: np.ndarray, n: int, start: int = 0) -> np.ndarray:
     return chosen
 
 
-def _normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
+def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
     """``(B, V, 3)`` area-weighted unit vertex normals (outward for counter-clockwise faces)."""
     v = vertices
     a, b, c = v[:, faces[:, 0]], v[:, faces[:, 1]], v[:, faces[:, 2]]
@@ -79,7 +79,7 @@ def _anny_tables(body, ids: torch.Tensor):
         bs = body.blendshapes.view(S, -1, 3)[:, ids].reshape(S, -1).contiguous()
         with torch.no_grad():
             rest = body(**body.zero_params(1), vertices=True).vertices
-            normals = _normals(rest, body.faces)[0, ids].contiguous()
+            normals = vertex_normals(rest, body.faces)[0, ids].contiguous()
         cache[key] = (body.template[ids].contiguous(), bs, body.skin_weights[ids].contiguous(), normals,
                       TreePlan.from_parents(body.parents))
     return cache[key]
@@ -100,7 +100,7 @@ def posed_surface(body, params, out, ids: torch.Tensor) -> tuple[torch.Tensor, t
 
     if not isinstance(body, AnnyBody):
         full = body(params["pose"], params["shape"], params["global_orient"], params["transl"], vertices=True)
-        return full.vertices[:, ids], _normals(full.vertices, body.faces)[:, ids]
+        return full.vertices[:, ids], vertex_normals(full.vertices, body.faces)[:, ids]
     template, bs, weights, normals, plan = _anny_tables(body, ids)
     joints, B = out.joints, out.joints.shape[0]
     if out.skinning is not None:
