@@ -12,12 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from smplify.keypoints.layouts import BLAZEPOSE33
+from smplify.keypoints import get_layout
 
 __all__ = ["FLIP_PERM", "TTA_MODES", "SECOND_EXPAND", "AGREE_FRAC", "SECOND_PRESENCE", "mirror_back", "agreeing",
-           "combine_passes", "second_pass_refutes",
-           "extra_pass_weights",
-           "spread_confidence"]
+           "combine_passes", "second_pass_refutes", "extra_pass_weights", "spread_confidence"]
 
 #: ``tta`` settings of :class:`~smplify.detectors.blazepose.BlazePoseDetector`: ``"none"`` one
 #: pass; ``"second"`` also a pass on the ROI from the first pass's alignment points (mediapipe's
@@ -47,16 +45,8 @@ SPREAD_SCALE = 0.1
 
 
 def _flip_perm() -> np.ndarray:
-    names = list(BLAZEPOSE33)
-
-    def other(n: str) -> str:
-        for a, b in (("left_", "right_"), ("right_", "left_"), ("_left", "_right"), ("_right", "_left")):
-            if a in n:
-                return n.replace(a, b)
-        return n
-
     # 33..38: the model's alignment points (body centre, scale points), not sided
-    return np.array([names.index(other(n)) for n in names] + list(range(33, 39)))
+    return np.array(get_layout("blazepose33").flip_permutation() + list(range(33, 39)))
 
 
 #: ``(39,)`` index of each landmark's mirror image (left <-> right; the rest themselves)
@@ -80,20 +70,21 @@ def mirror_back(uv: np.ndarray, conf: np.ndarray, world: np.ndarray):
     return uv[FLIP_PERM], np.asarray(conf)[FLIP_PERM], world[FLIP_PERM]
 
 
-def agreeing(passes: list) -> list:
-    """``passes`` without those whose 33 points lie, at the median, further than
-    ``AGREE_FRAC`` x the first pass's box diagonal from the first's (the first is always kept)."""
-    first = passes[0].xy[:33]
-    ext = np.ptp(first, axis=0)
-    tol = AGREE_FRAC * float(np.hypot(ext[0], ext[1]))
-    return [passes[0]] + [p for p in passes[1:] if float(np.median(np.linalg.norm(p.xy[:33] - first, axis=1))) < tol]
+def _diag(xy: np.ndarray) -> float:
+    """The box diagonal of the body's 33 points ``xy (>= 33, 2)``, pixels (at least 1e-6)."""
+    ext = np.ptp(xy[:33], axis=0)
+    return max(float(np.hypot(ext[0], ext[1])), 1e-6)
 
 
 def _median_gap(a, b) -> float:
     """Median distance of two passes' 33 points over ``a``'s box diagonal."""
-    ext = np.ptp(a.xy[:33], axis=0)
-    diag = max(float(np.hypot(ext[0], ext[1])), 1e-6)
-    return float(np.median(np.linalg.norm(b.xy[:33] - a.xy[:33], axis=1))) / diag
+    return float(np.median(np.linalg.norm(b.xy[:33] - a.xy[:33], axis=1))) / _diag(a.xy)
+
+
+def agreeing(passes: list) -> list:
+    """``passes`` without those whose 33 points lie, at the median, further than
+    ``AGREE_FRAC`` x the first pass's box diagonal from the first's (the first is always kept)."""
+    return [passes[0]] + [p for p in passes[1:] if _median_gap(passes[0], p) < AGREE_FRAC]
 
 
 def second_pass_refutes(first, second) -> bool:
@@ -126,9 +117,7 @@ def spread_confidence(xy: np.ndarray, conf: np.ndarray):
     xy = np.asarray(xy, np.float64)
     mean = (xy * w[..., None]).sum(0) / w.sum(0)[:, None]
     spread = np.sqrt((w * ((xy - mean) ** 2).sum(-1)).sum(0) / w.sum(0))
-    ext = np.ptp(mean[:33], axis=0)
-    diag = max(float(np.hypot(ext[0], ext[1])), 1e-6)
-    out = np.asarray(conf, np.float64).mean(0) * np.exp(-0.5 * (spread / (SPREAD_SCALE * diag)) ** 2)
+    out = np.asarray(conf, np.float64).mean(0) * np.exp(-0.5 * (spread / (SPREAD_SCALE * _diag(mean))) ** 2)
     return mean, spread, out
 
 
@@ -163,9 +152,7 @@ def extra_pass_weights(xy: np.ndarray) -> np.ndarray:
     read the same point, the wider one mends where the first cut or misread a limb.
     ``xy``: ``(P, K, 2)`` image pixels.
     """
-    ext = np.ptp(xy[0, :33], axis=0)
-    diag = max(float(np.hypot(ext[0], ext[1])), 1e-6)
-    d = np.linalg.norm(xy - xy[0], axis=-1) / (EXTRA_SCALE * diag)
+    d = np.linalg.norm(xy - xy[0], axis=-1) / (EXTRA_SCALE * _diag(xy[0]))
     w = EXTRA_WEIGHT + (1.0 - EXTRA_WEIGHT) * (1.0 - np.exp(-0.5 * d ** 2))
     w[0] = 1.0
     return w

@@ -65,16 +65,17 @@ class Layout:
         return [(m[a], m[b]) for a, b in self.edges]
 
     def flip_permutation(self) -> list[int]:
-        """Index permutation that swaps every ``left_*`` joint with its ``right_*`` twin."""
+        """Index permutation that swaps every left joint with its right twin: ``left_*`` with
+        ``right_*`` and ``*_left`` with ``*_right`` (BlazePose's ``mouth_left``); a joint without
+        a twin in the layout maps to itself."""
         m = self._index_map()
         out = []
         for j in self.joints:
-            if j.startswith("left_"):
-                twin = "right_" + j[5:]
-            elif j.startswith("right_"):
-                twin = "left_" + j[6:]
-            else:
-                twin = j
+            twin = j
+            for a, b in (("left_", "right_"), ("right_", "left_"), ("_left", "_right"), ("_right", "_left")):
+                if a in j:
+                    twin = j.replace(a, b)
+                    break
             out.append(m.get(twin, m[j]))
         return out
 

@@ -75,3 +75,11 @@ def test_keypoints2d_bbox_and_to_layout():
     kp25 = kp.to_layout("body25")
     assert kp25.layout == "body25" and kp25.track_id == 3 and kp25.num_visible == 16 + 2 - 0
     assert set(layout_names()) >= {"coco17", "body25", "h36m17"}
+
+
+def test_flip_permutation_swaps_suffixed_sides_too():
+    lay = get_layout("blazepose33")
+    p = lay.flip_permutation()
+    j = list(lay.joints)
+    assert j[p[j.index("mouth_left")]] == "mouth_right" and j[p[j.index("left_heel")]] == "right_heel"
+    assert j[p[j.index("nose")]] == "nose" and sorted(p) == list(range(len(j)))
