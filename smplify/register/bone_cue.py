@@ -19,6 +19,7 @@ import numpy as np
 
 from smplify.fitting.terms.bone_directions import CUE_BONES, ray_rotation
 from smplify.register.landmarks import LANDMARK_NAMES
+from smplify.register.triangulate import projection_matrix, reprojection_error
 
 __all__ = ["LIMB_BONES", "sensor_camera", "bone_cue"]
 
@@ -55,11 +56,10 @@ def _mirrored(person, K: np.ndarray, R: np.ndarray, eye: np.ndarray, X: np.ndarr
     ok = np.isfinite(X).all(1)
     if not ok.any():
         return False
-    c = (np.where(ok[:, None], X, 0.0) - eye) @ R.T
-    uv = c @ K.T
-    uv = uv[:, :2] / np.maximum(uv[:, 2:], 1e-6)
+    P = projection_matrix(K, R, eye)[None]
+    X0 = np.where(ok[:, None], X, 0.0)
     xy, conf = person.xy[:33], person.conf[:33]
-    err = [float((conf * ok * np.linalg.norm(uv - xy[f], axis=1)).sum()) for f in (np.arange(33), flip)]
+    err = [float(np.nansum(conf * ok * reprojection_error(P, X0, xy[f][None])[0])) for f in (np.arange(33), flip)]
     return err[1] < err[0]
 
 
