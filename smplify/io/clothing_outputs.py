@@ -13,7 +13,6 @@ result (``result.json``, ``person_<i>.*``, ``overlay.png``) is the undressed bod
 
 from __future__ import annotations
 
-import io
 import os
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from smplify.io.clothing_files import CLOTHING_NPZ
 from smplify.io.mesh_files import write_mesh
 from smplify.io.options import OutputOptions
 from smplify.io.result_files import result_vertices
-from smplify.util.atomic import atomic_write_bytes
+from smplify.util.atomic import atomic_save_npz
 
 __all__ = ["write_clothing_outputs"]
 
@@ -50,10 +49,8 @@ def write_clothing_outputs(result: FitResult, image_bgr: np.ndarray | None, out_
         for fmt in opts.mesh_formats:
             name = f"person_{i}_clothed.{fmt}"
             paths[name] = write_mesh(out / name, layer.vertices, faces, world=opts.world, color=col)
-        buf = io.BytesIO()
-        np.savez_compressed(buf, offsets=layer.offsets.astype(np.float32),
-                            normal_offsets=layer.normal_offsets.astype(np.float32))
-        paths[CLOTHING_NPZ.format(i)] = atomic_write_bytes(out / CLOTHING_NPZ.format(i), buf.getvalue())
+        paths[CLOTHING_NPZ.format(i)] = atomic_save_npz(out / CLOTHING_NPZ.format(i), {
+            "offsets": layer.offsets.astype(np.float32), "normal_offsets": layer.normal_offsets.astype(np.float32)})
     views = tuple(v for v in ("overlay", "side") if v in opts.views)
     if paths and views:
         ok_idx = [i for i, p in enumerate(result.people) if p.ok]
